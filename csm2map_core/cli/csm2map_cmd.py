@@ -1,0 +1,106 @@
+"""``isistools csm2map``: cam2map through the Community Sensor Model.
+
+Two ways to call it, both complete:
+
+* ISIS style, exactly like cam2map: ``isistools csm2map from=IN.cub to=OUT.tif
+  map=sinusoidal.map pixres=camera defaultrange=minimize interp=cubicconvolution``;
+  cam2map's defaults apply (ISIS's sinusoidal template, PIXRES=CAMERA,
+  DEFAULTRANGE=MINIMIZE, INTERP=CUBICCONVOLUTION).
+* GNU style: ``isistools csm2map IN.cub OUT.tif [--map FILE] [-r M_PER_PX] ...``; with
+  no map file the output is an equirectangular projection of the cube's own target
+  centred on the image (``--projection`` picks another), at the camera's resolution.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..params import INTERP_ALIASES, Cam2MapParameters
+from .options import isis_style_to_flags, parse_bool
+from .progress import progress_reporter
+
+__all__ = ["register"]
+
+ISIS_KEYS = (
+    "map", "matchmap", "pixres", "resolution", "defaultrange", "minlat", "maxlat", "minlon",
+    "maxlon", "trim", "occlusion", "lonseam", "interp",
+)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "csm2map",
+        help="map-project a spiceinit'd cube (drop-in for ISIS cam2map)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("input", metavar="FROM", help="spiceinit'd ISIS cube (from=)")
+    p.add_argument("output", metavar="TO", help="output file, .tif or .cub (to=)")
+    g = p.add_argument_group("cam2map parameters (also as key=value)")
+    g.add_argument("--map", metavar="FILE",
+                   help="map file (.map PVL) or a map-projected cube whose Mapping group to use")
+    g.add_argument("--matchmap", type=parse_bool, default=False, metavar="YES|NO",
+                   help="copy the grid of the map-projected cube given as --map exactly")
+    g.add_argument("--pixres", choices=["camera", "map", "mpp", "ppd"], type=str.lower,
+                   help="where the resolution comes from (default camera; mpp when -r is given)")
+    g.add_argument("-r", "--resolution", type=float, metavar="VALUE",
+                   help="resolution: metres/pixel (PIXRES=MPP) or pixels/degree (PIXRES=PPD)")
+    g.add_argument("--defaultrange", choices=["minimize", "camera", "map"], type=str.lower,
+                   default="minimize", help="ground range source (default minimize)")
+    for key in ("minlat", "maxlat", "minlon", "maxlon"):
+        g.add_argument(f"--{key}", type=float, metavar="DEG", help=f"{key} in the map's own conventions")
+    g.add_argument("--trim", type=parse_bool, default=False, metavar="YES|NO",
+                   help="null output pixels outside the lat/lon range")
+    g.add_argument("--occlusion", type=parse_bool, default=False, metavar="YES|NO",
+                   help="reject ground points hidden from the camera")
+    g.add_argument("--lonseam", choices=["auto", "error", "continue"], type=str.lower,
+                   default="auto", help="what to do when the image crosses the longitude seam")
+    g.add_argument("-i", "--interp", type=str.lower, default="bicubic",
+                   choices=sorted(INTERP_ALIASES),
+                   help="nearest | bilinear | bicubic (= ISIS cubic convolution, default)")
+    c = p.add_argument_group("csm2map options")
+    c.add_argument("--projection", metavar="NAME",
+                   help="ISIS projection name used when there is no map file (default Equirectangular)")
+    c.add_argument("-s", "--step", type=int, default=16, metavar="N",
+                   help="coarse-grid spacing in output pixels (default 16)")
+    c.add_argument("--dense", action="store_true", help="evaluate the camera at every output pixel")
+    c.add_argument("--validate", action="store_true",
+                   help="report the coarse-grid error against the exact model on a sample")
+    c.add_argument("--clip-to-footprint", action="store_true",
+                   help="also null pixels outside the cube's footprintinit polygon")
+    c.add_argument("--shape-model", default="auto", metavar="auto|ellipsoid|PATH",
+                   help="auto (the label's ShapeModel via $ISISDATA), ellipsoid, or a DEM cube")
+    c.add_argument("--warp", choices=["exact", "isis"], default="exact",
+                   help="exact per-pixel geometry, or ISIS's ProcessRubberSheet approximations")
+    c.add_argument("--warp-tile", type=int, metavar="N",
+                   help="with --warp isis: the start tile size (128 reproduces ISIS 3.1)")
+    c.add_argument("--isd", metavar="FILE", help="use this ISD JSON instead of the cube's SPICE")
+    c.add_argument("--kernel", action="append", default=[], metavar="FILE",
+                   help="text kernel replacing the one the label names (repeatable)")
+    c.add_argument("--format", choices=["gtiff", "cog", "isis"], type=str.lower,
+                   help="output format (default from the extension: .cub -> isis, else gtiff)")
+    c.add_argument("--jobs", type=int, metavar="N", help="threads (default: all cores)")
+    c.add_argument("--dry-run", action="store_true", help="print the output grid, write nothing")
+    c.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    p.set_defaults(run=run)
+
+
+def rewrite(argv: list[str]) -> tuple[list[str], bool]:
+    """ISIS ``key=value`` -> flags; returns the argv and whether it was an ISIS-style call."""
+    new, seen = isis_style_to_flags(argv, ISIS_KEYS, positional=("from", "to"))
+    return new, bool(seen & {"from", "to"})
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..pipeline import dry_run, run_csm2map
+
+    params = Cam2MapParameters.from_namespace(args)
+    if args.dry_run:
+        print(dry_run(params))
+        return 0
+    with progress_reporter(quiet=args.quiet) as progress:
+        report = run_csm2map(params, progress=progress)
+    if not args.quiet:
+        print(report.summary(), file=sys.stderr)
+    return 0

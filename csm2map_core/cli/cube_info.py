@@ -1,0 +1,39 @@
+"""``isistools cube-info CUBE``: what a cube holds, as a csm2map user needs to know it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from ..cubeinfo import describe_cube
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "cube-info",
+        help="describe an ISIS cube (size, pixels, SPICE, instrument, footprint, Mapping)",
+        description="Describe an ISIS cube: dimensions, pixel type and storage, the SPICE "
+        "tables and NaifKeywords it carries, instrument and target, whether it has a "
+        "footprint polygon, and its Mapping group when it is map-projected.",
+    )
+    p.add_argument("cube", help="ISIS cube (.cub) or detached label (.lbl)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    info = describe_cube(args.cube)
+    if args.json:
+        print(json.dumps(info, indent=2, default=str))
+        return 0
+    width = max(len(k) for k in info)
+    for key, value in info.items():
+        if isinstance(value, dict):
+            print(f"{key}:")
+            for k, v in value.items():
+                print(f"  {k} = {v}")
+        else:
+            print(f"{key:<{width}}  {value}")
+    return 0

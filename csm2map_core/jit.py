@@ -1,0 +1,60 @@
+"""Numba decorators and thread control, defined once for the whole package.
+
+``ngjit`` compiles a function in nopython mode without the GIL; ``ngjit_parallel`` does
+the same with ``parallel=True`` so that ``prange`` loops run on numba's thread pool.
+Both cache the machine code on disk, because a cold compile of the resampling kernels
+costs more than resampling a whole CTX image. With ``NUMBA_DISABLE_JIT=1`` numba hands
+back the plain Python functions and ``prange`` is ``range``, which lets the test suite
+check the kernels' logic (and coverage tools see them).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections.abc import Iterator
+
+import numba
+
+from .errors import OptionError
+
+__all__ = ["ngjit", "ngjit_parallel", "prange", "jit_disabled", "max_threads", "thread_limit"]
+
+log = logging.getLogger(__name__)
+
+ngjit = numba.jit(nopython=True, nogil=True, cache=True)
+ngjit_parallel = numba.jit(nopython=True, nogil=True, parallel=True, cache=True)
+prange = numba.prange
+
+
+def jit_disabled() -> bool:
+    """True when ``NUMBA_DISABLE_JIT`` is set, i.e. kernels run as plain Python."""
+    return bool(numba.config.DISABLE_JIT)
+
+
+def max_threads() -> int:
+    """The size of numba's thread pool (``NUMBA_NUM_THREADS``, default: all cores)."""
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+@contextlib.contextmanager
+def thread_limit(threads: int | None) -> Iterator[int]:
+    """Run the enclosed parallel kernels on at most ``threads`` threads.
+
+    ``None`` keeps the current setting. Values above the pool size are capped (numba
+    cannot grow its pool after start-up). Yields the number of threads in use.
+    """
+    previous = numba.get_num_threads()
+    if threads is None:
+        yield previous
+        return
+    if threads < 1:
+        raise OptionError(f"threads={threads!r}: need at least 1 thread; pass a positive count")
+    n = min(int(threads), max_threads())
+    if n < threads:
+        log.debug("thread_limit: %d threads requested, pool has %d", threads, n)
+    numba.set_num_threads(n)
+    try:
+        yield n
+    finally:
+        numba.set_num_threads(previous)

@@ -1,0 +1,548 @@
+"""ISIS-identical resampling: nearest, bilinear and cubic convolution, fused with the
+interpolation of a coarse coordinate grid.
+
+Conventions
+-----------
+Coordinates are CSM image coordinates (line, sample) in pixels: (0, 0) is the outer
+corner of the first pixel, the pixel of array index i has its centre at i + 0.5, and the
+ISIS coordinate is CSM + 0.5. A point is inside the image when 0 <= line <= lines and
+0 <= sample <= samples (ISIS [0.5, N + 0.5]); outside points and NaN coordinates give
+Null.
+
+The rules are those of ISIS's ``Interpolator`` read through a ``Portal`` (REFERENCE §3):
+on the ISIS coordinate x the window starts at floor(x - hot), hot = -0.5 (nearest), 0
+(bilinear), 1 (cubic), and the fraction is x - floor(x). Cubic convolution is Keys with
+a = -1. If any of its 16 inputs is special it falls back to bilinear on the central 4;
+if any of those is special, bilinear returns the nearest of the 4 (which may itself be
+special: the output then carries that special class). Reads outside the image are Null,
+so border pixels come out bilinear or nearest.
+
+Pixel classes (``special`` arrays, uint8) are those of :mod:`csm2map_core.special`:
+0 valid, 1 Null, 2 Lrs, 3 Lis, 4 His, 5 Hrs. Values are float32 with NaN wherever the
+class is not 0.
+
+Coarse grids
+------------
+:func:`resample_coarse` takes CSM coordinates at the centres of output pixels (row, col)
+= (j * step, i * step) in node arrays of shape (ny, nx), ny >= ceil((h - 1) / step) + 1
+and >= 2 (nx likewise); between nodes the coordinates are bilinear in the output pixel
+index, evaluated without ever building full-size coordinate arrays. Cell (j, i) spans the
+output rows and columns given by :func:`cell_extent`: rows [j * step, (j + 1) * step)
+clipped to the output, except that the last cell row (j = ny - 2) runs to the last output
+row (one extra row when the output ends exactly on the last node row); columns likewise.
+A cell may instead take exact per-pixel coordinates from flat "dense" arrays: see
+:func:`dense_layout` for the layout.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+from .errors import GridError, OptionError
+from .jit import ngjit, ngjit_parallel, prange, thread_limit
+
+__all__ = [
+    "METHODS",
+    "method_code",
+    "interpolate",
+    "resample_coarse",
+    "cell_extent",
+    "dense_layout",
+    "source_window",
+]
+
+log = logging.getLogger(__name__)
+
+# Pixel classes; the numbers are those of csm2map_core.special.
+_VALID = 0
+_NULL = 1
+
+NEAREST, BILINEAR, CUBIC = 0, 1, 2
+
+#: Accepted method names (case-insensitive) -> kernel code. cam2map's INTERP values and
+#: the seed's ``-i`` values are both accepted.
+METHODS: dict[str, int] = {
+    "nearest": NEAREST,
+    "nearestneighbor": NEAREST,
+    "bilinear": BILINEAR,
+    "cubic": CUBIC,
+    "cubicconvolution": CUBIC,
+    "bicubic": CUBIC,
+}
+
+
+def method_code(method: str | int) -> int:
+    """The kernel code of an interpolation method name (see :data:`METHODS`)."""
+    if isinstance(method, (int, np.integer)) and int(method) in (NEAREST, BILINEAR, CUBIC):
+        return int(method)
+    key = str(method).strip().lower().replace("_", "").replace("-", "")
+    if key not in METHODS:
+        raise OptionError(
+            f"interpolation method {method!r} is unknown; use nearest, bilinear or "
+            "cubicconvolution"
+        )
+    return METHODS[key]
+
+
+# ---------------------------------------------------------------------------------------
+# Kernels. Indices named i/j are 0-based full-image (line/sample) indices; the window
+# array starts at full index (ol, os_). A read outside the full image is Null (as an ISIS
+# Portal returns); a read inside the image but outside the window is a caller error and
+# is reported through the ``miss`` flag.
+
+
+@ngjit
+def _read(img, cls, i, j, lines, samples, ol, os_):
+    if i < 0 or j < 0 or i >= lines or j >= samples:
+        return np.nan, _NULL, False
+    li = i - ol
+    lj = j - os_
+    if li < 0 or lj < 0 or li >= img.shape[0] or lj >= img.shape[1]:
+        return np.nan, _NULL, True
+    c = cls[li, lj]
+    if c != _VALID:
+        return np.nan, c, False
+    return np.float64(img[li, lj]), _VALID, False
+
+
+@ngjit
+def _nearest(img, cls, y, x, lines, samples, ol, os_):
+    # ISIS: window start floor(x + 0.5) (1-based) -> index floor(x + 0.5) - 1
+    i = int(math.floor(y + 0.5)) - 1
+    j = int(math.floor(x + 0.5)) - 1
+    return _read(img, cls, i, j, lines, samples, ol, os_)
+
+
+@ngjit
+def _bilinear(img, cls, y, x, lines, samples, ol, os_):
+    fy = math.floor(y)
+    fx = math.floor(x)
+    b = y - fy
+    a = x - fx
+    i0 = int(fy) - 1
+    j0 = int(fx) - 1
+    li = i0 - ol
+    lj = j0 - os_
+    if li >= 0 and lj >= 0 and li + 2 <= img.shape[0] and lj + 2 <= img.shape[1]:
+        # fast path: all four reads inside the window (and so inside the image)
+        v = ((1.0 - a) * (1.0 - b) * img[li, lj] + a * (1.0 - b) * img[li, lj + 1]
+             + (1.0 - a) * b * img[li + 1, lj] + a * b * img[li + 1, lj + 1])
+        if v == v:
+            return v, _VALID, False
+    v00, c00, m00 = _read(img, cls, i0, j0, lines, samples, ol, os_)
+    v01, c01, m01 = _read(img, cls, i0, j0 + 1, lines, samples, ol, os_)
+    v10, c10, m10 = _read(img, cls, i0 + 1, j0, lines, samples, ol, os_)
+    v11, c11, m11 = _read(img, cls, i0 + 1, j0 + 1, lines, samples, ol, os_)
+    if m00 or m01 or m10 or m11:
+        return np.nan, _NULL, True
+    if c00 != _VALID or c01 != _VALID or c10 != _VALID or c11 != _VALID:
+        # ISIS: the nearest of the four, picked by rounding the fractions
+        di = int(b + 0.5)
+        dj = int(a + 0.5)
+        return _read(img, cls, i0 + di, j0 + dj, lines, samples, ol, os_)
+    v = (1.0 - a) * (1.0 - b) * v00 + a * (1.0 - b) * v01 + (1.0 - a) * b * v10 + a * b * v11
+    if v != v:
+        # NaN in pixels classed valid: data, not a special pixel
+        return v, _NULL, False
+    return v, _VALID, False
+
+
+@ngjit
+def _cubic(img, cls, y, x, lines, samples, ol, os_):
+    fy = math.floor(y)
+    fx = math.floor(x)
+    b = y - fy
+    a = x - fx
+    # ISIS window start floor(x - 1) (1-based) -> index floor(x) - 2
+    i0 = int(fy) - 2
+    j0 = int(fx) - 2
+    li = i0 - ol
+    lj = j0 - os_
+    inside = li >= 0 and lj >= 0 and li + 4 <= img.shape[0] and lj + 4 <= img.shape[1]
+    if not inside:
+        for r in range(4):
+            for c in range(4):
+                _, cc, m = _read(img, cls, i0 + r, j0 + c, lines, samples, ol, os_)
+                if m:
+                    return np.nan, _NULL, True
+                if cc != _VALID:
+                    return _bilinear(img, cls, y, x, lines, samples, ol, os_)
+        # a window that crosses the array edge cannot be all valid here: the array is a
+        # window of the image and any read beyond it was a miss or Null
+    aa = a * a
+    bb = b * b
+    # Keys a = -1 weights, grouped as ISIS evaluates them
+    wx0 = -a * (1.0 - a) * (1.0 - a)
+    wx1 = 1.0 - 2.0 * aa + aa * a
+    wx2 = a * (1.0 + a - aa)
+    wx3 = aa * (1.0 - a)
+    wy0 = -b * (1.0 - b) * (1.0 - b)
+    wy1 = 1.0 - 2.0 * bb + bb * b
+    wy2 = b * (1.0 + b - bb)
+    wy3 = bb * (b - 1.0)
+    r0 = wx0 * img[li, lj] + wx1 * img[li, lj + 1] + wx2 * img[li, lj + 2] - wx3 * img[li, lj + 3]
+    r1 = (wx0 * img[li + 1, lj] + wx1 * img[li + 1, lj + 1] + wx2 * img[li + 1, lj + 2]
+          - wx3 * img[li + 1, lj + 3])
+    r2 = (wx0 * img[li + 2, lj] + wx1 * img[li + 2, lj + 1] + wx2 * img[li + 2, lj + 2]
+          - wx3 * img[li + 2, lj + 3])
+    r3 = (wx0 * img[li + 3, lj] + wx1 * img[li + 3, lj + 1] + wx2 * img[li + 3, lj + 2]
+          - wx3 * img[li + 3, lj + 3])
+    v = wy0 * r0 + wy1 * r1 + wy2 * r2 + wy3 * r3
+    if v == v:
+        return v, _VALID, False
+    for r in range(4):
+        for c in range(4):
+            if cls[li + r, lj + c] != _VALID:
+                return _bilinear(img, cls, y, x, lines, samples, ol, os_)
+    # NaN in pixels classed valid: data, not a special pixel
+    return v, _NULL, False
+
+
+@ngjit
+def _sample_point(img, cls, line, sample, lines, samples, ol, os_, method):
+    """One output pixel from CSM (line, sample): (value, class, miss)."""
+    if not (line >= 0.0 and line <= lines and sample >= 0.0 and sample <= samples):
+        return np.nan, _NULL, False
+    y = line + 0.5
+    x = sample + 0.5
+    if method == CUBIC:
+        return _cubic(img, cls, y, x, lines, samples, ol, os_)
+    if method == BILINEAR:
+        return _bilinear(img, cls, y, x, lines, samples, ol, os_)
+    return _nearest(img, cls, y, x, lines, samples, ol, os_)
+
+
+_CHUNK = 4096
+
+
+@ngjit_parallel
+def _points_kernel(img, cls, line, sample, lines, samples, ol, os_, method, out_v, out_c):
+    n = line.shape[0]
+    nchunks = (n + _CHUNK - 1) // _CHUNK
+    misses = np.zeros(nchunks, np.int64)
+    for k in prange(nchunks):
+        stop = min(n, (k + 1) * _CHUNK)
+        for p in range(k * _CHUNK, stop):
+            v, c, m = _sample_point(img, cls, line[p], sample[p], lines, samples, ol, os_,
+                                    method)
+            out_v[p] = v
+            out_c[p] = c
+            if m:
+                misses[k] += 1
+    return misses.sum()
+
+
+@ngjit_parallel
+def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, dense_line,
+                   dense_sample, lines, samples, ol, os_, method, out_v, out_c):
+    ny, nx = node_line.shape
+    # per-column cell index, fraction and cell width, computed once
+    col_cell = np.empty(w, np.int64)
+    col_frac = np.empty(w, np.float64)
+    for c in range(w):
+        jc = min(c // step, nx - 2)
+        col_cell[c] = jc
+        col_frac[c] = (c - jc * step) / step
+    cell_w = np.empty(nx - 1, np.int64)
+    for jc in range(nx - 1):
+        stop = w if jc == nx - 2 else min((jc + 1) * step, w)
+        cell_w[jc] = max(0, stop - jc * step)
+    misses = np.zeros(h, np.int64)
+    for r in prange(h):
+        jr = min(r // step, ny - 2)
+        t = (r - jr * step) / step
+        u = 1.0 - t
+        # node columns interpolated to this row: the row stage of the bilinear form
+        row_line = np.empty(nx, np.float64)
+        row_sample = np.empty(nx, np.float64)
+        for k in range(nx):
+            row_line[k] = u * node_line[jr, k] + t * node_line[jr + 1, k]
+            row_sample[k] = u * node_sample[jr, k] + t * node_sample[jr + 1, k]
+        dr = r - jr * step
+        nmiss = 0
+        for c in range(w):
+            jc = col_cell[c]
+            off = cell_dense[jr, jc]
+            if off >= 0:
+                idx = off + dr * cell_w[jc] + (c - jc * step)
+                ln = dense_line[idx]
+                sm = dense_sample[idx]
+            else:
+                s = col_frac[c]
+                q = 1.0 - s
+                ln = q * row_line[jc] + s * row_line[jc + 1]
+                sm = q * row_sample[jc] + s * row_sample[jc + 1]
+            v, cc, m = _sample_point(img, cls, ln, sm, lines, samples, ol, os_, method)
+            out_v[r, c] = v
+            out_c[r, c] = cc
+            if m:
+                nmiss += 1
+        misses[r] = nmiss
+    return misses.sum()
+
+
+# ---------------------------------------------------------------------------------------
+# Public API
+
+
+def _check_image(image, special, image_offset, image_shape):
+    image = np.ascontiguousarray(image, dtype=np.float32)
+    special = np.ascontiguousarray(special, dtype=np.uint8)
+    if image.ndim != 2 or special.shape != image.shape:
+        raise GridError(
+            f"resample: image {image.shape} and special {special.shape} must be the same "
+            "2-D shape (lines, samples)"
+        )
+    ol, os_ = (int(v) for v in image_offset)
+    if image_shape is None:
+        image_shape = (ol + image.shape[0], os_ + image.shape[1])
+    lines, samples = (int(v) for v in image_shape)
+    if ol < 0 or os_ < 0 or ol + image.shape[0] > lines or os_ + image.shape[1] > samples:
+        raise GridError(
+            f"resample: window at {(ol, os_)} of shape {image.shape} lies outside the image "
+            f"{(lines, samples)}; pass image_offset/image_shape of the full image"
+        )
+    return image, special, ol, os_, lines, samples
+
+
+def _raise_misses(misses, ol, os_, shape):
+    if misses:
+        raise GridError(
+            f"resample: {misses} output pixels need input pixels outside the window "
+            f"{shape} at offset {(ol, os_)}; read a larger window (see source_window)"
+        )
+
+
+def interpolate(
+    image: np.ndarray,
+    special: np.ndarray,
+    line: np.ndarray,
+    sample: np.ndarray,
+    method: str | int = "cubic",
+    *,
+    image_offset: tuple[int, int] = (0, 0),
+    image_shape: tuple[int, int] | None = None,
+    threads: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Interpolate ``image`` at arbitrary CSM coordinates, the ISIS way.
+
+    Parameters
+    ----------
+    image, special
+        (lines, samples) float32 DNs (NaN at special pixels) and uint8 pixel classes.
+        They may be a window of a larger image: ``image_offset`` is the full-image index
+        (line, sample) of its first pixel and ``image_shape`` the full image's shape
+        (default: the window ends where the image does).
+    line, sample
+        CSM coordinates in full-image pixels, any (equal or broadcastable) shape.
+    method
+        ``nearest``, ``bilinear`` or ``cubic`` (cubic convolution; see :data:`METHODS`).
+
+    Returns
+    -------
+    (values, classes)
+        float32 values with NaN where the class is not 0, and uint8 classes, in the
+        broadcast shape of ``line`` and ``sample``.
+    """
+    code = method_code(method)
+    image, special, ol, os_, lines, samples = _check_image(image, special, image_offset,
+                                                           image_shape)
+    line, sample = np.broadcast_arrays(np.asarray(line, np.float64),
+                                       np.asarray(sample, np.float64))
+    shape = line.shape
+    flat_l = np.ascontiguousarray(line).ravel()
+    flat_s = np.ascontiguousarray(sample).ravel()
+    out_v = np.empty(flat_l.size, np.float32)
+    out_c = np.empty(flat_l.size, np.uint8)
+    with thread_limit(threads):
+        misses = _points_kernel(image, special, flat_l, flat_s, lines, samples, ol, os_,
+                                code, out_v, out_c)
+    _raise_misses(int(misses), ol, os_, image.shape)
+    return out_v.reshape(shape), out_c.reshape(shape)
+
+
+def cell_extent(index: int, step: int, n_out: int, n_nodes: int) -> tuple[int, int]:
+    """Output pixel range [start, stop) of coarse cell ``index`` along one axis.
+
+    ``n_out`` is the output size and ``n_nodes`` the number of nodes on that axis. Cells
+    are ``step`` wide and clipped to the output; the last cell (``index = n_nodes - 2``)
+    runs to the end of the output, which adds one pixel when the output ends exactly on
+    the last node.
+    """
+    start = index * step
+    stop = n_out if index == n_nodes - 2 else min(start + step, n_out)
+    return min(start, n_out), max(min(start, n_out), stop)
+
+
+def dense_layout(need: np.ndarray, step: int, out_shape: tuple[int, int]) -> tuple[np.ndarray, int]:
+    """Offsets of exact per-pixel coordinates for the cells flagged in ``need``.
+
+    ``need`` is a bool array (ny - 1, nx - 1), one entry per coarse cell. Returns
+    ``(cell_dense, total)``: ``cell_dense`` is int64 of the same shape, -1 for cells that
+    use the bilinear grid and otherwise the offset into flat dense arrays of length
+    ``total``. Flagged cells are stored one after the other in row-major cell order;
+    each stores the CSM coordinates of its own output pixels only (rows and columns of
+    :func:`cell_extent`, so clipped edge cells are smaller), row-major within the cell:
+    pixel (r, c) of cell (j, i) is at ``cell_dense[j, i] + (r - r0) * (c1 - c0) + (c - c0)``.
+    """
+    need = np.asarray(need, bool)
+    if need.ndim != 2:
+        raise GridError(f"dense_layout: need has shape {need.shape}; expected (ny-1, nx-1)")
+    h, w = out_shape
+    ny, nx = need.shape[0] + 1, need.shape[1] + 1
+    rows = np.array([np.subtract(*cell_extent(j, step, h, ny)[::-1]) for j in range(ny - 1)],
+                    np.int64)
+    cols = np.array([np.subtract(*cell_extent(i, step, w, nx)[::-1]) for i in range(nx - 1)],
+                    np.int64)
+    sizes = np.where(need, rows[:, None] * cols[None, :], 0).ravel()
+    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]) if sizes.size else sizes
+    cell_dense = np.where(need.ravel(), offsets, -1).astype(np.int64).reshape(need.shape)
+    return cell_dense, int(sizes.sum())
+
+
+def resample_coarse(
+    image: np.ndarray,
+    special: np.ndarray,
+    node_line: np.ndarray,
+    node_sample: np.ndarray,
+    step: int,
+    out_shape: tuple[int, int],
+    method: str | int = "cubic",
+    cell_dense: np.ndarray | None = None,
+    dense_line: np.ndarray | None = None,
+    dense_sample: np.ndarray | None = None,
+    image_offset: tuple[int, int] = (0, 0),
+    threads: int | None = None,
+    *,
+    image_shape: tuple[int, int] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Resample ``image`` onto an output grid given by a coarse coordinate grid.
+
+    Parameters
+    ----------
+    image, special
+        (lines, samples) float32 DNs (NaN at special pixels) and uint8 pixel classes,
+        possibly a window of the full image: ``image_offset`` = full-image index (line,
+        sample) of its first pixel, ``image_shape`` = full image shape (default: the
+        window ends where the image does). :func:`source_window` gives the window needed.
+    node_line, node_sample
+        (ny, nx) float64 CSM coordinates (full image) at the centres of output pixels
+        (j * step, i * step); ny >= ceil((h - 1) / step) + 1 and ny >= 2, nx likewise.
+        NaN marks a failed node: its cells come out Null unless they have dense
+        coordinates.
+    step
+        Node spacing in output pixels.
+    out_shape
+        (h, w) of the output.
+    method
+        ``nearest``, ``bilinear`` or ``cubic`` (see :data:`METHODS`).
+    cell_dense, dense_line, dense_sample
+        Optional per-cell exact coordinates (layout: :func:`dense_layout`).
+    threads
+        Numba threads (None = the pool's current setting).
+
+    Returns
+    -------
+    (values, classes)
+        float32 (h, w) with NaN where the uint8 (h, w) class is not 0.
+    """
+    code = method_code(method)
+    image, special, ol, os_, lines, samples = _check_image(image, special, image_offset,
+                                                           image_shape)
+    step = int(step)
+    h, w = (int(v) for v in out_shape)
+    node_line = np.ascontiguousarray(node_line, np.float64)
+    node_sample = np.ascontiguousarray(node_sample, np.float64)
+    if step < 1 or h < 0 or w < 0:
+        raise GridError(f"resample_coarse: step={step} and out_shape={out_shape} must be positive")
+    if node_line.ndim != 2 or node_sample.shape != node_line.shape:
+        raise GridError(
+            f"resample_coarse: node arrays {node_line.shape} and {node_sample.shape} must be "
+            "the same 2-D shape"
+        )
+    ny, nx = node_line.shape
+    need_y = max(2, -(-(h - 1) // step) + 1)
+    need_x = max(2, -(-(w - 1) // step) + 1)
+    if ny < need_y or nx < need_x:
+        raise GridError(
+            f"resample_coarse: {ny} x {nx} nodes with step {step} do not cover the output "
+            f"{h} x {w}; need at least {need_y} x {need_x}"
+        )
+    if cell_dense is None:
+        cell_dense = np.full((ny - 1, nx - 1), -1, np.int64)
+        dense_line = np.empty(0, np.float64)
+        dense_sample = np.empty(0, np.float64)
+    else:
+        cell_dense = np.ascontiguousarray(cell_dense, np.int64)
+        if cell_dense.shape != (ny - 1, nx - 1) or dense_line is None or dense_sample is None:
+            raise GridError(
+                f"resample_coarse: cell_dense has shape {cell_dense.shape}, expected "
+                f"{(ny - 1, nx - 1)}, with dense_line and dense_sample"
+            )
+        dense_line = np.ascontiguousarray(dense_line, np.float64).ravel()
+        dense_sample = np.ascontiguousarray(dense_sample, np.float64).ravel()
+        _, total = dense_layout(np.zeros(cell_dense.shape, bool), step, (h, w))
+        _check_dense(cell_dense, dense_line, dense_sample, step, (h, w))
+    out_v = np.empty((h, w), np.float32)
+    out_c = np.empty((h, w), np.uint8)
+    if h == 0 or w == 0:
+        return out_v, out_c
+    with thread_limit(threads):
+        misses = _coarse_kernel(image, special, node_line, node_sample, step, h, w,
+                                cell_dense, dense_line, dense_sample, lines, samples, ol, os_,
+                                code, out_v, out_c)
+    _raise_misses(int(misses), ol, os_, image.shape)
+    return out_v, out_c
+
+
+def _check_dense(cell_dense, dense_line, dense_sample, step, out_shape):
+    """Every flagged cell's pixels must fit inside the dense arrays."""
+    h, w = out_shape
+    ny, nx = cell_dense.shape[0] + 1, cell_dense.shape[1] + 1
+    rows = np.array([cell_extent(j, step, h, ny) for j in range(ny - 1)], np.int64)
+    cols = np.array([cell_extent(i, step, w, nx) for i in range(nx - 1)], np.int64)
+    size = (rows[:, 1] - rows[:, 0])[:, None] * (cols[:, 1] - cols[:, 0])[None, :]
+    flagged = cell_dense >= 0
+    end = np.where(flagged, cell_dense + size, 0)
+    n = min(dense_line.size, dense_sample.size)
+    if flagged.any() and end.max() > n:
+        raise GridError(
+            f"resample_coarse: dense arrays hold {n} coordinates but cell_dense needs "
+            f"{int(end.max())}; build the offsets with dense_layout"
+        )
+
+
+def source_window(
+    image_shape: tuple[int, int],
+    coordinates: Iterable[tuple[np.ndarray, np.ndarray]],
+) -> tuple[int, int, int, int]:
+    """The window of input pixels that resampling at ``coordinates`` may read.
+
+    ``coordinates`` are (line, sample) CSM array pairs (node arrays, dense arrays or any
+    others); since coarse-grid coordinates are convex combinations of their nodes, the
+    nodes' range bounds every pixel in between. Returns ``(line0, line1, sample0,
+    sample1)``, half-open and clipped to the image, large enough for cubic convolution.
+    An empty window (line0 == line1) means no coordinate falls inside the image.
+    """
+    lines, samples = (int(v) for v in image_shape)
+    lo = [math.inf, math.inf]
+    hi = [-math.inf, -math.inf]
+    for line, sample in coordinates:
+        for axis, arr, n in ((0, line, lines), (1, sample, samples)):
+            a = np.asarray(arr, np.float64)
+            a = a[np.isfinite(a)]
+            if a.size:
+                lo[axis] = min(lo[axis], float(np.clip(a.min(), 0.0, n)))
+                hi[axis] = max(hi[axis], float(np.clip(a.max(), 0.0, n)))
+    if not (lo[0] <= hi[0] and lo[1] <= hi[1]):
+        return 0, 0, 0, 0
+    # cubic reads indices floor(x + 0.5) - 2 ... floor(x + 0.5) + 1 (x the CSM coordinate)
+    l0 = max(0, int(math.floor(lo[0] + 0.5)) - 2)
+    l1 = min(lines, int(math.floor(hi[0] + 0.5)) + 2)
+    s0 = max(0, int(math.floor(lo[1] + 0.5)) - 2)
+    s1 = min(samples, int(math.floor(hi[1] + 0.5)) + 2)
+    return l0, l1, s0, s1
