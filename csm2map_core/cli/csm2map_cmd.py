@@ -49,7 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--defaultrange", choices=["minimize", "camera", "map"], type=str.lower,
                    default="minimize", help="ground range source (default minimize)")
     for key in ("minlat", "maxlat", "minlon", "maxlon"):
-        g.add_argument(f"--{key}", type=float, metavar="DEG", help=f"{key} in the map's own conventions")
+        g.add_argument(f"--{key}", type=float, metavar="DEG",
+                       help=f"{key} in the map's own conventions")
     g.add_argument("--trim", type=parse_bool, default=False, metavar="YES|NO",
                    help="null output pixels outside the lat/lon range")
     g.add_argument("--occlusion", type=parse_bool, default=False, metavar="YES|NO",
@@ -61,7 +62,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="nearest | bilinear | bicubic (= ISIS cubic convolution, default)")
     c = p.add_argument_group("csm2map options")
     c.add_argument("--projection", metavar="NAME",
-                   help="ISIS projection name used when there is no map file (default Equirectangular)")
+                   help="ISIS projection used when there is no map file (default "
+                   "Equirectangular)")
     c.add_argument("-s", "--step", type=int, default=16, metavar="N",
                    help="coarse-grid spacing in output pixels (default 16)")
     c.add_argument("--dense", action="store_true", help="evaluate the camera at every output pixel")

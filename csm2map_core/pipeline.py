@@ -1,0 +1,363 @@
+"""csm2map end to end: cube -> ISD -> sensor model -> grid -> transform -> resample -> write.
+
+:class:`Projector` binds a cube, its sensor model, a shape model and an output grid,
+and projects any window of map space (the whole product, a tile, a viewer's
+viewport). :func:`run_csm2map` is the ``isistools csm2map`` job: it builds the
+projector from cam2map's parameters and writes the product tile by tile, so that a
+gigapixel output needs only a few tiles' worth of memory.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import special as sp
+from .camera import sensor_from_isd
+from .cube import Cube, open_cube
+from .errors import GridError, OptionError
+from .footprint import footprint_mask, footprint_to_map
+from .grid import MapGrid, build_grid, grid_from_mapping
+from .isd import isd_from_cube, load_isd
+from .params import Cam2MapParameters, normalise_interp
+from .products import saturation_values
+from .resample import resample_coarse, source_window
+from .shape import ShapeModel, shape_from_option
+from .transform import coordinate_field, expand_field
+
+__all__ = [
+    "Settings", "Projector", "Projected", "JobReport", "run_csm2map", "dry_run",
+    "grid_of_product",
+]
+
+log = logging.getLogger(__name__)
+
+ProgressCallback = Callable[[str, float, float], None]
+
+#: Output rows per tile of a full job: bounded memory, and enough tiles for two threads.
+TILE_ROWS = 512
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How a window is projected (the live settings of the viewer)."""
+
+    interp: str = "bicubic"
+    step: int = 16
+    dense: bool = False
+    clip_to_footprint: bool = False
+    shape_model: str = "auto"
+    warp: str = "exact"
+    warp_tile: int | None = None
+    trim: bool = False
+    jobs: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "interp", normalise_interp(self.interp))
+        if self.step < 1:
+            raise OptionError(f"step {self.step}: the coarse-grid step must be >= 1")
+
+    @classmethod
+    def from_params(cls, params: Cam2MapParameters) -> Settings:
+        return cls(interp=params.interp, step=params.step, dense=params.dense,
+                   clip_to_footprint=params.clip_to_footprint, shape_model=params.shape_model,
+                   warp=params.warp, warp_tile=params.warp_tile, trim=params.trim,
+                   jobs=params.jobs)
+
+
+@dataclass
+class Projected:
+    """A projected window: float32 values (NaN where not valid) and pixel classes."""
+
+    values: np.ndarray
+    special: np.ndarray
+    grid: MapGrid
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Pixels that hold data (not Null); saturated pixels count as data."""
+        return self.special != sp.NULL
+
+
+@dataclass(frozen=True)
+class Projector:
+    """A cube, its camera, a shape and an output grid: projects any map window."""
+
+    cube: Cube
+    sensor: Any
+    shape: ShapeModel
+    grid: MapGrid
+    settings: Settings
+    target: str
+    footprint_lonlat: Any = None
+    trim_range: tuple[float, float, float, float] | None = None
+
+    # -- construction ------------------------------------------------------------
+
+    @classmethod
+    def from_params(cls, params: Cam2MapParameters, *, grid: MapGrid | None = None
+                    ) -> Projector:
+        """Everything cam2map sets up before it resamples."""
+        cube = open_cube(params.input)
+        isd = load_isd(params.isd) if params.isd else isd_from_cube(
+            params.input, kernels=list(params.kernels) or None)
+        sensor = sensor_from_isd(isd)
+        target = _target_name(cube, isd)
+        settings = Settings.from_params(params)
+        shape = shape_from_option(settings.shape_model, cube.group("Kernels"),
+                                  sensor.triaxial_radii)
+        if grid is None:
+            grid = build_grid(params, sensor, shape, target)
+        trim = None
+        if params.trim and params.defaultrange != "minimize":
+            m = grid.mapping
+            trim = tuple(float(m[k]) for k in ("MinimumLatitude", "MaximumLatitude",
+                                               "MinimumLongitude", "MaximumLongitude"))
+        projector = cls(cube, sensor, shape, grid, settings, target, cube.footprint(), trim)
+        if settings.clip_to_footprint and projector.footprint_lonlat is None:
+            raise OptionError(
+                f"{params.input}: --clip-to-footprint needs a footprint polygon; run "
+                "ISIS footprintinit on the cube first"
+            )
+        return projector
+
+    @classmethod
+    def from_cube(cls, cube_path, *, settings: Settings | None = None, **params: Any
+                  ) -> Projector:
+        """Convenience: ``Projector.from_cube("x.cub", map_file=..., pixres=...)``."""
+        settings = settings or Settings()
+        merged = {
+            "interp": settings.interp, "step": settings.step, "dense": settings.dense,
+            "clip_to_footprint": settings.clip_to_footprint,
+            "shape_model": settings.shape_model, "warp": settings.warp,
+            "warp_tile": settings.warp_tile, "trim": settings.trim, "jobs": settings.jobs,
+            **params,
+        }
+        for key in ("map_file", "isd", "matchmap"):
+            if merged.get(key) not in (None, False) and key != "matchmap":
+                merged[key] = Path(merged[key])
+        merged["kernels"] = tuple(Path(k) for k in merged.get("kernels") or ())
+        return cls.from_params(Cam2MapParameters(input=Path(cube_path), **merged))
+
+    def with_settings(self, **changes: Any) -> Projector:
+        """A projector with other settings; cube, camera and grid are shared."""
+        settings = replace(self.settings, **changes)
+        shape = self.shape
+        if settings.shape_model != self.settings.shape_model:
+            shape = shape_from_option(settings.shape_model, self.cube.group("Kernels"),
+                                      self.sensor.triaxial_radii)
+        if settings.clip_to_footprint and self.footprint_lonlat is None:
+            raise OptionError(f"{self.cube.path}: the cube has no footprint polygon to clip to")
+        return replace(self, settings=settings, shape=shape)
+
+    def with_grid(self, grid: MapGrid) -> Projector:
+        """The same projector on another output grid (e.g. an ISIS product's)."""
+        return replace(self, grid=grid)
+
+    # -- projection ----------------------------------------------------------------
+
+    def project(self, window: MapGrid | None = None, band: int = 1) -> Projected:
+        """The csm2map product on ``window`` (default: the whole grid)."""
+        window = window or self.grid
+        s = self.settings
+        t0 = time.perf_counter()
+        field_ = coordinate_field(self.sensor, self.shape, window, step=s.step, dense=s.dense,
+                                  trim=self.trim_range)
+        t1 = time.perf_counter()
+        l0, l1, s0, s1 = source_window(self.sensor.image_size, field_.coordinates())
+        if l1 <= l0 or s1 <= s0:
+            values = np.full(window.shape, np.nan, np.float32)
+            classes = np.full(window.shape, sp.NULL, np.uint8)
+        else:
+            image, special = self.cube.read(band, lines=(l0, l1), samples=(s0, s1))
+            values, classes = resample_coarse(
+                image, special, field_.node_line, field_.node_sample, field_.step,
+                window.shape, s.interp, field_.cell_dense, field_.dense_line,
+                field_.dense_sample, image_offset=(l0, s0),
+                image_shape=self.sensor.image_size, threads=s.jobs)
+        t2 = time.perf_counter()
+        if s.clip_to_footprint:
+            outside = ~footprint_mask(self.footprint_map(), window)
+            values[outside] = np.nan
+            classes[outside] = sp.NULL
+        stats = {"transform_s": t1 - t0, "resample_s": t2 - t1,
+                 "camera_points": field_.evaluated, "refined_cells": field_.refined_cells}
+        return Projected(values, classes, window, stats)
+
+    def footprint_map(self):
+        """The footprintinit polygon in this grid's map x/y (metres), or None."""
+        if self.footprint_lonlat is None:
+            return None
+        return footprint_to_map(self.footprint_lonlat, self.grid.projection)
+
+    def map_to_image(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """CSM (line, sample) seen at map (x, y); NaN where there is none."""
+        from .ground import map_to_image
+
+        return map_to_image(self.sensor, self.shape, self.grid.projection, x, y)
+
+    def image_to_map(self, line, sample) -> tuple[np.ndarray, np.ndarray]:
+        """Map (x, y) of CSM image points (NaN off the body)."""
+        from .ground import ground_to_map, image_points_to_ground
+
+        return ground_to_map(self.grid.projection,
+                             image_points_to_ground(self.sensor, self.shape, line, sample))
+
+    def validate(self, samples: int = 4, size: int = 256) -> dict[str, float]:
+        """Coarse-grid coordinates against the exact model on ``samples`` windows."""
+        worst, total, count = 0.0, 0.0, 0
+        rows = np.linspace(0, max(0, self.grid.lines - size), samples).astype(int)
+        cols = np.linspace(0, max(0, self.grid.samples - size), samples).astype(int)
+        for r, c in zip(rows, cols, strict=True):
+            window = self.grid.subgrid(int(r), int(c), min(size, self.grid.lines),
+                                       min(size, self.grid.samples))
+            coarse = coordinate_field(self.sensor, self.shape, window, step=self.settings.step)
+            exact = coordinate_field(self.sensor, self.shape, window, dense=True)
+            cl, cs = expand_field(coarse)
+            el, es = expand_field(exact)
+            err = np.hypot(cl - el, cs - es)
+            err = err[np.isfinite(err)]
+            if err.size:
+                worst = max(worst, float(err.max()))
+                total += float(err.sum())
+                count += err.size
+        return {"max_px": worst, "mean_px": total / count if count else float("nan"),
+                "pixels": count}
+
+
+def _target_name(cube: Cube, isd: dict) -> str:
+    instrument = cube.group("Instrument") or {}
+    name = instrument.get("TargetName") or isd.get("target_name") or isd.get("name_target")
+    if not name:
+        mapping = cube.mapping() or {}
+        name = mapping.get("TargetName", "UNKNOWN")
+    return str(name).strip().upper()
+
+
+# ------------------------------------------------------------------------- the job
+
+
+@dataclass
+class JobReport:
+    """What a csm2map run did, with wall time per stage (seconds)."""
+
+    output: Path
+    grid: MapGrid
+    stages: dict[str, float]
+    valid_pixels: int
+    validation: dict[str, float] | None = None
+
+    def summary(self) -> str:
+        g = self.grid
+        text = (f"{self.output}: {g.samples} x {g.lines} {g.projection.name} at "
+                f"{g.resolution:.6g} m/px, {self.valid_pixels} valid pixels; "
+                + ", ".join(f"{k} {v:.2f} s" for k, v in self.stages.items()))
+        if self.validation:
+            v = self.validation
+            text += (f"\ncoarse grid vs exact: max {v['max_px']:.2e} px, mean "
+                     f"{v['mean_px']:.2e} px over {v['pixels']} pixels")
+        return text
+
+
+def dry_run(params: Cam2MapParameters) -> str:
+    """The Mapping group and size of the output, without projecting anything."""
+    from .mapfile import format_mapping
+
+    projector = Projector.from_params(params)
+    g = projector.grid
+    return f"{g.samples} samples x {g.lines} lines\n" + format_mapping(g.mapping)
+
+
+def _to_data(values: np.ndarray, classes: np.ndarray, cube: Cube) -> np.ndarray:
+    """GeoTIFF values: Null -> NaN; saturated pixels -> the input type's extremes (data)."""
+    ends = saturation_values(cube.pixel_type, cube.base, cube.multiplier)
+    if ends is not None:
+        values[(classes == sp.LRS) | (classes == sp.LIS)] = ends[0]
+        values[(classes == sp.HRS) | (classes == sp.HIS)] = ends[1]
+    return values
+
+
+def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = None
+                ) -> JobReport:
+    """The ``isistools csm2map`` job: build, project tile by tile, write, rename."""
+    from .writers import GeoTiffTileWriter
+
+    params.check_output()
+    stages: dict[str, float] = {}
+    t = time.perf_counter()
+    projector = Projector.from_params(params)
+    stages["setup"] = time.perf_counter() - t
+    grid = projector.grid
+    bands = projector.cube.shape[0]
+    fmt = params.output_format
+    t = time.perf_counter()
+    tiles = [(r, min(TILE_ROWS, grid.lines - r)) for r in range(0, grid.lines, TILE_ROWS)]
+    valid = 0
+
+    def work(tile: tuple[int, int], band: int) -> Projected:
+        row0, n = tile
+        return projector.project(grid.subgrid(row0, 0, n, grid.samples), band=band)
+
+    if fmt == "isis":
+        from .cubewrite import write_cube
+
+        out_v = np.empty((bands, grid.lines, grid.samples), np.float32)
+        out_c = np.empty((bands, grid.lines, grid.samples), np.uint8)
+        for band in range(1, bands + 1):
+            for i, tile in enumerate(tiles):
+                p = work(tile, band)
+                out_v[band - 1, tile[0]:tile[0] + tile[1]] = p.values
+                out_c[band - 1, tile[0]:tile[0] + tile[1]] = p.special
+                if progress:
+                    progress("projecting", (band - 1) * len(tiles) + i + 1, bands * len(tiles))
+        valid = int((out_c[0] != sp.NULL).sum())
+        write_cube(params.output, out_v, special=out_c, pixel_type=projector.cube.pixel_type,
+                   base=projector.cube.base, multiplier=projector.cube.multiplier,
+                   groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(projector.cube)})
+    else:
+        with GeoTiffTileWriter(params.output, width=grid.samples, height=grid.lines,
+                               count=bands, transform=grid.transform, crs=grid.crs,
+                               mapping=grid.mapping, cog=(fmt == "cog")) as writer:
+            done = 0
+            with ThreadPoolExecutor(max_workers=1) as pool:
+                # One tile projects while the previous one is compressed and written.
+                for band in range(1, bands + 1):
+                    for tile, p in zip(tiles, pool.map(lambda tl, b=band: work(tl, b), tiles),
+                                       strict=True):
+                        writer.write(tile[0], 0, _to_data(p.values, p.special, projector.cube),
+                                     band=band)
+                        if band == 1:
+                            valid += int((p.special != sp.NULL).sum())
+                        done += 1
+                        if progress:
+                            progress("projecting", done, bands * len(tiles))
+    stages["project+write"] = time.perf_counter() - t
+    validation = projector.validate() if params.validate else None
+    return JobReport(params.output, grid, stages, valid, validation)
+
+
+def _alpha_cube(cube: Cube) -> dict[str, Any]:
+    """cam2map's AlphaCube group: the output's parent is the whole input image."""
+    _, lines, samples = cube.shape
+    return {"AlphaSamples": samples, "AlphaLines": lines, "AlphaStartingSample": 0.5,
+            "AlphaStartingLine": 0.5, "AlphaEndingSample": samples + 0.5,
+            "AlphaEndingLine": lines + 0.5, "BetaSamples": samples, "BetaLines": lines}
+
+
+def grid_of_product(path) -> MapGrid:
+    """The grid of a map-projected ISIS cube (e.g. an ISIS cam2map product)."""
+    cube = open_cube(path)
+    mapping = cube.mapping()
+    if mapping is None:
+        raise GridError(f"{path}: not map-projected (no Mapping group)")
+    _, lines, samples = cube.shape
+    return grid_from_mapping(mapping, samples, lines)
+

@@ -1,0 +1,199 @@
+"""Shape models: the body's radius at a ground point, and rays meeting the surface.
+
+Two shapes, as ISIS has them for cam2map:
+
+* :class:`EllipsoidShape`, the triaxial ellipsoid of the target (ISIS intersects all
+  three radii; REFERENCE §10 shows what a biaxial body costs);
+* :class:`DemShape`, an ISIS DEM cube whose pixels are radii in metres (Base and
+  Multiplier applied, special pixels unknown), interpolated bilinearly as ISIS's
+  DemShape does, with the 0/360 seam of global DEMs wrapped.
+
+Latitudes here are planetocentric degrees and longitudes positive east; ground points
+are body-fixed metres.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from .camera.ellipsoid import intersect_triaxial
+from .errors import Csm2MapError, ShapeModelError
+from .isisdata import resolve_isis_path
+
+__all__ = [
+    "ShapeModel",
+    "EllipsoidShape",
+    "DemShape",
+    "shape_from_option",
+    "latlon_to_xyz",
+    "xyz_to_latlon",
+]
+
+log = logging.getLogger(__name__)
+
+_MAX_DEM_ITERATIONS = 50
+_DEM_TOLERANCE_M = 1e-4
+
+
+def latlon_to_xyz(lat_c: np.ndarray, lon_e: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Body-fixed xyz (..., 3), metres, from ocentric lat, east lon (deg) and radius (m)."""
+    lat = np.radians(lat_c)
+    lon = np.radians(lon_e)
+    cos_lat = np.cos(lat)
+    return np.stack(
+        [radius * cos_lat * np.cos(lon), radius * cos_lat * np.sin(lon), radius * np.sin(lat)],
+        axis=-1,
+    )
+
+
+def xyz_to_latlon(xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ocentric latitude, east longitude in [0, 360), radius) of body-fixed points."""
+    x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
+    lat = np.degrees(np.arctan2(z, np.hypot(x, y)))
+    lon = np.mod(np.degrees(np.arctan2(y, x)), 360.0)
+    return lat, lon, np.sqrt(x * x + y * y + z * z)
+
+
+class ShapeModel(Protocol):
+    """What the grid and transform need of a shape."""
+
+    name: str
+    radii: tuple[float, float, float]
+
+    def radius(self, lat_c: np.ndarray, lon_e: np.ndarray) -> np.ndarray:
+        """Local radius in metres (NaN where the shape has none)."""
+
+    def intersect(self, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """First surface point (N, 3) along rays from ``origin`` (N, 3) towards ``direction``."""
+
+
+@dataclass(frozen=True)
+class EllipsoidShape:
+    """The triaxial ellipsoid (a, b, c) of the target, metres."""
+
+    radii: tuple[float, float, float]
+    name: str = "ellipsoid"
+
+    def radius(self, lat_c: np.ndarray, lon_e: np.ndarray) -> np.ndarray:
+        """ISIS's local radius of the triaxial ellipsoid at (ocentric lat, east lon)."""
+        a, b, c = self.radii
+        lat = np.radians(lat_c)
+        lon = np.radians(lon_e)
+        cl = np.cos(lat)
+        return (a * b * c) / np.sqrt(
+            (b * c * cl * np.cos(lon)) ** 2 + (a * c * cl * np.sin(lon)) ** 2
+            + (a * b * np.sin(lat)) ** 2
+        )
+
+    def intersect(self, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        return intersect_triaxial(origin, direction, self.radii)
+
+
+class DemShape:
+    """An ISIS DEM cube of radii (metres), bilinear like ISIS's DemShape."""
+
+    def __init__(self, path: str | PathLike[str], radii: tuple[float, float, float]) -> None:
+        from .cube import open_cube
+        from .projection import projection_from_mapping
+
+        self.path = Path(path)
+        self.name = f"DEM {self.path.name}"
+        self.radii = radii
+        try:
+            cube = open_cube(self.path)
+            mapping = cube.mapping()
+            if mapping is None:
+                raise ShapeModelError(
+                    f"{self.path}: not a map-projected cube (no Mapping group), so it cannot "
+                    "be a DEM; pass an ISIS DEM cube or --shape-model ellipsoid"
+                )
+            self._projection = projection_from_mapping(mapping)
+            values, special = cube.read(band=1)
+        except ShapeModelError:
+            raise
+        except Csm2MapError as exc:
+            raise ShapeModelError(f"DEM {self.path} cannot be read: {exc}") from exc
+        self._res = float(mapping["PixelResolution"])
+        self._ulx = float(mapping["UpperLeftCornerX"])
+        self._uly = float(mapping["UpperLeftCornerY"])
+        self._pad = 0
+        span = float(mapping.get("MaximumLongitude", 0)) - float(mapping.get("MinimumLongitude", 0))
+        if span >= 360.0 - 1e-6:
+            # A global DEM: repeat two columns on each side so that bilinear works across
+            # the 0/360 seam instead of falling back to nearest at the edge.
+            self._pad = 2
+            values = np.concatenate([values[:, -2:], values, values[:, :2]], axis=1)
+            special = np.concatenate([special[:, -2:], special, special[:, :2]], axis=1)
+        self._values = np.ascontiguousarray(values, dtype=np.float32)
+        self._special = np.ascontiguousarray(special)
+        log.info("DEM %s: %d x %d pixels at %.1f m", self.path, *values.shape[::-1], self._res)
+
+    def radius(self, lat_c: np.ndarray, lon_e: np.ndarray) -> np.ndarray:
+        from .resample import interpolate
+
+        lat_c = np.asarray(lat_c, dtype=np.float64)
+        lat, lon = self._projection.from_ocentric_east(lat_c, np.asarray(lon_e, np.float64))
+        x, y = self._projection.to_map(lat, lon)
+        line = (self._uly - np.asarray(y)) / self._res
+        sample = (np.asarray(x) - self._ulx) / self._res + self._pad
+        values, special = interpolate(self._values, self._special, line, sample, "bilinear")
+        return np.where(special == 0, values, np.nan).astype(np.float64)
+
+    def intersect(self, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """Fixed-point iteration on the radius under the ray, from the ellipsoid hit."""
+        direction = direction / np.linalg.norm(direction, axis=1, keepdims=True)
+        point = intersect_triaxial(origin, direction, self.radii)
+        od = np.einsum("ij,ij->i", origin, direction)
+        oo = np.einsum("ij,ij->i", origin, origin)
+        previous = np.full(len(origin), np.nan)
+        active = np.isfinite(point[:, 0])
+        for _ in range(_MAX_DEM_ITERATIONS):
+            if not active.any():
+                break
+            lat, lon, _ = xyz_to_latlon(point[active])
+            r = self.radius(lat, lon)
+            disc = od[active] ** 2 - (oo[active] - r * r)
+            with np.errstate(invalid="ignore"):
+                t = -od[active] - np.sqrt(disc)
+            t = np.where(disc >= 0, t, np.nan)
+            point[active] = origin[active] + t[:, None] * direction[active]
+            done = ~(np.abs(r - previous[active]) > _DEM_TOLERANCE_M)
+            previous[active] = r
+            idx = np.flatnonzero(active)
+            active[idx[done | ~np.isfinite(r)]] = False
+        return point
+
+
+def shape_from_option(option: str, kernels_group: dict | None, radii: tuple[float, float, float]):
+    """The shape model for ``--shape-model auto|ellipsoid|PATH``.
+
+    ``auto`` follows the cube's Kernels group ShapeModel: Null or Ellipsoid -> the
+    triaxial ellipsoid; a DEM named there must be found under ``$ISISDATA``, else a
+    :class:`ShapeModelError` says how to fix it (there is no silent fallback).
+    """
+    choice = (option or "auto").strip()
+    if choice.lower() == "ellipsoid":
+        return EllipsoidShape(radii)
+    if choice.lower() == "auto":
+        named = str((kernels_group or {}).get("ShapeModel") or "Null").strip()
+        if named.lower() in ("null", "ellipsoid", ""):
+            return EllipsoidShape(radii)
+        path = resolve_isis_path(named)
+        if path is None:
+            raise ShapeModelError(
+                f"the cube's ShapeModel {named} was not found (set $ISISDATA to the folder "
+                "holding it, pass --shape-model PATH, or --shape-model ellipsoid)"
+            )
+        return DemShape(path, radii)
+    path = Path(choice)
+    if not path.exists():
+        raise ShapeModelError(
+            f"--shape-model {choice}: no such file; give an ISIS DEM cube, 'auto' or 'ellipsoid'"
+        )
+    return DemShape(path, radii)
