@@ -26,7 +26,7 @@ import json
 import logging
 from dataclasses import dataclass, field
 from os import PathLike
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,6 +41,9 @@ from .products import (
 )
 from .special import HIS, HRS, LIS, LRS, NULL
 
+if TYPE_CHECKING:
+    from .grid import MapGrid
+
 __all__ = [
     "MASK_CLASSES",
     "SIGMA_WINDOW",
@@ -48,6 +51,7 @@ __all__ = [
     "CompareResult",
     "compare_arrays",
     "compare_products",
+    "load_isis_product",
     "load_product",
     "saturation_values",
 ]
@@ -66,6 +70,7 @@ DN_THRESHOLDS = (0.0, 0.5, 1.0, 5.0)
 SIGMA_THRESHOLDS = (0.1, 0.5, 1.0)
 SIGMA_WINDOW = 3
 SIGMA_MIN_PIXELS = 5
+_STRIP_PIXELS = 1 << 21  # pixels per strip: about 16 MB per float64 temporary
 
 
 
@@ -126,54 +131,35 @@ def compare_arrays(
     csm2map GeoTIFF); ``csm_special`` when it came from a cube. ``saturation`` is the
     (low, high) DN that Lrs/Lis and His/Hrs stand for (see ``saturation_values``;
     ``None``: no DN, e.g. a Real cube); ``csm_saturation`` defaults to it. ``tolerance``
-    in DN decides "agree" in the mask and one extra within-fraction.
+    in DN decides "agree" in the mask and one extra within-fraction. Works in strips of
+    lines, so memory beyond the inputs is the uint8 mask plus a float32 per compared pixel.
     """
     isis_values = np.asarray(isis_values)
     csm_values = np.asarray(csm_values)
     if isis_values.ndim != 2 or isis_values.shape != csm_values.shape:
         raise GridError(f"array shapes differ: ISIS {isis_values.shape} vs csm2map "
                         f"{csm_values.shape}; compare rasters on the same grid")
+    _check_special(isis_special, isis_values.shape, "ISIS")
+    _check_special(csm_special, csm_values.shape, "csm2map")
     if not tolerance >= 0:
         raise ValueError(f"tolerance must be >= 0 DN, got {tolerance!r}")
     if csm_saturation is None:
         csm_saturation = saturation
-    isis_valid, isis_dn, isis_sat = _data(isis_values, isis_special, saturation, "ISIS")
-    csm_valid, csm_dn, csm_sat = _data(csm_values, csm_special, csm_saturation, "csm2map")
-
-    both = isis_valid & csm_valid
-    comparable = both & ~np.isnan(isis_dn) & ~np.isnan(csm_dn)
-    diff = csm_dn[comparable] - isis_dn[comparable]
-    adiff = np.abs(diff)
-
+    lines, samples = isis_values.shape
+    step = max(1, _STRIP_PIXELS // max(samples, 1))
+    halo = SIGMA_WINDOW // 2
+    acc = _Accumulator(float(tolerance))
     mask = np.zeros(isis_values.shape, np.uint8)
-    mask[both] = MASK_AGREE  # saturated pixels without a DN stay "agree"
-    differs = np.zeros(isis_values.shape, bool)
-    differs[comparable] = adiff > tolerance
-    mask[differs] = MASK_DIFFERS
-    mask[csm_valid & ~isis_valid] = MASK_CSM_ONLY
-    mask[isis_valid & ~csm_valid] = MASK_ISIS_ONLY
-
-    counts = np.bincount(mask.ravel(), minlength=5)
-    n = int(diff.size)
-    stats: dict[str, Any] = {
-        "pixels": int(mask.size),
-        "both_valid": int(both.sum()),
-        "isis_only": int(counts[MASK_ISIS_ONLY]),
-        "csm_only": int(counts[MASK_CSM_ONLY]),
-        "neither": int(counts[MASK_NODATA]),
-        "isis_valid": int(isis_valid.sum()),
-        "csm_valid": int(csm_valid.sum()),
-        "mask_differs": int(counts[MASK_ISIS_ONLY] + counts[MASK_CSM_ONLY]),
-        "isis_saturated": int(isis_sat.sum()),
-        "csm_saturated": int(csm_sat.sum()),
-        "saturated_without_dn": int((both & ~comparable).sum()),
-        "compared": n,
-        "tolerance": float(tolerance),
-        **_dn_stats(diff, adiff, tolerance),
-        "local_sigma": _sigma_stats(isis_dn, isis_valid, comparable, adiff),
-        "mask_counts": {MASK_CLASSES[k]: int(counts[k]) for k in MASK_CLASSES},
-    }
-    return Comparison(stats=stats, mask=mask)
+    for r0 in range(0, lines, step):
+        r1 = min(lines, r0 + step)
+        e0, e1 = max(0, r0 - halo), min(lines, r1 + halo)  # rows the local sigma needs
+        isis = _data(isis_values[e0:e1], _rows(isis_special, e0, e1), saturation)
+        sigma, count = _local_sigma(isis[1], isis[0])
+        inner = slice(r0 - e0, r1 - e0)
+        isis = tuple(a[inner] for a in isis)
+        csm = _data(csm_values[r0:r1], _rows(csm_special, r0, r1), csm_saturation)
+        mask[r0:r1] = acc.add(isis, csm, sigma[inner], count[inner])
+    return Comparison(stats=acc.stats(), mask=mask)
 
 
 def compare_products(
@@ -206,31 +192,48 @@ def compare_products(
     return result
 
 
+def load_isis_product(path: str | PathLike[str]) -> tuple[Product, MapGrid]:
+    """An ISIS map cube as (product: ``values``, ``special``, ``valid``; its MapGrid).
+
+    For the viewer, which needs the engine's grid (projection included) to ask the
+    projector for the same pixels. ``ProjectionError`` when csm2map cannot express the
+    cube's projection.
+    """
+    from .grid import grid_from_mapping  # the engine's grid; not needed for plain compares
+
+    product = load_product(path)
+    if product.grid.mapping is None:
+        raise GridError(f"{path}: no Mapping group; give an ISIS map-projected cube")
+    return product, grid_from_mapping(product.grid.mapping, product.grid.samples,
+                                      product.grid.lines)
+
+
 def _window(a: np.ndarray | None, win: tuple[slice, slice]) -> np.ndarray | None:
     return None if a is None else a[win]
 
 
 def _valid_outside(p: Product, win: tuple[slice, slice]) -> int:
-    valid = _valid(p.values, p.special)
+    valid = p.valid
     return int(valid.sum() - valid[win].sum())
 
 
-def _valid(values: np.ndarray, special: np.ndarray | None) -> np.ndarray:
-    return ~np.isnan(values) if special is None else special != NULL
+def _check_special(special: np.ndarray | None, shape: tuple[int, ...], side: str) -> None:
+    if special is not None and np.shape(special) != shape:
+        raise GridError(f"{side} special-pixel classes have shape {np.shape(special)}, "
+                        f"values {shape}; pass the pair that open_cube().read() returned")
+
+
+def _rows(a: np.ndarray | None, r0: int, r1: int) -> np.ndarray | None:
+    return None if a is None else np.asarray(a)[r0:r1]
 
 
 def _data(values: np.ndarray, special: np.ndarray | None,
-          saturation: tuple[float, float] | None, side: str
+          saturation: tuple[float, float] | None
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(valid, DN as float64 with saturations filled in, saturated) of one side."""
     dn = values.astype(np.float64)
     if special is None:
-        valid = ~np.isnan(dn)
-        return valid, dn, np.zeros(dn.shape, bool)
-    special = np.asarray(special)
-    if special.shape != values.shape:
-        raise GridError(f"{side} special-pixel classes have shape {special.shape}, values "
-                        f"{values.shape}; pass the pair that open_cube().read() returned")
+        return ~np.isnan(dn), dn, np.zeros(dn.shape, bool)
     low = (special == LRS) | (special == LIS)
     high = (special == HIS) | (special == HRS)
     if saturation is not None:
@@ -238,26 +241,106 @@ def _data(values: np.ndarray, special: np.ndarray | None,
     return special != NULL, dn, low | high
 
 
-def _fraction(hits: np.ndarray, n: int) -> float | None:
-    return float(np.count_nonzero(hits)) / n if n else None
+def _fraction(hits: int, n: int) -> float | None:
+    return hits / n if n else None
 
 
-def _dn_stats(diff: np.ndarray, adiff: np.ndarray, tolerance: float) -> dict[str, Any]:
-    n = diff.size
-    if n == 0:
-        none = dict.fromkeys(("mean", "std", "rms", "max_abs", "median_abs", "identical"))
-        return {**none, "frac_within": {_key(t): None for t in DN_THRESHOLDS},
-                "frac_within_tolerance": None}
-    return {
-        "mean": float(diff.mean()),
-        "std": float(diff.std()),
-        "rms": float(np.sqrt(np.mean(diff * diff))),
-        "max_abs": float(adiff.max()),
-        "median_abs": float(np.median(adiff)),
-        "identical": _fraction(adiff == 0, n),
-        "frac_within": {_key(t): _fraction(adiff <= t, n) for t in DN_THRESHOLDS},
-        "frac_within_tolerance": _fraction(adiff <= tolerance, n),
-    }
+class _Accumulator:
+    """Coverage counts and difference moments, gathered strip by strip."""
+
+    def __init__(self, tolerance: float) -> None:
+        self.tolerance = tolerance
+        self.classes = np.zeros(5, np.int64)
+        self.counts = dict.fromkeys(("isis_valid", "csm_valid", "isis_saturated",
+                                     "csm_saturated", "saturated_without_dn"), 0)
+        self.n, self.mean, self.m2, self.sumsq, self.max_abs = 0, 0.0, 0.0, 0.0, 0.0
+        self.identical = 0
+        self.within = dict.fromkeys((*DN_THRESHOLDS, tolerance), 0)
+        self.sigma_n = 0
+        self.sigma_within = dict.fromkeys(SIGMA_THRESHOLDS, 0)
+        self.adiff: list[np.ndarray] = []
+        self.sigma: list[np.ndarray] = []
+
+    def add(self, isis: tuple[np.ndarray, ...], csm: tuple[np.ndarray, ...],
+            sigma: np.ndarray, count: np.ndarray) -> np.ndarray:
+        """Fold one strip in; return its mask."""
+        (iv, idn, isat), (cv, cdn, csat) = isis, csm
+        both = iv & cv
+        comparable = both & ~np.isnan(idn) & ~np.isnan(cdn)
+        diff = cdn[comparable] - idn[comparable]
+        adiff = np.abs(diff)
+        mask = np.zeros(iv.shape, np.uint8)
+        mask[both] = MASK_AGREE  # saturated pixels without a DN stay "agree"
+        differs = np.zeros(iv.shape, bool)
+        differs[comparable] = adiff > self.tolerance
+        mask[differs] = MASK_DIFFERS
+        mask[cv & ~iv] = MASK_CSM_ONLY
+        mask[iv & ~cv] = MASK_ISIS_ONLY
+        self.classes += np.bincount(mask.ravel(), minlength=5)
+        for key, a in (("isis_valid", iv), ("csm_valid", cv), ("isis_saturated", isat),
+                       ("csm_saturated", csat), ("saturated_without_dn", both & ~comparable)):
+            self.counts[key] += int(np.count_nonzero(a))
+        if diff.size:
+            self._moments(diff, adiff)
+            enough = count[comparable] >= SIGMA_MIN_PIXELS
+            s, d = sigma[comparable][enough], adiff[enough]
+            self.sigma_n += int(s.size)
+            for k in SIGMA_THRESHOLDS:
+                self.sigma_within[k] += int(np.count_nonzero(d <= k * s))
+            self.sigma.append(s.astype(np.float32))
+        return mask
+
+    def _moments(self, diff: np.ndarray, adiff: np.ndarray) -> None:
+        # Chan et al.'s pairwise update keeps the variance exact across strips.
+        nb = int(diff.size)
+        mb = float(diff.mean())
+        m2b = float(np.sum((diff - mb) ** 2))
+        n = self.n + nb
+        delta = mb - self.mean
+        self.mean += delta * nb / n
+        self.m2 += m2b + delta * delta * self.n * nb / n
+        self.n = n
+        self.sumsq += float(np.dot(diff, diff))
+        self.max_abs = max(self.max_abs, float(adiff.max()))
+        self.identical += int(np.count_nonzero(adiff == 0))
+        for t in self.within:
+            self.within[t] += int(np.count_nonzero(adiff <= t))
+        self.adiff.append(adiff.astype(np.float32))
+
+    def stats(self) -> dict[str, Any]:
+        n, c = self.n, self.classes
+        has = n > 0
+        sigma_all = np.concatenate(self.sigma) if self.sigma else np.zeros(0, np.float32)
+        return {
+            "pixels": int(c.sum()),
+            "both_valid": int(c[MASK_AGREE] + c[MASK_DIFFERS]),
+            "isis_only": int(c[MASK_ISIS_ONLY]),
+            "csm_only": int(c[MASK_CSM_ONLY]),
+            "neither": int(c[MASK_NODATA]),
+            **{k: self.counts[k] for k in ("isis_valid", "csm_valid")},
+            "mask_differs": int(c[MASK_ISIS_ONLY] + c[MASK_CSM_ONLY]),
+            **{k: self.counts[k] for k in ("isis_saturated", "csm_saturated",
+                                           "saturated_without_dn")},
+            "compared": n,
+            "tolerance": self.tolerance,
+            "mean": self.mean if has else None,
+            "std": float(np.sqrt(self.m2 / n)) if has else None,
+            "rms": float(np.sqrt(self.sumsq / n)) if has else None,
+            "max_abs": self.max_abs if has else None,
+            "median_abs": float(np.median(np.concatenate(self.adiff))) if has else None,
+            "identical": _fraction(self.identical, n),
+            "frac_within": {_key(t): _fraction(self.within[t], n) for t in DN_THRESHOLDS},
+            "frac_within_tolerance": _fraction(self.within[self.tolerance], n),
+            "local_sigma": {
+                "window": f"{SIGMA_WINDOW}x{SIGMA_WINDOW}",
+                "min_valid_pixels": SIGMA_MIN_PIXELS,
+                "pixels": self.sigma_n,
+                "median_sigma": float(np.median(sigma_all)) if sigma_all.size else None,
+                "frac_within": {_key(k): _fraction(self.sigma_within[k], self.sigma_n)
+                                for k in SIGMA_THRESHOLDS},
+            },
+            "mask_counts": {MASK_CLASSES[k]: int(c[k]) for k in MASK_CLASSES},
+        }
 
 
 def _key(t: float) -> str:
@@ -267,15 +350,18 @@ def _key(t: float) -> str:
 def _window_sum(a: np.ndarray, size: int) -> np.ndarray:
     """Sum of ``a`` over the size x size window centred on each pixel (zeros outside).
 
-    Plain shifted additions: exact for integer DNs, unlike a running-mean filter.
+    Separable shifted additions: exact for integer DNs, unlike a running-mean filter.
     """
     h = size // 2
-    p = np.pad(a, h)
-    out = np.zeros(a.shape, np.float64)
     rows, cols = a.shape
-    for dy in range(size):
-        for dx in range(size):
-            out += p[dy:dy + rows, dx:dx + cols]
+    p = np.pad(a.astype(np.float64, copy=False), ((0, 0), (h, h)))
+    across = p[:, 0:cols].copy()
+    for dx in range(1, size):
+        across += p[:, dx:dx + cols]
+    p = np.pad(across, ((h, h), (0, 0)))
+    out = p[0:rows].copy()
+    for dy in range(1, size):
+        out += p[dy:dy + rows]
     return out
 
 
@@ -290,22 +376,6 @@ def _local_sigma(dn: np.ndarray, valid: np.ndarray, size: int = SIGMA_WINDOW
     with np.errstate(invalid="ignore", divide="ignore"):
         var = (n * s2 - s1 * s1) / (n * n)
     return np.sqrt(np.clip(var, 0.0, None)), n
-
-
-def _sigma_stats(isis_dn: np.ndarray, isis_valid: np.ndarray, comparable: np.ndarray,
-                 adiff: np.ndarray) -> dict[str, Any]:
-    sigma, count = _local_sigma(isis_dn, isis_valid)
-    enough = count[comparable] >= SIGMA_MIN_PIXELS
-    s = sigma[comparable][enough]
-    d = adiff[enough]
-    n = int(s.size)
-    return {
-        "window": f"{SIGMA_WINDOW}x{SIGMA_WINDOW}",
-        "min_valid_pixels": SIGMA_MIN_PIXELS,
-        "pixels": n,
-        "median_sigma": float(np.median(s)) if n else None,
-        "frac_within": {_key(k): _fraction(d <= k * s, n) for k in SIGMA_THRESHOLDS},
-    }
 
 
 def _pct(x: float | None) -> str:

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CubeError, GridError, OutputError
-from .special import PIXEL_TYPES
+from .errors import Csm2MapError, CubeError, GridError, OutputError
+from .special import NULL, PIXEL_TYPES
 
 __all__ = [
     "Product",
@@ -103,6 +103,11 @@ class Product:
     saturation: tuple[float, float] | None
     kind: str  # "cube" or "geotiff"
 
+    @property
+    def valid(self) -> np.ndarray:
+        """True where the product has data (not Null; saturated pixels are data)."""
+        return ~np.isnan(self.values) if self.special is None else self.special != NULL
+
 
 @dataclass(frozen=True)
 class GridMatch:
@@ -171,10 +176,10 @@ def _load_cube(path: Path) -> Product:
 def _cube_crs(path: Path, mapping: dict[str, Any]) -> Any:
     """The CRS of a map cube: ours when csm2map can express the projection, else GDAL's."""
     try:
-        from .projection import MapProjection
+        from .projection import projection_from_mapping
 
-        return MapProjection.from_mapping(mapping).crs
-    except Exception as exc:  # an unsupported projection still has a grid to compare
+        return projection_from_mapping(mapping).crs
+    except Csm2MapError as exc:  # an unsupported projection still has a grid to compare
         log.debug("%s: no csm2map CRS (%s); asking GDAL", path, exc)
     import rasterio
 

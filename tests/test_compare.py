@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import rasterio
 
-from csm2map_core.compare import compare_arrays, compare_products
-from csm2map_core.errors import GridError, OutputError
+from csm2map_core.compare import compare_arrays, compare_products, load_isis_product
+from csm2map_core.errors import CubeError, GridError, OutputError
 from csm2map_core.mapfile import format_mapping
-from csm2map_core.products import ProductGrid, match_grids, saturation_values
+from csm2map_core.products import ProductGrid, load_product, match_grids, saturation_values
 from csm2map_core.special import HRS, NULL, VALID
 
 N = np.nan
@@ -119,6 +119,26 @@ def test_local_sigma_matches_a_direct_computation():
                 assert sigma[r, c] == pytest.approx(np.std(win[ok]), abs=1e-9)
 
 
+def test_strips_give_the_answer_of_one_pass(monkeypatch):
+    import csm2map_core.compare as cmp
+
+    rng = np.random.default_rng(7)
+    isis = rng.integers(1, 255, (41, 37)).astype(np.float32)
+    special = np.where(rng.random(isis.shape) < 0.2, NULL, VALID).astype(np.uint8)
+    special[rng.random(isis.shape) < 0.05] = HRS
+    isis[special != VALID] = N
+    csm = np.where(rng.random(isis.shape) < 0.15, N, isis + rng.normal(0, 2, isis.shape))
+    whole = cmp.compare_arrays(isis, special, csm, saturation=(0.0, 255.0))
+    monkeypatch.setattr(cmp, "_STRIP_PIXELS", 80)  # two lines per strip
+    strips = cmp.compare_arrays(isis, special, csm, saturation=(0.0, 255.0))
+    assert np.array_equal(whole.mask, strips.mask)
+    for key, value in whole.stats.items():
+        if isinstance(value, float):
+            assert strips.stats[key] == pytest.approx(value, rel=1e-12), key
+        else:
+            assert strips.stats[key] == value, key
+
+
 def test_empty_overlap_gives_none_not_nan():
     c = compare_arrays(np.full((2, 2), N, np.float32), None, np.ones((2, 2), np.float32))
     assert c.stats["csm_only"] == 4 and c.stats["mean"] is None
@@ -172,10 +192,11 @@ def test_grids_that_cannot_be_compared(other, message):
         match_grids(_grid(), other)
 
 
-def _write_tif(path, values, grid: ProductGrid, sidecar: bool = True):
+def _write_tif(path, values, grid: ProductGrid, sidecar: bool = True,
+               crs="+proj=sinu +R=1564130 +lon_0=171.6"):
     with rasterio.open(path, "w", driver="GTiff", width=values.shape[1],
                        height=values.shape[0], count=1, dtype="float32", nodata=np.nan,
-                       transform=grid.transform, crs="+proj=sinu +R=1564130 +lon_0=171.6") as ds:
+                       transform=grid.transform, crs=crs) as ds:
         ds.write(values.astype(np.float32), 1)
     if sidecar:
         path.with_suffix(".pvl").write_text(format_mapping(grid.mapping))
@@ -211,6 +232,9 @@ def test_geotiff_without_sidecar_is_compared_by_crs(tmp_path):
     _write_tif(b, CSM, grid, sidecar=False)
     c = compare_products(a, b)
     assert c.stats["grid_identical"] and c.stats["identical"] == 1.0
+    _write_tif(b, CSM, grid, sidecar=False, crs="+proj=sinu +R=1564130 +lon_0=100")
+    with pytest.raises(GridError, match="differ in projection: CRS .* no PVL sidecar"):
+        compare_products(a, b)
 
 
 @pytest.fixture(scope="module")
@@ -220,20 +244,16 @@ def galileo_map(data_dir):
     return need(data_dir / "galileo" / "5165r.map.cub")
 
 
-def _as_csm2map_geotiff(cube_path, out, crop_first_column=False):
+def _as_csm2map_geotiff(cube_path, out, crop_first_column=False, sidecar=True):
     """The cube as csm2map would write it: float32, NaN at Null, Hrs as 255, sidecar."""
-    from csm2map_core.cube import open_cube
-
-    cube = open_cube(cube_path)
-    values, special = cube.read(band=1)
-    dn = np.where(special == HRS, 255.0, values)
-    grid = ProductGrid(cube.mapping()["UpperLeftCornerX"], cube.mapping()["UpperLeftCornerY"],
-                       RES, dn.shape[1], dn.shape[0], dict(cube.mapping()))
+    product = load_product(cube_path)
+    dn = np.where(product.special == HRS, 255.0, product.values)
+    grid = product.grid
     if crop_first_column:
         grid = grid.crop(slice(0, dn.shape[0]), slice(1, dn.shape[1]))
         dn = dn[:, 1:]
-    _write_tif(out, dn, grid)
-    return special
+    _write_tif(out, dn, grid, sidecar=sidecar, crs=grid.crs)
+    return product.special
 
 
 def test_galileo_product_against_itself(galileo_map, tmp_path):
@@ -252,6 +272,12 @@ def test_galileo_product_against_itself(galileo_map, tmp_path):
     assert (s["max_abs"], s["identical"], s["isis_saturated"]) == (0.0, 1.0, 289)
     assert s["local_sigma"]["frac_within"]["0.1"] == 1.0
     assert set(np.unique(c.mask)) == {0, 1}
+    mask = tmp_path / "mask.tif"
+    c.write_mask(mask)
+    with rasterio.open(mask) as ds, rasterio.open(galileo_map) as isis:
+        assert ds.transform.almost_equals(isis.transform, precision=1e-6)
+        assert ds.crs.to_dict()["proj"] == "sinu"
+        assert int(np.count_nonzero(ds.read(1) == 1)) == 902_279
     # And the cube against itself: the same numbers through the cube reader twice.
     s2 = compare_products(galileo_map, galileo_map).stats
     assert (s2["both_valid"], s2["max_abs"]) == (902_279, 0.0)
@@ -267,3 +293,22 @@ def test_galileo_offset_by_one_column(galileo_map, tmp_path):
     assert c.stats["both_valid"] == 902_279 - lost
     assert c.stats["isis_valid_outside_overlap"] == lost
     assert c.stats["max_abs"] == 0.0 and c.mask.shape == (886, 1277)
+
+
+def test_galileo_without_sidecar_compares_the_crs(galileo_map, tmp_path):
+    tif = tmp_path / "bare.tif"
+    _as_csm2map_geotiff(galileo_map, tif, sidecar=False)
+    c = compare_products(galileo_map, tif)
+    assert c.stats["grid_identical"] and c.stats["both_valid"] == 902_279
+    product, grid = load_isis_product(galileo_map)
+    assert (grid.samples, grid.lines, grid.resolution) == (1278, 886, RES)
+    assert int(product.valid.sum()) == 902_279
+
+
+def test_products_that_cannot_be_read(data_dir, tmp_path):
+    from conftest import need
+
+    with pytest.raises(GridError, match="not map-projected"):
+        compare_products(need(data_dir / "galileo" / "5165r.cub"), tmp_path / "x.tif")
+    with pytest.raises(CubeError, match="file not found"):
+        compare_products(tmp_path / "missing.cub", tmp_path / "x.tif")
