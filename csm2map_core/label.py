@@ -128,7 +128,7 @@ def find_key(container: Mapping[str, Any], key: str) -> str | None:
     if key in container:
         return key
     low = key.lower()
-    for k in container:
+    for k in container.keys():  # pvl mappings iterate as (key, value) pairs
         if isinstance(k, str) and k.lower() == low:
             return k
     return None

@@ -183,9 +183,11 @@ def encode(values: np.ndarray, pixel_type: str, special: np.ndarray | None = Non
         x = np.where(valid, (v - base) / multiplier, 0.0)
     low = valid & ~(x >= info.valid_min - 0.5)
     high = valid & (x > info.valid_max + 0.5)
-    ok = valid & ~low & ~high
-    r = np.clip(_round_half_away(np.where(ok, x, 0.0)), info.valid_min, info.valid_max)
-    out = r.astype(info.dtype)
+    r = _round_half_away(np.where(valid & ~low & ~high, x, info.valid_min))
+    # a value that rounds past the valid range saturates (254.5 -> 255 -> Hrs, as ISIS)
+    low |= valid & (r < info.valid_min)
+    high |= valid & (r > info.valid_max)
+    out = np.clip(r, info.valid_min, info.valid_max).astype(info.dtype)
     cls = np.where(low, LRS, np.where(high, HRS, cls)).astype(np.uint8)
     for c in (NULL, LRS, LIS, HIS, HRS):
         out[cls == c] = info.codes[c]
