@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import GridError
+from .errors import GridError, OptionError
 from .products import (
     Product,
     ProductGrid,
@@ -142,7 +142,8 @@ def compare_arrays(
     _check_special(isis_special, isis_values.shape, "ISIS")
     _check_special(csm_special, csm_values.shape, "csm2map")
     if not tolerance >= 0:
-        raise ValueError(f"tolerance must be >= 0 DN, got {tolerance!r}")
+        raise OptionError(f"tolerance = {tolerance!r}: must be a number of DN >= 0; "
+                          "give --tolerance 1 for example")
     if csm_saturation is None:
         csm_saturation = saturation
     lines, samples = isis_values.shape

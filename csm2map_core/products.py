@@ -31,6 +31,7 @@ __all__ = [
     "saturation_values",
     "write_mask_geotiff",
     "REL_TOL",
+    "MASK_COLORMAP",
 ]
 
 log = logging.getLogger(__name__)
@@ -45,6 +46,9 @@ WHOLE_PIXEL_TOL = 1e-6
 _GRID_KEYS = {"UpperLeftCornerX", "UpperLeftCornerY", "PixelResolution"}
 _INFO_KEYS = {"Scale", "MinimumLatitude", "MaximumLatitude", "MinimumLongitude",
               "MaximumLongitude", "LongitudeDomain"}
+#: Colours of the mask classes in the GeoTIFF (RGBA; 0 transparent), as the viewer draws them.
+MASK_COLORMAP = {0: (0, 0, 0, 0), 1: (200, 200, 200, 255), 2: (215, 48, 31, 255),
+                 3: (43, 140, 190, 255), 4: (243, 156, 18, 255)}
 _TIFF_MAGIC = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
 
 
@@ -246,37 +250,49 @@ def _crs_name(crs: Any) -> str:
 
 
 def _keyword_differences(a: Mapping[str, Any], b: Mapping[str, Any],
-                         keys: set[str]) -> list[str]:
-    out = []
+                         keys: set[str]) -> tuple[list[str], list[str]]:
+    """(keywords whose values differ, keywords that only one side has)."""
+    differ, one_sided = [], []
     for key in sorted(keys):
         va, vb = a.get(key), b.get(key)
         if va is None or vb is None:
             if va is not None or vb is not None:
                 where = "ISIS" if vb is None else "csm2map"
-                out.append(f"{key} only in {where} ({va if vb is None else vb})")
-            continue
-        if isinstance(va, int | float) and isinstance(vb, int | float):
+                one_sided.append(f"{key} only in {where} ({va if vb is None else vb})")
+        elif isinstance(va, int | float) and isinstance(vb, int | float):
             if not _same(float(va), float(vb)):
-                out.append(f"{key} {va:.14g} vs {vb:.14g}")
+                differ.append(f"{key} {va:.14g} vs {vb:.14g}")
         elif str(va).strip().lower() != str(vb).strip().lower():
-            out.append(f"{key} {va} vs {vb}")
-    return out
+            differ.append(f"{key} {va} vs {vb}")
+    return differ, one_sided
+
+
+def _crs_differences(a: Any, b: Any, why: str) -> list[str]:
+    import pyproj
+
+    ca, cb = pyproj.CRS.from_user_input(a), pyproj.CRS.from_user_input(b)
+    if ca.equals(cb, ignore_axis_order=True):
+        return []
+    return [f"CRS {ca.name!r} vs {cb.name!r} (compared as WKT: {why})"]
 
 
 def _projection_differences(a: ProductGrid, b: ProductGrid) -> tuple[list[str], list[str]]:
-    """(differences that change the projection, differences of descriptive keywords)."""
+    """(differences that change the projection, notes that do not).
+
+    Mapping keywords decide when both sides have them; a keyword on one side only is
+    checked through the two CRSs (when known) and otherwise just noted.
+    """
     if a.mapping is not None and b.mapping is not None:
         keys = set(a.mapping) | set(b.mapping)
-        return (_keyword_differences(a.mapping, b.mapping, keys - _GRID_KEYS - _INFO_KEYS),
-                _keyword_differences(a.mapping, b.mapping, keys & _INFO_KEYS))
+        differ, one_sided = _keyword_differences(a.mapping, b.mapping,
+                                                 keys - _GRID_KEYS - _INFO_KEYS)
+        info = sum(_keyword_differences(a.mapping, b.mapping, keys & _INFO_KEYS), [])
+        if one_sided and not differ and a.crs is not None and b.crs is not None:
+            differ = _crs_differences(a.crs, b.crs, "; ".join(one_sided))
+        return differ, one_sided + info
     if a.crs is None or b.crs is None:
         return ["CRS unknown on one side (no Mapping group, no CRS)"], []
-    import pyproj
-
-    ca, cb = pyproj.CRS.from_user_input(a.crs), pyproj.CRS.from_user_input(b.crs)
-    if ca.equals(cb, ignore_axis_order=True):
-        return [], []
-    return [f"CRS {ca.name!r} vs {cb.name!r} (compared as WKT: no PVL sidecar)"], []
+    return _crs_differences(a.crs, b.crs, "no PVL sidecar"), []
 
 
 def _offset(a: float, b: float, res: float, name: str) -> tuple[int, str | None]:
@@ -356,6 +372,7 @@ def write_mask_geotiff(path: str | PathLike[str], mask: np.ndarray, grid: Produc
             ds.write(mask, 1)
             ds.update_tags(1, classes="0 no data, 1 agree, 2 DN differs, 3 csm2map only, "
                                       "4 ISIS only")
+            ds.write_colormap(1, MASK_COLORMAP)
         os.replace(tmp, path)
     except (OSError, rasterio.errors.RasterioError) as exc:
         tmp.unlink(missing_ok=True)

@@ -160,6 +160,29 @@ def _grid(dx: float = 0.0, dy: float = 0.0, samples: int = 1278, lines: int = 88
     return ProductGrid(ulx, uly, res, samples, lines, m)
 
 
+def test_keywords_on_one_side_are_notes_unless_the_crs_differs():
+    a = _grid()
+    b = _grid(CenterLatitude=0.0)
+    m = match_grids(a, b)
+    assert m.identical and "CenterLatitude only in csm2map (0.0)" in m.report
+    with pytest.raises(GridError, match="CRS .* CenterLatitude only in csm2map"):
+        match_grids(_grid_crs(a, "+proj=sinu +R=1564130 +lon_0=171.6"),
+                    _grid_crs(b, "+proj=sinu +R=1564130 +lon_0=10"))
+
+
+def _grid_crs(g: ProductGrid, crs: str) -> ProductGrid:
+    from dataclasses import replace
+
+    return replace(g, crs=crs)
+
+
+def test_tolerance_must_be_a_non_negative_number():
+    from csm2map_core.errors import OptionError
+
+    with pytest.raises(OptionError, match="tolerance = -1"):
+        compare_arrays(np.zeros((2, 2)), None, np.zeros((2, 2)), tolerance=-1)
+
+
 def test_identical_grids():
     m = match_grids(_grid(), _grid())
     assert m.identical and m.report.startswith("identical: Sinusoidal EUROPA, 1278x886 px")
@@ -217,6 +240,7 @@ def test_products_and_mask_round_trip(tmp_path):
         assert (ds.dtypes[0], ds.nodata, ds.count) == ("uint8", 0.0, 1)
         assert ds.transform.almost_equals(grid.transform, precision=1e-9)
         assert np.array_equal(ds.read(1), c.mask)
+        assert ds.colormap(1)[2] == (215, 48, 31, 255)
     assert "UpperLeftCornerX" in out.with_suffix(".pvl").read_text()
     assert not list(tmp_path.glob(".*tmp*"))
     with pytest.raises(OutputError, match="does not exist"):
