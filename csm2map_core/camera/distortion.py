@@ -1,0 +1,331 @@
+"""Lens distortion models of usgscsm, forward (apply) and inverse (remove).
+
+Focal-plane coordinates are millimetres. ``remove`` maps a distorted (measured) focal
+plane point to the undistorted (ideal pinhole) one; ``apply`` is its inverse. The forms
+are those of usgscsm's Distortion.cpp; where usgscsm solves an equation iteratively we
+solve the same equation to ~1e-13 mm instead of its loose fixed tolerances, and report a
+failure as NaN instead of silently returning the undistorted point. The exception is
+DAWNFC removal: there usgscsm's 1e-6 mm stopping rule moves points by up to ~7e-5 px,
+so we keep its loop exactly (image -> ground -> image of a Dawn FC frame therefore
+closes to ~1e-4 px only, as in usgscsm).
+
+ISD layout (``optical_distortion``) and our packed coefficient vector:
+
+- ``radial.coefficients`` [k0, k1, k2]: dr = k0 + r^2 (k1 + k2 r^2), undistorted =
+  distorted * (1 - dr). Missing trailing terms are zero.
+- ``transverse.x`` / ``.y`` (10 each): cubic polynomials in undistorted (x, y) giving
+  the distorted point; packed x then y.
+- ``kaguyalism``: ``boresight_x``, ``x`` (4), ``boresight_y``, ``y`` (4); packed as
+  usgscsm does [bx, x0..x3, by, y0..y3].
+- ``dawnfc.coefficients`` [k]: distorted = undistorted * (1 + k r_u^2).
+- ``lrolrocnac.coefficients`` [k]: undistorted y = y / (1 + k y^2), x unchanged.
+- ``cahvor.coefficients`` [k0, k1, k2, x0, y0]: radial about the offset centre.
+- ``radtan.coefficients`` [k1, k2, p1, p2, k3]: OpenCV form on coordinates / focal length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..jit import ngjit
+from .isd_access import IsdReader
+
+__all__ = [
+    "Distortion",
+    "distortion_from_isd",
+    "no_distortion",
+    "apply_one",
+    "remove_one",
+    "RADIAL",
+    "TRANSVERSE",
+    "KAGUYALISM",
+    "DAWNFC",
+    "LROLROCNAC",
+    "CAHVOR",
+    "RADTAN",
+    "KINDS",
+]
+
+RADIAL = 0
+TRANSVERSE = 1
+KAGUYALISM = 2
+DAWNFC = 3
+LROLROCNAC = 4
+CAHVOR = 5
+RADTAN = 6
+
+KINDS = {
+    "radial": RADIAL,
+    "transverse": TRANSVERSE,
+    "kaguyalism": KAGUYALISM,
+    "dawnfc": DAWNFC,
+    "lrolrocnac": LROLROCNAC,
+    "cahvor": CAHVOR,
+    "radtan": RADTAN,
+}
+
+_TOL = 1e-13  # mm; well below 1e-8 px for any pixel pitch in use
+DAWNFC_TOL = 1e-6  # mm; usgscsm's removeDistortion default, kept for DAWNFC (see remove_one)
+_MAXIT = 60
+
+
+@dataclass(frozen=True)
+class Distortion:
+    """A distortion model: ``kind`` (one of the module constants), packed ``coeffs``."""
+
+    name: str
+    kind: int
+    coeffs: np.ndarray
+
+    def apply(self, x: Any, y: Any, focal_length: float) -> tuple[np.ndarray, np.ndarray]:
+        """Undistorted focal-plane mm -> distorted mm (NaN where it does not converge)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, np.float64))
+        ox, oy = np.empty(x.shape), np.empty(x.shape)
+        _apply_many(x.ravel(), y.ravel(), self.kind, self.coeffs, float(focal_length),
+                    ox.reshape(-1), oy.reshape(-1))
+        return ox, oy
+
+    def remove(self, x: Any, y: Any, focal_length: float) -> tuple[np.ndarray, np.ndarray]:
+        """Distorted focal-plane mm -> undistorted mm (NaN where it does not converge)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, np.float64))
+        ox, oy = np.empty(x.shape), np.empty(x.shape)
+        _remove_many(x.ravel(), y.ravel(), self.kind, self.coeffs, float(focal_length),
+                     ox.reshape(-1), oy.reshape(-1))
+        return ox, oy
+
+
+def _coeff_list(reader: IsdReader, key: str, size: int | None = None,
+                at_most: int | None = None) -> np.ndarray:
+    arr = reader.array(key, (None,))
+    if size is not None and arr.size != size:
+        raise reader.error(key, f"has {arr.size} values, the model needs {size}")
+    if at_most is not None and arr.size > at_most:
+        raise reader.error(key, f"has {arr.size} values, the model takes at most {at_most}")
+    return arr
+
+
+def distortion_from_isd(reader: IsdReader) -> Distortion:
+    """Parse ``optical_distortion`` of an ISD; unknown or malformed models raise IsdError."""
+    block = reader.get("optical_distortion")
+    if not isinstance(block, dict) or len(block) != 1:
+        raise reader.error("optical_distortion", "must hold exactly one model",
+                           f"use one of {sorted(KINDS)}")
+    name = next(iter(block))
+    kind = KINDS.get(str(name).lower())
+    if kind is None:
+        raise reader.error(f"optical_distortion.{name}", "is an unknown distortion type",
+                           f"use one of {sorted(KINDS)}")
+    base = f"optical_distortion.{name}"
+    c = np.zeros(20)
+    if kind == RADIAL:
+        v = _coeff_list(reader, base + ".coefficients", at_most=3)
+        c[: v.size] = v
+    elif kind == TRANSVERSE:
+        vx = _coeff_list(reader, base + ".x", at_most=10)
+        vy = _coeff_list(reader, base + ".y", at_most=10)
+        c[: vx.size] = vx
+        c[10 : 10 + vy.size] = vy
+    elif kind == KAGUYALISM:
+        c[0] = reader.float(base + ".boresight_x")
+        c[1:5] = _coeff_list(reader, base + ".x", size=4)
+        c[5] = reader.float(base + ".boresight_y")
+        c[6:10] = _coeff_list(reader, base + ".y", size=4)
+    elif kind in (DAWNFC, LROLROCNAC):
+        c[0] = _coeff_list(reader, base + ".coefficients", size=1)[0]
+    elif kind == CAHVOR:
+        v = _coeff_list(reader, base + ".coefficients", at_most=5)
+        c[: v.size] = v
+    else:  # RADTAN
+        c[:5] = _coeff_list(reader, base + ".coefficients", size=5)
+    c.setflags(write=False)
+    return Distortion(str(name).lower(), kind, c)
+
+
+def no_distortion() -> Distortion:
+    """The identity model (radial with zero coefficients)."""
+    c = np.zeros(20)
+    c.setflags(write=False)
+    return Distortion("radial", RADIAL, c)
+
+
+# --------------------------------------------------------------------------- kernels
+
+
+@ngjit
+def _transverse(ux, uy, c):
+    f0, f1, f2 = 1.0, ux, uy
+    f3, f4, f5 = ux * ux, ux * uy, uy * uy
+    f6, f7, f8, f9 = ux * ux * ux, ux * ux * uy, ux * uy * uy, uy * uy * uy
+    dx = (c[0] * f0 + c[1] * f1 + c[2] * f2 + c[3] * f3 + c[4] * f4 + c[5] * f5
+          + c[6] * f6 + c[7] * f7 + c[8] * f8 + c[9] * f9)
+    dy = (c[10] * f0 + c[11] * f1 + c[12] * f2 + c[13] * f3 + c[14] * f4 + c[15] * f5
+          + c[16] * f6 + c[17] * f7 + c[18] * f8 + c[19] * f9)
+    # Jacobian d(dx, dy) / d(ux, uy)
+    jxx = (c[1] + 2 * ux * c[3] + uy * c[4] + 3 * ux * ux * c[6] + 2 * ux * uy * c[7]
+           + uy * uy * c[8])
+    jxy = (c[2] + ux * c[4] + 2 * uy * c[5] + ux * ux * c[7] + 2 * ux * uy * c[8]
+           + 3 * uy * uy * c[9])
+    jyx = (c[11] + 2 * ux * c[13] + uy * c[14] + 3 * ux * ux * c[16] + 2 * ux * uy * c[17]
+           + uy * uy * c[18])
+    jyy = (c[12] + ux * c[14] + 2 * uy * c[15] + ux * ux * c[17] + 2 * ux * uy * c[18]
+           + 3 * uy * uy * c[19])
+    return dx, dy, jxx, jxy, jyx, jyy
+
+
+@ngjit
+def _radtan(x, y, c):
+    k1, k2, p1, p2, k3 = c[0], c[1], c[2], c[3], c[4]
+    r2 = x * x + y * y
+    rad = 1.0 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2
+    drad = k1 + 2.0 * k2 * r2 + 3.0 * k3 * r2 * r2  # d rad / d r2
+    dx = x * rad + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    dy = y * rad + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    jxx = rad + x * drad * 2.0 * x + 2.0 * p1 * y + 6.0 * p2 * x
+    jxy = x * drad * 2.0 * y + 2.0 * p1 * x + 2.0 * p2 * y
+    jyx = y * drad * 2.0 * x + 2.0 * p1 * x + 2.0 * p2 * y
+    jyy = rad + y * drad * 2.0 * y + 6.0 * p1 * y + 2.0 * p2 * x
+    return dx, dy, jxx, jxy, jyx, jyy
+
+
+@ngjit
+def _newton(dx, dy, kind, c):
+    """Solve forward(u) = d for u by Newton's method (transverse and radtan)."""
+    ux, uy = dx, dy
+    for _ in range(_MAXIT):
+        if kind == TRANSVERSE:
+            fx, fy, jxx, jxy, jyx, jyy = _transverse(ux, uy, c)
+        else:
+            fx, fy, jxx, jxy, jyx, jyy = _radtan(ux, uy, c)
+        rx, ry = dx - fx, dy - fy
+        if abs(rx) + abs(ry) <= _TOL:
+            return ux, uy
+        det = jxx * jyy - jxy * jyx
+        if det == 0.0 or not math.isfinite(det):
+            return math.nan, math.nan
+        ux += (jyy * rx - jxy * ry) / det
+        uy += (jxx * ry - jyx * rx) / det
+    return math.nan, math.nan
+
+
+@ngjit
+def _radial_dr(c, rr):
+    return c[0] + rr * (c[1] + rr * c[2])
+
+
+@ngjit
+def remove_one(dx, dy, kind, c, f):
+    """Distorted mm -> undistorted mm for one point."""
+    if kind == RADIAL:
+        dr = _radial_dr(c, dx * dx + dy * dy)
+        return dx * (1.0 - dr), dy * (1.0 - dr)
+    if kind == TRANSVERSE:
+        return _newton(dx, dy, kind, c)
+    if kind == KAGUYALISM:
+        r2 = dx * dx + dy * dy
+        r = math.sqrt(r2)
+        r3 = r2 * r
+        return (dx + c[1] + c[2] * r + c[3] * r2 + c[4] * r3 + c[0],
+                dy + c[6] + c[7] * r + c[8] * r2 + c[9] * r3 + c[5])
+    if kind == DAWNFC:
+        # usgscsm's own loop and stopping rule (1e-6 mm, 20 tries, else no correction):
+        # its early stop leaves up to ~1e-6 mm, and its reference values depend on it.
+        k = c[0]
+        r2 = dx * dx + dy * dy
+        for _ in range(20):
+            gx = dx / (1.0 + k * r2)
+            gy = dy / (1.0 + k * r2)
+            r2 = gx * gx + gy * gy
+            if (abs(gx * (1.0 + k * r2) - dx) < DAWNFC_TOL
+                    and abs(gy * (1.0 + k * r2) - dy) < DAWNFC_TOL):
+                return gx, gy
+        return dx, dy
+    if kind == LROLROCNAC:
+        den = 1.0 + c[0] * dy * dy
+        if den == 0.0:
+            return math.nan, math.nan
+        return dx, dy / den
+    if kind == CAHVOR:
+        sx, sy = dx - c[3], dy - c[4]
+        dr = _radial_dr(c, sx * sx + sy * sy)
+        return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
+    # RADTAN works on coordinates normalised by the focal length
+    ux, uy = _newton(dx / f, dy / f, kind, c)
+    return ux * f, uy * f
+
+
+@ngjit
+def _radial_apply(ux, uy, c):
+    """Fixed point of |d| = |u| + dr(|d|) |d| (usgscsm's scheme), to _TOL."""
+    rp = math.sqrt(ux * ux + uy * uy)
+    dr = _radial_dr(c, rp * rp)
+    r = rp + dr * rp
+    for _ in range(_MAXIT):
+        r_prev = r
+        dr = _radial_dr(c, r_prev * r_prev)
+        r = rp + dr * r_prev
+        if abs(r - r_prev) <= _TOL:
+            return ux / (1.0 - dr), uy / (1.0 - dr)
+        if not (r < 1e9):
+            break
+    return math.nan, math.nan
+
+
+@ngjit
+def apply_one(ux, uy, kind, c, f):
+    """Undistorted mm -> distorted mm for one point (NaN when not solvable)."""
+    if kind == RADIAL:
+        if c[0] == 0.0 and c[1] == 0.0 and c[2] == 0.0:
+            return ux, uy
+        return _radial_apply(ux, uy, c)
+    if kind == TRANSVERSE:
+        fx, fy, _a, _b, _c, _d = _transverse(ux, uy, c)
+        return fx, fy
+    if kind == KAGUYALISM:
+        xt, yt = ux - c[0], uy - c[5]
+        xp, yp = 1e6, 1e6
+        for _ in range(_MAXIT):
+            r2 = xt * xt + yt * yt
+            r = math.sqrt(r2)
+            r3 = r2 * r
+            xt = ux - (c[1] + c[2] * r + c[3] * r2 + c[4] * r3) - c[0]
+            yt = uy - (c[6] + c[7] * r + c[8] * r2 + c[9] * r3) - c[5]
+            if abs(xt - xp) <= _TOL and abs(yt - yp) <= _TOL:
+                return xt, yt
+            xp, yp = xt, yt
+        return math.nan, math.nan
+    if kind == DAWNFC:
+        s = 1.0 + c[0] * (ux * ux + uy * uy)
+        return ux * s, uy * s
+    if kind == LROLROCNAC:
+        if abs(uy) > 40.0:  # no root there (usgscsm's guard); far off the detector
+            return math.nan, math.nan
+        yt, yp = uy, 1e6
+        for _ in range(_MAXIT):
+            yt = uy * (1.0 + c[0] * yt * yt)
+            if abs(yt - yp) <= _TOL:
+                return ux, yt
+            yp = yt
+        return math.nan, math.nan
+    if kind == CAHVOR:
+        # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
+        dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
+        return dx + c[3], dy + c[4]
+    x, y = ux / f, uy / f
+    fx, fy, _a, _b, _c, _d = _radtan(x, y, c)
+    return fx * f, fy * f
+
+
+@ngjit
+def _apply_many(x, y, kind, c, f, ox, oy):
+    for i in range(x.size):
+        ox[i], oy[i] = apply_one(x[i], y[i], kind, c, f)
+
+
+@ngjit
+def _remove_many(x, y, kind, c, f, ox, oy):
+    for i in range(x.size):
+        ox[i], oy[i] = remove_one(x[i], y[i], kind, c, f)

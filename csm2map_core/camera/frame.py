@@ -1,0 +1,148 @@
+"""Native framing-camera model, equivalent to usgscsm's UsgsAstroFrameSensorModel.
+
+One exposure: the sensor position (``instrument_position``, one record, rotated into the
+body frame at its time) and the sensor -> body rotation
+``body(t) * inverse(constant * pointing(t))`` at the single pointing time. A pixel (line,
+sample) becomes detector coordinates ``line * summing + starting_line`` (likewise for
+samples), focal-plane mm through the inverse iTrans about ``detector_center``, is
+undistorted, and looks along (x, y, f) in the camera frame (usgscsm's frame convention).
+``ground_to_image`` is the exact collinearity inverse plus the distortion model.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any
+
+import numpy as np
+
+from ..jit import ngjit
+from .base import (
+    P_F,
+    P_L0,
+    P_L1,
+    P_L2,
+    P_LO,
+    P_LS,
+    P_S0,
+    P_S1,
+    P_S2,
+    P_SO,
+    P_SS,
+    P_STL,
+    P_STS,
+    SensorModel,
+    focal_plane_from_isd,
+    frozen_array,
+)
+from .distortion import apply_one, remove_one
+from .interpolation import quat_conjugate, quat_multiply, quat_to_matrix, slerp_series
+from .isd_access import IsdReader
+from .linescan import _positions, _sun_at, _sun_table, body_rotation_at, orientation_table
+
+__all__ = ["FrameModel"]
+
+log = logging.getLogger(__name__)
+
+
+@ngjit
+def _rays_kernel(lines, samples, R, P, dkind, dcoef, zs, out_look):
+    f = P[P_F]
+    det = P[P_L1] * P[P_S2] - P[P_L2] * P[P_S1]
+    for i in range(lines.size):
+        det_s = samples[i] * P[P_SS] + P[P_STS]
+        det_l = lines[i] * P[P_LS] + P[P_STL]
+        t1 = det_l - P[P_LO] - P[P_L0]
+        t2 = det_s - P[P_SO] - P[P_S0]
+        x = (P[P_S2] * t1 - P[P_L2] * t2) / det
+        y = (-P[P_S1] * t1 + P[P_L1] * t2) / det
+        ux, uy = remove_one(x, y, dkind, dcoef, f)
+        for j in range(3):
+            out_look[i, j] = zs * (R[j, 0] * ux + R[j, 1] * uy + R[j, 2] * f)
+
+
+@ngjit
+def _g2i_kernel(ground, S, R, P, dkind, dcoef, zs, out):
+    f = P[P_F]
+    for i in range(ground.shape[0]):
+        bx = ground[i, 0] - S[0]
+        by = ground[i, 1] - S[1]
+        bz = ground[i, 2] - S[2]
+        cx = R[0, 0] * bx + R[1, 0] * by + R[2, 0] * bz
+        cy = R[0, 1] * bx + R[1, 1] * by + R[2, 1] * bz
+        cz = R[0, 2] * bx + R[1, 2] * by + R[2, 2] * bz
+        if cz * f * zs <= 0.0:  # behind the camera (it looks along zs * z for f > 0)
+            out[i, 0] = math.nan
+            out[i, 1] = math.nan
+            continue
+        ux = f * cx / cz
+        uy = f * cy / cz
+        dx, dy = apply_one(ux, uy, dkind, dcoef, f)
+        det_s = P[P_S0] + P[P_S1] * dx + P[P_S2] * dy + P[P_SO]
+        det_l = P[P_L0] + P[P_L1] * dx + P[P_L2] * dy + P[P_LO]
+        out[i, 0] = (det_l - P[P_STL]) / P[P_LS]
+        out[i, 1] = (det_s - P[P_STS]) / P[P_SS]
+
+
+class FrameModel(SensorModel):
+    """usgscsm-compatible framing camera built from an ISD (see the module docstring)."""
+
+    kind = "frame"
+    _root = "minus"
+
+    def __init__(self, reader: IsdReader) -> None:
+        focal = focal_plane_from_isd(reader)
+        super().__init__(reader, focal)
+        pt, pp, _ = _positions(reader, "instrument_position")
+        if pt.size != 1:
+            raise reader.error("instrument_position.positions",
+                               f"holds {pt.size} records; a frame camera needs exactly one",
+                               "use the line-scan model or regenerate the ISD")
+        body = body_rotation_at(reader, pt)[0]
+        self._set("_S", frozen_array(body @ pp[0]))
+        self._set("exposure_time", float(pt[0]))
+
+        bt, bq = orientation_table(reader, "body_rotation")
+        it, iq = orientation_table(reader, "instrument_pointing")
+        union = np.union1d(bt, it)
+        if union.size != 1:
+            raise reader.error("instrument_pointing.ephemeris_times",
+                               f"and body_rotation give {union.size} distinct times; a frame "
+                               "camera needs one", "regenerate the ISD for a framing camera")
+        q = quat_multiply(slerp_series(bt, bq, union), quat_conjugate(slerp_series(it, iq, union)))
+        self._set("_R", frozen_array(quat_to_matrix(q[0])))
+        self._set("_P", focal.packed())
+        self._set("_dkind", int(focal.distortion.kind))
+        self._set("_dcoef", focal.distortion.coeffs)
+        self._set("_sun", _sun_table(reader))
+        self._set("_zsign", 1.0)
+        self._set("_zsign", self._look_sign())
+
+    def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        look = np.empty((line.size, 3))
+        _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample), self._R,
+                     self._P, self._dkind, self._dcoef, self._zsign, look)
+        pos = np.broadcast_to(self._S, look.shape).copy()
+        return pos, look
+
+    def line_time(self, line: Any) -> np.ndarray:
+        """Ephemeris time (s) of the exposure: the ISD's ``center_ephemeris_time``."""
+        arr = np.asarray(line, dtype=np.float64)
+        return np.full(arr.shape, self.center_time)
+
+    def ground_to_image(self, xyz: Any, tolerance: float = 1e-6) -> np.ndarray:
+        """Body-fixed xyz (N, 3) m -> CSM [line, sample] (N, 2); NaN behind the camera.
+
+        Closed form; ``tolerance`` is accepted for interface parity (the distortion
+        inversion always runs to ~1e-13 mm).
+        """
+        g = self._ground(xyz)
+        self._check_tolerance(tolerance)
+        out = np.empty((g.shape[0], 2))
+        _g2i_kernel(g, self._S, self._R, self._P, self._dkind, self._dcoef, self._zsign, out)
+        return out
+
+    def sun_position(self, line: Any = None) -> np.ndarray:
+        """Body-fixed sun position (1, 3) m at the exposure time."""
+        return _sun_at(self._sun, np.array([self.center_time]))

@@ -1,0 +1,211 @@
+"""Interpolation for sensor states: uniform Lagrange, cubic Hermite and quaternion SLERP.
+
+Quaternions here are scalar-first ``[w, x, y, z]`` (Hamilton product) unless a name says
+otherwise; ``quat_to_matrix(q)`` is the rotation matrix that the ISD quaternion stands
+for (it rotates vectors from the reference frame into the frame named by the table).
+The line-scan state stores ``[x, y, z, w]`` like usgscsm, converted once at build time.
+
+The Lagrange kernel reproduces usgscsm's rule (Utilities.cpp ``lagrangeInterp``): for a
+time at fractional node index ``u`` the window has order 8, dropping to 6, 4 and 2 within
+three nodes of either end, is centred on ``floor(u)`` (clamped to ``[0, n - 2]``) and is
+allowed to extrapolate beyond the nodes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..jit import ngjit
+
+__all__ = [
+    "lagrange_uniform",
+    "hermite_resample",
+    "linear_resample",
+    "quat_multiply",
+    "quat_conjugate",
+    "quat_to_matrix",
+    "matrix_to_quat",
+    "slerp",
+    "slerp_series",
+    "make_continuous",
+]
+
+
+@ngjit
+def _lagrange_eval(values, t0, dt, t, max_order, out):
+    """Interpolate row-vectors ``values[n, k]`` sampled at ``t0 + i*dt`` at time ``t``."""
+    n = values.shape[0]
+    k = values.shape[1]
+    if n == 1:
+        for j in range(k):
+            out[j] = values[0, j]
+        return
+    fndex = (t - t0) / dt
+    index = int(fndex)  # truncation toward zero, as usgscsm does
+    if index < 0:
+        index = 0
+    if index > n - 2:
+        index = n - 2
+    if 3 <= index < n - 4:
+        order = 8
+    elif 2 <= index < n - 3:
+        order = 6
+    elif 1 <= index < n - 2:
+        order = 4
+    else:
+        order = 2
+    if order > max_order:
+        order = max_order
+    start = index - order // 2 + 1
+    u = fndex - start
+    for j in range(k):
+        out[j] = 0.0
+    for i in range(order):
+        w = 1.0
+        for m in range(order):
+            if m != i:
+                w *= (u - m) / (i - m)
+        for j in range(k):
+            out[j] += w * values[start + i, j]
+
+
+def lagrange_uniform(values: np.ndarray, t0: float, dt: float, t: np.ndarray,
+                     max_order: int = 8) -> np.ndarray:
+    """Lagrange-interpolate ``values`` (n, k) at nodes ``t0 + i*dt`` for times ``t`` (m,).
+
+    Returns (m, k). Order 8 with usgscsm's lower orders near the ends; extrapolates.
+    """
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    out = np.empty((t.size, values.shape[1]))
+    for i in range(t.size):
+        _lagrange_eval(values, float(t0), float(dt), float(t[i]), int(max_order), out[i])
+    return out
+
+
+def _segment(times: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Index i of the interval [times[i], times[i+1]] used for t (ale's rule: clamped)."""
+    idx = np.searchsorted(times, t, side="right") - 1
+    return np.clip(idx, 0, times.size - 2)
+
+
+def hermite_resample(times: np.ndarray, pos: np.ndarray, vel: np.ndarray,
+                     t: np.ndarray) -> np.ndarray:
+    """Cubic Hermite interpolation of positions ``pos`` (n, 3) with velocities ``vel``.
+
+    Uses the two nodes around each time in ``t`` (extrapolating from the end intervals).
+    """
+    if times.size == 1:
+        return pos[0] + np.outer(t - times[0], vel[0])
+    i = _segment(times, t)
+    h = (times[i + 1] - times[i])[:, None]
+    s = ((t - times[i])[:, None]) / h
+    s2, s3 = s * s, s * s * s
+    h00 = 2 * s3 - 3 * s2 + 1
+    h10 = s3 - 2 * s2 + s
+    h01 = -2 * s3 + 3 * s2
+    h11 = s3 - s2
+    return h00 * pos[i] + h10 * h * vel[i] + h01 * pos[i + 1] + h11 * h * vel[i + 1]
+
+
+def linear_resample(times: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Linear interpolation (and extrapolation from the end intervals) of rows of ``values``."""
+    if times.size == 1:
+        return np.repeat(values[:1], t.size, axis=0)
+    i = _segment(times, t)
+    s = ((t - times[i]) / (times[i + 1] - times[i]))[:, None]
+    return (1 - s) * values[i] + s * values[i + 1]
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of [w, x, y, z] quaternions (broadcasts over leading axes)."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
+    return np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], axis=-1)
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Inverse of a unit [w, x, y, z] quaternion."""
+    q = np.asarray(q, dtype=np.float64)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix (..., 3, 3) of [w, x, y, z] quaternions (normalised first)."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack([
+        np.stack([w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z], -1),
+    ], axis=-2)
+
+
+def matrix_to_quat(m: np.ndarray) -> np.ndarray:
+    """[w, x, y, z] quaternion of a 3x3 rotation matrix (Shepperd's stable branch choice)."""
+    m = np.asarray(m, dtype=np.float64).reshape(3, 3)
+    tr = np.trace(m)
+    cands = np.array([tr, m[0, 0], m[1, 1], m[2, 2]])
+    k = int(np.argmax(cands))
+    if k == 0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif k == 1:
+        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif k == 2:
+        s = 2.0 * np.sqrt(1.0 - m[0, 0] + m[1, 1] - m[2, 2])
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 - m[0, 0] - m[1, 1] + m[2, 2])
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    q = np.asarray(q)
+    return q / np.linalg.norm(q)
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Spherical interpolation between rows of q0 and q1 at fractions s (may be outside 0..1).
+
+    Takes the shorter arc and keeps the sign of ``q0``; nearly equal quaternions are
+    blended linearly. Results are normalised.
+    """
+    q0 = np.atleast_2d(q0)
+    q1 = np.atleast_2d(q1)
+    s = np.atleast_1d(np.asarray(s, dtype=np.float64))[:, None]
+    d = np.sum(q0 * q1, axis=-1, keepdims=True)
+    sign = np.where(d < 0, -1.0, 1.0)
+    ad = np.minimum(np.abs(d), 1.0)
+    theta = np.arccos(ad)
+    sin_t = np.sin(theta)
+    near = ad >= 1.0 - 1e-12
+    safe = np.where(near, 1.0, sin_t)
+    w0 = np.where(near, 1.0 - s, np.sin((1.0 - s) * theta) / safe)
+    w1 = np.where(near, s, np.sin(s * theta) / safe) * sign
+    out = w0 * q0 + w1 * q1
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def slerp_series(times: np.ndarray, quats: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """SLERP a time series of [w, x, y, z] quaternions at times ``t`` (extrapolates)."""
+    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    if times.size == 1:
+        q = quats[0] / np.linalg.norm(quats[0])
+        return np.repeat(q[None, :], t.size, axis=0)
+    i = _segment(times, t)
+    s = (t - times[i]) / (times[i + 1] - times[i])
+    return slerp(quats[i], quats[i + 1], s)
+
+
+def make_continuous(quats: np.ndarray) -> np.ndarray:
+    """Flip signs so that consecutive quaternions have a positive dot product."""
+    q = np.array(quats, dtype=np.float64, copy=True)
+    for i in range(1, q.shape[0]):
+        if np.dot(q[i], q[i - 1]) < 0:
+            q[i] = -q[i]
+    return q

@@ -1,0 +1,420 @@
+"""Native line-scan (pushbroom) sensor model, equivalent to usgscsm's UsgsAstroLsSensorModel.
+
+State construction (done once, as usgscsm 2.x does):
+
+- positions: ``instrument_position`` resampled to max(n, 25) equally spaced times over
+  its span (cubic Hermite with velocities, linear without), each rotated into the body
+  frame with the SLERP-interpolated ``body_rotation`` and converted to metres;
+- orientation: the sensor -> body rotation ``body(t) * inverse(constant * pointing(t))``
+  evaluated on the union of both tables' times, then SLERP-resampled to as many equally
+  spaced times;
+- at run time both are interpolated with usgscsm's uniform Lagrange rule (order 8, lower
+  near the ends, extrapolating); quaternions component-wise, then normalised.
+
+Imaging: the time of CSM line ``l`` is ``center + t_k + rate_k * (l - line_k + 0.5)``
+for the ``line_scan_rate`` row k in effect; a pixel's look vector comes from detector
+sample ``sample * summing + starting_sample`` on detector line ``starting_line``, through
+the inverse iTrans, lens-distortion removal and the camera ray (-x, -y, -f).
+
+``ground_to_image`` solves, per point, for the line whose exposure puts the point on the
+detector line (secant iterations from a projective first guess, each point stopping when
+its detector-line residual is below ``tolerance`` pixels), then adds that residual,
+exactly as usgscsm's groundToImage does.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any
+
+import numpy as np
+
+from ..jit import ngjit
+from .base import (
+    P_F,
+    P_L0,
+    P_L1,
+    P_L2,
+    P_LO,
+    P_LS,
+    P_S0,
+    P_S1,
+    P_S2,
+    P_SO,
+    P_SS,
+    P_STL,
+    P_STS,
+    SensorModel,
+    focal_plane_from_isd,
+    frozen_array,
+)
+from .distortion import apply_one, remove_one
+from .interpolation import (
+    _lagrange_eval,
+    hermite_resample,
+    linear_resample,
+    make_continuous,
+    matrix_to_quat,
+    quat_conjugate,
+    quat_multiply,
+    quat_to_matrix,
+    slerp_series,
+)
+from .isd_access import IsdReader, unit_to_metres
+
+__all__ = ["LineScanModel", "orientation_table", "body_rotation_at"]
+
+log = logging.getLogger(__name__)
+
+MIN_POSITION_NODES = 25
+_MAX_SECANT = 40
+
+
+def orientation_table(r: IsdReader, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """(times, quaternions [w, x, y, z]) of a rotation table, constant rotation folded in.
+
+    The quaternions rotate vectors from J2000 into the table's final frame:
+    ``constant_rotation (3x3, row-major) * R(q(t))``.
+    """
+    times = r.times(f"{key}.ephemeris_times")
+    q = r.array(f"{key}.quaternions", (times.size, 4))
+    norms = np.linalg.norm(q, axis=1)
+    if np.any(norms == 0):
+        raise r.error(f"{key}.quaternions", "holds a zero quaternion")
+    q = q / norms[:, None]
+    if r.has(f"{key}.constant_rotation"):
+        c = r.array(f"{key}.constant_rotation", (9,)).reshape(3, 3)
+        q = quat_multiply(matrix_to_quat(c)[None, :], q)
+    return times, make_continuous(q)
+
+
+def body_rotation_at(r: IsdReader, t: np.ndarray) -> np.ndarray:
+    """J2000 -> body-fixed rotation matrices (N, 3, 3) at absolute times ``t`` (SLERP)."""
+    bt, bq = orientation_table(r, "body_rotation")
+    return quat_to_matrix(slerp_series(bt, bq, t))
+
+
+def _positions(r: IsdReader, key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    times = r.times(f"{key}.ephemeris_times")
+    scale = unit_to_metres(r.get(f"{key}.unit", "km"))
+    pos = r.array(f"{key}.positions", (times.size, 3)) * scale
+    vel = None
+    if r.has(f"{key}.velocities") and len(r.get(f"{key}.velocities")) > 0:
+        vel = r.array(f"{key}.velocities", (times.size, 3)) * scale
+    return times, pos, vel
+
+
+# ------------------------------------------------------------------------------ kernels
+
+
+@ngjit
+def _line_time(line, lsr):
+    k = 0
+    for i in range(lsr.shape[0]):
+        if lsr[i, 0] <= line:
+            k = i
+    return lsr[k, 1] + lsr[k, 2] * (line - lsr[k, 0] + 0.5)
+
+
+@ngjit
+def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
+    _lagrange_eval(pos, t0e, dte, t, 8, p_out)
+    _lagrange_eval(quat, t0q, dtq, t, qorder, q_out)
+    x, y, z, w = q_out[0], q_out[1], q_out[2], q_out[3]
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x /= n
+    y /= n
+    z /= n
+    w /= n
+    R[0, 0] = w * w + x * x - y * y - z * z
+    R[0, 1] = 2.0 * (x * y - w * z)
+    R[0, 2] = 2.0 * (x * z + w * y)
+    R[1, 0] = 2.0 * (x * y + w * z)
+    R[1, 1] = w * w - x * x + y * y - z * z
+    R[1, 2] = 2.0 * (y * z - w * x)
+    R[2, 0] = 2.0 * (x * z - w * y)
+    R[2, 1] = 2.0 * (y * z + w * x)
+    R[2, 2] = w * w - x * x - y * y + z * z
+
+
+@ngjit
+def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
+                 dcoef, zs, out_pos, out_look):
+    p = np.empty(3)
+    q = np.empty(4)
+    R = np.empty((3, 3))
+    f = P[P_F]
+    det = P[P_L1] * P[P_S2] - P[P_L2] * P[P_S1]
+    for i in range(lines.size):
+        t = _line_time(lines[i], lsr)
+        _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
+        det_s = samples[i] * P[P_SS] + P[P_STS]
+        det_l = P[P_STL]  # the detector line itself: line offset 0
+        t1 = det_l - P[P_LO] - P[P_L0]
+        t2 = det_s - P[P_SO] - P[P_S0]
+        x = (P[P_S2] * t1 - P[P_L2] * t2) / det
+        y = (-P[P_S1] * t1 + P[P_L1] * t2) / det
+        ux, uy = remove_one(x, y, dkind, dcoef, f)
+        cx, cy, cz = -ux * zs, -uy * zs, -f * zs
+        n = math.sqrt(cx * cx + cy * cy + cz * cz)
+        cx /= n
+        cy /= n
+        cz /= n
+        for j in range(3):
+            out_pos[i, j] = p[j]
+            out_look[i, j] = R[j, 0] * cx + R[j, 1] * cy + R[j, 2] * cz
+
+
+@ngjit
+def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef,
+              zs, p, q, R):
+    """(detector-line residual, image sample) of a ground point seen at image ``line``."""
+    t = _line_time(line, lsr)
+    _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
+    bx, by, bz = gx - p[0], gy - p[1], gz - p[2]
+    cx = R[0, 0] * bx + R[1, 0] * by + R[2, 0] * bz
+    cy = R[0, 1] * bx + R[1, 1] * by + R[2, 1] * bz
+    cz = R[0, 2] * bx + R[1, 2] * by + R[2, 2] * bz
+    f = P[P_F]
+    if cz * f * zs >= 0.0:  # behind the camera (it looks along -zs * z for f > 0)
+        return math.nan, math.nan
+    fx = cx * f / cz
+    fy = cy * f / cz
+    dx, dy = apply_one(fx, fy, dkind, dcoef, f)
+    det_l = P[P_L0] + P[P_L1] * dx + P[P_L2] * dy + P[P_LO] - P[P_STL]
+    det_s = P[P_S0] + P[P_S1] * dx + P[P_S2] * dy + P[P_SO] - P[P_STS]
+    return det_l / P[P_LS], det_s / P[P_SS]
+
+
+@ngjit
+def _guess(gx, gy, gz, proj, nlines):
+    x = (gx - proj[14]) / proj[17]
+    y = (gy - proj[15]) / proj[17]
+    z = (gz - proj[16]) / proj[17]
+    den = 1.0 + proj[4] * x + proj[5] * y + proj[6] * z
+    if den == 0.0 or not math.isfinite(den):
+        return 0.5 * nlines
+    g = (proj[0] + proj[1] * x + proj[2] * y + proj[3] * z) / den
+    if not math.isfinite(g):
+        return 0.5 * nlines
+    return min(max(g, 0.0), nlines)
+
+
+@ngjit
+def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
+                proj, nlines, tol, out):
+    p = np.empty(3)
+    q = np.empty(4)
+    R = np.empty((3, 3))
+    for i in range(ground.shape[0]):
+        gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
+        out[i, 0] = math.nan
+        out[i, 1] = math.nan
+        l0 = _guess(gx, gy, gz, proj, nlines)
+        r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                           dkind, dcoef, zs, p, q, R)
+        if not math.isfinite(r0):
+            l0 = 0.5 * nlines
+            r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
+                               P, dkind, dcoef, zs, p, q, R)
+            if not math.isfinite(r0):
+                continue
+        if abs(r0) <= tol:
+            out[i, 0] = l0 + r0
+            out[i, 1] = s0
+            continue
+        # the residual falls by about one line per line: step straight to the estimate
+        l1 = l0 + r0
+        r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                           dkind, dcoef, zs, p, q, R)
+        for _ in range(_MAX_SECANT):
+            if not math.isfinite(r1):
+                break
+            if abs(r1) <= tol:
+                out[i, 0] = l1 + r1
+                out[i, 1] = s1
+                break
+            if r1 == r0:
+                break
+            l2 = l1 - r1 * (l1 - l0) / (r1 - r0)
+            l0, r0 = l1, r1
+            l1 = l2
+            r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
+                               P, dkind, dcoef, zs, p, q, R)
+
+
+@ngjit
+def _times_kernel(lines, lsr, out):
+    for i in range(lines.size):
+        out[i] = _line_time(lines[i], lsr)
+
+
+# -------------------------------------------------------------------------------- model
+
+
+class LineScanModel(SensorModel):
+    """usgscsm-compatible pushbroom model built from an ISD (see the module docstring)."""
+
+    kind = "linescan"
+    _root = "smaller"
+
+    def __init__(self, reader: IsdReader) -> None:
+        focal = focal_plane_from_isd(reader)
+        super().__init__(reader, focal)
+        lines, _ = self.image_size
+        center = self.center_time
+
+        lsr = reader.array("line_scan_rate", (None, 3))
+        if lsr.shape[0] == 0:
+            raise reader.error("line_scan_rate", "is empty")
+        if lsr.shape[0] > 1 and not np.all(np.diff(lsr[:, 0]) > 0):
+            raise reader.error("line_scan_rate", "start lines are not increasing")
+        self._set("_lsr", frozen_array(lsr))
+
+        # positions: resample to >= 25 equally spaced nodes, rotate to body-fixed
+        pt, pp, pv = _positions(reader, "instrument_position")
+        n_nodes = max(pt.size, MIN_POSITION_NODES)
+        if pt.size == 1:
+            t_nodes = np.full(n_nodes, pt[0])
+            step = 1.0
+        else:
+            step = (pt[-1] - pt[0]) / (n_nodes - 1)
+            t_nodes = pt[0] + step * np.arange(n_nodes)
+        if pv is not None:
+            p_j2000 = hermite_resample(pt, pp, pv, t_nodes)
+        else:
+            p_j2000 = linear_resample(pt, pp, t_nodes)
+        body = body_rotation_at(reader, t_nodes)
+        self._set("_pos", frozen_array(np.einsum("nij,nj->ni", body, p_j2000)))
+        self._set("_t0e", float(pt[0] - center))
+        self._set("_dte", float(step))
+
+        # orientation: sensor -> body on the union of times, SLERP-resampled uniformly
+        bt, bq = orientation_table(reader, "body_rotation")
+        it, iq = orientation_table(reader, "instrument_pointing")
+        union = np.union1d(bt, it)
+        merged = quat_multiply(slerp_series(bt, bq, union),
+                               quat_conjugate(slerp_series(it, iq, union)))
+        merged = make_continuous(merged)
+        if union.size == 1:
+            qstep = 1.0
+            q_nodes = merged
+        else:
+            qstep = (union[-1] - union[0]) / (union.size - 1)
+            q_nodes = slerp_series(union, merged, union[0] + qstep * np.arange(union.size))
+            q_nodes = make_continuous(q_nodes)
+        self._set("_quat", frozen_array(q_nodes[:, [1, 2, 3, 0]]))  # usgscsm's [x, y, z, w]
+        self._set("_t0q", float(union[0] - center))
+        self._set("_dtq", float(qstep))
+        self._set("_qorder", 8 if union.size > 1 else 4)
+
+        self._set("_P", focal.packed())
+        self._set("_dkind", int(focal.distortion.kind))
+        self._set("_dcoef", focal.distortion.coeffs)
+        self._set("_sun", _sun_table(reader))
+        self._set("_zsign", 1.0)
+        self._set("_zsign", self._look_sign())
+        self._set("_proj", self._fit_first_guess())
+        log.debug("line scanner %s: %d position nodes, %d quaternion nodes", reader.name,
+                  self._pos.shape[0], self._quat.shape[0])
+        if lines > 0 and not np.all(np.isfinite(self._proj)):
+            log.debug("%s: projective first guess unavailable; starting at mid-image",
+                      reader.name)
+
+    # -- internals -----------------------------------------------------------------------
+    def _kernel_state(self) -> tuple[Any, ...]:
+        return (self._lsr, self._pos, self._t0e, self._dte, self._quat, self._t0q, self._dtq,
+                self._qorder, self._P, self._dkind, self._dcoef, self._zsign)
+
+    def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = line.size
+        pos = np.empty((n, 3))
+        look = np.empty((n, 3))
+        _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample),
+                     *self._kernel_state(), pos, look)
+        return pos, look
+
+    def _fit_first_guess(self) -> np.ndarray:
+        """Projective fit line ~ (u . [1, X]) / (1 + v . X) over the image at two heights.
+
+        Coordinates are centred and scaled (entries 14..17) to keep the fit conditioned.
+        Only the starting point of the iteration depends on it, never the answer.
+        """
+        lines, samples = self.image_size
+        ll, ss = np.meshgrid(np.linspace(0, lines, 7), np.linspace(0, samples, 7), indexing="ij")
+        ll, ss = ll.ravel(), ss.ravel()
+        g = np.concatenate([self.image_to_ground(ll, ss, 0.0),
+                            self.image_to_ground(ll, ss, max(self.reference_height[1], 100.0))])
+        y = np.concatenate([ll, ll])
+        ok = np.all(np.isfinite(g), axis=1)
+        proj = np.full(18, np.nan)
+        if ok.sum() < 10:
+            proj[:] = 0.0
+            proj[17] = 1.0
+            proj[0] = 0.5 * lines
+            return frozen_array(proj)
+        g, y = g[ok], y[ok]
+        centre = g.mean(axis=0)
+        scale = float(np.abs(g - centre).max()) or 1.0
+        X = (g - centre) / scale
+        A = np.column_stack([np.ones(len(y)), X, -y[:, None] * X])
+        sol, *_ = np.linalg.lstsq(A, y, rcond=None)
+        proj[:7] = sol
+        proj[14:17] = centre
+        proj[17] = scale
+        return frozen_array(proj)
+
+    # -- public API -----------------------------------------------------------------------
+    def line_time(self, line: Any) -> np.ndarray:
+        """Ephemeris time (s) of the middle of the exposure of CSM ``line`` (any shape)."""
+        arr = np.asarray(line, dtype=np.float64)
+        flat = np.ascontiguousarray(arr.reshape(-1))
+        out = np.empty(flat.size)
+        _times_kernel(flat, self._lsr, out)
+        return out.reshape(arr.shape) + self.center_time
+
+    def ground_to_image(self, xyz: Any, tolerance: float = 1e-6) -> np.ndarray:
+        """Body-fixed xyz (N, 3) m -> CSM [line, sample] (N, 2); NaN rows: no solution.
+
+        ``tolerance`` is the detector-line residual (pixels) at which a point stops
+        iterating; 1e-8 is reachable.
+        """
+        g = self._ground(xyz)
+        tol = self._check_tolerance(tolerance)
+        out = np.empty((g.shape[0], 2))
+        _g2i_kernel(g, *self._kernel_state(), self._proj, float(self.image_size[0]), tol, out)
+        return out
+
+    def sun_position(self, line: Any = None) -> np.ndarray:
+        """Body-fixed sun position (N, 3) m at CSM ``line`` (default: image centre).
+
+        Linear interpolation of the ISD's sun table rotated to the body frame (one record:
+        extrapolated with its velocity). Used for illumination only.
+        """
+        if line is None:
+            line = self.image_size[0] / 2.0
+        t = np.atleast_1d(self.line_time(line)).reshape(-1)
+        return _sun_at(self._sun, t)
+
+
+def _sun_table(r: IsdReader) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """Body-fixed sun positions (times, pos m, vel m/s or None), or None without a table."""
+    if not r.has("sun_position"):
+        return None
+    t, p, v = _positions(r, "sun_position")
+    rot = body_rotation_at(r, t)
+    pb = np.einsum("nij,nj->ni", rot, p)
+    vb = None if v is None else np.einsum("nij,nj->ni", rot, v)
+    return frozen_array(t), frozen_array(pb), None if vb is None else frozen_array(vb)
+
+
+def _sun_at(table: Any, t: np.ndarray) -> np.ndarray:
+    if table is None:
+        return np.full((t.size, 3), np.nan)
+    times, pos, vel = table
+    if times.size == 1:
+        if vel is None:
+            return np.repeat(pos[:1], t.size, axis=0)
+        return pos[0] + np.outer(t - times[0], vel[0])
+    return linear_resample(times, pos, t)
