@@ -168,15 +168,20 @@ def compare_products(
     csm_path: str | PathLike[str],
     *,
     tolerance: float = 1.0,
+    quantize: bool = False,
 ) -> Comparison:
     """Compare an ISIS cam2map cube with a csm2map product (GeoTIFF + PVL sidecar, or cube).
 
     The grids must agree, or differ only by whole-pixel offsets of the same resolution and
     projection (then the overlap is compared and ``grid_report`` says so); otherwise
-    ``GridError`` says how they differ.
+    ``GridError`` says how they differ. ``quantize`` first stores the csm2map DNs as the
+    ISIS cube stores its own (pixel type, rounding, saturation: what ``--format isis``
+    would have written), so that "identical" means bit-identical cube pixels.
     """
     isis = load_product(isis_path)
     csm = load_product(csm_path)
+    if quantize:
+        csm = csm.quantized_like(isis)
     match = match_grids(isis.grid, csm.grid)
     result = compare_arrays(
         isis.values[match.isis_window], _window(isis.special, match.isis_window),
@@ -187,6 +192,7 @@ def compare_products(
     result.grid = match.grid
     result.sources = {"isis": str(isis_path), "csm2map": str(csm_path)}
     result.stats["grid_identical"] = match.identical
+    result.stats["quantized"] = f"as {isis.pixel_type}" if quantize else None
     result.stats["isis_valid_outside_overlap"] = _valid_outside(isis, match.isis_window)
     result.stats["csm_valid_outside_overlap"] = _valid_outside(csm, match.csm_window)
     log.info("compared %s with %s: %s", isis_path, csm_path, match.report)

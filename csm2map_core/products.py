@@ -106,6 +106,23 @@ class Product:
     grid: ProductGrid
     saturation: tuple[float, float] | None
     kind: str  # "cube" or "geotiff"
+    pixel_type: str | None = None  # the cube's ISIS pixel type (None for a GeoTIFF)
+    base: float = 0.0
+    multiplier: float = 1.0
+
+    def quantized_like(self, cube: Product) -> Product:
+        """This product's DNs stored as ``cube`` stores them: its pixel type, Base and
+        Multiplier, rounded and saturated as ISIS's cube writer does (e.g. 8-bit:
+        < 0.5 -> Null, > 254.5 -> Hrs), then read back with special-pixel classes."""
+        if cube.pixel_type is None:
+            raise GridError(f"{cube.path}: not an ISIS cube; nothing to quantize like")
+        from .special import decode, encode
+
+        stored = encode(self.values, cube.pixel_type, self.special, cube.base, cube.multiplier)
+        values, special = decode(stored, cube.pixel_type, cube.base, cube.multiplier)
+        return replace(self, values=values, special=special, saturation=cube.saturation,
+                       pixel_type=cube.pixel_type, base=cube.base,
+                       multiplier=cube.multiplier)
 
     @property
     def valid(self) -> np.ndarray:
@@ -174,7 +191,8 @@ def _load_cube(path: Path) -> Product:
     grid = ProductGrid(float(ulx), float(uly), float(res), samples, lines, mapping,
                        _cube_crs(path, mapping))
     return Product(path, values, special, grid,
-                   saturation_values(cube.pixel_type, cube.base, cube.multiplier), "cube")
+                   saturation_values(cube.pixel_type, cube.base, cube.multiplier), "cube",
+                   cube.pixel_type, cube.base, cube.multiplier)
 
 
 def _cube_crs(path: Path, mapping: dict[str, Any]) -> Any:

@@ -336,3 +336,19 @@ def test_products_that_cannot_be_read(data_dir, tmp_path):
         compare_products(need(data_dir / "galileo" / "5165r.cub"), tmp_path / "x.tif")
     with pytest.raises(CubeError, match="file not found"):
         compare_products(tmp_path / "missing.cub", tmp_path / "x.tif")
+
+
+def test_quantize_stores_csm2map_dns_as_the_isis_cube_does(galileo_map, tmp_path):
+    product = load_product(galileo_map)
+    ok = product.special == VALID
+    # Off by +0.3 DN everywhere: not identical as floats, identical once rounded to 8 bits.
+    dn = np.where(product.special == HRS, 255.0, product.values) + np.where(ok, 0.3, 0.0)
+    tif = tmp_path / "plus03.tif"
+    _write_tif(tif, dn, product.grid, crs=product.grid.crs)
+    raw = compare_products(galileo_map, tif).stats
+    assert (raw["identical"], raw["frac_within"]["0.5"]) == (289 / 902_279, 1.0)
+    # float32 holds DN + 0.3 to within 2**-17 (8e-6) below 256
+    assert raw["mean"] == pytest.approx(0.3 * (902_279 - 289) / 902_279, abs=8e-6)
+    q = compare_products(galileo_map, tif, quantize=True).stats
+    assert (q["both_valid"], q["identical"], q["csm_saturated"]) == (902_279, 1.0, 289)
+    assert q["quantized"] == "as UnsignedByte"
