@@ -122,26 +122,33 @@ class DemShape:
         self._res = float(mapping["PixelResolution"])
         self._ulx = float(mapping["UpperLeftCornerX"])
         self._uly = float(mapping["UpperLeftCornerY"])
-        self._pad = 0
         span = float(mapping.get("MaximumLongitude", 0)) - float(mapping.get("MinimumLongitude", 0))
-        if span >= 360.0 - 1e-6:
-            # A global DEM: repeat two columns on each side so that bilinear works across
-            # the 0/360 seam instead of falling back to nearest at the edge.
-            self._pad = 2
-            values = np.concatenate([values[:, -2:], values, values[:, :2]], axis=1)
-            special = np.concatenate([special[:, -2:], special, special[:, :2]], axis=1)
+        self._global = span >= 360.0 - 1e-6
         self._values = np.ascontiguousarray(values, dtype=np.float32)
         self._special = np.ascontiguousarray(special)
         log.info("DEM %s: %d x %d pixels at %.1f m", self.path, *values.shape[::-1], self._res)
 
+    def _pixel(self, lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, y = self._projection.to_map(lat, lon)
+        return (self._uly - np.asarray(y)) / self._res, (np.asarray(x) - self._ulx) / self._res
+
     def radius(self, lat_c: np.ndarray, lon_e: np.ndarray) -> np.ndarray:
         from .resample import interpolate
 
-        lat_c = np.asarray(lat_c, dtype=np.float64)
-        lat, lon = self._projection.from_ocentric_east(lat_c, np.asarray(lon_e, np.float64))
-        x, y = self._projection.to_map(lat, lon)
-        line = (self._uly - np.asarray(y)) / self._res
-        sample = (np.asarray(x) - self._ulx) / self._res + self._pad
+        lat, lon = self._projection.from_ocentric_east(np.asarray(lat_c, np.float64),
+                                                       np.asarray(lon_e, np.float64))
+        line, sample = self._pixel(lat, lon)
+        if self._global:
+            # Across the 0/360 seam, use whichever equivalent longitude lies deepest
+            # inside the DEM, so that bilinear reads real neighbours on both sides.
+            n = self._values.shape[1]
+            margin = np.minimum(sample - 0.5, n - 0.5 - sample)
+            for shift in (-360.0, 360.0):
+                _, s2 = self._pixel(lat, lon + shift)
+                m2 = np.minimum(s2 - 0.5, n - 0.5 - s2)
+                better = np.nan_to_num(m2, nan=-np.inf) > np.nan_to_num(margin, nan=-np.inf)
+                sample = np.where(better, s2, sample)
+                margin = np.where(better, m2, margin)
         values, special = interpolate(self._values, self._special, line, sample, "bilinear")
         return np.where(special == 0, values, np.nan).astype(np.float64)
 

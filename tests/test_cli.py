@@ -1,0 +1,98 @@
+"""The isistools command line: ISIS-style parameters, GNU flags, one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from csm2map_core.cli import main
+from csm2map_core.cli.options import isis_style_to_flags
+from csm2map_core.errors import OptionError
+from csm2map_core.params import Cam2MapParameters
+
+
+def test_isis_key_values_become_flags():
+    argv, seen = isis_style_to_flags(
+        ["TO=out.tif", "from=in.cub", "MAP=x.map", "pixres=MPP", "resolution=10", "--dense"],
+        ("map", "pixres", "resolution"), positional=("from", "to"))
+    assert argv == ["in.cub", "out.tif", "--map", "x.map", "--pixres", "MPP",
+                    "--resolution", "10", "--dense"]
+    assert seen == {"from", "to", "map", "pixres", "resolution"}
+
+
+def test_unknown_keys_and_paths_with_equals_are_left_alone():
+    argv, seen = isis_style_to_flags(["a=b.cub", "weird=1"], ("map",), positional=("from",))
+    assert argv == ["a=b.cub", "weird=1"] and not seen
+
+
+def test_parameters_check_their_values():
+    with pytest.raises(OptionError, match="RESOLUTION"):
+        Cam2MapParameters(input="x.cub", pixres="mpp")
+    with pytest.raises(OptionError, match="interpolation"):
+        Cam2MapParameters(input="x.cub", interp="lanczos")
+    with pytest.raises(OptionError, match="warp-tile"):
+        Cam2MapParameters(input="x.cub", warp_tile=128)
+    p = Cam2MapParameters(input="x.cub", interp="CUBICCONVOLUTION")
+    assert p.interp == "bicubic"
+
+
+def test_help_describes_both_call_styles(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["csm2map", "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "from=IN.cub" in out and "--map" in out and "equirectangular" in out
+    for flag in ("--shape-model", "--clip-to-footprint", "--warp", "--warp-tile", "--isd",
+                 "--kernel", "--format", "--jobs", "--quiet", "--step", "--dense",
+                 "--validate", "--projection", "--minlat", "--interp"):
+        assert flag in out
+
+
+def test_wrong_option_is_one_line_and_exit_2(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["csm2map", "in.cub", "out.tif", "--bogus"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--bogus" in err and "--help" in err
+
+
+def test_bad_isis_value_is_one_line(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["csm2map", "from=in.cub", "to=out.tif", "defaultrange=everywhere"])
+    assert exc.value.code == 2
+    assert "defaultrange" in capsys.readouterr().err
+
+
+def test_missing_input_cube_is_our_error(tmp_path, capsys):
+    code = main(["csm2map", str(tmp_path / "nothere.cub"), str(tmp_path / "out.tif"), "-q"])
+    err = capsys.readouterr().err.strip()
+    assert code == 1 and len(err.splitlines()) == 1 and "nothere.cub" in err
+    assert not list(tmp_path.iterdir())
+
+
+def test_output_in_a_missing_folder_fails_before_work(tmp_path, capsys):
+    code = main(["csm2map", str(tmp_path / "in.cub"), str(tmp_path / "no" / "out.tif"), "-q"])
+    err = capsys.readouterr().err
+    assert code == 1 and "does not exist" in err
+
+
+def test_cube_info_text_and_json(data_dir, capsys):
+    cube = data_dir / "galileo" / "5165r.map.cub"
+    assert main(["cube-info", str(cube), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["dimensions"] == "1278 samples x 886 lines x 1 bands"
+    assert info["pixel_type"] == "UnsignedByte"
+    assert info["projected"] is True
+    assert info["Mapping"]["ProjectionName"] == "Sinusoidal"
+    assert info["target"] == "EUROPA"
+    assert main(["cube-info", str(data_dir / "ctx" / "B10_013341_1010_XN_79S172W.cub")]) == 0
+    out = capsys.readouterr().out
+    assert "InstrumentPointing" in out and "naif_keywords" in out and "present" in out
+
+
+def test_version_names_the_stack(capsys):
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    out = capsys.readouterr().out
+    assert "csm2map" in out and "PROJ" in out and "GDAL" in out
