@@ -120,6 +120,8 @@ def _m_compute(sinphi: Any, cosphi: Any, e: float) -> Any:
 def _phi2_compute(t: np.ndarray, e: float) -> np.ndarray:
     """Snyder (7-9), iterated per element as ISIS does; NaN where it does not converge."""
     t = np.asarray(t, dtype=np.float64)
+    shape = t.shape
+    t = t.reshape(-1)
     phi = HALFPI - 2.0 * np.arctan(t)
     half = 0.5 * e
     active = np.isfinite(phi)
@@ -135,7 +137,7 @@ def _phi2_compute(t: np.ndarray, e: float) -> np.ndarray:
         idx = np.flatnonzero(active)
         done[idx[conv]] = True
         active[idx[conv]] = False
-    return np.where(done & ~active, phi, np.nan)
+    return np.where(done & ~active, phi, np.nan).reshape(shape)
 
 
 def _e4_compute(e: float) -> float:
@@ -600,13 +602,14 @@ class ObliqueCylindrical(MapProjection):
         _oblique_xy_range(self, r, min_lat, max_lat, min_lon, max_lon)
 
     def _proj4(self):
-        # PROJ's ob_tran: the new pole at (o_lat_p, o_lon_p) in the old frame; ISIS's
-        # PoleRotation is a rotation of the oblique longitudes (lon_0 of the eqc).
+        # PROJ's ob_tran with an eqc on the rotated sphere; the parameter mapping
+        # (o_lon_p = 180 - PoleRotation, lon_0 = PoleLongitude + 180) was checked
+        # numerically against the ISIS formulas (tests/test_projection.py).
         plat = self._plat * 180.0 / PI
         plon = self._plon * 180.0 / PI
         prot = self._prot * 180.0 / PI
-        return (f"+proj=ob_tran +o_proj=eqc +o_lat_p={plat!r} +o_lon_p={-prot!r} "
-                f"+lon_0={plon + 180.0!r} +R={self._a!r} +to_meter={1.0!r}", self._a, self._a)
+        return (f"+proj=ob_tran +o_proj=eqc +o_lat_p={plat!r} +o_lon_p={180.0 - prot!r} "
+                f"+lon_0={plon + 180.0!r} +R={self._a!r}", self._a, self._a)
 
 
 # ---------------------------------------------------------------------------------------
@@ -1618,7 +1621,11 @@ def projection_from_mapping(mapping: Mapping[str, Any], allow_defaults: bool = F
 
 @lru_cache(maxsize=64)
 def _iau_geodetic(target: str, a: float, b: float) -> tuple[str, str] | None:
-    """The IAU_2015 geographic CRS of a body whose ellipsoid has exactly radii a, b."""
+    """The IAU_2015 geographic CRS of a body whose ellipsoid has exactly radii a, b.
+
+    Only CRSs with an east-positive longitude axis qualify: the planetographic IAU
+    CRSs of prograde bodies count longitude westward, which GDAL does not expect.
+    """
     from pyproj import CRS
     from pyproj.database import query_crs_info
     from pyproj.enums import PJType
@@ -1627,11 +1634,14 @@ def _iau_geodetic(target: str, a: float, b: float) -> tuple[str, str] | None:
     for info in query_crs_info(auth_name="IAU_2015", pj_types=PJType.GEOGRAPHIC_2D_CRS):
         if not info.name.lower().startswith(prefix):
             continue
-        ell = CRS.from_authority("IAU_2015", info.code).ellipsoid
+        crs = CRS.from_authority("IAU_2015", info.code)
+        ell = crs.ellipsoid
         if ell is None:
             continue
         if (abs(ell.semi_major_metre - a) <= 1e-6 * a
                 and abs(ell.semi_minor_metre - b) <= 1e-6 * a):
+            if any(ax.direction == "west" for ax in crs.axis_info):
+                return "datum", info.code
             return "IAU_2015", info.code
     return None
 
@@ -1639,12 +1649,18 @@ def _iau_geodetic(target: str, a: float, b: float) -> tuple[str, str] | None:
 def _build_crs(proj4: str, target: Any, a: float, b: float, projection: str) -> Any:
     from pyproj import CRS
     from pyproj.crs import GeographicCRS, ProjectedCRS
+    from pyproj.crs.coordinate_system import Ellipsoidal2DCS
     from pyproj.crs.datum import CustomDatum, CustomEllipsoid
 
     body = str(target).strip().title() if target else "Unknown"
     code = _iau_geodetic(body, a, b) if target else None
-    if code is not None:
+    if code is not None and code[0] == "IAU_2015":
         base = CRS.from_authority(*code)
+    elif code is not None:
+        # Keep the IAU datum (and its identifier) but count longitude eastward.
+        iau = CRS.from_authority("IAU_2015", code[1])
+        base = GeographicCRS(name=f"{iau.datum.name} / Ographic, east",
+                             datum=iau.datum, ellipsoidal_cs=Ellipsoidal2DCS())
     else:
         ellipsoid = CustomEllipsoid(name=body, semi_major_axis=a, semi_minor_axis=b)
         base = GeographicCRS(name=f"GCS_{body}",
