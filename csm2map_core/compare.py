@@ -17,7 +17,10 @@ Conventions
   around each pixel, over the window's valid ISIS pixels; pixels whose window holds fewer
   than 5 of them are left out of the sigma-relative fractions.
 - Mask classes (uint8): 0 no data on either side, 1 agree (|diff| <= tolerance), 2 DN
-  differs, 3 csm2map only, 4 ISIS only.
+  differs, 3 csm2map only, 4 ISIS only. ``write_mask`` stores it as a GeoTIFF on the
+  compared grid (nodata 0, a colour table, a ``.pvl`` sidecar with the Mapping group).
+- Grids: see csm2map_core.products.match_grids; products offset by whole pixels are
+  compared on their overlap (the report and ``*_valid_outside_overlap`` say so).
 """
 
 from __future__ import annotations
@@ -71,7 +74,6 @@ SIGMA_THRESHOLDS = (0.1, 0.5, 1.0)
 SIGMA_WINDOW = 3
 SIGMA_MIN_PIXELS = 5
 _STRIP_PIXELS = 1 << 21  # pixels per strip: about 16 MB per float64 temporary
-
 
 
 @dataclass
@@ -132,7 +134,8 @@ def compare_arrays(
     (low, high) DN that Lrs/Lis and His/Hrs stand for (see ``saturation_values``;
     ``None``: no DN, e.g. a Real cube); ``csm_saturation`` defaults to it. ``tolerance``
     in DN decides "agree" in the mask and one extra within-fraction. Works in strips of
-    lines, so memory beyond the inputs is the uint8 mask plus a float32 per compared pixel.
+    lines: memory beyond the inputs is the uint8 mask plus two float32 per compared pixel
+    (kept for the medians).
     """
     isis_values = np.asarray(isis_values)
     csm_values = np.asarray(csm_values)
@@ -400,6 +403,8 @@ def _summary_lines(c: Comparison) -> list[str]:
         lines.append(f"ISIS    : {c.sources.get('isis')}")
         lines.append(f"csm2map : {c.sources.get('csm2map')}")
     lines.append(f"grid    : {c.grid_report}")
+    if s.get("quantized"):
+        lines.append(f"csm2map DNs stored {s['quantized']} before comparing (ISIS rounding)")
     lines.append(
         f"coverage: both valid {s['both_valid']:,} | ISIS only {s['isis_only']:,} | "
         f"csm2map only {s['csm_only']:,} | neither {s['neither']:,} "

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import Csm2MapError, CubeError, GridError, OutputError
+from .errors import Csm2MapError, CubeError, GridError, OptionError, OutputError
 from .special import NULL, PIXEL_TYPES
 
 __all__ = [
@@ -115,7 +115,8 @@ class Product:
         Multiplier, rounded and saturated as ISIS's cube writer does (e.g. 8-bit:
         < 0.5 -> Null, > 254.5 -> Hrs), then read back with special-pixel classes."""
         if cube.pixel_type is None:
-            raise GridError(f"{cube.path}: not an ISIS cube; nothing to quantize like")
+            raise OptionError(f"{cube.path}: not an ISIS cube, so there is no pixel type to "
+                              "quantize to; give the ISIS product as a cube or drop --quantize")
         from .special import decode, encode
 
         stored = encode(self.values, cube.pixel_type, self.special, cube.base, cube.multiplier)
