@@ -409,9 +409,11 @@ def _summary_lines(c: Comparison) -> list[str]:
         f"coverage: both valid {s['both_valid']:,} | ISIS only {s['isis_only']:,} | "
         f"csm2map only {s['csm_only']:,} | neither {s['neither']:,} "
         f"(of {s['pixels']:,} pixels)")
-    for key in ("isis_valid_outside_overlap", "csm_valid_outside_overlap"):
+    for key, side in (("isis_valid_outside_overlap", "ISIS"),
+                      ("csm_valid_outside_overlap", "csm2map")):
         if s.get(key):
-            lines.append(f"          {key.replace('_', ' ')}: {s[key]:,} (not compared)")
+            lines.append(f"          {side} valid pixels outside the overlap: {s[key]:,} "
+                         "(not compared)")
     if s["isis_saturated"] or s["csm_saturated"]:
         lines.append(f"saturated (counted as data): ISIS {s['isis_saturated']:,}, csm2map "
                      f"{s['csm_saturated']:,}; without a DN: {s['saturated_without_dn']:,}")

@@ -317,6 +317,7 @@ def test_galileo_offset_by_one_column(galileo_map, tmp_path):
     assert c.stats["both_valid"] == 902_279 - lost
     assert c.stats["isis_valid_outside_overlap"] == lost
     assert c.stats["max_abs"] == 0.0 and c.mask.shape == (886, 1277)
+    assert f"ISIS valid pixels outside the overlap: {lost:,}" in c.summary()
 
 
 def test_galileo_without_sidecar_compares_the_crs(galileo_map, tmp_path):
