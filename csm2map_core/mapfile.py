@@ -15,9 +15,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import pvl
-
-from .errors import MapFileError
+from .errors import LabelError, MapFileError
+from .label import parse_label, read_label
 
 __all__ = [
     "load_mapping",
@@ -33,6 +32,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 _TEMPLATES = Path(__file__).resolve().parent / "templates"
+_MAX_MAP_FILE = 1 << 20  # map files are a few hundred bytes
 
 # The order in which ISIS's TProjection::Mapping() and the projections append keywords.
 MAPPING_KEY_ORDER: tuple[str, ...] = (
@@ -68,26 +68,6 @@ def default_map_file() -> Path:
     return _TEMPLATES / "sinusoidal.map"
 
 
-def _label_bytes(path: Path) -> bytes:
-    """The attached label of a cube (up to the top-level ``End``), or the whole text file."""
-    chunks: list[bytes] = []
-    with open(path, "rb") as fh:
-        while True:
-            block = fh.read(65536)
-            if not block:
-                break
-            chunks.append(block)
-            text = b"".join(chunks)
-            # A cube's binary data follow the label: stop at the first bare End line.
-            for marker in (b"\nEnd\n", b"\nEnd\r\n", b"\nEND\n", b"\nEnd "):
-                i = text.find(marker)
-                if i >= 0:
-                    return text[: i + 4]
-            if len(text) > 64 * 1024 * 1024:
-                break
-    return b"".join(chunks)
-
-
 def _find_mapping(node: Any) -> Any | None:
     """Depth-first search for a group named Mapping (ISIS's Pvl::Traverse)."""
     if not hasattr(node, "items"):
@@ -103,14 +83,7 @@ def _find_mapping(node: Any) -> Any | None:
     return None
 
 
-def load_mapping_text(text: str, source: str = "<text>") -> dict[str, Any]:
-    """Parse PVL text holding a Mapping group (or bare Mapping keywords)."""
-    try:
-        module = pvl.loads(text)
-    except Exception as exc:  # pvl raises several types; all mean "not PVL"
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise MapFileError(f"{source}: not a PVL map file ({first}); "
-                           "give a .map file or a map-projected cube") from None
+def _mapping_of(module: Mapping[str, Any], source: str) -> dict[str, Any]:
     group = _find_mapping(module)
     if group is None:
         if any(str(k).lower() == "projectionname" for k in module.keys()):
@@ -119,6 +92,22 @@ def load_mapping_text(text: str, source: str = "<text>") -> dict[str, Any]:
             raise MapFileError(f"{source}: no Mapping group and no ProjectionName keyword; "
                                "give a .map file or a map-projected cube")
     return normalise_mapping(group, source)
+
+
+def load_mapping_text(text: str, source: str = "<text>") -> dict[str, Any]:
+    """Parse PVL text holding a Mapping group (or bare Mapping keywords)."""
+    try:
+        module = parse_label(text, source)
+    except LabelError as exc:
+        raise MapFileError(f"{source}: not a PVL map file ({_reason(exc)}); "
+                           "give a .map file or a map-projected cube") from None
+    return _mapping_of(module, source)
+
+
+def _reason(exc: Exception) -> str:
+    text = str(exc)
+    inner = text[text.find("(") + 1:text.rfind(")")] if "(" in text else text
+    return inner[:160]
 
 
 def load_mapping(source: str | os.PathLike[str] | Mapping[str, Any]) -> dict[str, Any]:
@@ -132,9 +121,20 @@ def load_mapping(source: str | os.PathLike[str] | Mapping[str, Any]) -> dict[str
     path = Path(source)
     if not path.is_file():
         raise MapFileError(f"{path}: map file not found; check the MAP= path")
-    raw = _label_bytes(path)
-    text = raw.decode("latin-1")
-    mapping = load_mapping_text(text, str(path))
+    try:
+        # Cubes and labels: only the label bytes, up to the top-level End.
+        module, _text = read_label(path)
+    except LabelError:
+        # Map files usually end without a top-level End: read the (small) file whole.
+        if path.stat().st_size > _MAX_MAP_FILE:
+            raise MapFileError(f"{path}: not a map file or cube label (no PVL End within "
+                               "the label); give a .map file or a map-projected cube") from None
+        raw = path.read_bytes()
+        if b"\x00" in raw:
+            raise MapFileError(f"{path}: binary data, not a PVL map file; give a .map file "
+                               "or a map-projected cube") from None
+        return load_mapping_text(raw.decode("latin-1"), str(path))
+    mapping = _mapping_of(module, str(path))
     log.debug("read Mapping group of %s: %s", path, mapping.get("ProjectionName"))
     return mapping
 
