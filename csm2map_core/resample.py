@@ -44,6 +44,7 @@ import numpy as np
 
 from .errors import GridError, OptionError
 from .jit import ngjit, ngjit_parallel, prange, thread_limit
+from .special import NULL, VALID
 
 __all__ = [
     "METHODS",
@@ -57,9 +58,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-# Pixel classes; the numbers are those of csm2map_core.special.
-_VALID = 0
-_NULL = 1
+# module-level constants, as numba freezes globals at compile time
+_VALID = VALID
+_NULL = NULL
 
 NEAREST, BILINEAR, CUBIC = 0, 1, 2
 
@@ -171,8 +172,8 @@ def _cubic(img, cls, y, x, lines, samples, ol, os_):
                     return np.nan, _NULL, True
                 if cc != _VALID:
                     return _bilinear(img, cls, y, x, lines, samples, ol, os_)
-        # a window that crosses the array edge cannot be all valid here: the array is a
-        # window of the image and any read beyond it was a miss or Null
+        # not reached: a read beyond the array is either a miss or outside the image (Null)
+        return np.nan, _NULL, True
     aa = a * a
     bb = b * b
     # Keys a = -1 weights, grouped as ISIS evaluates them
@@ -378,6 +379,16 @@ def cell_extent(index: int, step: int, n_out: int, n_nodes: int) -> tuple[int, i
     return min(start, n_out), max(min(start, n_out), stop)
 
 
+def _cell_sizes(step: int, out_shape: tuple[int, int], nodes: tuple[int, int]) -> np.ndarray:
+    """Pixel count of every coarse cell, int64 (ny - 1, nx - 1)."""
+    (h, w), (ny, nx) = out_shape, nodes
+    rows = np.array([b - a for a, b in (cell_extent(j, step, h, ny) for j in range(ny - 1))],
+                    np.int64)
+    cols = np.array([b - a for a, b in (cell_extent(i, step, w, nx) for i in range(nx - 1))],
+                    np.int64)
+    return rows[:, None] * cols[None, :]
+
+
 def dense_layout(need: np.ndarray, step: int, out_shape: tuple[int, int]) -> tuple[np.ndarray, int]:
     """Offsets of exact per-pixel coordinates for the cells flagged in ``need``.
 
@@ -392,13 +403,8 @@ def dense_layout(need: np.ndarray, step: int, out_shape: tuple[int, int]) -> tup
     need = np.asarray(need, bool)
     if need.ndim != 2:
         raise GridError(f"dense_layout: need has shape {need.shape}; expected (ny-1, nx-1)")
-    h, w = out_shape
     ny, nx = need.shape[0] + 1, need.shape[1] + 1
-    rows = np.array([np.subtract(*cell_extent(j, step, h, ny)[::-1]) for j in range(ny - 1)],
-                    np.int64)
-    cols = np.array([np.subtract(*cell_extent(i, step, w, nx)[::-1]) for i in range(nx - 1)],
-                    np.int64)
-    sizes = np.where(need, rows[:, None] * cols[None, :], 0).ravel()
+    sizes = np.where(need, _cell_sizes(step, out_shape, (ny, nx)), 0).ravel()
     offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]) if sizes.size else sizes
     cell_dense = np.where(need.ravel(), offsets, -1).astype(np.int64).reshape(need.shape)
     return cell_dense, int(sizes.sum())
@@ -485,7 +491,6 @@ def resample_coarse(
             )
         dense_line = np.ascontiguousarray(dense_line, np.float64).ravel()
         dense_sample = np.ascontiguousarray(dense_sample, np.float64).ravel()
-        _, total = dense_layout(np.zeros(cell_dense.shape, bool), step, (h, w))
         _check_dense(cell_dense, dense_line, dense_sample, step, (h, w))
     out_v = np.empty((h, w), np.float32)
     out_c = np.empty((h, w), np.uint8)
@@ -501,11 +506,7 @@ def resample_coarse(
 
 def _check_dense(cell_dense, dense_line, dense_sample, step, out_shape):
     """Every flagged cell's pixels must fit inside the dense arrays."""
-    h, w = out_shape
-    ny, nx = cell_dense.shape[0] + 1, cell_dense.shape[1] + 1
-    rows = np.array([cell_extent(j, step, h, ny) for j in range(ny - 1)], np.int64)
-    cols = np.array([cell_extent(i, step, w, nx) for i in range(nx - 1)], np.int64)
-    size = (rows[:, 1] - rows[:, 0])[:, None] * (cols[:, 1] - cols[:, 0])[None, :]
+    size = _cell_sizes(step, out_shape, (cell_dense.shape[0] + 1, cell_dense.shape[1] + 1))
     flagged = cell_dense >= 0
     end = np.where(flagged, cell_dense + size, 0)
     n = min(dense_line.size, dense_sample.size)
