@@ -1377,7 +1377,22 @@ class LambertAzimuthalEqualArea(MapProjection):
             lat = to_planetocentric(lat, self._a, self._b)
         return lat, lon, good
 
+    def _check_range(self, min_lat, max_lat, min_lon, max_lon):
+        """The constructor's range checks of ISIS (they need the ground range)."""
+        clon = self._lambda0 * 180.0 / PI
+        if abs(min_lon - clon) > 360.0 or abs(max_lon - clon) > 360.0 or (
+                max_lon - min_lon > 360.0):
+            raise ProjectionError(f"{self.name}: longitude range [{min_lon}, {max_lon}] is "
+                                  "invalid; at most 360 degrees wide and within 360 degrees "
+                                  "of CenterLongitude")
+        clat = self._phi1 * 180.0 / PI
+        if not (self._north or self._south) and min_lat <= -clat <= max_lat and (
+                min_lon <= clon - 180 <= max_lon or min_lon <= clon + 180 <= max_lon):
+            raise ProjectionError(f"{self.name}: the range contains the antipode of the "
+                                  "centre, which a non-polar LAEA cannot project; narrow it")
+
     def _xy_range(self, r, min_lat, max_lat, min_lon, max_lon):
+        self._check_range(min_lat, max_lat, min_lon, max_lon)
         if ((self._north and bool(_fuzzy_equal(-90.0, min_lat)))
                 or (self._south and bool(_fuzzy_equal(90.0, max_lat)))):
             a, b, e = self._a, self._b, self._e_used

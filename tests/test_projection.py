@@ -147,6 +147,58 @@ def test_oblique_cylindrical_isis_truth_including_the_boundary_search():
                                [-8089601.1, 8089601.1, -3113684.5, 1169055.3], atol=0.05)
 
 
+def test_orthographic_isis_truth():
+    m = dict(ProjectionName="Orthographic", EquatorialRadius=1.0, PolarRadius=1.0,
+             LatitudeType="Planetographic", LongitudeDirection="PositiveEast",
+             LongitudeDomain=180, CenterLatitude=40.0, CenterLongitude=-100.0)
+    p = projection_from_mapping(m)
+    x, y = p.to_map(30.0, -110.0)
+    assert (x, y) == (pytest.approx(-0.150383733, abs=5e-10),
+                      pytest.approx(-0.165191103, abs=5e-10))
+    # Latitude range clamped to the visible side, then edge and limb walks.
+    np.testing.assert_allclose(p.xy_range(-70, 70, -180, 180), [-1, 1, -1, 1], atol=1e-12)
+
+
+LAEA = dict(ProjectionName="LambertAzimuthalEqualArea", LatitudeType="Planetographic",
+            LongitudeDirection="PositiveEast", LongitudeDomain=180, PixelResolution=0.001)
+
+
+@pytest.mark.parametrize("radii, clat, clon, domain, rng, expect", [
+    ((1.0, 1.0), 0.0, 0.0, 180, (20, 80, -180, 180),
+     [-1.6223191, 1.6223191, 0.3472964, 1.9696155]),
+    ((1.0, 1.0), 0.0, 0.0, 180, (-90, 90, -179.99999, 179.99999),
+     [-1.9999981, 1.9999981, -1.9999998, 1.9999998]),
+    ((3.0, 3.0), 40.0, -100.0, 360, (-90, 90, -110, 70),
+     [-0.5693461, 5.9864862, -5.7660188, 5.4590915]),
+    ((6378206.4, 6356583.7935914), 40.0, -100.0, 180, (-50, 90, -190, -10),
+     [-9590683.8360315, 9590683.8360315, -8983861.4797311, 5394277.8222559]),
+    ((6378388.0, 6356911.9461994), 90.0, -100.0, 180, (-89.99999, 0, -55, -10),
+     [6371227.7113583, 12742455.4227165, -9010276.6383701, 0.0]),
+])
+def test_laea_isis_truth_xy_range(radii, clat, clon, domain, rng, expect):
+    """ISIS's boundary search (xyRangeOblique) and polar range logic, to 7 decimals."""
+    p = projection_from_mapping(dict(LAEA, EquatorialRadius=radii[0], PolarRadius=radii[1],
+                                     CenterLatitude=clat, CenterLongitude=clon,
+                                     LongitudeDomain=domain))
+    np.testing.assert_allclose(p.xy_range(*rng), expect, atol=1e-7 * max(1.0, radii[0] / 1e3))
+
+
+def test_laea_isis_truth_points():
+    p = projection_from_mapping(dict(LAEA, EquatorialRadius=6378206.4,
+                                     PolarRadius=6356583.7935914, CenterLatitude=40.0,
+                                     CenterLongitude=-100.0))
+    x, y = p.to_map(30.0, -110.0)
+    assert (x, y) == (pytest.approx(-965932.1106040, abs=1e-6),
+                      pytest.approx(-1056814.9254147, abs=1e-6))
+    sphere = projection_from_mapping(dict(LAEA, EquatorialRadius=1.0, PolarRadius=1.0,
+                                          CenterLatitude=0.0, CenterLongitude=0.0))
+    lat, lon = sphere.to_latlon(0.03941, 1.28702)
+    assert (lat, lon) == (pytest.approx(79.9997992, abs=1e-7), pytest.approx(10.0005406, abs=1e-7))
+    assert np.isnan(sphere.to_map(0.0, 180.0)[0])  # the antipode
+    with pytest.raises(ProjectionError, match="antipode"):
+        sphere.xy_range(-10, 10, 170, 190)
+
+
 # --------------------------------------------------------------------------------------
 # Real ISIS labels
 # --------------------------------------------------------------------------------------
