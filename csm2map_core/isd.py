@@ -149,12 +149,6 @@ def isd_from_cube(
                                   default_frame=ikid)
     position = _wrap_table_errors(source, "InstrumentPosition", read_position_table,
                                   cube.table("InstrumentPosition"), "InstrumentPosition")
-    frame_code = pool.get("BODY_FRAME_CODE")
-    body = _wrap_table_errors(source, "BodyRotation", read_rotation_table,
-                              cube.table("BodyRotation"), "BodyRotation",
-                              default_frame=None if frame_code is None else int(frame_code))
-    sun = _wrap_table_errors(source, "SunPosition", read_position_table,
-                             cube.table("SunPosition"), "SunPosition")
 
     ctx = BuildContext(
         path=source, cube=cube, instrument=instrument, kernels_group=kernels_group, pool=pool,
@@ -164,6 +158,13 @@ def isd_from_cube(
     spacecraft = instrument.get("SpacecraftName")
     builder = find_builder(spacecraft, instrument.get("InstrumentId"), ctx, source)
     camera = builder.build(ctx)
+
+    frame_code = pool.get("BODY_FRAME_CODE")
+    body = _wrap_table_errors(source, "BodyRotation", read_rotation_table,
+                              cube.table("BodyRotation"), "BodyRotation",
+                              default_frame=None if frame_code is None else int(frame_code))
+    sun = _wrap_table_errors(source, "SunPosition", read_position_table,
+                             cube.table("SunPosition"), "SunPosition")
 
     code = body_code(pool, instrument.get("TargetName"), source)
     radii = pool.require_list(f"BODY{code}_RADII", 3)
