@@ -83,7 +83,10 @@ def _force_360(lon: np.ndarray) -> np.ndarray:
 def to_360_domain(lon: ArrayLike) -> np.ndarray:
     """ISIS's To360Domain: values already in [0, 360] (or fuzzily 0/360) are kept."""
     lon = np.asarray(lon, dtype=np.float64)
-    outside = ((lon < 0.0) | (lon > 360.0)) & ~_fuzzy_equal(lon, 0.0) & ~_fuzzy_equal(lon, 360.0)
+    outside = (lon < 0.0) | (lon > 360.0)
+    if not outside.any():  # the common case, without the fuzzy tests
+        return lon.copy()
+    outside &= ~_fuzzy_equal(lon, 0.0) & ~_fuzzy_equal(lon, 360.0)
     return np.where(outside, _force_360(lon), lon)
 
 
