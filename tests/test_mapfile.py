@@ -109,8 +109,10 @@ def test_invalid_files(tmp_path, data_dir):
         load_mapping(need(data_dir / "galileo/5165r.cub"))
 
 
-def test_format_numbers_like_isis(data_dir):
-    path = need(data_dir / "galileo/5165r.map.cub")
+@pytest.mark.parametrize("name", ["galileo/5165r.map.cub", "formats/dawnEqui1.cub",
+                                  "formats/E0201461.tiny.cub", "formats/isis3_unit_test.cub"])
+def test_format_mapping_reprints_isis_labels(data_dir, name):
+    path = need(data_dir / name)
     printed = _label_mapping_lines(path)
     text = format_mapping(load_mapping(path))
     ours = {}
@@ -118,6 +120,12 @@ def test_format_numbers_like_isis(data_dir):
         key, value = (s.strip() for s in line.split("=", 1))
         ours[key] = value.split(" <")[0]
     assert ours == printed
+    assert list(ours) == list(printed)  # ISIS's keyword order
+
+
+def test_format_numbers_like_isis(data_dir):
+    path = need(data_dir / "galileo/5165r.map.cub")
+    text = format_mapping(load_mapping(path))
     assert "EquatorialRadius   = 1564130.0 <meters>" in text
     assert "PixelResolution    = 230.75374211003 <meters/pixel>" in text
     assert text.startswith("Group = Mapping\n") and text.endswith("End_Group\n")
