@@ -1,0 +1,378 @@
+"""The ISIS warp emulation (csm2map_core.warp_isis).
+
+The vectorised quad tree is checked against a literal, scalar, queue-driven rendering
+of ProcessRubberSheet's reverse driver (written here from its documented behaviour) on
+synthetic transforms with known answers, then on a real frame camera, then on the real
+Galileo pair against the ISIS 3.1 product.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from csm2map_core import warp_isis as wi
+
+# --------------------------------------------------------------------------- reference
+
+
+def _det3(m):
+    return (m[0][0] * m[1][1] * m[2][2] - m[0][0] * m[1][2] * m[2][1]
+            - m[0][1] * m[1][0] * m[2][2] + m[0][1] * m[1][2] * m[2][0]
+            + m[0][2] * m[1][0] * m[2][1] - m[0][2] * m[1][1] * m[2][0])
+
+
+def _det4(m):
+    det = 0.0
+    for col, sign in zip(range(4), (1, -1, 1, -1), strict=True):
+        minor = [[m[r][c] for c in range(4) if c != col] for r in (1, 2, 3)]
+        term = m[0][col] * _det3(minor)
+        det = term if col == 0 else (det + term if sign > 0 else det - term)
+    return det
+
+
+def reference_quad_tree(f, out_lines, out_samples, tile, end=8, force=None):
+    """One quad at a time, one point at a time: the reverse driver as ISIS runs it.
+
+    ``f(s, l)`` -> (s', l') or None. Returns full-output (line, sample) maps, NaN = Null.
+    """
+    nt_l = -(-out_lines // tile)
+    nt_s = -(-out_samples // tile)
+    line_map = np.full((nt_l * tile, nt_s * tile), np.nan)
+    samp_map = np.full_like(line_map, np.nan)
+
+    def slow(q):
+        sl, ss, el, es = q
+        for ol in range(sl, el + 1):
+            for os_ in range(ss, es + 1):
+                r = f(float(os_), float(ol))
+                if r is not None:
+                    samp_map[ol - 1, os_ - 1], line_map[ol - 1, os_ - 1] = r
+
+    def split(q, queue):
+        sl, ss, el, es = q
+        n = (el - sl + 1) // 2
+        queue += [(sl, ss, sl + n - 1, ss + n - 1), (sl, ss + n, sl + n - 1, es),
+                  (sl + n, ss, el, ss + n - 1), (sl + n, ss + n, el, es)]
+
+    def any_transforms(points):
+        return any(f(float(s), float(ln)) is not None for s, ln in points)
+
+    for t_l in range(nt_l):
+        for t_s in range(nt_s):
+            queue = [(t_l * tile + 1, t_s * tile + 1, t_l * tile + tile, t_s * tile + tile)]
+            while queue:
+                q = queue.pop(0)
+                sl, ss, el, es = q
+                corners = [(sl, ss), (sl, es), (el, ss), (el, es)]
+                res = [f(float(s), float(ln)) for ln, s in corners]
+                bad = sum(r is None for r in res)
+                small = (el - sl) < end
+                if bad == 4:
+                    if small:
+                        slow(q)
+                        continue
+                    if force is not None and ss <= force[0] <= es and sl <= force[1] <= el:
+                        split(q, queue)
+                        continue
+                    cs, cl = (ss + es) // 2, (sl + el) // 2
+                    pts = ([(s, sl) for s in range(ss + 1, es, 4)]
+                           + [(s, el) for s in range(ss + 1, es, 4)]
+                           + [(ss, ln) for ln in range(sl + 1, el, 4)]
+                           + [(es, ln) for ln in range(sl + 1, el, 4)]
+                           + [(cs, ln) for ln in range(sl + 1, el, 4)]
+                           + [(s, cl) for s in range(ss + 1, es, 4)])
+                    if any_transforms(pts):
+                        split(q, queue)
+                    continue
+                if bad > 0:
+                    slow(q) if small else split(q, queue)
+                    continue
+                a = [[float(ln), float(s), float(ln) * float(s), 1.0] for ln, s in corners]
+                det_a = _det4(a)
+                if det_a == 0.0:
+                    slow(q) if small else split(q, queue)
+                    continue
+                coefs = []
+                for k in (1, 0):  # line from element 1, sample from element 0
+                    c = []
+                    for j in range(4):
+                        b = [row[:] for row in a]
+                        for i in range(4):
+                            b[i][j] = res[i][k]
+                        c.append(_det4(b) / det_a)
+                    coefs.append(c)
+                lc, sc = coefs
+                ml, ms = (sl + el) / 2.0, (ss + es) / 2.0
+                mid = f(ms, ml)
+                if mid is None:
+                    slow(q) if small else split(q, queue)
+                    continue
+                cml = lc[0] * ml + lc[1] * ms + lc[2] * ml * ms + lc[3]
+                cms = sc[0] * ml + sc[1] * ms + sc[2] * ml * ms + sc[3]
+                if abs(cms - mid[0]) > 0.5 or abs(cml - mid[1]) > 0.5:
+                    slow(q) if small else split(q, queue)
+                    continue
+                ul_l = lc[0] * float(sl) + lc[1] * float(ss) + lc[2] * float(sl) * float(ss) + lc[3]
+                ul_s = sc[0] * float(sl) + sc[1] * float(ss) + sc[2] * float(sl) * float(ss) + sc[3]
+                dl_l = lc[0] + lc[2] * float(ss)
+                ds_l = sc[0] + sc[2] * float(ss)
+                for ol in range(sl, el + 1):
+                    dl_s = lc[1] + lc[2] * float(ol)
+                    ds_s = sc[1] + sc[2] * float(ol)
+                    cl_, cs_ = ul_l, ul_s
+                    for os_ in range(ss, es + 1):
+                        line_map[ol - 1, os_ - 1] = cl_
+                        samp_map[ol - 1, os_ - 1] = cs_
+                        cl_ += dl_s
+                        cs_ += ds_s
+                    ul_l += dl_l
+                    ul_s += ds_l
+    return line_map, samp_map
+
+
+# --------------------------------------------------------------------------- synthetic
+
+
+def lens(k=3e-4, centre=(150.0, 90.0), radius=1e9, image=(400, 500)):
+    """A smooth non-bilinear warp with a circular domain and an image to fall inside."""
+    cx, cy = centre
+    lines, samples = image
+
+    def scalar(s, ln):
+        dx, dy = s - cx, ln - cy
+        if dx * dx + dy * dy > radius * radius:
+            return None
+        isamp = 20.0 + 1.3 * s + 0.2 * ln + k * dx * dx - 0.5 * k * dx * dy
+        iline = 15.0 - 0.1 * s + 1.1 * ln + 0.7 * k * dy * dy + k * dx * dy
+        if not (0.5 <= isamp <= samples + 0.5 and 0.5 <= iline <= lines + 0.5):
+            return None
+        return isamp, iline
+
+    def vector(s, ln):
+        out = [scalar(a, b) for a, b in zip(s.ravel().tolist(), ln.ravel().tolist(),
+                                            strict=True)]
+        isamp = np.array([np.nan if r is None else r[0] for r in out]).reshape(s.shape)
+        iline = np.array([np.nan if r is None else r[1] for r in out]).reshape(s.shape)
+        return isamp, iline
+
+    return scalar, vector
+
+
+def _same(a, b):
+    return bool(np.array_equal(a, b, equal_nan=True))
+
+
+def test_bilinear_transform_is_filled_from_the_corners_alone():
+    # A transform that IS bilinear passes every midpoint test: 5 points per 16 x 16 tile.
+    def f(s, ln):
+        return 3.0 + 0.5 * s + 1e-3 * s * ln, 7.0 + 0.25 * ln - 2e-3 * s * ln
+
+    iline, isamp, evaluated = wi.quad_tree(f, (0, 32), (0, 48), tile=16)
+    assert evaluated == 5 * 2 * 3
+    ll, ss = np.meshgrid(np.arange(1.0, 33), np.arange(1.0, 49), indexing="ij")
+    es, el = f(ss, ll)
+    np.testing.assert_allclose(isamp, es, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(iline, el, rtol=0, atol=1e-11)
+
+
+def test_midpoint_threshold_decides_the_split():
+    # Quadratic in s: the bilinear form through a quad's corners misses the midpoint by
+    # k (n - 1)^2 / 4. Tile 16 -> 15^2 / 4 = 56.25 k. Below 0.5 px: one fit per tile.
+    def make(k):
+        return lambda s, ln: (s + k * s * s, ln)
+
+    _, _, n_ok = wi.quad_tree(make(0.5 / 56.25 * 0.99), (0, 16), (0, 16), tile=16, end=4)
+    assert n_ok == 5
+    iline, isamp, n_split = wi.quad_tree(make(0.5 / 56.25 * 1.01), (0, 16), (0, 16),
+                                         tile=16, end=4)
+    assert n_split == 5 + 4 * 5  # the tile, then its four 8 x 8 quadrants
+    # 8 x 8 quads miss by 49 k / 4 < 0.5: the quadrants are fitted, not exact
+    s = np.arange(1.0, 17)
+    k = 0.5 / 56.25 * 1.01
+    exact = s + k * s * s
+    assert 0 < np.abs(isamp[3] - exact).max() <= 49 * k / 4 + 1e-9
+
+
+@pytest.mark.parametrize(("tile", "end"), [(16, 8), (8, 8), (4, 4), (12, 4), (6, 8), (3, 8)])
+def test_matches_the_scalar_reference(tile, end):
+    # A circular domain (off-body outside it), an image boundary, curvature: every
+    # branch of the tree. The vectorised result must be bit-identical.
+    scalar, vector = lens(radius=70.0, image=(220, 260))
+    ref_l, ref_s = reference_quad_tree(scalar, 150, 190, tile, end)
+    iline, isamp, _ = wi.quad_tree(vector, (0, 150), (0, 190), tile=tile, end=end)
+    assert _same(iline, ref_l[:150, :190]) and _same(isamp, ref_s[:150, :190])
+    valid = np.isfinite(iline)
+    assert 0.2 < valid.mean() < 0.9  # the test exercises both data and Null
+
+
+def test_all_failed_tile_edge_walk_and_force_point():
+    # A small island of data strictly inside a tile whose four corners fail: the edge
+    # walk at 4 px misses an island between its probes, the force point rescues it.
+    def island(s, ln):
+        return (s, ln) if (s - 22.0) ** 2 + (ln - 22.0) ** 2 <= 1.2 ** 2 else None
+
+    def vector(s, ln):
+        r = [island(a, b) for a, b in zip(s.ravel().tolist(), ln.ravel().tolist(),
+                                          strict=True)]
+        out_s = np.array([np.nan if v is None else v[0] for v in r]).reshape(s.shape)
+        out_l = np.array([np.nan if v is None else v[1] for v in r]).reshape(s.shape)
+        return out_s, out_l
+
+    lost, _, _ = wi.quad_tree(vector, (0, 32), (0, 32), tile=32)
+    assert np.isnan(lost).all()  # ISIS drops it: no probe of the walk lands on it
+    kept, _, _ = wi.quad_tree(vector, (0, 32), (0, 32), tile=32, force=(22.0, 22.0))
+    ref_l, _ = reference_quad_tree(island, 32, 32, 32, force=(22.0, 22.0))
+    assert _same(kept, ref_l)
+    assert np.isfinite(kept).sum() == 5  # the 5 pixel centres within 1.2 px of (22, 22)
+
+
+def test_window_is_cut_from_whole_tiles():
+    # Any window gives what the whole product has there: tiles stay anchored at (1, 1)
+    # and run past the output's edges.
+    scalar, vector = lens(radius=60.0, image=(220, 260))
+    full_l, full_s, _ = wi.quad_tree(vector, (0, 100), (0, 130), tile=16)
+    ref_l, _ = reference_quad_tree(scalar, 100, 130, 16)
+    assert _same(full_l, ref_l[:100, :130])
+    for rows, cols in [((5, 37), (17, 18)), ((90, 100), (0, 130)), ((33, 34), (120, 130))]:
+        wl, ws, _ = wi.quad_tree(vector, rows, cols, tile=16)
+        assert _same(wl, full_l[slice(*rows), slice(*cols)])
+        assert _same(ws, full_s[slice(*rows), slice(*cols)])
+
+
+def test_tiny_start_tile_is_exact_per_pixel():
+    scalar, vector = lens(radius=50.0, image=(220, 260))
+    iline, isamp, n = wi.quad_tree(vector, (0, 40), (0, 30), tile=2)
+    assert n == 40 * 30
+    ll, ss = np.meshgrid(np.arange(1.0, 41), np.arange(1.0, 31), indexing="ij")
+    es, el = vector(ss, ll)
+    assert _same(iline, el) and _same(isamp, es)
+
+
+def test_bad_tile_is_an_error():
+    from csm2map_core.errors import OptionError
+
+    with pytest.raises(OptionError):
+        wi.quad_tree(lambda s, ln: (s, ln), (0, 4), (0, 4), tile=0)
+
+
+# --------------------------------------------------------------------------- a real camera
+
+
+@pytest.fixture(scope="module")
+def io_frame(data_dir):
+    from conftest import need
+
+    from csm2map_core.camera import sensor_from_isd
+    from csm2map_core.grid import MapGrid
+    from csm2map_core.ground import ground_to_map, image_points_to_ground
+    from csm2map_core.projection import projection_from_mapping
+    from csm2map_core.shape import shape_from_option
+
+    sensor = sensor_from_isd(need(data_dir / "isds" / "messmdis_isd.json"))
+    shape = shape_from_option("ellipsoid", None, sensor.triaxial_radii)
+    lines, samples = sensor.image_size
+    ll, ss = np.meshgrid(np.linspace(0, lines, 41), np.linspace(0, samples, 41))
+    ground = image_points_to_ground(sensor, shape, ll.ravel(), ss.ravel())
+    from csm2map_core.shape import xyz_to_latlon
+
+    lat, lon, _ = xyz_to_latlon(ground[np.isfinite(ground[:, 0])])
+    a, _, c = sensor.triaxial_radii
+    proj = projection_from_mapping({
+        "ProjectionName": "Sinusoidal", "TargetName": "MERCURY", "EquatorialRadius": a,
+        "PolarRadius": c, "LatitudeType": "Planetocentric", "LongitudeDirection":
+        "PositiveEast", "LongitudeDomain": 360, "CenterLongitude": float(np.median(lon)),
+        "MinimumLatitude": float(lat.min()), "MaximumLatitude": float(lat.max()),
+        "MinimumLongitude": float(lon.min()), "MaximumLongitude": float(lon.max())})
+    x, y = ground_to_map(proj, ground[np.isfinite(ground[:, 0])])
+    res = (x.max() - x.min()) / 300.0
+    grid = MapGrid(proj, float(x.min()) - 7 * res, float(y.max()) + 5 * res, res,
+                   int((x.max() - x.min()) / res) + 14, int((y.max() - y.min()) / res) + 10)
+    return sensor, shape, grid
+
+
+def test_real_frame_camera_against_exact(io_frame):
+    from csm2map_core.ground import map_to_image
+
+    sensor, shape, grid = io_frame
+    exact = wi.isis_warp(sensor, shape, grid, tile=2)
+    xs, ys = grid.pixel_centres()
+    xx, yy = np.meshgrid(xs, ys)
+    el, es = map_to_image(sensor, shape, grid.projection, xx, yy)
+    el, es = el.reshape(grid.shape), es.reshape(grid.shape)
+    inside = (el >= 0) & (es >= 0) & (el <= sensor.image_size[0]) & (es <= sensor.image_size[1])
+    # the same points (through ISIS coordinates and back: 1e-13 px of rounding)
+    assert _same(np.isfinite(exact.line), inside)
+    np.testing.assert_allclose(exact.line[inside], el[inside], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(exact.sample[inside], es[inside], rtol=0, atol=1e-12)
+    quad = wi.isis_warp(sensor, shape, grid, tile=wi.ISIS31_TILE)
+    both = np.isfinite(quad.line) & np.isfinite(exact.line)
+    assert quad.evaluated < 0.2 * exact.evaluated
+    err = np.hypot(quad.line - exact.line, quad.sample - exact.sample)[both]
+    assert 1e-3 < err.max() < 1.0
+    # the mask: the quad tree is exact wherever a quad touches the footprint's edge
+    assert (np.isfinite(quad.line) != np.isfinite(exact.line)).sum() <= 10
+    # modern cam2map (4 x 4) is nearly exact
+    modern = wi.isis_warp(sensor, shape, grid)
+    assert modern.tile == wi.MODERN_FRAME_TILE
+    both = np.isfinite(modern.line) & np.isfinite(exact.line)
+    assert np.abs(modern.line - exact.line)[both].max() < 0.05
+    # a window of the product is the product there
+    win = grid.subgrid(37, 101, 50, 70)
+    part = wi.isis_warp(sensor, shape, grid, win, tile=wi.ISIS31_TILE)
+    assert _same(part.line, quad.line[37:87, 101:171])
+
+
+def test_force_point_is_the_projected_image_centre(io_frame):
+    from csm2map_core.ground import map_to_image
+
+    sensor, shape, grid = io_frame
+    fs, fl = wi.force_point(sensor, shape, grid)
+    x = grid.ulx + (fs - 0.5) * grid.resolution
+    y = grid.uly - (fl - 0.5) * grid.resolution
+    line, sample = map_to_image(sensor, shape, grid.projection, [x], [y])
+    lines, samples = sensor.image_size
+    assert math.isclose(line[0], lines / 2 - 0.5, abs_tol=1e-4)
+    assert math.isclose(sample[0], samples / 2 - 0.5, abs_tol=1e-4)
+
+
+# --------------------------------------------------------------------------- the real pair
+
+
+def test_galileo_pair_matches_isis_31(data_dir):
+    """--warp isis --warp-tile 128 against ISIS 3.1.22's own 5165r.map.cub."""
+    from conftest import need
+
+    try:
+        from csm2map_core.isd import isd_from_cube
+    except ImportError as exc:
+        pytest.skip(f"the cube -> ISD chain is not available yet ({exc})")
+    from csm2map_core import special as sp
+    from csm2map_core.camera import sensor_from_isd
+    from csm2map_core.cube import open_cube
+    from csm2map_core.grid import grid_from_mapping
+    from csm2map_core.resample import interpolate
+    from csm2map_core.shape import shape_from_option
+
+    cube_path = need(data_dir / "galileo" / "5165r.cub")
+    product = open_cube(need(data_dir / "galileo" / "5165r.map.cub"))
+    isd = isd_from_cube(cube_path, kernels=[data_dir / "galileo" / "ssiAddendum005.ti",
+                                            data_dir / "galileo" / "pck00008_europa.tpc"])
+    sensor = sensor_from_isd(isd)
+    shape = shape_from_option("ellipsoid", None, sensor.triaxial_radii)
+    _, lines, samples = product.shape
+    grid = grid_from_mapping(product.mapping(), samples, lines)
+    warp = wi.isis_warp(sensor, shape, grid, tile=wi.ISIS31_TILE)
+    image, special = open_cube(cube_path).read(1)
+    values, classes = interpolate(image, special, warp.line, warp.sample, "cubic",
+                                  image_shape=sensor.image_size)
+    ours = sp.encode(values, "UnsignedByte", classes)
+    isis = product.read_raw(1)
+    ours_valid, isis_valid = ours != 0, isis != 0
+    assert (ours_valid != isis_valid).sum() <= 10
+    both = ours_valid & isis_valid
+    diff = np.abs(ours[both].astype(int) - isis[both].astype(int))
+    assert (diff == 0).mean() >= 0.995
+    assert diff.max() <= 1
