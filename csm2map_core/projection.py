@@ -260,9 +260,25 @@ class MapProjection:
                   max_lon: float) -> None:
         raise NotImplementedError
 
-    def _proj4(self) -> tuple[str, float, float]:
-        """A PROJ string of the conversion and the (a, b) of the base ellipsoid."""
+    def _proj4(self, gdal: bool) -> tuple[str, float, float]:
+        """A PROJ string of the conversion and the (a, b) of the base ellipsoid.
+
+        ``gdal``: the parameters GDAL's ISIS3 driver derives from the label (it takes
+        centre latitudes as written); otherwise the ones ISIS computes with.
+        """
         raise ProjectionError(f"{self.name}: no PROJ equivalent to build a CRS from")
+
+    def _param_lat(self, key: str, gdal: bool) -> float:
+        """A latitude keyword as GDAL reads it (as written) or as ISIS uses it (ographic)."""
+        value = float(self._mapping[key])
+        return value if gdal else self._graphic_deg(value)
+
+    def _ellipsoid(self, gdal: bool, sphere: float | None = None) -> tuple[str, float, float]:
+        """PROJ size parameters: GDAL forces a sphere for planetocentric ellipsoidal maps."""
+        if gdal and self._ocentric:
+            r = self._a if sphere is None else sphere
+            return f"+R={r!r}", r, r
+        return f"+a={self._a!r} +b={self._b!r}", self._a, self._b
 
     # -- public API ------------------------------------------------------------------------
     @property
@@ -387,8 +403,26 @@ class MapProjection:
 
     @property
     def crs(self) -> Any:
-        """The pyproj CRS GDAL would write for this Mapping group (body radii, IAU code)."""
-        proj4, a, b = self._proj4()
+        """The pyproj CRS GDAL's ISIS3 driver gives this Mapping group (body radii, IAU code).
+
+        As GDAL: a sphere of radius a for Sinusoidal, SimpleCylindrical, Orthographic,
+        PointPerspective and ObliqueCylindrical, of the CenterLatitude radius for
+        Equirectangular, the ellipsoid for Planetographic Mercator, TransverseMercator,
+        LambertConformal and PolarStereographic and a sphere (radius a; b for
+        PolarStereographic) when they are Planetocentric. See :attr:`geometric_crs`.
+        """
+        proj4, a, b = self._proj4(gdal=True)
+        return _build_crs(proj4, self._mapping.get("TargetName"), a, b, self.name)
+
+    @property
+    def geometric_crs(self) -> Any:
+        """A CRS whose PROJ transform of planetographic lat/lon gives ISIS's x/y.
+
+        Equal to :attr:`crs` except for Planetocentric Mercator, TransverseMercator,
+        LambertConformal, PolarStereographic (ISIS computes them on the ellipsoid),
+        Orthographic and PointPerspective (ISIS converts CenterLatitude to planetographic).
+        """
+        proj4, a, b = self._proj4(gdal=False)
         return _build_crs(proj4, self._mapping.get("TargetName"), a, b, self.name)
 
     # Scalar helpers for ISIS's stateful range searches.
@@ -472,7 +506,7 @@ class Sinusoidal(MapProjection):
         if min_lat < 0.0 < max_lat:
             r.check([0.0, 0.0], [min_lon, max_lon])
 
-    def _proj4(self):
+    def _proj4(self, gdal):
         return f"+proj=sinu +lon_0={self._center_lon_east_deg()!r} +R={self._a!r}", self._a, self._a
 
 
@@ -499,7 +533,7 @@ class SimpleCylindrical(MapProjection):
     def _xy_range(self, r, min_lat, max_lat, min_lon, max_lon):
         self._corners(r, min_lat, max_lat, min_lon, max_lon)
 
-    def _proj4(self):
+    def _proj4(self, gdal):
         return (f"+proj=eqc +lat_ts=0 +lat_0=0 +lon_0={self._center_lon_east_deg()!r} "
                 f"+R={self._a!r}", self._a, self._a)
 
@@ -543,7 +577,7 @@ class Equirectangular(MapProjection):
         """ISIS's CenterLatitudeRadius keyword: the sphere radius used (metres)."""
         return self._r
 
-    def _proj4(self):
+    def _proj4(self, gdal):
         clat = float(self._mapping["CenterLatitude"])
         return (f"+proj=eqc +lat_ts={clat!r} +lat_0=0 +lon_0={self._center_lon_east_deg()!r} "
                 f"+R={self._r!r}", self._r, self._r)
@@ -604,7 +638,7 @@ class ObliqueCylindrical(MapProjection):
     def _xy_range(self, r, min_lat, max_lat, min_lon, max_lon):
         _oblique_xy_range(self, r, min_lat, max_lat, min_lon, max_lon)
 
-    def _proj4(self):
+    def _proj4(self, gdal):
         # PROJ's ob_tran with an eqc on the rotated sphere; the parameter mapping
         # (o_lon_p = 180 - PoleRotation, lon_0 = PoleLongitude + 180) was checked
         # numerically against the ISIS formulas (tests/test_projection.py).
@@ -657,10 +691,10 @@ class Mercator(MapProjection):
     def _xy_range(self, r, min_lat, max_lat, min_lon, max_lon):
         self._corners(r, min_lat, max_lat, min_lon, max_lon)
 
-    def _proj4(self):
-        return (f"+proj=merc +lat_ts={self._clat * 180.0 / PI!r} "
-                f"+lon_0={self._center_lon_east_deg()!r} +a={self._a!r} +b={self._b!r}",
-                self._a, self._b)
+    def _proj4(self, gdal):
+        size, a, b = self._ellipsoid(gdal)
+        return (f"+proj=merc +lat_ts={self._param_lat('CenterLatitude', gdal)!r} "
+                f"+lon_0={self._center_lon_east_deg()!r} {size}", a, b)
 
 
 class TransverseMercator(MapProjection):
@@ -795,11 +829,12 @@ class TransverseMercator(MapProjection):
         if min_lon < clon < max_lon:
             r.check([min_lat, max_lat], [clon, clon])
 
-    def _proj4(self):
+    def _proj4(self, gdal):
         clon = self._clon * 180.0 / PI
+        size, a, b = self._ellipsoid(gdal)
         # +approx selects PROJ's Snyder series, the formulas ISIS uses.
-        return (f"+proj=tmerc +approx +lat_0={self._clat * 180.0 / PI!r} +lon_0={clon!r} "
-                f"+k_0={self._k0!r} +a={self._a!r} +b={self._b!r}", self._a, self._b)
+        return (f"+proj=tmerc +approx +lat_0={self._param_lat('CenterLatitude', gdal)!r} "
+                f"+lon_0={clon!r} +k_0={self._k0!r} {size}", a, b)
 
 
 def _wrap_pm360(d: np.ndarray) -> np.ndarray:
@@ -901,10 +936,13 @@ class LambertConformal(MapProjection):
                 r.check(edge_lat, lon)
             lon += londiff
 
-    def _proj4(self):
-        return (f"+proj=lcc +lat_1={self._p1 * 180.0 / PI!r} +lat_2={self._p2 * 180.0 / PI!r} "
-                f"+lat_0={self._clat * 180.0 / PI!r} +lon_0={self._center_lon_east_deg()!r} "
-                f"+a={self._a!r} +b={self._b!r}", self._a, self._b)
+    def _proj4(self, gdal):
+        size, a, b = self._ellipsoid(gdal)
+        p1 = self._param_lat("FirstStandardParallel", gdal)
+        p2 = self._param_lat("SecondStandardParallel", gdal)
+        return (f"+proj=lcc +lat_1={p1!r} +lat_2={p2!r} "
+                f"+lat_0={self._param_lat('CenterLatitude', gdal)!r} "
+                f"+lon_0={self._center_lon_east_deg()!r} {size}", a, b)
 
 
 class PolarStereographic(MapProjection):
@@ -981,11 +1019,12 @@ class PolarStereographic(MapProjection):
             r.check([min_lat, max_lat], [lon1, lon1])
             lon1 += 90.0
 
-    def _proj4(self):
+    def _proj4(self, gdal):
         lat0 = 90.0 if self._sign > 0 else -90.0
-        return (f"+proj=stere +lat_0={lat0!r} +lat_ts={self._clat * 180.0 / PI!r} "
-                f"+lon_0={self._center_lon_east_deg()!r} +a={self._a!r} +b={self._b!r}",
-                self._a, self._b)
+        # GDAL: a sphere of the polar radius for planetocentric polar stereographic.
+        size, a, b = self._ellipsoid(gdal, sphere=self._b)
+        return (f"+proj=stere +lat_0={lat0!r} +lat_ts={self._param_lat('CenterLatitude', gdal)!r} "
+                f"+lon_0={self._center_lon_east_deg()!r} {size}", a, b)
 
 
 # ---------------------------------------------------------------------------------------
@@ -1087,8 +1126,8 @@ class Orthographic(MapProjection):
             r.add(x[keep], y[keep])
             r.check(lat[keep], adj[keep])
 
-    def _proj4(self):
-        clat = float(self._mapping["CenterLatitude"])
+    def _proj4(self, gdal):
+        clat = self._param_lat("CenterLatitude", gdal)
         return (f"+proj=ortho +lat_0={clat!r} +lon_0={self._center_lon_east_deg()!r} "
                 f"+R={self._a!r}", self._a, self._a)
 
@@ -1176,8 +1215,10 @@ class PointPerspective(MapProjection):
         radius = self._a * math.sqrt((self._p - 1.0) / (self._p + 1.0))
         r.add([-radius, radius], [-radius, radius])
 
-    def _proj4(self):
-        clat = float(self._mapping["CenterLatitude"])
+    def _proj4(self, gdal):
+        # ISIS's Distance is the height above the surface (P = 1 + Distance / a); GDAL
+        # 3.x reads it as the distance from the centre, which does not match ISIS's x/y.
+        clat = self._param_lat("CenterLatitude", gdal)
         return (f"+proj=nsper +h={self._distance!r} +lat_0={clat!r} "
                 f"+lon_0={self._center_lon_east_deg()!r} +R={self._a!r}", self._a, self._a)
 
@@ -1447,7 +1488,7 @@ class LambertAzimuthalEqualArea(MapProjection):
         else:
             r.check(inner, nearest)
 
-    def _proj4(self):
+    def _proj4(self, gdal):
         clat = self._phi1 * 180.0 / PI
         clon = self._lambda0 * 180.0 / PI
         if self._spherical:

@@ -360,6 +360,44 @@ def test_crs_reproduces_the_projection(case):
         assert ell.semi_minor_metre == pytest.approx(MARS["PolarRadius"], rel=1e-12)
 
 
+@pytest.mark.parametrize("case", CASES, ids=[f"{c[0]}-{i}" for i, c in enumerate(CASES)])
+def test_geometric_crs_reproduces_planetocentric_maps(case):
+    """With planetocentric labels, geometric_crs + planetographic lat gives ISIS's x/y."""
+    name, kw, _lat, _dlon = case
+    p = projection_from_mapping(_mapping(name, **kw))
+    lat, lon = _case_points(case, n=50)
+    x, y = p.to_map(lat, lon)
+    crs = p.geometric_crs
+    # ObliqueCylindrical uses the latitude as given (no planetographic conversion).
+    lat_g = lat if name == "ObliqueCylindrical" else to_planetographic(lat, *MARS_RADII)
+    if name == "LambertAzimuthalEqualArea":
+        lat_g = np.degrees(to_planetographic(np.radians(lat), *MARS_RADII))  # ISIS quirk
+    if name in ("Sinusoidal", "SimpleCylindrical", "Equirectangular"):
+        lat_g = lat  # spherical formulas on the latitude as given
+    px, py = Transformer.from_crs(crs.geodetic_crs, crs, always_xy=True).transform(lon, lat_g)
+    ok = np.abs(lat_g) < 90.0  # the LAEA quirk can push latitudes past the pole
+    assert ok.sum() >= 40
+    tol = 1e-2 if name == "TransverseMercator" else 1e-6
+    assert np.max(np.hypot(px - x, py - y)[ok]) < tol
+
+
+def test_crs_follows_gdal_for_planetocentric_labels():
+    a, b = MARS_RADII
+    merc = projection_from_mapping(_mapping("Mercator", CenterLongitude=0.0, CenterLatitude=10.0))
+    assert merc.crs.ellipsoid.semi_minor_metre == merc.crs.ellipsoid.semi_major_metre == a
+    assert "+lat_ts=10" in merc.crs.to_proj4()
+    assert merc.geometric_crs.ellipsoid.semi_minor_metre == pytest.approx(b, rel=1e-12)
+    ps = projection_from_mapping(_mapping("PolarStereographic", CenterLongitude=0.0,
+                                          CenterLatitude=-80.0))
+    assert ps.crs.ellipsoid.semi_major_metre == b  # GDAL: the polar radius
+    assert "+lat_ts=-80" in ps.crs.to_proj4()
+    ortho = projection_from_mapping(_mapping("Orthographic", CenterLongitude=0.0,
+                                             CenterLatitude=30.0))
+    assert "+lat_0=30" in ortho.crs.to_proj4()
+    og = float(to_planetographic(30.0, a, b))
+    assert ortho.geometric_crs.to_dict()["lat_0"] == pytest.approx(og, abs=1e-12)
+
+
 def test_crs_iau_codes_and_custom_bodies():
     sinu = projection_from_mapping(_mapping("Sinusoidal", CenterLongitude=0.0))
     assert sinu.crs.geodetic_crs.to_authority() == ("IAU_2015", "49900")
