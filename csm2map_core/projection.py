@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Mapping
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
@@ -401,7 +401,7 @@ class MapProjection:
         """A new projection with Mapping keywords set (``None`` removes one)."""
         return projection_from_mapping(update_mapping(self._mapping, **keywords))
 
-    @property
+    @cached_property
     def crs(self) -> Any:
         """The pyproj CRS GDAL's ISIS3 driver gives this Mapping group (body radii, IAU code).
 
@@ -414,7 +414,7 @@ class MapProjection:
         proj4, a, b = self._proj4(gdal=True)
         return _build_crs(proj4, self._mapping.get("TargetName"), a, b, self.name)
 
-    @property
+    @cached_property
     def geometric_crs(self) -> Any:
         """A CRS whose PROJ transform of planetographic lat/lon gives ISIS's x/y.
 
