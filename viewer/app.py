@@ -57,6 +57,8 @@ _SHAPE_CHOICES = ("auto", "ellipsoid", "DEM file")
 _PANE_BOX = (440, 360)  # the largest frame of one map pane, screen pixels
 _FULL_PRODUCT_LIMIT = 40_000_000  # pixels: above, whole-product statistics are skipped
 _OUTLINE_POINTS = 64  # per edge of the viewport outline drawn in the raw pane
+# Panel >= 1.9 calls a widget's title `label` (`name` is deprecated there).
+_LABEL = "label" if "label" in pn.widgets.Select.param else "name"
 
 
 def _frame(shape: tuple[int, int], box: tuple[int, int] = _PANE_BOX) -> tuple[int, int]:
@@ -103,8 +105,11 @@ class Csm2MapViewer(pn.viewable.Viewer):
     error = param.String(default="", precedence=-1)
     blink_phase = param.Integer(default=0, precedence=-1)
 
-    def __init__(self, data: ViewerData, **params: Any) -> None:
+    def __init__(self, data: ViewerData, *, whole_product: bool = True, **params: Any) -> None:
+        """``whole_product=False`` skips the whole-product statistics (and the
+        tracking DNs then come from the viewport)."""
         self.data = data
+        self._whole_product = whole_product
         projector = data.projector
         if projector is not None:
             s = projector.settings
@@ -235,7 +240,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     def _request_full(self) -> None:
         grid = self.data.grid
-        if self._projector is None or grid is None:
+        if self._projector is None or grid is None or not self._whole_product:
             return
         if grid.samples * grid.lines > _FULL_PRODUCT_LIMIT:
             self.full = None
@@ -543,9 +548,9 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     def _settings_panel(self) -> pn.Column:
         w = pn.widgets
-        shape_choice = w.Select(name="Shape model", options=list(_SHAPE_CHOICES),
+        shape_choice = w.Select(**{_LABEL: "Shape model"}, options=list(_SHAPE_CHOICES),
                                 value=self._shape_choice())
-        dem = w.TextInput(name="DEM cube", placeholder="/path/to/dem.cub",
+        dem = w.TextInput(**{_LABEL: "DEM cube"}, placeholder="/path/to/dem.cub",
                           value="" if self.shape_model in ("auto", "ellipsoid")
                           else self.shape_model, visible=shape_choice.value == "DEM file")
 
@@ -587,7 +592,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         compare = [
             w.RadioButtonGroup.from_param(self.param.ab_mode, name="A/B"),
             w.FloatSlider.from_param(self.param.swipe_position, name="Swipe", step=0.01),
-            w.Toggle.from_param(self.param.blink, name="Blink", button_type="primary"),
+            w.Toggle.from_param(self.param.blink, name="Blink"),
         ]
         export = [
             w.FileDownload(callback=self._geotiff_file, filename="csm2map_difference_mask.tif",

@@ -27,6 +27,7 @@ from .viewport import Viewport
 
 if TYPE_CHECKING:
     from csm2map_core.grid import MapGrid
+    from csm2map_core.params import Cam2MapParameters
     from csm2map_core.pipeline import Projector
 
 __all__ = ["Reference", "ViewportResult", "ViewerData", "compute_viewport", "grids_match"]
@@ -143,22 +144,27 @@ class ViewerData:
         return self.footprint is not None and not self.footprint.is_empty
 
     @classmethod
-    def load(cls, cube: str | Path | None, isis: str | Path | None = None, *,
-             reference: str = "isis", **projector_kwargs: Any) -> ViewerData:
+    def load(cls, cube: str | Path | Cam2MapParameters | None,
+             isis: str | Path | None = None, *, reference: str = "isis",
+             **projector_kwargs: Any) -> ViewerData:
         """Load a cube (and an ISIS product) for the viewer; never raises for bad input.
 
-        ``reference="dense-exact"`` compares with csm2map's own dense exact projection
-        (the demo). ``projector_kwargs`` go to ``Projector.from_cube`` (map_file, pixres,
-        isd, kernels, settings, ...). Problems end up in ``messages`` (one line each).
+        ``cube`` is a path (then ``projector_kwargs`` go to ``Projector.from_cube``:
+        map_file, pixres, isd, kernels, settings, ...) or the Cam2MapParameters of a
+        csm2map call. ``reference="dense-exact"`` compares with csm2map's own dense exact
+        projection (the demo). Problems end up in ``messages`` (one line each).
         """
+        from csm2map_core.params import Cam2MapParameters
         from csm2map_core.pipeline import Projector
 
         messages: list[str] = []
         projector = None
-        cube_path = Path(cube) if cube is not None else None
+        params = cube if isinstance(cube, Cam2MapParameters) else None
+        cube_path = params.input if params else (Path(cube) if cube is not None else None)
         if cube_path is not None:
             try:
-                projector = Projector.from_cube(cube_path, **projector_kwargs)
+                projector = (Projector.from_params(params) if params is not None
+                             else Projector.from_cube(cube_path, **projector_kwargs))
             except Csm2MapError as exc:
                 messages.append(f"csm2map cannot project {cube_path.name}: {exc}")
             except Exception as exc:  # unexpected: still show what we can

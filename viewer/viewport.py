@@ -3,10 +3,10 @@
 The viewer compares products pixel for pixel, so a viewport is not resampled freely:
 its window samples the *product's* pixel lattice. At or below product resolution every
 product pixel in view is computed (a zoom past 1:1 shows the real pixels, as qview does);
-zoomed out, every ``stride``-th product pixel is, so the window has at most the plot's
-screen pixels. Each window pixel is centred on a product pixel centre, so the ISIS
-product on the window is an exact strided subset of its pixels (no resampling) and the
-csm2map window equals the csm2map product at those pixels.
+zoomed out, every ``stride``-th product pixel is, ``stride`` being the screen pixel size
+in product pixels rounded to the nearest whole number. Each window pixel is centred on a
+product pixel centre, so the ISIS product on the window is an exact strided subset of
+its pixels (no resampling) and the csm2map window equals the csm2map product there.
 """
 
 from __future__ import annotations
@@ -88,7 +88,8 @@ def viewport_for(
         return None
     res = grid.resolution
     screen_res = max((x1 - x0) / width, (y1 - y0) / height)
-    stride = max(1, math.ceil(screen_res / res - _EPS))
+    # The nearest whole stride: within a factor 1.5 of the screen's pixel count per axis.
+    stride = max(1, math.floor(screen_res / res + 0.5))
     col0, col1 = _span(x0, x1, grid.ulx, res, grid.samples, flip=False)
     row0, row1 = _span(y0, y1, grid.uly, res, grid.lines, flip=True)
     if col1 <= col0 or row1 <= row0:

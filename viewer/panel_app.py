@@ -1,0 +1,50 @@
+"""The viewer as a Panel script, for ``panel serve`` and for notebooks.
+
+    panel serve viewer/panel_app.py --args IN.cub --isis ISIS.cub [csm2map options]
+    panel serve viewer/panel_app.py            # the demo
+
+In a notebook: ``from viewer.panel_app import build_app; build_app("IN.cub", isis=...)``.
+The loaded inputs are cached per process, so that every session (``panel serve`` runs
+this script once per session) shares one projector.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import panel as pn
+
+from viewer.serve import load_data, make_app  # absolute: `panel serve` runs this as a script
+
+__all__ = ["build_app", "parse_args"]
+
+
+def parse_args(argv: list[str]) -> tuple[Any, str | None]:
+    """(Cam2MapParameters or None for the demo, ISIS product) from csm2map-view's
+    command-line arguments (the same parser as ``isistools csm2map-view``)."""
+    import argparse
+
+    from csm2map_core.cli import view_cmd
+    from csm2map_core.params import Cam2MapParameters
+
+    parser = argparse.ArgumentParser(prog="panel serve viewer/panel_app.py --args")
+    view_cmd.register(parser.add_subparsers(dest="command"))
+    argv, isis_style = view_cmd.rewrite(list(argv))
+    args = parser.parse_args(["csm2map-view", *argv])
+    args.isis_style = isis_style
+    params = Cam2MapParameters.from_namespace(args) if args.input else None
+    return params, args.isis
+
+
+def build_app(cube: Any = None, isis: str | None = None, **csm2map_params: Any):
+    """A viewer of ``cube`` (path or Cam2MapParameters; None: the demo)."""
+    key = f"csm2map-view:{cube!r}:{isis!r}:{sorted(csm2map_params.items())!r}"
+    data = pn.state.as_cached(key, lambda: load_data(cube, isis, **csm2map_params))
+    return make_app(data)
+
+
+if pn.state.served or __name__.startswith("bokeh_app"):
+    pn.extension(sizing_mode="fixed")
+    _params, _isis = parse_args(sys.argv[1:])
+    build_app(_params, _isis).servable(title="csm2map viewer")
