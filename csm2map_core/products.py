@@ -1,7 +1,7 @@
 """Map products as csm2map-compare sees them: read one, and match two grids.
 
 A product is an ISIS map-projected cube or a csm2map GeoTIFF (float32, NaN nodata, with
-its Mapping group in a PVL sidecar ``NAME.pvl`` or ``NAME.tif.pvl``). Its grid is
+its Mapping group in the PVL sidecar ``NAME.pvl`` of csm2map_core.writers). Its grid is
 ISIS's: pixel-is-area, ``UpperLeftCornerX/Y`` the outer corner of the first pixel,
 square pixels of ``PixelResolution`` metres (REFERENCE §1).
 """
@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from os import PathLike
@@ -19,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import Csm2MapError, CubeError, GridError, OptionError, OutputError
+from .errors import Csm2MapError, CubeError, GridError, OptionError
 from .special import NULL, PIXEL_TYPES
 
 __all__ = [
@@ -213,17 +212,11 @@ def _cube_crs(path: Path, mapping: dict[str, Any]) -> Any:
         return None
 
 
-def _sidecar(path: Path) -> Path | None:
-    for cand in (path.with_suffix(".pvl"), path.with_name(path.name + ".pvl")):
-        if cand.is_file():
-            return cand
-    return None
-
-
 def _load_geotiff(path: Path) -> Product:
     import rasterio
 
     from .mapfile import load_mapping
+    from .writers import sidecar_path
 
     try:
         with rasterio.open(path) as ds:
@@ -238,8 +231,8 @@ def _load_geotiff(path: Path) -> Product:
         raise GridError(f"{path}: geotransform {tuple(t)[:6]} is not north-up with square "
                         "pixels; csm2map-compare needs ISIS-style grids")
     mapping = None
-    side = _sidecar(path)
-    if side is not None:
+    side = sidecar_path(path)
+    if side.is_file():
         mapping = load_mapping(side)
         _check_sidecar(path, mapping, t)
     lines, samples = values.shape
@@ -369,35 +362,25 @@ def match_grids(isis: ProductGrid, csm: ProductGrid) -> GridMatch:
 def write_mask_geotiff(path: str | PathLike[str], mask: np.ndarray, grid: ProductGrid) -> Path:
     """Write a uint8 class mask as a tiled, compressed GeoTIFF (nodata 0) on ``grid``.
 
-    Written under a temporary name and renamed, so a failure leaves no partial file;
-    the Mapping group (when known) goes to a ``.pvl`` sidecar beside it.
+    Through csm2map_core.writers (temporary name, rename, ``.pvl`` sidecar with the
+    Mapping group when known); then the class names and a colour table are added.
     """
     import rasterio
 
-    from .mapfile import format_mapping
+    from .writers import check_output_path, write_geotiff
 
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise OutputError(f"{path}: folder {path.parent} does not exist; create it first")
+    path = check_output_path(path)
     if mask.shape != (grid.lines, grid.samples) or mask.dtype != np.uint8:
         raise ValueError(f"mask {mask.shape} {mask.dtype} does not fit the "
                          f"{grid.samples}x{grid.lines} grid as uint8")
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    profile = {"driver": "GTiff", "width": grid.samples, "height": grid.lines, "count": 1,
-               "dtype": "uint8", "nodata": 0, "transform": grid.transform, "crs": grid.crs,
-               "compress": "deflate", "tiled": True, "blockxsize": 256, "blockysize": 256}
-    try:
-        with rasterio.open(tmp, "w", **profile) as ds:
-            ds.write(mask, 1)
+    write_geotiff(path, mask, transform=grid.transform, crs=grid.crs, mapping=grid.mapping,
+                  nodata=0)
+    try:  # decoration only: the mask itself is already complete and in place
+        with rasterio.open(path, "r+") as ds:
             ds.update_tags(1, classes="0 no data, 1 agree, 2 DN differs, 3 csm2map only, "
                                       "4 ISIS only")
             ds.write_colormap(1, MASK_COLORMAP)
-        os.replace(tmp, path)
-    except (OSError, rasterio.errors.RasterioError) as exc:
-        tmp.unlink(missing_ok=True)
-        raise OutputError(f"{path}: cannot write the mask ({exc})") from None
-    if grid.mapping is not None:
-        side = path.with_suffix(".pvl")
-        side.write_text(format_mapping(grid.mapping))
+    except rasterio.errors.RasterioError as exc:
+        log.warning("%s: mask written without its colour table (%s)", path, exc)
     log.info("wrote mask %s (%dx%d)", path, grid.samples, grid.lines)
     return path

@@ -11,9 +11,9 @@ import rasterio
 
 from csm2map_core.compare import compare_arrays, compare_products, load_isis_product
 from csm2map_core.errors import CubeError, GridError, OutputError
-from csm2map_core.mapfile import format_mapping
 from csm2map_core.products import ProductGrid, load_product, match_grids, saturation_values
 from csm2map_core.special import HRS, NULL, VALID
+from csm2map_core.writers import write_geotiff
 
 N = np.nan
 RES = 230.75374211003
@@ -217,12 +217,9 @@ def test_grids_that_cannot_be_compared(other, message):
 
 def _write_tif(path, values, grid: ProductGrid, sidecar: bool = True,
                crs="+proj=sinu +R=1564130 +lon_0=171.6"):
-    with rasterio.open(path, "w", driver="GTiff", width=values.shape[1],
-                       height=values.shape[0], count=1, dtype="float32", nodata=np.nan,
-                       transform=grid.transform, crs=crs) as ds:
-        ds.write(values.astype(np.float32), 1)
-    if sidecar:
-        path.with_suffix(".pvl").write_text(format_mapping(grid.mapping))
+    """A product as csm2map writes it (float32, NaN nodata, Mapping sidecar)."""
+    write_geotiff(path, np.asarray(values, np.float32), transform=grid.transform, crs=crs,
+                  mapping=grid.mapping if sidecar else None)
 
 
 def test_products_and_mask_round_trip(tmp_path):
@@ -242,7 +239,7 @@ def test_products_and_mask_round_trip(tmp_path):
         assert np.array_equal(ds.read(1), c.mask)
         assert ds.colormap(1)[2] == (215, 48, 31, 255)
     assert "UpperLeftCornerX" in out.with_suffix(".pvl").read_text()
-    assert not list(tmp_path.glob(".*tmp*"))
+    assert not list(tmp_path.glob(".*"))  # no temporaries left
     with pytest.raises(OutputError, match="does not exist"):
         c.write_mask(tmp_path / "missing" / "mask.tif")
     text = c.summary()
