@@ -193,6 +193,7 @@ def test_defaults_and_iau_crs(tmp_path):
         back = CRS.from_wkt(ds.crs.to_wkt())
         wkt2 = ds.tags()["CRS_WKT2"]
     assert back.ellipsoid.semi_major_metre == crs.ellipsoid.semi_major_metre
-    assert back.geodetic_crs.to_authority(min_confidence=90) == \
+    # GeoTIFF keys keep the datum but not the identifier: PROJ finds it again, loosely
+    assert back.geodetic_crs.to_authority(min_confidence=20) == \
         crs.geodetic_crs.to_authority()
     assert CRS.from_wkt(wkt2) == crs
