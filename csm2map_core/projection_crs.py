@@ -1,0 +1,63 @@
+"""pyproj CRSs for ISIS Mapping groups: the body's radii, its IAU_2015 datum where PROJ
+knows one with the same radii, otherwise a datum named after the target.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+__all__ = [
+    "build_crs",
+]
+
+
+@lru_cache(maxsize=64)
+def _iau_geodetic(target: str, a: float, b: float) -> tuple[str, str] | None:
+    """The IAU_2015 geographic CRS of a body whose ellipsoid has exactly radii a, b.
+
+    Only CRSs with an east-positive longitude axis qualify: the planetographic IAU
+    CRSs of prograde bodies count longitude westward, which GDAL does not expect.
+    """
+    from pyproj import CRS
+    from pyproj.database import query_crs_info
+    from pyproj.enums import PJType
+
+    prefix = f"{target.strip().lower()} (2015)"
+    for info in query_crs_info(auth_name="IAU_2015", pj_types=PJType.GEOGRAPHIC_2D_CRS):
+        if not info.name.lower().startswith(prefix):
+            continue
+        crs = CRS.from_authority("IAU_2015", info.code)
+        ell = crs.ellipsoid
+        if ell is None:
+            continue
+        if (abs(ell.semi_major_metre - a) <= 1e-6 * a
+                and abs(ell.semi_minor_metre - b) <= 1e-6 * a):
+            if any(ax.direction == "west" for ax in crs.axis_info):
+                return "datum", info.code
+            return "IAU_2015", info.code
+    return None
+
+
+def build_crs(proj4: str, target: Any, a: float, b: float, projection: str) -> Any:
+    from pyproj import CRS
+    from pyproj.crs import GeographicCRS, ProjectedCRS
+    from pyproj.crs.coordinate_system import Ellipsoidal2DCS
+    from pyproj.crs.datum import CustomDatum, CustomEllipsoid
+
+    body = str(target).strip().title() if target else "Unknown"
+    code = _iau_geodetic(body, a, b) if target else None
+    if code is not None and code[0] == "IAU_2015":
+        base = CRS.from_authority(*code)
+    elif code is not None:
+        # Keep the IAU datum (and its identifier) but count longitude eastward.
+        iau = CRS.from_authority("IAU_2015", code[1])
+        base = GeographicCRS(name=f"{iau.datum.name} / Ographic, east",
+                             datum=iau.datum, ellipsoidal_cs=Ellipsoidal2DCS())
+    else:
+        ellipsoid = CustomEllipsoid(name=body, semi_major_axis=a, semi_minor_axis=b)
+        base = GeographicCRS(name=f"GCS_{body}",
+                             datum=CustomDatum(name=f"D_{body}", ellipsoid=ellipsoid))
+    conversion = CRS.from_proj4(proj4 + " +units=m +no_defs +type=crs").coordinate_operation
+    return ProjectedCRS(conversion=conversion, geodetic_crs=base,
+                        name=f"{body} {projection}")
