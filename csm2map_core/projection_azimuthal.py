@@ -31,7 +31,53 @@ __all__ = [
 ]
 
 
-class Orthographic(MapProjection):
+class _Perspective(MapProjection):
+    """What ISIS's Orthographic and PointPerspective share (sphere a, ographic centre)."""
+
+    # atan2 sign of x for a south-polar centre: ISIS's two classes differ here.
+    _south_x_sign = 1.0
+
+    def _setup_centre(self, m: dict) -> None:
+        clat = self._graphic_deg(float(m["CenterLatitude"]))
+        self._clon = self._center_lon(m)
+        self._clat = clat * PI / 180.0
+        self._sinph0 = math.sin(self._clat)
+        self._cosph0 = math.cos(self._clat)
+
+    def _true_scale_latitude(self):
+        return self._clat * 180.0 / PI
+
+    def _angles(self, lat, lon):
+        """cos/sin of latitude, the longitude difference and Snyder's cos c (g)."""
+        latr = self._graphic_lat_rad(lat)
+        dlon = self._lon_rad(lon) - self._clon
+        sinphi, cosphi, coslon = np.sin(latr), np.cos(latr), np.cos(dlon)
+        g = self._sinph0 * sinphi + self._cosph0 * cosphi * coslon
+        return dlon, sinphi, cosphi, coslon, g
+
+    def _finish_inverse(self, x, y, rho, z, good):
+        """Lat/lon from the angular distance z of (x, y) from the centre."""
+        eps = 1.0e-10
+        sinz, cosz = np.sin(z), np.cos(z)
+        con = np.clip(cosz * self._sinph0 + y * sinz * self._cosph0 / rho, -1.0, 1.0)
+        lat = np.arcsin(con)
+        lon = np.full(x.shape, self._clon)
+        if abs(abs(self._clat) - HALFPI) <= eps:
+            if self._clat >= 0.0:
+                lon = lon + np.arctan2(x, -y)
+            else:
+                lon = lon + np.arctan2(self._south_x_sign * x, y)
+        else:
+            con = cosz - self._sinph0 * np.sin(lat)
+            add = (np.abs(con) >= eps) | (np.abs(x) >= eps)
+            lon = np.where(add, lon + np.arctan2(x * sinz * self._cosph0, con * rho), lon)
+        centre = np.abs(rho) <= eps
+        lat = np.where(centre, self._clat, lat)
+        lon = np.where(centre, self._clon, lon)
+        return self._finish_graphic_lat(lat), self._finish_lon(lon, wrap=True), good
+
+
+class Orthographic(_Perspective):
     """Orthographic on a sphere of radius a, planetographic latitudes (as ISIS)."""
 
     name = "Orthographic"
@@ -42,49 +88,20 @@ class Orthographic(MapProjection):
         if clon < -360.0 or clon > 360.0:
             raise MapFileError(f"Mapping keyword CenterLongitude = {clon} must be within "
                                "[-360, 360] for Orthographic")
-        clat = self._graphic_deg(float(m["CenterLatitude"]))
-        self._clon = self._center_lon(m)
-        self._clat = clat * PI / 180.0
-        self._sinph0 = math.sin(self._clat)
-        self._cosph0 = math.cos(self._clat)
-
-    def _true_scale_latitude(self):
-        return self._clat * 180.0 / PI
+        self._setup_centre(m)
 
     def _forward(self, lat, lon):
-        lonr = self._lon_rad(lon)
-        latr = self._graphic_lat_rad(lat)
-        dlon = lonr - self._clon
-        sinphi, cosphi, coslon = np.sin(latr), np.cos(latr), np.cos(dlon)
-        g = self._sinph0 * sinphi + self._cosph0 * cosphi * coslon
+        dlon, sinphi, cosphi, coslon, g = self._angles(lat, lon)
         good = ~((g <= 0.0) & (np.abs(g) > 1.0e-10))
         x = self._a * cosphi * np.sin(dlon)
         y = self._a * (self._cosph0 * sinphi - self._sinph0 * cosphi * coslon)
         return x, y, good
 
     def _inverse(self, x, y):
-        eps = 1.0e-10
         rho = np.sqrt(x * x + y * y)
         good = ~(rho > self._a)
-        con = np.clip(rho / self._a, -1.0, 1.0)
-        z = np.arcsin(con)
-        sinz, cosz = np.sin(z), np.cos(z)
-        con = np.clip(cosz * self._sinph0 + y * sinz * self._cosph0 / rho, -1.0, 1.0)
-        lat = np.arcsin(con)
-        lon = np.full(x.shape, self._clon)
-        if abs(abs(self._clat) - HALFPI) <= eps:
-            if self._clat >= 0.0:
-                lon = lon + np.arctan2(x, -y)
-            else:
-                lon = lon + np.arctan2(x, y)
-        else:
-            con = cosz - self._sinph0 * np.sin(lat)
-            add = (np.abs(con) >= eps) | (np.abs(x) >= eps)
-            lon = np.where(add, lon + np.arctan2(x * sinz * self._cosph0, con * rho), lon)
-        centre = np.abs(rho) <= eps
-        lat = np.where(centre, self._clat, lat)
-        lon = np.where(centre, self._clon, lon)
-        return self._finish_graphic_lat(lat), self._finish_lon(lon, wrap=True), good
+        z = np.arcsin(np.clip(rho / self._a, -1.0, 1.0))
+        return self._finish_inverse(x, y, rho, z, good)
 
     def _clamped_range(self, min_lat: float, max_lat: float, min_lon: float,
                        max_lon: float) -> tuple[float, float]:
@@ -150,30 +167,21 @@ def _walk_edges(r: XYRange, min_lat: float, max_lat: float, min_lon: float,
             np.concatenate((lons, lons)))
 
 
-class PointPerspective(MapProjection):
+class PointPerspective(_Perspective):
     """Vertical near-side perspective from Distance km above the surface (sphere a)."""
 
     name = "PointPerspective"
     _required = ("CenterLongitude", "CenterLatitude", "Distance")
 
+    _south_x_sign = -1.0
+
     def _setup(self, m):
-        clat = self._graphic_deg(float(m["CenterLatitude"]))
-        self._clon = self._center_lon(m)
-        self._clat = clat * PI / 180.0
-        self._sinph0 = math.sin(self._clat)
-        self._cosph0 = math.cos(self._clat)
+        self._setup_centre(m)
         self._distance = float(m["Distance"]) * 1000.0
         self._p = 1.0 + self._distance / self._a
 
-    def _true_scale_latitude(self):
-        return self._clat * 180.0 / PI
-
     def _forward(self, lat, lon):
-        lonr = self._lon_rad(lon)
-        latr = self._graphic_lat_rad(lat)
-        dlon = lonr - self._clon
-        sinphi, cosphi, coslon = np.sin(latr), np.cos(latr), np.cos(dlon)
-        g = self._sinph0 * sinphi + self._cosph0 * cosphi * coslon
+        dlon, sinphi, cosphi, coslon, g = self._angles(lat, lon)
         good = ~(g < 1.0 / self._p)
         ksp = (self._p - 1.0) / (self._p - g)
         x = self._a * ksp * cosphi * np.sin(dlon)
@@ -192,24 +200,7 @@ class PointPerspective(MapProjection):
         good = ~(rp > math.sqrt(con / com))
         sinz = np.where(rp <= eps, 0.0,
                         (p - np.sqrt(1.0 - rp * rp * com / con)) / (con / rp + rp / con))
-        z = np.arcsin(sinz)
-        sinz, cosz = np.sin(z), np.cos(z)
-        c2 = np.clip(cosz * self._sinph0 + y * sinz * self._cosph0 / rho, -1.0, 1.0)
-        lat = np.arcsin(c2)
-        lon = np.full(x.shape, self._clon)
-        if abs(abs(self._clat) - HALFPI) <= eps:
-            if self._clat >= 0.0:
-                lon = lon + np.arctan2(x, -y)
-            else:
-                lon = lon + np.arctan2(-x, y)
-        else:
-            c3 = cosz - self._sinph0 * np.sin(lat)
-            add = (np.abs(c3) >= eps) | (np.abs(x) >= eps)
-            lon = np.where(add, lon + np.arctan2(x * sinz * self._cosph0, c3 * rho), lon)
-        centre = np.abs(rho) <= eps
-        lat = np.where(centre, self._clat, lat)
-        lon = np.where(centre, self._clon, lon)
-        return self._finish_graphic_lat(lat), self._finish_lon(lon, wrap=True), good
+        return self._finish_inverse(x, y, rho, np.arcsin(sinz), good)
 
     def _xy_range(self, r, min_lat, max_lat, min_lon, max_lon):
         radius = self._a * math.sqrt((self._p - 1.0) / (self._p + 1.0))
