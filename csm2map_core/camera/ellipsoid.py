@@ -21,10 +21,11 @@ def intersect_biaxial(pos: np.ndarray, look: np.ndarray, a: float, b: float,
                       closest: bool = False) -> np.ndarray:
     """Intersect rays ``pos + s * look`` (N, 3) with the biaxial ellipsoid (a+h, b+h).
 
-    ``root``: ``"smaller"`` (line scanner: root of smaller |s|) or ``"minus"`` (frame:
-    ``(-B - sqrt(D)) / 2A``). Returns (N, 3); NaN where there is no intersection in front,
-    unless ``closest``: then, as usgscsm, a miss gives the ray's point nearest the
-    ellipsoid (discriminant set to 0) and no point is rejected.
+    ``root``: ``"smaller"`` (line scanner: root of smaller |s|), ``"minus"`` (frame:
+    ``(-B - sqrt(D)) / 2A``) or ``"plus"`` (``(-B + sqrt(D)) / 2A``, the far side).
+    Returns (N, 3); NaN where there is no intersection in front, unless ``closest``:
+    then, as usgscsm, a miss gives the ray's point nearest the ellipsoid (discriminant set
+    to 0) and no point is rejected.
     """
     h = np.asarray(height, dtype=np.float64)
     ap = a + h
@@ -42,9 +43,11 @@ def intersect_biaxial(pos: np.ndarray, look: np.ndarray, a: float, b: float,
         else:
             sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
         s1 = -bt - sq
+        s2 = -bt + sq
         if root == "smaller":
-            s2 = -bt + sq
             s = np.where(np.abs(s2) < np.abs(s1), s2, s1) / (2.0 * at)
+        elif root == "plus":
+            s = s2 / (2.0 * at)
         else:
             s = s1 / (2.0 * at)
         if not closest:

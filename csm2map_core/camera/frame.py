@@ -118,6 +118,11 @@ class FrameModel(SensorModel):
         self._set("_sun", _sun_table(reader))
         self._set("_zsign", 1.0)
         self._set("_zsign", self._look_sign())
+        # usgscsm intersects its ray R (x, y, f) with root (-B - sqrt(D)) / 2A. Where that
+        # ray points away from the body (an ISD whose camera axis is reversed, e.g. ale's
+        # New Horizons LORRI test ISD) that is the far-side crossing of our body-pointing
+        # ray; we keep usgscsm's answer. ellipsoid="triaxial" takes the near side (ISIS).
+        self._set("_root", "minus" if self._zsign > 0 else "plus")
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         look = np.empty((line.size, 3))

@@ -31,9 +31,28 @@ __all__ = [
 ]
 
 
+def _inverse_denominators() -> np.ndarray:
+    """1 / prod_{m != i} (i - m) for windows of 1..8 nodes (row = order)."""
+    table = np.zeros((9, 8))
+    for n in range(1, 9):
+        for i in range(n):
+            d = 1.0
+            for m in range(n):
+                if m != i:
+                    d *= i - m
+            table[n, i] = 1.0 / d
+    return table
+
+
+_INV_DEN = _inverse_denominators()
+
+
 @ngjit
-def _lagrange_eval(values, t0, dt, t, max_order, out):
-    """Interpolate row-vectors ``values[n, k]`` sampled at ``t0 + i*dt`` at time ``t``."""
+def _lagrange_eval(values, t0, dt, t, max_order, out, w):
+    """Interpolate row-vectors ``values[n, k]`` sampled at ``t0 + i*dt`` at time ``t``.
+
+    ``w`` is scratch space for 8 weights (passed in so that hot loops do not allocate).
+    """
     n = values.shape[0]
     k = values.shape[1]
     if n == 1:
@@ -58,15 +77,20 @@ def _lagrange_eval(values, t0, dt, t, max_order, out):
         order = max_order
     start = index - order // 2 + 1
     u = fndex - start
-    for j in range(k):
-        out[j] = 0.0
+    # w_i = prod_{m != i} (u - m) / prod_{m != i} (i - m), via prefix and suffix products
+    left = 1.0
     for i in range(order):
-        w = 1.0
-        for m in range(order):
-            if m != i:
-                w *= (u - m) / (i - m)
-        for j in range(k):
-            out[j] += w * values[start + i, j]
+        w[i] = left
+        left *= u - i
+    right = 1.0
+    for i in range(order - 1, -1, -1):
+        w[i] *= right * _INV_DEN[order, i]
+        right *= u - i
+    for j in range(k):
+        acc = 0.0
+        for i in range(order):
+            acc += w[i] * values[start + i, j]
+        out[j] = acc
 
 
 def lagrange_uniform(values: np.ndarray, t0: float, dt: float, t: np.ndarray,
@@ -78,8 +102,9 @@ def lagrange_uniform(values: np.ndarray, t0: float, dt: float, t: np.ndarray,
     values = np.ascontiguousarray(values, dtype=np.float64)
     t = np.atleast_1d(np.asarray(t, dtype=np.float64))
     out = np.empty((t.size, values.shape[1]))
+    w = np.empty(8)
     for i in range(t.size):
-        _lagrange_eval(values, float(t0), float(dt), float(t[i]), int(max_order), out[i])
+        _lagrange_eval(values, float(t0), float(dt), float(t[i]), int(max_order), out[i], w)
     return out
 
 

@@ -39,27 +39,23 @@ def unit_to_metres(unit: str | None, default: float = 1000.0) -> float:
 def load_isd(isd: Mapping[str, Any] | str | Path) -> tuple[dict[str, Any], str]:
     """Return ``(isd_dict, name)`` from a dict, a JSON file path or a JSON string.
 
+    Files are read (and their keys validated) by :func:`csm2map_core.isd.load_isd`;
     ``name`` is the file name (or ``"<isd>"``) used in error messages.
     """
     if isinstance(isd, Mapping):
         return dict(isd), "<isd>"
     if isinstance(isd, Path) or (isinstance(isd, str) and not isd.lstrip().startswith("{")):
-        path = Path(isd)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise IsdError(f"{path}: cannot read the ISD ({exc.strerror}); check the path") from exc
-        name = path.name
-    else:
-        text, name = str(isd), "<isd>"
+        from ..isd import load_isd as load_isd_file
+
+        return load_isd_file(isd), Path(isd).name
     try:
-        data = json.loads(text)
+        data = json.loads(isd)
     except json.JSONDecodeError as exc:
-        raise IsdError(f"{name}: not valid JSON ({exc.msg} at line {exc.lineno}); "
+        raise IsdError(f"<isd>: not valid JSON ({exc.msg} at line {exc.lineno}); "
                        "pass an ale/usgscsm ISD") from exc
     if not isinstance(data, dict):
-        raise IsdError(f"{name}: the ISD is not a JSON object; pass an ale/usgscsm ISD")
-    return data, name
+        raise IsdError("<isd>: the ISD is not a JSON object; pass an ale/usgscsm ISD")
+    return data, "<isd>"
 
 
 class IsdReader:

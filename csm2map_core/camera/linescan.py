@@ -119,8 +119,10 @@ def _line_time(line, lsr):
 
 @ngjit
 def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
-    _lagrange_eval(pos, t0e, dte, t, 8, p_out)
-    _lagrange_eval(quat, t0q, dtq, t, qorder, q_out)
+    """usgscsm's state at time t: Lagrange position, normalised Lagrange quaternion."""
+    w = q_out[4:]  # q_out has room for 4 components + 8 weights: no allocation
+    _lagrange_eval(pos, t0e, dte, t, 8, p_out, w)
+    _lagrange_eval(quat, t0q, dtq, t, qorder, q_out, w)
     x, y, z, w = q_out[0], q_out[1], q_out[2], q_out[3]
     n = math.sqrt(x * x + y * y + z * z + w * w)
     x /= n
@@ -142,7 +144,7 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
 def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
                  dcoef, zs, out_pos, out_look):
     p = np.empty(3)
-    q = np.empty(4)
+    q = np.empty(12)
     R = np.empty((3, 3))
     f = P[P_F]
     det = P[P_L1] * P[P_S2] - P[P_L2] * P[P_S1]
@@ -205,7 +207,7 @@ def _guess(gx, gy, gz, proj, nlines):
 def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
                 proj, nlines, tol, out):
     p = np.empty(3)
-    q = np.empty(4)
+    q = np.empty(12)
     R = np.empty((3, 3))
     for i in range(ground.shape[0]):
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
@@ -377,11 +379,12 @@ class LineScanModel(SensorModel):
     def ground_to_image(self, xyz: Any, tolerance: float = 1e-6) -> np.ndarray:
         """Body-fixed xyz (N, 3) m -> CSM [line, sample] (N, 2); NaN rows: no solution.
 
-        ``tolerance`` is the detector-line residual (pixels) at which a point stops
-        iterating; 1e-8 is reachable.
+        ``tolerance`` (pixels) bounds the error of the returned line: a point stops
+        iterating once its detector-line residual is below a quarter of it (the residual
+        is then added, as usgscsm does). 1e-8 is reachable.
         """
         g = self._ground(xyz)
-        tol = self._check_tolerance(tolerance)
+        tol = 0.25 * self._check_tolerance(tolerance)
         out = np.empty((g.shape[0], 2))
         _g2i_kernel(g, *self._kernel_state(), self._proj, float(self.image_size[0]), tol, out)
         return out
