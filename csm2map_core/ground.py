@@ -43,7 +43,10 @@ def pixel_resolution(sensor, line, sample, points: np.ndarray) -> np.ndarray:
     """
     position = sensor.sensor_position(line, sample)
     distance = np.linalg.norm(position - points, axis=1)
-    return distance * sensor.detector_ifov * 0.5 * (sensor.line_summing + sensor.sample_summing)
+    focal = sensor.focal
+    pitch_line, pitch_sample = focal.pixel_pitch
+    per_metre = (pitch_line * focal.line_summing + pitch_sample * focal.sample_summing) / 2
+    return distance * per_metre / abs(focal.focal_length)
 
 
 def inside_image(sensor, image: np.ndarray) -> np.ndarray:

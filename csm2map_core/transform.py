@@ -30,7 +30,7 @@ __all__ = ["CoordinateField", "coordinate_field", "expand_field", "DEFAULT_REFIN
 log = logging.getLogger(__name__)
 
 #: Estimated bilinear error (pixels) above which a cell is evaluated per pixel.
-DEFAULT_REFINE_TOLERANCE = 0.002
+DEFAULT_REFINE_TOLERANCE = 0.01
 
 
 @dataclass(frozen=True)
