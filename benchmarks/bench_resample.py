@@ -4,7 +4,8 @@ A 31 MP float32 input (5600 x 5600, 1 % special pixels) resampled to a 46 MP out
 (6800 x 6800) through a coarse grid every 16 output pixels of a rotated, scaled and
 slightly curved mapping, as cam2map's cubic convolution would. The anchor: scipy
 map_coordinates order 3 took 6.7 s; a fused numba kernel 0.66-0.72 s on 1 thread and
-0.33 s on 2. Prints JSON: compile time, best-of wall per method and thread count.
+0.33 s on 2. Prints JSON: compile time, best-of wall (and that run's CPU time) per
+method and thread count; the machine load is printed too, as it inflates wall times.
 
     python benchmarks/bench_resample.py [--repeat 3] [--methods cubic,bilinear,nearest]
 """
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 
@@ -60,18 +62,23 @@ def main() -> None:
         "threads_available": max_threads(),
         "first_call_s (compile or cache load)": round(compile_s, 3),
         "wall_s": {},
+        "cpu_s": {},
     }
     threads = sorted({1, min(2, max_threads())})
     for method in args.methods.split(","):
         for n in threads:
-            best = np.inf
+            best = cpu = np.inf
             for _ in range(args.repeat):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 values, classes = resample_coarse(image, special, nl, ns, step, shape, method,
                                                   threads=n)
-                best = min(best, time.perf_counter() - t)
+                if time.perf_counter() - t < best:
+                    best, cpu = time.perf_counter() - t, time.process_time() - c
             out["wall_s"][f"{method}/{n}t"] = round(best, 3)
+            # CPU seconds of the best run: on a shared machine wall time also counts waits
+            out["cpu_s"][f"{method}/{n}t"] = round(cpu, 3)
             out.setdefault("valid_fraction", {})[method] = round(float((classes == 0).mean()), 4)
+    out["load_average"] = [round(v, 2) for v in os.getloadavg()]
     print(json.dumps(out, indent=1))
 
 
