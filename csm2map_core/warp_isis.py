@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -45,20 +46,26 @@ import numpy as np
 from .errors import OptionError
 from .grid import MapGrid
 from .ground import ground_to_map, image_points_to_ground, map_to_image
-from .jit import ngjit
+from .jit import ngjit, ngjit_parallel, prange
 from .shape import ShapeModel
 
 __all__ = [
     "IsisWarp",
+    "IsisWarper",
+    "ForwardPlan",
     "Xform",
     "MODERN_FRAME_TILE",
     "ISIS31_TILE",
     "END_QUAD_SIZE",
     "MIDPOINT_TOLERANCE",
+    "PATCH_SIZE",
+    "RESIDUAL_TOLERANCE",
     "isis_warp",
     "reverse_xform",
+    "forward_xform",
     "force_point",
     "quad_tree",
+    "forward_plan",
 ]
 
 log = logging.getLogger(__name__)
@@ -411,6 +418,408 @@ def _quad_pass(quads: np.ndarray, xform: _Counter, end: int,
             quads[slow], fills)
 
 
+# --------------------------------------------------------------------------- forward patches
+
+#: processPatchTransform's defaults: 5 x 5 input patches stepping 4 from pixel (1, 1).
+PATCH_SIZE = 5
+#: A fit residual above this (input pixels) splits a patch.
+RESIDUAL_TOLERANCE = 0.5
+#: splitPatch stops when a patch is narrower than this on both axes (input pixels).
+_MIN_PATCH = 0.1
+#: A patch whose output box spans more than this fraction of the output is split (the
+#: 0/360 seam of cylindrical projections).
+_MAX_BOX_FRACTION = 0.5
+
+_DROP, _PAINT, _SPLIT = 0, 1, 2
+#: Leaves of split patches are ordered by their path, base 4, this many digits deep.
+_PATH_DIGITS = 20
+
+
+def forward_xform(sensor, shape: ShapeModel, grid: MapGrid, *,
+                  trim: tuple[float, float, float, float] | None = None) -> Xform:
+    """cam2mapForward::Xform on ``grid``: input (sample, line) -> output (sample, line).
+
+    ISIS 1-based coordinates on both sides. NaN where the image point misses the body,
+    does not project, falls outside ``trim`` (map conventions) or outside the output
+    ([0.5, N + 0.5]).
+    """
+    from .shape import xyz_to_latlon
+
+    def xform(isamp: np.ndarray, iline: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        shp = np.shape(isamp)
+        ground = image_points_to_ground(sensor, shape, np.ravel(iline) - 0.5,
+                                        np.ravel(isamp) - 0.5)
+        x, y = ground_to_map(grid.projection, ground)
+        ok = np.isfinite(x) & np.isfinite(y)
+        if trim is not None:
+            lat_c, lon_e, _ = xyz_to_latlon(ground)
+            lat, lon = grid.projection.from_ocentric_east(lat_c, lon_e)
+            minlat, maxlat, minlon, maxlon = trim
+            with np.errstate(invalid="ignore"):
+                ok &= (lat >= minlat) & (lat <= maxlat) & (lon >= minlon) & (lon <= maxlon)
+        osamp = (x - grid.ulx) / grid.resolution + 0.5
+        oline = (grid.uly - y) / grid.resolution + 0.5
+        with np.errstate(invalid="ignore"):
+            ok &= ((osamp >= 0.5) & (oline >= 0.5) & (osamp <= grid.samples + 0.5)
+                   & (oline <= grid.lines + 0.5))
+        return (np.where(ok, osamp, np.nan).reshape(shp),
+                np.where(ok, oline, np.nan).reshape(shp))
+
+    return xform
+
+
+@ngjit
+def _tnt_hypot(a, b):
+    # TNT's hypot (JAMA's QR uses it): |a| sqrt(1 + (b/a)^2).
+    if a == 0.0:
+        return abs(b)
+    c = b / a
+    return abs(a) * math.sqrt(1.0 + c * c)
+
+
+@ngjit
+def _affine_fit(osamp, oline, isamp, iline, coef, qr, rdiag, x):
+    """JAMA QR least squares of in = c0*os + c1*ol + c2 through 4 points, both axes.
+
+    ``coef`` gets (A, B, C, D, E, F): isamp = A os + B ol + C, iline = D os + E ol + F.
+    ``qr`` (4, 3), ``rdiag`` (3) and ``x`` (4) are scratch. Returns False when the
+    system is rank deficient (ISIS then splits the patch).
+    """
+    for i in range(4):
+        qr[i, 0] = osamp[i]
+        qr[i, 1] = oline[i]
+        qr[i, 2] = 1.0
+    for k in range(3):
+        nrm = 0.0
+        for i in range(k, 4):
+            nrm = _tnt_hypot(nrm, qr[i, k])
+        if nrm != 0.0:
+            if qr[k, k] < 0:
+                nrm = -nrm
+            for i in range(k, 4):
+                qr[i, k] /= nrm
+            qr[k, k] += 1.0
+            for j in range(k + 1, 3):
+                s = 0.0
+                for i in range(k, 4):
+                    s += qr[i, k] * qr[i, j]
+                s = -s / qr[k, k]
+                for i in range(k, 4):
+                    qr[i, j] += s * qr[i, k]
+        rdiag[k] = -nrm
+    for k in range(3):
+        if rdiag[k] == 0.0:
+            return False
+    for axis in range(2):
+        for i in range(4):
+            x[i] = isamp[i] if axis == 0 else iline[i]
+        for k in range(3):
+            s = 0.0
+            for i in range(k, 4):
+                s += qr[i, k] * x[i]
+            s = -s / qr[k, k]
+            for i in range(k, 4):
+                x[i] += s * qr[i, k]
+        for k in range(2, -1, -1):
+            x[k] /= rdiag[k]
+            for i in range(k):
+                x[i] -= x[k] * qr[i, k]
+        for k in range(3):
+            coef[3 * axis + k] = x[k]
+    return True
+
+
+@ngjit
+def _classify_patch(osamp, oline, isamp, iline, ons, onl, box, coef, qr, rdiag, x):
+    """transformPatch's decisions for one patch from its 4 corners (UL, UR, LL, LR).
+
+    ``osamp``/``oline``: output coordinates of the corners (NaN = Xform failed);
+    ``isamp``/``iline``: the corners in the input. Fills ``box`` (osamp min, max, oline
+    min, max) and ``coef``; returns _DROP, _PAINT or _SPLIT.
+    """
+    good = 0
+    for i in range(4):
+        if osamp[i] == osamp[i]:
+            good += 1
+    if good == 0:
+        return _DROP
+    if good < 4:
+        return _SPLIT
+    smin = int(osamp[0])
+    smax = int(osamp[0] + 0.5)
+    lmin = int(oline[0])
+    lmax = int(oline[0] + 0.5)
+    for i in range(1, 4):
+        if osamp[i] < smin:
+            smin = int(osamp[i])
+        if osamp[i] > smax:
+            smax = int(osamp[i] + 0.5)
+        if oline[i] < lmin:
+            lmin = int(oline[i])
+        if oline[i] > lmax:
+            lmax = int(oline[i] + 0.5)
+    if smax < 1 or lmax < 1 or smin > ons or lmin > onl:
+        return _DROP
+    smin = max(smin, 1)
+    lmin = max(lmin, 1)
+    smax = min(smax, ons)
+    lmax = min(lmax, onl)
+    if smax - smin + 1.0 > ons * _MAX_BOX_FRACTION:
+        return _SPLIT
+    if lmax - lmin + 1.0 > onl * _MAX_BOX_FRACTION:
+        return _SPLIT
+    if not _affine_fit(osamp, oline, isamp, iline, coef, qr, rdiag, x):
+        return _SPLIT
+    for i in range(4):
+        # LeastSquares::Residual: the basis evaluated at the known point minus the known
+        fs = 0.0 + coef[0] * osamp[i] + coef[1] * oline[i] + coef[2] * 1.0
+        fl = 0.0 + coef[3] * osamp[i] + coef[4] * oline[i] + coef[5] * 1.0
+        if abs(fs - isamp[i]) > RESIDUAL_TOLERANCE or abs(fl - iline[i]) > RESIDUAL_TOLERANCE:
+            return _SPLIT
+    box[0] = smin
+    box[1] = smax
+    box[2] = lmin
+    box[3] = lmax
+    return _PAINT
+
+
+_BLOCK = 4096
+
+
+@ngjit_parallel
+def _classify_many(osamp, oline, isamp, iline, ons, onl, status, box, coef):
+    n = osamp.shape[0]
+    for b in prange((n + _BLOCK - 1) // _BLOCK):
+        qr = np.empty((4, 3))
+        rdiag = np.empty(3)
+        x = np.empty(4)
+        for p in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            status[p] = _classify_patch(osamp[p], oline[p], isamp[p], iline[p], ons, onl,
+                                        box[p], coef[p], qr, rdiag, x)
+
+
+@ngjit
+def _paint(out_l, out_s, coef, box, r0, r1, c0, c1):
+    # transformPatch's output loop, restricted to the window lines r0..r1-1 and samples
+    # c0..c1-1 (0-based) but always accumulated from the box's first sample, as ISIS does.
+    smin, smax, lmin, lmax = box[0], box[1], box[2], box[3]
+    if smax < c0 + 1 or smin > c1 or lmax < r0 + 1 or lmin > r1:
+        return
+    for ol in range(max(lmin, r0 + 1), min(lmax, r1) + 1):
+        cs = coef[0] * smin + coef[1] * ol + coef[2]
+        cl = coef[3] * smin + coef[4] * ol + coef[5]
+        for os_ in range(smin, smax + 1):
+            if os_ >= c0 + 1 and os_ <= c1:
+                out_s[ol - 1 - r0, os_ - 1 - c0] = cs
+                out_l[ol - 1 - r0, os_ - 1 - c0] = cl
+            cs += coef[0]
+            cl += coef[3]
+
+
+@ngjit
+def _paint_window(lat_os, lat_ol, pos_s, pos_l, js0, js1, il0, il1, status, box,
+                  row_lo, row_hi, leaf_top, leaf_coef, leaf_box, ons, onl, r0, r1, c0, c1,
+                  out_l, out_s):
+    osamp = np.empty(4)
+    oline = np.empty(4)
+    isamp = np.empty(4)
+    iline = np.empty(4)
+    coef = np.empty(6)
+    scratch = np.empty(4, np.int64)
+    qr = np.empty((4, 3))
+    rdiag = np.empty(3)
+    x = np.empty(4)
+    leaf = 0
+    nps = js0.shape[0]
+    for pr in range(il0.shape[0]):
+        if row_hi[pr] < r0 + 1 or row_lo[pr] > r1:
+            continue  # nothing of this row of patches reaches the window
+        for pc in range(nps):
+            top = pr * nps + pc
+            st = status[pr, pc]
+            if st == _PAINT:
+                b = box[pr, pc]
+                if b[1] < c0 + 1 or b[0] > c1 or b[3] < r0 + 1 or b[2] > r1:
+                    continue
+                corner_l = (il0[pr], il0[pr], il1[pr], il1[pr])
+                corner_s = (js0[pc], js1[pc], js0[pc], js1[pc])
+                for k in range(4):
+                    osamp[k] = lat_os[corner_l[k], corner_s[k]]
+                    oline[k] = lat_ol[corner_l[k], corner_s[k]]
+                    isamp[k] = pos_s[corner_s[k]]
+                    iline[k] = pos_l[corner_l[k]]
+                _classify_patch(osamp, oline, isamp, iline, ons, onl, scratch, coef, qr,
+                                rdiag, x)
+                _paint(out_l, out_s, coef, b, r0, r1, c0, c1)
+            elif st == _SPLIT:
+                while leaf < leaf_top.shape[0] and leaf_top[leaf] < top:
+                    leaf += 1
+                while leaf < leaf_top.shape[0] and leaf_top[leaf] == top:
+                    _paint(out_l, out_s, leaf_coef[leaf], leaf_box[leaf], r0, r1, c0, c1)
+                    leaf += 1
+
+
+def _patch_axis(n: int, start: int, size: int, step: int) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end (ISIS pixels) of the patches along one input axis, as ISIS clips them."""
+    first = np.arange(start, n + 1, step, dtype=np.float64)
+    last = first + size - 1
+    over = last > n
+    last[over] = n
+    first[over & (first == last)] = n - 1
+    return first, last
+
+
+@dataclass(frozen=True)
+class ForwardPlan:
+    """processPatchTransform's patches for a whole input image and output grid.
+
+    Computed once per (camera, grid): the output positions of the patch corner lattice,
+    each patch's decision and output box, and the fitted leaves of split patches in
+    ISIS's processing order. :meth:`coordinates` then paints any window of the output.
+    """
+
+    out_shape: tuple[int, int]
+    pos_s: np.ndarray
+    pos_l: np.ndarray
+    js0: np.ndarray
+    js1: np.ndarray
+    il0: np.ndarray
+    il1: np.ndarray
+    lat_os: np.ndarray
+    lat_ol: np.ndarray
+    status: np.ndarray
+    box: np.ndarray
+    row_lo: np.ndarray
+    row_hi: np.ndarray
+    leaf_top: np.ndarray
+    leaf_coef: np.ndarray
+    leaf_box: np.ndarray
+    evaluated: int
+
+    def coordinates(self, rows: tuple[int, int], cols: tuple[int, int]
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """ISIS input (line, sample) of output rows/cols [start, stop) (0-based), NaN =
+        never written (Null). Later patches overwrite earlier ones, as in ISIS."""
+        r0, r1 = (int(v) for v in rows)
+        c0, c1 = (int(v) for v in cols)
+        out_l = np.full((r1 - r0, c1 - c0), np.nan)
+        out_s = np.full_like(out_l, np.nan)
+        onl, ons = self.out_shape
+        _paint_window(self.lat_os, self.lat_ol, self.pos_s, self.pos_l, self.js0,
+                      self.js1, self.il0, self.il1, self.status, self.box, self.row_lo,
+                      self.row_hi, self.leaf_top,
+                      self.leaf_coef, self.leaf_box, ons, onl, r0, r1, c0, c1, out_l, out_s)
+        return out_l, out_s
+
+
+def forward_plan(xform: Xform, image_size: tuple[int, int], out_shape: tuple[int, int], *,
+                 patch: int = PATCH_SIZE, step: int | None = None,
+                 chunk_rows: int = 64) -> ForwardPlan:
+    """Plan ISIS's forward patch driver: ``xform`` input (s, l) -> output (s, l), ISIS
+    coordinates, NaN where it fails; ``image_size``/``out_shape`` = (lines, samples)."""
+    if patch < 2:
+        raise OptionError(f"patch size {patch}: forward patches need at least 2 pixels")
+    step = patch - 1 if step is None else int(step)
+    lines, samples = (int(v) for v in image_size)
+    onl, ons = (int(v) for v in out_shape)
+    counter = _Counter(xform)
+    s_first, s_last = _patch_axis(samples, 1, patch, step)
+    l_first, l_last = _patch_axis(lines, 1, patch, step)
+    pos_s, s_idx = np.unique(np.concatenate([s_first, s_last]), return_inverse=True)
+    pos_l, l_idx = np.unique(np.concatenate([l_first, l_last]), return_inverse=True)
+    js0, js1 = s_idx[:s_first.size], s_idx[s_first.size:]
+    il0, il1 = l_idx[:l_first.size], l_idx[l_first.size:]
+    lat_os = np.empty((pos_l.size, pos_s.size))
+    lat_ol = np.empty_like(lat_os)
+    for a in range(0, pos_l.size, chunk_rows):
+        ll, ss = np.meshgrid(pos_l[a:a + chunk_rows], pos_s, indexing="ij")
+        lat_os[a:a + chunk_rows], lat_ol[a:a + chunk_rows] = counter(ss, ll)
+    npl, nps = l_first.size, s_first.size
+    status = np.empty((npl, nps), np.uint8)
+    box = np.zeros((npl, nps, 4), np.int32)
+    corner_s = (js0, js1, js0, js1)
+    for a in range(0, npl, chunk_rows):
+        rows = np.arange(a, min(npl, a + chunk_rows))
+        top_l, bottom_l = il0[rows][:, None], il1[rows][:, None]
+        corner_l = (top_l, top_l, bottom_l, bottom_l)
+        os4 = np.stack([lat_os[corner_l[k], corner_s[k][None, :]] for k in range(4)], -1)
+        ol4 = np.stack([lat_ol[corner_l[k], corner_s[k][None, :]] for k in range(4)], -1)
+        is4 = np.stack([np.broadcast_to(pos_s[corner_s[k]][None, :], os4.shape[:2])
+                        for k in range(4)], -1)
+        il4 = np.stack([np.broadcast_to(pos_l[corner_l[k]], os4.shape[:2])
+                        for k in range(4)], -1)
+        n = os4.shape[0] * os4.shape[1]
+        st = np.empty(n, np.uint8)
+        bx = np.zeros((n, 4), np.int64)
+        _classify_many(os4.reshape(n, 4), ol4.reshape(n, 4),
+                       np.ascontiguousarray(is4.reshape(n, 4)),
+                       np.ascontiguousarray(il4.reshape(n, 4)), ons, onl, st, bx,
+                       np.empty((n, 6)))
+        status[rows] = st.reshape(rows.size, nps)
+        box[rows] = bx.reshape(rows.size, nps, 4)
+    leaf_top, leaf_coef, leaf_box = _split_patches(
+        counter, status, s_first, s_last, l_first, l_last, ons, onl)
+    # the output lines each row of patches can write, to skip rows far from a window
+    painted = status == _PAINT
+    row_lo = np.where(painted, box[..., 2], np.iinfo(np.int32).max).min(axis=1).astype(np.int64)
+    row_hi = np.where(painted, box[..., 3], -1).max(axis=1).astype(np.int64)
+    if leaf_top.size:
+        np.minimum.at(row_lo, leaf_top // nps, leaf_box[:, 2])
+        np.maximum.at(row_hi, leaf_top // nps, leaf_box[:, 3])
+    log.debug("forward plan: %d x %d patches, %d split, %d leaves, %d points", npl, nps,
+              int((status == _SPLIT).sum()), leaf_top.size, counter.points)
+    return ForwardPlan((onl, ons), pos_s, pos_l, js0, js1, il0, il1, lat_os, lat_ol,
+                       status, box, row_lo, row_hi, leaf_top, leaf_coef, leaf_box,
+                       counter.points)
+
+
+def _split_patches(xform: _Counter, status, s_first, s_last, l_first, l_last, ons, onl):
+    """splitPatch, breadth first: the fitted leaves, sorted into ISIS's depth-first order."""
+    pr, pc = np.nonzero(status == _SPLIT)
+    nps = status.shape[1]
+    top = (pr * nps + pc).astype(np.int64)
+    ss, es = s_first[pc], s_last[pc]
+    sl, el = l_first[pr], l_last[pr]
+    path = np.zeros(top.size, np.int64)
+    depth = 0
+    leaves_top, leaves_key, leaves_coef, leaves_box = [], [], [], []
+    while top.size and depth < _PATH_DIGITS:
+        # the patches to split: tiny ones are dropped, the rest make four children
+        keep = ~((es - ss < _MIN_PATCH) & (el - sl < _MIN_PATCH))
+        top, ss, es, sl, el, path = (a[keep] for a in (top, ss, es, sl, el, path))
+        ms, ml = (es + ss) / 2.0, (el + sl) / 2.0
+        kids = [(ss, ms, sl, ml), (ms, es, sl, ml), (ss, ms, ml, el), (ms, es, ml, el)]
+        top = np.tile(top, 4)
+        ss, es, sl, el = (np.concatenate([k[i] for k in kids]) for i in range(4))
+        path = np.concatenate([path * 4 + d for d in range(4)])
+        depth += 1
+        n = top.size
+        if n == 0:
+            break
+        cs = np.stack([ss, es, ss, es], -1)
+        cl = np.stack([sl, sl, el, el], -1)
+        os4, ol4 = xform(cs, cl)
+        st = np.empty(n, np.uint8)
+        bx = np.zeros((n, 4), np.int64)
+        cf = np.empty((n, 6))
+        _classify_many(np.ascontiguousarray(os4), np.ascontiguousarray(ol4),
+                       np.ascontiguousarray(cs), np.ascontiguousarray(cl), ons, onl, st, bx, cf)
+        paint = st == _PAINT
+        leaves_top.append(top[paint])
+        leaves_key.append(path[paint] * 4 ** (_PATH_DIGITS - depth))
+        leaves_coef.append(cf[paint])
+        leaves_box.append(bx[paint])
+        split = st == _SPLIT
+        top, ss, es, sl, el, path = (a[split] for a in (top, ss, es, sl, el, path))
+    if not leaves_top:
+        return np.empty(0, np.int64), np.empty((0, 6)), np.empty((0, 4), np.int64)
+    t = np.concatenate(leaves_top)
+    key = np.concatenate(leaves_key)
+    order = np.lexsort((key, t))
+    return (t[order], np.ascontiguousarray(np.concatenate(leaves_coef)[order]),
+            np.ascontiguousarray(np.concatenate(leaves_box)[order]))
+
+
 # --------------------------------------------------------------------------- public
 
 
@@ -431,38 +840,78 @@ def _window_offset(grid: MapGrid, window: MapGrid) -> tuple[int, int] | None:
     return row0, col0
 
 
+class IsisWarper:
+    """ISIS's warp for one camera, shape and product grid; windows on demand.
+
+    Build it once per projector (the forward driver plans the whole input image the
+    first time a window is asked for, then reuses the plan; thread-safe). ``tile``:
+    None = what modern cam2map picks (framing and other cameras: the reverse driver
+    from 4 x 4 tiles; line scanners: forward 5 x 5 patches); N = the reverse driver
+    from N x N tiles for any camera (128 = ISIS 3.1). ``trim``: cam2map's TRIM range in
+    the map's conventions (None when TRIM is off or DEFAULTRANGE=MINIMIZE).
+    """
+
+    def __init__(self, sensor, shape: ShapeModel, grid: MapGrid, *, tile: int | None = None,
+                 trim: tuple[float, float, float, float] | None = None,
+                 tolerance: float = 1e-6) -> None:
+        if tile is not None and int(tile) < 1:
+            raise OptionError(f"--warp-tile {tile}: the start tile must be >= 1 pixel")
+        self.sensor, self.shape, self.grid = sensor, shape, grid
+        self.trim, self.tolerance = trim, tolerance
+        forward = tile is None and getattr(sensor, "kind", "frame") == "linescan"
+        self.driver = "forward" if forward else "reverse"
+        self.tile = PATCH_SIZE if forward else (MODERN_FRAME_TILE if tile is None
+                                                 else int(tile))
+        self._plans: dict[int, ForwardPlan] = {}
+        self._lock = threading.Lock()
+
+    def window(self, window: MapGrid | None = None) -> IsisWarp:
+        """Input coordinates for ``window`` of the product (default: all of it).
+
+        A window that is not a subgrid of the product (another resolution, a fractional
+        offset: a viewer's viewport) is warped as a product of its own.
+        """
+        window = window or self.grid
+        grid = self.grid
+        offset = _window_offset(grid, window)
+        if offset is None:
+            log.debug("isis warp: window is not a subgrid of the product; warping it alone")
+            grid, offset = window, (0, 0)
+        row0, col0 = offset
+        rows, cols = (row0, row0 + window.lines), (col0, col0 + window.samples)
+        if self.driver == "forward":
+            plan = self._plan(grid)
+            iline, isamp = plan.coordinates(rows, cols)
+            evaluated = plan.evaluated
+        else:
+            xform = reverse_xform(self.sensor, self.shape, grid, trim=self.trim,
+                                  tolerance=self.tolerance)
+            iline, isamp, evaluated = quad_tree(
+                xform, rows, cols, tile=self.tile, end=END_QUAD_SIZE,
+                force=force_point(self.sensor, self.shape, grid))
+        iline -= 0.5
+        isamp -= 0.5
+        return IsisWarp(iline, isamp, self.driver, self.tile, evaluated)
+
+    def _plan(self, grid: MapGrid) -> ForwardPlan:
+        with self._lock:
+            key = id(grid)
+            plan = self._plans.get(key)
+            if plan is None:
+                xform = forward_xform(self.sensor, self.shape, grid, trim=self.trim)
+                plan = forward_plan(xform, self.sensor.image_size, grid.shape)
+                if grid is self.grid:
+                    self._plans[key] = plan  # viewports come and go: keep the product's
+            return plan
+
+
 def isis_warp(sensor, shape: ShapeModel, grid: MapGrid, window: MapGrid | None = None, *,
               tile: int | None = None,
               trim: tuple[float, float, float, float] | None = None,
               tolerance: float = 1e-6) -> IsisWarp:
     """The input coordinates ISIS cam2map would use on ``window`` of the product ``grid``.
 
-    ``grid`` is the whole output grid (ISIS anchors its tiles and patches to it);
-    ``window`` (default: all of it) is a part of it at the same resolution. A window
-    that is not a subgrid (another resolution, a fractional offset: a viewer's
-    viewport) is treated as a product of its own. ``tile``: None = what modern cam2map
-    picks (framing: reverse driver from 4 x 4 tiles); N = the reverse driver from N x N
-    tiles for any camera (128 = ISIS 3.1). ``trim``: cam2map's TRIM range in the map's
-    conventions (None when TRIM is off or DEFAULTRANGE=MINIMIZE).
+    One-shot form of :class:`IsisWarper` (see there for ``tile`` and ``trim``).
     """
-    window = window or grid
-    offset = _window_offset(grid, window)
-    if offset is None:
-        log.debug("isis_warp: window is not a subgrid of the product; using it as the grid")
-        grid, offset = window, (0, 0)
-    kind = getattr(sensor, "kind", "frame")
-    if tile is None and kind == "linescan":
-        raise OptionError(
-            "--warp isis for line scanners (ISIS's forward patch driver) is not available "
-            "yet; pass --warp-tile N to use the reverse quad tree, or --warp exact")
-    start = MODERN_FRAME_TILE if tile is None else int(tile)
-    if start < 1:
-        raise OptionError(f"--warp-tile {tile}: the start tile must be >= 1 pixel")
-    xform = reverse_xform(sensor, shape, grid, trim=trim, tolerance=tolerance)
-    row0, col0 = offset
-    iline, isamp, evaluated = quad_tree(
-        xform, (row0, row0 + window.lines), (col0, col0 + window.samples), tile=start,
-        end=END_QUAD_SIZE, force=force_point(sensor, shape, grid))
-    iline -= 0.5
-    isamp -= 0.5
-    return IsisWarp(iline, isamp, "reverse", start, evaluated)
+    return IsisWarper(sensor, shape, grid, tile=tile, trim=trim,
+                      tolerance=tolerance).window(window)

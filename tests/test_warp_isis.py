@@ -261,36 +261,46 @@ def test_bad_tile_is_an_error():
 # --------------------------------------------------------------------------- a real camera
 
 
-@pytest.fixture(scope="module")
-def io_frame(data_dir):
-    from conftest import need
-
-    from csm2map_core.camera import sensor_from_isd
+def _sinusoidal_grid(sensor, shape, target, width=None):
+    """A sinusoidal grid around the image footprint, ``width`` px across (default: the
+    camera's own resolution), with a margin."""
     from csm2map_core.grid import MapGrid
     from csm2map_core.ground import ground_to_map, image_points_to_ground
     from csm2map_core.projection import projection_from_mapping
-    from csm2map_core.shape import shape_from_option
+    from csm2map_core.shape import xyz_to_latlon
 
-    sensor = sensor_from_isd(need(data_dir / "isds" / "messmdis_isd.json"))
-    shape = shape_from_option("ellipsoid", None, sensor.triaxial_radii)
     lines, samples = sensor.image_size
     ll, ss = np.meshgrid(np.linspace(0, lines, 41), np.linspace(0, samples, 41))
     ground = image_points_to_ground(sensor, shape, ll.ravel(), ss.ravel())
-    from csm2map_core.shape import xyz_to_latlon
-
-    lat, lon, _ = xyz_to_latlon(ground[np.isfinite(ground[:, 0])])
+    ground = ground[np.isfinite(ground[:, 0])]
+    lat, lon, _ = xyz_to_latlon(ground)
     a, _, c = sensor.triaxial_radii
     proj = projection_from_mapping({
-        "ProjectionName": "Sinusoidal", "TargetName": "MERCURY", "EquatorialRadius": a,
+        "ProjectionName": "Sinusoidal", "TargetName": target, "EquatorialRadius": a,
         "PolarRadius": c, "LatitudeType": "Planetocentric", "LongitudeDirection":
         "PositiveEast", "LongitudeDomain": 360, "CenterLongitude": float(np.median(lon)),
         "MinimumLatitude": float(lat.min()), "MaximumLatitude": float(lat.max()),
         "MinimumLongitude": float(lon.min()), "MaximumLongitude": float(lon.max())})
-    x, y = ground_to_map(proj, ground[np.isfinite(ground[:, 0])])
-    res = (x.max() - x.min()) / 300.0
-    grid = MapGrid(proj, float(x.min()) - 7 * res, float(y.max()) + 5 * res, res,
+    x, y = ground_to_map(proj, ground)
+    res = (x.max() - x.min()) / (width or samples)
+    return MapGrid(proj, float(x.min()) - 7 * res, float(y.max()) + 5 * res, res,
                    int((x.max() - x.min()) / res) + 14, int((y.max() - y.min()) / res) + 10)
-    return sensor, shape, grid
+
+
+def _camera(data_dir, name):
+    from conftest import need
+
+    from csm2map_core.camera import sensor_from_isd
+    from csm2map_core.shape import shape_from_option
+
+    sensor = sensor_from_isd(need(data_dir / "isds" / name))
+    return sensor, shape_from_option("ellipsoid", None, sensor.triaxial_radii)
+
+
+@pytest.fixture(scope="module")
+def io_frame(data_dir):
+    sensor, shape = _camera(data_dir, "messmdis_isd.json")
+    return sensor, shape, _sinusoidal_grid(sensor, shape, "MERCURY", width=300)
 
 
 def test_real_frame_camera_against_exact(io_frame):
@@ -376,3 +386,188 @@ def test_galileo_pair_matches_isis_31(data_dir):
     diff = np.abs(ours[both].astype(int) - isis[both].astype(int))
     assert (diff == 0).mean() >= 0.995
     assert diff.max() <= 1
+
+
+# --------------------------------------------------------------------------- forward patches
+
+
+def reference_forward(f, image, out, patch=5, step=4):
+    """processPatchTransform one patch at a time, recursing as ISIS does; last write wins.
+
+    ``f(s, l)`` -> output (s, l) or None. Returns output (line, sample) maps of the input
+    coordinates written there (NaN = never written).
+    """
+    lines, samples = image
+    onl, ons = out
+    out_l = np.full(out, np.nan)
+    out_s = np.full(out, np.nan)
+
+    def split(ss, es, sl, el):
+        if es - ss < 0.1 and el - sl < 0.1:
+            return
+        ms, ml = (es + ss) / 2.0, (el + sl) / 2.0
+        patch_(ss, ms, sl, ml)
+        patch_(ms, es, sl, ml)
+        patch_(ss, ms, ml, el)
+        patch_(ms, es, ml, el)
+
+    def patch_(ss, es, sl, el):
+        if es > samples:
+            es = float(samples)
+            if ss == es:
+                ss = es - 1
+        if el > lines:
+            el = float(lines)
+            if sl == el:
+                sl = el - 1
+        pts = [(s, ln, f(s, ln)) for s, ln in ((ss, sl), (es, sl), (ss, el), (es, el))]
+        pts = [(s, ln, r) for s, ln, r in pts if r is not None]
+        if not pts:
+            return
+        if len(pts) < 4:
+            split(ss, es, sl, el)
+            return
+        osm = [p[2][0] for p in pts]
+        olm = [p[2][1] for p in pts]
+        smin, smax = int(osm[0]), int(osm[0] + 0.5)
+        lmin, lmax = int(olm[0]), int(olm[0] + 0.5)
+        for a, b in zip(osm[1:], olm[1:], strict=True):
+            smin = int(a) if a < smin else smin
+            smax = int(a + 0.5) if a > smax else smax
+            lmin = int(b) if b < lmin else lmin
+            lmax = int(b + 0.5) if b > lmax else lmax
+        if smax < 1 or lmax < 1 or smin > ons or lmin > onl:
+            return
+        smin, lmin, smax, lmax = max(smin, 1), max(lmin, 1), min(smax, ons), min(lmax, onl)
+        if smax - smin + 1.0 > ons * 0.5 or lmax - lmin + 1.0 > onl * 0.5:
+            split(ss, es, sl, el)
+            return
+        coef = np.empty(6)
+        if not wi._affine_fit(np.array(osm), np.array(olm), np.array([p[0] for p in pts]),
+                              np.array([p[1] for p in pts]), coef, *_scratch()):
+            split(ss, es, sl, el)
+            return
+        a, b, c, d, e, g = coef.tolist()
+        for (s, ln, _), x, y in zip(pts, osm, olm, strict=True):
+            if abs(a * x + b * y + c - s) > 0.5 or abs(d * x + e * y + g - ln) > 0.5:
+                split(ss, es, sl, el)
+                return
+        for ol in range(lmin, lmax + 1):
+            cs = a * smin + b * ol + c
+            cl = d * smin + e * ol + g
+            for os_ in range(smin, smax + 1):
+                out_s[ol - 1, os_ - 1] = cs
+                out_l[ol - 1, os_ - 1] = cl
+                cs += a
+                cl += d
+
+    for ln in range(1, lines + 1, step):
+        for s in range(1, samples + 1, step):
+            patch_(float(s), float(s + patch - 1), float(ln), float(ln + patch - 1))
+    return out_l, out_s
+
+
+def _scratch():
+    return np.empty((4, 3)), np.empty(3), np.empty(4)
+
+
+def planet(image=(61, 70), out=(90, 100), limb=34.0, k=2e-3):
+    """Input -> output: rotation, scale and curvature; off the body beyond a limb."""
+    lines, samples = image
+    onl, ons = out
+
+    def scalar(s, ln):
+        dx, dy = s - 30.0, ln - 28.0
+        if dx * dx + dy * dy > limb * limb:
+            return None
+        os_ = 12.0 + 1.1 * s - 0.3 * ln + k * dx * dx
+        ol = 9.0 + 0.35 * s + 1.05 * ln - k * dx * dy
+        if not (0.5 <= os_ <= ons + 0.5 and 0.5 <= ol <= onl + 0.5):
+            return None
+        return os_, ol
+
+    def vector(s, ln):
+        r = [scalar(a, b) for a, b in zip(np.ravel(s).tolist(), np.ravel(ln).tolist(),
+                                          strict=True)]
+        os_ = np.array([np.nan if v is None else v[0] for v in r]).reshape(np.shape(s))
+        ol = np.array([np.nan if v is None else v[1] for v in r]).reshape(np.shape(s))
+        return os_, ol
+
+    return scalar, vector
+
+
+def test_affine_fit_is_least_squares():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        os_, ol = rng.uniform(1, 3000, 4), rng.uniform(1, 9000, 4)
+        isamp, iline = rng.uniform(1, 5000, 4), rng.uniform(1, 11000, 4)
+        coef = np.empty(6)
+        assert wi._affine_fit(os_, ol, isamp, iline, coef, *_scratch())
+        a = np.stack([os_, ol, np.ones(4)], 1)
+        np.testing.assert_allclose(coef[:3], np.linalg.lstsq(a, isamp, rcond=None)[0],
+                                   rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(coef[3:], np.linalg.lstsq(a, iline, rcond=None)[0],
+                                   rtol=1e-9, atol=1e-9)
+    # an exactly rank-deficient system (JAMA tests R's diagonal for exact zeros)
+    assert not wi._affine_fit(np.zeros(4), np.array([2.0, 4, 6, 8]),
+                              np.ones(4), np.ones(4), np.empty(6), *_scratch())
+
+
+@pytest.mark.parametrize(("patch", "k"), [(5, 2e-3), (5, 0.08), (9, 2e-3), (3, 0.0)])
+def test_forward_patches_match_the_scalar_reference(patch, k):
+    # limb (failed corners -> splits), output edges, strong curvature (residual splits),
+    # overlapping boxes (the last patch wins): bit-identical to the one-by-one driver.
+    scalar, vector = planet(k=k)
+    ref_l, ref_s = reference_forward(scalar, (61, 70), (90, 100), patch, patch - 1)
+    plan = wi.forward_plan(vector, (61, 70), (90, 100), patch=patch)
+    iline, isamp = plan.coordinates((0, 90), (0, 100))
+    assert _same(iline, ref_l) and _same(isamp, ref_s)
+    assert 0.3 < np.isfinite(iline).mean() < 0.95
+    if k > 0.01:
+        assert plan.leaf_top.size > 0  # curvature forced splits
+    # windows are cut from the same painting
+    wl, ws = plan.coordinates((17, 51), (3, 4))
+    assert _same(wl, ref_l[17:51, 3:4]) and _same(ws, ref_s[17:51, 3:4])
+
+
+def test_forward_coordinates_invert_the_transform():
+    scalar, vector = planet(k=1e-3)
+    plan = wi.forward_plan(vector, (61, 70), (90, 100))
+    iline, isamp = plan.coordinates((0, 90), (0, 100))
+    ll, ss = np.meshgrid(np.arange(1.0, 91), np.arange(1.0, 101), indexing="ij")
+    inside = np.isfinite(iline) & (isamp >= 1) & (isamp <= 70) & (iline >= 1) & (iline <= 61)
+    back_s, back_l = vector(isamp[inside], iline[inside])
+    ok = np.isfinite(back_s)
+    err = np.hypot(back_s[ok] - ss[inside][ok], back_l[ok] - ll[inside][ok])
+    assert err.max() < 0.05  # mild curvature: the 5 x 5 affine fits are close
+
+
+def test_real_line_scanner_forward_patches(data_dir):
+    from csm2map_core.ground import map_to_image
+
+    sensor, shape = _camera(data_dir, "kaguyatc_isd.json")
+    grid = _sinusoidal_grid(sensor, shape, "MOON")
+    warper = wi.IsisWarper(sensor, shape, grid)
+    assert (warper.driver, warper.tile) == ("forward", wi.PATCH_SIZE)
+    # the output cuts the footprint: corners fall outside the output and patches split
+    cut = grid.subgrid(80, 200, 300, 900)
+    lines, samples = sensor.image_size
+    for product in (grid, cut):
+        warper = wi.IsisWarper(sensor, shape, product)
+        win = product.subgrid(product.lines // 2 - 40, 0, 80, product.samples)
+        got = warper.window(win)
+        xs, ys = win.pixel_centres()
+        xx, yy = np.meshgrid(xs, ys)
+        el, es = (a.reshape(win.shape) for a in map_to_image(sensor, shape, grid.projection,
+                                                               xx, yy))
+        inside = (el >= 0) & (es >= 0) & (el <= lines) & (es <= samples)
+        with np.errstate(invalid="ignore"):
+            ours = ((got.line >= 0) & (got.sample >= 0) & (got.line <= lines)
+                    & (got.sample <= samples))
+        assert (ours != inside).sum() <= 0.001 * inside.sum()
+        both = ours & inside
+        err = np.hypot(got.line - el, got.sample - es)[both]
+        assert err.max() < 0.01  # 5 x 5 input patches of a smooth camera
+    assert warper._plan(cut).leaf_top.size > 0
+    # --warp-tile N: the reverse quad tree for any camera (ISIS 3.1 had nothing else)
+    assert wi.IsisWarper(sensor, shape, grid, tile=128).driver == "reverse"
