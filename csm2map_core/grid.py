@@ -86,7 +86,8 @@ class MapGrid:
 
     @property
     def crs(self) -> pyproj.CRS:
-        return self.projection.crs
+        """The CRS written to GeoTIFFs: PROJ reproduces ISIS's x/y with it exactly."""
+        return self.projection.geometric_crs
 
     @property
     def mapping(self) -> dict[str, Any]:

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import os
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
-from .errors import OptionError, OutputError
+from .errors import OptionError
 
 __all__ = ["Cam2MapParameters", "INTERP_ALIASES", "normalise_interp"]
 
@@ -110,15 +109,11 @@ class Cam2MapParameters:
 
     def check_output(self) -> None:
         """Fail before any work when the output cannot be written."""
+        from .writers import check_output_path
+
         if self.output is None:
             raise OptionError("no output file given: add TO=<file> (or a second argument)")
-        folder = self.output.resolve().parent
-        if not folder.is_dir():
-            raise OutputError(
-                f"{self.output}: folder {folder} does not exist; create it or choose another TO"
-            )
-        if not os.access(folder, os.W_OK):
-            raise OutputError(f"{self.output}: folder {folder} is not writable")
+        check_output_path(self.output)
 
     def with_changes(self, **changes: object) -> Cam2MapParameters:
         """A copy with some parameters changed (checked again)."""

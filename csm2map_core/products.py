@@ -200,7 +200,7 @@ def _cube_crs(path: Path, mapping: dict[str, Any]) -> Any:
     try:
         from .projection import projection_from_mapping
 
-        return projection_from_mapping(mapping).crs
+        return projection_from_mapping(mapping).geometric_crs
     except Csm2MapError as exc:  # an unsupported projection still has a grid to compare
         log.debug("%s: no csm2map CRS (%s); asking GDAL", path, exc)
     import rasterio

@@ -1,0 +1,196 @@
+"""csm2map end to end on the real Galileo pair, output formats, and bad input."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+import rasterio
+
+from csm2map_core.cli import main
+from csm2map_core.compare import compare_products
+from csm2map_core.cube import open_cube
+from csm2map_core.cubewrite import write_cube
+from csm2map_core.mapfile import load_mapping
+
+
+@pytest.fixture(scope="module")
+def galileo(data_dir):
+    g = data_dir / "galileo"
+    return {"cube": g / "5165r.cub", "isis": g / "5165r.map.cub",
+            "kernels": [f"--kernel={g / 'ssiAddendum005.ti'}",
+                        f"--kernel={g / 'pck00008_europa.tpc'}"]}
+
+
+def _history_call(galileo, to, *extra):
+    """The call 5165r.map.cub's History records, ISIS style."""
+    return ["csm2map", f"from={galileo['cube']}", f"to={to}", "map=sinusoidal.map",
+            "pixres=camera", "defaultrange=minimize", "interp=cubicconvolution",
+            *galileo["kernels"], "-q", *extra]
+
+
+@pytest.fixture(scope="module")
+def sinusoidal_map(tmp_path_factory, data_dir):
+    folder = tmp_path_factory.mktemp("maps")
+    shutil.copy(data_dir / "maps" / "sinusoidal.map", folder / "sinusoidal.map")
+    return folder
+
+
+@pytest.fixture(scope="module")
+def exact_cube(galileo, sinusoidal_map, tmp_path_factory, monkeypatch_module):
+    out = tmp_path_factory.mktemp("exact") / "5165r.csm.cub"
+    monkeypatch_module.chdir(sinusoidal_map)
+    assert main(_history_call(galileo, out)) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_module():
+    mp = pytest.MonkeyPatch()
+    yield mp
+    mp.undo()
+
+
+def test_exact_warp_matches_isis_within_its_quad_tree_error(galileo, exact_cube):
+    """Issue 4 acceptance: mask within 10 px; DN statistics of the exact geometry."""
+    c = compare_products(galileo["isis"], exact_cube)
+    s = c.stats
+    assert s["isis_only"] + s["csm_only"] <= 10
+    assert s["both_valid"] >= 902279 - 10
+    assert abs(s["mean"]) <= 0.05
+    assert s["rms"] <= 1.8
+    assert s["frac_within"]["1"] >= 0.75
+    assert s["frac_within"]["5"] >= 0.985
+
+
+def test_exact_cube_label_is_cam2map_like(galileo, exact_cube):
+    out, isis = open_cube(exact_cube), open_cube(galileo["isis"])
+    assert out.shape == isis.shape and out.pixel_type == "UnsignedByte"
+    mine, theirs = out.mapping(), isis.mapping()
+    for key, value in theirs.items():
+        if isinstance(value, float):
+            assert mine[key] == pytest.approx(value, rel=1e-9, abs=1e-9), key
+        else:
+            assert str(mine[key]).upper() == str(value).upper(), key
+    alpha = out.alpha_cube()
+    assert alpha["AlphaSamples"] == 800 and alpha["AlphaEndingLine"] == 800.5
+
+
+def test_isis_warp_reproduces_isis_3_1(galileo, sinusoidal_map, tmp_path, monkeypatch):
+    """Issue 4 acceptance for --warp isis --warp-tile 128."""
+    monkeypatch.chdir(sinusoidal_map)
+    out = tmp_path / "5165r.isiswarp.cub"
+    assert main(_history_call(galileo, out, "--warp", "isis", "--warp-tile", "128")) == 0
+    s = compare_products(galileo["isis"], out).stats
+    assert s["isis_only"] + s["csm_only"] <= 10
+    assert s["identical"] >= 0.995
+    assert s["frac_within"]["1"] == 1.0
+
+
+def test_geotiff_output_grid_crs_and_sidecar(galileo, sinusoidal_map, tmp_path, monkeypatch):
+    monkeypatch.chdir(sinusoidal_map)
+    out = tmp_path / "5165r.tif"
+    assert main(_history_call(galileo, out)) == 0
+    isis = open_cube(galileo["isis"]).mapping()
+    with rasterio.open(out) as ds:
+        assert (ds.width, ds.height) == (1278, 886)
+        assert ds.dtypes[0] == "float32" and np.isnan(ds.nodata)
+        t = ds.transform
+        assert t.a == pytest.approx(isis["PixelResolution"], rel=1e-9)
+        assert t.c == pytest.approx(isis["UpperLeftCornerX"], rel=1e-9)
+        assert t.f == pytest.approx(isis["UpperLeftCornerY"], rel=1e-9)
+        assert ds.crs.to_dict().get("R") == pytest.approx(1564130.0) or "1564130" in ds.crs.to_wkt()
+        assert ds.profile["tiled"] and ds.compression is not None
+        data = ds.read(1)
+    sidecar = load_mapping(out.with_suffix(".pvl"))
+    assert sidecar["ProjectionName"] == "Sinusoidal"
+    assert sidecar["UpperLeftCornerX"] == pytest.approx(isis["UpperLeftCornerX"], rel=1e-9)
+    # Saturated input (DN 255 = Hrs) is data in the GeoTIFF.
+    assert np.nanmax(data) == 255.0
+    assert np.isfinite(data).sum() == pytest.approx(902279, abs=10)
+    # No temporary left beside the product.
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["5165r.pvl", "5165r.tif"]
+
+
+def test_json_compare_cli(galileo, exact_cube, tmp_path, capsys):
+    mask = tmp_path / "mask.tif"
+    assert main(["csm2map-compare", str(galileo["isis"]), str(exact_cube), "--json",
+                 "--mask-out", str(mask)]) == 0
+    stats = json.loads(capsys.readouterr().out)
+    assert stats["both_valid"] >= 902269
+    with rasterio.open(mask) as ds:
+        counts = np.bincount(ds.read(1).ravel(), minlength=5)
+    assert counts[1] + counts[2] == stats["both_valid"]
+
+
+# ------------------------------------------------------------------ bad input
+
+
+def _assert_fails_cleanly(argv, folder, capsys, needle, code=1):
+    before = set(folder.iterdir())
+    assert main(argv) == code
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert needle.lower() in err.lower(), err
+    assert set(folder.iterdir()) == before, "a partial output was left behind"
+
+
+def test_cube_never_spiceinitd(tmp_path, capsys):
+    cube = write_cube(tmp_path / "raw.cub", np.ones((8, 8), np.float32),
+                      groups={"Instrument": {"SpacecraftName": "X", "InstrumentId": "Y",
+                                             "TargetName": "Mars"}})
+    _assert_fails_cleanly(["csm2map", str(cube), str(tmp_path / "o.tif"), "-q"], tmp_path,
+                          capsys, "spiceinit")
+
+
+def test_truncated_cube(galileo, tmp_path, capsys):
+    data = galileo["cube"].read_bytes()
+    cut = tmp_path / "cut.cub"
+    cut.write_bytes(data[: len(data) // 2])
+    _assert_fails_cleanly(["csm2map", str(cut), str(tmp_path / "o.tif"), "-q",
+                           *galileo["kernels"]], tmp_path, capsys, "cut.cub")
+
+
+def test_unknown_projection(galileo, tmp_path, capsys):
+    _assert_fails_cleanly(["csm2map", str(galileo["cube"]), str(tmp_path / "o.tif"), "-q",
+                           "--projection", "Robinson", *galileo["kernels"]], tmp_path, capsys,
+                          "Robinson")
+
+
+def test_invalid_map_file(galileo, tmp_path, capsys):
+    bad = tmp_path / "bad.map"
+    bad.write_text("Group = Mapping\n  ProjectionName = Sinusoidal\n  LatitudeType = Sideways\n"
+                   "End_Group\nEnd\n")
+    _assert_fails_cleanly(["csm2map", str(galileo["cube"]), str(tmp_path / "o.tif"), "-q",
+                           f"--map={bad}", *galileo["kernels"]], tmp_path, capsys, "bad.map")
+
+
+def test_map_of_another_target(galileo, data_dir, tmp_path, capsys):
+    _assert_fails_cleanly(["csm2map", str(galileo["cube"]), str(tmp_path / "o.tif"), "-q",
+                           f"--map={data_dir / 'maps' / 'bench_ctx_equi.map'}",
+                           *galileo["kernels"]], tmp_path, capsys, "TargetName")
+
+
+def test_range_that_misses_the_image(galileo, tmp_path, capsys):
+    _assert_fails_cleanly(["csm2map", str(galileo["cube"]), str(tmp_path / "o.tif"), "-q",
+                           "--defaultrange=camera", "--minlat=40", "--maxlat=50",
+                           *galileo["kernels"]], tmp_path, capsys, "overlap")
+
+
+def test_missing_dem(galileo, tmp_path, capsys):
+    _assert_fails_cleanly(["csm2map", str(galileo["cube"]), str(tmp_path / "o.tif"), "-q",
+                           f"--shape-model={tmp_path / 'nodem.cub'}", *galileo["kernels"]],
+                          tmp_path, capsys, "nodem.cub")
+
+
+def test_missing_kernel(galileo, tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("ISISDATA", raising=False)
+    _assert_fails_cleanly(["csm2map", str(galileo["cube"]), str(tmp_path / "o.tif"), "-q"],
+                          tmp_path, capsys, "kernel")
+
+
+def test_output_in_missing_folder(galileo, tmp_path, capsys):
+    _assert_fails_cleanly(["csm2map", str(galileo["cube"]), str(tmp_path / "no" / "o.tif"),
+                           "-q", *galileo["kernels"]], tmp_path, capsys, "does not exist")
