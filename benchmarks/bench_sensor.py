@@ -35,14 +35,19 @@ CASES = {
 }
 
 
-def _best(fn, repeat: int) -> float:
+def _best(fn, repeat: int) -> tuple[float, float]:
+    """Best wall-clock and best process-CPU seconds of ``repeat`` runs (after a warm-up).
+
+    On a shared machine the CPU time is the fairer single-core figure; both are printed.
+    """
     fn()  # compile / warm
-    best = float("inf")
+    wall = cpu = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
 
 
 def run(case: str, path: Path, n: int, repeat: int, tolerance: float) -> dict:
@@ -60,8 +65,8 @@ def run(case: str, path: Path, n: int, repeat: int, tolerance: float) -> dict:
     xyz, ln, sm = xyz[ok], ln[ok], sm[ok]
     out = model.ground_to_image(xyz, tolerance=tolerance)
     err = float(np.nanmax(np.hypot(out[:, 0] - ln, out[:, 1] - sm)))
-    t_g2i = _best(lambda: model.ground_to_image(xyz, tolerance=tolerance), repeat)
-    t_i2g = _best(lambda: model.image_to_ground(ln, sm, h[ok]), repeat)
+    w_g2i, c_g2i = _best(lambda: model.ground_to_image(xyz, tolerance=tolerance), repeat)
+    w_i2g, c_i2g = _best(lambda: model.image_to_ground(ln, sm, h[ok]), repeat)
     return {
         "case": case,
         "isd": path.name,
@@ -69,8 +74,10 @@ def run(case: str, path: Path, n: int, repeat: int, tolerance: float) -> dict:
         "points": int(ok.sum()),
         "tolerance_px": tolerance,
         "build_s": round(build, 4),
-        "ground_to_image_points_per_s": round(ok.sum() / t_g2i),
-        "image_to_ground_points_per_s": round(ok.sum() / t_i2g),
+        "ground_to_image_points_per_s": round(ok.sum() / w_g2i),
+        "ground_to_image_points_per_cpu_s": round(ok.sum() / c_g2i),
+        "image_to_ground_points_per_s": round(ok.sum() / w_i2g),
+        "image_to_ground_points_per_cpu_s": round(ok.sum() / c_i2g),
         "round_trip_max_px": err,
         "nan": int(np.isnan(out[:, 0]).sum()),
     }
@@ -89,6 +96,7 @@ def main() -> None:
     print(json.dumps({
         "benchmark": "sensor_ground_to_image",
         "numba_threads": numba.get_num_threads(),
+        "load_average_1min": os.getloadavg()[0],
         "machine": platform.machine(),
         "python": platform.python_version(),
         "results": results,

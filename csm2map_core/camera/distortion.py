@@ -259,19 +259,43 @@ def remove_one(dx, dy, kind, c, f):
 
 @ngjit
 def _radial_apply(ux, uy, c):
-    """Fixed point of |d| = |u| + dr(|d|) |d| (usgscsm's scheme), to _TOL."""
+    """Solve |d| (1 - dr(|d|^2)) = |u| for |d| (usgscsm iterates the same equation).
+
+    Newton's method from |u| / (1 - dr(|u|^2)); it stops once the last step squared is
+    below _TOL (quadratic convergence: the remaining error is then far below _TOL).
+    """
     rp = math.sqrt(ux * ux + uy * uy)
-    dr = _radial_dr(c, rp * rp)
-    r = rp + dr * rp
+    r = rp / (1.0 - _radial_dr(c, rp * rp))
     for _ in range(_MAXIT):
-        r_prev = r
-        dr = _radial_dr(c, r_prev * r_prev)
-        r = rp + dr * r_prev
-        if abs(r - r_prev) <= _TOL:
-            return ux / (1.0 - dr), uy / (1.0 - dr)
-        if not (r < 1e9):
+        rr = r * r
+        dr = c[0] + rr * (c[1] + rr * c[2])
+        g = r * (1.0 - dr) - rp
+        dg = 1.0 - dr - 2.0 * rr * (c[1] + 2.0 * rr * c[2])
+        if dg == 0.0 or not math.isfinite(g) or not (r < 1e9):
             break
+        step = g / dg
+        r -= step
+        if step * step <= _TOL * 1e-3 or step == 0.0:
+            rr = r * r
+            f = 1.0 - (c[0] + rr * (c[1] + rr * c[2]))
+            return ux / f, uy / f
     return math.nan, math.nan
+
+
+@ngjit
+def _lroc_apply(uy, k):
+    """Solve y = uy (1 + k y^2) for y by Newton's method (usgscsm iterates it)."""
+    y = uy
+    for _ in range(_MAXIT):
+        g = y - uy * (1.0 + k * y * y)
+        dg = 1.0 - 2.0 * uy * k * y
+        if dg == 0.0 or not math.isfinite(g):
+            break
+        step = g / dg
+        y -= step
+        if step * step <= _TOL * 1e-3 or step == 0.0:
+            return y
+    return math.nan
 
 
 @ngjit
@@ -303,13 +327,7 @@ def apply_one(ux, uy, kind, c, f):
     if kind == LROLROCNAC:
         if abs(uy) > 40.0:  # no root there (usgscsm's guard); far off the detector
             return math.nan, math.nan
-        yt, yp = uy, 1e6
-        for _ in range(_MAXIT):
-            yt = uy * (1.0 + c[0] * yt * yt)
-            if abs(yt - yp) <= _TOL:
-                return ux, yt
-            yp = yt
-        return math.nan, math.nan
+        return ux, _lroc_apply(uy, c[0])
     if kind == CAHVOR:
         # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
         dx, dy = _radial_apply(ux - c[3], uy - c[4], c)

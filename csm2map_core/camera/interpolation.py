@@ -48,10 +48,11 @@ _INV_DEN = _inverse_denominators()
 
 
 @ngjit
-def _lagrange_eval(values, t0, dt, t, max_order, out, w):
+def _lagrange_eval(values, t0, dt, t, max_order, out, w, w0):
     """Interpolate row-vectors ``values[n, k]`` sampled at ``t0 + i*dt`` at time ``t``.
 
-    ``w`` is scratch space for 8 weights (passed in so that hot loops do not allocate).
+    ``w[w0:w0 + 8]`` is scratch space for the weights (passed in so that hot loops do
+    not allocate; it may share an array with ``out``).
     """
     n = values.shape[0]
     k = values.shape[1]
@@ -80,16 +81,16 @@ def _lagrange_eval(values, t0, dt, t, max_order, out, w):
     # w_i = prod_{m != i} (u - m) / prod_{m != i} (i - m), via prefix and suffix products
     left = 1.0
     for i in range(order):
-        w[i] = left
+        w[w0 + i] = left
         left *= u - i
     right = 1.0
     for i in range(order - 1, -1, -1):
-        w[i] *= right * _INV_DEN[order, i]
+        w[w0 + i] *= right * _INV_DEN[order, i]
         right *= u - i
     for j in range(k):
         acc = 0.0
         for i in range(order):
-            acc += w[i] * values[start + i, j]
+            acc += w[w0 + i] * values[start + i, j]
         out[j] = acc
 
 
@@ -104,7 +105,7 @@ def lagrange_uniform(values: np.ndarray, t0: float, dt: float, t: np.ndarray,
     out = np.empty((t.size, values.shape[1]))
     w = np.empty(8)
     for i in range(t.size):
-        _lagrange_eval(values, float(t0), float(dt), float(t[i]), int(max_order), out[i], w)
+        _lagrange_eval(values, float(t0), float(dt), float(t[i]), int(max_order), out[i], w, 0)
     return out
 
 

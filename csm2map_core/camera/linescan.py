@@ -17,9 +17,10 @@ sample ``sample * summing + starting_sample`` on detector line ``starting_line``
 the inverse iTrans, lens-distortion removal and the camera ray (-x, -y, -f).
 
 ``ground_to_image`` solves, per point, for the line whose exposure puts the point on the
-detector line (secant iterations from a projective first guess, each point stopping when
-its detector-line residual is below ``tolerance`` pixels), then adds that residual,
-exactly as usgscsm's groundToImage does.
+detector line, as usgscsm's groundToImage does: the detector-line residual r(line) is
+driven to zero by secant steps (from a projective first guess and a modelled slope),
+each point stopping on its own once its error is below ``tolerance`` pixels. Typically
+two or three evaluations of the model per point.
 """
 
 from __future__ import annotations
@@ -119,10 +120,12 @@ def _line_time(line, lsr):
 
 @ngjit
 def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
-    """usgscsm's state at time t: Lagrange position, normalised Lagrange quaternion."""
-    w = q_out[4:]  # q_out has room for 4 components + 8 weights: no allocation
-    _lagrange_eval(pos, t0e, dte, t, 8, p_out, w)
-    _lagrange_eval(quat, t0q, dtq, t, qorder, q_out, w)
+    """usgscsm's state at time t: Lagrange position, normalised Lagrange quaternion.
+
+    ``q_out`` has 12 slots: the quaternion, then 8 weights of scratch (no allocation).
+    """
+    _lagrange_eval(pos, t0e, dte, t, 8, p_out, q_out, 4)
+    _lagrange_eval(quat, t0q, dtq, t, qorder, q_out, q_out, 4)
     x, y, z, w = q_out[0], q_out[1], q_out[2], q_out[3]
     n = math.sqrt(x * x + y * y + z * z + w * w)
     x /= n
@@ -189,61 +192,157 @@ def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, d
     return det_l / P[P_LS], det_s / P[P_SS]
 
 
+# layout of the first-guess vector built by LineScanModel._fit_first_guess
+_G_LINE, _G_SAMP, _G_CENTRE, _G_SCALE, _G_SLOPE, _G_KAPPA, _G_SIZE = 0, 7, 14, 17, 18, 24, 25
+
+
 @ngjit
-def _guess(gx, gy, gz, proj, nlines):
-    x = (gx - proj[14]) / proj[17]
-    y = (gy - proj[15]) / proj[17]
-    z = (gz - proj[16]) / proj[17]
-    den = 1.0 + proj[4] * x + proj[5] * y + proj[6] * z
-    if den == 0.0 or not math.isfinite(den):
-        return 0.5 * nlines
-    g = (proj[0] + proj[1] * x + proj[2] * y + proj[3] * z) / den
-    if not math.isfinite(g):
-        return 0.5 * nlines
-    return min(max(g, 0.0), nlines)
+def _projective(c, o, x, y, z, fallback):
+    den = 1.0 + c[o + 4] * x + c[o + 5] * y + c[o + 6] * z
+    if den == 0.0:
+        return fallback
+    g = (c[o] + c[o + 1] * x + c[o + 2] * y + c[o + 3] * z) / den
+    return g if math.isfinite(g) else fallback
+
+
+@ngjit
+def _guess(gx, gy, gz, proj):
+    """(line, sample, residual slope) first guesses for a ground point."""
+    nl, ns = proj[_G_SIZE], proj[_G_SIZE + 1]
+    sc = proj[_G_SCALE]
+    x = (gx - proj[_G_CENTRE]) / sc
+    y = (gy - proj[_G_CENTRE + 1]) / sc
+    z = (gz - proj[_G_CENTRE + 2]) / sc
+    line = min(max(_projective(proj, _G_LINE, x, y, z, 0.5 * nl), 0.0), nl)
+    samp = min(max(_projective(proj, _G_SAMP, x, y, z, 0.5 * ns), 0.0), ns)
+    u = line / nl - 0.5
+    v = samp / ns - 0.5
+    o = _G_SLOPE
+    slope = (proj[o] + proj[o + 1] * u + proj[o + 2] * v + proj[o + 3] * u * u
+             + proj[o + 4] * u * v + proj[o + 5] * v * v)
+    if not (abs(slope) > 1e-6) or not math.isfinite(slope):
+        slope = 1.0
+    return line, slope
+
+
+@ngjit
+def _piece(line, lsr, t0e, dte, t0q, dtq):
+    """(line-rate row, position node, quaternion node) in effect at ``line``."""
+    k = 0
+    for i in range(lsr.shape[0]):
+        if lsr[i, 0] <= line:
+            k = i
+    t = lsr[k, 1] + lsr[k, 2] * (line - lsr[k, 0] + 0.5)
+    return k, int(math.floor((t - t0e) / dte)), int(math.floor((t - t0q) / dtq))
+
+
+@ngjit
+def _same_piece(la, lb, lc, lsr, t0e, dte, t0q, dtq):
+    a = _piece(la, lsr, t0e, dte, t0q, dtq)
+    b = _piece(lb, lsr, t0e, dte, t0q, dtq)
+    c = _piece(lc, lsr, t0e, dte, t0q, dtq)
+    return a == b and b == c
+
+
+@ngjit
+def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
+                      dcoef, zs, out):
+    """max(|r''| / 2|r'|, |sample''| / 2) per line by central differences of step h,
+    NaN where the stencil crosses a node of the state tables."""
+    p = np.empty(3)
+    q = np.empty(12)
+    R = np.empty((3, 3))
+    for i in range(lines.size):
+        out[i] = math.nan
+        la, lb, lc = lines[i] - h, lines[i], lines[i] + h
+        if not _same_piece(la, lb, lc, lsr, t0e, dte, t0q, dtq):
+            continue
+        gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
+        ra, sa = _detector(la, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                           dkind, dcoef, zs, p, q, R)
+        rb, sb = _detector(lb, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                           dkind, dcoef, zs, p, q, R)
+        rc, sc = _detector(lc, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                           dkind, dcoef, zs, p, q, R)
+        d1 = abs(rc - ra) / (2 * h)
+        d2 = abs(rc - 2 * rb + ra) / (h * h)
+        s2 = abs(sc - 2 * sb + sa) / (h * h)
+        if d1 > 0:
+            out[i] = max(0.5 * d2 / d1, 0.5 * s2)
 
 
 @ngjit
 def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
-                proj, nlines, tol, out):
+                proj, tol, out):
+    """Per point: secant iterations on the detector-line residual r(line).
+
+    r(l) ~ slope * (l* - l). The first step uses the modelled slope; then secants. A
+    point stops when the next step is below ``tol`` lines, or when the secant error
+    bound kappa * |e0| * |e1| (kappa: the image's relative curvature of r, measured at
+    build time with a safety factor) is.
+    """
     p = np.empty(3)
     q = np.empty(12)
     R = np.empty((3, 3))
+    kappa = proj[_G_KAPPA]
     for i in range(ground.shape[0]):
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
         out[i, 0] = math.nan
         out[i, 1] = math.nan
-        l0 = _guess(gx, gy, gz, proj, nlines)
+        l0, sl = _guess(gx, gy, gz, proj)
         r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
                            dkind, dcoef, zs, p, q, R)
         if not math.isfinite(r0):
-            l0 = 0.5 * nlines
+            l0 = 0.5 * proj[_G_SIZE]
             r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
                                P, dkind, dcoef, zs, p, q, R)
             if not math.isfinite(r0):
                 continue
-        if abs(r0) <= tol:
-            out[i, 0] = l0 + r0
+        if abs(r0 / sl) <= tol:
+            out[i, 0] = l0 + r0 / sl
             out[i, 1] = s0
             continue
-        # the residual falls by about one line per line: step straight to the estimate
-        l1 = l0 + r0
-        r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           dkind, dcoef, zs, p, q, R)
+        l1 = l0 + r0 / sl
         for _ in range(_MAX_SECANT):
-            if not math.isfinite(r1):
-                break
-            if abs(r1) <= tol:
-                out[i, 0] = l1 + r1
-                out[i, 1] = s1
-                break
-            if r1 == r0:
-                break
-            l2 = l1 - r1 * (l1 - l0) / (r1 - r0)
-            l0, r0 = l1, r1
-            l1 = l2
             r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
                                P, dkind, dcoef, zs, p, q, R)
+            if not math.isfinite(r1):
+                break
+            if r1 == r0:
+                if abs(r1 / sl) <= tol:
+                    out[i, 0] = l1 + r1 / sl
+                    out[i, 1] = s1
+                break
+            sec = (r0 - r1) / (l1 - l0)
+            step = r1 / sec
+            lr = l1 + step
+            # Stop when the step is below tol, or when the secant error bound is and the
+            # residual is one polynomial over [l0, l1, lr] (no node of the Lagrange
+            # tables or line-rate change in between: there its derivative jumps).
+            if abs(step) <= tol or (abs(step) <= 0.5
+                                    and kappa * abs(lr - l0) * abs(step) <= tol
+                                    and _same_piece(l0, l1, lr, lsr, t0e, dte, t0q, dtq)):
+                out[i, 0] = lr
+                out[i, 1] = s1 + (s1 - s0) * step / (l1 - l0)
+                break
+            l0, r0, s0 = l1, r1, s1
+            l1 = l1 + step
+
+
+@ngjit
+def _slopes_kernel(lines, ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
+                   dcoef, zs, out):
+    """Slope -dr/dl of the detector-line residual at (line, ground point) pairs."""
+    p = np.empty(3)
+    q = np.empty(12)
+    R = np.empty((3, 3))
+    for i in range(lines.size):
+        gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
+        ra, _ = _detector(lines[i] - 0.5, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
+                          qorder, P, dkind, dcoef, zs, p, q, R)
+        rb, _ = _detector(lines[i] + 0.5, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
+                          qorder, P, dkind, dcoef, zs, p, q, R)
+        out[i] = ra - rb
 
 
 @ngjit
@@ -320,9 +419,6 @@ class LineScanModel(SensorModel):
         self._set("_proj", self._fit_first_guess())
         log.debug("line scanner %s: %d position nodes, %d quaternion nodes", reader.name,
                   self._pos.shape[0], self._quat.shape[0])
-        if lines > 0 and not np.all(np.isfinite(self._proj)):
-            log.debug("%s: projective first guess unavailable; starting at mid-image",
-                      reader.name)
 
     # -- internals -----------------------------------------------------------------------
     def _kernel_state(self) -> tuple[Any, ...]:
@@ -338,33 +434,58 @@ class LineScanModel(SensorModel):
         return pos, look
 
     def _fit_first_guess(self) -> np.ndarray:
-        """Projective fit line ~ (u . [1, X]) / (1 + v . X) over the image at two heights.
+        """First guesses for ground_to_image (only the start of the iteration, never the
+        answer, depends on them).
 
-        Coordinates are centred and scaled (entries 14..17) to keep the fit conditioned.
-        Only the starting point of the iteration depends on it, never the answer.
+        - line and sample ~ (u . [1, X]) / (1 + v . X), projective fits in centred and
+          scaled ground coordinates X over a 7 x 7 grid at two heights;
+        - the slope of the detector-line residual, quadratic in the guessed (line, sample);
+        - kappa, ten times the largest curvature (|r''| / 2|r'| and |sample''| / 2 per
+          line) found along three image columns, which bounds the secant error where the
+          residual is one polynomial piece.
         """
         lines, samples = self.image_size
+        proj = np.zeros(_G_SIZE + 2)
+        proj[_G_SCALE] = 1.0
+        proj[_G_SLOPE] = 1.0
+        proj[_G_KAPPA] = 1.0
+        proj[_G_SIZE:] = lines, samples
         ll, ss = np.meshgrid(np.linspace(0, lines, 7), np.linspace(0, samples, 7), indexing="ij")
         ll, ss = ll.ravel(), ss.ravel()
         g = np.concatenate([self.image_to_ground(ll, ss, 0.0),
                             self.image_to_ground(ll, ss, max(self.reference_height[1], 100.0))])
-        y = np.concatenate([ll, ll])
+        ll, ss = np.concatenate([ll, ll]), np.concatenate([ss, ss])
         ok = np.all(np.isfinite(g), axis=1)
-        proj = np.full(18, np.nan)
         if ok.sum() < 10:
-            proj[:] = 0.0
-            proj[17] = 1.0
-            proj[0] = 0.5 * lines
+            proj[_G_LINE] = 0.5 * lines  # mid-image start, slope 1
+            proj[_G_SAMP] = 0.5 * samples
             return frozen_array(proj)
-        g, y = g[ok], y[ok]
+        g, ll, ss = g[ok], ll[ok], ss[ok]
         centre = g.mean(axis=0)
         scale = float(np.abs(g - centre).max()) or 1.0
         X = (g - centre) / scale
-        A = np.column_stack([np.ones(len(y)), X, -y[:, None] * X])
-        sol, *_ = np.linalg.lstsq(A, y, rcond=None)
-        proj[:7] = sol
-        proj[14:17] = centre
-        proj[17] = scale
+        for offset, y in ((_G_LINE, ll), (_G_SAMP, ss)):
+            A = np.column_stack([np.ones(len(y)), X, -y[:, None] * X])
+            proj[offset:offset + 7], *_ = np.linalg.lstsq(A, y, rcond=None)
+        proj[_G_CENTRE:_G_CENTRE + 3] = centre
+        proj[_G_SCALE] = scale
+        slopes = np.empty(ll.size)
+        _slopes_kernel(ll, np.ascontiguousarray(g), *self._kernel_state(), slopes)
+        fine = np.isfinite(slopes)
+        if fine.sum() >= 6:
+            u, v = ll[fine] / lines - 0.5, ss[fine] / samples - 0.5
+            A = np.column_stack([np.ones(u.size), u, v, u * u, u * v, v * v])
+            proj[_G_SLOPE:_G_SLOPE + 6], *_ = np.linalg.lstsq(A, slopes[fine], rcond=None)
+        # curvature of the residual and of the sample along the line, within table pieces
+        col = np.linspace(0.0, lines, 257) + 0.37  # off the nodes of synthetic tables
+        kappa = 0.0
+        for samp in (0.0, samples / 2.0, float(samples)):
+            gc = self.image_to_ground(col, np.full(col.size, samp))
+            kc = np.empty(col.size)
+            _curvature_kernel(col, np.ascontiguousarray(gc), 0.05, *self._kernel_state(), kc)
+            if np.any(np.isfinite(kc)):
+                kappa = max(kappa, float(np.nanmax(kc)))
+        proj[_G_KAPPA] = 10.0 * kappa + 1e-6
         return frozen_array(proj)
 
     # -- public API -----------------------------------------------------------------------
@@ -380,13 +501,13 @@ class LineScanModel(SensorModel):
         """Body-fixed xyz (N, 3) m -> CSM [line, sample] (N, 2); NaN rows: no solution.
 
         ``tolerance`` (pixels) bounds the error of the returned line: a point stops
-        iterating once its detector-line residual is below a quarter of it (the residual
-        is then added, as usgscsm does). 1e-8 is reachable.
+        iterating once its next secant step (or the secant error bound) is below a
+        quarter of it. 1e-8 is reachable.
         """
         g = self._ground(xyz)
         tol = 0.25 * self._check_tolerance(tolerance)
         out = np.empty((g.shape[0], 2))
-        _g2i_kernel(g, *self._kernel_state(), self._proj, float(self.image_size[0]), tol, out)
+        _g2i_kernel(g, *self._kernel_state(), self._proj, tol, out)
         return out
 
     def sun_position(self, line: Any = None) -> np.ndarray:
