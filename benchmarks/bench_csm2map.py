@@ -70,7 +70,7 @@ def main() -> None:
         proc = subprocess.run(
             [sys.executable, "-m", "csm2map_core", "csm2map", f"from={cube}", f"to={out}",
              f"map={data / 'maps' / 'bench_ctx_equi.map'}", "defaultrange=map",
-             "pixres=map", f"interp={args.interp}", f"--isd={isd}", "--verbose"],
+             "pixres=map", f"interp={args.interp}", f"--isd={isd}"],
             capture_output=True, text=True, cwd=REPO)
         wall = time.perf_counter() - t
         if proc.returncode != 0:
