@@ -30,7 +30,7 @@ from .ground import (
     surface_points,
     visible,
 )
-from .mapfile import load_mapping, update_mapping
+from .mapfile import find_map_file, load_mapping, update_mapping
 from .projection import MapProjection, projection_from_mapping
 from .shape import ShapeModel, xyz_to_latlon
 
@@ -382,7 +382,7 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
         return _match_map(params.map_file, target_name)
     a, _, c = shape.radii
     if params.map_file is not None:
-        user = load_mapping(params.map_file)
+        user = load_mapping(find_map_file(params.map_file))
     elif params.isis_style:
         user = load_mapping(default_map_file())
     else:

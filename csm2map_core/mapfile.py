@@ -24,6 +24,7 @@ __all__ = [
     "normalise_mapping",
     "update_mapping",
     "default_map_file",
+    "find_map_file",
     "format_mapping",
     "format_number",
     "MAPPING_KEY_ORDER",
@@ -66,6 +67,29 @@ _M = {"m", "meters", "meter", "metres", "metre"}
 def default_map_file() -> Path:
     """The shipped copy of ISIS's default cam2map template (``sinusoidal.map``)."""
     return _TEMPLATES / "sinusoidal.map"
+
+
+def find_map_file(name: str | os.PathLike[str]) -> Path:
+    """The file a MAP= value names, as a user of ISIS means it.
+
+    An existing path is itself; ``$base/templates/maps/x.map`` is looked up under
+    ``$ISISDATA``; failing that, a template name we ship (``sinusoidal.map``,
+    ``equirectangular.map``) is our own copy of ISIS's template. Otherwise the path is
+    returned as given (and reading it says it is missing).
+    """
+    from .isisdata import resolve_isis_path
+
+    path = Path(name)
+    if path.exists():
+        return path
+    found = resolve_isis_path(str(name))
+    if found is not None:
+        return found
+    shipped = _TEMPLATES / path.name
+    if shipped.exists() and (str(name).startswith("$") or path.name == str(name)):
+        log.info("MAP=%s: using csm2map's copy of the ISIS template %s", name, path.name)
+        return shipped
+    return path
 
 
 def _find_mapping(node: Any) -> Any | None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,9 +34,21 @@ def _history_call(galileo, to, *extra):
 
 @pytest.fixture(scope="module")
 def sinusoidal_map(tmp_path_factory, data_dir):
+    """A folder holding ISIS's sinusoidal.map, the file the History's MAP= names."""
     folder = tmp_path_factory.mktemp("maps")
     shutil.copy(data_dir / "maps" / "sinusoidal.map", folder / "sinusoidal.map")
     return folder
+
+
+def test_isis_template_names_resolve_to_the_shipped_templates(monkeypatch, tmp_path):
+    from csm2map_core.mapfile import default_map_file, find_map_file
+
+    monkeypatch.delenv("ISISDATA", raising=False)
+    monkeypatch.chdir(tmp_path)
+    assert find_map_file("$base/templates/maps/sinusoidal.map") == default_map_file()
+    assert find_map_file("sinusoidal.map") == default_map_file()
+    # A path into a folder is the user's file, not our template.
+    assert find_map_file("elsewhere/sinusoidal.map") == Path("elsewhere/sinusoidal.map")
 
 
 @pytest.fixture(scope="module")
