@@ -14,6 +14,11 @@ import numpy as np
 import pytest
 
 from csm2map_core import warp_isis as wi
+from csm2map_core.jit import jit_disabled
+
+#: The real cameras' own kernels take minutes as plain Python; the warp kernels are
+#: covered by the synthetic tests there.
+needs_jit = pytest.mark.skipif(jit_disabled(), reason="real camera models need numba JIT")
 
 # --------------------------------------------------------------------------- reference
 
@@ -136,6 +141,19 @@ def reference_quad_tree(f, out_lines, out_samples, tile, end=8, force=None):
 # --------------------------------------------------------------------------- synthetic
 
 
+def vectorise(scalar):
+    """The array form of a scalar transform ``f(s, l) -> (s', l') | None`` (NaN = None)."""
+
+    def vector(s, ln):
+        r = [scalar(a, b) for a, b in zip(np.ravel(s).tolist(), np.ravel(ln).tolist(),
+                                          strict=True)]
+        out_s = np.array([np.nan if v is None else v[0] for v in r]).reshape(np.shape(s))
+        out_l = np.array([np.nan if v is None else v[1] for v in r]).reshape(np.shape(s))
+        return out_s, out_l
+
+    return vector
+
+
 def lens(k=3e-4, centre=(150.0, 90.0), radius=1e9, image=(400, 500)):
     """A smooth non-bilinear warp with a circular domain and an image to fall inside."""
     cx, cy = centre
@@ -151,14 +169,7 @@ def lens(k=3e-4, centre=(150.0, 90.0), radius=1e9, image=(400, 500)):
             return None
         return isamp, iline
 
-    def vector(s, ln):
-        out = [scalar(a, b) for a, b in zip(s.ravel().tolist(), ln.ravel().tolist(),
-                                            strict=True)]
-        isamp = np.array([np.nan if r is None else r[0] for r in out]).reshape(s.shape)
-        iline = np.array([np.nan if r is None else r[1] for r in out]).reshape(s.shape)
-        return isamp, iline
-
-    return scalar, vector
+    return scalar, vectorise(scalar)
 
 
 def _same(a, b):
@@ -214,13 +225,7 @@ def test_all_failed_tile_edge_walk_and_force_point():
     def island(s, ln):
         return (s, ln) if (s - 22.0) ** 2 + (ln - 22.0) ** 2 <= 1.2 ** 2 else None
 
-    def vector(s, ln):
-        r = [island(a, b) for a, b in zip(s.ravel().tolist(), ln.ravel().tolist(),
-                                          strict=True)]
-        out_s = np.array([np.nan if v is None else v[0] for v in r]).reshape(s.shape)
-        out_l = np.array([np.nan if v is None else v[1] for v in r]).reshape(s.shape)
-        return out_s, out_l
-
+    vector = vectorise(island)
     lost, _, _ = wi.quad_tree(vector, (0, 32), (0, 32), tile=32)
     assert np.isnan(lost).all()  # ISIS drops it: no probe of the walk lands on it
     kept, _, _ = wi.quad_tree(vector, (0, 32), (0, 32), tile=32, force=(22.0, 22.0))
@@ -303,6 +308,7 @@ def io_frame(data_dir):
     return sensor, shape, _sinusoidal_grid(sensor, shape, "MERCURY", width=300)
 
 
+@needs_jit
 def test_real_frame_camera_against_exact(io_frame):
     from csm2map_core.ground import map_to_image
 
@@ -335,6 +341,7 @@ def test_real_frame_camera_against_exact(io_frame):
     assert _same(part.line, quad.line[37:87, 101:171])
 
 
+@needs_jit
 def test_force_point_is_the_projected_image_centre(io_frame):
     from csm2map_core.ground import map_to_image
 
@@ -486,14 +493,7 @@ def planet(image=(61, 70), out=(90, 100), limb=34.0, k=2e-3):
             return None
         return os_, ol
 
-    def vector(s, ln):
-        r = [scalar(a, b) for a, b in zip(np.ravel(s).tolist(), np.ravel(ln).tolist(),
-                                          strict=True)]
-        os_ = np.array([np.nan if v is None else v[0] for v in r]).reshape(np.shape(s))
-        ol = np.array([np.nan if v is None else v[1] for v in r]).reshape(np.shape(s))
-        return os_, ol
-
-    return scalar, vector
+    return scalar, vectorise(scalar)
 
 
 def test_affine_fit_is_least_squares():
@@ -542,6 +542,7 @@ def test_forward_coordinates_invert_the_transform():
     assert err.max() < 0.05  # mild curvature: the 5 x 5 affine fits are close
 
 
+@needs_jit
 def test_real_line_scanner_forward_patches(data_dir):
     from csm2map_core.ground import map_to_image
 
