@@ -25,12 +25,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import SensorModelError
+from ..jit import ngjit
 from .distortion import Distortion, distortion_from_isd
 from .ellipsoid import intersect_biaxial, intersect_triaxial
 from .isd_access import IsdReader, unit_to_metres
 
 __all__ = ["SensorModel", "FocalPlane", "focal_plane_from_isd", "triaxial_radii_from_isd",
-           "frozen_array"]
+           "frozen_array", "pixel_to_focal", "focal_to_pixel"]
 
 log = logging.getLogger(__name__)
 
@@ -85,6 +86,27 @@ class FocalPlane:
 # indices into FocalPlane.packed()
 P_F, P_S0, P_S1, P_S2, P_L0, P_L1, P_L2 = 0, 1, 2, 3, 4, 5, 6
 P_SO, P_LO, P_SS, P_LS, P_STS, P_STL = 7, 8, 9, 10, 11, 12
+
+
+@ngjit
+def pixel_to_focal(line, sample, P):
+    """CSM (line, sample) -> distorted focal-plane (x, y) mm (usgscsm's
+    computeDistortedFocalPlaneCoordinates: summing, starting pixel, centre, inverse iTrans).
+    The line scanner passes line 0: its detector is one line."""
+    det_l = line * P[P_LS] + P[P_STL]
+    det_s = sample * P[P_SS] + P[P_STS]
+    t1 = det_l - P[P_LO] - P[P_L0]
+    t2 = det_s - P[P_SO] - P[P_S0]
+    det = P[P_L1] * P[P_S2] - P[P_L2] * P[P_S1]
+    return (P[P_S2] * t1 - P[P_L2] * t2) / det, (-P[P_S1] * t1 + P[P_L1] * t2) / det
+
+
+@ngjit
+def focal_to_pixel(x, y, P):
+    """Distorted focal-plane (x, y) mm -> CSM (line, sample) (usgscsm's computePixel)."""
+    det_l = P[P_L0] + P[P_L1] * x + P[P_L2] * y + P[P_LO]
+    det_s = P[P_S0] + P[P_S1] * x + P[P_S2] * y + P[P_SO]
+    return (det_l - P[P_STL]) / P[P_LS], (det_s - P[P_STS]) / P[P_SS]
 
 
 def focal_plane_from_isd(r: IsdReader) -> FocalPlane:

@@ -20,21 +20,11 @@ import numpy as np
 from ..jit import ngjit
 from .base import (
     P_F,
-    P_L0,
-    P_L1,
-    P_L2,
-    P_LO,
-    P_LS,
-    P_S0,
-    P_S1,
-    P_S2,
-    P_SO,
-    P_SS,
-    P_STL,
-    P_STS,
     SensorModel,
     focal_plane_from_isd,
+    focal_to_pixel,
     frozen_array,
+    pixel_to_focal,
 )
 from .distortion import apply_one, remove_one
 from .interpolation import quat_conjugate, quat_multiply, quat_to_matrix, slerp_series
@@ -49,14 +39,8 @@ log = logging.getLogger(__name__)
 @ngjit
 def _rays_kernel(lines, samples, R, P, dkind, dcoef, zs, out_look):
     f = P[P_F]
-    det = P[P_L1] * P[P_S2] - P[P_L2] * P[P_S1]
     for i in range(lines.size):
-        det_s = samples[i] * P[P_SS] + P[P_STS]
-        det_l = lines[i] * P[P_LS] + P[P_STL]
-        t1 = det_l - P[P_LO] - P[P_L0]
-        t2 = det_s - P[P_SO] - P[P_S0]
-        x = (P[P_S2] * t1 - P[P_L2] * t2) / det
-        y = (-P[P_S1] * t1 + P[P_L1] * t2) / det
+        x, y = pixel_to_focal(lines[i], samples[i], P)
         ux, uy = remove_one(x, y, dkind, dcoef, f)
         for j in range(3):
             out_look[i, j] = zs * (R[j, 0] * ux + R[j, 1] * uy + R[j, 2] * f)
@@ -79,10 +63,7 @@ def _g2i_kernel(ground, S, R, P, dkind, dcoef, zs, out):
         ux = f * cx / cz
         uy = f * cy / cz
         dx, dy = apply_one(ux, uy, dkind, dcoef, f)
-        det_s = P[P_S0] + P[P_S1] * dx + P[P_S2] * dy + P[P_SO]
-        det_l = P[P_L0] + P[P_L1] * dx + P[P_L2] * dy + P[P_LO]
-        out[i, 0] = (det_l - P[P_STL]) / P[P_LS]
-        out[i, 1] = (det_s - P[P_STS]) / P[P_SS]
+        out[i, 0], out[i, 1] = focal_to_pixel(dx, dy, P)
 
 
 class FrameModel(SensorModel):

@@ -34,21 +34,11 @@ import numpy as np
 from ..jit import ngjit
 from .base import (
     P_F,
-    P_L0,
-    P_L1,
-    P_L2,
-    P_LO,
-    P_LS,
-    P_S0,
-    P_S1,
-    P_S2,
-    P_SO,
-    P_SS,
-    P_STL,
-    P_STS,
     SensorModel,
     focal_plane_from_isd,
+    focal_to_pixel,
     frozen_array,
+    pixel_to_focal,
 )
 from .distortion import apply_one, remove_one
 from .interpolation import (
@@ -150,16 +140,10 @@ def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, 
     q = np.empty(12)
     R = np.empty((3, 3))
     f = P[P_F]
-    det = P[P_L1] * P[P_S2] - P[P_L2] * P[P_S1]
     for i in range(lines.size):
         t = _line_time(lines[i], lsr)
         _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
-        det_s = samples[i] * P[P_SS] + P[P_STS]
-        det_l = P[P_STL]  # the detector line itself: line offset 0
-        t1 = det_l - P[P_LO] - P[P_L0]
-        t2 = det_s - P[P_SO] - P[P_S0]
-        x = (P[P_S2] * t1 - P[P_L2] * t2) / det
-        y = (-P[P_S1] * t1 + P[P_L1] * t2) / det
+        x, y = pixel_to_focal(0.0, samples[i], P)  # the detector line itself
         ux, uy = remove_one(x, y, dkind, dcoef, f)
         cx, cy, cz = -ux * zs, -uy * zs, -f * zs
         n = math.sqrt(cx * cx + cy * cy + cz * cz)
@@ -187,9 +171,7 @@ def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, d
     fx = cx * f / cz
     fy = cy * f / cz
     dx, dy = apply_one(fx, fy, dkind, dcoef, f)
-    det_l = P[P_L0] + P[P_L1] * dx + P[P_L2] * dy + P[P_LO] - P[P_STL]
-    det_s = P[P_S0] + P[P_S1] * dx + P[P_S2] * dy + P[P_SO] - P[P_STS]
-    return det_l / P[P_LS], det_s / P[P_SS]
+    return focal_to_pixel(dx, dy, P)
 
 
 # layout of the first-guess vector built by LineScanModel._fit_first_guess
