@@ -12,12 +12,12 @@ Reverse driver (StartProcess; framing cameras)
     bilinear form ``in = a*ol + b*os + c*ol*os + d`` is solved through them (Cramer's
     rule with cofactor determinants) and checked at the quad's midpoint; within 0.5 px
     (line and sample) the quad is filled from the form by incremental sums, otherwise
-    it is split into quadrants. Quads with some failed corners are split too. Below
-    ``end`` pixels (``eline - sline < end``) every pixel is transformed instead. Quads
-    whose four corners all fail are dropped (Null) unless a walk along their edges and
-    centre cross (every 4 px) finds a point that transforms, or they hold the "force"
-    point (cam2map: the projected centre of the input image), in which case they split.
-    Modern cam2map uses 4 x 4 tiles for framing cameras; ISIS 3.1 used 128 (end 8).
+    it is split into quadrants. Quads with some failed corners are split too. A small
+    quad (``eline - sline < end``, end = 8) that fails a test has every pixel
+    transformed instead. Quads whose four corners all fail are dropped (Null) unless a
+    walk along their edges and centre cross (every 4 px) finds a point that transforms,
+    or they hold the "force" point (cam2map: the projected centre of the input image),
+    in which case they split.
 
 Forward patch driver (processPatchTransform; line scanners, modern cam2map)
     The *input* image is cut into 5 x 5 pixel patches stepping 4. The four corners of a
@@ -25,7 +25,12 @@ Forward patch driver (processPatchTransform; line scanners, modern cam2map)
     them by least squares and every output pixel of the patch's bounding box is filled
     from it (later patches overwrite earlier ones). A patch is split into four when a
     corner fails, a fit residual exceeds 0.5 px, or its box covers more than half the
-    output.
+    output, down to patches 0.1 px across.
+
+Which driver (:class:`IsisWarper`): by default what modern cam2map picks, the reverse
+driver from 4 x 4 tiles for framing (and other non-line-scan) cameras and forward
+patches for line scanners; ``tile=N`` (``--warp-tile N``) runs the reverse driver from
+N x N tiles for any camera, as ISIS 3.1 did (N = 128, ProcessRubberSheet's default).
 
 All arithmetic is done in ISIS pixel coordinates (1-based, pixel centres at integers)
 and follows ISIS's order of operations, so that decisions at the 0.5 px thresholds come
@@ -862,7 +867,7 @@ class IsisWarper:
         self.driver = "forward" if forward else "reverse"
         self.tile = PATCH_SIZE if forward else (MODERN_FRAME_TILE if tile is None
                                                  else int(tile))
-        self._plans: dict[int, ForwardPlan] = {}
+        self._product_plan: ForwardPlan | None = None
         self._lock = threading.Lock()
 
     def window(self, window: MapGrid | None = None) -> IsisWarp:
@@ -894,15 +899,15 @@ class IsisWarper:
         return IsisWarp(iline, isamp, self.driver, self.tile, evaluated)
 
     def _plan(self, grid: MapGrid) -> ForwardPlan:
+        """The forward plan on ``grid``; the product's is computed once and kept."""
+        if grid is not self.grid:  # a viewport warped as a product of its own
+            return forward_plan(forward_xform(self.sensor, self.shape, grid, trim=self.trim),
+                                self.sensor.image_size, grid.shape)
         with self._lock:
-            key = id(grid)
-            plan = self._plans.get(key)
-            if plan is None:
+            if self._product_plan is None:
                 xform = forward_xform(self.sensor, self.shape, grid, trim=self.trim)
-                plan = forward_plan(xform, self.sensor.image_size, grid.shape)
-                if grid is self.grid:
-                    self._plans[key] = plan  # viewports come and go: keep the product's
-            return plan
+                self._product_plan = forward_plan(xform, self.sensor.image_size, grid.shape)
+            return self._product_plan
 
 
 def isis_warp(sensor, shape: ShapeModel, grid: MapGrid, window: MapGrid | None = None, *,
