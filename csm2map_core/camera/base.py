@@ -177,7 +177,9 @@ class SensorModel(abc.ABC):
 
     kind: str = ""
 
-    def __init__(self, reader: IsdReader, focal: FocalPlane) -> None:
+    def __init__(self, reader: IsdReader, focal: FocalPlane | None = None) -> None:
+        if focal is None:
+            focal = focal_plane_from_isd(reader)
         lines = int(reader.float("image_lines"))
         samples = int(reader.float("image_samples"))
         if lines <= 0 or samples <= 0:

@@ -21,15 +21,14 @@ from ..jit import ngjit
 from .base import (
     P_F,
     SensorModel,
-    focal_plane_from_isd,
     focal_to_pixel,
     frozen_array,
     pixel_to_focal,
 )
 from .distortion import apply_one, remove_one
-from .interpolation import quat_conjugate, quat_multiply, quat_to_matrix, slerp_series
+from .interpolation import quat_to_matrix
 from .isd_access import IsdReader
-from .linescan import _positions, _sun_at, _sun_table, body_rotation_at, orientation_table
+from .linescan import _positions, _sun_at, _sun_table, body_rotation_at, sensor_to_body_table
 
 __all__ = ["FrameModel"]
 
@@ -73,8 +72,8 @@ class FrameModel(SensorModel):
     _root = "minus"
 
     def __init__(self, reader: IsdReader) -> None:
-        focal = focal_plane_from_isd(reader)
-        super().__init__(reader, focal)
+        super().__init__(reader)
+        focal = self.focal
         pt, pp, _ = _positions(reader, "instrument_position")
         if pt.size != 1:
             raise reader.error("instrument_position.positions",
@@ -84,14 +83,11 @@ class FrameModel(SensorModel):
         self._set("_S", frozen_array(body @ pp[0]))
         self._set("exposure_time", float(pt[0]))
 
-        bt, bq = orientation_table(reader, "body_rotation")
-        it, iq = orientation_table(reader, "instrument_pointing")
-        union = np.union1d(bt, it)
+        union, q = sensor_to_body_table(reader)
         if union.size != 1:
             raise reader.error("instrument_pointing.ephemeris_times",
                                f"and body_rotation give {union.size} distinct times; a frame "
                                "camera needs one", "regenerate the ISD for a framing camera")
-        q = quat_multiply(slerp_series(bt, bq, union), quat_conjugate(slerp_series(it, iq, union)))
         self._set("_R", frozen_array(quat_to_matrix(q[0])))
         self._set("_P", focal.packed())
         self._set("_dkind", int(focal.distortion.kind))

@@ -35,7 +35,6 @@ from ..jit import ngjit
 from .base import (
     P_F,
     SensorModel,
-    focal_plane_from_isd,
     focal_to_pixel,
     frozen_array,
     pixel_to_focal,
@@ -54,7 +53,7 @@ from .interpolation import (
 )
 from .isd_access import IsdReader, unit_to_metres
 
-__all__ = ["LineScanModel", "orientation_table", "body_rotation_at"]
+__all__ = ["LineScanModel", "orientation_table", "body_rotation_at", "sensor_to_body_table"]
 
 log = logging.getLogger(__name__)
 
@@ -78,6 +77,16 @@ def orientation_table(r: IsdReader, key: str) -> tuple[np.ndarray, np.ndarray]:
         c = r.array(f"{key}.constant_rotation", (9,)).reshape(3, 3)
         q = quat_multiply(matrix_to_quat(c)[None, :], q)
     return times, make_continuous(q)
+
+
+def sensor_to_body_table(r: IsdReader) -> tuple[np.ndarray, np.ndarray]:
+    """(times, [w, x, y, z]) of the sensor -> body rotation on the union of the times of
+    ``body_rotation`` and ``instrument_pointing`` (ale's Orientations product, SLERP)."""
+    bt, bq = orientation_table(r, "body_rotation")
+    it, iq = orientation_table(r, "instrument_pointing")
+    union = np.union1d(bt, it)
+    merged = quat_multiply(slerp_series(bt, bq, union), quat_conjugate(slerp_series(it, iq, union)))
+    return union, make_continuous(merged)
 
 
 def body_rotation_at(r: IsdReader, t: np.ndarray) -> np.ndarray:
@@ -343,8 +352,8 @@ class LineScanModel(SensorModel):
     _root = "smaller"
 
     def __init__(self, reader: IsdReader) -> None:
-        focal = focal_plane_from_isd(reader)
-        super().__init__(reader, focal)
+        super().__init__(reader)
+        focal = self.focal
         lines, _ = self.image_size
         center = self.center_time
 
@@ -374,12 +383,7 @@ class LineScanModel(SensorModel):
         self._set("_dte", float(step))
 
         # orientation: sensor -> body on the union of times, SLERP-resampled uniformly
-        bt, bq = orientation_table(reader, "body_rotation")
-        it, iq = orientation_table(reader, "instrument_pointing")
-        union = np.union1d(bt, it)
-        merged = quat_multiply(slerp_series(bt, bq, union),
-                               quat_conjugate(slerp_series(it, iq, union)))
-        merged = make_continuous(merged)
+        union, merged = sensor_to_body_table(reader)
         if union.size == 1:
             qstep = 1.0
             q_nodes = merged

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import BackendUnavailableError, SensorModelError
-from .base import SensorModel, focal_plane_from_isd
+from .base import SensorModel
 from .isd_access import IsdReader
 
 __all__ = ["UsgsCsmModel", "import_csm"]
@@ -42,7 +42,7 @@ class UsgsCsmModel(SensorModel):
     def __init__(self, data: dict[str, Any], name: str = "<isd>") -> None:
         csmapi = import_csm()
         reader = IsdReader(data, name)
-        super().__init__(reader, focal_plane_from_isd(reader))
+        super().__init__(reader)
         isd = csmapi.Isd()
         isd.setFilename(json.dumps(data))  # usgscsm reads JSON ISDs given as the "filename"
         model_name = str(reader.get("name_model"))
