@@ -51,7 +51,7 @@ import numpy as np
 from .errors import OptionError
 from .grid import MapGrid
 from .ground import ground_to_map, image_points_to_ground, map_to_image
-from .jit import ngjit, ngjit_parallel, prange
+from .jit import max_threads, ngjit, ngjit_parallel, prange
 from .shape import ShapeModel
 
 __all__ = [
@@ -664,6 +664,21 @@ def _paint_window(lat_os, lat_ol, pos_s, pos_l, js0, js1, il0, il1, status, box,
                     leaf += 1
 
 
+@ngjit_parallel
+def _paint_bands(lat_os, lat_ol, pos_s, pos_l, js0, js1, il0, il1, status, box, row_lo,
+                 row_hi, leaf_top, leaf_coef, leaf_box, ons, onl, r0, r1, c0, c1, out_l,
+                 out_s, band):
+    # Bands of output lines are independent: each walks all patches in ISIS's order and
+    # writes only its own lines, so the last-write-wins order holds within every band.
+    nb = (r1 - r0 + band - 1) // band
+    for b in prange(nb):
+        b0 = r0 + b * band
+        b1 = min(r1, b0 + band)
+        _paint_window(lat_os, lat_ol, pos_s, pos_l, js0, js1, il0, il1, status, box,
+                      row_lo, row_hi, leaf_top, leaf_coef, leaf_box, ons, onl, b0, b1, c0,
+                      c1, out_l[b0 - r0:b1 - r0], out_s[b0 - r0:b1 - r0])
+
+
 def _patch_axis(n: int, start: int, size: int, step: int) -> tuple[np.ndarray, np.ndarray]:
     """Start and end (ISIS pixels) of the patches along one input axis, as ISIS clips them."""
     first = np.arange(start, n + 1, step, dtype=np.float64)
@@ -710,10 +725,11 @@ class ForwardPlan:
         out_l = np.full((r1 - r0, c1 - c0), np.nan)
         out_s = np.full_like(out_l, np.nan)
         onl, ons = self.out_shape
-        _paint_window(self.lat_os, self.lat_ol, self.pos_s, self.pos_l, self.js0,
-                      self.js1, self.il0, self.il1, self.status, self.box, self.row_lo,
-                      self.row_hi, self.leaf_top,
-                      self.leaf_coef, self.leaf_box, ons, onl, r0, r1, c0, c1, out_l, out_s)
+        band = max(64, -(-(r1 - r0) // (2 * max_threads())))
+        _paint_bands(self.lat_os, self.lat_ol, self.pos_s, self.pos_l, self.js0, self.js1,
+                     self.il0, self.il1, self.status, self.box, self.row_lo, self.row_hi,
+                     self.leaf_top, self.leaf_coef, self.leaf_box, ons, onl, r0, r1, c0, c1,
+                     out_l, out_s, band)
         return out_l, out_s
 
 
