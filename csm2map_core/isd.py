@@ -159,10 +159,10 @@ def isd_from_cube(
     builder = find_builder(spacecraft, instrument.get("InstrumentId"), ctx, source)
     camera = builder.build(ctx)
 
-    frame_code = pool.get("BODY_FRAME_CODE")
+    frame_code = int(pool.require_float("BODY_FRAME_CODE")) if "BODY_FRAME_CODE" in pool else None
     body = _wrap_table_errors(source, "BodyRotation", read_rotation_table,
                               cube.table("BodyRotation"), "BodyRotation",
-                              default_frame=None if frame_code is None else int(frame_code))
+                              default_frame=frame_code)
     sun = _wrap_table_errors(source, "SunPosition", read_position_table,
                              cube.table("SunPosition"), "SunPosition")
 
@@ -174,7 +174,8 @@ def isd_from_cube(
     naif_keywords.setdefault(f"BODY{code}_RADII", radii)
 
     isd: dict[str, Any] = {
-        "isis_camera_version": int(kernels_group.get("CameraVersion", 1) or 1),
+        "isis_camera_version": require_int(kernels_group, "CameraVersion", source, "Kernels",
+                                           default=1),
         "image_lines": lines,
         "image_samples": samples,
         "name_platform": " ".join(str(spacecraft).split()),

@@ -390,7 +390,10 @@ def read_rotation_table(
     constant_frames = None
     constant_rotation = None
     if _keyword(table, "ConstantRotation") is not None:
-        rot = np.asarray(_keyword(table, "ConstantRotation"), dtype=float).ravel()
+        try:
+            rot = np.asarray(_keyword(table, "ConstantRotation"), dtype=float).ravel()
+        except (TypeError, ValueError) as exc:
+            raise TableError(f"table {name}: ConstantRotation is not a list of numbers") from exc
         if rot.size != 9:
             raise TableError(f"table {name}: ConstantRotation holds {rot.size} values, not 9")
         frames = _keyword(table, "ConstantFrames")

@@ -12,10 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import need
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from csm2map_core.cube import open_cube
 from csm2map_core.cubewrite import write_cube
 from csm2map_core.errors import (
+    Csm2MapError,
     IsdError,
     KernelError,
     NotSpiceinitError,
@@ -360,3 +363,36 @@ def test_load_isd_with_mismatched_tables(data_dir, tmp_path):
     isd["instrument_pointing"]["quaternions"].pop()
     with pytest.raises(IsdError, match="instrument_pointing has 1 quaternions for 2"):
         load_isd(save_isd(isd, tmp_path / "x.json"))
+
+
+# ----------------------------------------------------------------------------- fuzzing
+
+_CTX_BYTES: dict[str, bytes] = {}
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(edits=st.lists(st.tuples(st.integers(0, 10**9), st.sampled_from(
+    list(b"0123456789-+.,()=eE aZ\n\"'"))), min_size=1, max_size=4))
+def test_corrupted_ctx_cube_raises_only_our_errors(data_dir, tmp_path, edits):
+    """Random edits of the label text and the SPICE table bytes of a real cube never
+    escape as anything but a csm2map error (or still give an ISD)."""
+    if "ctx" not in _CTX_BYTES:
+        _CTX_BYTES["ctx"] = need(data_dir / CTX_1x1).read_bytes()
+    data = bytearray(_CTX_BYTES["ctx"])
+    label_end = data.find(b"\nEnd\n")
+    table_start, table_end = 66003, 66484  # the four SPICE tables (StartByte 66004 ...)
+    for position, byte in edits:
+        if position % 2:
+            i = position // 2 % label_end
+        else:
+            i = table_start + position // 2 % (table_end - table_start)
+        data[i] = byte
+    path = tmp_path / "fuzz.cub"
+    path.write_bytes(bytes(data))
+    try:
+        isd = isd_from_cube(path)
+    except Csm2MapError as exc:
+        assert "\n" not in str(exc)
+    else:
+        json.dumps(isd)
