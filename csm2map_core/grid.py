@@ -198,26 +198,37 @@ class GroundRange:
         return maxlon - minlon > 359.0
 
 
-def _first_hits(sensor, shape, rows: np.ndarray, samples: int, from_left: bool, chunk: int = 64):
-    """For each line in ``rows``, the first pixel edge (from one side) that sees the body."""
+def _first_hits(sensor, shape, rows: np.ndarray, samples: int, from_left: bool,
+                accept=None):
+    """For each line in ``rows``, the first pixel edge (from one side) that sees the body.
+
+    Returns (edge index or -1, ground point). ``accept(ground) -> bool`` can narrow what
+    counts (the MINIMIZE walk wants points that also project). Chunks grow from the
+    edge inwards, since almost always the edge itself succeeds.
+    """
     hit_sample = np.full(len(rows), -1, dtype=np.int64)
     points = np.full((len(rows), 3), np.nan)
     pending = np.arange(len(rows))
     edges = np.arange(samples + 1) if from_left else np.arange(samples, -1, -1)
-    for start in range(0, len(edges), chunk):
-        if pending.size == 0:
-            break
+    start, chunk = 0, 1
+    while start < len(edges) and pending.size:
         cols = edges[start:start + chunk]
         ll = np.repeat(rows[pending].astype(np.float64), len(cols))
         ss = np.tile(cols.astype(np.float64), len(pending))
-        ground = image_points_to_ground(sensor, shape, ll, ss).reshape(len(pending), len(cols), 3)
-        good = np.isfinite(ground[..., 0])
+        ground = image_points_to_ground(sensor, shape, ll, ss)
+        good = np.isfinite(ground[:, 0])
+        if accept is not None:
+            good &= accept(ground)
+        ground = ground.reshape(len(pending), len(cols), 3)
+        good = good.reshape(len(pending), len(cols))
         found = good.any(axis=1)
         first = np.argmax(good, axis=1)
         idx = pending[found]
         hit_sample[idx] = cols[first[found]]
         points[idx] = ground[found, first[found]]
         pending = pending[~found]
+        start += chunk
+        chunk = min(chunk * 8, 256)
     return hit_sample, points
 
 
@@ -335,8 +346,11 @@ def _minimize_xy(sensor, shape, projection: MapProjection):
     middle = np.arange(1, lines, dtype=np.int64)
     if middle.size:
         # A point counts only if it projects: search with the projection in the loop.
+        def projects(ground: np.ndarray) -> np.ndarray:
+            return np.isfinite(ground_to_map(projection, ground)[0])
+
         for from_left in (True, False):
-            s = _first_projecting(sensor, shape, projection, middle, samples, from_left)
+            s, _ = _first_hits(sensor, shape, middle, samples, from_left, accept=projects)
             ok = s >= 0
             ll.append(middle[ok].astype(np.float64))
             ss.append(s[ok].astype(np.float64))
@@ -352,24 +366,6 @@ def _minimize_xy(sensor, shape, projection: MapProjection):
     if not good.any():
         raise GridError("no point of the image boundary projects into the map")
     return float(x[good].min()), float(x[good].max()), float(y[good].min()), float(y[good].max())
-
-
-def _first_projecting(sensor, shape, projection, rows, samples, from_left, chunk=64):
-    hit = np.full(len(rows), -1, dtype=np.int64)
-    pending = np.arange(len(rows))
-    edges = np.arange(samples + 1) if from_left else np.arange(samples, -1, -1)
-    for start in range(0, len(edges), chunk):
-        if pending.size == 0:
-            break
-        cols = edges[start:start + chunk]
-        ll = np.repeat(rows[pending].astype(np.float64), len(cols))
-        ss = np.tile(cols.astype(np.float64), len(pending))
-        x, _ = ground_to_map(projection, image_points_to_ground(sensor, shape, ll, ss))
-        good = np.isfinite(x).reshape(len(pending), len(cols))
-        found = good.any(axis=1)
-        hit[pending[found]] = cols[np.argmax(good, axis=1)[found]]
-        pending = pending[~found]
-    return hit
 
 
 def build_grid(params, sensor, shape: ShapeModel, target_name: str,

@@ -27,7 +27,7 @@ def image_points_to_ground(sensor, shape: ShapeModel, line, sample) -> np.ndarra
     """Surface points (N, 3) seen at CSM (line, sample): the shape met by the look rays."""
     line = np.atleast_1d(np.asarray(line, dtype=np.float64))
     sample = np.atleast_1d(np.asarray(sample, dtype=np.float64))
-    return shape.intersect(sensor.sensor_position(line, sample), sensor.look_vector(line, sample))
+    return shape.intersect(*sensor.rays(line, sample))
 
 
 def surface_points(shape: ShapeModel, lat_c: np.ndarray, lon_e: np.ndarray) -> np.ndarray:

@@ -268,6 +268,14 @@ class SensorModel(abc.ABC):
                                    "'triaxial'")
         return out.reshape((*shape, 3)) if shape else out.reshape(1, 3)
 
+    def rays(self, line: Any, sample: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(sensor positions (N, 3) m, unit look vectors (N, 3)), body-fixed, in one pass."""
+        shape, (ln, sm) = self._pixels(line, sample)
+        pos, look = self._rays(ln, sm)
+        look = look / np.linalg.norm(look, axis=-1, keepdims=True)
+        out = (*shape, 3) if shape else (1, 3)
+        return pos.reshape(out), look.reshape(out)
+
     def look_vector(self, line: Any, sample: Any) -> np.ndarray:
         """Unit look vectors (N, 3), body-fixed, for CSM (line, sample)."""
         shape, (ln, sm) = self._pixels(line, sample)
