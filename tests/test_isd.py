@@ -269,6 +269,35 @@ def test_galileo_reproduces_isis_ssi_geometry(data_dir, no_isisdata):
     assert abs(ax - ux) / 0.01524 > 0.4
 
 
+def test_galileo_ground_range_matches_isis_cam2map(data_dir, no_isisdata):
+    """End to end through our sensor model: the image boundary on Europa's triaxial
+    ellipsoid spans exactly the latitude/longitude range ISIS cam2map wrote into
+    5165r.map.cub (DEFAULTRANGE=MINIMIZE walks the same pixel edges)."""
+    from csm2map_core.camera import sensor_from_isd
+
+    isd = galileo(data_dir)
+    mapping = open_cube(need(data_dir / "galileo" / "5165r.map.cub")).mapping()
+    edge = np.linspace(0.0, 800.0, 801)  # CSM pixel edges = ISIS 0.5 ... 800.5
+    zero, full = np.zeros_like(edge), np.full_like(edge, 800.0)
+    lines = np.concatenate([zero, full, edge, edge])
+    samples = np.concatenate([edge, edge, zero, full])
+
+    def ground_range(model_isd):
+        xyz = sensor_from_isd(model_isd).image_to_ground(lines, samples, ellipsoid="triaxial")
+        lat = np.degrees(np.arctan2(xyz[:, 2], np.hypot(xyz[:, 0], xyz[:, 1])))
+        lon = np.degrees(np.arctan2(xyz[:, 1], xyz[:, 0])) % 360.0
+        return np.array([lat.min(), lat.max(), lon.min(), lon.max()])
+
+    isis = np.array([mapping["MinimumLatitude"], mapping["MaximumLatitude"],
+                     mapping["MinimumLongitude"], mapping["MaximumLongitude"]])
+    # measured 2e-11 deg (Europa: 1 deg = 27 km, so well under a millimetre)
+    np.testing.assert_allclose(ground_range(isd), isis, rtol=0, atol=1e-8)
+    # the ale-style traps (centre 400, radial [K1]) move the range by about 0.01 deg
+    ale_style = dict(isd, detector_center={"line": 400.0, "sample": 400.0},
+                     optical_distortion={"radial": {"coefficients": [-2.4976983626e-05]}})
+    assert np.abs(ground_range(ale_style) - isis).max() > 5e-3
+
+
 def test_galileo_label_kernels_from_isisdata(data_dir, tmp_path, monkeypatch):
     # The label names ssiAddendum003.ti and pck00008.tpc under $ISISDATA.
     iak = tmp_path / "galileo" / "kernels" / "iak"
