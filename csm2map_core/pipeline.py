@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -28,9 +29,10 @@ from .grid import MapGrid, build_grid, grid_from_mapping
 from .isd import isd_from_cube, load_isd
 from .params import Cam2MapParameters, normalise_interp
 from .products import saturation_values
-from .resample import resample_coarse, source_window
+from .resample import interpolate, resample_coarse, source_window
 from .shape import ShapeModel, shape_from_option
 from .transform import coordinate_field, expand_field
+from .warp_isis import IsisWarper
 
 __all__ = [
     "Settings", "Projector", "Projected", "JobReport", "run_csm2map", "dry_run",
@@ -164,32 +166,51 @@ class Projector:
 
     # -- projection ----------------------------------------------------------------
 
+    @cached_property
+    def isis_warper(self) -> IsisWarper:
+        """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``)."""
+        return IsisWarper(self.sensor, self.shape, self.grid, tile=self.settings.warp_tile,
+                          trim=self.trim_range)
+
     def project(self, window: MapGrid | None = None, band: int = 1) -> Projected:
         """The csm2map product on ``window`` (default: the whole grid)."""
         window = window or self.grid
         s = self.settings
         t0 = time.perf_counter()
-        field_ = coordinate_field(self.sensor, self.shape, window, step=s.step, dense=s.dense,
-                                  trim=self.trim_range)
+        if s.warp == "isis":
+            warp = self.isis_warper.window(window)
+            coords, points, refined = warp.coordinates(), warp.evaluated, 0
+            full = (warp.line, warp.sample)
+        else:
+            field_ = coordinate_field(self.sensor, self.shape, window, step=s.step,
+                                      dense=s.dense, trim=self.trim_range)
+            coords, points, refined = field_.coordinates(), field_.evaluated, field_.refined_cells
+            h, w = window.shape
+            full = (field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense else None
         t1 = time.perf_counter()
-        l0, l1, s0, s1 = source_window(self.sensor.image_size, field_.coordinates())
+        l0, l1, s0, s1 = source_window(self.sensor.image_size, coords)
         if l1 <= l0 or s1 <= s0:
             values = np.full(window.shape, np.nan, np.float32)
             classes = np.full(window.shape, sp.NULL, np.uint8)
         else:
             image, special = self.cube.read(band, lines=(l0, l1), samples=(s0, s1))
-            values, classes = resample_coarse(
-                image, special, field_.node_line, field_.node_sample, field_.step,
-                window.shape, s.interp, field_.cell_dense, field_.dense_line,
-                field_.dense_sample, image_offset=(l0, s0),
-                image_shape=self.sensor.image_size, threads=s.jobs)
+            where = {"image_offset": (l0, s0), "image_shape": self.sensor.image_size,
+                     "threads": s.jobs}
+            if full is not None:
+                values, classes = interpolate(image, special, full[0], full[1], s.interp,
+                                              **where)
+            else:
+                values, classes = resample_coarse(
+                    image, special, field_.node_line, field_.node_sample, field_.step,
+                    window.shape, s.interp, field_.cell_dense, field_.dense_line,
+                    field_.dense_sample, **where)
         t2 = time.perf_counter()
         if s.clip_to_footprint:
             outside = ~footprint_mask(self.footprint_map(), window)
             values[outside] = np.nan
             classes[outside] = sp.NULL
-        stats = {"transform_s": t1 - t0, "resample_s": t2 - t1,
-                 "camera_points": field_.evaluated, "refined_cells": field_.refined_cells}
+        stats = {"transform_s": t1 - t0, "resample_s": t2 - t1, "camera_points": points,
+                 "refined_cells": refined}
         return Projected(values, classes, window, stats)
 
     def footprint_map(self):

@@ -23,13 +23,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "4 ISIS only")
     p.add_argument("--tolerance", type=float, default=1.0, metavar="DN",
                    help="|difference| up to which two DNs agree (default 1)")
+    p.add_argument("--quantize", action="store_true",
+                   help="first store csm2map's float values as the ISIS cube's pixel type "
+                   "(ISIS rounding and saturation), as cam2map's own output is stored")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..compare import compare_products
 
-    result = compare_products(args.isis, args.csm, tolerance=args.tolerance)
+    result = compare_products(args.isis, args.csm, tolerance=args.tolerance,
+                              quantize=args.quantize)
     if args.mask_out:
         result.write_mask(args.mask_out)
     print(result.to_json() if args.json else result.summary())
