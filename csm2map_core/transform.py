@@ -79,6 +79,26 @@ def _crosses_boundary(inside: np.ndarray) -> np.ndarray:
     return np.logical_or.reduce(corners) & ~np.logical_and.reduce(corners)
 
 
+def _dense_pixels(need: np.ndarray, step: int, out_shape: tuple[int, int],
+                  nodes: tuple[int, int], total: int) -> tuple[np.ndarray, np.ndarray]:
+    """Output (row, col) of every pixel of the flagged cells, in dense_layout's order."""
+    (h, w), (ny, nx) = out_shape, nodes
+    js, is_ = np.nonzero(need)  # row-major, as dense_layout stores the cells
+
+    def extent(index: np.ndarray, n_out: int, n_nodes: int):
+        start = np.minimum(index * step, n_out)
+        stop = np.where(index == n_nodes - 2, n_out, np.minimum(index * step + step, n_out))
+        return start, np.maximum(stop, start)
+
+    r0, r1 = extent(js, h, ny)
+    c0, c1 = extent(is_, w, nx)
+    ncols = c1 - c0
+    sizes = (r1 - r0) * ncols
+    cell = np.repeat(np.arange(len(js)), sizes)
+    local = np.arange(total) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    return r0[cell] + local // ncols[cell], c0[cell] + local % ncols[cell]
+
+
 def coordinate_field(
     sensor,
     shape: ShapeModel,
@@ -125,15 +145,7 @@ def coordinate_field(
     dense_line = np.empty(total)
     dense_sample = np.empty(total)
     if total:
-        px, py = [], []
-        for j, i in zip(*np.nonzero(need), strict=True):
-            r0, r1 = cell_extent(j, step, h, ny)
-            c0, c1 = cell_extent(i, step, w, nx)
-            cx, cy = np.meshgrid(np.arange(c0, c1), np.arange(r0, r1))
-            px.append(cx.ravel())
-            py.append(cy.ravel())
-        px = np.concatenate(px)
-        py = np.concatenate(py)
+        py, px = _dense_pixels(need, step, (h, w), (ny, nx), total)
         dl, ds = map_to_image(sensor, shape, grid.projection,
                               grid.ulx + (px + 0.5) * grid.resolution,
                               grid.uly - (py + 0.5) * grid.resolution,
@@ -155,25 +167,24 @@ def expand_field(field: CoordinateField) -> tuple[np.ndarray, np.ndarray]:
     h, w = field.out_shape
     step = field.step
     ny, nx = field.node_line.shape
-    line = np.empty((h, w))
-    sample = np.empty((h, w))
-    for j in range(ny - 1):
-        r0, r1 = cell_extent(j, step, h, ny)
-        fy = (np.arange(r0, r1) - j * step)[:, None] / step
-        for i in range(nx - 1):
-            c0, c1 = cell_extent(i, step, w, nx)
-            if r1 <= r0 or c1 <= c0:
-                continue
-            offset = field.cell_dense[j, i]
-            if offset >= 0:
-                n = (r1 - r0) * (c1 - c0)
-                line[r0:r1, c0:c1] = field.dense_line[offset:offset + n].reshape(r1 - r0, -1)
-                sample[r0:r1, c0:c1] = field.dense_sample[offset:offset + n].reshape(r1 - r0, -1)
-                continue
-            fx = (np.arange(c0, c1) - i * step)[None, :] / step
-            for arr, nodes in ((line, field.node_line), (sample, field.node_sample)):
-                a, b = nodes[j, i], nodes[j, i + 1]
-                c, d = nodes[j + 1, i], nodes[j + 1, i + 1]
-                arr[r0:r1, c0:c1] = (a * (1 - fx) * (1 - fy) + b * fx * (1 - fy)
-                                     + c * (1 - fx) * fy + d * fx * fy)
+    if step == 1:
+        return field.node_line[:h, :w].copy(), field.node_sample[:h, :w].copy()
+    rows, cols = np.arange(h), np.arange(w)
+    j = np.minimum(rows // step, ny - 2)
+    i = np.minimum(cols // step, nx - 2)
+    fy = ((rows - j * step) / step)[:, None]
+    fx = ((cols - i * step) / step)[None, :]
+    out = []
+    for nodes in (field.node_line, field.node_sample):
+        a, b = nodes[j][:, i], nodes[j][:, i + 1]
+        c, d = nodes[j + 1][:, i], nodes[j + 1][:, i + 1]
+        out.append(a * (1 - fx) * (1 - fy) + b * fx * (1 - fy) + c * (1 - fx) * fy
+                   + d * fx * fy)
+    line, sample = out
+    for jj, ii in zip(*np.nonzero(field.cell_dense >= 0), strict=True):
+        r0, r1 = cell_extent(jj, step, h, ny)
+        c0, c1 = cell_extent(ii, step, w, nx)
+        offset, n = field.cell_dense[jj, ii], (r1 - r0) * (c1 - c0)
+        line[r0:r1, c0:c1] = field.dense_line[offset:offset + n].reshape(r1 - r0, -1)
+        sample[r0:r1, c0:c1] = field.dense_sample[offset:offset + n].reshape(r1 - r0, -1)
     return line, sample

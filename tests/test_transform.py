@@ -1,0 +1,100 @@
+"""The coarse-grid transform against the exact per-pixel transform."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from csm2map_core.camera import sensor_from_isd
+from csm2map_core.grid import build_grid
+from csm2map_core.params import Cam2MapParameters
+from csm2map_core.shape import EllipsoidShape
+from csm2map_core.transform import (
+    _second_difference_error,
+    coordinate_field,
+    expand_field,
+)
+
+
+@pytest.fixture(scope="module")
+def ctx(data_dir):
+    sensor = sensor_from_isd(data_dir / "ctx" / "ctxLineScan.json")
+    shape = EllipsoidShape(sensor.triaxial_radii)
+    params = Cam2MapParameters(input=data_dir / "ctx" / "ctxLineScan.json",
+                               map_file=data_dir / "maps" / "bench_ctx_equi.map",
+                               defaultrange="map", pixres="map")
+    grid = build_grid(params, sensor, shape, "MARS")
+    return sensor, shape, grid
+
+
+def test_ctx_grid_is_6_m(ctx):
+    _, _, grid = ctx
+    assert grid.resolution == 6.0
+    assert grid.samples > 7000 and grid.lines > 11000
+
+
+@pytest.mark.parametrize("where", ["top-left", "centre", "right-edge"])
+def test_coarse_equals_dense_within_a_hundredth_of_a_pixel(ctx, where):
+    """Issue 4 acceptance: coarse (step 16) vs dense on CTX at 6 m/px, max <= 0.01 px."""
+    sensor, shape, grid = ctx
+    size = 400
+    row, col = {"top-left": (0, 0), "centre": (grid.lines // 2, grid.samples // 2),
+                "right-edge": (grid.lines // 3, grid.samples - size)}[where]
+    window = grid.subgrid(row, col, size, size)
+    coarse = expand_field(coordinate_field(sensor, shape, window, step=16))
+    dense = expand_field(coordinate_field(sensor, shape, window, dense=True))
+    lines, samples = sensor.image_size
+    for c, d in zip(coarse, dense, strict=True):
+        both = np.isfinite(c) & np.isfinite(d)
+        assert both.mean() > 0.99
+        assert np.abs(c[both] - d[both]).max() <= 0.01
+    # The valid-pixel mask is the same.
+    def inside(f):
+        return (f[0] >= 0) & (f[0] <= lines) & (f[1] >= 0) & (f[1] <= samples)
+    assert (inside(coarse) == inside(dense)).all()
+
+
+def test_curvature_estimate_is_exact_for_a_parabola():
+    x = np.arange(5, dtype=float) * 16
+    nodes = np.tile(0.001 * x**2, (3, 1))  # f'' = 0.002 px / px^2
+    err = _second_difference_error(nodes)
+    # max bilinear error of a parabola over a 16 px cell: f'' h^2 / 8
+    np.testing.assert_allclose(err, 0.002 * 16**2 / 8)
+
+
+def test_cells_at_failed_nodes_are_exact_and_empty_cells_stay_empty(ctx):
+    """A window reaching far outside the image: nodes fail, the mask stays exact."""
+    sensor, shape, grid = ctx
+    window = grid.window(*grid.bounds, 300, 300)
+    window = window.window(window.ulx - 0.5 * (window.samples * window.resolution),
+                           window.ulx + window.samples * window.resolution,
+                           window.uly - window.lines * window.resolution, window.uly, 300, 300)
+    field = coordinate_field(sensor, shape, window, step=16)
+    dense = expand_field(coordinate_field(sensor, shape, window, dense=True))
+    coarse = expand_field(field)
+    finite_c, finite_d = np.isfinite(coarse[0]), np.isfinite(dense[0])
+    lines, samples = sensor.image_size
+
+    def inside(f, ok):
+        with np.errstate(invalid="ignore"):
+            return ok & (f[0] >= 0) & (f[0] <= lines) & (f[1] >= 0) & (f[1] <= samples)
+    assert (inside(coarse, finite_c) == inside(dense, finite_d)).all()
+
+
+@pytest.mark.parametrize("shape,step", [((37, 50), 16), ((33, 17), 8), ((16, 16), 16)])
+def test_dense_pixels_follow_the_resampler_layout(shape, step):
+    from csm2map_core.resample import cell_extent, dense_layout
+    from csm2map_core.transform import _dense_pixels
+
+    h, w = shape
+    ny, nx = max(2, -(-(h - 1) // step) + 1), max(2, -(-(w - 1) // step) + 1)
+    need = np.random.default_rng(1).random((ny - 1, nx - 1)) < 0.5
+    cell_dense, total = dense_layout(need, step, shape)
+    rows, cols = _dense_pixels(need, step, shape, (ny, nx), total)
+    for j, i in zip(*np.nonzero(need), strict=True):
+        r0, r1 = cell_extent(j, step, h, ny)
+        c0, c1 = cell_extent(i, step, w, nx)
+        rr, cc = np.meshgrid(np.arange(r0, r1), np.arange(c0, c1), indexing="ij")
+        k, n = cell_dense[j, i], (r1 - r0) * (c1 - c0)
+        np.testing.assert_array_equal(rows[k:k + n], rr.ravel())
+        np.testing.assert_array_equal(cols[k:k + n], cc.ravel())
