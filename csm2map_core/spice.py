@@ -433,19 +433,24 @@ def read_rotation_table(
 # --------------------------------------------------------------------------- ISD form
 
 
+def _time_keys(prefix: str, times: np.ndarray) -> dict[str, Any]:
+    """``<prefix>_table_start_time/end_time/original_size`` and ``ephemeris_times``."""
+    return {
+        f"{prefix}_table_start_time": float(times[0]),
+        f"{prefix}_table_end_time": float(times[-1]),
+        f"{prefix}_table_original_size": int(times.size),
+        "ephemeris_times": times.tolist(),
+    }
+
+
 def position_isd(states: PositionStates) -> dict[str, Any]:
     """usgscsm ISD block for a position table (km, km/s, J2000).
 
     The ``spk_table_*`` keys describe the tabulated states as given (first time, last
     time, count), which is what ale writes and what ISIS reads back.
     """
-    out: dict[str, Any] = {
-        "spk_table_start_time": float(states.times[0]),
-        "spk_table_end_time": float(states.times[-1]),
-        "spk_table_original_size": int(states.times.size),
-        "ephemeris_times": states.times.tolist(),
-        "positions": states.positions.tolist(),
-    }
+    out = _time_keys("spk", states.times)
+    out["positions"] = states.positions.tolist()
     if states.velocities is not None:
         out["velocities"] = states.velocities.tolist()
     out["reference_frame"] = J2000
@@ -463,10 +468,7 @@ def rotation_isd(states: RotationStates, *, always_constant: bool = False) -> di
     tdf = states.time_dependent_frames
     out: dict[str, Any] = {
         "time_dependent_frames": [tdf[0], tdf[-1]] if len(tdf) > 1 else list(tdf),
-        "ck_table_start_time": float(states.times[0]),
-        "ck_table_end_time": float(states.times[-1]),
-        "ck_table_original_size": int(states.times.size),
-        "ephemeris_times": states.times.tolist(),
+        **_time_keys("ck", states.times),
         "quaternions": states.quaternions.tolist(),
     }
     if states.angular_velocities is not None:
