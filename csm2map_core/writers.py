@@ -280,6 +280,8 @@ class GeoTiffTileWriter:
             os.replace(final, self.path)
             if self.mapping is not None:
                 os.replace(self._tmp_side, side)
+            else:
+                side.unlink(missing_ok=True)   # a sidecar of an older product would lie
         except (OSError, rasterio.errors.RasterioError) as exc:
             self.abort()
             raise OutputError(f"{self.path}: cannot finish the file ({_short(exc)})") from None

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from csm2map_core.errors import GridError, OptionError
+from csm2map_core.jit import jit_disabled
 from csm2map_core.resample import (
     cell_extent,
     dense_layout,
@@ -364,7 +365,7 @@ def test_coarse_window_threads_and_checks():
 
 # --- the same logic without numba -------------------------------------------------------
 
-@pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="already without JIT")
+@pytest.mark.skipif(jit_disabled(), reason="already running without JIT")
 def test_without_jit_subprocess():
     """Run every other test of this file with NUMBA_DISABLE_JIT=1 (plain Python kernels)."""
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")

@@ -104,6 +104,15 @@ def test_tile_writer_windows_and_bands(tmp_path):
     assert not sidecar_path(out).exists()              # no mapping -> no sidecar
 
 
+def test_stale_sidecar_is_removed(tmp_path):
+    out = tmp_path / "x.tif"
+    write_geotiff(out, _data((8, 8)), transform=TRANSFORM, crs=CRS_MARS, mapping=MAPPING,
+                  tile=16)
+    assert sidecar_path(out).exists()
+    write_geotiff(out, _data((8, 8)), transform=TRANSFORM, crs=CRS_MARS, tile=16)
+    assert [p.name for p in tmp_path.iterdir()] == ["x.tif"]
+
+
 def test_cog(tmp_path):
     out = tmp_path / "c.tif"
     values = _data((1100, 1300), 4)
