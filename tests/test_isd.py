@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 import shutil
 import struct
@@ -16,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from csm2map_core.cube import open_cube
-from csm2map_core.cubewrite import write_cube
+from csm2map_core.cubewrite import TableSpec, write_cube
 from csm2map_core.errors import (
     Csm2MapError,
     IsdError,
@@ -425,3 +426,74 @@ def test_corrupted_ctx_cube_raises_only_our_errors(data_dir, tmp_path, edits):
         assert "\n" not in str(exc)
     else:
         json.dumps(isd)
+
+
+# ----------------------------------------------------------------------------- generic frame
+
+
+def synthetic_frame_cube(path: Path, instrument: dict) -> Path:
+    """A frame camera cube written from scratch: Euler-polynomial pointing and
+    PolyFunction position (single epoch, as spiceinit writes framing cameras)."""
+    pointing = TableSpec("InstrumentPointing", {
+        "J2000Ang1": np.array([0.3, 0.01, 100.0]), "J2000Ang2": np.array([1.2, 0.02, 1.0]),
+        "J2000Ang3": np.array([-2.0, 0.03, 1.0]),
+    }, {"TimeDependentFrames": [-1, 1], "CkTableStartTime": 100.0, "CkTableEndTime": 100.0,
+        "CkTableOriginalSize": 1})
+    position = TableSpec("InstrumentPosition", {
+        "J2000SVX": np.array([4000.0, 1.0, 100.0]), "J2000SVY": np.array([10.0, 1.0, 1.0]),
+        "J2000SVZ": np.array([-20.0, 1.0, 1.0]),
+    }, {"CacheType": "PolyFunction", "SpkTableStartTime": 100.0, "SpkTableEndTime": 100.0,
+        "SpkTableOriginalSize": 1.0})
+    body = TableSpec("BodyRotation", {
+        "J2000Q0": np.array([1.0]), "J2000Q1": np.array([0.0]), "J2000Q2": np.array([0.0]),
+        "J2000Q3": np.array([0.0]), "ET": np.array([100.0])}, {"TimeDependentFrames": [10014, 1]})
+    sun = TableSpec("SunPosition", {
+        "J2000X": np.array([1e8]), "J2000Y": np.array([0.0]), "J2000Z": np.array([0.0]),
+        "ET": np.array([100.0])}, {"CacheType": "Linear"})
+    naif = {"INS-1_FOCAL_LENGTH": 50.0, "INS-1_ITRANSS": [0.0, 100.0, 0.0],
+            "INS-1_ITRANSL": [0.0, 0.0, 100.0], "INS-1_BORESIGHT_SAMPLE": 16.5,
+            "INS-1_BORESIGHT_LINE": 12.5, "INS-1_OD_K": [0.0, 1e-4],
+            "BODY499_RADII": [3396.19, 3396.19, 3376.2]}
+    return write_cube(path, np.zeros((24, 32), np.float32), groups={
+        "Instrument": instrument, "Kernels": {"NaifFrameCode": -1, "CameraVersion": 1},
+    }, objects={"NaifKeywords": naif}, tables=[pointing, position, body, sun])
+
+
+def test_generic_frame_camera_from_naif_keywords(tmp_path):
+    path = synthetic_frame_cube(tmp_path / "frame.cub", {
+        "SpacecraftName": "TEST SPACECRAFT", "InstrumentId": "FRAMER", "TargetName": "Mars",
+        "Summing": 2})
+    isd = isd_from_cube(path)
+    assert isd["name_model"] == "USGS_ASTRO_FRAME_SENSOR_MODEL"
+    assert isd["name_sensor"] == "FRAMER" and isd["name_platform"] == "TEST SPACECRAFT"
+    assert isd["center_ephemeris_time"] == 100.0
+    assert isd["focal_length_model"] == {"focal_length": 50.0}
+    assert isd["detector_center"] == {"line": 12.0, "sample": 16.0}  # ISIS -> CSM: -0.5
+    assert isd["optical_distortion"] == {"radial": {"coefficients": [0.0, 1e-4, 0.0]}}
+    assert isd["detector_sample_summing"] == isd["detector_line_summing"] == 2
+    assert (isd["image_lines"], isd["image_samples"]) == (24, 32)
+    # single epoch: degree 0, the constant coefficients only (ISIS SetPolynomialDegree)
+    assert isd["instrument_position"]["positions"] == [[4000.0, 10.0, -20.0]]
+    assert "velocities" not in isd["instrument_position"]
+    c, s = math.cos, math.sin
+    a1, a2, a3 = 0.3, 1.2, -2.0
+    r3 = lambda a: np.array([[c(a), s(a), 0], [-s(a), c(a), 0], [0, 0, 1]])  # noqa: E731
+    r1 = lambda a: np.array([[1, 0, 0], [0, c(a), s(a)], [0, -s(a), c(a)]])  # noqa: E731
+    expected = r3(a3) @ r1(a2) @ r3(a1)
+    w, x, y, z = isd["instrument_pointing"]["quaternions"][0]
+    got = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    np.testing.assert_allclose(got, expected, atol=1e-14)
+    assert isd["naif_keywords"]["BODY_CODE"] == 499
+    assert isd["naif_keywords"]["BODY_FRAME_CODE"] == 10014
+    assert isd["radii"] == {"semimajor": 3396.19, "semiminor": 3376.2, "unit": "km"}
+
+
+def test_unknown_line_scanner_is_unsupported(tmp_path):
+    path = synthetic_frame_cube(tmp_path / "ls.cub", {
+        "SpacecraftName": "TEST SPACECRAFT", "InstrumentId": "PUSHBROOM", "TargetName": "Mars",
+        "LineExposureDuration": 1.0})
+    with pytest.raises(UnsupportedInstrumentError, match="'PUSHBROOM'; supported: "):
+        isd_from_cube(path)
