@@ -20,6 +20,7 @@ INTERP_ALIASES = {
     "cubicconvolution": "bicubic",
 }
 FORMATS = ("gtiff", "cog", "isis")
+COMPRESSIONS = ("zstd", "deflate", "lzw", "none")
 
 
 def normalise_interp(name: str) -> str:
@@ -68,6 +69,7 @@ class Cam2MapParameters:
     isd: Path | None = None
     kernels: tuple[Path, ...] = field(default_factory=tuple)
     format: str | None = None
+    compress: str = "zstd"
     jobs: int | None = None
 
     def __post_init__(self) -> None:
@@ -92,6 +94,8 @@ class Cam2MapParameters:
             raise OptionError(f"--jobs {self.jobs}: must be >= 1")
         if self.matchmap and self.map_file is None:
             raise OptionError("MATCHMAP=yes needs MAP=<a map-projected cube>")
+        if self.compress not in COMPRESSIONS:
+            raise OptionError(f"--compress {self.compress!r}: use {', '.join(COMPRESSIONS)}")
         if self.format is not None and self.format not in FORMATS:
             raise OptionError(f"--format {self.format!r}: use gtiff, cog or isis")
         for name in ("minlat", "maxlat"):

@@ -9,6 +9,7 @@ gigapixel output needs only a few tiles' worth of memory.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 from collections.abc import Callable
@@ -43,8 +44,9 @@ log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[str, float, float], None]
 
-#: Output rows per tile of a full job: bounded memory, and enough tiles for two threads.
-TILE_ROWS = 512
+#: Output block size of a full job: bounded memory, tight input windows, and a multiple
+#: of the GeoTIFF tile (512).
+TILE = 1024
 
 
 @dataclass(frozen=True)
@@ -306,9 +308,31 @@ def _to_data(values: np.ndarray, classes: np.ndarray, cube: Cube) -> np.ndarray:
     return values
 
 
+def _blocks(grid: MapGrid, size: int = TILE) -> list[tuple[int, int, int, int]]:
+    """Output blocks (row0, col0, lines, samples) in row-major order."""
+    return [(r, c, min(size, grid.lines - r), min(size, grid.samples - c))
+            for r in range(0, grid.lines, size) for c in range(0, grid.samples, size)]
+
+
+def _prefetched(func: Callable[[Any], Any], items: list[Any], depth: int = 1):
+    """Yield (item, func(item)) in order, computing up to ``depth`` items ahead.
+
+    One worker thread computes (numba kernels release the GIL) while the caller
+    compresses and writes; the bound keeps memory at a few blocks.
+    """
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending = [pool.submit(func, item) for item in items[:depth + 1]]
+        for k, item in enumerate(items):
+            result = pending.pop(0).result()
+            nxt = k + depth + 1
+            if nxt < len(items):
+                pending.append(pool.submit(func, items[nxt]))
+            yield item, result
+
+
 def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = None
                 ) -> JobReport:
-    """The ``isistools csm2map`` job: build, project tile by tile, write, rename."""
+    """The ``isistools csm2map`` job: build, project block by block, write, rename."""
     from .writers import GeoTiffTileWriter
 
     params.check_output()
@@ -317,49 +341,43 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     projector = Projector.from_params(params)
     stages["setup"] = time.perf_counter() - t
     grid = projector.grid
-    bands = projector.cube.shape[0]
+    cube = projector.cube
+    bands = cube.shape[0]
     fmt = params.output_format
     t = time.perf_counter()
-    tiles = [(r, min(TILE_ROWS, grid.lines - r)) for r in range(0, grid.lines, TILE_ROWS)]
+    jobs = [(band, block) for band in range(1, bands + 1) for block in _blocks(grid)]
     valid = 0
 
-    def work(tile: tuple[int, int], band: int) -> Projected:
-        row0, n = tile
-        return projector.project(grid.subgrid(row0, 0, n, grid.samples), band=band)
+    def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
+        band, (row0, col0, lines, samples) = job
+        return projector.project(grid.subgrid(row0, col0, lines, samples), band=band)
 
     if fmt == "isis":
-        from .cubewrite import write_cube
-
         out_v = np.empty((bands, grid.lines, grid.samples), np.float32)
         out_c = np.empty((bands, grid.lines, grid.samples), np.uint8)
-        for band in range(1, bands + 1):
-            for i, tile in enumerate(tiles):
-                p = work(tile, band)
-                out_v[band - 1, tile[0]:tile[0] + tile[1]] = p.values
-                out_c[band - 1, tile[0]:tile[0] + tile[1]] = p.special
-                if progress:
-                    progress("projecting", (band - 1) * len(tiles) + i + 1, bands * len(tiles))
-        valid = int((out_c[0] != sp.NULL).sum())
-        write_cube(params.output, out_v, special=out_c, pixel_type=projector.cube.pixel_type,
-                   base=projector.cube.base, multiplier=projector.cube.multiplier,
-                   groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(projector.cube)})
+        sink = contextlib.nullcontext()
     else:
-        with GeoTiffTileWriter(params.output, width=grid.samples, height=grid.lines,
-                               count=bands, transform=grid.transform, crs=grid.crs,
-                               mapping=grid.mapping, cog=(fmt == "cog")) as writer:
-            done = 0
-            with ThreadPoolExecutor(max_workers=1) as pool:
-                # One tile projects while the previous one is compressed and written.
-                for band in range(1, bands + 1):
-                    for tile, p in zip(tiles, pool.map(lambda tl, b=band: work(tl, b), tiles),
-                                       strict=True):
-                        writer.write(tile[0], 0, _to_data(p.values, p.special, projector.cube),
-                                     band=band)
-                        if band == 1:
-                            valid += int((p.special != sp.NULL).sum())
-                        done += 1
-                        if progress:
-                            progress("projecting", done, bands * len(tiles))
+        sink = GeoTiffTileWriter(params.output, width=grid.samples, height=grid.lines,
+                                 count=bands, transform=grid.transform, crs=grid.crs,
+                                 mapping=grid.mapping, cog=(fmt == "cog"),
+                                 compress=params.compress)
+    with sink as writer:
+        for done, ((band, (r, c, h, w)), p) in enumerate(_prefetched(work, jobs), start=1):
+            if writer is None:
+                out_v[band - 1, r:r + h, c:c + w] = p.values
+                out_c[band - 1, r:r + h, c:c + w] = p.special
+            else:
+                writer.write(r, c, _to_data(p.values, p.special, cube), band=band)
+            if band == 1:
+                valid += int((p.special != sp.NULL).sum())
+            if progress:
+                progress("projecting", done, len(jobs))
+    if writer is None:
+        from .cubewrite import write_cube
+
+        write_cube(params.output, out_v, special=out_c, pixel_type=cube.pixel_type,
+                   base=cube.base, multiplier=cube.multiplier,
+                   groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube)})
     stages["project+write"] = time.perf_counter() - t
     validation = projector.validate() if params.validate else None
     return JobReport(params.output, grid, stages, valid, validation)
