@@ -14,6 +14,7 @@ import io
 import logging
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from typing import Any
 
 import holoviews as hv
@@ -176,26 +177,33 @@ class Csm2MapViewer(pn.viewable.Viewer):
             apply(out, req)
             return
 
+        self._pending += 1
+        self.busy = True
+        stale = object()
+
         async def run() -> None:
             if req != self._seq[slot]:
-                self.dropped += slot == "view"
-                return
-            self._pending += 1
-            self.busy = True
-            try:
-                loop = asyncio.get_running_loop()
+                out: Any = stale
+            else:
                 try:
+                    loop = asyncio.get_running_loop()
                     out = await loop.run_in_executor(self._executor(slot), work)
                 except Exception as exc:
                     out = exc
-            finally:
-                self._pending -= 1
-                if self._pending == 0:
-                    self.busy = False
-            if req != self._seq[slot]:
+            # Touch parameters only in a callback that holds the document lock: changes
+            # made in this unlocked task did not always reach the browser.
+            pn.state.execute(partial(finish, out), schedule=True)
+
+        def finish(out: Any) -> None:
+            # Small parameters before the panes: changes made after a pane update in the
+            # same callback sometimes did not reach the page.
+            self._pending -= 1
+            if self._pending == 0:
+                self.busy = False
+            if out is stale or req != self._seq[slot]:
                 self.dropped += slot == "view"
-                return
-            apply(out, req)
+            else:
+                apply(out, req)
 
         pn.state.execute(run)
 
@@ -232,11 +240,12 @@ class Csm2MapViewer(pn.viewable.Viewer):
             return
         out.request = req
         self._good = self._projector
-        self.param.update(result=out, error="", **self._stretch_update(out))
+        log.debug("viewport #%d computed in %.0f ms", req, out.elapsed_ms)
         vp = out.viewport
-        self.status = (f"viewport {vp.samples} x {vp.lines} px (every {vp.stride} product "
-                       f"px) in {out.elapsed_ms:.0f} ms · request #{req} · "
-                       f"{self.dropped} stale dropped")
+        status = (f"viewport {vp.samples} x {vp.lines} px (every {vp.stride} product px) in "
+                  f"{out.elapsed_ms:.0f} ms · request #{req} · {self.dropped} stale dropped")
+        self.status = status  # before the panes (see _schedule)
+        self.param.update(result=out, error="", **self._stretch_update(out))
 
     def _request_full(self) -> None:
         grid = self.data.grid
@@ -572,7 +581,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self.param.watch(widgets_from_shape, "shape_model")
         disabled = self.data.projector is None
         settings = [
-            w.Select.from_param(self.param.interp, name="Interpolation", disabled=disabled),
+            w.Select.from_param(self.param.interp, name="Interpolation", disabled=disabled,
+                                css_classes=["csm2map-interp"]),
             w.Select.from_param(self.param.step, name="Coarse-grid step (px)",
                                 disabled=disabled),
             w.Checkbox.from_param(self.param.dense, name="Dense (every pixel exact)",
@@ -616,12 +626,14 @@ class Csm2MapViewer(pn.viewable.Viewer):
         return self.shape_model if self.shape_model in ("auto", "ellipsoid") else "DEM file"
 
     def __panel__(self) -> pn.viewable.Viewable:
+        self._status_pane = pn.pane.Str(self.param.status, css_classes=["csm2map-status"],
+                                        margin=(0, 5))
         notes = [pn.pane.Alert(m, alert_type="warning", margin=(0, 5))
                  for m in self.data.messages]
         status = pn.Row(
             pn.indicators.LoadingSpinner(value=self.param.busy, size=20,
                                          css_classes=["csm2map-busy"]),
-            pn.pane.Markdown(self.param.status, css_classes=["csm2map-status"], margin=(0, 5)),
+            self._status_pane,
         )
         maps = pn.pane.HoloViews(self.map_layout, linked_axes=True)
         raw = (pn.pane.HoloViews(self.raw_overlay) if self.raw_dmap is not None
