@@ -225,7 +225,7 @@ def test_tracking_reports_both_products_and_the_raw_pixel(galileo, isis_product)
         assert marker.array().tolist() == [[pytest.approx(t.sample), pytest.approx(t.line)]]
         # Whole-product statistics are compare_arrays on the whole product.
         assert viewer.full.stats["both_valid"] > 900_000
-        assert f"{viewer.full.stats['both_valid']:,}" in viewer._stats_view().object
+        assert f"{viewer.full.stats['both_valid']:,}" in viewer._stats_text()
     finally:
         viewer.close()
 
@@ -322,7 +322,7 @@ def test_without_isis_the_isis_panes_say_so(data_dir):
         assert viewer.result.reference is None and np.isfinite(viewer.result.csm).any()
         texts = [e.text for e in viewer.ref_dmap[()] if isinstance(e, hv.Text)]
         assert texts and "No ISIS product" in texts[0]
-        assert "need a reference" in viewer._stats_view().object
+        assert "need a reference" in viewer._stats_text()
     finally:
         viewer.close()
 

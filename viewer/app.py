@@ -195,17 +195,30 @@ class Csm2MapViewer(pn.viewable.Viewer):
             pn.state.execute(partial(finish, out), schedule=True)
 
         def finish(out: Any) -> None:
-            # Small parameters before the panes: changes made after a pane update in the
-            # same callback sometimes did not reach the page.
             self._pending -= 1
-            if self._pending == 0:
-                self.busy = False
             if out is stale or req != self._seq[slot]:
                 self.dropped += slot == "view"
             else:
                 apply(out, req)
+            if self._pending == 0:
+                self._later(busy=False)
 
         pn.state.execute(run)
+
+    def _later(self, **values: Any) -> None:
+        """Set parameters in a callback of their own after this one: in the callback that
+        updated the panes, later changes sometimes did not reach the page."""
+        doc = pn.state.curdoc
+        if doc is not None and doc.session_context is not None:
+            doc.add_next_tick_callback(partial(self._set_in_doc, doc, values))
+        else:
+            self.param.update(**values)
+
+    def _set_in_doc(self, doc: Any, values: dict[str, Any]) -> None:
+        from panel.io.state import set_curdoc
+
+        with set_curdoc(doc):
+            self.param.update(**values)
 
     def _on_view(self, **_: Any) -> None:
         """RangeXY / PlotSize changed: ask for the new viewport."""
@@ -244,8 +257,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
         vp = out.viewport
         status = (f"viewport {vp.samples} x {vp.lines} px (every {vp.stride} product px) in "
                   f"{out.elapsed_ms:.0f} ms · request #{req} · {self.dropped} stale dropped")
-        self.status = status  # before the panes (see _schedule)
         self.param.update(result=out, error="", **self._stretch_update(out))
+        self._later(status=status)
 
     def _request_full(self) -> None:
         grid = self.data.grid
@@ -507,6 +520,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             base = rasterize(raw_image(raw)).apply.opts(
                 cmap=self.param.raw_palette, clim=self.param.raw_clim)
             base = base.opts(frame_width=fw, frame_height=fh, invert_yaxis=True,
+                             xlim=(0, raw.shape[1]), ylim=(0, raw.shape[0]),
                              tools=["hover"], active_tools=["pan", "wheel_zoom"],
                              default_tools=["pan", "wheel_zoom", "reset", "save"],
                              title="Raw cube (image space)")
@@ -519,27 +533,24 @@ class Csm2MapViewer(pn.viewable.Viewer):
                                 * self._dmap(self._raw_outline_element, ["result"])
                                 * self._dmap(self._cursor_element, ["track"]))
 
-    @param.depends("error")
-    def _error_view(self):
-        if not self.error:
-            return pn.pane.Markdown("", visible=False)
-        return pn.pane.Alert(self.error, alert_type="danger", margin=(0, 5))
+    # Text of persistent panes: updating their text (rather than re-rendering a new pane)
+    # creates no Bokeh models after the page is up.
 
     @param.depends("track")
-    def _track_view(self):
+    def _track_text(self) -> str:
         if self.track is None:
-            return pn.pane.Markdown("*Move the cursor over a pane.*")
+            return "*Move the cursor over a pane.*"
         name = self.data.reference.name if self.data.reference else "ISIS"
-        return pn.pane.Markdown(self.track.markdown(name), css_classes=["csm2map-track"])
+        return self.track.markdown(name)
 
     @param.depends("full", "result")
-    def _stats_view(self):
+    def _stats_text(self) -> str:
         if self.data.reference is None:
-            return pn.pane.Markdown("*Statistics need a reference product (--isis).*")
+            return "*Statistics need a reference product (--isis).*"
         whole = self.full.stats if self.full is not None else None
         view = self.result.stats if self.result is not None else None
         note = "" if whole is not None else "\n\n*Whole product: computing or too large.*"
-        return pn.pane.Markdown(stats_markdown(whole, view, self.data.reference.name) + note)
+        return stats_markdown(whole, view, self.data.reference.name) + note
 
     def _geotiff_file(self) -> io.BytesIO:
         r = self.full if self.full is not None else self.result
@@ -638,9 +649,12 @@ class Csm2MapViewer(pn.viewable.Viewer):
         maps = pn.pane.HoloViews(self.map_layout, linked_axes=True)
         raw = (pn.pane.HoloViews(self.raw_overlay) if self.raw_dmap is not None
                else pn.pane.Markdown("*No raw cube pixels to show.*"))
-        lower = pn.Row(raw, pn.Column("### Tracking", self._track_view),
-                       pn.Column("### Statistics", self._stats_view))
-        main = pn.Column(f"## {self.data.title}", *notes, self._error_view, status, maps, lower)
+        track = pn.pane.Markdown(self._track_text, css_classes=["csm2map-track"], width=330)
+        stats = pn.pane.Markdown(self._stats_text, css_classes=["csm2map-stats"], width=360)
+        error = pn.pane.Alert(self.param.error, alert_type="danger", margin=(0, 5),
+                              visible=pn.bind(bool, self.param.error))
+        lower = pn.Row(raw, pn.Column("### Tracking", track), pn.Column("### Statistics", stats))
+        main = pn.Column(f"## {self.data.title}", *notes, error, status, maps, lower)
         return pn.Row(self._settings_panel(), main)
 
     def close(self) -> None:
