@@ -25,7 +25,7 @@ import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 
 from .cubewrite import TableSpec, write_cube
-from .spice import matrix_to_quaternion
+from .rotation import matrix_to_quaternion
 
 __all__ = ["make_demo_cube", "demo_cube", "DEMO_NAME"]
 

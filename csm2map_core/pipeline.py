@@ -24,9 +24,9 @@ import numpy as np
 from . import special as sp
 from .camera import sensor_from_isd
 from .cube import Cube, open_cube
-from .errors import GridError, OptionError
+from .errors import OptionError
 from .footprint import footprint_mask, footprint_to_map
-from .grid import MapGrid, build_grid, grid_from_mapping
+from .grid import MapGrid, build_grid
 from .isd import isd_from_cube, load_isd
 from .params import Cam2MapParameters, normalise_interp
 from .products import saturation_values
@@ -35,10 +35,7 @@ from .shape import ShapeModel, shape_from_option
 from .transform import coordinate_field, expand_field
 from .warp_isis import IsisWarper
 
-__all__ = [
-    "Settings", "Projector", "Projected", "JobReport", "run_csm2map", "dry_run",
-    "grid_of_product",
-]
+__all__ = ["Settings", "Projector", "Projected", "JobReport", "run_csm2map", "dry_run"]
 
 log = logging.getLogger(__name__)
 
@@ -389,14 +386,4 @@ def _alpha_cube(cube: Cube) -> dict[str, Any]:
     return {"AlphaSamples": samples, "AlphaLines": lines, "AlphaStartingSample": 0.5,
             "AlphaStartingLine": 0.5, "AlphaEndingSample": samples + 0.5,
             "AlphaEndingLine": lines + 0.5, "BetaSamples": samples, "BetaLines": lines}
-
-
-def grid_of_product(path) -> MapGrid:
-    """The grid of a map-projected ISIS cube (e.g. an ISIS cam2map product)."""
-    cube = open_cube(path)
-    mapping = cube.mapping()
-    if mapping is None:
-        raise GridError(f"{path}: not map-projected (no Mapping group)")
-    _, lines, samples = cube.shape
-    return grid_from_mapping(mapping, samples, lines)
 

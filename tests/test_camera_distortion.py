@@ -11,13 +11,12 @@ from csm2map_core.camera.distortion import Distortion, distortion_from_isd
 from csm2map_core.camera.interpolation import (
     hermite_resample,
     lagrange_uniform,
-    matrix_to_quat,
     quat_multiply,
-    quat_to_matrix,
     slerp_series,
 )
 from csm2map_core.camera.isd_access import IsdReader
 from csm2map_core.errors import BackendUnavailableError, IsdError
+from csm2map_core.rotation import matrix_to_quaternion, quaternion_to_matrix
 
 MODELS = {
     "radial": {"radial": {"coefficients": [-0.0073, 2.8e-05, 1.3e-08]}},
@@ -102,12 +101,12 @@ def test_lagrange_is_exact_for_degree_7_and_uses_lower_orders_at_ends():
 def test_quaternion_matrix_round_trip(a, b, c):
     q = np.array([1.0, a, b, c])
     q /= np.linalg.norm(q)
-    m = quat_to_matrix(q)
+    m = quaternion_to_matrix(q)
     np.testing.assert_allclose(m @ m.T, np.eye(3), atol=1e-12)
-    q2 = matrix_to_quat(m)
+    q2 = matrix_to_quaternion(m)
     np.testing.assert_allclose(np.abs(q2 @ q), 1.0, atol=1e-12)
     # the Hamilton product composes the matrices
-    np.testing.assert_allclose(quat_to_matrix(quat_multiply(q, q2)), m @ m, atol=1e-12)
+    np.testing.assert_allclose(quaternion_to_matrix(quat_multiply(q, q2)), m @ m, atol=1e-12)
 
 
 def test_slerp_midpoint_is_half_angle():

@@ -91,7 +91,8 @@ def test_dem_special_pixels_have_no_radius(tmp_path):
                "LatitudeType": "Planetocentric", "LongitudeDirection": "PositiveEast",
                "LongitudeDomain": 180, "MinimumLatitude": -10.0, "MaximumLatitude": 10.0,
                "MinimumLongitude": -10.0, "MaximumLongitude": 10.0,
-               "UpperLeftCornerX": -1000 * np.radians(10), "UpperLeftCornerY": 1000 * np.radians(10),
+               "UpperLeftCornerX": -1000 * np.radians(10),
+               "UpperLeftCornerY": 1000 * np.radians(10),
                "PixelResolution": 1000 * np.radians(10) / 2}
     data = np.array([[1000.0, 1001.0, 1002.0, 1003.0]] * 4, np.float32)
     data[0, 0] = np.nan

@@ -17,13 +17,12 @@ from conftest import need
 from csm2map_core.cube import open_cube
 from csm2map_core.cubewrite import TableSpec, write_cube
 from csm2map_core.errors import TableError
+from csm2map_core.rotation import matrix_to_quaternion, quaternion_to_matrix
 from csm2map_core.spice import (
     cache_times,
     euler_to_matrix,
     evaluate_euler_polynomial,
-    matrix_to_quaternion,
     position_isd,
-    quaternion_to_matrix,
     read_position_table,
     read_rotation_table,
     rotation_isd,

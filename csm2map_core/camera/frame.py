@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..jit import ngjit
+from ..rotation import quaternion_to_matrix
 from .base import (
     P_F,
     SensorModel,
@@ -26,7 +27,6 @@ from .base import (
     pixel_to_focal,
 )
 from .distortion import apply_one, remove_one
-from .interpolation import quat_to_matrix
 from .isd_access import IsdReader
 from .linescan import _positions, _sun_at, _sun_table, body_rotation_at, sensor_to_body_table
 
@@ -88,7 +88,7 @@ class FrameModel(SensorModel):
             raise reader.error("instrument_pointing.ephemeris_times",
                                f"and body_rotation give {union.size} distinct times; a frame "
                                "camera needs one", "regenerate the ISD for a framing camera")
-        self._set("_R", frozen_array(quat_to_matrix(q[0])))
+        self._set("_R", frozen_array(quaternion_to_matrix(q[0])))
         self._set("_P", focal.packed())
         self._set("_dkind", int(focal.distortion.kind))
         self._set("_dcoef", focal.distortion.coeffs)

@@ -1,8 +1,9 @@
 """Interpolation for sensor states: uniform Lagrange, cubic Hermite and quaternion SLERP.
 
 Quaternions here are scalar-first ``[w, x, y, z]`` (Hamilton product) unless a name says
-otherwise; ``quat_to_matrix(q)`` is the rotation matrix that the ISD quaternion stands
-for (it rotates vectors from the reference frame into the frame named by the table).
+otherwise; ``csm2map_core.rotation.quaternion_to_matrix(q)`` is the rotation matrix
+that the ISD quaternion stands for (it rotates vectors from the reference frame into
+the frame named by the table).
 The line-scan state stores ``[x, y, z, w]`` like usgscsm, converted once at build time.
 
 The Lagrange kernel reproduces usgscsm's rule (Utilities.cpp ``lagrangeInterp``): for a
@@ -23,8 +24,6 @@ __all__ = [
     "linear_resample",
     "quat_multiply",
     "quat_conjugate",
-    "quat_to_matrix",
-    "matrix_to_quat",
     "slerp",
     "slerp_series",
     "make_continuous",
@@ -159,40 +158,6 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
     """Inverse of a unit [w, x, y, z] quaternion."""
     q = np.asarray(q, dtype=np.float64)
     return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (..., 3, 3) of [w, x, y, z] quaternions (normalised first)."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z], -1),
-    ], axis=-2)
-
-
-def matrix_to_quat(m: np.ndarray) -> np.ndarray:
-    """[w, x, y, z] quaternion of a 3x3 rotation matrix (Shepperd's stable branch choice)."""
-    m = np.asarray(m, dtype=np.float64).reshape(3, 3)
-    tr = np.trace(m)
-    cands = np.array([tr, m[0, 0], m[1, 1], m[2, 2]])
-    k = int(np.argmax(cands))
-    if k == 0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-    elif k == 1:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
-    elif k == 2:
-        s = 2.0 * np.sqrt(1.0 - m[0, 0] + m[1, 1] - m[2, 2])
-        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 - m[0, 0] - m[1, 1] + m[2, 2])
-        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
-    q = np.asarray(q)
-    return q / np.linalg.norm(q)
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from ..jit import ngjit
+from ..rotation import matrix_to_quaternion, quaternion_to_matrix
 from .base import (
     P_F,
     SensorModel,
@@ -45,10 +46,8 @@ from .interpolation import (
     hermite_resample,
     linear_resample,
     make_continuous,
-    matrix_to_quat,
     quat_conjugate,
     quat_multiply,
-    quat_to_matrix,
     slerp_series,
 )
 from .isd_access import IsdReader, unit_to_metres
@@ -75,7 +74,7 @@ def orientation_table(r: IsdReader, key: str) -> tuple[np.ndarray, np.ndarray]:
     q = q / norms[:, None]
     if r.has(f"{key}.constant_rotation"):
         c = r.array(f"{key}.constant_rotation", (9,)).reshape(3, 3)
-        q = quat_multiply(matrix_to_quat(c)[None, :], q)
+        q = quat_multiply(matrix_to_quaternion(c)[None, :], q)
     return times, make_continuous(q)
 
 
@@ -92,7 +91,7 @@ def sensor_to_body_table(r: IsdReader) -> tuple[np.ndarray, np.ndarray]:
 def body_rotation_at(r: IsdReader, t: np.ndarray) -> np.ndarray:
     """J2000 -> body-fixed rotation matrices (N, 3, 3) at absolute times ``t`` (SLERP)."""
     bt, bq = orientation_table(r, "body_rotation")
-    return quat_to_matrix(slerp_series(bt, bq, t))
+    return quaternion_to_matrix(slerp_series(bt, bq, t))
 
 
 def _positions(r: IsdReader, key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..spice import quaternion_to_matrix
+from ..rotation import quaternion_to_matrix
 from .base import BuildContext, clock_et, label_float, label_text
 from .line_scan import line_scan_isd
 
