@@ -11,6 +11,7 @@ whose centre is at CSM image coordinate (i + 0.5, j + 0.5). Bands are 1-based as
 from __future__ import annotations
 
 import logging
+import math
 import re
 from os import PathLike
 from pathlib import Path
@@ -110,7 +111,7 @@ class Cube:
     @property
     def data_bytes(self) -> int:
         """Bytes of the pixel area, padded tiles included."""
-        return int(np.prod(self._grid(), dtype=np.int64)) * self._info.size
+        return math.prod(self._grid()) * self._info.size  # Python ints: no overflow
 
     def _check_size(self) -> None:
         try:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import datetime
 import logging
+import math
 import re
 from collections.abc import Mapping
 from os import PathLike
@@ -200,9 +201,13 @@ def require_float(container: Mapping[str, Any], key: str, source: Any, where: st
     value = _lookup(container, key, source, where)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise LabelError(f"{_where(source, where, key)} = {value!r} is not a number")
-    if not np.isfinite(value):
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
         raise LabelError(f"{_where(source, where, key)} = {value!r} is not finite")
-    return float(value)
+    return number
 
 
 def require_str(container: Mapping[str, Any], key: str, source: Any, where: str = "",

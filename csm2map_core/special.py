@@ -100,31 +100,38 @@ def pixel_type_info(name: str) -> PixelType:
 def classify(raw: np.ndarray, pixel_type: str) -> np.ndarray:
     """Special-pixel class (uint8, 0 = valid) of every stored value in ``raw``.
 
-    ``raw`` holds stored values of ``pixel_type`` in any byte order.
+    ``raw`` holds stored values of ``pixel_type`` in any byte order. One pass finds the
+    candidates; only those (usually few) are told apart.
     """
     info = PIXEL_TYPES[pixel_type]
     cls = np.zeros(raw.shape, dtype=np.uint8)
     if pixel_type == "UnsignedByte":
         cls[raw == 0] = NULL
         cls[raw == 255] = HRS
-    elif pixel_type == "SignedWord":
-        low = raw < info.valid_min
-        cls[low] = LRS  # unnamed values below the valid range read as Lrs
-        for c in (NULL, LRS, LIS, HIS, HRS):
-            cls[raw == info.codes[c]] = c
-    elif pixel_type == "UnsignedWord":
-        cls[raw < info.valid_min] = LRS
-        cls[raw > info.valid_max] = HRS
-        for c in (NULL, LRS, LIS, HIS, HRS):
-            cls[raw == info.codes[c]] = c
-    else:
+        return cls
+    if pixel_type == "Real":
         native = raw.astype(np.float32, copy=False)
-        bits = native.view(np.uint32)
         with np.errstate(invalid="ignore"):
-            cls[~(native >= info.valid_min)] = LRS  # NaN too, as ISIS
-        cls[np.isposinf(native)] = HRS
-        for c, b in _REAL_BITS.items():
-            cls[bits == b] = c
+            candidate = ~(native >= info.valid_min) | (native == np.inf)  # NaN too
+        idx = np.flatnonzero(candidate)
+        if idx.size:
+            vals = native.reshape(-1)[idx]
+            bits = vals.view(np.uint32)
+            sub = np.full(idx.size, LRS, dtype=np.uint8)  # unnamed values: Lrs (ISIS)
+            sub[vals == np.inf] = HRS
+            for c, b in _REAL_BITS.items():
+                sub[bits == b] = c
+            cls.reshape(-1)[idx] = sub
+        return cls
+    candidate = (raw < info.valid_min) | (raw > info.valid_max)
+    idx = np.flatnonzero(candidate)
+    if idx.size:
+        vals = raw.reshape(-1)[idx]
+        # unnamed values read as Lrs below the valid range, Hrs above (ISIS)
+        sub = np.where(vals < info.valid_min, LRS, HRS).astype(np.uint8)
+        for c in (NULL, LRS, LIS, HIS, HRS):
+            sub[vals == info.codes[c]] = c
+        cls.reshape(-1)[idx] = sub
     return cls
 
 
@@ -162,7 +169,9 @@ def encode(values: np.ndarray, pixel_type: str, special: np.ndarray | None = Non
     carry 0 and 1). Returns a native-order array of the stored numpy type.
     """
     info = PIXEL_TYPES[pixel_type]
-    v = np.asarray(values, dtype=np.float64)
+    v = np.asarray(values)
+    if v.dtype not in (np.float32, np.float64):
+        v = v.astype(np.float64)
     cls = np.zeros(v.shape, dtype=np.uint8) if special is None else np.asarray(special)
     if cls.shape != v.shape:
         raise ValueError(f"special has shape {cls.shape}, values {v.shape}")
@@ -170,14 +179,16 @@ def encode(values: np.ndarray, pixel_type: str, special: np.ndarray | None = Non
     valid = cls == VALID
     if pixel_type == "Real":
         with np.errstate(invalid="ignore", over="ignore"):
-            x = np.where(valid, v, 0.0)
-            low = valid & (x < info.valid_min)
-            high = valid & (x > info.valid_max)
-            out = x.astype(np.float32)
-        bits = out.view(np.uint32)
-        cls = np.where(low, LRS, np.where(high, HRS, cls)).astype(np.uint8)
-        for c, b in _REAL_BITS.items():
-            bits[cls == c] = b
+            out = v.astype(np.float32)
+            ok = valid & (v >= info.valid_min) & (v <= info.valid_max)
+        if not ok.all():  # only the special pixels get their bit patterns
+            idx = np.flatnonzero(~ok)
+            sub_v = v.reshape(-1)[idx]
+            sub = cls.reshape(-1)[idx]
+            sub = np.where(sub != VALID, sub, np.where(sub_v < info.valid_min, LRS, HRS))
+            codes = np.array([0] + [_REAL_BITS[c] for c in (NULL, LRS, LIS, HIS, HRS)],
+                             dtype=np.uint32)
+            out.reshape(-1).view(np.uint32)[idx] = codes[sub]
         return out
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         x = np.where(valid, (v - base) / multiplier, 0.0)
@@ -189,6 +200,9 @@ def encode(values: np.ndarray, pixel_type: str, special: np.ndarray | None = Non
     high |= valid & (r > info.valid_max)
     out = np.clip(r, info.valid_min, info.valid_max).astype(info.dtype)
     cls = np.where(low, LRS, np.where(high, HRS, cls)).astype(np.uint8)
-    for c in (NULL, LRS, LIS, HIS, HRS):
-        out[cls == c] = info.codes[c]
+    idx = np.flatnonzero(cls)
+    if idx.size:
+        codes = np.array([0] + [info.codes[c] for c in (NULL, LRS, LIS, HIS, HRS)],
+                         dtype=info.dtype)
+        out.reshape(-1)[idx] = codes[cls.reshape(-1)[idx]]
     return out
