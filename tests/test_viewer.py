@@ -320,6 +320,7 @@ def test_without_isis_the_isis_panes_say_so(data_dir):
     viewer = Csm2MapViewer(data, whole_product=False)
     try:
         assert viewer.result.reference is None and np.isfinite(viewer.result.csm).any()
+        assert len(viewer.map_layout) == 1  # csm2map only: no ISIS, difference, mask, A/B
         texts = [e.text for e in viewer.ref_dmap[()] if isinstance(e, hv.Text)]
         assert texts and "No ISIS product" in texts[0]
         assert "need a reference" in viewer._stats_text()

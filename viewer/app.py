@@ -10,6 +10,7 @@ and compared by ``csm2map_core.compare``; a request overtaken by a newer one is 
 from __future__ import annotations
 
 import asyncio
+import copy
 import io
 import logging
 from collections.abc import Callable
@@ -140,7 +141,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             self._last_key = (vp.row0, vp.col0, vp.stride, vp.lines, vp.samples)
             self._view = ((grid.bounds[0], grid.bounds[1]), (grid.bounds[2], grid.bounds[3]),
                           *self._frame)
-            self._apply_view(self._compute(projector, vp, 0), 0)
+            self._apply_view(self._first_view(projector, vp), 0)
             self._request_full()
         elif data.reference is not None:
             self.stretch = compute_stretch(data.reference.values, self.stretch_mode)
@@ -150,6 +151,17 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     def _compute(self, projector, vp, request: int) -> ViewportResult:
         return compute_viewport(projector, vp, self.data.reference, self.tolerance, request)
+
+    def _first_view(self, projector, vp) -> ViewportResult:
+        """The opening viewport, computed once per input and settings for all sessions
+        (a new session then opens without waiting for the engine)."""
+        key = (projector.settings, vp.row0, vp.col0, vp.stride, vp.lines, vp.samples,
+               self.tolerance)
+        cache = self.data.first_views
+        if key not in cache:
+            cache.clear()
+            cache[key] = self._compute(projector, vp, 0)
+        return copy.copy(cache[key])
 
     def _executor(self, slot: str) -> ThreadPoolExecutor:
         if slot not in self._executors:
@@ -505,13 +517,16 @@ class Csm2MapViewer(pn.viewable.Viewer):
         titles = ("csm2map", ref, f"Difference: csm2map − {ref} (DN)",
                   "Mask (agree / differs / only one side)", f"A/B: csm2map vs {ref}")
         dmaps = (self.csm_dmap, self.ref_dmap, self.diff_dmap, self.mask_dmap, self.ab_dmap)
-        for dm, title in zip(dmaps, titles, strict=True):
+        shown = list(zip(dmaps, titles, strict=True))
+        if self.data.reference is None:
+            shown = shown[:1]  # the messages say why the comparison panes are absent
+        for dm, title in shown:
             ptr = hv.streams.PointerXY(source=dm)
             ptr.add_subscriber(self._on_pointer)
             self._pointers.append(ptr)
             fp = self._dmap(self._footprint_element, ["show_footprint"])
             panes.append((dm * fp).opts(title=title))
-        self.map_layout = hv.Layout(panes).cols(3).opts(shared_axes=True)
+        self.map_layout = hv.Layout(panes).cols(min(3, len(panes))).opts(shared_axes=True)
 
         self.raw_dmap = None
         raw = self.data.raw

@@ -137,6 +137,8 @@ class ViewerData:
     messages: list[str] = field(default_factory=list)
     title: str = "csm2map viewer"
     demo: bool = False
+    #: First viewports already computed, shared by sessions: (settings, viewport) -> result.
+    first_views: dict[Any, ViewportResult] = field(default_factory=dict, repr=False)
 
     @property
     def has_footprint(self) -> bool:
@@ -190,8 +192,8 @@ class ViewerData:
                 projector = projector.with_grid(ref.grid)
             grid = ref.grid
         elif isis is None and projector is not None and reference == "isis":
-            messages.append("No ISIS product given (--isis ISIS.cub): the ISIS, difference "
-                            "and mask panes are empty; the rest works.")
+            messages.append("No ISIS product given (--isis ISIS.cub): the ISIS, difference, "
+                            "mask and A/B panes are left out; the rest works.")
 
         footprint = image_footprint = None
         if projector is not None:
@@ -245,7 +247,8 @@ def _dense_exact(projector: Projector, messages: list[str]) -> Reference | None:
                     "csm2map's own dense, exact projection (every pixel through the sensor "
                     "model, no coarse grid); differences show the coarse-grid error.")
     return Reference(np.asarray(dense.values, dtype=np.float32), dense.grid,
-                     "Reference", "csm2map dense exact projection", special=None)
+                     "Dense exact (reference)", "csm2map dense exact projection",
+                     special=None)
 
 
 def _footprints(projector: Projector, messages: list[str]) -> tuple[Any, Any]:

@@ -90,7 +90,8 @@ def message_element(text: str, kdims: Sequence = MAP_KDIMS,
                     bounds: tuple[float, float, float, float] = (0, 0, 1, 1)) -> hv.Overlay:
     """An empty pane that says ``text`` in the middle (e.g. "no ISIS product given")."""
     left, bottom, right, top = bounds
-    blank = hv.Image(np.full((2, 2), np.nan, np.float32), bounds=bounds, kdims=list(kdims))
+    blank = hv.Image(np.zeros((2, 2), np.float32), bounds=bounds, kdims=list(kdims)).opts(
+        alpha=0.0)
     label = hv.Text((left + right) / 2, (bottom + top) / 2, text, kdims=list(kdims)).opts(
         text_font_size="11pt", text_color="#555555")
     return blank * label
