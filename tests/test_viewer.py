@@ -230,6 +230,17 @@ def test_tracking_reports_both_products_and_the_raw_pixel(galileo, isis_product)
         viewer.close()
 
 
+def test_tracking_without_the_whole_product_reads_the_product_pixel(app, galileo):
+    g = galileo.grid
+    vp = app.result.viewport  # stride 3: most product pixels are not in the viewport
+    for row, col in ((vp.row0 + 3 * 100, vp.col0 + 3 * 150), (401, 602)):
+        x = g.ulx + (col + 0.5) * g.resolution
+        y = g.uly - (row + 0.5) * g.resolution
+        app._pointers[0].event(x=x, y=y)
+        want = galileo.projector.project(g.subgrid(row, col, 1, 1)).values[0, 0]
+        assert app.track.csm_dn == pytest.approx(float(want))
+
+
 def test_raw_pane_outline_is_the_viewport_through_the_sensor(app, galileo):
     outline = app._raw_outline_element(result=app.result)
     pts = np.vstack(outline.split(datatype="array"))

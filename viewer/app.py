@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import copy
+import dataclasses
 import io
 import logging
 from collections.abc import Callable
@@ -366,21 +367,32 @@ class Csm2MapViewer(pn.viewable.Viewer):
         if x is None or y is None or self.data.grid is None:
             return
         full = self.full
-        self.track = track_point(
+        track = track_point(
             float(x), float(y), grid=self.data.grid, projector=self._projector,
-            csm=full.csm if full is not None else self._csm_at_stride1(),
+            csm=full.csm if full is not None else None,
             reference=self.data.reference.values if self.data.reference else None,
             raw=self.data.raw)
+        if full is None and track.row is not None and self._projector is not None:
+            track = dataclasses.replace(track, csm_dn=self._csm_pixel(track.row, track.col))
+        self.track = track
 
-    def _csm_at_stride1(self) -> np.ndarray | None:
-        """Without the whole product: the viewport pasted into a product-size array
-        when it holds every product pixel in view (stride 1), else nothing."""
+    def _csm_pixel(self, row: int, col: int) -> float | None:
+        """The csm2map product's DN at one product pixel (without the whole product):
+        from the viewport when it holds that pixel, else a 1-pixel window."""
         r = self.result
-        if r is None or r.viewport.stride != 1:
+        if r is not None:
+            vp = r.viewport
+            i, j = row - vp.row0, col - vp.col0
+            if (i % vp.stride == 0 and j % vp.stride == 0
+                    and 0 <= i // vp.stride < vp.lines and 0 <= j // vp.stride < vp.samples):
+                v = float(r.csm[i // vp.stride, j // vp.stride])
+                return v if np.isfinite(v) else None
+        try:
+            v = float(self._projector.project(self.data.grid.subgrid(row, col, 1, 1)).values[0, 0])
+        except Exception as exc:  # tracking must not fail on one pixel
+            log.debug("no csm2map DN at %d, %d: %s", row, col, exc)
             return None
-        out = np.full(self.data.grid.shape, np.nan, np.float32)
-        out[r.viewport.index] = r.csm
-        return out
+        return v if np.isfinite(v) else None
 
     def _on_raw_pointer(self, x: float | None = None, y: float | None = None,
                         **_: Any) -> None:
