@@ -419,3 +419,26 @@ def test_footprint_overlay_in_map_and_image_space(galileo):
         assert len(viewer._footprint_element(show_footprint=False).split()) == 0
     finally:
         viewer.close()
+
+
+def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprint():
+    from viewer.app import Csm2MapViewer
+    from viewer.demo import demo_data
+
+    data = demo_data()
+    assert data.demo and data.reference is not None
+    assert any("dense, exact projection" in m for m in data.messages)
+    dense = data.projector.with_settings(dense=True, warp="exact").project()
+    assert _same(data.reference.values, dense.values)
+    assert data.has_footprint and data.image_footprint
+    viewer = Csm2MapViewer(data, whole_product=False)
+    try:
+        assert viewer.show_footprint
+        before = np.isfinite(viewer.result.csm).sum()
+        viewer.clip_to_footprint = True
+        clipped = data.projector.with_settings(clip_to_footprint=True)
+        assert _same(viewer.result.csm, clipped.project(viewer.result.viewport.window).values)
+        assert np.isfinite(viewer.result.csm).sum() <= before
+        assert viewer.result.stats["both_valid"] > 0
+    finally:
+        viewer.close()
