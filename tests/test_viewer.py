@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import io
 import math
+import time
 
 import numpy as np
 import pytest
@@ -442,3 +443,32 @@ def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprin
         assert viewer.result.stats["both_valid"] > 0
     finally:
         viewer.close()
+
+
+def test_serve_viewer_takes_the_cli_parameters_and_serves_the_page(data_dir):
+    """What ``isistools csm2map-view`` calls: Cam2MapParameters in, a page out."""
+    import urllib.request
+
+    import panel as pn
+
+    from csm2map_core.params import Cam2MapParameters
+    from viewer.panel_app import parse_args
+    from viewer.serve import free_port, serve_viewer
+
+    folder = data_dir / "galileo"
+    kernels = [a for k in GALILEO_KERNELS for a in ("--kernel", str(folder / k))]
+    params, isis = parse_args([str(folder / "5165r.cub"), "--isis", str(folder / "5165r.map.cub"),
+                               f"map={folder / '5165r.map.cub'}", "matchmap=yes", *kernels])
+    assert isinstance(params, Cam2MapParameters) and params.matchmap
+    port = free_port()
+    try:
+        serve_viewer(params, isis=isis, port=port, open_browser=False, threaded=True, warm=False)
+        for _ in range(100):
+            try:
+                html = urllib.request.urlopen(f"http://localhost:{port}/", timeout=30).read()
+                break
+            except OSError:
+                time.sleep(0.1)
+        assert b"bokeh" in html.lower() and b"csm2map viewer: 5165r.cub" in html
+    finally:
+        pn.state.kill_all_servers()
