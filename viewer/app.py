@@ -281,15 +281,24 @@ class Csm2MapViewer(pn.viewable.Viewer):
             self.full = None
             return
         projector = self._projector
-        self._schedule("full", lambda: self._compute(projector, whole_grid(grid), 0),
-                       self._apply_full)
-
-    def _apply_full(self, out: Any, req: int) -> None:
-        if isinstance(out, Exception):
-            log.warning("whole-product projection failed: %s", out)
-            self.full = None
+        key = (projector.settings, self.tolerance)
+        cache = self.data.whole_products
+        if key in cache:
+            self._seq["full"] += 1  # overtakes any whole product still being computed
+            self.full = cache[key]
             return
-        self.full = out
+
+        def apply(out: Any, req: int) -> None:
+            if isinstance(out, Exception):
+                log.warning("whole-product projection failed: %s", out)
+                self.full = None
+                return
+            if len(cache) > 4:  # a few settings' worth, not every one ever tried
+                cache.pop(next(iter(cache)))
+            cache[key] = out
+            self.full = out
+
+        self._schedule("full", lambda: self._compute(projector, whole_grid(grid), 0), apply)
 
     def _failed(self, exc: Exception) -> None:
         """A computation failed: say so, and go back to the last settings that worked."""

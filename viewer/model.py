@@ -139,6 +139,8 @@ class ViewerData:
     demo: bool = False
     #: First viewports already computed, shared by sessions: (settings, viewport) -> result.
     first_views: dict[Any, ViewportResult] = field(default_factory=dict, repr=False)
+    #: Whole products already computed, shared by sessions: (settings, tolerance) -> result.
+    whole_products: dict[Any, ViewportResult] = field(default_factory=dict, repr=False)
 
     @property
     def has_footprint(self) -> bool:
