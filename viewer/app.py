@@ -553,7 +553,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         raw = self.data.raw
         if raw is not None:
             fw, fh = _frame(raw.shape, (380, 380))
-            base = rasterize(raw_image(raw)).apply.opts(
+            base = rasterize(raw_image(raw), precompute=True).apply.opts(
                 cmap=self.param.raw_palette, clim=self.param.raw_clim)
             base = base.opts(frame_width=fw, frame_height=fh, invert_yaxis=True,
                              xlim=(0, raw.shape[1]), ylim=(0, raw.shape[0]),
