@@ -25,6 +25,7 @@ import numpy as np
 import pvl
 from pvl.collections import PVLGroup, PVLModule, PVLObject, Quantity
 from pvl.decoder import OmniDecoder
+from pvl.parser import OmniParser
 
 from .errors import LabelError
 
@@ -57,6 +58,21 @@ class _Decoder(OmniDecoder):
 
     def decode_datetime(self, value: str) -> Any:
         raise ValueError(value)
+
+
+class _Parser(OmniParser):
+    """pvl's lenient parser without its recovery attempt after an aggregate.
+
+    The recovery (for blank values and ISIS keyword names) turns the previous value
+    into a token; when that value is a whole Group/Object it prints it, at every
+    nesting level, and a damaged label (e.g. ``Group =`` with no name) took minutes.
+    An aggregate can never be a keyword name, so we skip straight to the error.
+    """
+
+    def parse_module_post_hook(self, module: Any, tokens: Any) -> Any:
+        if len(module) and isinstance(module[-1][1], Mapping):
+            raise ValueError("no recovery after an aggregate")
+        return super().parse_module_post_hook(module, tokens)
 
 
 def _read_label_bytes(path: Path) -> bytes:
@@ -95,11 +111,50 @@ def _read_label_bytes(path: Path) -> bytes:
                          "check the path and permissions") from exc
 
 
+_AGG_RE = re.compile(r"(?i)(begin_)?(object|group)\s*=\s*$")
+_STMT_RE = re.compile(r"[^\s=]+\s*(=|$)")
+
+
+def _check_statements(text: str, source: Any) -> None:
+    """Reject statements pvl cannot recover from quickly, before pvl sees them.
+
+    pvl's recovery from a stray ``=`` (a line starting with ``=``, ``Group =`` with no
+    name, ``A = 6=``) can run for minutes; such a label is damaged anyway. A statement
+    is ``name = value`` (one ``=`` outside quotes) or a bare ``End...`` line; lines
+    continuing a list or a quoted string hold no ``=`` of their own.
+    """
+    depth = 0
+    quoted = False
+    for number, line in enumerate(text.splitlines(), 1):
+        stripped = line.strip()
+        statement = depth == 0 and not quoted
+        if stripped and statement and (not _STMT_RE.match(stripped)
+                                       or _AGG_RE.match(stripped)):
+            raise LabelError(f"{source}: label line {number} ({stripped[:40]!r}) is not a "
+                             "PVL statement; the label is damaged")
+        equals = 0
+        for ch in line:
+            if ch == '"':
+                quoted = not quoted
+            elif quoted:
+                continue
+            elif ch == "=":
+                equals += 1
+            elif ch in "({":
+                depth += 1
+            elif ch in ")}":
+                depth = max(0, depth - 1)
+        if equals > (1 if statement else 0):
+            raise LabelError(f"{source}: label line {number} ({stripped[:40]!r}) has a "
+                             "stray '='; the label is damaged")
+
+
 def parse_label(text: str, source: str | PathLike[str] = "<label>") -> PVLModule:
     """Parse ISIS label text with pvl; :class:`LabelError` naming ``source`` if not PVL."""
     cleaned = _COMMENT_RE.sub("", text)
+    _check_statements(cleaned, source)
     try:
-        module = pvl.loads(cleaned, decoder=_Decoder())
+        module = pvl.loads(cleaned, parser=_Parser(decoder=_Decoder()))
     except Exception as exc:  # pvl raises many kinds on bad input; all mean "not PVL"
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise LabelError(f"{source}: label is not valid PVL ({msg[:200]}); "

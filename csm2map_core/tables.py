@@ -164,7 +164,12 @@ def record_dtype(field_groups: list[Mapping[str, Any]], byte_order: str, source:
         names.append(name)
         formats.append(fmt)
         specs.append((name, ftype, size))
-    return np.dtype({"names": names, "formats": formats}), specs
+    try:
+        dtype = np.dtype({"names": names, "formats": formats})
+    except (ValueError, TypeError, OverflowError, MemoryError) as exc:
+        raise TableError(f"{source}: table {table!r} fields give no valid record layout "
+                         f"({exc}); the table label is damaged") from None
+    return dtype, specs
 
 
 def decode_text(data: bytes) -> str:

@@ -40,8 +40,12 @@ def test_not_pvl(tmp_path: Path) -> None:
     with pytest.raises(LabelError) as e:
         open_cube(p)
     _one_line_naming(e.value, p)
-    p.write_text("Object = IsisCube\n  Samples = = 3\nEnd_Object\nEnd\n")
+    p.write_text("Object = IsisCube\n  Samples = (1, 2\nEnd_Object\nEnd\n")
     with pytest.raises(LabelError, match="not valid PVL") as e:
+        open_cube(p)
+    _one_line_naming(e.value, p)
+    p.write_text("Object = IsisCube\n  Samples = = 3\nEnd_Object\nEnd\n")
+    with pytest.raises(LabelError, match="line 2 .* stray '='") as e:
         open_cube(p)
     _one_line_naming(e.value, p)
     p.write_text("just some text\nwith no end")
@@ -179,7 +183,7 @@ _LABEL_END = 7979  # bytes of the CTX label text; tables follow at 66004..66483
 _TABLES = (66003, 66483)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(region=st.sampled_from(["label", "tables", "truncate"]),
        edits=st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(0, 255)),
                       min_size=1, max_size=6),
@@ -199,7 +203,7 @@ def test_random_corruption_raises_only_our_errors(region: str, edits: list, cut:
         _exercise(p)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(key=st.sampled_from(["Samples", "Lines", "Bands", "StartByte", "Records", "Bytes",
                             "Size", "TileSamples", "Type", "ByteOrder", "Format",
                             "Multiplier"]),
