@@ -61,18 +61,15 @@ class _Decoder(OmniDecoder):
 
 
 class _Parser(OmniParser):
-    """pvl's lenient parser without its recovery attempt after an aggregate.
+    """pvl's lenient parser without its error recovery.
 
-    The recovery (for blank values and ISIS keyword names) turns the previous value
-    into a token; when that value is a whole Group/Object it prints it, at every
-    nesting level, and a damaged label (e.g. ``Group =`` with no name) took minutes.
-    An aggregate can never be a keyword name, so we skip straight to the error.
+    The recovery (meant for blank values) turns the previous value into a token and
+    re-parses; on damaged labels it ran for minutes. Blank values are filled with
+    ``""`` before parsing instead (:func:`_check_statements`).
     """
 
     def parse_module_post_hook(self, module: Any, tokens: Any) -> Any:
-        if len(module) and isinstance(module[-1][1], Mapping):
-            raise ValueError("no recovery after an aggregate")
-        return super().parse_module_post_hook(module, tokens)
+        raise ValueError("no recovery")
 
 
 def _read_label_bytes(path: Path) -> bytes:
@@ -115,16 +112,17 @@ _AGG_RE = re.compile(r"(?i)(begin_)?(object|group)\s*=\s*$")
 _STMT_RE = re.compile(r"[^\s=]+\s*(=|$)")
 
 
-def _check_statements(text: str, source: Any) -> None:
-    """Reject statements pvl cannot recover from quickly, before pvl sees them.
+def _check_statements(text: str, source: Any) -> str:
+    """Check the statement structure before pvl sees it; fill blank values with "".
 
-    pvl's recovery from a stray ``=`` (a line starting with ``=``, ``Group =`` with no
-    name, ``A = 6=``) can run for minutes; such a label is damaged anyway. A statement
-    is ``name = value`` (one ``=`` outside quotes) or a bare ``End...`` line; lines
-    continuing a list or a quoted string hold no ``=`` of their own.
+    A statement is ``name = value`` (one ``=`` outside quotes) or a bare ``End...``
+    line; lines continuing a list or a quoted string hold no ``=`` of their own. pvl's
+    own recovery from a stray ``=`` or a blank value could run for minutes on damaged
+    labels, so we reject the first and rewrite the second (``A =`` -> ``A = ""``).
     """
     depth = 0
     quoted = False
+    out = []
     for number, line in enumerate(text.splitlines(), 1):
         stripped = line.strip()
         statement = depth == 0 and not quoted
@@ -147,12 +145,13 @@ def _check_statements(text: str, source: Any) -> None:
         if equals > (1 if statement else 0):
             raise LabelError(f"{source}: label line {number} ({stripped[:40]!r}) has a "
                              "stray '='; the label is damaged")
+        out.append(line + ' ""' if statement and stripped.endswith("=") else line)
+    return "\n".join(out) + "\n"
 
 
 def parse_label(text: str, source: str | PathLike[str] = "<label>") -> PVLModule:
     """Parse ISIS label text with pvl; :class:`LabelError` naming ``source`` if not PVL."""
-    cleaned = _COMMENT_RE.sub("", text)
-    _check_statements(cleaned, source)
+    cleaned = _check_statements(_COMMENT_RE.sub("", text), source)
     try:
         module = pvl.loads(cleaned, parser=_Parser(decoder=_Decoder()))
     except Exception as exc:  # pvl raises many kinds on bad input; all mean "not PVL"
