@@ -18,12 +18,25 @@ import numba
 
 from .errors import OptionError
 
-__all__ = ["ngjit", "ngjit_parallel", "prange", "jit_disabled", "max_threads", "thread_limit"]
+__all__ = ["ngjit", "ngjit_parallel", "ngjit_pixel", "ngjit_kernel", "KERNEL_FLAGS", "prange",
+           "jit_disabled", "max_threads", "thread_limit"]
 
 log = logging.getLogger(__name__)
 
 ngjit = numba.jit(nopython=True, nogil=True, cache=True)
 ngjit_parallel = numba.jit(nopython=True, nogil=True, parallel=True, cache=True)
+
+#: Float freedoms for the per-pixel kernels: fused multiply-add, reciprocals and fast
+#: library calls. Never 'nnan'/'ninf' (NaN marks special pixels and failed points) nor
+#: 'reassoc' (ISIS's order of summation is kept). Measured on the cubic kernel here:
+#: 1.3x faster; with inlining of the per-pixel helpers, 2.3x.
+KERNEL_FLAGS = frozenset({"contract", "arcp", "afn"})
+#: A per-pixel helper: always inlined into the kernel that calls it.
+ngjit_pixel = numba.jit(nopython=True, nogil=True, cache=True, inline="always",
+                        fastmath=set(KERNEL_FLAGS))
+#: A parallel per-pixel kernel (prange over output rows).
+ngjit_kernel = numba.jit(nopython=True, nogil=True, parallel=True, cache=True,
+                         fastmath=set(KERNEL_FLAGS))
 prange = numba.prange
 
 

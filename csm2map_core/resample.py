@@ -43,7 +43,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from .errors import GridError, OptionError
-from .jit import ngjit, ngjit_parallel, prange, thread_limit
+from .jit import ngjit_kernel, ngjit_pixel, prange, thread_limit
 from .special import NULL, VALID
 
 __all__ = [
@@ -96,7 +96,7 @@ def method_code(method: str | int) -> int:
 # is reported through the ``miss`` flag.
 
 
-@ngjit
+@ngjit_pixel
 def _read(img, cls, i, j, lines, samples, ol, os_):
     if i < 0 or j < 0 or i >= lines or j >= samples:
         return np.nan, _NULL, False
@@ -110,7 +110,7 @@ def _read(img, cls, i, j, lines, samples, ol, os_):
     return np.float64(img[li, lj]), _VALID, False
 
 
-@ngjit
+@ngjit_pixel
 def _nearest(img, cls, y, x, lines, samples, ol, os_):
     # ISIS: window start floor(x + 0.5) (1-based) -> index floor(x + 0.5) - 1
     i = int(math.floor(y + 0.5)) - 1
@@ -118,7 +118,7 @@ def _nearest(img, cls, y, x, lines, samples, ol, os_):
     return _read(img, cls, i, j, lines, samples, ol, os_)
 
 
-@ngjit
+@ngjit_pixel
 def _bilinear(img, cls, y, x, lines, samples, ol, os_):
     fy = math.floor(y)
     fx = math.floor(x)
@@ -152,7 +152,7 @@ def _bilinear(img, cls, y, x, lines, samples, ol, os_):
     return v, _VALID, False
 
 
-@ngjit
+@ngjit_pixel
 def _cubic(img, cls, y, x, lines, samples, ol, os_):
     fy = math.floor(y)
     fx = math.floor(x)
@@ -203,7 +203,7 @@ def _cubic(img, cls, y, x, lines, samples, ol, os_):
     return v, _NULL, False
 
 
-@ngjit
+@ngjit_pixel
 def _sample_point(img, cls, line, sample, lines, samples, ol, os_, method):
     """One output pixel from CSM (line, sample): (value, class, miss)."""
     if not (line >= 0.0 and line <= lines and sample >= 0.0 and sample <= samples):
@@ -220,7 +220,7 @@ def _sample_point(img, cls, line, sample, lines, samples, ol, os_, method):
 _CHUNK = 4096
 
 
-@ngjit_parallel
+@ngjit_kernel
 def _points_kernel(img, cls, line, sample, lines, samples, ol, os_, method, out_v, out_c):
     n = line.shape[0]
     nchunks = (n + _CHUNK - 1) // _CHUNK
@@ -237,7 +237,7 @@ def _points_kernel(img, cls, line, sample, lines, samples, ol, os_, method, out_
     return misses.sum()
 
 
-@ngjit_parallel
+@ngjit_kernel
 def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, dense_line,
                    dense_sample, lines, samples, ol, os_, method, out_v, out_c):
     ny, nx = node_line.shape
