@@ -168,6 +168,8 @@ def test_page_loads_toggles_a_setting_and_zooms(served, browser):
         _wait(lambda: _shown(page, third), what="the zoomed viewport on the page")
         _wait(lambda: f"request #{third.request}" in status.inner_text(),
               what="the status line after the zoom")
+        # The busy indicator (Panel's spinner: classes "loader spin" while busy) is off.
+        _wait(lambda: page.locator(".loader.spin").count() == 0, what="the spinner to stop")
         page.screenshot(path=str(ARTIFACTS / "viewer_zoomed.png"), full_page=True)
         assert not errors, f"console errors: {errors}"
         assert ready_s < 60

@@ -678,8 +678,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         notes = [pn.pane.Alert(m, alert_type="warning", margin=(0, 5))
                  for m in self.data.messages]
         status = pn.Row(
-            pn.indicators.LoadingSpinner(value=self.param.busy, size=20,
-                                         css_classes=["csm2map-busy"]),
+            pn.indicators.LoadingSpinner(value=self.param.busy, size=20),
             self._status_pane,
         )
         maps = pn.pane.HoloViews(self.map_layout, linked_axes=True)
