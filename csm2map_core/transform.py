@@ -6,7 +6,9 @@ the node coordinates bilinearly. A cell gets exact per-pixel coordinates instead
 the nodes cannot be trusted there:
 
 * a node failed (off the body, facing away, trimmed, no camera solution);
-* the image boundary passes through the cell (so that the valid-pixel mask is exact);
+* the image boundary passes near the cell: its pixels take the bilinear coordinates,
+  except those within twice the tolerance of an edge, which are evaluated exactly (so
+  that the valid-pixel mask is exact);
 * the grid curves: the bilinear error estimated from the nodes' second differences
   exceeds ``refine_tolerance`` pixels.
 
@@ -48,6 +50,7 @@ class CoordinateField:
 
     @property
     def refined_cells(self) -> int:
+        """Cells that carry per-pixel coordinates (exact, or bilinear with exact edges)."""
         return int((self.cell_dense >= 0).sum())
 
     def coordinates(self) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -74,9 +77,22 @@ def _second_difference_error(nodes: np.ndarray) -> np.ndarray:
     return np.maximum.reduce([err[:-1, :-1], err[1:, :-1], err[:-1, 1:], err[1:, 1:]])
 
 
-def _crosses_boundary(inside: np.ndarray) -> np.ndarray:
-    corners = [inside[:-1, :-1], inside[1:, :-1], inside[:-1, 1:], inside[1:, 1:]]
-    return np.logical_or.reduce(corners) & ~np.logical_and.reduce(corners)
+def _near_boundary(node_line: np.ndarray, node_sample: np.ndarray,
+                   image_size: tuple[int, int], margin: float) -> np.ndarray:
+    """Cells whose node box, widened by ``margin`` px, reaches an edge of the image."""
+    def box(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        corners = [nodes[:-1, :-1], nodes[1:, :-1], nodes[:-1, 1:], nodes[1:, 1:]]
+        return np.minimum.reduce(corners) - margin, np.maximum.reduce(corners) + margin
+
+    lines, samples = image_size
+    with np.errstate(invalid="ignore"):
+        l0, l1 = box(node_line)
+        s0, s1 = box(node_sample)
+        overlaps_l = (l1 >= 0) & (l0 <= lines)
+        overlaps_s = (s1 >= 0) & (s0 <= samples)
+        at_line_edge = ((l0 <= 0) & (l1 >= 0)) | ((l0 <= lines) & (l1 >= lines))
+        at_sample_edge = ((s0 <= 0) & (s1 >= 0)) | ((s0 <= samples) & (s1 >= samples))
+    return (at_line_edge & overlaps_s) | (at_sample_edge & overlaps_l)
 
 
 def _dense_pixels(need: np.ndarray, step: int, out_shape: tuple[int, int],
@@ -133,25 +149,37 @@ def coordinate_field(
     corners_failed = [failed[:-1, :-1], failed[1:, :-1], failed[:-1, 1:], failed[1:, 1:]]
     any_failed = np.logical_or.reduce(corners_failed)
     all_failed = np.logical_and.reduce(corners_failed)
-    lines, samples = sensor.image_size
-    with np.errstate(invalid="ignore"):
-        inside = ((node_line >= 0) & (node_line <= lines) & (node_sample >= 0)
-                  & (node_sample <= samples))
-    need = (any_failed & ~all_failed) | _crosses_boundary(inside)
     curvature = np.maximum(_second_difference_error(node_line),
                            _second_difference_error(node_sample))
-    need |= curvature > refine_tolerance
+    exact = (any_failed & ~all_failed) | (curvature > refine_tolerance)
+    # Bilinear coordinates are within refine_tolerance of the truth elsewhere; only pixels
+    # that close to the image boundary can change side, and only those are re-evaluated.
+    margin = 2.0 * refine_tolerance
+    edge = _near_boundary(node_line, node_sample, sensor.image_size, margin) & ~any_failed
+    need = exact | edge
     cell_dense, total = dense_layout(need, step, (h, w))
     dense_line = np.empty(total)
     dense_sample = np.empty(total)
     if total:
         py, px = _dense_pixels(need, step, (h, w), (ny, nx), total)
-        dl, ds = map_to_image(sensor, shape, grid.projection,
-                              grid.ulx + (px + 0.5) * grid.resolution,
-                              grid.uly - (py + 0.5) * grid.resolution,
-                              trim=trim, tolerance=tolerance)
-        dense_line[:], dense_sample[:] = dl, ds
-        evaluated += total
+        cj, ci = np.minimum(py // step, ny - 2), np.minimum(px // step, nx - 2)
+        fy, fx = (py - cj * step) / step, (px - ci * step) / step
+        for out, nodes in ((dense_line, node_line), (dense_sample, node_sample)):
+            out[:] = ((1 - fy) * ((1 - fx) * nodes[cj, ci] + fx * nodes[cj, ci + 1])
+                      + fy * ((1 - fx) * nodes[cj + 1, ci] + fx * nodes[cj + 1, ci + 1]))
+        lines, samples = sensor.image_size
+        with np.errstate(invalid="ignore"):
+            close = ((np.abs(dense_line) <= margin) | (np.abs(dense_line - lines) <= margin)
+                     | (np.abs(dense_sample) <= margin)
+                     | (np.abs(dense_sample - samples) <= margin))
+        redo = exact[cj, ci] | close
+        if redo.any():
+            dl, ds = map_to_image(sensor, shape, grid.projection,
+                                  grid.ulx + (px[redo] + 0.5) * grid.resolution,
+                                  grid.uly - (py[redo] + 0.5) * grid.resolution,
+                                  trim=trim, tolerance=tolerance)
+            dense_line[redo], dense_sample[redo] = dl, ds
+            evaluated += int(redo.sum())
     log.debug("coordinate field %dx%d: %d nodes, %d refined cells (%d px)", w, h, ny * nx,
               int(need.sum()), total)
     return CoordinateField(step, (h, w), node_line, node_sample, cell_dense, dense_line,
