@@ -71,16 +71,6 @@ def _frame(shape: tuple[int, int], box: tuple[int, int] = _PANE_BOX) -> tuple[in
     return max(120, int(round(samples * scale))), max(120, int(round(lines * scale)))
 
 
-def _outer_size(plot: Any, element: Any) -> None:
-    """Give a figure sized by its frame an outer size too: Bokeh's validation wants both
-    with fixed sizing (W-1005); the frame size still decides the layout."""
-    fig = plot.state
-    if getattr(fig, "frame_width", None) and fig.width is None:
-        fig.width = fig.frame_width + 140
-    if getattr(fig, "frame_height", None) and fig.height is None:
-        fig.height = fig.frame_height + 110
-
-
 class Csm2MapViewer(pn.viewable.Viewer):
     """The viewer of one cube (and its ISIS cam2map product) for one session."""
 
@@ -428,8 +418,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         grid = self.data.grid
         opts: dict[str, Any] = {"frame_width": self._frame[0], "frame_height": self._frame[1],
                                 "tools": ["hover"], "active_tools": ["pan", "wheel_zoom"],
-                                "default_tools": ["pan", "wheel_zoom", "reset", "save"],
-                                "hooks": [_outer_size]}
+                                "default_tools": ["pan", "wheel_zoom", "reset", "save"]}
         if grid is not None:
             xmin, xmax, ymin, ymax = grid.bounds
             opts.update(xlim=(xmin, xmax), ylim=(ymin, ymax))
@@ -444,7 +433,6 @@ class Csm2MapViewer(pn.viewable.Viewer):
     def _message(self, text: str) -> hv.Overlay:
         return message_element(text, MAP_KDIMS, self._bounds()).opts(
             hv.opts.Image(frame_width=self._frame[0], frame_height=self._frame[1],
-                          hooks=[_outer_size],
                           xlim=(self._bounds()[0], self._bounds()[2]),
                           ylim=(self._bounds()[1], self._bounds()[3])))
 
@@ -571,7 +559,6 @@ class Csm2MapViewer(pn.viewable.Viewer):
                              xlim=(0, raw.shape[1]), ylim=(0, raw.shape[0]),
                              tools=["hover"], active_tools=["pan", "wheel_zoom"],
                              default_tools=["pan", "wheel_zoom", "reset", "save"],
-                             hooks=[_outer_size],
                              title="Raw cube (image space)")
             self.raw_dmap = base
             raw_ptr = hv.streams.PointerXY(source=base)
