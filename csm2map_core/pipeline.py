@@ -212,6 +212,17 @@ class Projector:
                  "refined_cells": refined}
         return Projected(values, classes, window, stats)
 
+    def as_data(self, projected: Projected) -> np.ndarray:
+        """The values a product holds: Null -> NaN, saturated pixels (Lrs/Lis, His/Hrs) ->
+        the input type's extremes, since they are data (the GeoTIFF's values)."""
+        values = projected.values.copy()
+        ends = saturation_values(self.cube.pixel_type, self.cube.base, self.cube.multiplier)
+        if ends is not None:
+            classes = projected.special
+            values[(classes == sp.LRS) | (classes == sp.LIS)] = ends[0]
+            values[(classes == sp.HRS) | (classes == sp.HIS)] = ends[1]
+        return values
+
     def footprint_map(self):
         """The footprintinit polygon in this grid's map x/y (metres), or None."""
         if self.footprint_lonlat is None:
@@ -296,15 +307,6 @@ def dry_run(params: Cam2MapParameters) -> str:
     return f"{g.samples} samples x {g.lines} lines\n" + format_mapping(g.mapping)
 
 
-def _to_data(values: np.ndarray, classes: np.ndarray, cube: Cube) -> np.ndarray:
-    """GeoTIFF values: Null -> NaN; saturated pixels -> the input type's extremes (data)."""
-    ends = saturation_values(cube.pixel_type, cube.base, cube.multiplier)
-    if ends is not None:
-        values[(classes == sp.LRS) | (classes == sp.LIS)] = ends[0]
-        values[(classes == sp.HRS) | (classes == sp.HIS)] = ends[1]
-    return values
-
-
 def _blocks(grid: MapGrid, size: int = TILE) -> list[tuple[int, int, int, int]]:
     """Output blocks (row0, col0, lines, samples) in row-major order."""
     return [(r, c, min(size, grid.lines - r), min(size, grid.samples - c))
@@ -364,7 +366,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
                 out_v[band - 1, r:r + h, c:c + w] = p.values
                 out_c[band - 1, r:r + h, c:c + w] = p.special
             else:
-                writer.write(r, c, _to_data(p.values, p.special, cube), band=band)
+                writer.write(r, c, projector.as_data(p), band=band)
             if band == 1:
                 valid += int((p.special != sp.NULL).sum())
             if progress:

@@ -154,25 +154,31 @@ def test_viewport_pixels_equal_the_engine_on_that_window(app, galileo, isis_prod
     r = app.result
     vp = r.viewport
     assert vp.stride == 2 and (vp.samples, vp.lines) == (300, 250)
-    engine = galileo.projector.project(vp.window)
-    assert np.isfinite(engine.values).sum() > 50000
-    assert _same(r.csm, engine.values)
+    projected = galileo.projector.project(vp.window)
+    engine = galileo.projector.as_data(projected)  # the product's values (saturation = data)
+    assert np.isfinite(engine).sum() > 50000
+    assert _same(r.csm, engine)
     # What the csm2map pane shows is exactly that array, placed at the window's bounds.
     img = _image(app.csm_dmap[()])
-    assert _same(_pixels(img), engine.values)
+    assert _same(_pixels(img), engine)
     left, bottom, right, top = img.bounds.lbrt()
     wxmin, wxmax, wymin, wymax = vp.window.bounds
     assert (left, bottom, right, top) == pytest.approx((wxmin, wymin, wxmax, wymax))
     # The ISIS pane holds the product's own pixels, the difference and mask follow.
     assert _same(r.reference, product.values[vp.index])
-    assert _same(r.difference, engine.values - product.values[vp.index])
+    assert _same(r.difference, engine - product.values[vp.index])
     expected = compare_arrays(product.values[vp.index], product.special[vp.index],
-                              engine.values, tolerance=1.0, saturation=product.saturation)
+                              engine, tolerance=1.0, saturation=product.saturation)
     assert np.array_equal(r.mask, expected.mask)
     assert r.stats["both_valid"] == expected.stats["both_valid"] > 50000
     assert _same(_pixels(app.mask_dmap[()]),
                  np.where(r.mask == 0, np.nan, r.mask.astype(np.float32)))
     assert "request #" in app.status
+
+
+def r_saturated_is_data(result) -> bool:
+    """No pixel is counted 'ISIS only' just because it is saturated on both sides."""
+    return result.stats is None or result.stats["isis_only"] == 0
 
 
 def test_settings_re_render_the_viewport(app, galileo):
@@ -181,14 +187,17 @@ def test_settings_re_render_the_viewport(app, galileo):
     after = app.result
     assert after.request > before.request
     assert after.viewport == before.viewport
-    nearest = galileo.projector.with_settings(interp="nearest").project(after.viewport.window)
-    assert _same(after.csm, nearest.values)
+    nearest_projector = galileo.projector.with_settings(interp="nearest")
+    nearest = nearest_projector.as_data(nearest_projector.project(after.viewport.window))
+    assert _same(after.csm, nearest)
+    # Saturated input pixels picked by nearest are data (255), as in the ISIS product.
+    assert r_saturated_is_data(after)
     assert not _same(after.csm, before.csm)
     # The displayed values follow the new result.
-    assert _same(_pixels(app.csm_dmap[()]), nearest.values)
+    assert _same(_pixels(app.csm_dmap[()]), nearest)
     app.param.update(step=4, dense=True)
     dense = galileo.projector.with_settings(interp="nearest", step=4, dense=True)
-    assert _same(app.result.csm, dense.project(app.result.viewport.window).values)
+    assert _same(app.result.csm, dense.as_data(dense.project(app.result.viewport.window)))
 
 
 def test_unreadable_dem_says_so_and_keeps_the_previous_settings(app, tmp_path):
@@ -309,7 +318,7 @@ def test_stale_viewport_requests_are_dropped(app, galileo):
     assert app.dropped == before + 1
     vp = app.result.viewport
     assert vp.window.bounds[0] >= (xmin + xmax) / 2 - grid.resolution * vp.stride
-    assert _same(app.result.csm, galileo.projector.project(vp.window).values)
+    assert _same(app.result.csm, galileo.projector.as_data(galileo.projector.project(vp.window)))
 
 
 def test_whole_layout_builds_bokeh_models(app):
@@ -430,7 +439,7 @@ def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprin
     assert data.demo and data.reference is not None
     assert any("dense, exact projection" in m for m in data.messages)
     dense = data.projector.with_settings(dense=True, warp="exact").project()
-    assert _same(data.reference.values, dense.values)
+    assert _same(data.reference.values, data.projector.as_data(dense))
     assert data.has_footprint and data.image_footprint
     viewer = Csm2MapViewer(data, whole_product=False)
     try:
@@ -438,7 +447,8 @@ def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprin
         before = np.isfinite(viewer.result.csm).sum()
         viewer.clip_to_footprint = True
         clipped = data.projector.with_settings(clip_to_footprint=True)
-        assert _same(viewer.result.csm, clipped.project(viewer.result.viewport.window).values)
+        expected = clipped.as_data(clipped.project(viewer.result.viewport.window))
+        assert _same(viewer.result.csm, expected)
         assert np.isfinite(viewer.result.csm).sum() <= before
         assert viewer.result.stats["both_valid"] > 0
     finally:

@@ -397,7 +397,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
                 v = float(r.csm[i // vp.stride, j // vp.stride])
                 return v if np.isfinite(v) else None
         try:
-            v = float(self._projector.project(self.data.grid.subgrid(row, col, 1, 1)).values[0, 0])
+            one = self._projector.project(self.data.grid.subgrid(row, col, 1, 1))
+            v = float(self._projector.as_data(one)[0, 0])
         except Exception as exc:  # tracking must not fail on one pixel
             log.debug("no csm2map DN at %d, %d: %s", row, col, exc)
             return None

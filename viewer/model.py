@@ -83,7 +83,7 @@ def compute_viewport(projector: Projector, vp: Viewport, reference: Reference | 
     """Project ``vp.window`` with ``projector`` and compare it with ``reference``."""
     t0 = time.perf_counter()
     projected = projector.project(vp.window)
-    csm = np.asarray(projected.values, dtype=np.float32)
+    csm = projector.as_data(projected)  # saturated pixels are data, as in the GeoTIFF
     result = ViewportResult(vp, csm, request=request, settings=projector.settings)
     if reference is not None:
         ref_values, ref_special = reference.subset(vp)
@@ -248,7 +248,7 @@ def _dense_exact(projector: Projector, messages: list[str]) -> Reference | None:
     messages.append("Demo: no ISIS product exists for this cube, so the reference is "
                     "csm2map's own dense, exact projection (every pixel through the sensor "
                     "model, no coarse grid); differences show the coarse-grid error.")
-    return Reference(np.asarray(dense.values, dtype=np.float32), dense.grid,
+    return Reference(projector.as_data(dense), dense.grid,
                      "Dense exact (reference)", "csm2map dense exact projection",
                      special=None)
 
