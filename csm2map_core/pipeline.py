@@ -100,6 +100,8 @@ class Projector:
     target: str
     footprint_lonlat: Any = None
     trim_range: tuple[float, float, float, float] | None = None
+    input_cache: dict[int, tuple[np.ndarray, np.ndarray]] | None = field(
+        default=None, compare=False, repr=False)
 
     # -- construction ------------------------------------------------------------
 
@@ -159,6 +161,22 @@ class Projector:
             raise OptionError(f"{self.cube.path}: the cube has no footprint polygon to clip to")
         return replace(self, settings=settings, shape=shape)
 
+    def with_input_cache(self) -> Projector:
+        """A projector that decodes each input band once and keeps it in memory.
+
+        For callers that project many windows of one cube (the viewer); projectors made
+        from it with :meth:`with_settings` or :meth:`with_grid` share the cache.
+        """
+        return replace(self, input_cache={})
+
+    def _read(self, band: int, l0: int, l1: int, s0: int, s1: int):
+        if self.input_cache is None:
+            return self.cube.read(band, lines=(l0, l1), samples=(s0, s1))
+        if band not in self.input_cache:
+            self.input_cache[band] = self.cube.read(band)
+        values, special = self.input_cache[band]
+        return values[l0:l1, s0:s1], special[l0:l1, s0:s1]
+
     def with_grid(self, grid: MapGrid) -> Projector:
         """The same projector on another output grid (e.g. an ISIS product's)."""
         return replace(self, grid=grid)
@@ -192,7 +210,7 @@ class Projector:
             values = np.full(window.shape, np.nan, np.float32)
             classes = np.full(window.shape, sp.NULL, np.uint8)
         else:
-            image, special = self.cube.read(band, lines=(l0, l1), samples=(s0, s1))
+            image, special = self._read(band, l0, l1, s0, s1)
             where = {"image_offset": (l0, s0), "image_shape": self.sensor.image_size,
                      "threads": s.jobs}
             if full is not None:

@@ -10,7 +10,8 @@ the nodes cannot be trusted there:
   except those within twice the tolerance of an edge, which are evaluated exactly (so
   that the valid-pixel mask is exact);
 * the grid curves: the bilinear error estimated from the nodes' second differences
-  exceeds ``refine_tolerance`` pixels.
+  exceeds ``refine_tolerance`` (input pixels, or output pixels when an output pixel is
+  larger than an input pixel).
 
 Cells whose four nodes all failed stay empty. ``dense`` evaluates every pixel.
 """
@@ -31,7 +32,8 @@ __all__ = ["CoordinateField", "coordinate_field", "expand_field", "DEFAULT_REFIN
 
 log = logging.getLogger(__name__)
 
-#: Estimated bilinear error (pixels) above which a cell is evaluated per pixel.
+#: Estimated bilinear error above which a cell is evaluated per pixel: input pixels, or
+#: output pixels where those are larger (zoomed-out windows).
 DEFAULT_REFINE_TOLERANCE = 0.01
 
 
@@ -75,6 +77,15 @@ def _second_difference_error(nodes: np.ndarray) -> np.ndarray:
             err[-1] += d[-1]
     err = np.nan_to_num(err, nan=0.0)
     return np.maximum.reduce([err[:-1, :-1], err[1:, :-1], err[:-1, 1:], err[1:, 1:]])
+
+
+def _input_pixels_per_output_pixel(node_line: np.ndarray, node_sample: np.ndarray,
+                                   step: int) -> float:
+    """Median input-pixel length of one output pixel along rows (at least 1)."""
+    with np.errstate(invalid="ignore"):
+        d = np.hypot(np.diff(node_line, axis=1), np.diff(node_sample, axis=1)) / step
+    d = d[np.isfinite(d)]
+    return max(1.0, float(np.median(d))) if d.size else 1.0
 
 
 def _near_boundary(node_line: np.ndarray, node_sample: np.ndarray,
@@ -151,6 +162,9 @@ def coordinate_field(
     all_failed = np.logical_and.reduce(corners_failed)
     curvature = np.maximum(_second_difference_error(node_line),
                            _second_difference_error(node_sample))
+    # The tolerance is in output pixels: when an output pixel covers several input
+    # pixels (a zoomed-out viewer window), it is that many input pixels.
+    refine_tolerance *= _input_pixels_per_output_pixel(node_line, node_sample, step)
     exact = (any_failed & ~all_failed) | (curvature > refine_tolerance)
     # Bilinear coordinates are within refine_tolerance of the truth elsewhere; only pixels
     # that close to the image boundary can change side, and only those are re-evaluated.

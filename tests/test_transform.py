@@ -98,3 +98,24 @@ def test_dense_pixels_follow_the_resampler_layout(shape, step):
         k, n = cell_dense[j, i], (r1 - r0) * (c1 - c0)
         np.testing.assert_array_equal(rows[k:k + n], rr.ravel())
         np.testing.assert_array_equal(cols[k:k + n], cc.ravel())
+
+
+def test_zoomed_out_windows_refine_in_output_pixels(ctx):
+    """A viewer-style window 15x coarser than the product: few refinements, and errors of a
+    few hundredths of an *output* pixel (nodes 240 input px apart cannot see the pointing's
+    shorter wiggles that the 0.01 px estimate misses; 0.018 output px measured)."""
+    sensor, shape, grid = ctx
+    coarse = grid.window(*grid.bounds, 488, 798)
+    ratio = coarse.resolution / grid.resolution
+    assert ratio > 10
+    field = coordinate_field(sensor, shape, coarse, step=16)
+    dense = expand_field(coordinate_field(sensor, shape, coarse, dense=True))
+    approx = expand_field(field)
+    lines, samples = sensor.image_size
+    with np.errstate(invalid="ignore"):
+        inside = (dense[0] >= 0) & (dense[0] <= lines) & (dense[1] >= 0) & (dense[1] <= samples)
+    both = inside & np.isfinite(approx[0])
+    assert both.sum() > 100000
+    err = np.hypot(approx[0] - dense[0], approx[1] - dense[1])[both]
+    assert err.max() <= 0.03 * ratio
+    assert field.evaluated < 0.2 * coarse.lines * coarse.samples

@@ -169,6 +169,8 @@ class ViewerData:
             try:
                 projector = (Projector.from_params(params) if params is not None
                              else Projector.from_cube(cube_path, **projector_kwargs))
+                # Many windows of one cube: decode each band once, not per viewport.
+                projector = projector.with_input_cache()
             except Csm2MapError as exc:
                 messages.append(f"csm2map cannot project {cube_path.name}: {exc}")
             except Exception as exc:  # unexpected: still show what we can
