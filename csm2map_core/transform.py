@@ -11,7 +11,8 @@ the nodes cannot be trusted there:
   that the valid-pixel mask is exact);
 * the grid curves: the bilinear error estimated from the nodes' second differences
   exceeds ``refine_tolerance`` (input pixels, or output pixels when an output pixel is
-  larger than an input pixel).
+  larger than an input pixel): the cell takes its coordinates from a sub-grid
+  ``SUBDIVIDE`` times finer (or from every pixel, when even that would not do).
 
 Cells whose four nodes all failed stay empty. ``dense`` evaluates every pixel.
 """
@@ -35,6 +36,8 @@ log = logging.getLogger(__name__)
 #: Estimated bilinear error above which a cell is evaluated per pixel: input pixels, or
 #: output pixels where those are larger (zoomed-out windows).
 DEFAULT_REFINE_TOLERANCE = 0.01
+#: Curved cells are first refined on a sub-grid this many times finer than the step.
+SUBDIVIDE = 4
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,37 @@ def _near_boundary(node_line: np.ndarray, node_sample: np.ndarray,
     return (at_line_edge & overlaps_s) | (at_sample_edge & overlaps_l)
 
 
+def _bilinear_into(out_line, out_sample, node_line, node_sample, py, px, step, cj, ci):
+    """Bilinear node coordinates at output pixels (py, px) of cells (cj, ci)."""
+    fy, fx = (py - cj * step) / step, (px - ci * step) / step
+    for out, nodes in ((out_line, node_line), (out_sample, node_sample)):
+        out[:] = ((1 - fy) * ((1 - fx) * nodes[cj, ci] + fx * nodes[cj, ci + 1])
+                  + fy * ((1 - fx) * nodes[cj + 1, ci] + fx * nodes[cj + 1, ci + 1]))
+
+
+def _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor, shape, grid, trim,
+                   tolerance) -> int:
+    """Replace the ``fine`` pixels' coordinates by bilinear ones from a ``sub``-px grid.
+
+    Only the sub-grid nodes those pixels need are evaluated; returns how many.
+    """
+    fy, fx = py[fine] // sub, px[fine] // sub
+    corners = np.concatenate([np.stack([fy + a, fx + b], axis=1)
+                              for a in (0, 1) for b in (0, 1)])
+    nodes, index = np.unique(corners, axis=0, return_inverse=True)
+    nl, ns = map_to_image(sensor, shape, grid.projection,
+                          grid.ulx + (nodes[:, 1] * sub + 0.5) * grid.resolution,
+                          grid.uly - (nodes[:, 0] * sub + 0.5) * grid.resolution,
+                          trim=trim, tolerance=tolerance)
+    k = index.reshape(4, -1)
+    ty = (py[fine] - fy * sub) / sub
+    tx = (px[fine] - fx * sub) / sub
+    for out, vals in ((dense_line, nl), (dense_sample, ns)):
+        out[fine] = ((1 - ty) * ((1 - tx) * vals[k[0]] + tx * vals[k[1]])
+                     + ty * ((1 - tx) * vals[k[2]] + tx * vals[k[3]]))
+    return len(nodes)
+
+
 def _dense_pixels(need: np.ndarray, step: int, out_shape: tuple[int, int],
                   nodes: tuple[int, int], total: int) -> tuple[np.ndarray, np.ndarray]:
     """Output (row, col) of every pixel of the flagged cells, in dense_layout's order."""
@@ -165,28 +199,34 @@ def coordinate_field(
     # The tolerance is in output pixels: when an output pixel covers several input
     # pixels (a zoomed-out viewer window), it is that many input pixels.
     refine_tolerance *= _input_pixels_per_output_pixel(node_line, node_sample, step)
-    exact = (any_failed & ~all_failed) | (curvature > refine_tolerance)
+    # A sub-grid SUBDIVIDE times finer cuts the bilinear error SUBDIVIDE^2 times; cells
+    # curved beyond even that, or with failed nodes, are evaluated at every pixel.
+    sub = max(1, step // SUBDIVIDE)
+    gain = (step / sub) ** 2
+    exact = (any_failed & ~all_failed) | (curvature > refine_tolerance * gain)
+    curved = (curvature > refine_tolerance) & ~exact
     # Bilinear coordinates are within refine_tolerance of the truth elsewhere; only pixels
     # that close to the image boundary can change side, and only those are re-evaluated.
     margin = 2.0 * refine_tolerance
     edge = _near_boundary(node_line, node_sample, sensor.image_size, margin) & ~any_failed
-    need = exact | edge
+    need = exact | curved | edge
     cell_dense, total = dense_layout(need, step, (h, w))
     dense_line = np.empty(total)
     dense_sample = np.empty(total)
     if total:
         py, px = _dense_pixels(need, step, (h, w), (ny, nx), total)
         cj, ci = np.minimum(py // step, ny - 2), np.minimum(px // step, nx - 2)
-        fy, fx = (py - cj * step) / step, (px - ci * step) / step
-        for out, nodes in ((dense_line, node_line), (dense_sample, node_sample)):
-            out[:] = ((1 - fy) * ((1 - fx) * nodes[cj, ci] + fx * nodes[cj, ci + 1])
-                      + fy * ((1 - fx) * nodes[cj + 1, ci] + fx * nodes[cj + 1, ci + 1]))
+        _bilinear_into(dense_line, dense_sample, node_line, node_sample, py, px, step, cj, ci)
+        fine = curved[cj, ci]
+        if fine.any():
+            evaluated += _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor,
+                                        shape, grid, trim, tolerance)
         lines, samples = sensor.image_size
         with np.errstate(invalid="ignore"):
             close = ((np.abs(dense_line) <= margin) | (np.abs(dense_line - lines) <= margin)
                      | (np.abs(dense_sample) <= margin)
                      | (np.abs(dense_sample - samples) <= margin))
-        redo = exact[cj, ci] | close
+        redo = exact[cj, ci] | close | ~np.isfinite(dense_line)
         if redo.any():
             dl, ds = map_to_image(sensor, shape, grid.projection,
                                   grid.ulx + (px[redo] + 0.5) * grid.resolution,

@@ -177,8 +177,12 @@ def test_viewport_pixels_equal_the_engine_on_that_window(app, galileo, isis_prod
 
 
 def r_saturated_is_data(result) -> bool:
-    """No pixel is counted 'ISIS only' just because it is saturated on both sides."""
-    return result.stats is None or result.stats["isis_only"] == 0
+    """Saturated ISIS pixels (Hrs, DN 255) are not 'ISIS only': csm2map has them as data.
+
+    (Were they NaN on the csm2map side, each would count as ISIS only; one pixel may
+    still differ through the coarse grid's coordinates at a Null neighbour.)
+    """
+    return result.stats["isis_saturated"] >= 10 and result.stats["isis_only"] <= 1
 
 
 def test_settings_re_render_the_viewport(app, galileo):

@@ -386,16 +386,12 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self.track = track
 
     def _csm_pixel(self, row: int, col: int) -> float | None:
-        """The csm2map product's DN at one product pixel (without the whole product):
-        from the viewport when it holds that pixel, else a 1-pixel window."""
-        r = self.result
-        if r is not None:
-            vp = r.viewport
-            i, j = row - vp.row0, col - vp.col0
-            if (i % vp.stride == 0 and j % vp.stride == 0
-                    and 0 <= i // vp.stride < vp.lines and 0 <= j // vp.stride < vp.samples):
-                v = float(r.csm[i // vp.stride, j // vp.stride])
-                return v if np.isfinite(v) else None
+        """The csm2map product's DN at one product pixel, without the whole product.
+
+        Always a 1-pixel window (exact there): a zoomed-out viewport's coarse grid is
+        coarser than the product's, so its values may differ from the product's in the
+        last few thousandths of a DN.
+        """
         try:
             one = self._projector.project(self.data.grid.subgrid(row, col, 1, 1))
             v = float(self._projector.as_data(one)[0, 0])
