@@ -38,6 +38,8 @@ log = logging.getLogger(__name__)
 DEFAULT_REFINE_TOLERANCE = 0.01
 #: Curved cells are first refined on a sub-grid this many times finer than the step.
 SUBDIVIDE = 4
+#: When more than this fraction of the cells curves, the whole window uses the sub-grid.
+WHOLE_SUBGRID_FRACTION = 0.25
 
 
 @dataclass(frozen=True)
@@ -124,12 +126,13 @@ def _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor, shape, g
     Only the sub-grid nodes those pixels need are evaluated; returns how many.
     """
     fy, fx = py[fine] // sub, px[fine] // sub
-    corners = np.concatenate([np.stack([fy + a, fx + b], axis=1)
-                              for a in (0, 1) for b in (0, 1)])
-    nodes, index = np.unique(corners, axis=0, return_inverse=True)
+    width = int(fx.max()) + 2
+    keys = np.concatenate([(fy + a) * width + (fx + b) for a in (0, 1) for b in (0, 1)])
+    nodes, index = np.unique(keys, return_inverse=True)
+    node_y, node_x = np.divmod(nodes, width)
     nl, ns = map_to_image(sensor, shape, grid.projection,
-                          grid.ulx + (nodes[:, 1] * sub + 0.5) * grid.resolution,
-                          grid.uly - (nodes[:, 0] * sub + 0.5) * grid.resolution,
+                          grid.ulx + (node_x * sub + 0.5) * grid.resolution,
+                          grid.uly - (node_y * sub + 0.5) * grid.resolution,
                           trim=trim, tolerance=tolerance)
     k = index.reshape(4, -1)
     ty = (py[fine] - fy * sub) / sub
@@ -198,6 +201,7 @@ def coordinate_field(
                            _second_difference_error(node_sample))
     # The tolerance is in output pixels: when an output pixel covers several input
     # pixels (a zoomed-out viewer window), it is that many input pixels.
+    base_tolerance = refine_tolerance
     refine_tolerance *= _input_pixels_per_output_pixel(node_line, node_sample, step)
     # A sub-grid SUBDIVIDE times finer cuts the bilinear error SUBDIVIDE^2 times; cells
     # curved beyond even that, or with failed nodes, are evaluated at every pixel.
@@ -205,6 +209,10 @@ def coordinate_field(
     gain = (step / sub) ** 2
     exact = (any_failed & ~all_failed) | (curvature > refine_tolerance * gain)
     curved = (curvature > refine_tolerance) & ~exact
+    if curved.mean() > WHOLE_SUBGRID_FRACTION and sub < step:
+        # Most of the window curves: a finer coarse grid everywhere is cheaper.
+        return coordinate_field(sensor, shape, grid, step=sub, trim=trim,
+                                refine_tolerance=base_tolerance, tolerance=tolerance)
     # Bilinear coordinates are within refine_tolerance of the truth elsewhere; only pixels
     # that close to the image boundary can change side, and only those are re-evaluated.
     margin = 2.0 * refine_tolerance
