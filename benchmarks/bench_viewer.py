@@ -47,7 +47,8 @@ def ctx_projector(data: Path, work: Path):
     cube = make_cube(work / "ctx_bench.cub", meta["image_lines"], meta["image_samples"])
     projector = Projector.from_cube(cube, isd=isd, map_file=data / "maps" / "bench_ctx_equi.map",
                                     defaultrange="map", pixres="map")
-    return cube, isd, projector
+    # As the viewer holds it (viewer.model.ViewerData.load): input decoded once.
+    return cube, isd, projector.with_input_cache()
 
 
 def time_viewport(projector, x_range, y_range, repeat: int) -> dict:
