@@ -20,6 +20,8 @@ __all__ = [
     "visible",
     "map_to_image",
     "ground_to_map",
+    "occluded",
+    "OCCLUSION_DEGREES",
 ]
 
 
@@ -74,16 +76,37 @@ def ground_to_map(projection: MapProjection, ground: np.ndarray):
     return projection.to_map(lat, lon)
 
 
+#: cam2map's OCCLUSION test: the ray back through the image point must meet the surface
+#: within this many degrees of the ground point.
+OCCLUSION_DEGREES = 1e-5
+
+
+def occluded(sensor, shape: ShapeModel, image: np.ndarray, lat_c: np.ndarray,
+             lon_e: np.ndarray) -> np.ndarray:
+    """True where the surface hides the ground point (lat_c, lon_e) seen at ``image``.
+
+    As cam2map with OCCLUSION=yes: image -> ground again through the shape, rejected
+    when latitude or longitude differ by more than :data:`OCCLUSION_DEGREES`.
+    """
+    hit = image_points_to_ground(sensor, shape, image[:, 0], image[:, 1])
+    lat2, lon2, _ = xyz_to_latlon(hit)
+    dlon = np.abs((lon2 - lon_e + 180.0) % 360.0 - 180.0)
+    with np.errstate(invalid="ignore"):
+        return ~((np.abs(lat2 - lat_c) <= OCCLUSION_DEGREES) & (dlon <= OCCLUSION_DEGREES))
+
+
 def map_to_image(sensor, shape: ShapeModel, projection: MapProjection, x, y, *,
                  trim: tuple[float, float, float, float] | None = None,
+                 occlusion: bool = False,
                  tolerance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """CSM (line, sample) seen at map (x, y): cam2map's reverse transform, vectorised.
 
     map -> (lat, lon) -> shape radius -> body-fixed point -> ground_to_image. NaN where
     the map has no ground point, the shape no radius, the camera no solution, the point
-    faces away from the camera, or (``trim`` = min/max lat/lon in the map's own
-    conventions) the point lies outside the trim range. Points outside the image keep
-    their (extrapolated) coordinates: the resampler tests [0, N] per pixel.
+    faces away from the camera, is hidden by the surface (``occlusion``), or (``trim`` =
+    min/max lat/lon in the map's own conventions) lies outside the trim range. Points
+    outside the image keep their (extrapolated) coordinates: the resampler tests [0, N]
+    per pixel.
     """
     x = np.asarray(x, dtype=np.float64).ravel()
     y = np.asarray(y, dtype=np.float64).ravel()
@@ -105,6 +128,9 @@ def map_to_image(sensor, shape: ShapeModel, projection: MapProjection, x, y, *,
         solved = good & np.isfinite(image[:, 0])
         if solved.any():
             seen = visible(sensor, shape, image[solved], ground[solved])
+            if occlusion:
+                seen[seen] = ~occluded(sensor, shape, image[solved][seen],
+                                       lat_c[solved][seen], lon_e[solved][seen])
             idx = np.flatnonzero(solved)[~seen]
             image[idx] = np.nan
     line[ok] = image[:, 0]

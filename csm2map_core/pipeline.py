@@ -58,6 +58,7 @@ class Settings:
     warp: str = "exact"
     warp_tile: int | None = None
     trim: bool = False
+    occlusion: bool = False
     jobs: int | None = None
 
     def __post_init__(self) -> None:
@@ -70,7 +71,7 @@ class Settings:
         return cls(interp=params.interp, step=params.step, dense=params.dense,
                    clip_to_footprint=params.clip_to_footprint, shape_model=params.shape_model,
                    warp=params.warp, warp_tile=params.warp_tile, trim=params.trim,
-                   jobs=params.jobs)
+                   occlusion=params.occlusion, jobs=params.jobs)
 
 
 @dataclass
@@ -141,7 +142,8 @@ class Projector:
             "interp": settings.interp, "step": settings.step, "dense": settings.dense,
             "clip_to_footprint": settings.clip_to_footprint,
             "shape_model": settings.shape_model, "warp": settings.warp,
-            "warp_tile": settings.warp_tile, "trim": settings.trim, "jobs": settings.jobs,
+            "warp_tile": settings.warp_tile, "trim": settings.trim,
+            "occlusion": settings.occlusion, "jobs": settings.jobs,
             **params,
         }
         for key in ("map_file", "isd", "matchmap"):
@@ -187,7 +189,7 @@ class Projector:
     def isis_warper(self) -> IsisWarper:
         """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``)."""
         return IsisWarper(self.sensor, self.shape, self.grid, tile=self.settings.warp_tile,
-                          trim=self.trim_range)
+                          trim=self.trim_range, occlusion=self.settings.occlusion)
 
     def project(self, window: MapGrid | None = None, band: int = 1) -> Projected:
         """The csm2map product on ``window`` (default: the whole grid)."""
@@ -200,7 +202,8 @@ class Projector:
             full = (warp.line, warp.sample)
         else:
             field_ = coordinate_field(self.sensor, self.shape, window, step=s.step,
-                                      dense=s.dense, trim=self.trim_range)
+                                      dense=s.dense, trim=self.trim_range,
+                                      occlusion=s.occlusion)
             coords, points, refined = field_.coordinates(), field_.evaluated, field_.refined_cells
             h, w = window.shape
             full = (field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense else None

@@ -125,6 +125,10 @@ class DemShape:
         span = float(mapping.get("MaximumLongitude", 0)) - float(mapping.get("MinimumLongitude", 0))
         self._global = span >= 360.0 - 1e-6
         self._values = np.ascontiguousarray(values, dtype=np.float32)
+        good = values[special == 0]
+        if good.size == 0:
+            raise ShapeModelError(f"DEM {self.path} has no valid pixel")
+        self._radius_range = (float(good.max()) + 1.0, float(good.min()) - 1.0)
         self._special = np.ascontiguousarray(special)
         log.info("DEM %s: %d x %d pixels at %.1f m", self.path, *values.shape[::-1], self._res)
 
@@ -152,29 +156,62 @@ class DemShape:
         values, special = interpolate(self._values, self._special, line, sample, "bilinear")
         return np.where(special == 0, values, np.nan).astype(np.float64)
 
+    def _height_above(self, origin, direction, t):
+        """|P(t)| - R(P(t)) along rays (NaN where the DEM has no radius)."""
+        p = origin + t[:, None] * direction
+        lat, lon, r = xyz_to_latlon(p)
+        return r - self.radius(lat, lon)
+
     def intersect(self, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
-        """Fixed-point iteration on the radius under the ray, from the ellipsoid hit."""
+        """First crossing of the DEM surface along each ray (NaN where there is none).
+
+        The ray is marched from the sphere of the DEM's highest radius in steps of half a
+        DEM pixel until it is below the surface, then the crossing is bisected to
+        :data:`_DEM_TOLERANCE_M`: steep slopes and ridges cannot make it jump to a
+        surface point the ray does not reach first (which matters for OCCLUSION).
+        """
         direction = direction / np.linalg.norm(direction, axis=1, keepdims=True)
-        point = intersect_triaxial(origin, direction, self.radii)
         od = np.einsum("ij,ij->i", origin, direction)
         oo = np.einsum("ij,ij->i", origin, origin)
-        previous = np.full(len(origin), np.nan)
-        active = np.isfinite(point[:, 0])
-        for _ in range(_MAX_DEM_ITERATIONS):
-            if not active.any():
-                break
-            lat, lon, _ = xyz_to_latlon(point[active])
-            r = self.radius(lat, lon)
-            disc = od[active] ** 2 - (oo[active] - r * r)
+        top, bottom = self._radius_range
+
+        def sphere(r: float, far: bool = False) -> np.ndarray:
+            disc = od * od - (oo - r * r)
             with np.errstate(invalid="ignore"):
-                t = -od[active] - np.sqrt(disc)
-            t = np.where(disc >= 0, t, np.nan)
-            point[active] = origin[active] + t[:, None] * direction[active]
-            done = ~(np.abs(r - previous[active]) > _DEM_TOLERANCE_M)
-            previous[active] = r
+                t = -od + (1 if far else -1) * np.sqrt(disc)
+            return np.where(disc >= 0, t, np.nan)
+
+        t0 = np.maximum(sphere(top), 0.0)
+        # Rays that pass above the lowest sphere leave the DEM's shell where they exit it.
+        t_end = np.where(np.isfinite(sphere(bottom)), sphere(bottom), sphere(top, far=True))
+        step = 0.5 * self._res
+        lo = t0.copy()
+        hi = np.full(len(origin), np.nan)
+        active = np.isfinite(t0) & np.isfinite(t_end)
+        t = t0.copy()
+        while active.any():
             idx = np.flatnonzero(active)
-            active[idx[done | ~np.isfinite(r)]] = False
-        return point
+            t[idx] = np.minimum(t[idx] + step, t_end[idx] + step)
+            h = self._height_above(origin[idx], direction[idx], t[idx])
+            below = h <= 0
+            hi[idx[below]] = t[idx[below]]
+            lo[idx[~below]] = t[idx[~below]]
+            beyond = t[idx] > t_end[idx]
+            active[idx[below | beyond]] = False
+        found = np.isfinite(hi)
+        idx = np.flatnonzero(found)
+        a, b = lo[idx], hi[idx]
+        for _ in range(_MAX_DEM_ITERATIONS):
+            if idx.size == 0 or np.max(b - a) <= _DEM_TOLERANCE_M:
+                break
+            mid = 0.5 * (a + b)
+            h = self._height_above(origin[idx], direction[idx], mid)
+            below = ~(h > 0)
+            b = np.where(below, mid, b)
+            a = np.where(below, a, mid)
+        out = np.full(origin.shape, np.nan)
+        out[idx] = origin[idx] + (0.5 * (a + b))[:, None] * direction[idx]
+        return out
 
 
 def shape_from_option(option: str, kernels_group: dict | None, radii: tuple[float, float, float]):

@@ -120,7 +120,7 @@ def _bilinear_into(out_line, out_sample, node_line, node_sample, py, px, step, c
 
 
 def _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor, shape, grid, trim,
-                   tolerance) -> int:
+                   occlusion, tolerance) -> int:
     """Replace the ``fine`` pixels' coordinates by bilinear ones from a ``sub``-px grid.
 
     Only the sub-grid nodes those pixels need are evaluated; returns how many.
@@ -133,7 +133,7 @@ def _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor, shape, g
     nl, ns = map_to_image(sensor, shape, grid.projection,
                           grid.ulx + (node_x * sub + 0.5) * grid.resolution,
                           grid.uly - (node_y * sub + 0.5) * grid.resolution,
-                          trim=trim, tolerance=tolerance)
+                          trim=trim, occlusion=occlusion, tolerance=tolerance)
     k = index.reshape(4, -1)
     ty = (py[fine] - fy * sub) / sub
     tx = (px[fine] - fx * sub) / sub
@@ -171,6 +171,7 @@ def coordinate_field(
     step: int = 16,
     dense: bool = False,
     trim: tuple[float, float, float, float] | None = None,
+    occlusion: bool = False,
     refine_tolerance: float = DEFAULT_REFINE_TOLERANCE,
     tolerance: float = 1e-6,
 ) -> CoordinateField:
@@ -185,7 +186,7 @@ def coordinate_field(
     y = grid.uly - (rows + 0.5) * grid.resolution
     xx, yy = np.meshgrid(x, y)
     line, sample = map_to_image(sensor, shape, grid.projection, xx, yy, trim=trim,
-                                tolerance=tolerance)
+                                occlusion=occlusion, tolerance=tolerance)
     node_line, node_sample = line.reshape(ny, nx), sample.reshape(ny, nx)
     evaluated = ny * nx
     if step == 1:
@@ -211,7 +212,7 @@ def coordinate_field(
     curved = (curvature > refine_tolerance) & ~exact
     if curved.mean() > WHOLE_SUBGRID_FRACTION and sub < step:
         # Most of the window curves: a finer coarse grid everywhere is cheaper.
-        return coordinate_field(sensor, shape, grid, step=sub, trim=trim,
+        return coordinate_field(sensor, shape, grid, step=sub, trim=trim, occlusion=occlusion,
                                 refine_tolerance=base_tolerance, tolerance=tolerance)
     # Bilinear coordinates are within refine_tolerance of the truth elsewhere; only pixels
     # that close to the image boundary can change side, and only those are re-evaluated.
@@ -228,7 +229,7 @@ def coordinate_field(
         fine = curved[cj, ci]
         if fine.any():
             evaluated += _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor,
-                                        shape, grid, trim, tolerance)
+                                        shape, grid, trim, occlusion, tolerance)
         lines, samples = sensor.image_size
         with np.errstate(invalid="ignore"):
             close = ((np.abs(dense_line) <= margin) | (np.abs(dense_line - lines) <= margin)
@@ -239,7 +240,7 @@ def coordinate_field(
             dl, ds = map_to_image(sensor, shape, grid.projection,
                                   grid.ulx + (px[redo] + 0.5) * grid.resolution,
                                   grid.uly - (py[redo] + 0.5) * grid.resolution,
-                                  trim=trim, tolerance=tolerance)
+                                  trim=trim, occlusion=occlusion, tolerance=tolerance)
             dense_line[redo], dense_sample[redo] = dl, ds
             evaluated += int(redo.sum())
     log.debug("coordinate field %dx%d: %d nodes, %d refined cells (%d px)", w, h, ny * nx,

@@ -141,7 +141,7 @@ class _Counter:
 
 def reverse_xform(sensor, shape: ShapeModel, grid: MapGrid, *,
                   trim: tuple[float, float, float, float] | None = None,
-                  tolerance: float = 1e-6) -> Xform:
+                  occlusion: bool = False, tolerance: float = 1e-6) -> Xform:
     """cam2mapReverse::Xform on ``grid``: output (sample, line) -> input (sample, line).
 
     ISIS 1-based coordinates on both sides; map x = ULX + (s - 0.5) res. NaN where the
@@ -154,7 +154,7 @@ def reverse_xform(sensor, shape: ShapeModel, grid: MapGrid, *,
         x = grid.ulx + (osamp - 0.5) * grid.resolution
         y = grid.uly - (oline - 0.5) * grid.resolution
         line, sample = map_to_image(sensor, shape, grid.projection, x, y, trim=trim,
-                                    tolerance=tolerance)
+                                    occlusion=occlusion, tolerance=tolerance)
         with np.errstate(invalid="ignore"):
             inside = (line >= 0) & (sample >= 0) & (line <= lines) & (sample <= samples)
         return (np.where(inside, sample + 0.5, np.nan).reshape(osamp.shape),
@@ -869,16 +869,17 @@ class IsisWarper:
     None = what modern cam2map picks (framing and other cameras: the reverse driver
     from 4 x 4 tiles; line scanners: forward 5 x 5 patches); N = the reverse driver
     from N x N tiles for any camera (128 = ISIS 3.1). ``trim``: cam2map's TRIM range in
-    the map's conventions (None when TRIM is off or DEFAULTRANGE=MINIMIZE).
+    the map's conventions (None when TRIM is off or DEFAULTRANGE=MINIMIZE);
+    ``occlusion``: cam2map's OCCLUSION test (reverse driver, as in cam2mapReverse).
     """
 
     def __init__(self, sensor, shape: ShapeModel, grid: MapGrid, *, tile: int | None = None,
                  trim: tuple[float, float, float, float] | None = None,
-                 tolerance: float = 1e-6) -> None:
+                 occlusion: bool = False, tolerance: float = 1e-6) -> None:
         if tile is not None and int(tile) < 1:
             raise OptionError(f"--warp-tile {tile}: the start tile must be >= 1 pixel")
         self.sensor, self.shape, self.grid = sensor, shape, grid
-        self.trim, self.tolerance = trim, tolerance
+        self.trim, self.occlusion, self.tolerance = trim, occlusion, tolerance
         forward = tile is None and getattr(sensor, "kind", "frame") == "linescan"
         self.driver = "forward" if forward else "reverse"
         self.tile = PATCH_SIZE if forward else (MODERN_FRAME_TILE if tile is None
@@ -906,7 +907,7 @@ class IsisWarper:
             evaluated = plan.evaluated
         else:
             xform = reverse_xform(self.sensor, self.shape, grid, trim=self.trim,
-                                  tolerance=self.tolerance)
+                                  occlusion=self.occlusion, tolerance=self.tolerance)
             iline, isamp, evaluated = quad_tree(
                 xform, rows, cols, tile=self.tile, end=END_QUAD_SIZE,
                 force=force_point(self.sensor, self.shape, grid))

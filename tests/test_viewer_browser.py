@@ -138,9 +138,9 @@ def test_page_loads_toggles_a_setting_and_zooms(served, browser):
         page.locator(".csm2map-interp select").select_option("nearest")
         second = _wait(lambda: app.result if app.result.settings.interp == "nearest" else None,
                        what="the server to recompute with interp=nearest")
-        engine = app.data.projector.with_settings(interp="nearest").project(
-            second.viewport.window)
-        assert np.array_equal(second.csm, engine.values, equal_nan=True)
+        nearest = app.data.projector.with_settings(interp="nearest")
+        engine = nearest.as_data(nearest.project(second.viewport.window))
+        assert np.array_equal(second.csm, engine, equal_nan=True)
         assert not np.array_equal(second.csm, first.csm, equal_nan=True)
         _wait(lambda: _shown(page, second), what="the nearest viewport on the page")
         status = page.locator(".csm2map-status pre")
@@ -163,8 +163,8 @@ def test_page_loads_toggles_a_setting_and_zooms(served, browser):
         step = third.viewport.window.resolution
         assert xmin <= x_range[0] + step and xmax >= x_range[1] - step
         assert ymin <= y_range[0] + step and ymax >= y_range[1] - step
-        engine = app._projector.project(third.viewport.window)
-        assert np.array_equal(third.csm, engine.values, equal_nan=True)
+        engine = app._projector.as_data(app._projector.project(third.viewport.window))
+        assert np.array_equal(third.csm, engine, equal_nan=True)
         _wait(lambda: _shown(page, third), what="the zoomed viewport on the page")
         _wait(lambda: f"request #{third.request}" in status.inner_text(),
               what="the status line after the zoom")

@@ -1,0 +1,69 @@
+"""A DEM shape end to end, and cam2map's OCCLUSION behind a ridge."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from csm2map_core.cubewrite import write_cube
+from csm2map_core.demo import demo_cube
+from csm2map_core.errors import OptionError
+from csm2map_core.pipeline import Projector, Settings
+
+RIDGE_LON = 83.45  # the demo image's centre longitude; the camera looks east at it
+
+
+@pytest.fixture(scope="module")
+def ridge_dem(tmp_path_factory):
+    """A Mars radius DEM over the demo's footprint: flat, with a 12 km north-south ridge."""
+    res_deg = 0.005
+    lat = np.arange(19.5, 17.0, -res_deg) - res_deg / 2
+    lon = np.arange(82.0, 85.0, res_deg) + res_deg / 2
+    radius = 3396190.0
+    dem = np.full((lat.size, lon.size), radius, np.float32)
+    dem += (12000.0 * np.exp(-((lon - RIDGE_LON) / 0.02) ** 2))[None, :].astype(np.float32)
+    per_deg = np.radians(1.0) * radius
+    mapping = {"ProjectionName": "SimpleCylindrical", "CenterLongitude": 0.0,
+               "TargetName": "Mars", "EquatorialRadius": radius, "PolarRadius": radius,
+               "LatitudeType": "Planetocentric", "LongitudeDirection": "PositiveEast",
+               "LongitudeDomain": 360, "MinimumLatitude": 17.0, "MaximumLatitude": 19.5,
+               "MinimumLongitude": 82.0, "MaximumLongitude": 85.0,
+               "UpperLeftCornerX": 82.0 * per_deg, "UpperLeftCornerY": 19.5 * per_deg,
+               "PixelResolution": res_deg * per_deg}
+    path = tmp_path_factory.mktemp("dem") / "ridge.cub"
+    return write_cube(path, dem, groups={"Mapping": mapping})
+
+
+def test_dem_changes_the_geometry_and_occlusion_hides_the_far_side_of_the_ridge(ridge_dem):
+    flat = Projector.from_cube(demo_cube())
+    grid = flat.grid
+    on_dem = flat.with_settings(shape_model=str(ridge_dem))
+    hidden = on_dem.with_settings(occlusion=True)
+    a, b, c = flat.project(), on_dem.project(), hidden.project()
+    valid_a, valid_b, valid_c = a.valid, b.valid, c.valid
+    # The DEM moves the ridge's pixels: the products differ where it stands.
+    assert np.nanmax(np.abs(a.values - b.values)) > 20
+    # Occlusion removes the ridge's shadow as the camera sees it: a band east of the crest
+    # (the camera looks east, 20-30 degrees off nadir), no wider than 12 km x tan(35 deg).
+    lost = valid_b & ~valid_c
+    assert 0.1 * valid_b.sum() < lost.sum() < 0.3 * valid_b.sum()
+    x, _ = grid.pixel_centres()
+    ridge_x = grid.projection.to_map(np.array([18.3]), np.array([RIDGE_LON]))[0][0]
+    dx = x[np.nonzero(lost)[1]] - ridge_x
+    assert dx.min() > 0 and dx.max() < 12000 * np.tan(np.radians(35))
+    # On the ellipsoid nothing is occluded.
+    ell = flat.with_settings(occlusion=True).project()
+    assert (ell.valid == valid_a).all()
+
+
+def test_clip_to_footprint_needs_a_polygon_and_clips(data_dir):
+    demo = Projector.from_cube(demo_cube())
+    clipped = demo.with_settings(clip_to_footprint=True)
+    full, clip = demo.project(), clipped.project()
+    assert clip.valid.sum() <= full.valid.sum()
+    assert (clip.valid & ~full.valid).sum() == 0
+    g = data_dir / "galileo"
+    with pytest.raises(OptionError, match="footprint"):
+        Projector.from_cube(g / "5165r.cub",
+                            kernels=[g / "ssiAddendum005.ti", g / "pck00008_europa.tpc"],
+                            settings=Settings(clip_to_footprint=True))
