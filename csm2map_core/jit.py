@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import threading
 from collections.abc import Iterator
 
 import numba
@@ -22,6 +23,8 @@ __all__ = ["ngjit", "ngjit_parallel", "ngjit_pixel", "ngjit_kernel", "KERNEL_FLA
            "jit_disabled", "max_threads", "thread_limit"]
 
 log = logging.getLogger(__name__)
+
+_PARALLEL_LOCK = threading.Lock()
 
 ngjit = numba.jit(nopython=True, nogil=True, cache=True)
 ngjit_parallel = numba.jit(nopython=True, nogil=True, parallel=True, cache=True)
@@ -55,19 +58,24 @@ def thread_limit(threads: int | None) -> Iterator[int]:
     """Run the enclosed parallel kernels on at most ``threads`` threads.
 
     ``None`` keeps the current setting. Values above the pool size are capped (numba
-    cannot grow its pool after start-up). Yields the number of threads in use.
+    cannot grow its pool after start-up). Yields the number of threads in use. Parallel
+    kernels run one at a time: they use every core anyway, and numba's fallback
+    threading layer (workqueue, where neither OpenMP nor TBB is present) aborts the
+    process when two Python threads enter it at once (the viewer's worker and its
+    tracking can).
     """
-    previous = numba.get_num_threads()
-    if threads is None:
-        yield previous
-        return
-    if threads < 1:
+    if threads is not None and threads < 1:
         raise OptionError(f"threads={threads!r}: need at least 1 thread; pass a positive count")
-    n = min(int(threads), max_threads())
-    if n < threads:
-        log.debug("thread_limit: %d threads requested, pool has %d", threads, n)
-    numba.set_num_threads(n)
-    try:
-        yield n
-    finally:
-        numba.set_num_threads(previous)
+    with _PARALLEL_LOCK:
+        previous = numba.get_num_threads()
+        if threads is None:
+            yield previous
+            return
+        n = min(int(threads), max_threads())
+        if n < threads:
+            log.debug("thread_limit: %d threads requested, pool has %d", threads, n)
+        numba.set_num_threads(n)
+        try:
+            yield n
+        finally:
+            numba.set_num_threads(previous)

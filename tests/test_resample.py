@@ -375,3 +375,32 @@ def test_without_jit_subprocess():
     res = subprocess.run(cmd, cwd=repo, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert " passed" in res.stdout and "failed" not in res.stdout
+
+
+def test_parallel_kernels_from_two_threads_do_not_abort_numba_workqueue():
+    """The viewer projects in a worker while tracking projects one pixel: with numba's
+    workqueue layer (no OpenMP/TBB) concurrent parallel calls would abort the process."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import threading, numpy as np
+        from csm2map_core.resample import interpolate
+        img = np.random.default_rng(0).random((64, 64)).astype(np.float32)
+        cls = np.zeros(img.shape, np.uint8)
+        line = np.random.default_rng(1).uniform(0, 64, 200000)
+        def work():
+            for _ in range(20):
+                interpolate(img, cls, line, line[::-1].copy(), "cubic")
+        threads = [threading.Thread(target=work) for _ in range(2)]
+        [t.start() for t in threads]
+        [t.join() for t in threads]
+        import numba
+        print(numba.threading_layer())
+    """)
+    env = {**__import__("os").environ, "NUMBA_THREADING_LAYER": "workqueue"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-1000:]
+    assert out.stdout.strip() == "workqueue"
