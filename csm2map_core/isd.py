@@ -39,6 +39,7 @@ __all__ = [
     "REQUIRED_KEYS",
     "isd_from_cube",
     "load_isd",
+    "parse_isd_json",
     "save_isd",
     "validate_isd",
     "body_code",
@@ -245,14 +246,20 @@ def load_isd(path: str | os.PathLike[str]) -> dict[str, Any]:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise IsdError(f"{p}: cannot read ISD ({exc.strerror or exc}); check the path") from exc
+    isd = parse_isd_json(text, str(p))
+    validate_isd(isd, str(p))
+    return isd
+
+
+def parse_isd_json(text: str, source: str = "<isd>") -> dict[str, Any]:
+    """The ISD object of a JSON text (our IsdError when it is not JSON or not an object)."""
     try:
         isd = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise IsdError(f"{p}: not JSON ({exc.msg} at line {exc.lineno}); expected an ISD "
-                       "file") from exc
+        raise IsdError(f"{source}: not JSON ({exc.msg} at line {exc.lineno}); expected an "
+                       "ale/usgscsm ISD") from exc
     if not isinstance(isd, dict):
-        raise IsdError(f"{p}: the JSON is a {type(isd).__name__}, not an ISD object")
-    validate_isd(isd, str(p))
+        raise IsdError(f"{source}: the JSON is a {type(isd).__name__}, not an ISD object")
     return isd
 
 

@@ -8,7 +8,6 @@ of ``radii.unit`` (km by default), times in ephemeris seconds.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -44,18 +43,12 @@ def load_isd(isd: Mapping[str, Any] | str | Path) -> tuple[dict[str, Any], str]:
     """
     if isinstance(isd, Mapping):
         return dict(isd), "<isd>"
-    if isinstance(isd, Path) or (isinstance(isd, str) and not isd.lstrip().startswith("{")):
-        from ..isd import load_isd as load_isd_file
+    from ..isd import load_isd as load_isd_file
+    from ..isd import parse_isd_json
 
+    if isinstance(isd, Path) or (isinstance(isd, str) and not isd.lstrip().startswith("{")):
         return load_isd_file(isd), Path(isd).name
-    try:
-        data = json.loads(isd)
-    except json.JSONDecodeError as exc:
-        raise IsdError(f"<isd>: not valid JSON ({exc.msg} at line {exc.lineno}); "
-                       "pass an ale/usgscsm ISD") from exc
-    if not isinstance(data, dict):
-        raise IsdError("<isd>: the ISD is not a JSON object; pass an ale/usgscsm ISD")
-    return data, "<isd>"
+    return parse_isd_json(isd), "<isd>"
 
 
 class IsdReader:
