@@ -120,7 +120,8 @@ class GeoTiffTileWriter:
     level
         Compression level (None: 1 for deflate and zstd, the fastest).
     predictor
-        TIFF predictor: 3 (floating point, default for float data), 2 (integers), 1 (none).
+        TIFF predictor: 3 (floating point, default for float data), 2 (integers), 1 (none,
+        the default with ZSTD).
     cog
         Write a Cloud-Optimized GeoTIFF with overviews.
     nodata
@@ -172,7 +173,9 @@ class GeoTiffTileWriter:
         self.threads = "ALL_CPUS" if threads is None else str(int(threads))
         self.level = 1 if level is None else int(level)
         if predictor is None:
-            predictor = 3 if self.dtype.kind == "f" else 2
+            # ZSTD is the fast choice: its predictor would triple the write time for 14 %
+            # smaller files (measured on the CTX job), so it goes without one.
+            predictor = 1 if compress == "zstd" else (3 if self.dtype.kind == "f" else 2)
         self.predictor = int(predictor)
         self._ds: Any = None
         self._tmp = _temporary(self.path, "part")
