@@ -1,12 +1,44 @@
 """csm2map: map-project ISIS cubes through the Community Sensor Model.
 
-The engine: cube -> isd -> camera -> grid/transform -> resample -> write.
+The engine, in the order data flows: :func:`open_cube` (cube) -> :func:`isd_from_cube`
+(ISD) -> :func:`sensor_from_isd` (camera) -> :class:`Projector` (grid, transform,
+resample) -> :func:`run_csm2map` (write). :func:`compare_products` is csm2map-compare.
+Names are imported on first use, so that ``import csm2map_core`` stays cheap.
 """
 
 from __future__ import annotations
 
+import importlib
 import logging
+from typing import Any
 
 __version__ = "0.1.0"
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+_PUBLIC = {
+    "open_cube": "cube",
+    "write_cube": "cubewrite",
+    "isd_from_cube": "isd",
+    "load_isd": "isd",
+    "sensor_from_isd": "camera",
+    "load_mapping": "mapfile",
+    "projection_from_mapping": "projection",
+    "MapGrid": "grid",
+    "Projector": "pipeline",
+    "Settings": "pipeline",
+    "run_csm2map": "pipeline",
+    "Cam2MapParameters": "params",
+    "compare_products": "compare",
+    "compare_arrays": "compare",
+    "Csm2MapError": "errors",
+}
+
+__all__ = ["__version__", *_PUBLIC]
+
+
+def __getattr__(name: str) -> Any:
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module 'csm2map_core' has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{module}", __name__), name)

@@ -96,3 +96,19 @@ def test_version_names_the_stack(capsys):
         main(["--version"])
     out = capsys.readouterr().out
     assert "csm2map" in out and "PROJ" in out and "GDAL" in out
+
+
+def test_package_root_exports_the_engine_lazily():
+    import subprocess
+    import sys
+
+    import csm2map_core
+
+    assert csm2map_core.open_cube.__module__ == "csm2map_core.cube"
+    assert csm2map_core.Projector.__module__ == "csm2map_core.pipeline"
+    with pytest.raises(AttributeError):
+        csm2map_core.not_a_name  # noqa: B018
+    # Importing the package alone does not pull in numba (the CLI's --help stays fast).
+    code = "import sys, csm2map_core; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.stdout.strip() == "False"
