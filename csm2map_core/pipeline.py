@@ -24,7 +24,7 @@ import numpy as np
 from . import special as sp
 from .camera import sensor_from_isd
 from .cube import Cube, open_cube
-from .errors import OptionError
+from .errors import OptionError, OutputError
 from .footprint import footprint_mask, footprint_to_map
 from .grid import MapGrid, build_grid
 from .isd import isd_from_cube, load_isd
@@ -372,35 +372,60 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
         band, (row0, col0, lines, samples) = job
         return projector.project(grid.subgrid(row0, col0, lines, samples), band=band)
 
-    if fmt == "isis":
-        out_v = np.empty((bands, grid.lines, grid.samples), np.float32)
-        out_c = np.empty((bands, grid.lines, grid.samples), np.uint8)
-        sink = contextlib.nullcontext()
-    else:
-        sink = GeoTiffTileWriter(params.output, width=grid.samples, height=grid.lines,
-                                 count=bands, transform=grid.transform, crs=grid.crs,
-                                 mapping=grid.mapping, cog=(fmt == "cog"),
-                                 compress=params.compress)
-    with sink as writer:
-        for done, ((band, (r, c, h, w)), p) in enumerate(_prefetched(work, jobs), start=1):
-            if writer is None:
-                out_v[band - 1, r:r + h, c:c + w] = p.values
-                out_c[band - 1, r:r + h, c:c + w] = p.special
-            else:
-                writer.write(r, c, projector.as_data(p), band=band)
-            if band == 1:
-                valid += int((p.special != sp.NULL).sum())
-            if progress:
-                progress("projecting", done, len(jobs))
-    if writer is None:
-        from .cubewrite import write_cube
+    with contextlib.ExitStack() as scratch:
+        if fmt == "isis":
+            # The cube writer encodes row by row from these: on disk, they bound memory.
+            shape = (bands, grid.lines, grid.samples)
+            out_v = scratch.enter_context(
+                _scratch_array(params.output, "values", shape, np.float32))
+            out_c = scratch.enter_context(
+                _scratch_array(params.output, "classes", shape, np.uint8))
+            sink = contextlib.nullcontext()
+        else:
+            sink = GeoTiffTileWriter(params.output, width=grid.samples, height=grid.lines,
+                                     count=bands, transform=grid.transform, crs=grid.crs,
+                                     mapping=grid.mapping, cog=(fmt == "cog"),
+                                     compress=params.compress)
+        with sink as writer:
+            for done, ((band, (r, c, h, w)), p) in enumerate(_prefetched(work, jobs),
+                                                             start=1):
+                if writer is None:
+                    out_v[band - 1, r:r + h, c:c + w] = p.values
+                    out_c[band - 1, r:r + h, c:c + w] = p.special
+                else:
+                    writer.write(r, c, projector.as_data(p), band=band)
+                if band == 1:
+                    valid += int((p.special != sp.NULL).sum())
+                if progress:
+                    progress("projecting", done, len(jobs))
+        if writer is None:
+            from .cubewrite import write_cube
 
-        write_cube(params.output, out_v, special=out_c, pixel_type=cube.pixel_type,
-                   base=cube.base, multiplier=cube.multiplier,
-                   groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube)})
+            write_cube(params.output, out_v, special=out_c, pixel_type=cube.pixel_type,
+                       base=cube.base, multiplier=cube.multiplier,
+                       groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube)})
     stages["project+write"] = time.perf_counter() - t
     validation = projector.validate() if params.validate else None
     return JobReport(params.output, grid, stages, valid, validation)
+
+
+@contextlib.contextmanager
+def _scratch_array(beside: Path, tag: str, shape: tuple[int, ...], dtype):
+    """A disk-backed array next to the output, removed afterwards (whatever happens)."""
+    import os
+    import secrets
+
+    path = beside.parent / f".{beside.name}.{tag}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    try:
+        array = np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
+    except OSError as exc:
+        raise OutputError(f"{beside}: no room for the scratch data beside it "
+                          f"({exc.strerror or exc})") from exc
+    try:
+        yield array
+    finally:
+        del array
+        path.unlink(missing_ok=True)
 
 
 def _alpha_cube(cube: Cube) -> dict[str, Any]:

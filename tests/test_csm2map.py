@@ -89,6 +89,8 @@ def test_exact_cube_label_is_cam2map_like(galileo, exact_cube):
             assert str(mine[key]).upper() == str(value).upper(), key
     alpha = out.alpha_cube()
     assert alpha["AlphaSamples"] == 800 and alpha["AlphaEndingLine"] == 800.5
+    # The disk-backed scratch arrays are gone; only the cube is left.
+    assert [p.name for p in exact_cube.parent.iterdir()] == [exact_cube.name]
 
 
 def test_isis_warp_reproduces_isis_3_1(galileo, sinusoidal_map, tmp_path, monkeypatch):
