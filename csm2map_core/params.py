@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from .errors import OptionError
@@ -118,10 +118,6 @@ class Cam2MapParameters:
         if self.output is None:
             raise OptionError("no output file given: add TO=<file> (or a second argument)")
         check_output_path(self.output)
-
-    def with_changes(self, **changes: object) -> Cam2MapParameters:
-        """A copy with some parameters changed (checked again)."""
-        return replace(self, **changes)
 
     @classmethod
     def from_namespace(cls, args: argparse.Namespace) -> Cam2MapParameters:

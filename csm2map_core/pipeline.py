@@ -14,7 +14,7 @@ import logging
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -68,10 +68,8 @@ class Settings:
 
     @classmethod
     def from_params(cls, params: Cam2MapParameters) -> Settings:
-        return cls(interp=params.interp, step=params.step, dense=params.dense,
-                   clip_to_footprint=params.clip_to_footprint, shape_model=params.shape_model,
-                   warp=params.warp, warp_tile=params.warp_tile, trim=params.trim,
-                   occlusion=params.occlusion, jobs=params.jobs)
+        """The settings part of a job's parameters (the fields share their names)."""
+        return cls(**{f.name: getattr(params, f.name) for f in fields(cls)})
 
 
 @dataclass
@@ -137,17 +135,9 @@ class Projector:
     def from_cube(cls, cube_path, *, settings: Settings | None = None, **params: Any
                   ) -> Projector:
         """Convenience: ``Projector.from_cube("x.cub", map_file=..., pixres=...)``."""
-        settings = settings or Settings()
-        merged = {
-            "interp": settings.interp, "step": settings.step, "dense": settings.dense,
-            "clip_to_footprint": settings.clip_to_footprint,
-            "shape_model": settings.shape_model, "warp": settings.warp,
-            "warp_tile": settings.warp_tile, "trim": settings.trim,
-            "occlusion": settings.occlusion, "jobs": settings.jobs,
-            **params,
-        }
-        for key in ("map_file", "isd", "matchmap"):
-            if merged.get(key) not in (None, False) and key != "matchmap":
+        merged = {**asdict(settings or Settings()), **params}
+        for key in ("map_file", "isd"):
+            if merged.get(key) is not None:
                 merged[key] = Path(merged[key])
         merged["kernels"] = tuple(Path(k) for k in merged.get("kernels") or ())
         return cls.from_params(Cam2MapParameters(input=Path(cube_path), **merged))
