@@ -1,7 +1,5 @@
 """``python -m csm2map_core`` is ``isistools``."""
 
-import sys
+from .cli import run
 
-from .cli import main
-
-sys.exit(main())
+run()

@@ -173,17 +173,21 @@ class Cube:
             raise CubeError(f"{axis} window ({start}, {stop}) is outside 0..{n}")
         return start, stop, 1
 
-    def read_raw(self, band: int = 1, lines: Window = None,
-                 samples: Window = None) -> np.ndarray:
-        """Stored pixel values of a window, native byte order, shape (lines, samples)."""
-        bands, nl, ns = self.shape
+    def _band_index(self, band: int) -> int:
+        bands = self.shape[0]
         if isinstance(band, bool) or not isinstance(band, (int, np.integer)) or not (
                 1 <= band <= bands):
             raise CubeError(f"{self.path}: band {band!r} outside 1..{bands}")
+        return int(band) - 1
+
+    def read_raw(self, band: int = 1, lines: Window = None,
+                 samples: Window = None) -> np.ndarray:
+        """Stored pixel values of a window, native byte order, shape (lines, samples)."""
+        _, nl, ns = self.shape
+        b = self._band_index(band)
         l0, l1, lstep = self._range(lines, nl, "line")
         s0, s1, sstep = self._range(samples, ns, "sample")
         mm = self._memmap()
-        b = int(band) - 1
         if self.tile_shape is None:
             block = mm[b, l0:l1, s0:s1]
         elif l1 == l0 or s1 == s0:
@@ -207,8 +211,25 @@ class Cube:
         types; ISIS ignores them for Real) and NaN at special pixels; ``special`` is
         the uint8 class array (0 valid, then special.NULL, LRS, LIS, HIS, HRS).
         """
-        raw = self.read_raw(band, lines, samples)
-        return sp.decode(raw, self.pixel_type, self.base, self.multiplier)
+        from .pixels import decode_window
+
+        l0, l1, lstep = self._range(lines, self.shape[1], "line")
+        s0, s1, sstep = self._range(samples, self.shape[2], "sample")
+        if lstep != 1 or sstep != 1 or l1 == l0 or s1 == s0:
+            raw = self.read_raw(band, lines, samples)
+            return sp.decode(raw, self.pixel_type, self.base, self.multiplier)
+        b = self._band_index(band)
+        mm = self._memmap()
+        if self.tile_shape is None:
+            tiles, origin = mm[b, l0:l1, s0:s1][None, None], (l0, s0)
+        else:
+            tl, ts = self.tile_shape
+            r0, c0 = l0 // tl, s0 // ts
+            tiles = mm[b, r0:-(-l1 // tl), c0:-(-s1 // ts)]  # only the tiles it touches
+            origin = (r0 * tl, c0 * ts)
+        return decode_window(tiles, (l0 - origin[0], l1 - origin[0]),
+                             (s0 - origin[1], s1 - origin[1]), self.pixel_type, self.base,
+                             self.multiplier)
 
     # -- label groups and objects ------------------------------------------------
 

@@ -7,13 +7,15 @@ east longitude 0..360, split at the 0/360 meridian. cam2map ignores them; csm2ma
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import shapely
-from rasterio.features import geometry_mask
-from shapely.geometry.base import BaseGeometry
 
 from .grid import MapGrid
 from .projection import MapProjection
+
+if TYPE_CHECKING:  # shapely and rasterio load when a footprint is used, not at start-up
+    from shapely.geometry.base import BaseGeometry
 
 __all__ = ["footprint_to_map", "footprint_mask", "DENSIFY_DEGREES"]
 
@@ -23,6 +25,8 @@ DENSIFY_DEGREES = 0.01
 
 def footprint_to_map(polygon: BaseGeometry, projection: MapProjection) -> BaseGeometry:
     """Project a lon/lat (0-360 east, ocentric) footprint into map x/y metres."""
+    import shapely
+
     dense = shapely.segmentize(polygon, DENSIFY_DEGREES)
 
     def project(coords: np.ndarray) -> np.ndarray:
@@ -36,6 +40,8 @@ def footprint_to_map(polygon: BaseGeometry, projection: MapProjection) -> BaseGe
 
 def footprint_mask(polygon_map: BaseGeometry | None, grid: MapGrid) -> np.ndarray:
     """Bool (lines, samples): True where a pixel centre lies inside the map polygon."""
+    from rasterio.features import geometry_mask
+
     if polygon_map is None or polygon_map.is_empty:
         return np.zeros(grid.shape, dtype=bool)
     return geometry_mask([polygon_map], out_shape=grid.shape, transform=grid.transform,

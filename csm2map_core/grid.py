@@ -15,10 +15,9 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pyproj
 from affine import Affine
 
 from .errors import GridError, MapFileError
@@ -33,6 +32,9 @@ from .ground import (
 from .mapfile import find_map_file, load_mapping, update_mapping
 from .projection import MapProjection, projection_from_mapping
 from .shape import ShapeModel, xyz_to_latlon
+
+if TYPE_CHECKING:
+    import pyproj
 
 __all__ = [
     "MapGrid",

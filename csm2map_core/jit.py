@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import threading
 from collections.abc import Iterator
 
@@ -20,7 +21,7 @@ import numba
 from .errors import OptionError
 
 __all__ = ["ngjit", "ngjit_parallel", "ngjit_pixel", "ngjit_kernel", "KERNEL_FLAGS", "prange",
-           "jit_disabled", "max_threads", "thread_limit"]
+           "jit_disabled", "max_threads", "thread_limit", "prefer_sleeping_pool"]
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +42,19 @@ ngjit_pixel = numba.jit(nopython=True, nogil=True, cache=True, inline="always",
 ngjit_kernel = numba.jit(nopython=True, nogil=True, parallel=True, cache=True,
                          fastmath=set(KERNEL_FLAGS))
 prange = numba.prange
+
+
+def prefer_sleeping_pool() -> None:
+    """Use numba's workqueue threading layer, unless the user chose a layer.
+
+    For a whole-product job: between two parallel kernels OpenMP's idle workers spin,
+    on the core that is compressing the output meanwhile (15 % of the CTX job's CPU
+    samples were in libgomp); workqueue's workers sleep. Parallel kernels run one at a
+    time (:func:`thread_limit`), so workqueue's single-caller limit is kept. Call it
+    before the first parallel kernel: numba fixes the layer on first use.
+    """
+    if not os.environ.get("NUMBA_THREADING_LAYER"):
+        numba.config.THREADING_LAYER = "workqueue"
 
 
 def jit_disabled() -> bool:

@@ -12,12 +12,13 @@ from __future__ import annotations
 import contextlib
 import logging
 import time
+from collections import deque
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, fields, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,7 +34,9 @@ from .products import saturation_values
 from .resample import interpolate, resample_coarse, source_window
 from .shape import ShapeModel, shape_from_option
 from .transform import coordinate_field, expand_field
-from .warp_isis import IsisWarper
+
+if TYPE_CHECKING:
+    from .warp_isis import IsisWarper
 
 __all__ = ["Settings", "Projector", "Projected", "JobReport", "run_csm2map", "dry_run"]
 
@@ -178,6 +181,8 @@ class Projector:
     @cached_property
     def isis_warper(self) -> IsisWarper:
         """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``)."""
+        from .warp_isis import IsisWarper
+
         return IsisWarper(self.sensor, self.shape, self.grid, tile=self.settings.warp_tile,
                           trim=self.trim_range, occlusion=self.settings.occlusion)
 
@@ -225,13 +230,15 @@ class Projector:
 
     def as_data(self, projected: Projected) -> np.ndarray:
         """The values a product holds: Null -> NaN, saturated pixels (Lrs/Lis, His/Hrs) ->
-        the input type's extremes, since they are data (the GeoTIFF's values)."""
-        values = projected.values.copy()
+        the input type's extremes, since they are data (the GeoTIFF's values). For Real
+        input that is ``projected.values`` itself, not a copy."""
         ends = saturation_values(self.cube.pixel_type, self.cube.base, self.cube.multiplier)
-        if ends is not None:
-            classes = projected.special
-            values[(classes == sp.LRS) | (classes == sp.LIS)] = ends[0]
-            values[(classes == sp.HRS) | (classes == sp.HIS)] = ends[1]
+        if ends is None:
+            return projected.values
+        values = projected.values.copy()
+        classes = projected.special
+        values[(classes == sp.LRS) | (classes == sp.LIS)] = ends[0]
+        values[(classes == sp.HRS) | (classes == sp.HIS)] = ends[1]
         return values
 
     def footprint_map(self):
@@ -324,20 +331,29 @@ def _blocks(grid: MapGrid, size: int = TILE) -> list[tuple[int, int, int, int]]:
             for r in range(0, grid.lines, size) for c in range(0, grid.samples, size)]
 
 
+@contextlib.contextmanager
 def _prefetched(func: Callable[[Any], Any], items: list[Any], depth: int = 1):
-    """Yield (item, func(item)) in order, computing up to ``depth`` items ahead.
+    """Start computing ``func(item)`` for ``items`` now, up to ``depth`` items ahead, and
+    give an iterator of (item, result) in order.
 
-    One worker thread computes (numba kernels release the GIL) while the caller
-    compresses and writes; the bound keeps memory at a few blocks.
+    One worker thread computes (numba kernels release the GIL) while the caller opens
+    the output, compresses and writes; the bound keeps memory at a few blocks.
     """
     with ThreadPoolExecutor(max_workers=1) as pool:
-        pending = [pool.submit(func, item) for item in items[:depth + 1]]
-        for k, item in enumerate(items):
-            result = pending.pop(0).result()
-            nxt = k + depth + 1
-            if nxt < len(items):
-                pending.append(pool.submit(func, items[nxt]))
-            yield item, result
+        pending = deque(pool.submit(func, item) for item in items[:depth + 1])
+
+        def results():
+            for k, item in enumerate(items):
+                result = pending.popleft().result()
+                if k + depth + 1 < len(items):
+                    pending.append(pool.submit(func, items[k + depth + 1]))
+                yield item, result
+
+        try:
+            yield results()
+        finally:
+            for future in pending:
+                future.cancel()
 
 
 def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = None
@@ -362,32 +378,32 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
         band, (row0, col0, lines, samples) = job
         return projector.project(grid.subgrid(row0, col0, lines, samples), band=band)
 
-    with contextlib.ExitStack() as scratch:
+    with contextlib.ExitStack() as stack:
+        # Blocks start computing now, while the output (its CRS, GDAL) is being opened.
+        results = stack.enter_context(_prefetched(work, jobs))
+        writer = None
         if fmt == "isis":
             # The cube writer encodes row by row from these: on disk, they bound memory.
             shape = (bands, grid.lines, grid.samples)
-            out_v = scratch.enter_context(
+            out_v = stack.enter_context(
                 _scratch_array(params.output, "values", shape, np.float32))
-            out_c = scratch.enter_context(
+            out_c = stack.enter_context(
                 _scratch_array(params.output, "classes", shape, np.uint8))
-            sink = contextlib.nullcontext()
         else:
-            sink = GeoTiffTileWriter(params.output, width=grid.samples, height=grid.lines,
-                                     count=bands, transform=grid.transform, crs=grid.crs,
-                                     mapping=grid.mapping, cog=(fmt == "cog"),
-                                     compress=params.compress)
-        with sink as writer:
-            for done, ((band, (r, c, h, w)), p) in enumerate(_prefetched(work, jobs),
-                                                             start=1):
-                if writer is None:
-                    out_v[band - 1, r:r + h, c:c + w] = p.values
-                    out_c[band - 1, r:r + h, c:c + w] = p.special
-                else:
-                    writer.write(r, c, projector.as_data(p), band=band)
-                if band == 1:
-                    valid += int((p.special != sp.NULL).sum())
-                if progress:
-                    progress("projecting", done, len(jobs))
+            writer = stack.enter_context(GeoTiffTileWriter(
+                params.output, width=grid.samples, height=grid.lines, count=bands,
+                transform=grid.transform, crs=grid.crs, mapping=grid.mapping,
+                cog=(fmt == "cog"), compress=params.compress))
+        for done, ((band, (r, c, h, w)), p) in enumerate(results, start=1):
+            if writer is None:
+                out_v[band - 1, r:r + h, c:c + w] = p.values
+                out_c[band - 1, r:r + h, c:c + w] = p.special
+            else:
+                writer.write(r, c, projector.as_data(p), band=band)
+            if band == 1:
+                valid += int((p.special != sp.NULL).sum())
+            if progress:
+                progress("projecting", done, len(jobs))
         if writer is None:
             from .cubewrite import write_cube
 

@@ -39,6 +39,16 @@ def _iau_geodetic(target: str, a: float, b: float) -> tuple[str, str] | None:
     return None
 
 
+def _reference_meridian() -> Any:
+    """Longitude 0 as an object: pyproj's default, the name "Greenwich", costs a search
+    of PROJ's database by name (0.25-0.3 s, measured), for the same result."""
+    from pyproj.crs.datum import PrimeMeridian
+
+    return PrimeMeridian.from_json_dict({"type": "PrimeMeridian", "name": "Greenwich",
+                                         "longitude": 0,
+                                         "id": {"authority": "EPSG", "code": 8901}})
+
+
 def build_crs(proj4: str, target: Any, a: float, b: float, projection: str) -> Any:
     from pyproj import CRS
     from pyproj.crs import GeographicCRS, ProjectedCRS
@@ -57,7 +67,8 @@ def build_crs(proj4: str, target: Any, a: float, b: float, projection: str) -> A
     else:
         ellipsoid = CustomEllipsoid(name=body, semi_major_axis=a, semi_minor_axis=b)
         base = GeographicCRS(name=f"GCS_{body}",
-                             datum=CustomDatum(name=f"D_{body}", ellipsoid=ellipsoid))
+                             datum=CustomDatum(name=f"D_{body}", ellipsoid=ellipsoid,
+                                               prime_meridian=_reference_meridian()))
     conversion = CRS.from_proj4(proj4 + " +units=m +no_defs +type=crs").coordinate_operation
     return ProjectedCRS(conversion=conversion, geodetic_crs=base,
                         name=f"{body} {projection}")

@@ -37,6 +37,7 @@ __all__ = [
     "PixelType",
     "PIXEL_TYPES",
     "pixel_type_info",
+    "code_table",
     "classify",
     "decode",
     "encode",
@@ -97,40 +98,38 @@ def pixel_type_info(name: str) -> PixelType:
     return PIXEL_TYPES[name]
 
 
+def code_table(pixel_type: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(codes, classes)`` of the named special values of ``pixel_type``, first match
+    wins (UnsignedByte's 0 is Null, its 255 Hrs). Real codes are uint32 bit patterns."""
+    info = PIXEL_TYPES[pixel_type]
+    pairs: dict[int, int] = {}
+    for c in (NULL, HRS, LRS, LIS, HIS):  # Null and Hrs first: they win shared codes
+        pairs.setdefault(info.codes[c], c)
+    return np.array(list(pairs), np.int64), np.array(list(pairs.values()), np.uint8)
+
+
 def classify(raw: np.ndarray, pixel_type: str) -> np.ndarray:
     """Special-pixel class (uint8, 0 = valid) of every stored value in ``raw``.
 
-    ``raw`` holds stored values of ``pixel_type`` in any byte order. One pass finds the
-    candidates; only those (usually few) are told apart.
+    ``raw`` holds stored values of ``pixel_type`` in any byte order. The rule: a value
+    in [valid_min, valid_max] is valid; any other is Hrs above the range and Lrs
+    otherwise (NaN included), unless it is one of the named codes of
+    :func:`code_table` (compared as bits for Real). One pass finds the candidates;
+    only those (usually few) are told apart.
     """
     info = PIXEL_TYPES[pixel_type]
+    native = raw.astype(raw.dtype.newbyteorder("="), copy=False)
     cls = np.zeros(raw.shape, dtype=np.uint8)
-    if pixel_type == "UnsignedByte":
-        cls[raw == 0] = NULL
-        cls[raw == 255] = HRS
-        return cls
-    if pixel_type == "Real":
-        native = raw.astype(np.float32, copy=False)
-        with np.errstate(invalid="ignore"):
-            candidate = ~(native >= info.valid_min) | (native == np.inf)  # NaN too
-        idx = np.flatnonzero(candidate)
-        if idx.size:
-            vals = native.reshape(-1)[idx]
-            bits = vals.view(np.uint32)
-            sub = np.full(idx.size, LRS, dtype=np.uint8)  # unnamed values: Lrs (ISIS)
-            sub[vals == np.inf] = HRS
-            for c, b in _REAL_BITS.items():
-                sub[bits == b] = c
-            cls.reshape(-1)[idx] = sub
-        return cls
-    candidate = (raw < info.valid_min) | (raw > info.valid_max)
+    with np.errstate(invalid="ignore"):
+        candidate = ~(native >= info.valid_min) | (native > info.valid_max)
     idx = np.flatnonzero(candidate)
     if idx.size:
-        vals = raw.reshape(-1)[idx]
-        # unnamed values read as Lrs below the valid range, Hrs above (ISIS)
-        sub = np.where(vals < info.valid_min, LRS, HRS).astype(np.uint8)
-        for c in (NULL, LRS, LIS, HIS, HRS):
-            sub[vals == info.codes[c]] = c
+        vals = native.reshape(-1)[idx]
+        sub = np.where(vals > info.valid_max, HRS, LRS).astype(np.uint8)
+        keys = vals.view(np.uint32) if pixel_type == "Real" else vals
+        codes, classes = code_table(pixel_type)
+        for code, c in zip(codes[::-1], classes[::-1], strict=True):
+            sub[keys == code] = c
         cls.reshape(-1)[idx] = sub
     return cls
 

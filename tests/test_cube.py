@@ -252,6 +252,28 @@ def test_handmade_layouts(tmp_path: Path, ptype: str, order: str, fmt: str) -> N
         assert v[0, 0] == np.float32(stored if ptype == "Real" else stored * mult + base)
 
 
+@pytest.mark.parametrize("fmt", ["Tile", "BandSequential"])
+@pytest.mark.parametrize("ptype", ["UnsignedByte", "SignedWord", "UnsignedWord", "Real"])
+def test_fused_read_equals_numpy_rules(tmp_path: Path, ptype: str, fmt: str) -> None:
+    """Cube.read's one-pass kernel gives what special.decode gives on read_raw, bit for
+    bit, on windows that start and end inside tiles; NaN and infinities included."""
+    base, mult = (0.0, 1.0) if ptype == "Real" else (-12.5, 0.25)
+    path, raw = _handmade(tmp_path, ptype, "Lsb", fmt, base, mult)
+    if ptype == "Real":
+        raw_bits = np.memmap(path, np.uint32, "r+", offset=2048)
+        raw_bits[5:8] = [0x7FC00000, 0x7F800000, 0xFF800000]  # NaN, +inf, -inf
+        raw_bits.flush()
+    cube = open_cube(path)
+    for band in (1, 2, 3):
+        for lines, samples in [((0, 11), (0, 13)), ((1, 10), (3, 12)), ((2, 3), (0, 5)),
+                               ((5, 9), (6, 7))]:
+            values, special = cube.read(band, lines=lines, samples=samples)
+            ref_v, ref_s = sp.decode(cube.read_raw(band, lines, samples), ptype, base, mult)
+            np.testing.assert_array_equal(special, ref_s)
+            np.testing.assert_array_equal(values.view(np.uint32), ref_v.view(np.uint32))
+    assert (cube.read(2)[1] != sp.VALID).sum() >= len(_SPECIAL_CODES[ptype])
+
+
 def test_classification_rules() -> None:
     """ISIS reads unnamed values in the special range as Lrs (or Hrs above)."""
     i2 = np.array([-32768, -32767, -32766, -32765, -32764, -32760, -32753, -32752, 0],

@@ -9,16 +9,24 @@ stderr and exit status 1; wrong options exit with status 2.
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
+import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
+
+# No subcommand does large linear algebra, and each OpenBLAS loaded (numpy's, scipy's
+# through numba) would start a thread pool that spins at start-up: 3 % of a CTX job's
+# CPU samples. Set before the subcommands below import numpy.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from .. import __version__
 from ..errors import Csm2MapError
 from . import compare_cmd, csm2map_cmd, cube_info, demo_cmd, isd_cmd, view_cmd
 from .options import OneLineParser
 
-__all__ = ["main"]
+__all__ = ["main", "run"]
 
 SUBCOMMANDS = (cube_info, isd_cmd, csm2map_cmd, compare_cmd, view_cmd, demo_cmd)
 # Subcommands that take ISIS-style key=value parameters rewrite argv before argparse.
@@ -32,12 +40,22 @@ def build_parser() -> argparse.ArgumentParser:
         description="Map-project ISIS cubes through the Community Sensor Model "
         "(a drop-in for ISIS cam2map), compare with ISIS products, and view the differences.",
     )
-    parser.add_argument("--version", action="version", version=_versions())
+    parser.add_argument("--version", action=_VersionAction, nargs=0,
+                        help="show the versions of csm2map, numpy, PROJ and GDAL")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="log more (-vv: debug)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     for module in SUBCOMMANDS:
         module.register(sub)
     return parser
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: the versions are looked up only when asked (importing pyproj and
+    rasterio to build the text would slow every other command)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        print(_versions())
+        parser.exit()
 
 
 def _versions() -> str:
@@ -75,3 +93,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"isistools {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def run(argv: Sequence[str] | None = None) -> NoReturn:
+    """The ``isistools`` program: :func:`main`, with fewer garbage collections, then exit
+    without interpreter teardown.
+
+    Tearing down numba's, LLVM's and GDAL's state took 0.4 s after a CTX-sized csm2map
+    job (measured), longer than some jobs. By the time ``main`` returns every product
+    is committed and closed, so the streams and logging are flushed and the process
+    ends at once. Exceptions that escape ``main`` take the normal exit path.
+    """
+    # Start-up allocates about a million objects that live to the end (numba's typing
+    # registries, modules); full collections over them cost 0.1-0.2 s (measured).
+    gc.set_threshold(10_000, 50, 50)
+    code = main(argv)
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can be said
+            pass
+    os._exit(code)
