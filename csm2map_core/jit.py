@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 import threading
 from collections.abc import Iterator
 
@@ -21,11 +20,11 @@ import numba
 from .errors import OptionError
 
 __all__ = ["ngjit", "ngjit_parallel", "ngjit_pixel", "ngjit_kernel", "KERNEL_FLAGS", "prange",
-           "jit_disabled", "max_threads", "thread_limit", "prefer_sleeping_pool"]
+           "jit_disabled", "max_threads", "thread_limit"]
 
 log = logging.getLogger(__name__)
 
-_PARALLEL_LOCK = threading.Lock()
+_PARALLEL_LOCK = threading.RLock()
 
 ngjit = numba.jit(nopython=True, nogil=True, cache=True)
 ngjit_parallel = numba.jit(nopython=True, nogil=True, parallel=True, cache=True)
@@ -44,19 +43,6 @@ ngjit_kernel = numba.jit(nopython=True, nogil=True, parallel=True, cache=True,
 prange = numba.prange
 
 
-def prefer_sleeping_pool() -> None:
-    """Use numba's workqueue threading layer, unless the user chose a layer.
-
-    For a whole-product job: between two parallel kernels OpenMP's idle workers spin,
-    on the core that is compressing the output meanwhile (15 % of the CTX job's CPU
-    samples were in libgomp); workqueue's workers sleep. Parallel kernels run one at a
-    time (:func:`thread_limit`), so workqueue's single-caller limit is kept. Call it
-    before the first parallel kernel: numba fixes the layer on first use.
-    """
-    if not os.environ.get("NUMBA_THREADING_LAYER"):
-        numba.config.THREADING_LAYER = "workqueue"
-
-
 def jit_disabled() -> bool:
     """True when ``NUMBA_DISABLE_JIT`` is set, i.e. kernels run as plain Python."""
     return bool(numba.config.DISABLE_JIT)
@@ -67,20 +53,30 @@ def max_threads() -> int:
     return int(numba.config.NUMBA_NUM_THREADS)
 
 
+def _concurrent_entry_safe() -> bool:
+    """True once numba runs on OpenMP or TBB, whose pools take several callers at once."""
+    try:
+        return numba.threading_layer() in ("omp", "tbb")
+    except ValueError:  # no parallel kernel has run yet, so no layer is chosen
+        return False
+
+
 @contextlib.contextmanager
 def thread_limit(threads: int | None) -> Iterator[int]:
-    """Run the enclosed parallel kernels on at most ``threads`` threads.
+    """Run the enclosed parallel kernels on at most ``threads`` threads (of this Python
+    thread: numba keeps the count per thread).
 
     ``None`` keeps the current setting. Values above the pool size are capped (numba
-    cannot grow its pool after start-up). Yields the number of threads in use. Parallel
-    kernels run one at a time: they use every core anyway, and numba's fallback
-    threading layer (workqueue, where neither OpenMP nor TBB is present) aborts the
-    process when two Python threads enter it at once (the viewer's worker and its
-    tracking can).
+    cannot grow its pool after start-up). Yields the number of threads in use. Numba's
+    fallback threading layer (workqueue, where neither OpenMP nor TBB is present)
+    aborts the process when two Python threads enter it at once (the viewer's worker
+    and its tracking can; so do csm2map's block workers): there, and until the layer
+    is known, the enclosed kernels run one Python thread at a time.
     """
     if threads is not None and threads < 1:
         raise OptionError(f"threads={threads!r}: need at least 1 thread; pass a positive count")
-    with _PARALLEL_LOCK:
+    guard = contextlib.nullcontext() if _concurrent_entry_safe() else _PARALLEL_LOCK
+    with guard:
         previous = numba.get_num_threads()
         if threads is None:
             yield previous

@@ -29,6 +29,7 @@ from .errors import OptionError, OutputError
 from .footprint import footprint_mask, footprint_to_map
 from .grid import MapGrid, build_grid
 from .isd import isd_from_cube, load_isd
+from .jit import max_threads, thread_limit
 from .params import Cam2MapParameters, normalise_interp
 from .products import saturation_values
 from .resample import interpolate, resample_coarse, source_window
@@ -332,21 +333,22 @@ def _blocks(grid: MapGrid, size: int = TILE) -> list[tuple[int, int, int, int]]:
 
 
 @contextlib.contextmanager
-def _prefetched(func: Callable[[Any], Any], items: list[Any], depth: int = 1):
-    """Start computing ``func(item)`` for ``items`` now, up to ``depth`` items ahead, and
-    give an iterator of (item, result) in order.
+def _prefetched(func: Callable[[Any], Any], items: list[Any], workers: int = 1):
+    """Start computing ``func(item)`` for ``items`` now, on ``workers`` threads and at
+    most one item more ahead, and give an iterator of (item, result) in order.
 
-    One worker thread computes (numba kernels release the GIL) while the caller opens
-    the output, compresses and writes; the bound keeps memory at a few blocks.
+    The workers compute (numba kernels release the GIL) while the caller opens the
+    output, compresses and writes; the bound keeps memory at a few blocks.
     """
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        pending = deque(pool.submit(func, item) for item in items[:depth + 1])
+    ahead = workers + 1
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        pending = deque(pool.submit(func, item) for item in items[:ahead])
 
         def results():
             for k, item in enumerate(items):
                 result = pending.popleft().result()
-                if k + depth + 1 < len(items):
-                    pending.append(pool.submit(func, items[k + depth + 1]))
+                if k + ahead < len(items):
+                    pending.append(pool.submit(func, items[k + ahead]))
                 yield item, result
 
         try:
@@ -374,13 +376,20 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     jobs = [(band, block) for band in range(1, bands + 1) for block in _blocks(grid)]
     valid = 0
 
+    # Blocks side by side, each on one thread: on two cores this beat one block at a
+    # time on parallel kernels (1.8-1.9 s against 2.2-2.6 s for the CTX job, measured),
+    # since no pool then waits on a core that is busy compressing the output.
+    workers = params.jobs or max_threads()
+    single = projector.with_settings(jobs=1)
+
     def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
         band, (row0, col0, lines, samples) = job
-        return projector.project(grid.subgrid(row0, col0, lines, samples), band=band)
+        with thread_limit(1):
+            return single.project(grid.subgrid(row0, col0, lines, samples), band=band)
 
     with contextlib.ExitStack() as stack:
         # Blocks start computing now, while the output (its CRS, GDAL) is being opened.
-        results = stack.enter_context(_prefetched(work, jobs))
+        results = stack.enter_context(_prefetched(work, jobs, workers))
         writer = None
         if fmt == "isis":
             # The cube writer encodes row by row from these: on disk, they bound memory.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import pytest
 
@@ -112,3 +113,18 @@ def test_package_root_exports_the_engine_lazily():
     code = "import sys, csm2map_core; print('numba' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.stdout.strip() == "False"
+
+
+def test_progress_bar_only_on_a_terminal(monkeypatch) -> None:
+    """No bar (and no rich) into logs and pipes; a bar on a terminal; none with --quiet."""
+    from csm2map_core.cli.progress import progress_reporter
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
+    with progress_reporter() as callback:
+        assert callback is None
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    with progress_reporter() as callback:
+        assert callable(callback)
+        callback("projecting", 1, 2)
+    with progress_reporter(quiet=True) as callback:
+        assert callback is None

@@ -209,3 +209,32 @@ def test_missing_kernel(galileo, tmp_path, capsys, monkeypatch):
 def test_output_in_missing_folder(galileo, tmp_path, capsys):
     _assert_fails_cleanly(["csm2map", str(galileo["cube"]), str(tmp_path / "no" / "o.tif"),
                            "-q", *galileo["kernels"]], tmp_path, capsys, "does not exist")
+
+
+def _demo_run(out: Path, *extra: str, env: dict | None = None) -> np.ndarray:
+    """The demo cube at 13 m/px (6 blocks of 1024 px) through the isistools program."""
+    import os
+    import subprocess
+    import sys
+
+    demo = Path(__file__).resolve().parents[1] / "assets" / "demo_frame.cub"
+    res = subprocess.run([sys.executable, "-m", "csm2map_core", "csm2map", str(demo),
+                          str(out), "-r", "13", "-q", *extra],
+                         env={**os.environ, **(env or {})}, capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    with rasterio.open(out) as ds:
+        assert ds.width > 1024 and ds.height > 1024  # several blocks
+        return ds.read(1)
+
+
+def test_blocks_side_by_side_equal_one_at_a_time(tmp_path):
+    """The job's block workers (default: one per core), one worker, and workers that
+    must take turns (numba's workqueue layer) give the same pixels, bit for bit."""
+    one = _demo_run(tmp_path / "one.tif", "--jobs", "1")
+    many = _demo_run(tmp_path / "many.tif", "--jobs", "3")
+    turns = _demo_run(tmp_path / "wq.tif", "--jobs", "2",
+                      env={"NUMBA_THREADING_LAYER": "workqueue"})
+    assert np.isfinite(one).sum() > 1_000_000
+    for other in (many, turns):
+        np.testing.assert_array_equal(one.view(np.uint32), other.view(np.uint32))

@@ -98,10 +98,8 @@ def rewrite(argv: list[str]) -> tuple[list[str], bool]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..jit import prefer_sleeping_pool
     from ..pipeline import dry_run, run_csm2map
 
-    prefer_sleeping_pool()
 
     params = Cam2MapParameters.from_namespace(args)
     if args.dry_run:
