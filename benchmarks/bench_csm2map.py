@@ -10,6 +10,7 @@ a child process so that its wall time per stage and peak RSS are its own.
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import re
@@ -62,16 +63,19 @@ def main() -> None:
     meta = json.loads(isd.read_text())
     cube = make_cube(work / "ctx_bench.cub", meta["image_lines"], meta["image_samples"])
     out = work / "ctx_bench.tif"
+    command = [sys.executable, "-m", "csm2map_core", "csm2map", f"from={cube}", f"to={out}",
+               f"map={data / 'maps' / 'bench_ctx_equi.map'}", "defaultrange=map",
+               "pixres=map", f"interp={args.interp}", f"--isd={isd}"]
+    compileall.compile_dir(REPO / "csm2map_core", quiet=1)
+    warm = subprocess.run(command, capture_output=True, text=True, cwd=REPO)
+    if warm.returncode != 0:
+        sys.exit(f"csm2map failed: {warm.stderr.strip()}")
     runs = []
     for _ in range(args.repeat):
         out.unlink(missing_ok=True)
         before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
         t = time.perf_counter()
-        proc = subprocess.run(
-            [sys.executable, "-m", "csm2map_core", "csm2map", f"from={cube}", f"to={out}",
-             f"map={data / 'maps' / 'bench_ctx_equi.map'}", "defaultrange=map",
-             "pixres=map", f"interp={args.interp}", f"--isd={isd}"],
-            capture_output=True, text=True, cwd=REPO)
+        proc = subprocess.run(command, capture_output=True, text=True, cwd=REPO)
         wall = time.perf_counter() - t
         if proc.returncode != 0:
             sys.exit(f"csm2map failed: {proc.stderr.strip()}")
@@ -90,11 +94,13 @@ def main() -> None:
     print(json.dumps({
         "benchmark": "csm2map full-size CTX (ctxLineScan.json, bench_ctx_equi.map)",
         "cores": os.cpu_count(),
+        "load_avg_1min": round(os.getloadavg()[0], 2),
         "output": f"{width} x {height}",
         "input_mb": round(in_bytes / 2**20, 1),
         "output_mb": round(out_bytes / 2**20, 1),
         "rss_limit_mb": round(1.5 * (in_bytes + out_bytes) / 2**20, 1),
         "best": best,
+        "median_wall_s": float(np.median([r["wall_s"] for r in runs])),
         "runs": runs,
         "targets": {"wall_s": 2.5, "rss": "<= 1.5 x (input + output)"},
     }, indent=2))

@@ -410,7 +410,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
             else:
                 writer.write(r, c, projector.as_data(p), band=band)
             if band == 1:
-                valid += int((p.special != sp.NULL).sum())
+                valid += int(np.count_nonzero(p.special != sp.NULL))
             if progress:
                 progress("projecting", done, len(jobs))
         if writer is None:
