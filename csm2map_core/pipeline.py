@@ -45,9 +45,10 @@ log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[str, float, float], None]
 
-#: Output block size of a full job: bounded memory, tight input windows, and a multiple
-#: of the GeoTIFF tile (512).
-TILE = 1024
+#: Output block size of a full job: bounded memory (a few blocks in flight), input
+#: windows that overlap little, and a multiple of the GeoTIFF tile (512). On the CTX job
+#: 2048 took 10-15 % less CPU and wall time than 1024 (measured), for 90 MB more RSS.
+TILE = 2048
 
 
 @dataclass(frozen=True)
@@ -377,7 +378,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     valid = 0
 
     # Blocks side by side, each on one thread: on two cores this beat one block at a
-    # time on parallel kernels (1.8-1.9 s against 2.2-2.6 s for the CTX job, measured),
+    # time on parallel kernels (CTX job, project+write: 1.8-1.9 s against 2.2-2.6 s),
     # since no pool then waits on a core that is busy compressing the output.
     workers = params.jobs or max_threads()
     single = projector.with_settings(jobs=1)

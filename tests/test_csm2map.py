@@ -15,6 +15,7 @@ from csm2map_core.compare import compare_products
 from csm2map_core.cube import open_cube
 from csm2map_core.cubewrite import write_cube
 from csm2map_core.mapfile import load_mapping
+from csm2map_core.pipeline import TILE
 
 
 @pytest.fixture(scope="module")
@@ -212,19 +213,19 @@ def test_output_in_missing_folder(galileo, tmp_path, capsys):
 
 
 def _demo_run(out: Path, *extra: str, env: dict | None = None) -> np.ndarray:
-    """The demo cube at 13 m/px (6 blocks of 1024 px) through the isistools program."""
+    """The demo cube at 9 m/px (4 blocks) through the isistools program."""
     import os
     import subprocess
     import sys
 
     demo = Path(__file__).resolve().parents[1] / "assets" / "demo_frame.cub"
     res = subprocess.run([sys.executable, "-m", "csm2map_core", "csm2map", str(demo),
-                          str(out), "-r", "13", "-q", *extra],
+                          str(out), "-r", "9", "-q", *extra],
                          env={**os.environ, **(env or {})}, capture_output=True, text=True,
                          timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     with rasterio.open(out) as ds:
-        assert ds.width > 1024 and ds.height > 1024  # several blocks
+        assert ds.width > TILE and ds.height > TILE  # several blocks
         return ds.read(1)
 
 

@@ -85,7 +85,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--compress", choices=["zstd", "deflate", "lzw", "none"], default="zstd",
                    type=str.lower, help="GeoTIFF compression (default zstd: fast, no "
                    "predictor; deflate for readers without ZSTD)")
-    c.add_argument("--jobs", type=int, metavar="N", help="threads (default: all cores)")
+    c.add_argument("--jobs", type=int, metavar="N",
+                   help="worker threads, each projecting one block at a time (default: all cores)")
     c.add_argument("--dry-run", action="store_true", help="print the output grid, write nothing")
     c.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
     p.set_defaults(run=run)
