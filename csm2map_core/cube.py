@@ -211,15 +211,16 @@ class Cube:
         types; ISIS ignores them for Real) and NaN at special pixels; ``special`` is
         the uint8 class array (0 valid, then special.NULL, LRS, LIS, HIS, HRS).
         """
-        from .pixels import decode_window
+        from .pixels import decode_window, fused_decode_available
 
         l0, l1, lstep = self._range(lines, self.shape[1], "line")
         s0, s1, sstep = self._range(samples, self.shape[2], "sample")
-        if lstep != 1 or sstep != 1 or l1 == l0 or s1 == s0:
-            raw = self.read_raw(band, lines, samples)
-            return sp.decode(raw, self.pixel_type, self.base, self.multiplier)
         b = self._band_index(band)
         mm = self._memmap()
+        if (lstep != 1 or sstep != 1 or l1 == l0 or s1 == s0
+                or not fused_decode_available(mm.dtype)):
+            raw = self.read_raw(band, lines, samples)
+            return sp.decode(raw, self.pixel_type, self.base, self.multiplier)
         if self.tile_shape is None:
             tiles, origin = mm[b, l0:l1, s0:s1][None, None], (l0, s0)
         else:

@@ -5,7 +5,8 @@ of the tile rows (the gather, then the window) and about ten passes over the res
 :func:`decode_window` reads every stored value once, straight from the memory map's
 tiles, and writes its float32 value and class in parallel, by the same rules and with
 the same code table (tests hold the two equal for every pixel type). Byte-swapped
-cubes (numba reads native order only) and ``NUMBA_DISABLE_JIT`` take the numpy path.
+cubes (numba reads native order only) and ``NUMBA_DISABLE_JIT`` keep the numpy path
+(:func:`fused_decode_available`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 from . import special as sp
 from .jit import jit_disabled, ngjit_parallel, prange, thread_limit
 
-__all__ = ["decode_window"]
+__all__ = ["decode_window", "fused_decode_available"]
 
 _VALID = sp.VALID
 _LRS = sp.LRS
@@ -55,6 +56,11 @@ def _decode_tiles(tiles, keys, l0, s0, lo, hi, codes, classes, scaled, base, mul
             j += n
 
 
+def fused_decode_available(dtype: np.dtype) -> bool:
+    """True when :func:`decode_window` can read stored values of ``dtype``."""
+    return dtype.isnative and not jit_disabled()
+
+
 def decode_window(tiles: np.ndarray, lines: tuple[int, int], samples: tuple[int, int],
                   pixel_type: str, base: float = 0.0, multiplier: float = 1.0
                   ) -> tuple[np.ndarray, np.ndarray]:
@@ -63,13 +69,9 @@ def decode_window(tiles: np.ndarray, lines: tuple[int, int], samples: tuple[int,
     ``tiles`` is 4-D (tile rows, tile columns, tile lines, tile samples) of stored
     values with the window's first tile at [0, 0]; a band-sequential band is one tile
     (``band[None, None]``), and ``lines``/``samples`` count from the first tile's origin.
+    Native byte order only (see :func:`fused_decode_available`).
     """
     (l0, l1), (s0, s1) = lines, samples
-    if jit_disabled() or not tiles.dtype.isnative:
-        tl, ts = tiles.shape[2:]
-        full = tiles.transpose(0, 2, 1, 3).reshape(tiles.shape[0] * tl, tiles.shape[1] * ts)
-        raw = full[l0:l1, s0:s1].astype(tiles.dtype.newbyteorder("="))
-        return sp.decode(raw, pixel_type, base, multiplier)
     info = sp.pixel_type_info(pixel_type)
     codes, classes = sp.code_table(pixel_type)
     real = pixel_type == "Real"
