@@ -175,3 +175,46 @@ def test_page_loads_toggles_a_setting_and_zooms(served, browser):
         assert ready_s < 60
     finally:
         page.close()
+
+
+def _image_sums(page) -> tuple[float, ...]:
+    """What every image on the page holds, as one comparable snapshot."""
+    return tuple(sorted(round(img["sum"], 3) for img in page.evaluate(_IMAGES_JS)))
+
+
+def test_blink_alternates_on_the_page_and_stops(served, browser):
+    """The Blink toggle: the server's timer flips the A/B pane between csm2map and the
+    reference (the page's images change back and forth), and turning it off stops it."""
+    url, apps = served
+    page = browser.new_page(viewport={"width": 1700, "height": 1250})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    try:
+        page.goto(url)
+        page.wait_for_selector("canvas", timeout=60_000)
+        page.locator(".csm2map-status").filter(has_text="request #").wait_for(timeout=60_000)
+        app = apps[0]
+        _wait(lambda: _shown(page, app.result), what="the first viewport on the page")
+        assert app.result.reference is not None
+        page.locator(".csm2map-blink button").click()
+        _wait(lambda: app.ab_mode == "blink" and app._blink_cb is not None,
+              what="blink mode on the server")
+        phases, snapshots = set(), set()
+        t0 = time.time()
+        while time.time() - t0 < 20 and (len(phases) < 2 or len(snapshots) < 2):
+            phases.add(app.blink_phase)
+            snapshots.add(_image_sums(page))
+            time.sleep(0.1)
+        assert phases == {0, 1}, phases
+        assert len(snapshots) >= 2, "the page's images never changed while blinking"
+        page.screenshot(path=str(ARTIFACTS / "viewer_blink.png"), full_page=True)
+
+        page.locator(".csm2map-blink button").click()
+        _wait(lambda: app._blink_cb is None, what="the blink timer to stop")
+        time.sleep(2 * app.blink_ms / 1000)  # let the last tick's image arrive
+        phase, still = app.blink_phase, _image_sums(page)
+        time.sleep(3 * app.blink_ms / 1000)
+        assert app.blink_phase == phase and _image_sums(page) == still
+        assert not errors, f"page errors: {errors}"
+    finally:
+        page.close()

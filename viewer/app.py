@@ -646,7 +646,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         compare = [
             w.RadioButtonGroup.from_param(self.param.ab_mode, name="A/B"),
             w.FloatSlider.from_param(self.param.swipe_position, name="Swipe", step=0.01),
-            w.Toggle.from_param(self.param.blink, name="Blink"),
+            w.Toggle.from_param(self.param.blink, name="Blink", css_classes=["csm2map-blink"]),
         ]
         export = [
             w.FileDownload(callback=self._geotiff_file, filename="csm2map_difference_mask.tif",
