@@ -381,6 +381,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     # time on parallel kernels (CTX job, project+write: 1.8-1.9 s against 2.2-2.6 s),
     # since no pool then waits on a core that is busy compressing the output.
     workers = params.jobs or max_threads()
+    # jobs=1: the resampler's own thread count; thread_limit(1): the other kernels'.
     single = projector.with_settings(jobs=1)
 
     def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
