@@ -38,7 +38,7 @@ def synthetic_image(lines: int, samples: int, seed: int = 0) -> np.ndarray:
 
 
 def make_cube(path: Path, lines: int, samples: int) -> Path:
-    from csm2map_core.cubewrite import write_cube
+    from csm2map_core.cube.writer import write_cube
 
     if path.exists():
         return path

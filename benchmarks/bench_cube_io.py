@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from csm2map_core.cube import open_cube
-from csm2map_core.cubewrite import write_cube
+from csm2map_core.cube.reader import open_cube
+from csm2map_core.cube.writer import write_cube
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 

@@ -40,7 +40,7 @@ def ctx_projector(data: Path, work: Path):
     """The full-size CTX projector (cube generated once in ``work``)."""
     from bench_csm2map import make_cube
 
-    from csm2map_core.pipeline import Projector
+    from csm2map_core.job.pipeline import Projector
 
     isd = data / "ctx" / "ctxLineScan.json"
     meta = json.loads(isd.read_text())

@@ -8,9 +8,9 @@ Names are imported on first use, so that ``import csm2map_core`` stays cheap.
 
 from __future__ import annotations
 
-import importlib
 import logging
-from typing import Any
+
+from ._lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -18,27 +18,21 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 _PUBLIC = {
     "open_cube": "cube",
-    "write_cube": "cubewrite",
+    "write_cube": "cube",
     "isd_from_cube": "isd",
     "load_isd": "isd",
     "sensor_from_isd": "camera",
-    "load_mapping": "mapfile",
+    "load_mapping": "projection",
     "projection_from_mapping": "projection",
     "MapGrid": "grid",
-    "Projector": "pipeline",
-    "Settings": "pipeline",
-    "run_csm2map": "pipeline",
-    "Cam2MapParameters": "params",
+    "Projector": "job",
+    "Settings": "job",
+    "run_csm2map": "job",
+    "Cam2MapParameters": "job",
     "compare_products": "compare",
     "compare_arrays": "compare",
     "Csm2MapError": "errors",
 }
 
 __all__ = ["__version__", *_PUBLIC]
-
-
-def __getattr__(name: str) -> Any:
-    module = _PUBLIC.get(name)
-    if module is None:
-        raise AttributeError(f"module 'csm2map_core' has no attribute {name!r}")
-    return getattr(importlib.import_module(f".{module}", __name__), name)
+__getattr__, __dir__ = lazy_exports(__name__, _PUBLIC)

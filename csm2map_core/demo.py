@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 
-from .cubewrite import TableSpec, write_cube
-from .rotation import matrix_to_quaternion
+from .cube.writer import TableSpec, write_cube
+from .isd.quaternions import matrix_to_quaternion
 
 __all__ = ["make_demo_cube", "demo_cube", "DEMO_NAME"]
 
@@ -87,7 +87,7 @@ def _scene(lat: np.ndarray, lon: np.ndarray, rng: np.random.Generator) -> np.nda
 def make_demo_cube(path: str | PathLike[str]) -> Path:
     """Write the demo cube to ``path`` (deterministic: the same bytes every time)."""
     from .camera import sensor_from_isd
-    from .isd import isd_from_cube
+    from .isd.builder import isd_from_cube
 
     position, rotation = _geometry()
     quaternion = np.asarray(matrix_to_quaternion(rotation), dtype=np.float64)

@@ -42,9 +42,9 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from .cube.special import NULL, VALID
 from .errors import GridError, OptionError
 from .jit import ngjit_kernel, ngjit_pixel, prange, thread_limit
-from .special import NULL, VALID
 
 __all__ = [
     "METHODS",

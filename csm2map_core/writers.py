@@ -324,7 +324,7 @@ class GeoTiffTileWriter:
 
 
 def _sidecar_text(mapping: Mapping[str, Any]) -> str:
-    from .mapfile import format_mapping
+    from .projection.mapfile import format_mapping
 
     return format_mapping(mapping) + "End\n"
 

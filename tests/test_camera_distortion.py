@@ -16,7 +16,7 @@ from csm2map_core.camera.interpolation import (
 )
 from csm2map_core.camera.isd_access import IsdReader
 from csm2map_core.errors import BackendUnavailableError, IsdError
-from csm2map_core.rotation import matrix_to_quaternion, quaternion_to_matrix
+from csm2map_core.isd.quaternions import matrix_to_quaternion, quaternion_to_matrix
 
 MODELS = {
     "radial": {"radial": {"coefficients": [-0.0073, 2.8e-05, 1.3e-08]}},

@@ -10,7 +10,7 @@ import pytest
 from csm2map_core.cli import main
 from csm2map_core.cli.options import isis_style_to_flags
 from csm2map_core.errors import OptionError
-from csm2map_core.params import Cam2MapParameters
+from csm2map_core.job.params import Cam2MapParameters
 
 
 def test_isis_key_values_become_flags():
@@ -105,8 +105,8 @@ def test_package_root_exports_the_engine_lazily():
 
     import csm2map_core
 
-    assert csm2map_core.open_cube.__module__ == "csm2map_core.cube"
-    assert csm2map_core.Projector.__module__ == "csm2map_core.pipeline"
+    assert csm2map_core.open_cube.__module__ == "csm2map_core.cube.reader"
+    assert csm2map_core.Projector.__module__ == "csm2map_core.job.pipeline"
     with pytest.raises(AttributeError):
         csm2map_core.not_a_name  # noqa: B018
     # Importing the package alone does not pull in numba (the CLI's --help stays fast).

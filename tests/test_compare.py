@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import rasterio
 
-from csm2map_core.compare import compare_arrays, compare_products, load_isis_product
+from csm2map_core.compare.comparison import compare_arrays, compare_products, load_isis_product
+from csm2map_core.compare.products import ProductGrid, load_product, match_grids, saturation_values
+from csm2map_core.cube.special import HRS, NULL, VALID
 from csm2map_core.errors import CubeError, GridError, OutputError
-from csm2map_core.products import ProductGrid, load_product, match_grids, saturation_values
-from csm2map_core.special import HRS, NULL, VALID
 from csm2map_core.writers import write_geotiff
 
 N = np.nan
@@ -104,7 +104,7 @@ def test_local_sigma_fractions_are_exact():
 
 
 def test_local_sigma_matches_a_direct_computation():
-    from csm2map_core.compare import _local_sigma
+    from csm2map_core.compare.comparison import _local_sigma
 
     rng = np.random.default_rng(4)
     dn = rng.integers(0, 256, (30, 40)).astype(np.float64)
@@ -120,7 +120,7 @@ def test_local_sigma_matches_a_direct_computation():
 
 
 def test_strips_give_the_answer_of_one_pass(monkeypatch):
-    import csm2map_core.compare as cmp
+    import csm2map_core.compare.comparison as cmp
 
     rng = np.random.default_rng(7)
     isis = rng.integers(1, 255, (41, 37)).astype(np.float32)

@@ -11,11 +11,11 @@ import pytest
 import rasterio
 
 from csm2map_core.cli import main
-from csm2map_core.compare import compare_products
-from csm2map_core.cube import open_cube
-from csm2map_core.cubewrite import write_cube
-from csm2map_core.mapfile import load_mapping
-from csm2map_core.pipeline import TILE
+from csm2map_core.compare.comparison import compare_products
+from csm2map_core.cube.reader import open_cube
+from csm2map_core.cube.writer import write_cube
+from csm2map_core.job.pipeline import TILE
+from csm2map_core.projection.mapfile import load_mapping
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,7 @@ def sinusoidal_map(tmp_path_factory, data_dir):
 
 
 def test_isis_template_names_resolve_to_the_shipped_templates(monkeypatch, tmp_path):
-    from csm2map_core.mapfile import default_map_file, find_map_file
+    from csm2map_core.projection.mapfile import default_map_file, find_map_file
 
     monkeypatch.delenv("ISISDATA", raising=False)
     monkeypatch.chdir(tmp_path)

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from conftest import data_root, need
 
-from csm2map_core import special as sp
-from csm2map_core.cube import open_cube
+from csm2map_core.cube import special as sp
+from csm2map_core.cube.label import read_label
+from csm2map_core.cube.reader import open_cube
 from csm2map_core.errors import CubeError
-from csm2map_core.label import read_label
 
 rasterio = pytest.importorskip("rasterio")
 

@@ -12,8 +12,8 @@ from conftest import data_root, need
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from csm2map_core.cube import open_cube
-from csm2map_core.cubewrite import TableSpec, write_cube
+from csm2map_core.cube.reader import open_cube
+from csm2map_core.cube.writer import TableSpec, write_cube
 from csm2map_core.errors import (
     Csm2MapError,
     CubeError,

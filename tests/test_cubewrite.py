@@ -11,9 +11,9 @@ import shapely
 from conftest import need
 from pvl.collections import Quantity
 
-from csm2map_core import special as sp
-from csm2map_core.cube import open_cube
-from csm2map_core.cubewrite import TableSpec, write_cube
+from csm2map_core.cube import special as sp
+from csm2map_core.cube.reader import open_cube
+from csm2map_core.cube.writer import TableSpec, write_cube
 from csm2map_core.errors import OutputError
 
 rasterio = pytest.importorskip("rasterio")

@@ -7,9 +7,9 @@ import pytest
 
 from csm2map_core.camera import sensor_from_isd
 from csm2map_core.cli import main
-from csm2map_core.cube import open_cube
+from csm2map_core.cube.reader import open_cube
 from csm2map_core.demo import DEMO_NAME, LINES, SAMPLES, demo_cube, make_demo_cube
-from csm2map_core.isd import isd_from_cube
+from csm2map_core.isd.builder import isd_from_cube
 
 
 def test_the_shipped_demo_is_what_the_generator_makes(tmp_path):

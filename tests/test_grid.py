@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from csm2map_core.cube import open_cube
+from csm2map_core.cube.reader import open_cube
 from csm2map_core.errors import GridError, MapFileError
-from csm2map_core.grid import GroundRange, MapGrid, _snap, grid_from_mapping, isis_round
-from csm2map_core.mapfile import default_map_file
-from csm2map_core.params import Cam2MapParameters
-from csm2map_core.pipeline import Projector
+from csm2map_core.grid.build import GroundRange, MapGrid, _snap, grid_from_mapping, isis_round
+from csm2map_core.job.params import Cam2MapParameters
+from csm2map_core.job.pipeline import Projector
+from csm2map_core.projection.mapfile import default_map_file
 
 NUMERIC = ("CenterLongitude", "EquatorialRadius", "PolarRadius", "MinimumLatitude",
            "MaximumLatitude", "MinimumLongitude", "MaximumLongitude", "UpperLeftCornerX",

@@ -16,8 +16,8 @@ from conftest import need
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from csm2map_core.cube import open_cube
-from csm2map_core.cubewrite import TableSpec, write_cube
+from csm2map_core.cube.reader import open_cube
+from csm2map_core.cube.writer import TableSpec, write_cube
 from csm2map_core.errors import (
     Csm2MapError,
     IsdError,
@@ -25,8 +25,8 @@ from csm2map_core.errors import (
     NotSpiceinitError,
     UnsupportedInstrumentError,
 )
-from csm2map_core.instruments.lro_nac import along_track_direction
-from csm2map_core.isd import isd_from_cube, load_isd, save_isd
+from csm2map_core.isd.builder import isd_from_cube, load_isd, save_isd
+from csm2map_core.isd.instruments.lro_nac import along_track_direction
 
 CTX_1x1 = "ctx/B10_013341_1010_XN_79S172W.cub"
 

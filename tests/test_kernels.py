@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 from conftest import need
 
-from csm2map_core.cube import open_cube
+from csm2map_core.cube.reader import open_cube
 from csm2map_core.errors import KernelError
-from csm2map_core.kernels import (
+from csm2map_core.isd.naif_kernels import (
     build_kernel_pool,
     kernel_kind,
     parse_text_kernel,

@@ -8,7 +8,7 @@ import pytest
 from conftest import need
 
 from csm2map_core.errors import MapFileError
-from csm2map_core.mapfile import (
+from csm2map_core.projection.mapfile import (
     default_map_file,
     format_mapping,
     format_number,

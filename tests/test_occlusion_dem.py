@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from csm2map_core.cubewrite import write_cube
+from csm2map_core.cube.writer import write_cube
 from csm2map_core.demo import demo_cube
 from csm2map_core.errors import OptionError
-from csm2map_core.pipeline import Projector, Settings
+from csm2map_core.job.pipeline import Projector, Settings
 
 RIDGE_LON = 83.45  # the demo image's centre longitude; the camera looks east at it
 

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from pyproj import CRS, Transformer
 
 from csm2map_core.errors import MapFileError, ProjectionError
-from csm2map_core.mapfile import load_mapping
-from csm2map_core.projection import (
+from csm2map_core.projection.mapfile import load_mapping
+from csm2map_core.projection.registry import (
     SUPPORTED_PROJECTIONS,
     projection_from_mapping,
     to_180_domain,

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from csm2map_core.cube.special import NULL
 from csm2map_core.errors import GridError, OptionError
 from csm2map_core.jit import jit_disabled
 from csm2map_core.resample import (
@@ -27,7 +28,6 @@ from csm2map_core.resample import (
     resample_coarse,
     source_window,
 )
-from csm2map_core.special import NULL
 
 # --- reference ---------------------------------------------------------------------------
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from csm2map_core.cube import open_cube
-from csm2map_core.cubewrite import write_cube
+from csm2map_core.cube.reader import open_cube
+from csm2map_core.cube.writer import write_cube
 from csm2map_core.errors import ShapeModelError
-from csm2map_core.projection import projection_from_mapping
-from csm2map_core.shape import (
+from csm2map_core.projection.registry import projection_from_mapping
+from csm2map_core.shape.models import (
     DemShape,
     EllipsoidShape,
     latlon_to_xyz,

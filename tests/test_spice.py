@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from conftest import need
 
-from csm2map_core.cube import open_cube
-from csm2map_core.cubewrite import TableSpec, write_cube
+from csm2map_core.cube.reader import open_cube
+from csm2map_core.cube.writer import TableSpec, write_cube
 from csm2map_core.errors import TableError
-from csm2map_core.rotation import matrix_to_quaternion, quaternion_to_matrix
-from csm2map_core.spice import (
+from csm2map_core.isd.quaternions import matrix_to_quaternion, quaternion_to_matrix
+from csm2map_core.isd.spice_tables import (
     cache_times,
     euler_to_matrix,
     evaluate_euler_polynomial,

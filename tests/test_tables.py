@@ -12,7 +12,7 @@ import shapely
 from conftest import need
 from shapely.geometry import MultiPolygon
 
-from csm2map_core.cube import open_cube
+from csm2map_core.cube.reader import open_cube
 from csm2map_core.errors import TableError
 
 

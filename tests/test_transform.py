@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from csm2map_core.camera import sensor_from_isd
-from csm2map_core.grid import build_grid
-from csm2map_core.params import Cam2MapParameters
-from csm2map_core.shape import EllipsoidShape
-from csm2map_core.transform import (
+from csm2map_core.grid.build import build_grid
+from csm2map_core.job.params import Cam2MapParameters
+from csm2map_core.shape.models import EllipsoidShape
+from csm2map_core.warp.coarse_grid import (
     _second_difference_error,
     coordinate_field,
     expand_field,
@@ -84,7 +84,7 @@ def test_cells_at_failed_nodes_are_exact_and_empty_cells_stay_empty(ctx):
 @pytest.mark.parametrize("shape,step", [((37, 50), 16), ((33, 17), 8), ((16, 16), 16)])
 def test_dense_pixels_follow_the_resampler_layout(shape, step):
     from csm2map_core.resample import cell_extent, dense_layout
-    from csm2map_core.transform import _dense_pixels
+    from csm2map_core.warp.coarse_grid import _dense_pixels
 
     h, w = shape
     ny, nx = max(2, -(-(h - 1) // step) + 1), max(2, -(-(w - 1) // step) + 1)

@@ -88,7 +88,7 @@ def galileo(data_dir):
 
 @pytest.fixture(scope="module")
 def isis_product(data_dir):
-    from csm2map_core.compare import load_isis_product
+    from csm2map_core.compare.comparison import load_isis_product
 
     return load_isis_product(data_dir / "galileo" / "5165r.map.cub")
 
@@ -143,7 +143,7 @@ def test_viewport_window_sits_on_product_pixel_centres(isis_product):
 
 
 def test_viewport_pixels_equal_the_engine_on_that_window(app, galileo, isis_product):
-    from csm2map_core.compare import compare_arrays
+    from csm2map_core.compare.comparison import compare_arrays
 
     product, grid = isis_product
     xmin, _, _, ymax = grid.bounds
@@ -356,7 +356,7 @@ def test_without_isis_the_isis_panes_say_so(data_dir):
 def test_isis_product_on_another_grid_is_compared_on_its_grid(data_dir, tmp_path,
                                                               isis_product):
     """A crop of the ISIS product (another grid): csm2map is computed on the crop's grid."""
-    from csm2map_core.cubewrite import write_cube
+    from csm2map_core.cube.writer import write_cube
     from viewer.app import Csm2MapViewer
     from viewer.model import ViewerData
 
@@ -465,7 +465,7 @@ def test_serve_viewer_takes_the_cli_parameters_and_serves_the_page(data_dir):
 
     import panel as pn
 
-    from csm2map_core.params import Cam2MapParameters
+    from csm2map_core.job.params import Cam2MapParameters
     from viewer.panel_app import parse_args
     from viewer.serve import free_port, serve_viewer
 

@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from csm2map_core import warp_isis as wi
 from csm2map_core.jit import jit_disabled
+from csm2map_core.warp import isis_rubbersheet as wi
 
 #: The real cameras' own kernels take minutes as plain Python; the warp kernels are
 #: covered by the synthetic tests there.
@@ -269,10 +269,10 @@ def test_bad_tile_is_an_error():
 def _sinusoidal_grid(sensor, shape, target, width=None):
     """A sinusoidal grid around the image footprint, ``width`` px across (default: the
     camera's own resolution), with a margin."""
-    from csm2map_core.grid import MapGrid
-    from csm2map_core.ground import ground_to_map, image_points_to_ground
-    from csm2map_core.projection import projection_from_mapping
-    from csm2map_core.shape import xyz_to_latlon
+    from csm2map_core.grid.build import MapGrid
+    from csm2map_core.projection.registry import projection_from_mapping
+    from csm2map_core.shape.ground import ground_to_map, image_points_to_ground
+    from csm2map_core.shape.models import xyz_to_latlon
 
     lines, samples = sensor.image_size
     ll, ss = np.meshgrid(np.linspace(0, lines, 41), np.linspace(0, samples, 41))
@@ -296,7 +296,7 @@ def _camera(data_dir, name):
     from conftest import need
 
     from csm2map_core.camera import sensor_from_isd
-    from csm2map_core.shape import shape_from_option
+    from csm2map_core.shape.models import shape_from_option
 
     sensor = sensor_from_isd(need(data_dir / "isds" / name))
     return sensor, shape_from_option("ellipsoid", None, sensor.triaxial_radii)
@@ -310,7 +310,7 @@ def io_frame(data_dir):
 
 @needs_jit
 def test_real_frame_camera_against_exact(io_frame):
-    from csm2map_core.ground import map_to_image
+    from csm2map_core.shape.ground import map_to_image
 
     sensor, shape, grid = io_frame
     exact = wi.isis_warp(sensor, shape, grid, tile=2)
@@ -343,7 +343,7 @@ def test_real_frame_camera_against_exact(io_frame):
 
 @needs_jit
 def test_force_point_is_the_projected_image_centre(io_frame):
-    from csm2map_core.ground import map_to_image
+    from csm2map_core.shape.ground import map_to_image
 
     sensor, shape, grid = io_frame
     fs, fl = wi.force_point(sensor, shape, grid)
@@ -363,15 +363,15 @@ def test_galileo_pair_matches_isis_31(data_dir):
     from conftest import need
 
     try:
-        from csm2map_core.isd import isd_from_cube
+        from csm2map_core.isd.builder import isd_from_cube
     except ImportError as exc:
         pytest.skip(f"the cube -> ISD chain is not available yet ({exc})")
-    from csm2map_core import special as sp
     from csm2map_core.camera import sensor_from_isd
-    from csm2map_core.cube import open_cube
-    from csm2map_core.grid import grid_from_mapping
+    from csm2map_core.cube import special as sp
+    from csm2map_core.cube.reader import open_cube
+    from csm2map_core.grid.build import grid_from_mapping
     from csm2map_core.resample import interpolate
-    from csm2map_core.shape import shape_from_option
+    from csm2map_core.shape.models import shape_from_option
 
     cube_path = need(data_dir / "galileo" / "5165r.cub")
     product = open_cube(need(data_dir / "galileo" / "5165r.map.cub"))
@@ -544,7 +544,7 @@ def test_forward_coordinates_invert_the_transform():
 
 @needs_jit
 def test_real_line_scanner_forward_patches(data_dir):
-    from csm2map_core.ground import map_to_image
+    from csm2map_core.shape.ground import map_to_image
 
     sensor, shape = _camera(data_dir, "kaguyatc_isd.json")
     grid = _sinusoidal_grid(sensor, shape, "MOON")

@@ -13,7 +13,7 @@ from pyproj import CRS
 
 from csm2map_core import writers
 from csm2map_core.errors import OutputError
-from csm2map_core.mapfile import load_mapping
+from csm2map_core.projection.mapfile import load_mapping
 from csm2map_core.writers import GeoTiffTileWriter, sidecar_path, write_geotiff
 
 MAPPING = {
@@ -189,7 +189,7 @@ def test_argument_checks(tmp_path):
 
 def test_defaults_and_iau_crs(tmp_path):
     """Deflate level 1 + floating-point predictor; an IAU CRS stays identifiable."""
-    from csm2map_core.projection import projection_from_mapping
+    from csm2map_core.projection.registry import projection_from_mapping
 
     mars = dict(MAPPING, TargetName="Mars", EquatorialRadius=3396190.0,
                 PolarRadius=3376200.0, ProjectionName="Equirectangular", CenterLatitude=0.0)

@@ -11,7 +11,7 @@ from .panes import MASK_COLORS
 from .stretch import Stretch, apply_stretch
 
 if TYPE_CHECKING:
-    from csm2map_core.grid import MapGrid
+    from csm2map_core.grid.build import MapGrid
 
 __all__ = ["difference_geotiff", "view_png", "DIVERGING"]
 

@@ -19,16 +19,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from csm2map_core.compare import compare_arrays
+from csm2map_core.compare.comparison import compare_arrays
 from csm2map_core.errors import Csm2MapError
 
 from .geometry import geometry_rings, split_at_nan
 from .viewport import Viewport
 
 if TYPE_CHECKING:
-    from csm2map_core.grid import MapGrid
-    from csm2map_core.params import Cam2MapParameters
-    from csm2map_core.pipeline import Projector
+    from csm2map_core.grid.build import MapGrid
+    from csm2map_core.job.params import Cam2MapParameters
+    from csm2map_core.job.pipeline import Projector
 
 __all__ = ["Reference", "ViewportResult", "ViewerData", "compute_viewport", "grids_match"]
 
@@ -158,8 +158,8 @@ class ViewerData:
         csm2map call. ``reference="dense-exact"`` compares with csm2map's own dense exact
         projection (the demo). Problems end up in ``messages`` (one line each).
         """
-        from csm2map_core.params import Cam2MapParameters
-        from csm2map_core.pipeline import Projector
+        from csm2map_core.job.params import Cam2MapParameters
+        from csm2map_core.job.pipeline import Projector
 
         messages: list[str] = []
         projector = None
@@ -216,7 +216,7 @@ def _read_raw(projector: Projector | None, cube_path: Path | None,
         if projector is not None:
             cube = projector.cube
         else:
-            from csm2map_core.cube import open_cube
+            from csm2map_core.cube.reader import open_cube
 
             cube = open_cube(cube_path)
         values = cube.read()
@@ -229,7 +229,7 @@ def _read_raw(projector: Projector | None, cube_path: Path | None,
 
 
 def _load_isis(path: Path, messages: list[str]) -> Reference | None:
-    from csm2map_core.compare import load_isis_product
+    from csm2map_core.compare.comparison import load_isis_product
 
     try:
         p, grid = load_isis_product(path)

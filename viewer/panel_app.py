@@ -26,7 +26,7 @@ def parse_args(argv: list[str]) -> tuple[Any, str | None]:
     import argparse
 
     from csm2map_core.cli import view_cmd
-    from csm2map_core.params import Cam2MapParameters
+    from csm2map_core.job.params import Cam2MapParameters
 
     parser = argparse.ArgumentParser(prog="panel serve viewer/panel_app.py --args")
     view_cmd.register(parser.add_subparsers(dest="command"))

@@ -10,8 +10,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from csm2map_core.grid import MapGrid
-    from csm2map_core.pipeline import Projector
+    from csm2map_core.grid.build import MapGrid
+    from csm2map_core.job.pipeline import Projector
 
 __all__ = ["Track", "track_point", "product_pixel"]
 

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from csm2map_core.grid import MapGrid
+    from csm2map_core.grid.build import MapGrid
 
 __all__ = ["Viewport", "viewport_for", "full_viewport", "whole_grid"]
 

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ..isd.quaternions import quaternion_to_matrix
 from ..jit import ngjit
-from ..rotation import quaternion_to_matrix
 from .base import (
     P_F,
     SensorModel,

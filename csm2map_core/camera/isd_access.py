@@ -43,8 +43,8 @@ def load_isd(isd: Mapping[str, Any] | str | Path) -> tuple[dict[str, Any], str]:
     """
     if isinstance(isd, Mapping):
         return dict(isd), "<isd>"
-    from ..isd import load_isd as load_isd_file
-    from ..isd import parse_isd_json
+    from ..isd.builder import load_isd as load_isd_file
+    from ..isd.builder import parse_isd_json
 
     if isinstance(isd, Path) or (isinstance(isd, str) and not isd.lstrip().startswith("{")):
         return load_isd_file(isd), Path(isd).name

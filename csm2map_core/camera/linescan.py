@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from ..isd.quaternions import matrix_to_quaternion, quaternion_to_matrix
 from ..jit import ngjit, ngjit_parallel, prange, thread_limit
-from ..rotation import matrix_to_quaternion, quaternion_to_matrix
 from .base import (
     P_F,
     SensorModel,

@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..compare import compare_products
+    from ..compare.comparison import compare_products
 
     result = compare_products(args.isis, args.csm, tolerance=args.tolerance,
                               quantize=args.quantize)

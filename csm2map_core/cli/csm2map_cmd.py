@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..params import INTERP_ALIASES, Cam2MapParameters
+from ..job.params import INTERP_ALIASES, Cam2MapParameters
 from .options import isis_style_to_flags, parse_bool
 from .progress import progress_reporter
 
@@ -99,7 +99,7 @@ def rewrite(argv: list[str]) -> tuple[list[str], bool]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..pipeline import dry_run, run_csm2map
+    from ..job.pipeline import dry_run, run_csm2map
 
 
     params = Cam2MapParameters.from_namespace(args)

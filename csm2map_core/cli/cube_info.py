@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..cubeinfo import describe_cube
+from ..cube.describe import describe_cube
 
 __all__ = ["register"]
 

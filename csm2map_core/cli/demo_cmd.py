@@ -25,8 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..demo import demo_cube
-    from ..params import Cam2MapParameters
-    from ..pipeline import run_csm2map
+    from ..job.params import Cam2MapParameters
+    from ..job.pipeline import run_csm2map
     from .progress import progress_reporter
 
     cube = demo_cube()

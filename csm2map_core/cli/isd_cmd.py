@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..isd import isd_from_cube, save_isd
+    from ..isd.builder import isd_from_cube, save_isd
 
     isd = isd_from_cube(args.cube, kernels=args.kernel or None)
     if args.output:

@@ -53,7 +53,7 @@ def rewrite(argv: list[str]) -> tuple[list[str], bool]:
 def run(args: argparse.Namespace) -> int:
     from viewer.serve import serve_viewer
 
-    from ..params import Cam2MapParameters
+    from ..job.params import Cam2MapParameters
 
     params = Cam2MapParameters.from_namespace(args) if args.input else None
     serve_viewer(params, isis=args.isis, port=args.port, open_browser=not args.no_browser)

@@ -1,0 +1,33 @@
+"""Lazy exports for the package's doors (PEP 562).
+
+Each stage's ``__init__`` names what it exports and from which of its modules; a name
+is imported on first use, so that importing one module of a stage (or ``isistools
+--version``) does not import the whole stage, numba and GDAL with it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable, Mapping
+from typing import Any
+
+__all__ = ["lazy_exports"]
+
+
+def lazy_exports(package: str, exports: Mapping[str, str]
+                 ) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
+    """``__getattr__`` and ``__dir__`` for ``package``: ``exports`` maps name -> module."""
+
+    def __getattr__(name: str) -> Any:
+        module = exports.get(name)
+        if module is None:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        value = getattr(importlib.import_module(f"{package}.{module}"), name)
+        setattr(sys.modules[package], name, value)
+        return value
+
+    def __dir__() -> list[str]:
+        return sorted({*exports, *vars(sys.modules[package])})
+
+    return __getattr__, __dir__

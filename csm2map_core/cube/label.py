@@ -1,0 +1,355 @@
+"""ISIS labels: read only the label bytes, parse them with pvl, write them back.
+
+An attached ISIS label is PVL text at the start of the cube, ending with a top-level
+``End`` line; pixels and blobs follow at the byte offsets the label names (1-based
+``StartByte``). A detached label is the same text in its own file, with ``^Core`` (or
+``^Table``, ``^History`` ...) naming the file that holds the data.
+
+We never read past the label's ``End``: the file is scanned in chunks until that line.
+Dates and times stay strings (ISIS keeps them as text and pvl's date guessing costs most
+of the parse time); ``#`` comment lines, which ISIS writes and pvl rejects, are blanked.
+"""
+
+from __future__ import annotations
+
+import datetime
+import logging
+import math
+import re
+from collections.abc import Mapping
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pvl
+from pvl.collections import PVLGroup, PVLModule, PVLObject, Quantity
+from pvl.decoder import OmniDecoder
+from pvl.parser import OmniParser
+
+from ..errors import LabelError
+
+__all__ = [
+    "read_label",
+    "parse_label",
+    "find_key",
+    "get_object",
+    "plain",
+    "require_int",
+    "require_float",
+    "require_str",
+    "data_location",
+    "format_label",
+    "MAX_LABEL_BYTES",
+]
+
+log = logging.getLogger(__name__)
+
+#: A label longer than this is refused (ISIS labels are tens of kilobytes).
+MAX_LABEL_BYTES = 64 * 1024 * 1024
+_CHUNK = 65536
+# The top-level End: alone on its line (End_Object / End_Group never match).
+_END_RE = re.compile(rb"(?mi)^[ \t]*END(?=[ \t]*(?:\r?\n|\r|\x00|$))")
+_COMMENT_RE = re.compile(r"(?m)^[ \t]*#.*$")
+
+
+class _Decoder(OmniDecoder):
+    """pvl's lenient decoder, minus date/time conversion (values stay ISIS text)."""
+
+    def decode_datetime(self, value: str) -> Any:
+        raise ValueError(value)
+
+
+class _Parser(OmniParser):
+    """pvl's lenient parser without its error recovery.
+
+    The recovery (meant for blank values) turns the previous value into a token and
+    re-parses; on damaged labels it ran for minutes. Blank values are filled with
+    ``""`` before parsing instead (:func:`_check_statements`).
+    """
+
+    def parse_module_post_hook(self, module: Any, tokens: Any) -> Any:
+        raise ValueError("no recovery")
+
+
+def _read_label_bytes(path: Path) -> bytes:
+    """The bytes of ``path`` up to and including the top-level ``End`` line."""
+    buf = bytearray()
+    try:
+        with open(path, "rb") as f:
+            while True:
+                chunk = f.read(_CHUNK)
+                scan_from = max(0, len(buf) - 8)  # an End split across two chunks
+                buf += chunk
+                m = _END_RE.search(buf, scan_from)
+                # an End at the very end of the buffer may continue ("End_Object")
+                if m is not None and (m.end() < len(buf) or not chunk):
+                    return bytes(buf[: m.end()]) + b"\n"
+                nul = buf.find(b"\x00", scan_from)
+                if nul >= 0:
+                    raise LabelError(
+                        f"{path}: not an ISIS label (binary data at byte {nul} before any "
+                        "top-level End); give an ISIS cube or detached .lbl"
+                    )
+                if not chunk:
+                    raise LabelError(
+                        f"{path}: no top-level End in the label ({len(buf)} bytes read); "
+                        "the file is not an ISIS cube or its label is cut short"
+                    )
+                if len(buf) > MAX_LABEL_BYTES:
+                    raise LabelError(
+                        f"{path}: no top-level End in the first {MAX_LABEL_BYTES} bytes; "
+                        "not an ISIS label"
+                    )
+    except OSError as exc:
+        if isinstance(exc, LabelError):
+            raise
+        raise LabelError(f"{path}: cannot read the label ({exc.strerror or exc}); "
+                         "check the path and permissions") from exc
+
+
+_AGG_RE = re.compile(r"(?i)(begin_)?(object|group)\s*=\s*$")
+_STMT_RE = re.compile(r"[^\s=]+\s*(=|$)")
+
+
+def _check_statements(text: str, source: Any) -> str:
+    """Check the statement structure before pvl sees it; fill blank values with "".
+
+    A statement is ``name = value`` (one ``=`` outside quotes) or a bare ``End...``
+    line; lines continuing a list or a quoted string hold no ``=`` of their own. pvl's
+    own recovery from a stray ``=`` or a blank value could run for minutes on damaged
+    labels, so we reject the first and rewrite the second (``A =`` -> ``A = ""``).
+    """
+    depth = 0
+    quoted = False
+    out = []
+    for number, line in enumerate(text.splitlines(), 1):
+        stripped = line.strip()
+        statement = depth == 0 and not quoted
+        if stripped and statement and (not _STMT_RE.match(stripped)
+                                       or _AGG_RE.match(stripped)):
+            raise LabelError(f"{source}: label line {number} ({stripped[:40]!r}) is not a "
+                             "PVL statement; the label is damaged")
+        equals = 0
+        for ch in line:
+            if ch == '"':
+                quoted = not quoted
+            elif quoted:
+                continue
+            elif ch == "=":
+                equals += 1
+            elif ch in "({":
+                depth += 1
+            elif ch in ")}":
+                depth = max(0, depth - 1)
+        if equals > (1 if statement else 0):
+            raise LabelError(f"{source}: label line {number} ({stripped[:40]!r}) has a "
+                             "stray '='; the label is damaged")
+        out.append(line + ' ""' if statement and stripped.endswith("=") else line)
+    return "\n".join(out) + "\n"
+
+
+def parse_label(text: str, source: str | PathLike[str] = "<label>") -> PVLModule:
+    """Parse ISIS label text with pvl; :class:`LabelError` naming ``source`` if not PVL."""
+    cleaned = _check_statements(_COMMENT_RE.sub("", text), source)
+    try:
+        module = pvl.loads(cleaned, parser=_Parser(decoder=_Decoder()))
+    except Exception as exc:  # pvl raises many kinds on bad input; all mean "not PVL"
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise LabelError(f"{source}: label is not valid PVL ({msg[:200]}); "
+                         "the file is not an ISIS cube or its label is damaged") from exc
+    if not isinstance(module, Mapping):
+        raise LabelError(f"{source}: label did not parse to a PVL module")
+    return module
+
+
+def read_label(path: str | PathLike[str]) -> tuple[PVLModule, str]:
+    """Read and parse the label of an ISIS cube or detached label file.
+
+    Returns ``(module, text)``: the parsed pvl module and the label text (up to the
+    top-level ``End``). Only the label bytes are read.
+    """
+    p = Path(path)
+    raw = _read_label_bytes(p)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+    return parse_label(text, p), text
+
+
+def find_key(container: Mapping[str, Any], key: str) -> str | None:
+    """The key of ``container`` equal to ``key``, ignoring case as ISIS does; or None."""
+    if key in container:
+        return key
+    low = key.lower()
+    for k in container.keys():  # pvl mappings iterate as (key, value) pairs
+        if isinstance(k, str) and k.lower() == low:
+            return k
+    return None
+
+
+def get_object(container: Mapping[str, Any], key: str) -> Mapping[str, Any] | None:
+    """The PVL object/group ``key`` of ``container`` (case-insensitive), or None."""
+    k = find_key(container, key)
+    if k is None:
+        return None
+    value = container[k]
+    return value if isinstance(value, Mapping) else None
+
+
+def plain(value: Any) -> Any:
+    """A pvl value as plain Python: Quantity -> its value, groups -> dicts, lists kept.
+
+    Units are dropped (the full label keeps them); repeated keys keep the first value.
+    """
+    if isinstance(value, Quantity):
+        return plain(value.value)
+    if isinstance(value, Mapping):
+        out: dict[str, Any] = {}
+        for k, v in value.items():
+            if k not in out:
+                out[k] = plain(v)
+        return out
+    if isinstance(value, (list, tuple, set, frozenset)):
+        return [plain(v) for v in value]
+    if isinstance(value, (datetime.date, datetime.time)):
+        return value.isoformat()
+    return value
+
+
+def _where(source: Any, where: str, key: str) -> str:
+    return f"{source}: {where + ' ' if where else ''}keyword {key}"
+
+
+def _lookup(container: Mapping[str, Any], key: str, source: Any, where: str) -> Any:
+    k = find_key(container, key)
+    if k is None:
+        raise LabelError(f"{_where(source, where, key)} is missing; the label is incomplete")
+    value = container[k]
+    return value.value if isinstance(value, Quantity) else value
+
+
+def require_int(container: Mapping[str, Any], key: str, source: Any, where: str = "",
+                minimum: int | None = None, default: int | None = None) -> int:
+    """Keyword ``key`` as an int (>= ``minimum``), else :class:`LabelError`."""
+    if default is not None and find_key(container, key) is None:
+        return default
+    value = _lookup(container, key, source, where)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise LabelError(f"{_where(source, where, key)} = {value!r} is not an integer")
+    if isinstance(value, float):
+        if not value.is_integer():
+            raise LabelError(f"{_where(source, where, key)} = {value!r} is not an integer")
+        value = int(value)
+    if minimum is not None and value < minimum:
+        raise LabelError(f"{_where(source, where, key)} = {value} is below {minimum}")
+    return int(value)
+
+
+def require_float(container: Mapping[str, Any], key: str, source: Any, where: str = "",
+                  default: float | None = None) -> float:
+    """Keyword ``key`` as a finite float, else :class:`LabelError`."""
+    if default is not None and find_key(container, key) is None:
+        return default
+    value = _lookup(container, key, source, where)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise LabelError(f"{_where(source, where, key)} = {value!r} is not a number")
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        raise LabelError(f"{_where(source, where, key)} = {value!r} is not finite")
+    return number
+
+
+def require_str(container: Mapping[str, Any], key: str, source: Any, where: str = "",
+                choices: tuple[str, ...] | None = None, default: str | None = None) -> str:
+    """Keyword ``key`` as a string (one of ``choices``, case-insensitive), else LabelError."""
+    if default is not None and find_key(container, key) is None:
+        return default
+    value = _lookup(container, key, source, where)
+    if not isinstance(value, str):
+        raise LabelError(f"{_where(source, where, key)} = {value!r} is not text")
+    if choices is not None:
+        for c in choices:
+            if c.lower() == value.lower():
+                return c
+        raise LabelError(f"{_where(source, where, key)} = {value!r} is not one of "
+                         f"{', '.join(choices)}")
+    return value
+
+
+def data_location(obj: Mapping[str, Any], name: str, label_path: Path,
+                  where: str = "") -> tuple[Path, int]:
+    """Where the data of an object starts: ``(file, 0-based byte offset)``.
+
+    An attached object has ``StartByte`` (1-based) in the label's own file. A detached
+    one names its file in ``^<name>`` (``^Core = file`` or ``^Core = (file, start)``),
+    relative to the label's folder, with ``StartByte`` inside that file.
+    """
+    pointer_key = find_key(obj, "^" + name)
+    start = require_int(obj, "StartByte", label_path, where, minimum=1, default=1
+                        if pointer_key is not None else None)
+    if pointer_key is None:
+        return label_path, start - 1
+    pointer = obj[pointer_key]
+    if isinstance(pointer, (list, tuple)) and len(pointer) == 2:
+        pointer, start_value = pointer
+        start_value = start_value.value if isinstance(start_value, Quantity) else start_value
+        if isinstance(start_value, bool) or not isinstance(start_value, int) or start_value < 1:
+            raise LabelError(f"{label_path}: {where} ^{name} start {start_value!r} is not a "
+                             "1-based byte number")
+        start = start_value
+    if not isinstance(pointer, str) or not pointer:
+        raise LabelError(f"{label_path}: {where} ^{name} = {pointer!r} is not a file name")
+    target = Path(pointer)
+    if not target.is_absolute():
+        target = label_path.parent / target
+    return target, start - 1
+
+
+def _py(value: Any) -> Any:
+    """Values ready for pvl's encoder: numpy -> Python, empty text quoted."""
+    if isinstance(value, Quantity):
+        return Quantity(_py(value.value), value.units)
+    if isinstance(value, np.ndarray):
+        return [_py(v) for v in value.tolist()]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return [_py(v) for v in value]
+    return value
+
+
+def _to_pvl(mapping: Mapping[str, Any], cls: type) -> Any:
+    items = []
+    for k, v in mapping.items():
+        if isinstance(v, (PVLGroup, PVLObject)):
+            items.append((k, _to_pvl(v, type(v))))
+        elif isinstance(v, Mapping):
+            items.append((k, _to_pvl(v, PVLGroup)))
+        else:
+            items.append((k, _py(v)))
+    return cls(items)
+
+
+_END_AGG_RE = re.compile(r"(?m)^([ \t]*)(End_Group|End_Object) = .*$")
+
+
+def format_label(module: Mapping[str, Any]) -> str:
+    """PVL text of a label in ISIS's style (``End_Object``, final ``End`` + newline).
+
+    Nested plain dicts become groups unless they are :class:`pvl.collections.PVLObject`.
+    Floats are written with ``repr`` so that they read back bit for bit.
+    """
+    mod = _to_pvl(module, PVLModule)
+    try:
+        text = pvl.dumps(mod, encoder=pvl.encoder.ISISEncoder())
+    except Exception as exc:
+        raise LabelError(f"cannot encode label as PVL ({exc})") from exc
+    text = _END_AGG_RE.sub(r"\1\2", text)
+    text = re.sub(r"(?m)^([ \t]*\S+[ \t]*)=[ \t]*$", r'\1= ""', text)  # empty text
+    text = re.sub(r"(?m)^END[ \t]*$", "End", text).rstrip() + "\n"
+    return text  # GDAL finds the label's end only as "\nEnd\n"

@@ -1,0 +1,523 @@
+"""Output grids, built by ISIS cam2map's rules.
+
+A :class:`MapGrid` is a map projection plus the upper-left corner, the pixel size and
+the size of a raster (pixel-is-area: ``x = ULX + (j + 0.5) * res`` at the centre of
+column index ``j``). :func:`build_grid` makes the grid cam2map would make for a camera:
+the camera walk for the ground range and resolution (Camera::GroundRangeResolution),
+the Mapping group merged as cam2map merges it (map file, camera defaults, user
+overrides, LONSEAM), then the x/y range (DEFAULTRANGE=MINIMIZE walks the image boundary
+through the projection; CAMERA and MAP use the projection's XYRange of the lat/lon box),
+snapped and sized as ProjectionFactory::CreateForCube does.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from affine import Affine
+
+from ..errors import GridError, MapFileError
+from ..projection.mapfile import find_map_file, load_mapping, update_mapping
+from ..projection.registry import MapProjection, projection_from_mapping
+from ..shape.ground import (
+    ground_to_map,
+    image_points_to_ground,
+    inside_image,
+    pixel_resolution,
+    surface_points,
+    visible,
+)
+from ..shape.models import ShapeModel, xyz_to_latlon
+
+if TYPE_CHECKING:
+    import pyproj
+
+__all__ = [
+    "MapGrid",
+    "GroundRange",
+    "camera_ground_range",
+    "build_grid",
+    "grid_from_mapping",
+    "isis_round",
+]
+
+log = logging.getLogger(__name__)
+
+# ISIS writes every keyword with 14 significant digits and reads it back: cam2map's
+# numbers pass through that text several times, so we round at the same places.
+_SIG_DIGITS = 14
+_SNAP_TOLERANCE = 1e-6
+
+
+def isis_round(value: float) -> float:
+    """``value`` as it comes back from an ISIS label (14 significant digits)."""
+    return float(f"{value:.{_SIG_DIGITS}g}")
+
+
+@dataclass(frozen=True)
+class MapGrid:
+    """A raster in a map projection: the corner of its first pixel, pixel size, size."""
+
+    projection: MapProjection
+    ulx: float
+    uly: float
+    resolution: float
+    samples: int
+    lines: int
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    @property
+    def transform(self) -> Affine:
+        """GDAL geotransform as an Affine: (ULX, res, 0, ULY, 0, -res)."""
+        return Affine(self.resolution, 0.0, self.ulx, 0.0, -self.resolution, self.uly)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(lines, samples), as numpy orders a raster."""
+        return self.lines, self.samples
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(xmin, xmax, ymin, ymax) in map metres."""
+        return (self.ulx, self.ulx + self.samples * self.resolution,
+                self.uly - self.lines * self.resolution, self.uly)
+
+    @property
+    def crs(self) -> pyproj.CRS:
+        """The CRS written to GeoTIFFs: PROJ reproduces ISIS's x/y with it exactly."""
+        return self.projection.geometric_crs
+
+    @property
+    def mapping(self) -> dict[str, Any]:
+        """The Mapping group of this grid as cam2map writes it."""
+        scale = 2.0 * math.pi * self.projection.true_scale_radius / (360.0 * self.resolution)
+        return update_mapping(
+            self.projection.mapping,
+            UpperLeftCornerX=self.ulx,
+            UpperLeftCornerY=self.uly,
+            PixelResolution=self.resolution,
+            Scale=scale,
+        )
+
+    def pixel_centres(self, rows: slice = slice(None), cols: slice = slice(None)):
+        """Map (x, y) of the pixel centres of ``cols`` and ``rows`` (1-D arrays)."""
+        j = np.arange(self.samples, dtype=np.float64)[cols]
+        i = np.arange(self.lines, dtype=np.float64)[rows]
+        return self.ulx + (j + 0.5) * self.resolution, self.uly - (i + 0.5) * self.resolution
+
+    def subgrid(self, row0: int, col0: int, lines: int, samples: int) -> MapGrid:
+        """The part of this grid starting at pixel (row0, col0), same resolution."""
+        return MapGrid(self.projection, self.ulx + col0 * self.resolution,
+                       self.uly - row0 * self.resolution, self.resolution, samples, lines)
+
+    def window(self, xmin: float, xmax: float, ymin: float, ymax: float,
+               width: int, height: int | None = None) -> MapGrid:
+        """A grid covering the map rectangle with ``width`` square pixels across.
+
+        ``height`` defaults to what keeps pixels square; when given, the rectangle is
+        widened along the shorter side so that both fit (a viewport of ``width`` x
+        ``height`` screen pixels).
+        """
+        if not (xmax > xmin and ymax > ymin and width >= 1):
+            raise GridError(f"empty window x {xmin}..{xmax}, y {ymin}..{ymax}, width {width}")
+        res = (xmax - xmin) / width
+        if height is None:
+            height = max(1, round((ymax - ymin) / res))
+        else:
+            res = max(res, (ymax - ymin) / height)
+        cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
+        return MapGrid(self.projection, cx - width * res / 2, cy + height * res / 2, res,
+                       int(width), int(height))
+
+    def snapped_window(self, xmin: float, xmax: float, ymin: float, ymax: float) -> MapGrid:
+        """The pixels of this grid that cover a map rectangle (clipped to the grid)."""
+        col0 = max(0, math.floor((xmin - self.ulx) / self.resolution))
+        col1 = min(self.samples, math.ceil((xmax - self.ulx) / self.resolution))
+        row0 = max(0, math.floor((self.uly - ymax) / self.resolution))
+        row1 = min(self.lines, math.ceil((self.uly - ymin) / self.resolution))
+        if col1 <= col0 or row1 <= row0:
+            raise GridError("the window does not overlap the grid")
+        return self.subgrid(row0, col0, row1 - row0, col1 - col0)
+
+
+def grid_from_mapping(mapping: dict[str, Any], samples: int, lines: int) -> MapGrid:
+    """The grid of a map-projected cube from its Mapping group and size."""
+    for key in ("UpperLeftCornerX", "UpperLeftCornerY", "PixelResolution"):
+        if key not in mapping:
+            raise MapFileError(f"Mapping group lacks {key}: not a map-projected cube's label")
+    projection = projection_from_mapping(mapping)
+    return MapGrid(projection, float(mapping["UpperLeftCornerX"]),
+                   float(mapping["UpperLeftCornerY"]), float(mapping["PixelResolution"]),
+                   int(samples), int(lines))
+
+
+# --------------------------------------------------------------------------- camera walk
+
+
+@dataclass(frozen=True)
+class GroundRange:
+    """Camera::GroundRangeResolution's results (ocentric latitude, east longitude)."""
+
+    minlat: float
+    maxlat: float
+    minlon: float
+    maxlon: float
+    minlon180: float
+    maxlon180: float
+    minres: float
+    maxres: float
+
+    def in_conventions(self, mapping: dict[str, Any]) -> tuple[float, float, float, float]:
+        """Camera::GroundRange(pvl): the range in a Mapping group's conventions."""
+        a = float(mapping.get("EquatorialRadius", np.nan))
+        b = float(mapping.get("PolarRadius", np.nan))
+        minlat, maxlat = self.minlat, self.maxlat
+        if str(mapping.get("LatitudeType", "")).lower() == "planetographic":
+            def to_ographic(lat: float) -> float:
+                if abs(lat) >= 90.0:
+                    return lat
+                return math.degrees(math.atan(math.tan(math.radians(lat)) * (a / b) ** 2))
+            minlat, maxlat = to_ographic(minlat), to_ographic(maxlat)
+        domain360 = int(mapping.get("LongitudeDomain", 360)) != 180
+        minlon, maxlon = (self.minlon, self.maxlon) if domain360 else (self.minlon180,
+                                                                       self.maxlon180)
+        if str(mapping.get("LongitudeDirection", "")).lower() == "positivewest":
+            minlon, maxlon = -maxlon, -minlon
+        low, high = (0.0, 360.0) if domain360 else (-180.0, 180.0)
+        while minlon < low:
+            minlon, maxlon = minlon + 360.0, maxlon + 360.0
+        while minlon > high:
+            minlon, maxlon = minlon - 360.0, maxlon - 360.0
+        return minlat, maxlat, minlon, maxlon
+
+    def crosses_seam(self, mapping: dict[str, Any]) -> bool:
+        """Camera::IntersectsLongitudeDomain: the range spans more than 359 degrees."""
+        _, _, minlon, maxlon = self.in_conventions(mapping)
+        return maxlon - minlon > 359.0
+
+
+def _first_hits(sensor, shape, rows: np.ndarray, samples: int, from_left: bool,
+                accept=None):
+    """For each line in ``rows``, the first pixel edge (from one side) that sees the body.
+
+    Returns (edge index or -1, ground point). ``accept(ground) -> bool`` can narrow what
+    counts (the MINIMIZE walk wants points that also project). Chunks grow from the
+    edge inwards, since almost always the edge itself succeeds.
+    """
+    hit_sample = np.full(len(rows), -1, dtype=np.int64)
+    points = np.full((len(rows), 3), np.nan)
+    pending = np.arange(len(rows))
+    edges = np.arange(samples + 1) if from_left else np.arange(samples, -1, -1)
+    start, chunk = 0, 1
+    while start < len(edges) and pending.size:
+        cols = edges[start:start + chunk]
+        ll = np.repeat(rows[pending].astype(np.float64), len(cols))
+        ss = np.tile(cols.astype(np.float64), len(pending))
+        ground = image_points_to_ground(sensor, shape, ll, ss)
+        good = np.isfinite(ground[:, 0])
+        if accept is not None:
+            good &= accept(ground)
+        ground = ground.reshape(len(pending), len(cols), 3)
+        good = good.reshape(len(pending), len(cols))
+        found = good.any(axis=1)
+        first = np.argmax(good, axis=1)
+        idx = pending[found]
+        hit_sample[idx] = cols[first[found]]
+        points[idx] = ground[found, first[found]]
+        pending = pending[~found]
+        start += chunk
+        chunk = min(chunk * 8, 256)
+    return hit_sample, points
+
+
+def camera_ground_range(sensor, shape: ShapeModel) -> GroundRange:
+    """Walk the pixel edges as ISIS does; ground range and finest/coarsest resolution.
+
+    Whole first and last lines, the first good edge from each side on every other line,
+    then the sub-spacecraft point, the poles and the 0/360 and 180 seams.
+    """
+    lines, samples = sensor.image_size
+    edge = np.arange(samples + 1, dtype=np.float64)
+    ll = [np.zeros(samples + 1), np.full(samples + 1, float(lines))]
+    ss = [edge, edge]
+    pts = [image_points_to_ground(sensor, shape, ll[0], edge),
+           image_points_to_ground(sensor, shape, ll[1], edge)]
+    middle = np.arange(1, lines, dtype=np.int64)
+    if middle.size:
+        left_s, left_p = _first_hits(sensor, shape, middle, samples, from_left=True)
+        has = left_s >= 0
+        right_s, right_p = _first_hits(sensor, shape, middle[has], samples, from_left=False)
+        ll += [middle[has].astype(np.float64), middle[has].astype(np.float64)]
+        ss += [left_s[has].astype(np.float64), right_s.astype(np.float64)]
+        pts += [left_p[has], right_p]
+    line = np.concatenate(ll)
+    sample = np.concatenate(ss)
+    points = np.concatenate(pts)
+    good = np.isfinite(points[:, 0])
+    if not good.any():
+        raise GridError("the camera misses the target everywhere (or its SPICE is off)")
+    line, sample, points = line[good], sample[good], points[good]
+    lat, lon, _ = xyz_to_latlon(points)
+    lon180 = np.where(lon > 180.0, lon - 360.0, lon)
+    res = pixel_resolution(sensor, line, sample, points)
+    res = res[res > 0]
+    minres, maxres = float(res.min()), float(res.max())
+    minlat, maxlat = float(lat.min()), float(lat.max())
+    minlon, maxlon = float(lon.min()), float(lon.max())
+    minlon180, maxlon180 = float(lon180.min()), float(lon180.max())
+
+    # The sub-spacecraft point, at the time of the last walked pixel (ISIS's state then).
+    spacecraft = sensor.sensor_position(np.array([float(lines)]), np.array([float(samples)]))
+    sub_lat, sub_lon, _ = xyz_to_latlon(spacecraft)
+    seen = _ground_in_image(sensor, shape, sub_lat, sub_lon)
+    if seen is not None:
+        r = pixel_resolution(sensor, seen[0][:, 0], seen[0][:, 1], seen[1])
+        if r[0] > 0:
+            minres, maxres = min(minres, float(r[0])), max(maxres, float(r[0]))
+    for pole in (90.0, -90.0):
+        if _ground_in_image(sensor, shape, np.array([pole]), np.array([0.0])) is not None:
+            minlat, maxlat = (minlat, 90.0) if pole > 0 else (-90.0, maxlat)
+            minlon, maxlon, minlon180, maxlon180 = 0.0, 360.0, -180.0, 180.0
+    if maxlat > minlat:
+        lats = np.arange(minlat, maxlat + 1e-12, (maxlat - minlat) / 10.0)
+        for lat_i in lats:
+            if _ground_in_image(sensor, shape, np.array([lat_i]), np.array([0.0])) is not None:
+                minlon, maxlon = 0.0, 360.0
+                break
+            if _ground_in_image(sensor, shape, np.array([lat_i]), np.array([180.0])) is not None:
+                minlon180, maxlon180 = -180.0, 180.0
+                break
+    return GroundRange(minlat, maxlat, minlon, maxlon, minlon180, maxlon180, minres, maxres)
+
+
+def _ground_in_image(sensor, shape, lat_c, lon_e):
+    """((line, sample) (1, 2), ground (1, 3)) when the surface point is seen inside the image."""
+    ground = surface_points(shape, lat_c, lon_e)
+    if not np.isfinite(ground).all():
+        return None
+    image = sensor.ground_to_image(ground)
+    if not (np.isfinite(image).all() and inside_image(sensor, image).all()):
+        return None
+    if not visible(sensor, shape, image, ground).all():
+        return None
+    return image, ground
+
+
+# --------------------------------------------------------------------------- the grid
+
+
+def _projection_defaults(mapping: dict[str, Any]) -> dict[str, Any]:
+    """What ISIS's projection constructors fill in when the map file leaves it out."""
+    name = mapping["ProjectionName"]
+    fill: dict[str, Any] = {}
+    if "MinimumLongitude" in mapping and "MaximumLongitude" in mapping:
+        mid_lon = (float(mapping["MinimumLongitude"]) + float(mapping["MaximumLongitude"])) / 2
+        if "CenterLongitude" not in mapping:
+            fill["CenterLongitude"] = mid_lon
+    if "MinimumLatitude" in mapping and "MaximumLatitude" in mapping and (
+        "CenterLatitude" not in mapping and name not in ("Sinusoidal", "SimpleCylindrical")
+    ):
+        mid_lat = (float(mapping["MinimumLatitude"]) + float(mapping["MaximumLatitude"])) / 2
+        if name == "PolarStereographic":
+            mid_lat = 90.0 if mid_lat > 0 else -90.0
+        fill["CenterLatitude"] = mid_lat
+    return fill
+
+
+def _snap(min_x: float, max_y: float, res: float) -> tuple[float, float]:
+    """ProjectionFactory's floor/ceil of the corner to whole pixels (unless already there)."""
+    rem = math.fmod(min_x, res)
+    if abs(rem) > _SNAP_TOLERANCE and res - abs(rem) > _SNAP_TOLERANCE:
+        min_x = math.floor(min_x / res) * res
+    rem = math.fmod(max_y, res)
+    if abs(rem) > _SNAP_TOLERANCE and res - abs(rem) > _SNAP_TOLERANCE:
+        max_y = math.ceil(max_y / res) * res
+    return min_x, max_y
+
+
+def _minimize_xy(sensor, shape, projection: MapProjection):
+    """CreateForCube(camera): x/y range of the image boundary walked through the map."""
+    lines, samples = sensor.image_size
+    edge = np.arange(samples + 1, dtype=np.float64)
+    ll = [np.zeros(samples + 1), np.full(samples + 1, float(lines))]
+    ss = [edge, edge]
+    middle = np.arange(1, lines, dtype=np.int64)
+    if middle.size:
+        # A point counts only if it projects: search with the projection in the loop.
+        def projects(ground: np.ndarray) -> np.ndarray:
+            return np.isfinite(ground_to_map(projection, ground)[0])
+
+        for from_left in (True, False):
+            s, _ = _first_hits(sensor, shape, middle, samples, from_left, accept=projects)
+            ok = s >= 0
+            ll.append(middle[ok].astype(np.float64))
+            ss.append(s[ok].astype(np.float64))
+    line, sample = np.concatenate(ll), np.concatenate(ss)
+    ground = image_points_to_ground(sensor, shape, line, sample)
+    x, y = ground_to_map(projection, ground)
+    for pole in (90.0, -90.0):
+        seen = _ground_in_image(sensor, shape, np.array([pole]), np.array([0.0]))
+        if seen is not None:
+            px, py = ground_to_map(projection, seen[1])
+            x, y = np.concatenate([x, px]), np.concatenate([y, py])
+    good = np.isfinite(x) & np.isfinite(y)
+    if not good.any():
+        raise GridError("no point of the image boundary projects into the map")
+    return float(x[good].min()), float(x[good].max()), float(y[good].min()), float(y[good].max())
+
+
+def build_grid(params, sensor, shape: ShapeModel, target_name: str,
+               ground_range: GroundRange | None = None) -> MapGrid:
+    """The output grid cam2map makes for ``params`` (a Cam2MapParameters)."""
+    from ..projection.mapfile import default_map_file
+    from ..projection.registry import canonical_projection_name
+
+    if params.matchmap:
+        return _match_map(params.map_file, target_name)
+    a, _, c = shape.radii
+    if params.map_file is not None:
+        user = load_mapping(find_map_file(params.map_file))
+    elif params.isis_style:
+        user = load_mapping(default_map_file())
+    else:
+        name = canonical_projection_name(params.projection or "Equirectangular")
+        user = {"ProjectionName": name}
+    if "ProjectionName" not in user:
+        raise MapFileError(f"{params.map_file}: the Mapping group has no ProjectionName")
+    if "TargetName" in user and str(user["TargetName"]).strip().upper() != target_name.upper():
+        raise MapFileError(
+            f"{params.map_file}: TargetName {user['TargetName']} does not match the cube's "
+            f"target {target_name}; use a map file for {target_name}"
+        )
+    gr = ground_range or camera_ground_range(sensor, shape)
+    probe = {"EquatorialRadius": a, "PolarRadius": c, **user}
+    minlat, maxlat, minlon, maxlon = gr.in_conventions(probe)
+    camera = {
+        "TargetName": target_name,
+        "EquatorialRadius": isis_round(a),
+        "PolarRadius": isis_round(c),
+        "LatitudeType": "Planetocentric",
+        "LongitudeDirection": "PositiveEast",
+        "LongitudeDomain": 360,
+        "MinimumLatitude": isis_round(minlat),
+        "MaximumLatitude": isis_round(maxlat),
+        "MinimumLongitude": isis_round(minlon),
+        "MaximumLongitude": isis_round(maxlon),
+        "PixelResolution": isis_round(gr.minres),
+        "ProjectionName": "Sinusoidal",
+    }
+    range_keys = ("MinimumLatitude", "MaximumLatitude", "MinimumLongitude", "MaximumLongitude")
+    if params.defaultrange == "map":
+        for key in range_keys:
+            camera.pop(key)
+    else:
+        for key in range_keys:
+            user.pop(key, None)
+    overrides = {"MinimumLatitude": params.minlat, "MaximumLatitude": params.maxlat,
+                 "MinimumLongitude": params.minlon, "MaximumLongitude": params.maxlon}
+    user.update({k: v for k, v in overrides.items() if v is not None})
+    if params.pixres == "map":
+        camera.pop("PixelResolution")
+    elif params.pixres == "camera":
+        user.pop("Scale", None)
+        user.pop("PixelResolution", None)
+    for key, value in camera.items():
+        user.setdefault(key, value)
+    if params.pixres == "mpp":
+        user["PixelResolution"] = params.resolution
+        user.pop("Scale", None)
+    elif params.pixres == "ppd":
+        user["Scale"] = params.resolution
+        user.pop("PixelResolution", None)
+
+    if params.defaultrange in ("camera", "minimize") and gr.crosses_seam(user):
+        if params.lonseam == "error":
+            raise GridError(
+                f"{params.input}: the image crosses the longitude seam (LONSEAM=ERROR); "
+                "use LONSEAM=AUTO or CONTINUE"
+            )
+        if params.lonseam == "auto":
+            preferred = int(user.get("LongitudeDomain", 360))
+            user["LongitudeDomain"] = 180 if preferred == 360 else 360
+            if gr.crosses_seam(user):
+                user["LongitudeDomain"] = preferred  # a global image: keep the user's choice
+            new = gr.in_conventions(user)
+            for key, value, given in zip(range_keys, new, overrides.values(), strict=True):
+                if given is None:
+                    user[key] = isis_round(value)
+
+    if params.defaultrange == "map" and not all(k in user for k in range_keys):
+        missing = [k for k in range_keys if k not in user]
+        raise MapFileError(
+            f"{params.map_file}: DEFAULTRANGE=MAP needs {', '.join(missing)} in the map file "
+            "(or give MINLAT/MAXLAT/MINLON/MAXLON)"
+        )
+    user = update_mapping(user, **{k: isis_round(v) for k, v in _projection_defaults(user).items()})
+    projection = projection_from_mapping(user)
+    radius = projection.true_scale_radius
+    if "PixelResolution" in user:
+        res = float(user["PixelResolution"])
+    elif "Scale" in user:
+        res = 2.0 * math.pi * radius / (360.0 * float(user["Scale"]))
+    else:
+        raise MapFileError(
+            f"{params.map_file}: PIXRES=MAP needs PixelResolution or Scale in the map file"
+        )
+    res = isis_round(res)
+    if not res > 0:
+        raise GridError(f"pixel resolution {res} m is not positive")
+    if params.defaultrange == "minimize":
+        min_x, max_x, min_y, max_y = _minimize_xy(sensor, shape, projection)
+    else:
+        min_x, max_x, min_y, max_y = projection.xy_range(
+            float(user["MinimumLatitude"]), float(user["MaximumLatitude"]),
+            float(user["MinimumLongitude"]), float(user["MaximumLongitude"]))
+    if not all(np.isfinite([min_x, max_x, min_y, max_y])) or max_x <= min_x or max_y <= min_y:
+        raise GridError("the ground range gives an empty x/y range; check MINLAT..MAXLON")
+    ulx, uly = _snap(min_x, max_y, res)
+    samples = int((max_x - ulx) / res + 0.5)
+    lines = int((uly - min_y) / res + 0.5)
+    if samples < 1 or lines < 1:
+        raise GridError(f"the output grid would be {samples} x {lines} pixels")
+    log.info("grid %s: %d x %d at %.6f m/px", projection.name, samples, lines, res)
+    grid = MapGrid(projection, isis_round(ulx), isis_round(uly), res, samples, lines)
+    _check_overlap(grid, sensor, shape)
+    return grid
+
+
+def _check_overlap(grid: MapGrid, sensor, shape) -> None:
+    """A user range that misses the image entirely is an error, not an empty product."""
+    step = max(1, max(grid.samples, grid.lines) // 64)
+    x, y = grid.pixel_centres(slice(None, None, step), slice(None, None, step))
+    xx, yy = np.meshgrid(x, y)
+    lat, lon = grid.projection.to_latlon(xx.ravel(), yy.ravel())
+    lat_c, lon_e = grid.projection.to_ocentric_east(lat, lon)
+    ok = np.isfinite(lat_c)
+    ground = surface_points(shape, lat_c[ok], lon_e[ok])
+    image = sensor.ground_to_image(ground)
+    if not (np.isfinite(image[:, 0]) & inside_image(sensor, image)).any():
+        raise GridError(
+            "the requested ground range does not overlap the image; check "
+            "MINLAT/MAXLAT/MINLON/MAXLON or the map file's range"
+        )
+
+
+def _match_map(map_cube, target_name: str) -> MapGrid:
+    """MATCHMAP: the grid of a map-projected cube, exactly."""
+    from ..cube.reader import open_cube
+
+    cube = open_cube(map_cube)
+    mapping = cube.mapping()
+    if mapping is None:
+        raise MapFileError(f"{map_cube}: MATCHMAP needs a map-projected cube (no Mapping group)")
+    if str(mapping.get("TargetName", target_name)).upper() != target_name.upper():
+        raise MapFileError(
+            f"{map_cube}: TargetName {mapping.get('TargetName')} does not match the cube's "
+            f"target {target_name}"
+        )
+    _, lines, samples = cube.shape
+    return grid_from_mapping(mapping, samples, lines)

@@ -1,0 +1,66 @@
+"""ISD builders, one small module per instrument family, and their registry.
+
+:func:`find_builder` picks the builder for a cube from its Instrument group's
+SpacecraftName and InstrumentId (case and ``_``/space insensitive); frame cameras
+that no module names fall back to the generic frame builder when their cube carries
+what it needs (:func:`csm2map_core.instruments.frame.accepts`). Anything else raises
+:class:`UnsupportedInstrumentError` listing what is supported.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from ...errors import UnsupportedInstrumentError
+from . import ctx as _ctx
+from . import frame as _frame
+from . import galileo_ssi as _galileo
+from . import lro_nac as _lro
+from .base import BuildContext
+
+__all__ = ["Builder", "BuildContext", "find_builder", "supported_instruments", "REGISTRY"]
+
+
+@dataclass(frozen=True)
+class Builder:
+    """One instrument family: its name for messages and its ISD function."""
+
+    description: str
+    build: Callable[[BuildContext], dict[str, Any]]
+
+
+def _norm(text: Any) -> str:
+    return " ".join(str(text or "").replace("_", " ").upper().split())
+
+
+REGISTRY: dict[tuple[str, str], Builder] = {}
+for _module in (_ctx, _lro, _galileo):
+    for _spacecraft, _instrument in _module.KEYS:
+        REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
+            _module.DESCRIPTION, _module.build
+        )
+
+GENERIC_FRAME = Builder(_frame.DESCRIPTION, _frame.build)
+
+
+def supported_instruments() -> list[str]:
+    """Human-readable list of what :func:`find_builder` accepts."""
+    names = sorted({b.description for b in REGISTRY.values()})
+    return names + [f"generic {GENERIC_FRAME.description}"]
+
+
+def find_builder(spacecraft: Any, instrument_id: Any, ctx: BuildContext | None = None,
+                 source: str = "") -> Builder:
+    """The builder for a SpacecraftName / InstrumentId pair (see module doc)."""
+    builder = REGISTRY.get((_norm(spacecraft), _norm(instrument_id)))
+    if builder is not None:
+        return builder
+    if ctx is not None and _frame.accepts(ctx):
+        return GENERIC_FRAME
+    raise UnsupportedInstrumentError(
+        f"{source}: no ISD builder for SpacecraftName = {spacecraft!r}, InstrumentId = "
+        f"{instrument_id!r}; supported: {'; '.join(supported_instruments())}; "
+        "or pass an ISD made elsewhere (ale) with --isd"
+    )

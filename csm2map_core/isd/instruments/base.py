@@ -1,0 +1,161 @@
+"""What every instrument module gets, and the pieces of an ISD they share.
+
+Pixel conventions: ISIS pixel centres are at integers (first pixel 1), usgscsm's at
+half-integers (first pixel 0.5), so ISIS = CSM + 0.5 (REFERENCE §1). An AlphaCube
+maps a cropped or reduced cube (beta) to its parent (alpha) per axis:
+``alpha = start + scale * (beta - 0.5)``, ISIS coordinates, ``scale = (end - start) /
+beta_size``; in CSM terms ``alpha_csm = start - 0.5 + scale * beta_csm``.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from dataclasses import dataclass
+from typing import Any
+
+from ...cube.label import require_float
+from ...cube.reader import Cube
+from ...errors import KernelError, LabelError
+from ..naif_kernels import KernelPool
+from ..spice_tables import PositionStates, RotationStates
+
+__all__ = [
+    "BuildContext",
+    "AlphaMap",
+    "decode_clock_et",
+    "clock_et",
+    "line_scan_timing",
+    "label_float",
+    "label_text",
+    "frame_detector",
+    "LINE_SCANNER",
+    "FRAME",
+]
+
+LINE_SCANNER = "USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL"
+FRAME = "USGS_ASTRO_FRAME_SENSOR_MODEL"
+
+
+@dataclass(frozen=True)
+class AlphaMap:
+    """Child (beta) -> parent (alpha) mapping of one cube, ISIS pixel coordinates."""
+
+    line_start: float = 0.5
+    line_scale: float = 1.0
+    sample_start: float = 0.5
+    sample_scale: float = 1.0
+
+    @classmethod
+    def from_values(cls, values: dict[str, float | int] | None) -> AlphaMap:
+        """From :meth:`Cube.alpha_cube` numbers (None: the cube is its own parent)."""
+        if not values:
+            return cls()
+        return cls(
+            line_start=float(values["AlphaStartingLine"]),
+            line_scale=(float(values["AlphaEndingLine"]) - float(values["AlphaStartingLine"]))
+            / int(values["BetaLines"]),
+            sample_start=float(values["AlphaStartingSample"]),
+            sample_scale=(
+                float(values["AlphaEndingSample"]) - float(values["AlphaStartingSample"])
+            )
+            / int(values["BetaSamples"]),
+        )
+
+
+@dataclass
+class BuildContext:
+    """Everything an instrument module needs to write its part of the ISD."""
+
+    path: str
+    cube: Cube
+    instrument: dict[str, Any]
+    kernels_group: dict[str, Any]
+    pool: KernelPool
+    ikid: int
+    lines: int
+    samples: int
+    alpha: AlphaMap
+    pointing: RotationStates
+    position: PositionStates
+
+
+def label_float(ctx: BuildContext, key: str, default: float | None = None) -> float:
+    """Instrument-group keyword as a float (units dropped); LabelError if absent."""
+    return require_float(ctx.instrument, key, ctx.path, "Instrument", default=default)
+
+
+def label_text(ctx: BuildContext, key: str, default: str | None = None) -> str:
+    """Instrument-group keyword as text, runs of white space collapsed; LabelError if absent."""
+    value = ctx.instrument.get(key)
+    if value is None:
+        if default is not None:
+            return default
+        raise LabelError(f"{ctx.path}: Instrument keyword {key} is missing; the label is "
+                         "incomplete")
+    return " ".join(str(value).split())
+
+
+def decode_clock_et(text: str, source: str = "", key: str = "") -> float:
+    """A NaifKeywords ``CLOCK_ET_..._COMPUTED`` value: 16 hex digits of a little-endian
+    double, the ephemeris time (s past J2000 TDB) of the clock count."""
+    value = str(text).strip().strip('"')
+    if not re.fullmatch(r"[0-9a-fA-F]{16}", value):
+        raise LabelError(f"{source}: NaifKeywords {key} = {value!r} is not 16 hex digits; "
+                         "re-run spiceinit")
+    return struct.unpack("<d", bytes.fromhex(value))[0]
+
+
+def clock_et(ctx: BuildContext, count_key: str) -> float:
+    """Ephemeris time of the clock count in Instrument keyword ``count_key``.
+
+    ISIS stores the conversion in NaifKeywords as ``CLOCK_ET_<sc>_<count>_COMPUTED``;
+    without it the conversion needs the SCLK kernel, which we do not evaluate.
+    """
+    count = label_text(ctx, count_key)
+    suffix = f"_{count}_COMPUTED"
+    for key, value in ctx.pool.values.items():
+        if key.startswith("CLOCK_ET_") and key.endswith(suffix):
+            return decode_clock_et(value, ctx.path, key)
+    raise KernelError(
+        f"{ctx.path}: no NaifKeywords CLOCK_ET_*{suffix} for {count_key} = {count}; re-run "
+        "spiceinit with ISIS >= 3.6 (it stores the clock conversion) or pass an ISD with --isd"
+    )
+
+
+def line_scan_timing(start_et: float, line_rate: float, lines: int,
+                     alpha: AlphaMap) -> dict[str, Any]:
+    """Timing keys of a line-scan ISD.
+
+    ``start_et`` is the time of the parent image's first line (its top edge, ISIS
+    line 0.5) and ``line_rate`` the parent's seconds per line. The AlphaCube shifts
+    the start to the cube's first line and scales the rate for reduced cubes. The
+    centre is the mean of start and stop time, as ale computes it (so the numbers
+    match ale's ISDs to the last bit).
+    """
+    start = start_et + (alpha.line_start - 0.5) * line_rate
+    rate = line_rate * alpha.line_scale
+    stop = start + lines * rate
+    center = (start + stop) / 2.0
+    return {
+        "interpolation_method": "lagrange",
+        "line_scan_rate": [[0.5, start - center, rate]],
+        "starting_ephemeris_time": start,
+        "center_ephemeris_time": center,
+    }
+
+
+def frame_detector(ctx: BuildContext, summing: float, first_sample: float = 0.0,
+                   first_line: float = 0.0) -> dict[str, Any]:
+    """Summing and starting detector pixel with the AlphaCube folded in.
+
+    usgscsm's detector pixel is ``csm * summing + starting``; ISIS's is
+    ``(parent_isis - 0.5) * summing + first`` in CSM terms, parent from the AlphaCube.
+    """
+    a = ctx.alpha
+    return {
+        "detector_sample_summing": summing * a.sample_scale,
+        "detector_line_summing": summing * a.line_scale,
+        "starting_detector_sample": first_sample + (a.sample_start - 0.5) * summing,
+        "starting_detector_line": first_line + (a.line_start - 0.5) * summing,
+    }

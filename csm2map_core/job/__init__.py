@@ -1,0 +1,25 @@
+"""Stage 10, the job: cam2map's parameters -> a product on disk.
+
+In: cam2map's parameters (ISIS ``key=value`` names or GNU options, as
+:class:`Cam2MapParameters`). Out: a :class:`Projector` that projects any window of
+the output grid (cube -> ISD -> camera -> grid -> warp -> resample), and
+:func:`run_csm2map`, which projects the whole grid block by block and writes it.
+
+Modules: ``params`` (the parameters and their defaults), ``pipeline`` (the projector
+and the block-by-block job).
+"""
+
+from .._lazy import lazy_exports
+
+_EXPORTS = {
+    "Cam2MapParameters": "params",
+    "INTERP_ALIASES": "params",
+    "Projector": "pipeline",
+    "Projected": "pipeline",
+    "Settings": "pipeline",
+    "JobReport": "pipeline",
+    "run_csm2map": "pipeline",
+    "dry_run": "pipeline",
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

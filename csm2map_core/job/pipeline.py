@@ -1,0 +1,454 @@
+"""csm2map end to end: cube -> ISD -> sensor model -> grid -> transform -> resample -> write.
+
+:class:`Projector` binds a cube, its sensor model, a shape model and an output grid,
+and projects any window of map space (the whole product, a tile, a viewer's
+viewport). :func:`run_csm2map` is the ``isistools csm2map`` job: it builds the
+projector from cam2map's parameters and writes the product tile by tile, so that a
+gigapixel output needs only a few tiles' worth of memory.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import time
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field, fields, replace
+from functools import cached_property
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..camera import sensor_from_isd
+from ..compare.products import saturation_values
+from ..cube import special as sp
+from ..cube.reader import Cube, open_cube
+from ..errors import OptionError, OutputError
+from ..grid.build import MapGrid, build_grid
+from ..grid.footprint import footprint_mask, footprint_to_map
+from ..isd.builder import isd_from_cube, load_isd
+from ..jit import max_threads, thread_limit
+from ..resample import interpolate, resample_coarse, source_window
+from ..shape.models import ShapeModel, shape_from_option
+from ..warp.coarse_grid import coordinate_field, expand_field
+from .params import Cam2MapParameters, normalise_interp
+
+if TYPE_CHECKING:
+    from ..warp.isis_rubbersheet import IsisWarper
+
+__all__ = ["Settings", "Projector", "Projected", "JobReport", "run_csm2map", "dry_run"]
+
+log = logging.getLogger(__name__)
+
+ProgressCallback = Callable[[str, float, float], None]
+
+#: Output block size of a full job: bounded memory (a few blocks in flight), input
+#: windows that overlap little, and a multiple of the GeoTIFF tile (512). On the CTX job
+#: 2048 took 10-15 % less CPU and wall time than 1024 (measured), for 90 MB more RSS.
+TILE = 2048
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How a window is projected (the live settings of the viewer)."""
+
+    interp: str = "bicubic"
+    step: int = 16
+    dense: bool = False
+    clip_to_footprint: bool = False
+    shape_model: str = "auto"
+    warp: str = "exact"
+    warp_tile: int | None = None
+    trim: bool = False
+    occlusion: bool = False
+    jobs: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "interp", normalise_interp(self.interp))
+        if self.step < 1:
+            raise OptionError(f"step {self.step}: the coarse-grid step must be >= 1")
+
+    @classmethod
+    def from_params(cls, params: Cam2MapParameters) -> Settings:
+        """The settings part of a job's parameters (the fields share their names)."""
+        return cls(**{f.name: getattr(params, f.name) for f in fields(cls)})
+
+
+@dataclass
+class Projected:
+    """A projected window: float32 values (NaN where not valid) and pixel classes."""
+
+    values: np.ndarray
+    special: np.ndarray
+    grid: MapGrid
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Pixels that hold data (not Null); saturated pixels count as data."""
+        return self.special != sp.NULL
+
+
+@dataclass(frozen=True)
+class Projector:
+    """A cube, its camera, a shape and an output grid: projects any map window."""
+
+    cube: Cube
+    sensor: Any
+    shape: ShapeModel
+    grid: MapGrid
+    settings: Settings
+    target: str
+    footprint_lonlat: Any = None
+    trim_range: tuple[float, float, float, float] | None = None
+    input_cache: dict[int, tuple[np.ndarray, np.ndarray]] | None = field(
+        default=None, compare=False, repr=False)
+
+    # -- construction ------------------------------------------------------------
+
+    @classmethod
+    def from_params(cls, params: Cam2MapParameters, *, grid: MapGrid | None = None
+                    ) -> Projector:
+        """Everything cam2map sets up before it resamples."""
+        cube = open_cube(params.input)
+        isd = load_isd(params.isd) if params.isd else isd_from_cube(
+            params.input, kernels=list(params.kernels) or None)
+        sensor = sensor_from_isd(isd)
+        target = _target_name(cube, isd)
+        settings = Settings.from_params(params)
+        shape = shape_from_option(settings.shape_model, cube.group("Kernels"),
+                                  sensor.triaxial_radii)
+        if grid is None:
+            grid = build_grid(params, sensor, shape, target)
+        trim = None
+        if params.trim and params.defaultrange != "minimize":
+            m = grid.mapping
+            trim = tuple(float(m[k]) for k in ("MinimumLatitude", "MaximumLatitude",
+                                               "MinimumLongitude", "MaximumLongitude"))
+        projector = cls(cube, sensor, shape, grid, settings, target, cube.footprint(), trim)
+        if settings.clip_to_footprint and projector.footprint_lonlat is None:
+            raise OptionError(
+                f"{params.input}: --clip-to-footprint needs a footprint polygon; run "
+                "ISIS footprintinit on the cube first"
+            )
+        return projector
+
+    @classmethod
+    def from_cube(cls, cube_path, *, settings: Settings | None = None, **params: Any
+                  ) -> Projector:
+        """Convenience: ``Projector.from_cube("x.cub", map_file=..., pixres=...)``."""
+        merged = {**asdict(settings or Settings()), **params}
+        for key in ("map_file", "isd"):
+            if merged.get(key) is not None:
+                merged[key] = Path(merged[key])
+        merged["kernels"] = tuple(Path(k) for k in merged.get("kernels") or ())
+        return cls.from_params(Cam2MapParameters(input=Path(cube_path), **merged))
+
+    def with_settings(self, **changes: Any) -> Projector:
+        """A projector with other settings; cube, camera and grid are shared."""
+        settings = replace(self.settings, **changes)
+        shape = self.shape
+        if settings.shape_model != self.settings.shape_model:
+            shape = shape_from_option(settings.shape_model, self.cube.group("Kernels"),
+                                      self.sensor.triaxial_radii)
+        if settings.clip_to_footprint and self.footprint_lonlat is None:
+            raise OptionError(f"{self.cube.path}: the cube has no footprint polygon to clip to")
+        return replace(self, settings=settings, shape=shape)
+
+    def with_input_cache(self) -> Projector:
+        """A projector that decodes each input band once and keeps it in memory.
+
+        For callers that project many windows of one cube (the viewer); projectors made
+        from it with :meth:`with_settings` or :meth:`with_grid` share the cache.
+        """
+        return replace(self, input_cache={})
+
+    def _read(self, band: int, l0: int, l1: int, s0: int, s1: int):
+        if self.input_cache is None:
+            return self.cube.read(band, lines=(l0, l1), samples=(s0, s1))
+        if band not in self.input_cache:
+            self.input_cache[band] = self.cube.read(band)
+        values, special = self.input_cache[band]
+        return values[l0:l1, s0:s1], special[l0:l1, s0:s1]
+
+    def with_grid(self, grid: MapGrid) -> Projector:
+        """The same projector on another output grid (e.g. an ISIS product's)."""
+        return replace(self, grid=grid)
+
+    # -- projection ----------------------------------------------------------------
+
+    @cached_property
+    def isis_warper(self) -> IsisWarper:
+        """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``)."""
+        from ..warp.isis_rubbersheet import IsisWarper
+
+        return IsisWarper(self.sensor, self.shape, self.grid, tile=self.settings.warp_tile,
+                          trim=self.trim_range, occlusion=self.settings.occlusion)
+
+    def project(self, window: MapGrid | None = None, band: int = 1) -> Projected:
+        """The csm2map product on ``window`` (default: the whole grid)."""
+        window = window or self.grid
+        s = self.settings
+        t0 = time.perf_counter()
+        if s.warp == "isis":
+            warp = self.isis_warper.window(window)
+            coords, points, refined = warp.coordinates(), warp.evaluated, 0
+            full = (warp.line, warp.sample)
+        else:
+            field_ = coordinate_field(self.sensor, self.shape, window, step=s.step,
+                                      dense=s.dense, trim=self.trim_range,
+                                      occlusion=s.occlusion)
+            coords, points, refined = field_.coordinates(), field_.evaluated, field_.refined_cells
+            h, w = window.shape
+            full = (field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense else None
+        t1 = time.perf_counter()
+        l0, l1, s0, s1 = source_window(self.sensor.image_size, coords)
+        if l1 <= l0 or s1 <= s0:
+            values = np.full(window.shape, np.nan, np.float32)
+            classes = np.full(window.shape, sp.NULL, np.uint8)
+        else:
+            image, special = self._read(band, l0, l1, s0, s1)
+            where = {"image_offset": (l0, s0), "image_shape": self.sensor.image_size,
+                     "threads": s.jobs}
+            if full is not None:
+                values, classes = interpolate(image, special, full[0], full[1], s.interp,
+                                              **where)
+            else:
+                values, classes = resample_coarse(
+                    image, special, field_.node_line, field_.node_sample, field_.step,
+                    window.shape, s.interp, field_.cell_dense, field_.dense_line,
+                    field_.dense_sample, **where)
+        t2 = time.perf_counter()
+        if s.clip_to_footprint:
+            outside = ~footprint_mask(self.footprint_map(), window)
+            values[outside] = np.nan
+            classes[outside] = sp.NULL
+        stats = {"transform_s": t1 - t0, "resample_s": t2 - t1, "camera_points": points,
+                 "refined_cells": refined}
+        return Projected(values, classes, window, stats)
+
+    def as_data(self, projected: Projected) -> np.ndarray:
+        """The values a product holds: Null -> NaN, saturated pixels (Lrs/Lis, His/Hrs) ->
+        the input type's extremes, since they are data (the GeoTIFF's values). For Real
+        input that is ``projected.values`` itself, not a copy."""
+        ends = saturation_values(self.cube.pixel_type, self.cube.base, self.cube.multiplier)
+        if ends is None:
+            return projected.values
+        values = projected.values.copy()
+        classes = projected.special
+        values[(classes == sp.LRS) | (classes == sp.LIS)] = ends[0]
+        values[(classes == sp.HRS) | (classes == sp.HIS)] = ends[1]
+        return values
+
+    def footprint_map(self):
+        """The footprintinit polygon in this grid's map x/y (metres), or None."""
+        if self.footprint_lonlat is None:
+            return None
+        return footprint_to_map(self.footprint_lonlat, self.grid.projection)
+
+    def map_to_image(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """CSM (line, sample) seen at map (x, y); NaN where there is none."""
+        from ..shape.ground import map_to_image
+
+        return map_to_image(self.sensor, self.shape, self.grid.projection, x, y)
+
+    def image_to_map(self, line, sample) -> tuple[np.ndarray, np.ndarray]:
+        """Map (x, y) of CSM image points (NaN off the body)."""
+        from ..shape.ground import ground_to_map, image_points_to_ground
+
+        return ground_to_map(self.grid.projection,
+                             image_points_to_ground(self.sensor, self.shape, line, sample))
+
+    def validate(self, samples: int = 4, size: int = 256) -> dict[str, float]:
+        """Coarse-grid coordinates against the exact model on ``samples`` windows."""
+        worst, total, count = 0.0, 0.0, 0
+        rows = np.linspace(0, max(0, self.grid.lines - size), samples).astype(int)
+        cols = np.linspace(0, max(0, self.grid.samples - size), samples).astype(int)
+        for r, c in zip(rows, cols, strict=True):
+            window = self.grid.subgrid(int(r), int(c), min(size, self.grid.lines),
+                                       min(size, self.grid.samples))
+            coarse = coordinate_field(self.sensor, self.shape, window, step=self.settings.step)
+            exact = coordinate_field(self.sensor, self.shape, window, dense=True)
+            cl, cs = expand_field(coarse)
+            el, es = expand_field(exact)
+            err = np.hypot(cl - el, cs - es)
+            err = err[np.isfinite(err)]
+            if err.size:
+                worst = max(worst, float(err.max()))
+                total += float(err.sum())
+                count += err.size
+        return {"max_px": worst, "mean_px": total / count if count else float("nan"),
+                "pixels": count}
+
+
+def _target_name(cube: Cube, isd: dict) -> str:
+    instrument = cube.group("Instrument") or {}
+    name = instrument.get("TargetName") or isd.get("target_name") or isd.get("name_target")
+    if not name:
+        mapping = cube.mapping() or {}
+        name = mapping.get("TargetName", "UNKNOWN")
+    return str(name).strip().upper()
+
+
+# ------------------------------------------------------------------------- the job
+
+
+@dataclass
+class JobReport:
+    """What a csm2map run did, with wall time per stage (seconds)."""
+
+    output: Path
+    grid: MapGrid
+    stages: dict[str, float]
+    valid_pixels: int
+    validation: dict[str, float] | None = None
+
+    def summary(self) -> str:
+        g = self.grid
+        text = (f"{self.output}: {g.samples} x {g.lines} {g.projection.name} at "
+                f"{g.resolution:.6g} m/px, {self.valid_pixels} valid pixels; "
+                + ", ".join(f"{k} {v:.2f} s" for k, v in self.stages.items()))
+        if self.validation:
+            v = self.validation
+            text += (f"\ncoarse grid vs exact: max {v['max_px']:.2e} px, mean "
+                     f"{v['mean_px']:.2e} px over {v['pixels']} pixels")
+        return text
+
+
+def dry_run(params: Cam2MapParameters) -> str:
+    """The Mapping group and size of the output, without projecting anything."""
+    from ..projection.mapfile import format_mapping
+
+    projector = Projector.from_params(params)
+    g = projector.grid
+    return f"{g.samples} samples x {g.lines} lines\n" + format_mapping(g.mapping)
+
+
+def _blocks(grid: MapGrid, size: int = TILE) -> list[tuple[int, int, int, int]]:
+    """Output blocks (row0, col0, lines, samples) in row-major order."""
+    return [(r, c, min(size, grid.lines - r), min(size, grid.samples - c))
+            for r in range(0, grid.lines, size) for c in range(0, grid.samples, size)]
+
+
+@contextlib.contextmanager
+def _prefetched(func: Callable[[Any], Any], items: list[Any], workers: int = 1):
+    """Start computing ``func(item)`` for ``items`` now, on ``workers`` threads and at
+    most one item more ahead, and give an iterator of (item, result) in order.
+
+    The workers compute (numba kernels release the GIL) while the caller opens the
+    output, compresses and writes; the bound keeps memory at a few blocks.
+    """
+    ahead = workers + 1
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        pending = deque(pool.submit(func, item) for item in items[:ahead])
+
+        def results():
+            for k, item in enumerate(items):
+                result = pending.popleft().result()
+                if k + ahead < len(items):
+                    pending.append(pool.submit(func, items[k + ahead]))
+                yield item, result
+
+        try:
+            yield results()
+        finally:
+            for future in pending:
+                future.cancel()
+
+
+def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = None
+                ) -> JobReport:
+    """The ``isistools csm2map`` job: build, project block by block, write, rename."""
+    from ..writers import GeoTiffTileWriter
+
+    params.check_output()
+    stages: dict[str, float] = {}
+    t = time.perf_counter()
+    projector = Projector.from_params(params)
+    stages["setup"] = time.perf_counter() - t
+    grid = projector.grid
+    cube = projector.cube
+    bands = cube.shape[0]
+    fmt = params.output_format
+    t = time.perf_counter()
+    jobs = [(band, block) for band in range(1, bands + 1) for block in _blocks(grid)]
+    valid = 0
+
+    # Blocks side by side, each on one thread: on two cores this beat one block at a
+    # time on parallel kernels (CTX job, project+write: 1.8-1.9 s against 2.2-2.6 s),
+    # since no pool then waits on a core that is busy compressing the output.
+    workers = params.jobs or max_threads()
+    # jobs=1: the resampler's own thread count; thread_limit(1): the other kernels'.
+    single = projector.with_settings(jobs=1)
+
+    def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
+        band, (row0, col0, lines, samples) = job
+        with thread_limit(1):
+            return single.project(grid.subgrid(row0, col0, lines, samples), band=band)
+
+    with contextlib.ExitStack() as stack:
+        # Blocks start computing now, while the output (its CRS, GDAL) is being opened.
+        results = stack.enter_context(_prefetched(work, jobs, workers))
+        writer = None
+        if fmt == "isis":
+            # The cube writer encodes row by row from these: on disk, they bound memory.
+            shape = (bands, grid.lines, grid.samples)
+            out_v = stack.enter_context(
+                _scratch_array(params.output, "values", shape, np.float32))
+            out_c = stack.enter_context(
+                _scratch_array(params.output, "classes", shape, np.uint8))
+        else:
+            writer = stack.enter_context(GeoTiffTileWriter(
+                params.output, width=grid.samples, height=grid.lines, count=bands,
+                transform=grid.transform, crs=grid.crs, mapping=grid.mapping,
+                cog=(fmt == "cog"), compress=params.compress))
+        for done, ((band, (r, c, h, w)), p) in enumerate(results, start=1):
+            if writer is None:
+                out_v[band - 1, r:r + h, c:c + w] = p.values
+                out_c[band - 1, r:r + h, c:c + w] = p.special
+            else:
+                writer.write(r, c, projector.as_data(p), band=band)
+            if band == 1:
+                valid += int(np.count_nonzero(p.special != sp.NULL))
+            if progress:
+                progress("projecting", done, len(jobs))
+        if writer is None:
+            from ..cube.writer import write_cube
+
+            write_cube(params.output, out_v, special=out_c, pixel_type=cube.pixel_type,
+                       base=cube.base, multiplier=cube.multiplier,
+                       groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube)})
+    stages["project+write"] = time.perf_counter() - t
+    validation = projector.validate() if params.validate else None
+    return JobReport(params.output, grid, stages, valid, validation)
+
+
+@contextlib.contextmanager
+def _scratch_array(beside: Path, tag: str, shape: tuple[int, ...], dtype):
+    """A disk-backed array next to the output, removed afterwards (whatever happens)."""
+    import os
+    import secrets
+
+    path = beside.parent / f".{beside.name}.{tag}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    try:
+        array = np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
+    except OSError as exc:
+        raise OutputError(f"{beside}: no room for the scratch data beside it "
+                          f"({exc.strerror or exc})") from exc
+    try:
+        yield array
+    finally:
+        del array
+        path.unlink(missing_ok=True)
+
+
+def _alpha_cube(cube: Cube) -> dict[str, Any]:
+    """cam2map's AlphaCube group: the output's parent is the whole input image."""
+    _, lines, samples = cube.shape
+    return {"AlphaSamples": samples, "AlphaLines": lines, "AlphaStartingSample": 0.5,
+            "AlphaStartingLine": 0.5, "AlphaEndingSample": samples + 0.5,
+            "AlphaEndingLine": lines + 0.5, "BetaSamples": samples, "BetaLines": lines}
+

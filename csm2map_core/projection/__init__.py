@@ -1,0 +1,30 @@
+"""Stage 4, the map projection: a Mapping group -> ISIS's projection formulas.
+
+In: a Mapping group (from a map file, a map-projected cube or keywords). Out: a
+:class:`MapProjection` (latitude/longitude <-> projection metres with ISIS's own
+formulas and quirks, ISIS's XYRange search, the pyproj CRS GDAL gives the group).
+
+Modules: ``mapfile`` (map files, ISIS's templates, Mapping keyword order), ``base``
+(the projection base class and ISIS's helpers), ``cylindrical`` / ``conformal`` /
+``azimuthal`` (the projection families), ``range_search`` (ISIS's boundary search for
+oblique cases), ``crs`` (pyproj CRS), ``registry`` (:func:`projection_from_mapping`).
+"""
+
+from .._lazy import lazy_exports
+
+_EXPORTS = {
+    "MapProjection": "base",
+    "projection_from_mapping": "registry",
+    "canonical_projection_name": "registry",
+    "SUPPORTED_PROJECTIONS": "registry",
+    "load_mapping": "mapfile",
+    "load_mapping_text": "mapfile",
+    "normalise_mapping": "mapfile",
+    "update_mapping": "mapfile",
+    "format_mapping": "mapfile",
+    "find_map_file": "mapfile",
+    "default_map_file": "mapfile",
+    "build_crs": "crs",
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -1,0 +1,138 @@
+"""Where the camera, the shape and the map meet: ground points for image points and back.
+
+These are the per-point operations that the grid (camera walk) and the transform
+(coarse grid) share. Image coordinates are CSM (line, sample); ground points are
+body-fixed metres; latitudes here are planetocentric, longitudes positive east.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..projection.registry import MapProjection
+from .models import ShapeModel, latlon_to_xyz, xyz_to_latlon
+
+__all__ = [
+    "image_points_to_ground",
+    "surface_points",
+    "pixel_resolution",
+    "inside_image",
+    "visible",
+    "map_to_image",
+    "ground_to_map",
+    "occluded",
+    "OCCLUSION_DEGREES",
+]
+
+
+def image_points_to_ground(sensor, shape: ShapeModel, line, sample) -> np.ndarray:
+    """Surface points (N, 3) seen at CSM (line, sample): the shape met by the look rays."""
+    line = np.atleast_1d(np.asarray(line, dtype=np.float64))
+    sample = np.atleast_1d(np.asarray(sample, dtype=np.float64))
+    return shape.intersect(*sensor.rays(line, sample))
+
+
+def surface_points(shape: ShapeModel, lat_c: np.ndarray, lon_e: np.ndarray) -> np.ndarray:
+    """Body-fixed points (N, 3) on the shape at (ocentric lat, east lon) in degrees."""
+    return latlon_to_xyz(lat_c, lon_e, shape.radius(lat_c, lon_e))
+
+
+def pixel_resolution(sensor, line, sample, points: np.ndarray) -> np.ndarray:
+    """ISIS's PixelResolution (m) at image points whose ground points are ``points``.
+
+    ISIS: DetectorResolution = slant distance / (focal length / pixel pitch); the line
+    and sample resolutions scale it by the summing; PixelResolution is their mean.
+    """
+    position = sensor.sensor_position(line, sample)
+    distance = np.linalg.norm(position - points, axis=1)
+    focal = sensor.focal
+    pitch_line, pitch_sample = focal.pixel_pitch
+    per_metre = (pitch_line * focal.line_summing + pitch_sample * focal.sample_summing) / 2
+    return distance * per_metre / abs(focal.focal_length)
+
+
+def inside_image(sensor, image: np.ndarray) -> np.ndarray:
+    """ISIS's test: the point lies in [0.5, N + 0.5] (ISIS), i.e. [0, N] in CSM."""
+    lines, samples = sensor.image_size
+    li, sa = image[..., 0], image[..., 1]
+    return (li >= 0) & (sa >= 0) & (li <= lines) & (sa <= samples)
+
+
+def visible(sensor, shape: ShapeModel, image: np.ndarray, ground: np.ndarray) -> np.ndarray:
+    """ISIS's back check: the ground point faces the sensor (emission below 90 degrees).
+
+    Judged on the ellipsoid normal, as ISIS's Sensor::SetGround does for ellipsoids.
+    """
+    position = sensor.sensor_position(image[:, 0], image[:, 1])
+    a, b, c = shape.radii
+    normal = ground / np.array([a * a, b * b, c * c])
+    return np.einsum("ij,ij->i", normal, position - ground) > 0
+
+
+def ground_to_map(projection: MapProjection, ground: np.ndarray):
+    """Map (x, y) of body-fixed points (NaN where the projection has no value)."""
+    lat_c, lon_e, _ = xyz_to_latlon(ground)
+    lat, lon = projection.from_ocentric_east(lat_c, lon_e)
+    return projection.to_map(lat, lon)
+
+
+#: cam2map's OCCLUSION test: the ray back through the image point must meet the surface
+#: within this many degrees of the ground point.
+OCCLUSION_DEGREES = 1e-5
+
+
+def occluded(sensor, shape: ShapeModel, image: np.ndarray, lat_c: np.ndarray,
+             lon_e: np.ndarray) -> np.ndarray:
+    """True where the surface hides the ground point (lat_c, lon_e) seen at ``image``.
+
+    As cam2map with OCCLUSION=yes: image -> ground again through the shape, rejected
+    when latitude or longitude differ by more than :data:`OCCLUSION_DEGREES`.
+    """
+    hit = image_points_to_ground(sensor, shape, image[:, 0], image[:, 1])
+    lat2, lon2, _ = xyz_to_latlon(hit)
+    dlon = np.abs((lon2 - lon_e + 180.0) % 360.0 - 180.0)
+    with np.errstate(invalid="ignore"):
+        return ~((np.abs(lat2 - lat_c) <= OCCLUSION_DEGREES) & (dlon <= OCCLUSION_DEGREES))
+
+
+def map_to_image(sensor, shape: ShapeModel, projection: MapProjection, x, y, *,
+                 trim: tuple[float, float, float, float] | None = None,
+                 occlusion: bool = False,
+                 tolerance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """CSM (line, sample) seen at map (x, y): cam2map's reverse transform, vectorised.
+
+    map -> (lat, lon) -> shape radius -> body-fixed point -> ground_to_image. NaN where
+    the map has no ground point, the shape no radius, the camera no solution, the point
+    faces away from the camera, is hidden by the surface (``occlusion``), or (``trim`` =
+    min/max lat/lon in the map's own conventions) lies outside the trim range. Points
+    outside the image keep their (extrapolated) coordinates: the resampler tests [0, N]
+    per pixel.
+    """
+    x = np.asarray(x, dtype=np.float64).ravel()
+    y = np.asarray(y, dtype=np.float64).ravel()
+    lat, lon = projection.to_latlon(x, y)
+    ok = np.isfinite(lat) & np.isfinite(lon)
+    if trim is not None:
+        minlat, maxlat, minlon, maxlon = trim
+        ok &= (lat >= minlat) & (lat <= maxlat) & (lon >= minlon) & (lon <= maxlon)
+    line = np.full(x.shape, np.nan)
+    sample = np.full(x.shape, np.nan)
+    if not ok.any():
+        return line, sample
+    lat_c, lon_e = projection.to_ocentric_east(lat[ok], lon[ok])
+    ground = surface_points(shape, lat_c, lon_e)
+    good = np.isfinite(ground[:, 0])
+    image = np.full((len(ground), 2), np.nan)
+    if good.any():
+        image[good] = sensor.ground_to_image(ground[good], tolerance=tolerance)
+        solved = good & np.isfinite(image[:, 0])
+        if solved.any():
+            seen = visible(sensor, shape, image[solved], ground[solved])
+            if occlusion:
+                seen[seen] = ~occluded(sensor, shape, image[solved][seen],
+                                       lat_c[solved][seen], lon_e[solved][seen])
+            idx = np.flatnonzero(solved)[~seen]
+            image[idx] = np.nan
+    line[ok] = image[:, 0]
+    sample[ok] = image[:, 1]
+    return line, sample
