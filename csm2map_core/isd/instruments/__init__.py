@@ -3,7 +3,7 @@
 :func:`find_builder` picks the builder for a cube from its Instrument group's
 SpacecraftName and InstrumentId (case and ``_``/space insensitive); frame cameras
 that no module names fall back to the generic frame builder when their cube carries
-what it needs (:func:`csm2map_core.instruments.frame.accepts`). Anything else raises
+what it needs (:func:`csm2map_core.isd.instruments.frame_isd.accepts`). Anything else raises
 :class:`UnsupportedInstrumentError` listing what is supported.
 """
 
@@ -15,7 +15,7 @@ from typing import Any
 
 from ...errors import UnsupportedInstrumentError
 from . import ctx as _ctx
-from . import frame as _frame
+from . import frame_isd as _frame
 from . import galileo_ssi as _galileo
 from . import lro_nac as _lro
 from .base import BuildContext

@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from .base import BuildContext, clock_et, label_float
-from .line_scan import line_scan_isd
+from .line_scan_isd import line_scan_isd
 
 __all__ = ["build", "KEYS", "DESCRIPTION"]
 

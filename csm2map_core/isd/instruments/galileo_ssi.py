@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from .base import BuildContext, label_float, label_text
-from .frame import frame_isd
+from .frame_isd import frame_isd
 
 __all__ = ["build", "KEYS", "DESCRIPTION", "COVER_REMOVED"]
 

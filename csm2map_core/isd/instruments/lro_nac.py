@@ -20,7 +20,7 @@ import numpy as np
 
 from ..quaternions import quaternion_to_matrix
 from .base import BuildContext, clock_et, label_float, label_text
-from .line_scan import line_scan_isd
+from .line_scan_isd import line_scan_isd
 
 __all__ = ["build", "KEYS", "DESCRIPTION", "spacecraft_direction", "along_track_direction"]
 
