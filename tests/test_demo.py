@@ -13,8 +13,23 @@ from csm2map_core.isd.builder import isd_from_cube
 
 
 def test_the_shipped_demo_is_what_the_generator_makes(tmp_path):
-    fresh = make_demo_cube(tmp_path / DEMO_NAME)
-    assert fresh.read_bytes() == demo_cube().read_bytes()
+    fresh = open_cube(make_demo_cube(tmp_path / DEMO_NAME))
+    shipped = open_cube(demo_cube())
+    # Pixels, label and tables byte for byte; the footprint goes through the camera
+    # (numba with FMA contraction), whose last digit may differ between processors.
+    assert fresh.read_raw().tobytes() == shipped.read_raw().tobytes()
+    for key in ("IsisCube", "NaifKeywords"):
+        assert fresh.label[key] == shipped.label[key]
+    assert fresh.table_names() == shipped.table_names()
+    for name in fresh.table_names():
+        t, u = fresh.table(name), shipped.table(name)
+        assert list(t.fields) == list(u.fields) and t.keywords == u.keywords
+        for f in t.fields:
+            assert np.array_equal(t[f], u[f]), (name, f)
+    a, b = fresh.footprint(), shipped.footprint()
+    assert len(a.geoms) == len(b.geoms) == 1
+    np.testing.assert_allclose(np.asarray(a.geoms[0].exterior.coords),
+                               np.asarray(b.geoms[0].exterior.coords), rtol=0, atol=1e-9)
 
 
 def test_demo_is_a_complete_spiceinitd_frame_cube():
