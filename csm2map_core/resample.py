@@ -17,7 +17,7 @@ if any of those is special, bilinear returns the nearest of the 4 (which may its
 special: the output then carries that special class). Reads outside the image are Null,
 so border pixels come out bilinear or nearest.
 
-Pixel classes (``special`` arrays, uint8) are those of :mod:`csm2map_core.special`:
+Pixel classes (``special`` arrays, uint8) are those of :mod:`csm2map_core.cube.special`:
 0 valid, 1 Null, 2 Lrs, 3 Lis, 4 His, 5 Hrs. Values are float32 with NaN wherever the
 class is not 0.
 

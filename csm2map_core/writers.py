@@ -8,7 +8,7 @@ float32 product level 6 cost 45 % more CPU for 0.5 % less size, while the predic
 PROJ identifies it again); the full WKT2, with its IAU identifier, is kept in the
 ``CRS_WKT2`` metadata item.
 The Mapping group goes to a PVL sidecar beside the raster (``out.tif`` -> ``out.pvl``),
-printed by :func:`csm2map_core.mapfile.format_mapping` and closed with ``End`` so that it
+printed by :func:`csm2map_core.projection.mapfile.format_mapping` and closed with ``End`` so that it
 is also a valid ISIS map file.
 
 Everything is first written under a hidden temporary name in the target folder and
@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .errors import OutputError
 
 __all__ = ["GeoTiffTileWriter", "write_geotiff", "sidecar_path", "check_output_path"]

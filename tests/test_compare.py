@@ -10,8 +10,8 @@ import pytest
 import rasterio
 
 from csm2map_core.compare.comparison import compare_arrays, compare_products, load_isis_product
-from csm2map_core.compare.products import ProductGrid, load_product, match_grids, saturation_values
-from csm2map_core.cube.special import HRS, NULL, VALID
+from csm2map_core.compare.products import ProductGrid, load_product, match_grids
+from csm2map_core.cube.special import HRS, NULL, VALID, saturation_values
 from csm2map_core.errors import CubeError, GridError, OutputError
 from csm2map_core.writers import write_geotiff
 

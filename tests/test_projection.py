@@ -13,9 +13,10 @@ from hypothesis import strategies as st
 from pyproj import CRS, Transformer
 
 from csm2map_core.errors import MapFileError, ProjectionError
+from csm2map_core.projection import registry
 from csm2map_core.projection.mapfile import load_mapping
+from csm2map_core.projection.names import SUPPORTED_PROJECTIONS
 from csm2map_core.projection.registry import (
-    SUPPORTED_PROJECTIONS,
     projection_from_mapping,
     to_180_domain,
     to_360_domain,
@@ -513,6 +514,10 @@ def test_errors_and_defaults():
     with pytest.raises(ProjectionError, match="ordered"):
         sinu.xy_range(10.0, 5.0, 0.0, 1.0)
     assert len(SUPPORTED_PROJECTIONS) == 11
+    # The list of names mapfile reads is the registry's classes, in order.
+    assert tuple(registry._CLASSES) == SUPPORTED_PROJECTIONS
+    with pytest.raises(ProjectionError, match="projection_from_mapping"):
+        sinu.with_values(ProjectionName="Equirectangular")
 
 
 def test_rotation_keyword():

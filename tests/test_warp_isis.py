@@ -1,4 +1,4 @@
-"""The ISIS warp emulation (csm2map_core.warp_isis).
+"""The ISIS warp emulation (csm2map_core.warp.isis_rubbersheet).
 
 The vectorised quad tree is checked against a literal, scalar, queue-driven rendering
 of ProcessRubberSheet's reverse driver (written here from its documented behaviour) on

@@ -1,4 +1,7 @@
-"""Sensor models driven by ale/usgscsm ISDs: native (numpy + numba) or usgscsm itself.
+"""Stage 3, the camera: an ISD -> a sensor model (native numpy + numba, or usgscsm).
+
+In: a usgscsm ISD (a dict, a JSON file path or a JSON string). Out: an immutable
+:class:`SensorModel` with vectorised ground <-> image, rays and sun positions.
 
 ``sensor_from_isd(isd)`` builds a :class:`SensorModel` from an ISD dict, a JSON file
 path or a JSON string. The native models reproduce usgscsm's line-scan and frame models

@@ -1,7 +1,7 @@
 """Interpolation for sensor states: uniform Lagrange, cubic Hermite and quaternion SLERP.
 
 Quaternions here are scalar-first ``[w, x, y, z]`` (Hamilton product) unless a name says
-otherwise; ``csm2map_core.rotation.quaternion_to_matrix(q)`` is the rotation matrix
+otherwise; ``csm2map_core.isd.quaternions.quaternion_to_matrix(q)`` is the rotation matrix
 that the ISD quaternion stands for (it rotates vectors from the reference frame into
 the frame named by the table).
 The line-scan state stores ``[x, y, z, w]`` like usgscsm, converted once at build time.

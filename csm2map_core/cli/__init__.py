@@ -1,5 +1,8 @@
 """The ``isistools`` command line: one module per subcommand, each a thin layer.
 
+In: argv (GNU flags, and ISIS-style ``key=value``). Out: one library call, its printout
+and the exit status.
+
 Every subcommand parses its arguments (GNU flags, and ISIS-style ``key=value`` where
 the subcommand takes ISIS parameters), calls one library function and prints. Library
 errors (:class:`~csm2map_core.errors.Csm2MapError`) become a one-line message on
@@ -21,7 +24,7 @@ from typing import NoReturn
 # CPU samples. Set before the subcommands below import numpy.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from .. import __version__
+from .._version import __version__
 from ..errors import Csm2MapError
 from . import compare_cmd, csm2map_cmd, cube_info, demo_cmd, isd_cmd, view_cmd
 from .options import OneLineParser

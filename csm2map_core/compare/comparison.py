@@ -19,7 +19,7 @@ Conventions
 - Mask classes (uint8): 0 no data on either side, 1 agree (|diff| <= tolerance), 2 DN
   differs, 3 csm2map only, 4 ISIS only. ``write_mask`` stores it as a GeoTIFF on the
   compared grid (nodata 0, a colour table, a ``.pvl`` sidecar with the Mapping group).
-- Grids: see csm2map_core.products.match_grids; products offset by whole pixels are
+- Grids: see csm2map_core.compare.products.match_grids; products offset by whole pixels are
   compared on their overlap (the report and ``*_valid_outside_overlap`` say so).
 """
 
@@ -40,7 +40,6 @@ from .products import (
     ProductGrid,
     load_product,
     match_grids,
-    saturation_values,
     write_mask_geotiff,
 )
 
@@ -55,8 +54,6 @@ __all__ = [
     "compare_arrays",
     "compare_products",
     "load_isis_product",
-    "load_product",
-    "saturation_values",
 ]
 
 log = logging.getLogger(__name__)

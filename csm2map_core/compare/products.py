@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..cube.special import NULL, PIXEL_TYPES
+from ..cube.special import NULL, saturation_values
 from ..errors import Csm2MapError, CubeError, GridError, OptionError
 
 __all__ = [
@@ -27,7 +27,6 @@ __all__ = [
     "GridMatch",
     "load_product",
     "match_grids",
-    "saturation_values",
     "write_mask_geotiff",
     "REL_TOL",
     "MASK_COLORMAP",
@@ -139,22 +138,6 @@ class GridMatch:
     grid: ProductGrid
     isis_window: tuple[slice, slice]
     csm_window: tuple[slice, slice]
-
-
-def saturation_values(pixel_type: str, base: float = 0.0,
-                      multiplier: float = 1.0) -> tuple[float, float] | None:
-    """The (low, high) DN that ISIS's Lrs/Lis and His/Hrs stand for in a comparison.
-
-    The stored type's extremes scaled by Base/Multiplier: (0, 255) for UnsignedByte,
-    (-32768, 32767) SignedWord, (0, 65535) UnsignedWord; ``None`` for Real (no finite
-    extreme means anything there).
-    """
-    info = PIXEL_TYPES.get(pixel_type)
-    if info is None or info.dtype.startswith("f"):
-        return None
-    ii = np.iinfo(info.dtype)
-    ends = sorted((base + multiplier * float(ii.min), base + multiplier * float(ii.max)))
-    return ends[0], ends[1]
 
 
 def load_product(path: str | PathLike[str]) -> Product:

@@ -280,7 +280,7 @@ class Cube:
         return find_object(self.label, "Table", name) is not None
 
     def table(self, name: str) -> Table:
-        """Read the table ``name`` (see :class:`csm2map_core.tables.Table`)."""
+        """Read the table ``name`` (see :class:`csm2map_core.cube.tables.Table`)."""
         obj = find_object(self.label, "Table", name)
         if obj is None:
             present = ", ".join(self.table_names()) or "none"

@@ -41,6 +41,7 @@ __all__ = [
     "classify",
     "decode",
     "encode",
+    "saturation_values",
 ]
 
 VALID = 0
@@ -205,3 +206,19 @@ def encode(values: np.ndarray, pixel_type: str, special: np.ndarray | None = Non
                          dtype=info.dtype)
         out.reshape(-1)[idx] = codes[cls.reshape(-1)[idx]]
     return out
+
+
+def saturation_values(pixel_type: str, base: float = 0.0,
+                      multiplier: float = 1.0) -> tuple[float, float] | None:
+    """The (low, high) DN that ISIS's Lrs/Lis and His/Hrs stand for as data.
+
+    The stored type's extremes scaled by Base/Multiplier: (0, 255) for UnsignedByte,
+    (-32768, 32767) SignedWord, (0, 65535) UnsignedWord; ``None`` for Real (no finite
+    extreme means anything there).
+    """
+    info = PIXEL_TYPES.get(pixel_type)
+    if info is None or info.dtype.startswith("f"):
+        return None
+    ii = np.iinfo(info.dtype)
+    ends = sorted((base + multiplier * float(ii.min), base + multiplier * float(ii.max)))
+    return ends[0], ends[1]

@@ -374,7 +374,7 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
                ground_range: GroundRange | None = None) -> MapGrid:
     """The output grid cam2map makes for ``params`` (a Cam2MapParameters)."""
     from ..projection.mapfile import default_map_file
-    from ..projection.registry import canonical_projection_name
+    from ..projection.names import canonical_projection_name
 
     if params.matchmap:
         return _match_map(params.map_file, target_name)

@@ -174,7 +174,7 @@ def read_text_kernel(path: str | os.PathLike[str]) -> dict[str, Any]:
 def resolve_kernel_path(spec: str) -> Path | None:
     """Turn a Kernels-group entry such as ``$base/kernels/pck/pck00008.tpc`` into a file.
 
-    ``$name`` resolves under ``$ISISDATA/name`` (see :mod:`csm2map_core.isisdata`);
+    ``$name`` resolves under ``$ISISDATA/name`` (see :mod:`csm2map_core.isd.isisdata`);
     ISIS version wildcards (``?``) pick the highest version present. Returns ``None``
     when the file is not found (or no ``$ISISDATA`` is set).
     """

@@ -23,7 +23,7 @@ i < size); a size of 1 forces degree 0 and a size of 2 degree 1, as in ISIS.
 
 The tables are read through any object with ``.fields`` (ordered dict: name ->
 array of shape (records,) or (records, size)) and ``.keywords`` (the table object's
-other label keywords), which is what :mod:`csm2map_core.tables` provides.
+other label keywords), which is what :mod:`csm2map_core.cube.tables` provides.
 """
 
 from __future__ import annotations

@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..camera import sensor_from_isd
-from ..compare.products import saturation_values
 from ..cube import special as sp
 from ..cube.reader import Cube, open_cube
+from ..cube.special import saturation_values
 from ..errors import OptionError, OutputError
 from ..grid.build import MapGrid, build_grid
 from ..grid.footprint import footprint_mask, footprint_to_map

@@ -4,7 +4,8 @@ In: a Mapping group (from a map file, a map-projected cube or keywords). Out: a
 :class:`MapProjection` (latitude/longitude <-> projection metres with ISIS's own
 formulas and quirks, ISIS's XYRange search, the pyproj CRS GDAL gives the group).
 
-Modules: ``mapfile`` (map files, ISIS's templates, Mapping keyword order), ``base``
+Modules: ``mapfile`` (map files, ISIS's templates, Mapping keyword order), ``names``
+(ISIS's projection names), ``base``
 (the projection base class and ISIS's helpers), ``cylindrical`` / ``conformal`` /
 ``azimuthal`` (the projection families), ``range_search`` (ISIS's boundary search for
 oblique cases), ``crs`` (pyproj CRS), ``registry`` (:func:`projection_from_mapping`).
@@ -15,8 +16,8 @@ from .._lazy import lazy_exports
 _EXPORTS = {
     "MapProjection": "base",
     "projection_from_mapping": "registry",
-    "canonical_projection_name": "registry",
-    "SUPPORTED_PROJECTIONS": "registry",
+    "canonical_projection_name": "names",
+    "SUPPORTED_PROJECTIONS": "names",
     "load_mapping": "mapfile",
     "load_mapping_text": "mapfile",
     "normalise_mapping": "mapfile",

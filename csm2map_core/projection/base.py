@@ -2,8 +2,7 @@
 
 Latitudes/longitudes are degrees in a Mapping group's conventions unless a name says
 otherwise; x/y are projection metres. The projections themselves live in
-projection_cylindrical, projection_conformal and projection_azimuthal; the factory in
-projection.
+``cylindrical``, ``conformal`` and ``azimuthal``; the factory in ``registry``.
 """
 
 from __future__ import annotations
@@ -403,11 +402,15 @@ class MapProjection:
         r.check([min_lat, max_lat, min_lat, max_lat], [min_lon, min_lon, max_lon, max_lon])
 
     def with_values(self, **keywords: Any) -> MapProjection:
-        """A new projection with Mapping keywords set (``None`` removes one)."""
-        # The factory imports every projection module, which import this one.
-        from .registry import projection_from_mapping
+        """A new projection of the same kind with Mapping keywords set (``None`` removes one).
 
-        return projection_from_mapping(update_mapping(self._mapping, **keywords))
+        A different ProjectionName is a different projection: build it with
+        ``projection_from_mapping``.
+        """
+        if "ProjectionName" in keywords:
+            raise ProjectionError("with_values keeps the projection; use "
+                                  "projection_from_mapping for another ProjectionName")
+        return type(self)(update_mapping(self._mapping, **keywords))
 
     @cached_property
     def crs(self) -> Any:

@@ -1,5 +1,5 @@
 """Cylindrical ISIS projections on a sphere: Sinusoidal, SimpleCylindrical, Equirectangular,
-ObliqueCylindrical (see projection_base for conventions).
+ObliqueCylindrical (see ``base`` for conventions).
 """
 
 from __future__ import annotations

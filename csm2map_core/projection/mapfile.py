@@ -17,6 +17,7 @@ from typing import Any
 
 from ..cube.label import parse_label, read_label
 from ..errors import LabelError, MapFileError
+from .names import canonical_projection_name
 
 __all__ = [
     "load_mapping",
@@ -213,8 +214,6 @@ def normalise_mapping(group: Mapping[str, Any], source: str = "<mapping>") -> di
             # Keywords ISIS does not interpret are kept untouched.
             out[name] = value
     if "ProjectionName" in out:
-        from .registry import canonical_projection_name
-
         out["ProjectionName"] = canonical_projection_name(out["ProjectionName"])
     return out
 

@@ -11,8 +11,9 @@ is reproduced), because csm2map must produce cam2map's grids.
 Points ISIS cannot project come back as NaN (ISIS's ``IsGood() == false``).
 
 This module is the entry point (the factory); the base class and helpers are in
-projection_base, the projections in projection_cylindrical / _conformal / _azimuthal,
-ISIS's boundary search in projection_search and the CRS builder in projection_crs.
+``base``, the projections in ``cylindrical`` / ``conformal`` / ``azimuthal``, ISIS's
+boundary search in ``range_search``, the CRS builder in ``crs`` and the list of names
+(which ``mapfile`` reads too) in ``names``.
 """
 
 from __future__ import annotations
@@ -42,12 +43,11 @@ from .cylindrical import (
     Sinusoidal,
 )
 from .mapfile import normalise_mapping
+from .names import SUPPORTED_PROJECTIONS
 
 __all__ = [
     "MapProjection",
     "projection_from_mapping",
-    "canonical_projection_name",
-    "SUPPORTED_PROJECTIONS",
     "to_planetographic",
     "to_planetocentric",
     "to_360_domain",
@@ -61,16 +61,6 @@ _CLASSES: dict[str, type[MapProjection]] = {
         Mercator, TransverseMercator, LambertConformal, LambertAzimuthalEqualArea,
         PointPerspective, ObliqueCylindrical)
 }
-SUPPORTED_PROJECTIONS: tuple[str, ...] = tuple(_CLASSES)
-
-
-def canonical_projection_name(name: str) -> str:
-    """ISIS's spelling of a projection name (case-insensitive); unknown names unchanged."""
-    for known in SUPPORTED_PROJECTIONS:
-        if known.lower() == str(name).strip().lower():
-            return known
-    return str(name).strip()
-
 
 def _fill_defaults(cls: type[MapProjection], m: dict[str, Any]) -> dict[str, Any]:
     """ISIS's allowDefaults: centres from the middle of the Min/Max range keywords."""
