@@ -16,22 +16,15 @@ from ._version import __version__
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 _PUBLIC = {
-    "open_cube": "cube",
-    "write_cube": "cube",
-    "isd_from_cube": "isd",
-    "load_isd": "isd",
-    "sensor_from_isd": "camera",
-    "load_mapping": "projection",
-    "projection_from_mapping": "projection",
-    "MapGrid": "grid",
-    "Projector": "job",
-    "Settings": "job",
-    "run_csm2map": "job",
-    "Cam2MapParameters": "job",
-    "compare_products": "compare",
-    "compare_arrays": "compare",
-    "Csm2MapError": "errors",
+    "cube": ("open_cube", "write_cube"),
+    "isd": ("isd_from_cube", "load_isd"),
+    "camera": ("sensor_from_isd",),
+    "projection": ("load_mapping", "projection_from_mapping"),
+    "grid": ("MapGrid",),
+    "job": ("Projector", "Settings", "run_csm2map", "Cam2MapParameters"),
+    "compare": ("compare_products", "compare_arrays"),
+    "errors": ("Csm2MapError",),
 }
 
-__all__ = ["__version__", *_PUBLIC]
-__getattr__, __dir__ = lazy_exports(__name__, _PUBLIC)
+__getattr__, __dir__, _names = lazy_exports(__name__, _PUBLIC)
+__all__ = ["__version__", *_names]

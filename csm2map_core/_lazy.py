@@ -15,12 +15,16 @@ from typing import Any
 __all__ = ["lazy_exports"]
 
 
-def lazy_exports(package: str, exports: Mapping[str, str]
-                 ) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
-    """``__getattr__`` and ``__dir__`` for ``package``: ``exports`` maps name -> module."""
+def lazy_exports(package: str, exports: Mapping[str, tuple[str, ...]]
+                 ) -> tuple[Callable[[str], Any], Callable[[], list[str]], list[str]]:
+    """``__getattr__``, ``__dir__`` and ``__all__`` of ``package``.
+
+    ``exports`` maps each module of the package to the names it exports.
+    """
+    home = {name: module for module, names in exports.items() for name in names}
 
     def __getattr__(name: str) -> Any:
-        module = exports.get(name)
+        module = home.get(name)
         if module is None:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
         value = getattr(importlib.import_module(f"{package}.{module}"), name)
@@ -28,6 +32,6 @@ def lazy_exports(package: str, exports: Mapping[str, str]
         return value
 
     def __dir__() -> list[str]:
-        return sorted({*exports, *vars(sys.modules[package])})
+        return sorted({*home, *vars(sys.modules[package])})
 
-    return __getattr__, __dir__
+    return __getattr__, __dir__, list(home)

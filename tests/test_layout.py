@@ -46,13 +46,13 @@ def _resolve(node: ast.ImportFrom, module: str, is_package: bool) -> str:
 
 
 def _door_exports(tree: ast.Module, package: str) -> set[str]:
-    """The modules a lazy door names (its ``_EXPORTS`` / ``_PUBLIC`` dict literal)."""
+    """The modules a lazy door names (the keys of its ``_EXPORTS`` / ``_PUBLIC`` dict)."""
     out = set()
     for node in tree.body:
         if isinstance(node, ast.Assign) and isinstance(node.value, ast.Dict):
             names = {getattr(t, "id", "") for t in node.targets}
             if names & {"_EXPORTS", "_PUBLIC"}:
-                out |= {f"{package}.{v.value}" for v in node.value.values}
+                out |= {f"{package}.{k.value}" for k in node.value.keys}
     return out
 
 
@@ -127,8 +127,9 @@ def test_each_stage_has_a_door(stage):
     tree = ast.parse(init.read_text())
     doc = ast.get_docstring(tree)
     assert doc and "In:" in doc and "Out:" in doc
-    assert any(isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "__all__"
-                                                 for t in n.targets) for n in tree.body)
+    assigned = {getattr(t, "id", "") for n in tree.body if isinstance(n, ast.Assign)
+                for target in n.targets for t in getattr(target, "elts", [target])}
+    assert "__all__" in assigned
 
 
 def test_every_exported_name_resolves():

@@ -11,16 +11,8 @@ matching), ``comparison`` (:func:`compare_products`, :func:`compare_arrays`).
 from .._lazy import lazy_exports
 
 _EXPORTS = {
-    "compare_products": "comparison",
-    "compare_arrays": "comparison",
-    "Comparison": "comparison",
-    "load_isis_product": "comparison",
-    "MASK_CLASSES": "comparison",
-    "Product": "products",
-    "ProductGrid": "products",
-    "load_product": "products",
-    "match_grids": "products",
-    "write_mask_geotiff": "products",
+    "comparison": ("compare_products", "compare_arrays", "Comparison", "load_isis_product",
+                   "MASK_CLASSES"),
+    "products": ("Product", "ProductGrid", "load_product", "match_grids", "write_mask_geotiff"),
 }
-__all__ = list(_EXPORTS)
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

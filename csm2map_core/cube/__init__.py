@@ -14,29 +14,12 @@ Modules: ``label`` (PVL label text), ``special`` (ISIS special pixels and pixel 
 from .._lazy import lazy_exports
 
 _EXPORTS = {
-    "open_cube": "reader",
-    "Cube": "reader",
-    "Window": "reader",
-    "write_cube": "writer",
-    "TableSpec": "writer",
-    "describe_cube": "describe",
-    "read_label": "label",
-    "parse_label": "label",
-    "format_label": "label",
-    "Table": "tables",
-    "read_table": "tables",
-    "read_blob": "tables",
-    "parse_footprint": "tables",
-    "VALID": "special",
-    "NULL": "special",
-    "LRS": "special",
-    "LIS": "special",
-    "HIS": "special",
-    "HRS": "special",
-    "CLASS_NAMES": "special",
-    "PIXEL_TYPES": "special",
-    "decode": "special",
-    "encode": "special",
+    "reader": ("open_cube", "Cube", "Window"),
+    "writer": ("write_cube", "TableSpec"),
+    "describe": ("describe_cube",),
+    "label": ("read_label", "parse_label", "format_label"),
+    "tables": ("Table", "read_table", "read_blob", "parse_footprint"),
+    "special": ("VALID", "NULL", "LRS", "LIS", "HIS", "HRS", "CLASS_NAMES", "PIXEL_TYPES",
+                "decode", "encode"),
 }
-__all__ = list(_EXPORTS)
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

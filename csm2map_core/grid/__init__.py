@@ -11,14 +11,8 @@ DEFAULTRANGE, MATCHMAP, TRIM), ``footprint`` (footprintinit polygons on a grid).
 from .._lazy import lazy_exports
 
 _EXPORTS = {
-    "MapGrid": "build",
-    "GroundRange": "build",
-    "build_grid": "build",
-    "grid_from_mapping": "build",
-    "camera_ground_range": "build",
-    "isis_round": "build",
-    "footprint_to_map": "footprint",
-    "footprint_mask": "footprint",
+    "build": ("MapGrid", "GroundRange", "build_grid", "grid_from_mapping", "camera_ground_range",
+              "isis_round"),
+    "footprint": ("footprint_to_map", "footprint_mask"),
 }
-__all__ = list(_EXPORTS)
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -14,22 +14,11 @@ quaternions), ``instruments/`` (one builder per instrument family), ``builder``
 from .._lazy import lazy_exports
 
 _EXPORTS = {
-    "isd_from_cube": "builder",
-    "load_isd": "builder",
-    "save_isd": "builder",
-    "parse_isd_json": "builder",
-    "validate_isd": "builder",
-    "REQUIRED_KEYS": "builder",
-    "SPICE_TABLES": "builder",
-    "KernelPool": "naif_kernels",
-    "build_kernel_pool": "naif_kernels",
-    "read_text_kernel": "naif_kernels",
-    "resolve_isis_path": "isisdata",
-    "isisdata_root": "isisdata",
-    "quaternion_to_matrix": "quaternions",
-    "matrix_to_quaternion": "quaternions",
-    "PositionStates": "spice_tables",
-    "RotationStates": "spice_tables",
+    "builder": ("isd_from_cube", "load_isd", "save_isd", "parse_isd_json", "validate_isd",
+                "REQUIRED_KEYS", "SPICE_TABLES"),
+    "naif_kernels": ("KernelPool", "build_kernel_pool", "read_text_kernel"),
+    "isisdata": ("resolve_isis_path", "isisdata_root"),
+    "quaternions": ("quaternion_to_matrix", "matrix_to_quaternion"),
+    "spice_tables": ("PositionStates", "RotationStates"),
 }
-__all__ = list(_EXPORTS)
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

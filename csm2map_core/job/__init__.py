@@ -12,14 +12,7 @@ and the block-by-block job).
 from .._lazy import lazy_exports
 
 _EXPORTS = {
-    "Cam2MapParameters": "params",
-    "INTERP_ALIASES": "params",
-    "Projector": "pipeline",
-    "Projected": "pipeline",
-    "Settings": "pipeline",
-    "JobReport": "pipeline",
-    "run_csm2map": "pipeline",
-    "dry_run": "pipeline",
+    "params": ("Cam2MapParameters", "INTERP_ALIASES"),
+    "pipeline": ("Projector", "Projected", "Settings", "JobReport", "run_csm2map", "dry_run"),
 }
-__all__ = list(_EXPORTS)
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

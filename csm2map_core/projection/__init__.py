@@ -14,18 +14,11 @@ oblique cases), ``crs`` (pyproj CRS), ``registry`` (:func:`projection_from_mappi
 from .._lazy import lazy_exports
 
 _EXPORTS = {
-    "MapProjection": "base",
-    "projection_from_mapping": "registry",
-    "canonical_projection_name": "names",
-    "SUPPORTED_PROJECTIONS": "names",
-    "load_mapping": "mapfile",
-    "load_mapping_text": "mapfile",
-    "normalise_mapping": "mapfile",
-    "update_mapping": "mapfile",
-    "format_mapping": "mapfile",
-    "find_map_file": "mapfile",
-    "default_map_file": "mapfile",
-    "build_crs": "crs",
+    "base": ("MapProjection",),
+    "registry": ("projection_from_mapping",),
+    "names": ("canonical_projection_name", "SUPPORTED_PROJECTIONS"),
+    "mapfile": ("load_mapping", "load_mapping_text", "normalise_mapping", "update_mapping",
+                "format_mapping", "find_map_file", "default_map_file"),
+    "crs": ("build_crs",),
 }
-__all__ = list(_EXPORTS)
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -12,18 +12,9 @@ Modules: ``models`` (ellipsoid and DEM shapes, lat/lon <-> body-fixed xyz),
 from .._lazy import lazy_exports
 
 _EXPORTS = {
-    "ShapeModel": "models",
-    "EllipsoidShape": "models",
-    "DemShape": "models",
-    "shape_from_option": "models",
-    "latlon_to_xyz": "models",
-    "xyz_to_latlon": "models",
-    "map_to_image": "ground",
-    "ground_to_map": "ground",
-    "image_points_to_ground": "ground",
-    "visible": "ground",
-    "occluded": "ground",
-    "pixel_resolution": "ground",
+    "models": ("ShapeModel", "EllipsoidShape", "DemShape", "shape_from_option", "latlon_to_xyz",
+               "xyz_to_latlon"),
+    "ground": ("map_to_image", "ground_to_map", "image_points_to_ground", "visible", "occluded",
+               "pixel_resolution"),
 }
-__all__ = list(_EXPORTS)
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

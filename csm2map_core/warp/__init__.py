@@ -10,13 +10,8 @@ either a coarse grid of exact camera points refined where it cannot be trusted
 from .._lazy import lazy_exports
 
 _EXPORTS = {
-    "CoordinateField": "coarse_grid",
-    "coordinate_field": "coarse_grid",
-    "expand_field": "coarse_grid",
-    "DEFAULT_REFINE_TOLERANCE": "coarse_grid",
-    "IsisWarp": "isis_rubbersheet",
-    "IsisWarper": "isis_rubbersheet",
-    "isis_warp": "isis_rubbersheet",
+    "coarse_grid": ("CoordinateField", "coordinate_field", "expand_field",
+                    "DEFAULT_REFINE_TOLERANCE"),
+    "isis_rubbersheet": ("IsisWarp", "IsisWarper", "isis_warp"),
 }
-__all__ = list(_EXPORTS)
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
