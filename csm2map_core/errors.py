@@ -12,6 +12,7 @@ __all__ = [
     "CubeError",
     "LabelError",
     "TruncatedCubeError",
+    "PixelDataMissingError",
     "TableError",
     "NotSpiceinitError",
     "UnsupportedInstrumentError",
@@ -42,6 +43,10 @@ class LabelError(CubeError, ValueError):
 
 class TruncatedCubeError(CubeError):
     """The file is shorter than its label says."""
+
+
+class PixelDataMissingError(CubeError):
+    """The label is there but its pixels are not (a label-only file, or no data file)."""
 
 
 class TableError(CubeError, ValueError):

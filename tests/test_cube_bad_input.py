@@ -18,6 +18,7 @@ from csm2map_core.errors import (
     Csm2MapError,
     CubeError,
     LabelError,
+    PixelDataMissingError,
     TableError,
     TruncatedCubeError,
 )
@@ -83,9 +84,12 @@ def test_truncated_cube(tmp_path: Path) -> None:
                        "65600") as e:
         open_cube(p)
     _one_line_naming(e.value, p)
-    p.write_bytes(good[:3000])  # cut inside the label padding, after the End
-    with pytest.raises(TruncatedCubeError):
-        open_cube(p)
+    p.write_bytes(good[:3000])  # cut inside the label padding: a label-only file
+    cube = open_cube(p)
+    assert cube.pixel_state == "absent"
+    with pytest.raises(PixelDataMissingError, match="label only, no pixel data") as e:
+        cube.read()
+    _one_line_naming(e.value, p)
 
 
 def test_table_past_end_of_file(tmp_path: Path) -> None:
@@ -134,9 +138,11 @@ def test_detached_label_missing_data(tmp_path: Path) -> None:
                    "      Bands = 1\n    End_Group\n    Group = Pixels\n"
                    "      Type = UnsignedByte\n      ByteOrder = Lsb\n      Base = 0.0\n"
                    "      Multiplier = 1.0\n    End_Group\n  End_Object\nEnd_Object\nEnd\n")
-    with pytest.raises(CubeError, match="d.raw: pixel file named by \\^Core in .*d.lbl "
-                       "not found") as e:
-        open_cube(lbl)
+    cube = open_cube(lbl)  # the label alone is fine for cube-info and isd
+    assert cube.pixel_state == "absent"
+    with pytest.raises(PixelDataMissingError, match="d.raw: pixel file named by \\^Core in "
+                       ".*d.lbl not found") as e:
+        cube.read()
     assert "\n" not in str(e.value)
     (tmp_path / "d.raw").write_bytes(bytes([0, 1, 2, 3, 254, 255]))
     cube = open_cube(lbl)

@@ -5,7 +5,8 @@ from __future__ import annotations
 from os import PathLike
 from typing import Any
 
-from .reader import open_cube
+from ..errors import TruncatedCubeError
+from .reader import Cube, open_cube
 
 __all__ = ["describe_cube", "SPICE_TABLES"]
 
@@ -31,9 +32,17 @@ def describe_cube(path: str | PathLike[str]) -> dict[str, Any]:
         "spice_tables": [t for t in SPICE_TABLES if cube.has_table(t)] or "none",
         "naif_keywords": "present" if cube.naif_keywords() else "absent",
         "shape_model": kernels.get("ShapeModel"),
-        "footprint": "present" if cube.footprint() is not None else "absent",
+        "pixels": cube.pixel_state,
+        "footprint": _footprint_state(cube),
         "projected": mapping is not None,
     }
     if mapping is not None:
         info["Mapping"] = {k: mapping[k] for k in mapping}
     return info
+
+
+def _footprint_state(cube: Cube) -> str:
+    try:
+        return "present" if cube.footprint() is not None else "absent"
+    except TruncatedCubeError:  # a label-only file names a Polygon it does not hold
+        return "named in the label, not in this file"

@@ -25,6 +25,7 @@ import numpy as np
 import pvl
 from pvl.collections import PVLGroup, PVLModule, PVLObject, Quantity
 from pvl.decoder import OmniDecoder
+from pvl.grammar import OmniGrammar
 from pvl.parser import OmniParser
 
 from ..errors import LabelError
@@ -51,6 +52,11 @@ _CHUNK = 65536
 # The top-level End: alone on its line (End_Object / End_Group never match).
 _END_RE = re.compile(rb"(?mi)^[ \t]*END(?=[ \t]*(?:\r?\n|\r|\x00|$))")
 _COMMENT_RE = re.compile(r"(?m)^[ \t]*#.*$")
+# Whole-line C comments (PDS-style labels ISIS imports keep them, e.g. JunoCam's).
+_C_COMMENT_RE = re.compile(r"(?ms)^[ \t]*/\*.*?\*/[ \t\r]*$")
+# ISIS's own grammar: without it pvl's decoder takes ODL's, where '+' is reserved and
+# ISIS's unquoted ``INS-236820_LIGHTTIME_CORRECTION = LT+S`` does not parse.
+_GRAMMAR = OmniGrammar()
 
 
 class _Decoder(OmniDecoder):
@@ -151,9 +157,11 @@ def _check_statements(text: str, source: Any) -> str:
 
 def parse_label(text: str, source: str | PathLike[str] = "<label>") -> PVLModule:
     """Parse ISIS label text with pvl; :class:`LabelError` naming ``source`` if not PVL."""
+    text = _C_COMMENT_RE.sub(lambda m: "\n" * m.group().count("\n"), text)
     cleaned = _check_statements(_COMMENT_RE.sub("", text), source)
     try:
-        module = pvl.loads(cleaned, parser=_Parser(decoder=_Decoder()))
+        module = pvl.loads(cleaned, parser=_Parser(grammar=_GRAMMAR,
+                                                    decoder=_Decoder(grammar=_GRAMMAR)))
     except Exception as exc:  # pvl raises many kinds on bad input; all mean "not PVL"
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise LabelError(f"{source}: label is not valid PVL ({msg[:200]}); "

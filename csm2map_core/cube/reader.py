@@ -20,7 +20,13 @@ from typing import Any
 import numpy as np
 from pvl.collections import PVLModule
 
-from ..errors import CubeError, LabelError, TableError, TruncatedCubeError
+from ..errors import (
+    CubeError,
+    LabelError,
+    PixelDataMissingError,
+    TableError,
+    TruncatedCubeError,
+)
 from . import special as sp
 from .label import (
     data_location,
@@ -113,24 +119,64 @@ class Cube:
         """Bytes of the pixel area, padded tiles included."""
         return math.prod(self._grid()) * self._info.size  # Python ints: no overflow
 
-    def _check_size(self) -> None:
+    @property
+    def pixel_state(self) -> str:
+        """``"present"``, or ``"absent"`` for a label without its pixels: a label-only
+        file or a detached label whose data file is not there.
+
+        A file holding part of the pixels is refused when the cube is opened
+        (:class:`TruncatedCubeError`), so no other state reaches a caller.
+        """
+        return "present" if self._pixel_bytes() == self.data_bytes else "absent"
+
+    def _pixel_bytes(self) -> int | None:
+        """Bytes of pixels the data file holds (at most what the label needs); None if
+        the file is missing, 0 if it ends before the pixels or holds only label text
+        there (ale's test labels repeat the label past StartByte)."""
         try:
             size = self.data_path.stat().st_size
         except FileNotFoundError:
-            raise CubeError(f"{self.data_path}: pixel file named by ^Core in {self.path} not "
-                            "found; keep the data file beside its detached label") from None
+            return None
         except OSError as exc:
             raise CubeError(f"{self.data_path}: cannot read ({exc.strerror or exc})") from exc
-        need = self.data_offset + self.data_bytes
-        if size < need:
+        present = min(max(0, size - self.data_offset), self.data_bytes)
+        if 0 < present < self.data_bytes:
+            with open(self.data_path, "rb") as f:
+                f.seek(self.data_offset)
+                tail = f.read(min(present, 1 << 20))
+            if tail.isascii() and b"\x00" not in tail:
+                return 0
+        return present
+
+    def _check_size(self) -> None:
+        # Labels without pixels are fine (cube-info and isd need only the label and
+        # tables); part of the pixels means a damaged copy.
+        present = self._pixel_bytes()
+        if present and present < self.data_bytes:
             raise TruncatedCubeError(
-                f"{self.data_path}: file has {size} bytes but the label needs {need} "
-                f"({self.format} {self.pixel_type} {self.shape[2]} x {self.shape[1]} x "
-                f"{self.shape[0]} from byte {self.data_offset + 1}); the cube is truncated"
+                f"{self.data_path}: file has {self.data_offset + present} bytes but the label "
+                f"needs {self.data_offset + self.data_bytes} ({self.format} {self.pixel_type} "
+                f"{self.shape[2]} x {self.shape[1]} x {self.shape[0]} from byte "
+                f"{self.data_offset + 1}); the cube is truncated"
             )
+
+    def require_pixels(self) -> None:
+        """Raise :class:`PixelDataMissingError` unless the pixels are there."""
+        present = self._pixel_bytes()
+        if present is None:
+            raise PixelDataMissingError(
+                f"{self.data_path}: pixel file named by ^Core in {self.path} not found; keep "
+                "the data file beside its detached label (cube-info and isd need only the "
+                "label)")
+        if present < self.data_bytes:
+            raise PixelDataMissingError(
+                f"{self.path}: label only, no pixel data (the pixels would start at byte "
+                f"{self.data_offset + 1}); cube-info and isd work on it, reading pixels "
+                "needs the whole cube")
 
     def _memmap(self) -> np.memmap:
         if self._mm is None:
+            self.require_pixels()
             try:
                 self._mm = np.memmap(self.data_path, dtype=self._info.numpy_dtype(
                     self.byte_order), mode="r", offset=self.data_offset, shape=self._grid())
@@ -305,8 +351,10 @@ class Cube:
 def open_cube(path: str | PathLike[str]) -> Cube:
     """Open an ISIS3 cube (attached label) or detached label; reads the label only.
 
-    Raises LabelError (not PVL, no Core), TruncatedCubeError (file shorter than the
-    label says) or CubeError (missing file, pixel file of a detached label missing).
+    Raises LabelError (not PVL, no Core), TruncatedCubeError (part of the pixels
+    missing) or CubeError (no such file). A label without its pixels (label-only file,
+    detached label without its data file) opens: its label and tables can be read, and
+    reading pixels raises PixelDataMissingError.
     """
     p = Path(path)
     if not p.is_file():

@@ -114,6 +114,7 @@ class Projector:
                     ) -> Projector:
         """Everything cam2map sets up before it resamples."""
         cube = open_cube(params.input)
+        cube.require_pixels()  # before any ISD work: a label-only file cannot be projected
         isd = load_isd(params.isd) if params.isd else isd_from_cube(
             params.input, kernels=list(params.kernels) or None)
         sensor = sensor_from_isd(isd)
