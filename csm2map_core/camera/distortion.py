@@ -21,6 +21,15 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
 - ``lrolrocnac.coefficients`` [k]: undistorted y = y / (1 + k y^2), x unchanged.
 - ``cahvor.coefficients`` [k0, k1, k2, x0, y0]: radial about the offset centre.
 - ``radtan.coefficients`` [k1, k2, p1, p2, k3]: OpenCV form on coordinates / focal length.
+
+Models ISIS defines and usgscsm lacks (:mod:`csm2map_core.camera.isis_distortions`):
+
+- ``cassis``: ``correction`` and ``distortion`` (3 rows of 6 each), ``half_width``,
+  ``half_height`` (mm) - TGO CaSSIS's rational pair.
+- ``mocwa``: ``forward`` and ``inverse`` (6 each), ``y_scale`` - MGS MOC WA's
+  field-angle polynomials.
+- ``ocams``: ``coefficients`` [k0..k4], ``center_x``, ``center_y`` (mm) - OSIRIS-REx
+  MapCam's radial polynomial about an offset centre.
 """
 
 from __future__ import annotations
@@ -33,6 +42,14 @@ import numpy as np
 
 from ..jit import ngjit
 from .isd_access import IsdReader
+from .isis_distortions import (
+    cassis_apply,
+    cassis_remove,
+    mocwa_apply,
+    mocwa_remove,
+    ocams_apply,
+    ocams_remove,
+)
 
 __all__ = [
     "Distortion",
@@ -47,7 +64,11 @@ __all__ = [
     "LROLROCNAC",
     "CAHVOR",
     "RADTAN",
+    "CASSIS",
+    "MOCWA",
+    "OCAMS",
     "KINDS",
+    "NCOEFFS",
 ]
 
 RADIAL = 0
@@ -57,6 +78,13 @@ DAWNFC = 3
 LROLROCNAC = 4
 CAHVOR = 5
 RADTAN = 6
+# 7..9 are left for lunarorbiter, legendre and themisir
+CASSIS = 10
+MOCWA = 11
+OCAMS = 12
+
+#: Length of the packed coefficient vector (CASSIS needs 38).
+NCOEFFS = 48
 
 KINDS = {
     "radial": RADIAL,
@@ -66,6 +94,9 @@ KINDS = {
     "lrolrocnac": LROLROCNAC,
     "cahvor": CAHVOR,
     "radtan": RADTAN,
+    "cassis": CASSIS,
+    "mocwa": MOCWA,
+    "ocams": OCAMS,
 }
 
 _TOL = 1e-13  # mm; well below 1e-8 px for any pixel pitch in use
@@ -120,7 +151,7 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
         raise reader.error(f"optical_distortion.{name}", "is an unknown distortion type",
                            f"use one of {sorted(KINDS)}")
     base = f"optical_distortion.{name}"
-    c = np.zeros(20)
+    c = np.zeros(NCOEFFS)
     if kind == RADIAL:
         v = _coeff_list(reader, base + ".coefficients", at_most=3)
         c[: v.size] = v
@@ -139,15 +170,30 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
     elif kind == CAHVOR:
         v = _coeff_list(reader, base + ".coefficients", at_most=5)
         c[: v.size] = v
-    else:  # RADTAN
+    elif kind == RADTAN:
         c[:5] = _coeff_list(reader, base + ".coefficients", size=5)
+    elif kind == CASSIS:
+        c[:18] = reader.array(base + ".correction", (3, 6)).ravel()
+        c[18:36] = reader.array(base + ".distortion", (3, 6)).ravel()
+        c[36] = reader.float(base + ".half_width")
+        c[37] = reader.float(base + ".half_height")
+    elif kind == MOCWA:
+        c[:6] = _coeff_list(reader, base + ".forward", size=6)
+        c[6:12] = _coeff_list(reader, base + ".inverse", size=6)
+        c[12] = reader.float(base + ".y_scale")
+        if c[12] == 0.0:
+            raise reader.error(base + ".y_scale", "is 0")
+    else:  # OCAMS
+        c[:5] = _coeff_list(reader, base + ".coefficients", size=5)
+        c[5] = reader.float(base + ".center_x")
+        c[6] = reader.float(base + ".center_y")
     c.setflags(write=False)
     return Distortion(str(name).lower(), kind, c)
 
 
 def no_distortion() -> Distortion:
     """The identity model (radial with zero coefficients)."""
-    c = np.zeros(20)
+    c = np.zeros(NCOEFFS)
     c.setflags(write=False)
     return Distortion("radial", RADIAL, c)
 
@@ -252,6 +298,12 @@ def remove_one(dx, dy, kind, c, f):
         sx, sy = dx - c[3], dy - c[4]
         dr = _radial_dr(c, sx * sx + sy * sy)
         return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
+    if kind == CASSIS:
+        return cassis_remove(dx, dy, c)
+    if kind == MOCWA:
+        return mocwa_remove(dx, dy, c, f)
+    if kind == OCAMS:
+        return ocams_remove(dx, dy, c)
     # RADTAN works on coordinates normalised by the focal length
     ux, uy = _newton(dx / f, dy / f, kind, c)
     return ux * f, uy * f
@@ -332,6 +384,12 @@ def apply_one(ux, uy, kind, c, f):
         # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
         dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
         return dx + c[3], dy + c[4]
+    if kind == CASSIS:
+        return cassis_apply(ux, uy, c)
+    if kind == MOCWA:
+        return mocwa_apply(ux, uy, c, f)
+    if kind == OCAMS:
+        return ocams_apply(ux, uy, c)
     x, y = ux / f, uy / f
     fx, fy, _a, _b, _c, _d = _radtan(x, y, c)
     return fx * f, fy * f

@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import math
 import re
+from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,7 @@ from .tables import (
     parse_footprint,
     read_blob,
     read_table,
+    read_table_file,
 )
 
 __all__ = ["Cube", "open_cube", "Window"]
@@ -67,10 +69,12 @@ class Cube:
     the pixels in ``data_path``).
     """
 
-    def __init__(self, path: Path, label: PVLModule, label_text: str) -> None:
+    def __init__(self, path: Path, label: PVLModule, label_text: str,
+                 table_files: Mapping[str, str | PathLike[str]] | None = None) -> None:
         self.path = path
         self.label = label
         self._label_text = label_text
+        self._table_files = {str(k).lower(): Path(v) for k, v in (table_files or {}).items()}
         self._mm: np.memmap | None = None
         isis = get_object(label, "IsisCube")
         if isis is None:
@@ -326,12 +330,49 @@ class Cube:
         return find_object(self.label, "Table", name) is not None
 
     def table(self, name: str) -> Table:
-        """Read the table ``name`` (see :class:`csm2map_core.cube.tables.Table`)."""
+        """Read the table ``name`` (see :class:`csm2map_core.cube.tables.Table`).
+
+        A table file given for ``name`` (``open_cube(..., table_files=)``) wins. A
+        label-only file names tables it does not hold: they are read from the
+        standalone table files beside it, ``<stem>_<Name>.tbl`` (the stem also without
+        a ``_isis3``/``_isis``/``_spiceinit`` suffix), as ISIS and ale store them.
+        """
+        given = self._table_files.get(name.lower())
+        if given is not None:
+            return read_table_file(given, name)
         obj = find_object(self.label, "Table", name)
         if obj is None:
             present = ", ".join(self.table_names()) or "none"
             raise TableError(f"{self.path}: no table {name!r}; tables present: {present}")
+        if self.pixel_state == "absent" and not self._holds(obj, "Table"):
+            sidecar = self._sidecar(name)
+            if sidecar is None:
+                raise TableError(
+                    f"{self.path}: table {name} is not in this label-only file and no "
+                    f"{self.path.stem}_{name}.tbl lies beside it; give it with --table "
+                    f"{name}=FILE")
+            return read_table_file(sidecar, name)
         return read_table(obj, self.path)
+
+    def _holds(self, obj: Mapping[str, Any], kind: str) -> bool:
+        """True when the file the blob names has all of the blob's bytes."""
+        try:
+            path, offset = data_location(obj, kind, self.path, kind)
+            nbytes = require_int(obj, "Bytes", self.path, kind, minimum=0)
+            return path.stat().st_size >= offset + nbytes
+        except (LabelError, OSError):
+            return False
+
+    def _sidecar(self, name: str) -> Path | None:
+        stems = [self.path.stem]
+        short = re.sub(r"_(isis3|isis|spiceinit)$", "", self.path.stem, flags=re.IGNORECASE)
+        if short != self.path.stem:
+            stems.append(short)
+        for stem in stems:
+            candidate = self.path.with_name(f"{stem}_{name}.tbl")
+            if candidate.is_file():
+                return candidate
+        return None
 
     def footprint(self) -> Any:
         """The footprintinit Polygon as a shapely MultiPolygon (lon 0-360 E), or None."""
@@ -348,16 +389,18 @@ class Cube:
         return decode_text(read_blob(obj, "History", self.path))
 
 
-def open_cube(path: str | PathLike[str]) -> Cube:
+def open_cube(path: str | PathLike[str],
+              table_files: Mapping[str, str | PathLike[str]] | None = None) -> Cube:
     """Open an ISIS3 cube (attached label) or detached label; reads the label only.
 
     Raises LabelError (not PVL, no Core), TruncatedCubeError (part of the pixels
     missing) or CubeError (no such file). A label without its pixels (label-only file,
     detached label without its data file) opens: its label and tables can be read, and
-    reading pixels raises PixelDataMissingError.
+    reading pixels raises PixelDataMissingError. ``table_files`` maps table names to
+    ISIS table files that replace the label's tables (see :meth:`Cube.table`).
     """
     p = Path(path)
     if not p.is_file():
         raise CubeError(f"{p}: no such cube file; check the path")
     label, text = read_label(p)
-    return Cube(p, label, text)
+    return Cube(p, label, text, table_files)

@@ -18,7 +18,15 @@ from typing import Any
 import numpy as np
 
 from ..errors import LabelError, TableError, TruncatedCubeError
-from .label import data_location, find_key, plain, require_float, require_int, require_str
+from .label import (
+    data_location,
+    find_key,
+    plain,
+    read_label,
+    require_float,
+    require_int,
+    require_str,
+)
 
 __all__ = [
     "FIELD_TYPES",
@@ -28,6 +36,7 @@ __all__ = [
     "find_object",
     "read_blob",
     "read_table",
+    "read_table_file",
     "parse_footprint",
     "decode_text",
     "alpha_cube_values",
@@ -219,6 +228,29 @@ def read_table(obj: Mapping[str, Any], label_path: Path) -> Table:
     keywords = {k: plain(v) for k, v in obj.items()
                 if isinstance(k, str) and k.lower() not in _TABLE_KEYS}
     return Table(name=name, label=obj, records=records, fields=fields, keywords=keywords)
+
+
+def read_table_file(path: str | Path, name: str | None = None) -> Table:
+    """Read a table from an ISIS standalone table file (``tabledump``-free ``.tbl``).
+
+    Such a file is a PVL label holding ``Object = Table`` (its StartByte 1-based inside
+    the same file) followed by the records, as ISIS writes a table on its own (ale's
+    test data ship the tables of a detached label this way). ``name`` picks the table
+    when the file holds several (any name if None).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise TableError(f"{p}: no such table file; check the path")
+    try:
+        label, _ = read_label(p)
+    except LabelError as exc:
+        raise TableError(f"{p}: not an ISIS table file ({exc})") from None
+    obj = find_object(label, "Table", name)
+    if obj is None:
+        present = ", ".join(str(o.get("Name", "?")) for o in list_objects(label, "Table"))
+        raise TableError(f"{p}: no table {name!r} in this file (tables: {present or 'none'}); "
+                         "give the file that holds it")
+    return read_table(obj, p)
 
 
 def parse_footprint(data: bytes, source: Any) -> Any:

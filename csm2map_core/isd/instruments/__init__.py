@@ -14,10 +14,16 @@ from dataclasses import dataclass
 from typing import Any
 
 from ...errors import UnsupportedInstrumentError
+from . import chandrayaan2_tmc as _tmc
 from . import ctx as _ctx
 from . import frame_isd as _frame
 from . import galileo_ssi as _galileo
 from . import lro_nac as _lro
+from . import mdis as _mdis
+from . import moc_wa as _moc_wa
+from . import osirisrex as _osirisrex
+from . import tgo_cassis as _cassis
+from . import themis_ir as _themis_ir
 from .base import BuildContext
 
 __all__ = ["Builder", "BuildContext", "find_builder", "supported_instruments", "REGISTRY"]
@@ -36,7 +42,7 @@ def _norm(text: Any) -> str:
 
 
 REGISTRY: dict[tuple[str, str], Builder] = {}
-for _module in (_ctx, _lro, _galileo):
+for _module in (_ctx, _lro, _galileo, _mdis, _osirisrex, _cassis, _tmc, _themis_ir, _moc_wa):
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
             _module.DESCRIPTION, _module.build

@@ -16,7 +16,7 @@ from typing import Any
 
 from ...cube.label import require_float
 from ...cube.reader import Cube
-from ...errors import KernelError, LabelError
+from ...errors import IsdError, KernelError, LabelError
 from ..naif_kernels import KernelPool
 from ..spice_tables import PositionStates, RotationStates
 
@@ -29,6 +29,8 @@ __all__ = [
     "label_float",
     "label_text",
     "frame_detector",
+    "cached_time_range",
+    "require_coverage",
     "LINE_SCANNER",
     "FRAME",
 ]
@@ -106,6 +108,13 @@ def decode_clock_et(text: str, source: str = "", key: str = "") -> float:
     return struct.unpack("<d", bytes.fromhex(value))[0]
 
 
+def _as_number(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
 def clock_et(ctx: BuildContext, count_key: str) -> float:
     """Ephemeris time of the clock count in Instrument keyword ``count_key``.
 
@@ -117,6 +126,13 @@ def clock_et(ctx: BuildContext, count_key: str) -> float:
     for key, value in ctx.pool.values.items():
         if key.startswith("CLOCK_ET_") and key.endswith(suffix):
             return decode_clock_et(value, ctx.path, key)
+    # a count like 698713127.000 reaches us as the number 698713127.0
+    number = _as_number(count)
+    if number is not None:
+        for key, value in ctx.pool.values.items():
+            m = re.fullmatch(r"CLOCK_ET_-?\d+_(.+)_COMPUTED", key)
+            if m is not None and _as_number(m.group(1)) == number:
+                return decode_clock_et(value, ctx.path, key)
     raise KernelError(
         f"{ctx.path}: no NaifKeywords CLOCK_ET_*{suffix} for {count_key} = {count}; re-run "
         "spiceinit with ISIS >= 3.6 (it stores the clock conversion) or pass an ISD with --isd"
@@ -159,3 +175,30 @@ def frame_detector(ctx: BuildContext, summing: float, first_sample: float = 0.0,
         "starting_detector_sample": first_sample + (a.sample_start - 0.5) * summing,
         "starting_detector_line": first_line + (a.line_start - 0.5) * summing,
     }
+
+
+def cached_time_range(ctx: BuildContext) -> tuple[float, float]:
+    """(start, end) ephemeris times spiceinit cached the SPICE for (InstrumentPointing
+    CkTableStartTime / CkTableEndTime): ISIS's own camera start and end times."""
+    keywords = ctx.cube.table("InstrumentPointing").keywords
+    try:
+        return float(keywords["CkTableStartTime"]), float(keywords["CkTableEndTime"])
+    except (KeyError, TypeError, ValueError):
+        raise IsdError(f"{ctx.path}: InstrumentPointing has no CkTableStartTime/EndTime; "
+                       "re-run spiceinit attach=true") from None
+
+
+def require_coverage(ctx: BuildContext, start: float, end: float) -> None:
+    """IsdError unless the SPICE tables cover the image's times ``start``..``end`` (s).
+
+    A cube cropped or reduced after spiceinit keeps tables made for its old size (the
+    reduced MOC WA cube of ISIS's tests covers 8 s of its 307 s); extrapolating them
+    would place the image wrongly, so the cube needs spiceinit again.
+    """
+    t0, t1 = cached_time_range(ctx)
+    slack = 1e-3 + 1e-3 * (end - start)
+    if t0 > start + slack or t1 < end - slack:
+        raise IsdError(
+            f"{ctx.path}: the SPICE tables cover ET {t0:.6f}..{t1:.6f} ({t1 - t0:.6g} s) but "
+            f"the image spans {start:.6f}..{end:.6f} ({end - start:.6g} s); the cube was "
+            "cropped or reduced after spiceinit: run spiceinit on it again")

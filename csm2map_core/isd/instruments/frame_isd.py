@@ -24,22 +24,28 @@ DESCRIPTION = ("frame cameras whose cube has NaifKeywords with INS<code>_FOCAL_L
 
 
 def frame_isd(ctx: BuildContext, *, sensor_name: str, focal_length: float, summing: float,
-              distortion: dict[str, Any]) -> dict[str, Any]:
-    """Camera keys of a frame ISD (times in s, focal length in mm)."""
+              distortion: dict[str, Any], detector_center: tuple[float, float] | None = None,
+              focal_code: int | None = None) -> dict[str, Any]:
+    """Camera keys of a frame ISD (times in s, focal length in mm).
+
+    ``detector_center`` (CSM line, sample) replaces the IK boresight; ``focal_code`` is
+    the NAIF code whose ITRANSS/ITRANSL the focal plane uses (default the instrument's).
+    """
     ik, pool = ctx.ikid, ctx.pool
+    code = ik if focal_code is None else focal_code
     times = ctx.pointing.times
+    if detector_center is None:
+        detector_center = (pool.require_float(f"INS{ik}_BORESIGHT_LINE") - 0.5,
+                           pool.require_float(f"INS{ik}_BORESIGHT_SAMPLE") - 0.5)
     out: dict[str, Any] = {
         "name_model": FRAME,
         "name_sensor": sensor_name,
         "center_ephemeris_time": float(times[0]) if times.size == 1
         else float((times[0] + times[-1]) / 2.0),
         "focal_length_model": {"focal_length": focal_length},
-        "detector_center": {
-            "line": pool.require_float(f"INS{ik}_BORESIGHT_LINE") - 0.5,
-            "sample": pool.require_float(f"INS{ik}_BORESIGHT_SAMPLE") - 0.5,
-        },
-        "focal2pixel_lines": pool.require_list(f"INS{ik}_ITRANSL", 3),
-        "focal2pixel_samples": pool.require_list(f"INS{ik}_ITRANSS", 3),
+        "detector_center": {"line": detector_center[0], "sample": detector_center[1]},
+        "focal2pixel_lines": pool.require_list(f"INS{code}_ITRANSL", 3),
+        "focal2pixel_samples": pool.require_list(f"INS{code}_ITRANSS", 3),
         "optical_distortion": distortion,
     }
     out.update(frame_detector(ctx, summing))

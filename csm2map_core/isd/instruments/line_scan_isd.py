@@ -20,6 +20,7 @@ def line_scan_isd(
     focal_length: float,
     distortion: dict[str, Any],
     focal2pixel_lines: list[float] | None = None,
+    detector_center: tuple[float, float] | None = None,
 ) -> dict[str, Any]:
     """Camera keys of a line-scan ISD from ISIS's LineScanCameraDetectorMap inputs.
 
@@ -27,7 +28,10 @@ def line_scan_isd(
     per parent line; ``summing``: ISIS detector sample summing; ``first_sample``:
     ISIS starting detector sample minus 1 (SampleFirstPixel), i.e. the CSM detector
     sample of the parent's first pixel edge. The boresight keys of NaifKeywords give
-    the detector centre: sample - 0.5 (ISIS -> CSM), line as is (as ale does).
+    the detector centre: sample - 0.5 (ISIS -> CSM), line as is (as ale does), unless
+    ``detector_center`` (CSM line, sample) is given. ISIS's line-scan detector sits at
+    the focal-plane map's line offset (LineScanCameraDetectorMap::SetParent), so with
+    ISIS origin (s0, l0) and offset (0, dl) the CSM centre is (l0 - dl, s0 - 0.5).
     """
     ik = ctx.ikid
     pool = ctx.pool
@@ -42,8 +46,10 @@ def line_scan_isd(
         "detector_line_summing": summing,
         "focal_length_model": {"focal_length": focal_length},
         "detector_center": {
-            "line": pool.require_float(f"INS{ik}_BORESIGHT_LINE"),
-            "sample": pool.require_float(f"INS{ik}_BORESIGHT_SAMPLE") - 0.5,
+            "line": pool.require_float(f"INS{ik}_BORESIGHT_LINE")
+            if detector_center is None else detector_center[0],
+            "sample": pool.require_float(f"INS{ik}_BORESIGHT_SAMPLE") - 0.5
+            if detector_center is None else detector_center[1],
         },
         "focal2pixel_lines": focal2pixel_lines
         if focal2pixel_lines is not None
