@@ -31,7 +31,8 @@ _MAXIT = 60
 
 @ngjit
 def _chi_dot(x, y, c, i):
-    return c[i] * x * x + c[i + 1] * x * y + c[i + 2] * y * y + c[i + 3] * x + c[i + 4] * y + c[i + 5]
+    return (c[i] * x * x + c[i + 1] * x * y + c[i + 2] * y * y + c[i + 3] * x
+            + c[i + 4] * y + c[i + 5])
 
 
 @ngjit
