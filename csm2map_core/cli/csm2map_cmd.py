@@ -79,7 +79,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --warp isis: the start tile size (128 reproduces ISIS 3.1)")
     c.add_argument("--isd", metavar="FILE", help="use this ISD JSON instead of the cube's SPICE")
     c.add_argument("--kernel", action="append", default=[], metavar="FILE",
-                   help="text kernel replacing the one the label names (repeatable)")
+                   help="NAIF kernel (repeatable, furnished in order): binary kernels or a "
+                   "meta-kernel build the ISD from kernels; text kernels alone replace the "
+                   "label's for the cube's tables")
     c.add_argument("--format", choices=["gtiff", "cog", "isis"], type=str.lower,
                    help="output format (default from the extension: .cub -> isis, else gtiff)")
     c.add_argument("--compress", choices=["zstd", "deflate", "lzw", "none"], default="zstd",

@@ -12,15 +12,18 @@ __all__ = ["register"]
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "isd",
-        help="build the usgscsm ISD (JSON) of a spiceinit'd cube, without ale",
-        description="Build the usgscsm Image Support Data of a spiceinit'd ISIS cube from "
-        "its attached SPICE tables and NaifKeywords (or the text kernels named by its "
-        "Kernels group), and print it or write it to a file.",
+        help="build the usgscsm ISD (JSON) of a spiceinit'd cube or label, without ale",
+        description="Build the usgscsm Image Support Data of an ISIS cube or label-only "
+        "file from its attached SPICE tables and NaifKeywords, or from NAIF kernels (given "
+        "with --kernel, or named by its Kernels group and found under $ISISDATA), and "
+        "print it or write it to a file.",
     )
-    p.add_argument("cube", help="spiceinit'd ISIS cube")
+    p.add_argument("cube", help="ISIS cube or label (spiceinit'd, or with --kernel)")
     p.add_argument("-o", "--output", metavar="FILE", help="write the JSON here (default stdout)")
     p.add_argument("--kernel", action="append", default=[], metavar="FILE",
-                   help="text kernel replacing the one the label names (repeatable)")
+                   help="NAIF kernel (repeatable, furnished in order): binary kernels or a "
+                   "meta-kernel build the ISD from kernels; text kernels alone replace the "
+                   "label's for the cube's tables")
     p.set_defaults(run=run)
 
 

@@ -1,12 +1,13 @@
 """Image support data (ISD): build usgscsm's ISD from a spiceinit'd cube, or load one.
 
-:func:`isd_from_cube` needs neither ale nor a SPICE library: everything comes from the
-cube's SPICE tables and NaifKeywords (or, for older cubes, the text kernels its
-Kernels group names). The result is usgscsm's ISD schema (REFERENCE §6): times in
-ephemeris seconds past J2000 (TDB), positions in km (J2000, relative to the target),
-quaternions [w, x, y, z] J2000 -> frame, CSM pixel conventions (first pixel centre at
-0.5), plus ``naif_keywords`` with ``BODY<code>_RADII`` (km) so that the map side can
-use the full triaxial ellipsoid.
+:func:`isd_from_cube` takes the ephemerides from the cube's SPICE tables and
+NaifKeywords (no SPICE library needed), or from NAIF kernels through spiceypy (given
+with ``kernels``, or named by the Kernels group and found under ``$ISISDATA``); see
+:func:`isd_route` and :mod:`csm2map_core.isd.ephemeris`. The result is usgscsm's ISD
+schema (REFERENCE §6): times in ephemeris seconds past J2000 (TDB), positions in km
+(J2000, relative to the target), quaternions [w, x, y, z] J2000 -> frame, CSM pixel
+conventions (first pixel centre at 0.5), plus ``naif_keywords`` with
+``BODY<code>_RADII`` (km) so that the map side can use the full triaxial ellipsoid.
 """
 
 from __future__ import annotations
@@ -14,30 +15,32 @@ from __future__ import annotations
 import json
 import logging
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 from ..cube.label import require_int
-from ..cube.reader import open_cube
+from ..cube.reader import Cube, open_cube
 from ..errors import (
+    CubeError,
     IsdError,
     KernelError,
     LabelError,
     NotSpiceinitError,
     OutputError,
-    TableError,
     UnsupportedInstrumentError,
 )
+from .ephemeris import SAMPLING_KEYS, TableSource, sample_times
 from .instruments import BuildContext, find_builder
 from .instruments.base import FRAME, LINE_SCANNER, AlphaMap
 from .naif_kernels import KernelPool, build_kernel_pool
-from .spice_tables import position_isd, read_position_table, read_rotation_table, rotation_isd
+from .spice_tables import position_isd, rotation_isd
 
 __all__ = [
     "SPICE_TABLES",
     "REQUIRED_KEYS",
     "isd_from_cube",
+    "isd_route",
     "load_isd",
     "parse_isd_json",
     "save_isd",
@@ -106,79 +109,159 @@ def _int_keyword(group: Mapping[str, Any], keys: Iterable[str], source: str) -> 
     )
 
 
-def _wrap_table_errors(source: str, name: str, func: Any, *args: Any, **kwargs: Any) -> Any:
+def _label_names_kernels(kernels_group: Mapping[str, Any]) -> bool:
+    from .naif.furnish import LABEL_KERNEL_KEYWORDS
+
+    for keyword in LABEL_KERNEL_KEYWORDS:
+        value = kernels_group.get(keyword)
+        for spec in value if isinstance(value, list | tuple) else [value]:
+            if str(spec or "").strip().lower() not in ("", "null", "table", "nadir"):
+                return True
+    return False
+
+
+def _tables_readable(cube: Cube) -> bool:
+    """A label-only file declares its tables but may not hold them."""
+    if cube.pixel_state == "present":
+        return True
     try:
-        return func(*args, **kwargs)
-    except TableError as exc:
-        raise TableError(f"{source}: {exc}") from exc
+        cube.table("InstrumentPointing")
+    except CubeError:
+        return False
+    return True
+
+
+def _explicit_route(kernels: list[Path]) -> bool:
+    """True when ``--kernel`` names a binary kernel or a meta-kernel (the kernel route)."""
+    if not kernels:
+        return False
+    from .naif.furnish import kernel_format
+
+    return any(kernel_format(k) != "text" for k in kernels)
+
+
+def isd_route(cube: Cube, kernels: Iterable[str | os.PathLike[str]] | None = None) -> str:
+    """Which route :func:`isd_from_cube` takes: ``"kernels (--kernel)"``, ``"tables"``,
+    ``"kernels (label)"``; NotSpiceinitError when there is none (message names the ways)."""
+    explicit = [Path(os.fspath(k)) for k in kernels or []]
+    if _explicit_route(explicit):
+        return "kernels (--kernel)"
+    if all(cube.has_table(name) for name in SPICE_TABLES) and _tables_readable(cube):
+        return "tables"
+    if _label_names_kernels(cube.group("Kernels") or {}):
+        return "kernels (label)"
+    missing = [name for name in SPICE_TABLES if not cube.has_table(name)]
+    what = (f"no {', '.join(missing)} table{'s' if len(missing) > 1 else ''}" if missing
+            else "its SPICE tables are not in this label-only file")
+    raise NotSpiceinitError(
+        f"{cube.path}: {what} and its Kernels group names no kernels; run spiceinit "
+        "from=CUBE (attach=true stores the tables), pass the NAIF kernels with --kernel "
+        "FILE ... (SPK, CK, ... or a meta-kernel), or pass an ISD made elsewhere with --isd"
+    )
 
 
 def isd_from_cube(
     path: str | os.PathLike[str],
     kernels: Iterable[str | os.PathLike[str]] | None = None,
 ) -> dict[str, Any]:
-    """Build the usgscsm ISD of a spiceinit'd ISIS cube.
+    """Build the usgscsm ISD of an ISIS cube or label-only file.
 
-    ``kernels``: text kernels (IK/IAK/PCK) that replace the ones the cube's Kernels
-    group names for the same quantities; needed for cubes without NaifKeywords when
-    ``$ISISDATA`` does not hold them. Raises NotSpiceinitError (no SPICE tables),
-    UnsupportedInstrumentError, KernelError (a constant cannot be found), LabelError /
-    TableError (inconsistent label or table).
+    The route (:func:`isd_route`): ``kernels`` naming a binary kernel or a meta-kernel
+    -> the NAIF kernels, exactly those, in order; else the cube's SPICE tables (then
+    ``kernels`` are text kernels that replace the label's for the same quantities);
+    else the kernels its Kernels group names, found under ``$ISISDATA`` (plus the
+    ``kernels`` given, furnished last). Raises NotSpiceinitError (no route),
+    UnsupportedInstrumentError, KernelError (a kernel or constant cannot be found, or
+    CSPICE fails), LabelError / TableError (inconsistent label or table).
     """
     cube = open_cube(path)
     source = str(path)
-    missing = [name for name in SPICE_TABLES if not cube.has_table(name)]
-    if missing:
-        raise NotSpiceinitError(
-            f"{source}: no {', '.join(missing)} table{'s' if len(missing) > 1 else ''}; the cube "
-            "was never spiceinit'd with attach=true: run spiceinit from=CUBE attach=true, or "
-            "pass an ISD made elsewhere with --isd"
-        )
+    explicit = [Path(os.fspath(k)) for k in kernels or []]
+    route = isd_route(cube, explicit)
     instrument = cube.group("Instrument")
     if instrument is None:
         raise UnsupportedInstrumentError(
             f"{source}: no Instrument group (a map-projected or derived cube?); build the ISD "
             "from the level-1 cube, or pass one with --isd"
         )
+    if route == "tables":
+        return _table_isd(cube, instrument, explicit, source)
+    from .naif.furnish import label_kernels
+
+    if route == "kernels (--kernel)":
+        paths = explicit
+    else:
+        paths = label_kernels(cube.group("Kernels") or {}, source) + explicit
+    return _kernel_isd(cube, instrument, paths, source)
+
+
+def _context(cube: Cube, instrument: dict[str, Any], pool: KernelPool, ikid: int,
+             path: str, **more: Any) -> BuildContext:
+    bands, lines, samples = cube.shape
+    return BuildContext(
+        path=path, cube=cube, instrument=instrument,
+        kernels_group=cube.group("Kernels") or {}, pool=pool, ikid=ikid, lines=lines,
+        samples=samples, alpha=AlphaMap.from_values(cube.alpha_cube()), **more,
+    )
+
+
+def _table_isd(cube: Cube, instrument: dict[str, Any], kernels: list[Path],
+               source: str) -> dict[str, Any]:
     kernels_group = cube.group("Kernels") or {}
     pool = build_kernel_pool(cube.naif_keywords(), kernels_group, kernels, cube=source)
     ikid = _int_keyword(kernels_group, ("NaifFrameCode", "NaifIkCode"), source)
-    bands, lines, samples = cube.shape
+    tables = TableSource(cube, pool, ikid, source, kernels)
+    ctx = _context(cube, instrument, pool, ikid, source, pointing=tables.pointing,
+                   position=tables.position, source=tables)
+    return _assemble(ctx, lambda: body_code(pool, instrument.get("TargetName"), source))
 
-    pointing = _wrap_table_errors(source, "InstrumentPointing", read_rotation_table,
-                                  cube.table("InstrumentPointing"), "InstrumentPointing",
-                                  default_frame=ikid)
-    position = _wrap_table_errors(source, "InstrumentPosition", read_position_table,
-                                  cube.table("InstrumentPosition"), "InstrumentPosition")
 
-    ctx = BuildContext(
-        path=source, cube=cube, instrument=instrument, kernels_group=kernels_group, pool=pool,
-        ikid=ikid, lines=lines, samples=samples, alpha=AlphaMap.from_values(cube.alpha_cube()),
-        pointing=pointing, position=position,
-    )
+def _kernel_isd(cube: Cube, instrument: dict[str, Any], paths: list[Path],
+                source: str) -> dict[str, Any]:
+    from .naif.furnish import furnished
+    from .naif.live_pool import LivePool
+    from .naif.naif_source import NaifSource, naif_ids
+
+    ikid = _int_keyword(cube.group("Kernels") or {}, ("NaifFrameCode", "NaifIkCode"), source)
+    with furnished(paths, source):
+        pool = LivePool.collect([f"*{ikid}*"], cube.naif_keywords(), cube=source)
+        target = instrument.get("TargetName")
+        ids = naif_ids(ikid, str(target or ""), lambda: body_code(pool, target, source), source)
+        pool.add_patterns([f"*{ids.target}*"])
+        kernels = NaifSource(ids, pool, source)
+        ctx = _context(cube, instrument, pool, ikid, source, source=kernels)
+        return _assemble(ctx, lambda: ids.target)
+
+
+def _assemble(ctx: BuildContext, target_code: Callable[[], int]) -> dict[str, Any]:
+    """The ISD from a driver's camera keys and the states its source gives."""
+    source, cube, instrument, pool = ctx.path, ctx.cube, ctx.instrument, ctx.pool
+    ephemeris = ctx.source
+    assert ephemeris is not None
     spacecraft = instrument.get("SpacecraftName")
     builder = find_builder(spacecraft, instrument.get("InstrumentId"), ctx, source)
     camera = builder.build(ctx)
+    sampling = {key: camera.pop(key) for key in SAMPLING_KEYS if key in camera}
+    times, body_times = sample_times({**camera, **sampling}, ctx.lines)
+    position = ephemeris.instrument_position(times, abcorr=sampling.get("_abcorr"),
+                                             spacecraft=sampling.get("_spacecraft"))
+    pointing = ephemeris.instrument_pointing(times, sensor_frame=sampling.get("_sensor_frame"))
+    body = ephemeris.body_rotation(body_times)
+    sun = ephemeris.sun_position(body_times)
 
-    frame_code = int(pool.require_float("BODY_FRAME_CODE")) if "BODY_FRAME_CODE" in pool else None
-    body = _wrap_table_errors(source, "BodyRotation", read_rotation_table,
-                              cube.table("BodyRotation"), "BodyRotation",
-                              default_frame=frame_code)
-    sun = _wrap_table_errors(source, "SunPosition", read_position_table,
-                             cube.table("SunPosition"), "SunPosition")
-
-    code = body_code(pool, instrument.get("TargetName"), source)
+    code = target_code()
     radii = pool.require_list(f"BODY{code}_RADII", 3)
     naif_keywords = dict(pool.values)
     naif_keywords.setdefault("BODY_CODE", code)
-    naif_keywords.setdefault("BODY_FRAME_CODE", body.time_dependent_frames[0])
+    naif_keywords.setdefault("BODY_FRAME_CODE", (body.constant_frames or
+                                                 body.time_dependent_frames)[0])
     naif_keywords.setdefault(f"BODY{code}_RADII", radii)
 
     isd: dict[str, Any] = {
-        "isis_camera_version": require_int(kernels_group, "CameraVersion", source, "Kernels",
-                                           default=1),
-        "image_lines": lines,
-        "image_samples": samples,
+        "isis_camera_version": require_int(ctx.kernels_group, "CameraVersion", source,
+                                           "Kernels", default=1),
+        "image_lines": ctx.lines,
+        "image_samples": ctx.samples,
         "name_platform": " ".join(str(spacecraft).split()),
         "name_sensor": camera.pop("name_sensor"),
         "reference_height": {"maxheight": 1000, "minheight": -1000, "unit": "m"},
@@ -195,8 +278,9 @@ def isd_from_cube(
     isd.update(camera)
     isd["instrument_position"] = position_isd(position)
     isd["sun_position"] = position_isd(sun)
-    if bands > 1:
-        log.info("%s: %d bands; the ISD describes the geometry common to all", source, bands)
+    if cube.shape[0] > 1:
+        log.info("%s: %d bands; the ISD describes the geometry common to all", source,
+                 cube.shape[0])
     validate_isd(isd, source)
     return isd
 

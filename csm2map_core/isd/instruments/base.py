@@ -9,14 +9,16 @@ beta_size``; in CSM terms ``alpha_csm = start - 0.5 + scale * beta_csm``.
 
 from __future__ import annotations
 
-import re
-import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from ...cube.label import require_float
 from ...cube.reader import Cube
 from ...errors import KernelError, LabelError
+from ..ephemeris import EphemerisSource, decode_clock_et
 from ..naif_kernels import KernelPool
 from ..spice_tables import PositionStates, RotationStates
 
@@ -26,6 +28,7 @@ __all__ = [
     "decode_clock_et",
     "clock_et",
     "line_scan_timing",
+    "frame_time",
     "label_float",
     "label_text",
     "frame_detector",
@@ -65,7 +68,14 @@ class AlphaMap:
 
 @dataclass
 class BuildContext:
-    """Everything an instrument module needs to write its part of the ISD."""
+    """Everything an instrument module needs to write its part of the ISD.
+
+    ``source`` is the ephemeris source of the route (tables or NAIF kernels, see
+    :mod:`csm2map_core.isd.ephemeris`): drivers convert label times with it and read
+    constants from ``pool``, so one driver serves both routes. ``pointing`` and
+    ``position`` are the cube's tables on the table route and None on the kernel route
+    (the builder samples the kernels after the driver has given its times).
+    """
 
     path: str
     cube: Cube
@@ -76,8 +86,9 @@ class BuildContext:
     lines: int
     samples: int
     alpha: AlphaMap
-    pointing: RotationStates
-    position: PositionStates
+    pointing: RotationStates | None = None
+    position: PositionStates | None = None
+    source: EphemerisSource | None = None
 
 
 def label_float(ctx: BuildContext, key: str, default: float | None = None) -> float:
@@ -96,23 +107,16 @@ def label_text(ctx: BuildContext, key: str, default: str | None = None) -> str:
     return " ".join(str(value).split())
 
 
-def decode_clock_et(text: str, source: str = "", key: str = "") -> float:
-    """A NaifKeywords ``CLOCK_ET_..._COMPUTED`` value: 16 hex digits of a little-endian
-    double, the ephemeris time (s past J2000 TDB) of the clock count."""
-    value = str(text).strip().strip('"')
-    if not re.fullmatch(r"[0-9a-fA-F]{16}", value):
-        raise LabelError(f"{source}: NaifKeywords {key} = {value!r} is not 16 hex digits; "
-                         "re-run spiceinit")
-    return struct.unpack("<d", bytes.fromhex(value))[0]
-
-
-def clock_et(ctx: BuildContext, count_key: str) -> float:
+def clock_et(ctx: BuildContext, count_key: str, sclk: int | None = None) -> float:
     """Ephemeris time of the clock count in Instrument keyword ``count_key``.
 
-    ISIS stores the conversion in NaifKeywords as ``CLOCK_ET_<sc>_<count>_COMPUTED``;
-    without it the conversion needs the SCLK kernel, which we do not evaluate.
+    Through ``ctx.source``: the SCLK kernel on the kernel route (clock ``sclk``, default
+    the spacecraft's), NaifKeywords ``CLOCK_ET_<sc>_<count>_COMPUTED`` on the table
+    route (ISIS stores the conversion there).
     """
     count = label_text(ctx, count_key)
+    if ctx.source is not None:
+        return ctx.source.clock_to_et(count, sclk)
     suffix = f"_{count}_COMPUTED"
     for key, value in ctx.pool.values.items():
         if key.startswith("CLOCK_ET_") and key.endswith(suffix):
@@ -121,6 +125,15 @@ def clock_et(ctx: BuildContext, count_key: str) -> float:
         f"{ctx.path}: no NaifKeywords CLOCK_ET_*{suffix} for {count_key} = {count}; re-run "
         "spiceinit with ISIS >= 3.6 (it stores the clock conversion) or pass an ISD with --isd"
     )
+
+
+def frame_time(ctx: BuildContext, recipe: Callable[[], float]) -> float:
+    """A frame camera's exposure (centre) time: the time spiceinit cached on the table
+    route, ``recipe()`` (the driver's formula from label and kernels) on the kernel route."""
+    if ctx.source is not None:
+        return ctx.source.exposure_time(recipe)
+    times = ctx.pointing.times if ctx.pointing is not None else np.array([recipe()])
+    return float(times[0]) if times.size == 1 else float((times[0] + times[-1]) / 2.0)
 
 
 def line_scan_timing(start_et: float, line_rate: float, lines: int,

@@ -13,9 +13,11 @@ undistorted = distorted (1 - (k0 + k1 r^2 + k2 r^4)), which is usgscsm's ``radia
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
-from .base import FRAME, BuildContext, frame_detector, label_float, label_text
+from ...errors import UnsupportedInstrumentError
+from .base import FRAME, BuildContext, frame_detector, frame_time, label_float, label_text
 
 __all__ = ["frame_isd", "build", "accepts", "DESCRIPTION"]
 
@@ -23,26 +25,48 @@ DESCRIPTION = ("frame cameras whose cube has NaifKeywords with INS<code>_FOCAL_L
                "_ITRANSS, _ITRANSL, _BORESIGHT_SAMPLE/LINE and SPICE cached at one time")
 
 
+def _no_recipe(ctx: BuildContext) -> Any:
+    def recipe() -> float:
+        raise UnsupportedInstrumentError(
+            f"{ctx.path}: this frame camera's driver knows no exposure time from the label; "
+            "build its ISD from the cube's SPICE tables (spiceinit attach=true)")
+    return recipe
+
+
 def frame_isd(ctx: BuildContext, *, sensor_name: str, focal_length: float, summing: float,
-              distortion: dict[str, Any]) -> dict[str, Any]:
-    """Camera keys of a frame ISD (times in s, focal length in mm)."""
+              distortion: dict[str, Any], center_time: float | None = None,
+              detector_center: Sequence[float] | None = None,
+              focal2pixel: tuple[Sequence[float], Sequence[float]] | None = None,
+              first_sample: float = 0.0, first_line: float = 0.0) -> dict[str, Any]:
+    """Camera keys of a frame ISD (times in s, focal length in mm).
+
+    ``center_time``: the exposure time (default: the one spiceinit cached, table route
+    only); ``detector_center``: CSM (line, sample) of the boresight (default
+    INS<ik>_BORESIGHT_LINE/SAMPLE - 0.5, ISIS's focal-plane origin); ``focal2pixel``:
+    (lines, samples) coefficients (default INS<ik>_ITRANSL / _ITRANSS); ``first_sample``
+    / ``first_line``: CSM detector pixel of the image's first pixel edge (subframes).
+    """
     ik, pool = ctx.ikid, ctx.pool
-    times = ctx.pointing.times
+    if center_time is None:
+        center_time = frame_time(ctx, _no_recipe(ctx))
+    if detector_center is None:
+        detector_center = (pool.require_float(f"INS{ik}_BORESIGHT_LINE") - 0.5,
+                           pool.require_float(f"INS{ik}_BORESIGHT_SAMPLE") - 0.5)
+    if focal2pixel is None:
+        focal2pixel = (pool.require_list(f"INS{ik}_ITRANSL", 3),
+                       pool.require_list(f"INS{ik}_ITRANSS", 3))
     out: dict[str, Any] = {
         "name_model": FRAME,
         "name_sensor": sensor_name,
-        "center_ephemeris_time": float(times[0]) if times.size == 1
-        else float((times[0] + times[-1]) / 2.0),
+        "center_ephemeris_time": float(center_time),
         "focal_length_model": {"focal_length": focal_length},
-        "detector_center": {
-            "line": pool.require_float(f"INS{ik}_BORESIGHT_LINE") - 0.5,
-            "sample": pool.require_float(f"INS{ik}_BORESIGHT_SAMPLE") - 0.5,
-        },
-        "focal2pixel_lines": pool.require_list(f"INS{ik}_ITRANSL", 3),
-        "focal2pixel_samples": pool.require_list(f"INS{ik}_ITRANSS", 3),
+        "detector_center": {"line": float(detector_center[0]),
+                            "sample": float(detector_center[1])},
+        "focal2pixel_lines": [float(v) for v in focal2pixel[0]],
+        "focal2pixel_samples": [float(v) for v in focal2pixel[1]],
         "optical_distortion": distortion,
     }
-    out.update(frame_detector(ctx, summing))
+    out.update(frame_detector(ctx, summing, first_sample, first_line))
     return out
 
 
@@ -55,6 +79,8 @@ def _summing(ctx: BuildContext) -> float:
 
 def accepts(ctx: BuildContext) -> bool:
     """True when the cube looks like a frame camera the generic builder can describe."""
+    if ctx.pointing is None:  # the kernel route: no cached exposure time to rely on
+        return False
     if "LineExposureDuration" in ctx.instrument or ctx.pointing.times.size != 1:
         return False
     if "NaifFramelets" in ctx.instrument or "Framelets" in ctx.instrument:

@@ -4,14 +4,15 @@ Focal length and K1: the _COVER values before 1994-04-01 (the protective cover w
 on), the plain ones after. ISIS's RadialDistortionMap maps distorted to undistorted
 as u = d (1 + K1 r^2); usgscsm's ``radial`` does u = d (1 - (c0 + c1 r^2 + c2 r^4)),
 so the coefficients are [0, -K1, 0] (ale writes [K1], a constant term, which means
-almost no distortion). Summing from the Instrument group's Summing.
+almost no distortion). Summing from the Instrument group's Summing. Exposure time: the
+clock count SpacecraftClockStartCount, which ISIS takes as the centre of the exposure.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from .base import BuildContext, label_float, label_text
+from .base import BuildContext, clock_et, frame_time, label_float, label_text
 from .frame_isd import frame_isd
 
 __all__ = ["build", "KEYS", "DESCRIPTION", "COVER_REMOVED"]
@@ -35,4 +36,5 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH{suffix}"),
         summing=label_float(ctx, "Summing", default=1.0),
         distortion={"radial": {"coefficients": [0.0, -k1, 0.0]}},
+        center_time=frame_time(ctx, lambda: clock_et(ctx, "SpacecraftClockStartCount")),
     )

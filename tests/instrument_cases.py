@@ -1,0 +1,143 @@
+"""The instrument test set (``$CSM2MAP_TEST_DATA/instruments``) and the acceptance metric.
+
+Each kernel case folder holds an ISIS label, ``kernels.txt`` (furnish order, paths
+relative to the folder), ``case.json`` (how ale's test calls ale) and, unless held back,
+ale's ``expected_isd.json``. The metric (issue 10): a 15 x 15 grid of image points, edges
+included, through the model of the expected ISD to the ground at height 0, back through
+the model of ours; the largest distance in pixels.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from conftest import data_root  # noqa: E402
+
+GRID = 15
+#: Fewer expected-model grid points than this on the body: compare look directions too.
+FEW_POINTS = 20
+
+
+def instruments_root() -> Path:
+    return data_root() / "instruments"
+
+
+@dataclass(frozen=True)
+class Case:
+    """One kernel case folder."""
+
+    name: str
+    folder: Path
+    meta: dict[str, Any] = field(hash=False, compare=False)
+
+    @property
+    def label(self) -> Path:
+        return self.folder / self.meta["label"]
+
+    @property
+    def kernels(self) -> list[Path]:
+        text = (self.folder / self.meta.get("kernels_txt", "kernels.txt")).read_text()
+        return [self.folder / line.strip() for line in text.splitlines() if line.strip()]
+
+    @property
+    def held_back(self) -> bool:
+        return not self.meta.get("expected")
+
+    def expected(self) -> dict[str, Any]:
+        """ale's expected ISD with the test's ``expected_overrides`` applied."""
+        isd = json.loads((self.folder / self.meta["expected"]).read_text())
+        isd.update(copy.deepcopy(self.meta.get("expected_overrides") or {}))
+        return isd
+
+
+def case_names() -> list[str]:
+    """Every kernel case folder (sorted); empty when the data is absent."""
+    root = instruments_root()
+    if not root.is_dir():
+        return []
+    return sorted(p.parent.name for p in root.glob("*/case.json"))
+
+
+@cache
+def load_case(name: str) -> Case:
+    folder = instruments_root() / name
+    return Case(name, folder, json.loads((folder / "case.json").read_text()))
+
+
+def grid_points(isd: dict[str, Any], n: int = GRID) -> tuple[np.ndarray, np.ndarray]:
+    """CSM (line, sample) of an n x n grid over the whole image, edges included."""
+    lines, samples = isd["image_lines"], isd["image_samples"]
+    ll, ss = np.meshgrid(np.linspace(0.0, lines, n), np.linspace(0.0, samples, n),
+                         indexing="ij")
+    return ll.ravel(), ss.ravel()
+
+
+@dataclass
+class Difference:
+    """Outcome of the grid metric."""
+
+    on_body: int
+    max_px: float  # NaN when no grid point reaches the body
+    failed_back: int  # points of the expected model that ours cannot map back
+    look_px: float  # largest look-direction difference in pixels (IFOV units)
+
+    def worst(self) -> float:
+        """The figure to hold against the tolerance."""
+        if self.failed_back:
+            return math.inf
+        if self.on_body >= FEW_POINTS:
+            return self.max_px
+        return max(self.look_px, 0.0 if math.isnan(self.max_px) else self.max_px)
+
+
+def _ifov(model: Any) -> float:
+    pitch_line, pitch_sample = model.focal.pixel_pitch
+    return min(pitch_line, pitch_sample) / abs(model.focal.focal_length)
+
+
+def grid_difference(expected: dict[str, Any], ours: dict[str, Any]) -> Difference:
+    """The acceptance metric between two ISDs of one image (module docstring)."""
+    from csm2map_core.camera import sensor_from_isd
+
+    model_e, model_o = sensor_from_isd(expected), sensor_from_isd(ours)
+    line, sample = grid_points(expected)
+    ground = model_e.image_to_ground(line, sample, 0.0)
+    hit = ~np.isnan(ground).any(axis=1)
+    max_px = math.nan
+    failed = 0
+    if hit.any():
+        back = model_o.ground_to_image(ground[hit])
+        dist = np.hypot(back[:, 0] - line[hit], back[:, 1] - sample[hit])
+        failed = int(np.isnan(dist).sum())
+        max_px = float(np.nanmax(dist)) if failed < dist.size else math.nan
+    look_e = model_e.look_vector(line, sample)
+    look_o = model_o.look_vector(line, sample)
+    cos = np.clip(np.sum(look_e * look_o, axis=1), -1.0, 1.0)
+    look_px = float(np.max(np.arccos(cos)) / _ifov(model_o))
+    return Difference(int(hit.sum()), max_px, failed, look_px)
+
+
+def self_consistency(isd: dict[str, Any]) -> float:
+    """Largest round trip image -> ground (h = 0) -> image of one ISD's model, pixels
+    (inf when no grid point reaches the body or one does not come back)."""
+    from csm2map_core.camera import sensor_from_isd
+
+    model = sensor_from_isd(isd)
+    line, sample = grid_points(isd)
+    ground = model.image_to_ground(line, sample, 0.0)
+    hit = ~np.isnan(ground).any(axis=1)
+    if not hit.any():
+        return math.inf
+    back = model.ground_to_image(ground[hit])
+    dist = np.hypot(back[:, 0] - line[hit], back[:, 1] - sample[hit])
+    return math.inf if np.isnan(dist).any() else float(dist.max())
