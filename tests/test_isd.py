@@ -344,12 +344,23 @@ def test_never_spiceinited_written_cube(tmp_path):
         isd_from_cube(path)
 
 
-def test_unsupported_instrument_lists_supported(data_dir):
+def test_unsupported_instrument_lists_supported(data_dir, tmp_path):
+    # MOC-WA has a driver now: the same cube with an InstrumentId nobody supports
+    cube = tmp_path / "unknown.cub"
+    data = need(data_dir / "formats" / "e0902065.cal.sub.cub").read_bytes()
+    cube.write_bytes(data.replace(b"InstrumentId          = MOC-WA",
+                                  b"InstrumentId          = MOC-XX", 1))
     with pytest.raises(UnsupportedInstrumentError) as info:
-        isd_from_cube(need(data_dir / "formats" / "e0902065.cal.sub.cub"))
+        isd_from_cube(cube)
     message = str(info.value)
-    assert "MOC-WA" in message and "MRO CTX" in message and "LRO NAC" in message
+    assert "MOC-XX" in message and "MRO CTX" in message and "LRO NAC" in message
     assert "Galileo SSI" in message and "\n" not in message
+
+
+def test_cube_without_clock_conversion_says_how_to_fix(data_dir):
+    # an ISIS 3.1 cube: no NaifKeywords, so no stored clock conversion
+    with pytest.raises(KernelError, match="CLOCK_ET_.*688540926:0.*re-run spiceinit"):
+        isd_from_cube(need(data_dir / "formats" / "e0902065.cal.sub.cub"))
 
 
 def test_projected_cube_is_unsupported(data_dir):

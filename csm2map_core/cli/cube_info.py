@@ -16,7 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="describe an ISIS cube (size, pixels, SPICE, instrument, footprint, Mapping)",
         description="Describe an ISIS cube: dimensions, pixel type and storage, the SPICE "
         "tables and NaifKeywords it carries, instrument and target, whether it has a "
-        "footprint polygon, and its Mapping group when it is map-projected.",
+        "footprint polygon, its Mapping group when it is map-projected, and whether "
+        "csm2map supports the instrument, by which route (tables or kernels), and whether "
+        "its ISD builds.",
     )
     p.add_argument("cube", help="ISIS cube (.cub) or detached label (.lbl)")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
@@ -24,7 +26,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..cube.reader import open_cube
+    from ..isd.support import instrument_support
+
     info = describe_cube(args.cube)
+    info.update(instrument_support(open_cube(args.cube)))
     if args.json:
         print(json.dumps(info, indent=2, default=str))
         return 0

@@ -6,28 +6,50 @@ import argparse
 import json
 import sys
 
-__all__ = ["register"]
+from ..errors import OptionError
+
+__all__ = ["register", "table_files"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "isd",
-        help="build the usgscsm ISD (JSON) of a spiceinit'd cube, without ale",
-        description="Build the usgscsm Image Support Data of a spiceinit'd ISIS cube from "
-        "its attached SPICE tables and NaifKeywords (or the text kernels named by its "
-        "Kernels group), and print it or write it to a file.",
+        help="build the usgscsm ISD (JSON) of a spiceinit'd cube or label, without ale",
+        description="Build the usgscsm Image Support Data of an ISIS cube or label-only "
+        "file from its attached SPICE tables and NaifKeywords, or from NAIF kernels (given "
+        "with --kernel, or named by its Kernels group and found under $ISISDATA), and "
+        "print it or write it to a file.",
     )
-    p.add_argument("cube", help="spiceinit'd ISIS cube")
+    p.add_argument("cube", help="ISIS cube or label (spiceinit'd, or with --kernel)")
     p.add_argument("-o", "--output", metavar="FILE", help="write the JSON here (default stdout)")
     p.add_argument("--kernel", action="append", default=[], metavar="FILE",
-                   help="text kernel replacing the one the label names (repeatable)")
+                   help="NAIF kernel (repeatable, furnished in order): binary kernels or a "
+                   "meta-kernel build the ISD from kernels; text kernels alone replace the "
+                   "label's for the cube's tables")
+    p.add_argument("--table", action="append", default=[], metavar="NAME=FILE",
+                   help="read SPICE table NAME (InstrumentPointing, InstrumentPosition, "
+                   "BodyRotation, SunPosition) from an ISIS table file (repeatable); a "
+                   "label-only file finds <stem>_<NAME>.tbl beside it by itself")
     p.set_defaults(run=run)
+
+
+def table_files(specs: list[str]) -> dict[str, str]:
+    """``--table NAME=FILE`` options as {NAME: FILE}."""
+    out: dict[str, str] = {}
+    for spec in specs:
+        name, sep, path = spec.partition("=")
+        if not sep or not name.strip() or not path.strip():
+            raise OptionError(f"--table {spec!r}: expected NAME=FILE, e.g. "
+                              "InstrumentPointing=N1702360370_1_InstrumentPointing.tbl")
+        out[name.strip()] = path.strip()
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
     from ..isd.builder import isd_from_cube, save_isd
 
-    isd = isd_from_cube(args.cube, kernels=args.kernel or None)
+    isd = isd_from_cube(args.cube, kernels=args.kernel or None,
+                        tables=table_files(args.table) or None)
     if args.output:
         save_isd(isd, args.output)
     else:

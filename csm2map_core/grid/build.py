@@ -485,7 +485,10 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
         raise GridError(f"the output grid would be {samples} x {lines} pixels")
     log.info("grid %s: %d x %d at %.6f m/px", projection.name, samples, lines, res)
     grid = MapGrid(projection, isis_round(ulx), isis_round(uly), res, samples, lines)
-    _check_overlap(grid, sensor, shape)
+    if params.defaultrange == "map" or any(v is not None for v in overrides.values()):
+        # the image's own range always overlaps it, even when no output pixel centre
+        # falls inside a 1 x 1 cube (ISIS then writes an all-Null product, as we do)
+        _check_overlap(grid, sensor, shape)
     return grid
 
 

@@ -3,8 +3,9 @@
 :func:`find_builder` picks the builder for a cube from its Instrument group's
 SpacecraftName and InstrumentId (case and ``_``/space insensitive); frame cameras
 that no module names fall back to the generic frame builder when their cube carries
-what it needs (:func:`csm2map_core.isd.instruments.frame_isd.accepts`). Anything else raises
-:class:`UnsupportedInstrumentError` listing what is supported.
+what it needs (:func:`csm2map_core.isd.instruments.frame_isd.accepts`). Instruments in
+:data:`UNSUPPORTED` raise :class:`UnsupportedInstrumentError` with the reason; anything
+else raises it listing what is supported.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from . import tgo_cassis as _cassis
 from . import themis_ir as _themis_ir
 from .base import BuildContext
 
-__all__ = ["Builder", "BuildContext", "find_builder", "supported_instruments", "REGISTRY"]
+__all__ = ["Builder", "BuildContext", "find_builder", "supported_instruments", "REGISTRY",
+           "UNSUPPORTED", "unsupported_reason"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,27 @@ for _module in (_ctx, _lro, _galileo, _mdis, _osirisrex, _cassis, _tmc, _themis_
 
 GENERIC_FRAME = Builder(_frame.DESCRIPTION, _frame.build)
 
+_PUSH_FRAME = ("a push-frame camera (ISIS {isis} is a PushFrameCamera: each framelet is its "
+               "own exposure), and csm2map has no push-frame sensor model yet (usgscsm's "
+               "UsgsAstroPushFrameSensorModel); project it with ISIS cam2map")
+
+#: Instruments csm2map knows it cannot model, and why.
+UNSUPPORTED: dict[tuple[str, str], str] = {
+    (_norm("LUNAR RECONNAISSANCE ORBITER"), _norm("WAC-VIS")):
+        "LRO WAC is " + _PUSH_FRAME.format(isis="LroWideAngleCamera"),
+    (_norm("LUNAR RECONNAISSANCE ORBITER"), _norm("WAC-UV")):
+        "LRO WAC is " + _PUSH_FRAME.format(isis="LroWideAngleCamera"),
+    (_norm("MARS RECONNAISSANCE ORBITER"), _norm("MARCI")):
+        "MRO MARCI is " + _PUSH_FRAME.format(isis="MarciCamera"),
+    (_norm("MARS_ODYSSEY"), _norm("THEMIS_VIS")):
+        "THEMIS VIS is " + _PUSH_FRAME.format(isis="ThemisVisCamera"),
+}
+
+
+def unsupported_reason(spacecraft: Any, instrument_id: Any) -> str | None:
+    """Why csm2map cannot model an instrument it knows, or None."""
+    return UNSUPPORTED.get((_norm(spacecraft), _norm(instrument_id)))
+
 
 def supported_instruments() -> list[str]:
     """Human-readable list of what :func:`find_builder` accepts."""
@@ -63,6 +86,9 @@ def find_builder(spacecraft: Any, instrument_id: Any, ctx: BuildContext | None =
     builder = REGISTRY.get((_norm(spacecraft), _norm(instrument_id)))
     if builder is not None:
         return builder
+    reason = unsupported_reason(spacecraft, instrument_id)
+    if reason is not None:
+        raise UnsupportedInstrumentError(f"{source}: {reason}")
     if ctx is not None and _frame.accepts(ctx):
         return GENERIC_FRAME
     raise UnsupportedInstrumentError(

@@ -9,14 +9,16 @@ beta_size``; in CSM terms ``alpha_csm = start - 0.5 + scale * beta_csm``.
 
 from __future__ import annotations
 
-import re
-import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from ...cube.label import require_float
 from ...cube.reader import Cube
 from ...errors import IsdError, KernelError, LabelError
+from ..ephemeris import EphemerisSource, clock_key, decode_clock_et
 from ..naif_kernels import KernelPool
 from ..spice_tables import PositionStates, RotationStates
 
@@ -26,9 +28,11 @@ __all__ = [
     "decode_clock_et",
     "clock_et",
     "line_scan_timing",
+    "frame_time",
     "label_float",
     "label_text",
     "frame_detector",
+    "utc_time",
     "cached_time_range",
     "require_coverage",
     "LINE_SCANNER",
@@ -67,7 +71,14 @@ class AlphaMap:
 
 @dataclass
 class BuildContext:
-    """Everything an instrument module needs to write its part of the ISD."""
+    """Everything an instrument module needs to write its part of the ISD.
+
+    ``source`` is the ephemeris source of the route (tables or NAIF kernels, see
+    :mod:`csm2map_core.isd.ephemeris`): drivers convert label times with it and read
+    constants from ``pool``, so one driver serves both routes. ``pointing`` and
+    ``position`` are the cube's tables on the table route and None on the kernel route
+    (the builder samples the kernels after the driver has given its times).
+    """
 
     path: str
     cube: Cube
@@ -78,8 +89,9 @@ class BuildContext:
     lines: int
     samples: int
     alpha: AlphaMap
-    pointing: RotationStates
-    position: PositionStates
+    pointing: RotationStates | None = None
+    position: PositionStates | None = None
+    source: EphemerisSource | None = None
 
 
 def label_float(ctx: BuildContext, key: str, default: float | None = None) -> float:
@@ -98,45 +110,33 @@ def label_text(ctx: BuildContext, key: str, default: str | None = None) -> str:
     return " ".join(str(value).split())
 
 
-def decode_clock_et(text: str, source: str = "", key: str = "") -> float:
-    """A NaifKeywords ``CLOCK_ET_..._COMPUTED`` value: 16 hex digits of a little-endian
-    double, the ephemeris time (s past J2000 TDB) of the clock count."""
-    value = str(text).strip().strip('"')
-    if not re.fullmatch(r"[0-9a-fA-F]{16}", value):
-        raise LabelError(f"{source}: NaifKeywords {key} = {value!r} is not 16 hex digits; "
-                         "re-run spiceinit")
-    return struct.unpack("<d", bytes.fromhex(value))[0]
-
-
-def _as_number(text: str) -> float | None:
-    try:
-        return float(text)
-    except ValueError:
-        return None
-
-
-def clock_et(ctx: BuildContext, count_key: str) -> float:
+def clock_et(ctx: BuildContext, count_key: str, sclk: int | None = None) -> float:
     """Ephemeris time of the clock count in Instrument keyword ``count_key``.
 
-    ISIS stores the conversion in NaifKeywords as ``CLOCK_ET_<sc>_<count>_COMPUTED``;
-    without it the conversion needs the SCLK kernel, which we do not evaluate.
+    Through ``ctx.source``: the SCLK kernel on the kernel route (clock ``sclk``, default
+    the spacecraft's), NaifKeywords ``CLOCK_ET_<sc>_<count>_COMPUTED`` on the table
+    route (ISIS stores the conversion there).
     """
     count = label_text(ctx, count_key)
-    suffix = f"_{count}_COMPUTED"
-    for key, value in ctx.pool.values.items():
-        if key.startswith("CLOCK_ET_") and key.endswith(suffix):
-            return decode_clock_et(value, ctx.path, key)
-    # a count like 698713127.000 reaches us as the number 698713127.0
-    number = _as_number(count)
-    if number is not None:
-        for key, value in ctx.pool.values.items():
-            m = re.fullmatch(r"CLOCK_ET_-?\d+_(.+)_COMPUTED", key)
-            if m is not None and _as_number(m.group(1)) == number:
-                return decode_clock_et(value, ctx.path, key)
+    if ctx.source is not None:
+        return ctx.source.clock_to_et(count, sclk)
+    key = clock_key(ctx.pool.values, count)
+    if key is not None:
+        return decode_clock_et(ctx.pool.values[key], ctx.path, key)
     raise KernelError(
-        f"{ctx.path}: no NaifKeywords CLOCK_ET_*{suffix} for {count_key} = {count}; re-run "
-        "spiceinit with ISIS >= 3.6 (it stores the clock conversion) or pass an ISD with --isd"
+        f"{ctx.path}: no NaifKeywords CLOCK_ET_*_{count}_COMPUTED for {count_key} = {count}; "
+        "re-run spiceinit with ISIS >= 3.6 (it stores the clock conversion) or pass an ISD "
+        "with --isd"
     )
+
+
+def frame_time(ctx: BuildContext, recipe: Callable[[], float]) -> float:
+    """A frame camera's exposure (centre) time: the time spiceinit cached on the table
+    route, ``recipe()`` (the driver's formula from label and kernels) on the kernel route."""
+    if ctx.source is not None:
+        return ctx.source.exposure_time(recipe)
+    times = ctx.pointing.times if ctx.pointing is not None else np.array([recipe()])
+    return float(times[0]) if times.size == 1 else float((times[0] + times[-1]) / 2.0)
 
 
 def line_scan_timing(start_et: float, line_rate: float, lines: int,
@@ -177,9 +177,18 @@ def frame_detector(ctx: BuildContext, summing: float, first_sample: float = 0.0,
     }
 
 
+def utc_time(ctx: BuildContext, key: str) -> float:
+    """Ephemeris time of the UTC in Instrument keyword ``key`` (through ``ctx.source``:
+    the leap-seconds kernel of the route)."""
+    if ctx.source is None:
+        raise KernelError(f"{ctx.path}: converting {key} needs a leap-seconds kernel; pass "
+                          "one with --kernel naif0012.tls")
+    return ctx.source.utc_to_et(label_text(ctx, key))
+
+
 def cached_time_range(ctx: BuildContext) -> tuple[float, float]:
     """(start, end) ephemeris times spiceinit cached the SPICE for (InstrumentPointing
-    CkTableStartTime / CkTableEndTime): ISIS's own camera start and end times."""
+    CkTableStartTime / CkTableEndTime; table route): ISIS's own camera times."""
     keywords = ctx.cube.table("InstrumentPointing").keywords
     try:
         return float(keywords["CkTableStartTime"]), float(keywords["CkTableEndTime"])
@@ -189,16 +198,18 @@ def cached_time_range(ctx: BuildContext) -> tuple[float, float]:
 
 
 def require_coverage(ctx: BuildContext, start: float, end: float) -> None:
-    """IsdError unless the SPICE tables cover the image's times ``start``..``end`` (s).
+    """On the table route, IsdError unless the SPICE tables cover the image's times
+    ``start``..``end`` (s).
 
-    A cube cropped or reduced after spiceinit keeps tables made for its old size (the
-    reduced MOC WA cube of ISIS's tests covers 8 s of its 307 s); extrapolating them
-    would place the image wrongly, so the cube needs spiceinit again.
+    A cube enlarged or reduced after spiceinit can keep tables made for another extent;
+    extrapolating them would place the image wrongly, so the cube needs spiceinit again.
     """
+    if ctx.pointing is None:  # the kernel route samples the times the image needs
+        return
     t0, t1 = cached_time_range(ctx)
     slack = 1e-3 + 1e-3 * (end - start)
     if t0 > start + slack or t1 < end - slack:
         raise IsdError(
             f"{ctx.path}: the SPICE tables cover ET {t0:.6f}..{t1:.6f} ({t1 - t0:.6g} s) but "
-            f"the image spans {start:.6f}..{end:.6f} ({end - start:.6g} s); the cube was "
-            "cropped or reduced after spiceinit: run spiceinit on it again")
+            f"the image spans {start:.6f}..{end:.6f} ({end - start:.6g} s); run spiceinit on "
+            "the cube again")

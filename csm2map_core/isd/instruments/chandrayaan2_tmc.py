@@ -7,10 +7,11 @@ detector origin (CENTER[0] + 0.5, CENTER[1]) in ISIS pixels (the + 0.5 is ISIS's
 own shift to the CSM convention), so the CSM centre is (line CENTER[1], sample
 CENTER[0]); distortion CameraDistortionMap's OD_K (usgscsm ``radial``).
 
-On the table route the start time is the one spiceinit cached the SPICE from: ISIS's
-camera start, the InstrumentPointing table's CkTableStartTime (it equals
-utc2et(StartTime) to 1e-5 s for the cube in ISIS's tests); the table must span the
-image (lines x rate) for that to hold, which is checked.
+On the table route the start time is the one spiceinit cached the SPICE from, which
+needs no leap-seconds kernel: ISIS's camera start, the InstrumentPointing table's
+CkTableStartTime (it equals utc2et(StartTime) to 1e-5 s for the cube in ISIS's
+tests); the table must span the image (lines x rate) for that to hold, which is
+checked. On the kernel route it is utc2et(StartTime).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 from ...errors import IsdError
-from .base import BuildContext, cached_time_range, label_float
+from .base import BuildContext, cached_time_range, label_float, utc_time
 from .line_scan_isd import line_scan_isd
 
 __all__ = ["build", "KEYS", "DESCRIPTION"]
@@ -30,19 +31,26 @@ KEYS = [("Chandrayaan-2", "TMC-2"), ("Chandrayaan-2", "CH2_TMC_NADIR"),
 _NAMES = {-152210: "CH2_TMC_NADIR", -152211: "CH2_TMC_FORE", -152212: "CH2_TMC_AFT"}
 
 
-def build(ctx: BuildContext) -> dict[str, Any]:
-    """Camera part of a TMC-2 ISD."""
-    ik, pool = ctx.ikid, ctx.pool
-    rate = label_float(ctx, "LineExposureDuration") / 1000.0
+def _start_time(ctx: BuildContext, rate: float) -> float:
+    """The parent image's start: StartTime (kernel route), the cache start (tables)."""
+    if ctx.pointing is None:
+        return utc_time(ctx, "StartTime")
     cached, end = cached_time_range(ctx)
     span = ctx.lines * ctx.alpha.line_scale * rate
     if abs(end - cached - span) > 1e-3 + 1e-3 * span:
         raise IsdError(
             f"{ctx.path}: the SPICE tables cover {end - cached:.6g} s but the image {span:.6g} "
             "s, so their start is not the image's: run spiceinit on the cube again, or build "
-            "the ISD from kernels")
+            "the ISD from kernels with --kernel")
     # the cache starts at the cube's first line; the ISD wants the parent's
-    start = cached - (ctx.alpha.line_start - 0.5) * rate
+    return cached - (ctx.alpha.line_start - 0.5) * rate
+
+
+def build(ctx: BuildContext) -> dict[str, Any]:
+    """Camera part of a TMC-2 ISD."""
+    ik, pool = ctx.ikid, ctx.pool
+    rate = label_float(ctx, "LineExposureDuration") / 1000.0
+    start = _start_time(ctx, rate)
     sample, line = pool.require_list(f"INS{ik}_CENTER", 2)
     coefficients = (pool.require_list(f"INS{ik}_OD_K") + [0.0, 0.0, 0.0])[:3]
     return line_scan_isd(

@@ -11,7 +11,8 @@ spiceinit stored in NaifKeywords (TempDependentFocalLength), else the polynomial
 ``INS<filter>_FL_TEMP_COEFFS`` in FocalPlaneTemperature. ISIS's Taylor map is
 usgscsm's ``transverse`` model term for term (distorted = polynomial of undistorted).
 Summing: PixelBinningMode (0 = 1), doubled when FpuBinningMode is 1; ISIS builds
-without USE_FPU_BINNING_OFFSETS, so no starting-pixel offset. ale's table-route ISD
+without USE_FPU_BINNING_OFFSETS, so no starting-pixel offset. Exposure time: the
+clock count SpacecraftClockCount plus half the ExposureDuration (ms). ale's table-route ISD
 (IsisSpice) writes INS_FOCAL_LENGTH, no distortion and summing 1 instead.
 """
 
@@ -20,7 +21,7 @@ from __future__ import annotations
 from typing import Any
 
 from ...errors import LabelError
-from .base import BuildContext, label_float, label_text
+from .base import BuildContext, clock_et, frame_time, label_float, label_text
 from .frame_isd import frame_isd
 
 __all__ = ["build", "KEYS", "DESCRIPTION", "focal_length", "filter_code"]
@@ -62,12 +63,16 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     summing = float(pixel_binning or 1)
     if int(label_float(ctx, "FpuBinningMode", default=0.0)) == 1:
         summing *= 2.0
+    pool = ctx.pool
     return frame_isd(
         ctx,
         sensor_name=label_text(ctx, "InstrumentName", default=label_text(ctx, "InstrumentId")),
         focal_length=focal_length(ctx, code),
         summing=summing,
-        distortion={"transverse": {"x": ctx.pool.require_list(f"INS{code}_OD_T_X", 10),
-                                   "y": ctx.pool.require_list(f"INS{code}_OD_T_Y", 10)}},
-        focal_code=code,
+        distortion={"transverse": {"x": pool.require_list(f"INS{code}_OD_T_X", 10),
+                                   "y": pool.require_list(f"INS{code}_OD_T_Y", 10)}},
+        center_time=frame_time(ctx, lambda: clock_et(ctx, "SpacecraftClockCount")
+                               + label_float(ctx, "ExposureDuration") / 2000.0),
+        focal2pixel=(pool.require_list(f"INS{code}_ITRANSL", 3),
+                     pool.require_list(f"INS{code}_ITRANSS", 3)),
     )

@@ -18,14 +18,18 @@ boresight is OD_C, and it is usgscsm's ``radtan`` on (x, y) / f = (x', -y') (the
 TAGCAMS focal-plane y runs against the line: TRANSY = (0, 0, -pitch), which flips the
 sign of p1) followed by the OD_F scale, which goes into focal2pixel. The focal length
 is INS<code>_FOCAL_LENGTH x 1000 (metres), the pitch PIXEL_SIZE / 1000 (um).
+
+Exposure time (both): the clock count SpacecraftClockStartCount plus half the
+ExposureDuration (ms for MapCam, s for the TAGCAMS, as each ISIS camera reads it).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from ...errors import UnsupportedInstrumentError
-from .base import BuildContext, label_float, label_text
+from .base import BuildContext, clock_et, frame_time, label_float, label_text
 from .frame_isd import frame_isd
 
 __all__ = ["build", "KEYS", "DESCRIPTION", "BINNING"]
@@ -63,6 +67,7 @@ def _mapcam(ctx: BuildContext) -> dict[str, Any]:
         summing=1.0,
         distortion={"ocams": {"coefficients": pool.require_list(f"INS{ik}_OD_K{suffix}", 5),
                               "center_x": x0, "center_y": y0}},
+        center_time=_center_time(ctx, 1000.0),
         detector_center=(line0, sample0),
     )
 
@@ -87,23 +92,27 @@ def _tagcams(ctx: BuildContext) -> dict[str, Any]:
     focal = pool.require_float(f"INS{ik}_FOCAL_LENGTH") * 1000.0
     binning = int(label_float(ctx, "Binning", default=0.0))
     summing = BINNING.get(binning, float((binning - 14) ** 2))
-    out = frame_isd(
+    # pixels per mm of usgscsm's distorted focal plane: OD_F (1 + OD_A T) / f, with the
+    # axis signs of the IK's focal-plane map
+    itransl = [math.copysign(fy * scale / focal, v) if v else 0.0
+               for v in pool.require_list(f"INS{ik}_ITRANSL", 3)[1:]]
+    itranss = [math.copysign(fx * scale / focal, v) if v else 0.0
+               for v in pool.require_list(f"INS{ik}_ITRANSS", 3)[1:]]
+    return frame_isd(
         ctx,
         sensor_name=label_text(ctx, "InstrumentId"),
         focal_length=focal,
         summing=summing,
         distortion={"radtan": {"coefficients": [k[0], k[1], -p1, p2, k[2]]}},
+        center_time=_center_time(ctx, 1.0),
         detector_center=(cy - 0.5, cx - 0.5),
+        focal2pixel=([0.0, *itransl], [0.0, *itranss]),
     )
-    # pixels per mm of usgscsm's distorted focal plane: OD_F (1 + OD_A T) / f, with the
-    # axis signs of the IK's focal-plane map
-    itranss = pool.require_list(f"INS{ik}_ITRANSS", 3)
-    itransl = pool.require_list(f"INS{ik}_ITRANSL", 3)
-    out["focal2pixel_samples"] = [0.0] + [
-        (1.0 if v > 0 else -1.0 if v < 0 else 0.0) * fx * scale / focal for v in itranss[1:]]
-    out["focal2pixel_lines"] = [0.0] + [
-        (1.0 if v > 0 else -1.0 if v < 0 else 0.0) * fy * scale / focal for v in itransl[1:]]
-    return out
+
+
+def _center_time(ctx: BuildContext, per_second: float) -> float:
+    return frame_time(ctx, lambda: clock_et(ctx, "SpacecraftClockStartCount")
+                      + label_float(ctx, "ExposureDuration") / per_second / 2.0)
 
 
 def build(ctx: BuildContext) -> dict[str, Any]:

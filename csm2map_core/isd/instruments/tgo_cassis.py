@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .base import BuildContext, label_float, label_text
+from .base import BuildContext, frame_time, label_float, label_text, utc_time
 from .frame_isd import frame_isd
 
 __all__ = ["build", "KEYS", "DESCRIPTION"]
@@ -45,4 +45,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"),
         summing=2.0 * mode if mode > 0 else 1.0,
         distortion={"cassis": distortion},
+        center_time=frame_time(ctx, lambda: utc_time(ctx, "StartTime")
+                               + label_float(ctx, "ExposureDuration") / 2.0),
     )
