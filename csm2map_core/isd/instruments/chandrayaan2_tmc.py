@@ -5,7 +5,9 @@ LineExposureDuration (ms), sample summing SpatialSumming (default 1), focal leng
 and ITRANSS/ITRANSL of the view's code (-152210 nadir, -152211 fore, -152212 aft),
 detector origin (CENTER[0] + 0.5, CENTER[1]) in ISIS pixels (the + 0.5 is ISIS's
 own shift to the CSM convention), so the CSM centre is (line CENTER[1], sample
-CENTER[0]); distortion CameraDistortionMap's OD_K (usgscsm ``radial``).
+CENTER[0]); distortion CameraDistortionMap's OD_K (usgscsm ``radial``); the camera
+frame is the IAK's ``CH2_TMC_*_ISIS`` frame (-152220, -152221, -152222), which ISIS
+sets with SetFrame.
 
 On the table route the start time is the one spiceinit cached the SPICE from, which
 needs no leap-seconds kernel: ISIS's camera start, the InstrumentPointing table's
@@ -18,7 +20,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ...errors import IsdError
+from ...errors import IsdError, UnsupportedInstrumentError
 from .base import BuildContext, cached_time_range, label_float, utc_time
 from .line_scan_isd import line_scan_isd
 
@@ -29,6 +31,8 @@ KEYS = [("Chandrayaan-2", "TMC-2"), ("Chandrayaan-2", "CH2_TMC_NADIR"),
         ("Chandrayaan-2", "CH2_TMC_FORE"), ("Chandrayaan-2", "CH2_TMC_AFT")]
 
 _NAMES = {-152210: "CH2_TMC_NADIR", -152211: "CH2_TMC_FORE", -152212: "CH2_TMC_AFT"}
+#: ISIS's instrument frames (Chandrayaan2TmcCamera SetFrame; the IAK's *_ISIS TK frames)
+_FRAMES = {-152210: -152220, -152211: -152221, -152212: -152222}
 
 
 def _start_time(ctx: BuildContext, rate: float) -> float:
@@ -53,7 +57,10 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     start = _start_time(ctx, rate)
     sample, line = pool.require_list(f"INS{ik}_CENTER", 2)
     coefficients = (pool.require_list(f"INS{ik}_OD_K") + [0.0, 0.0, 0.0])[:3]
-    return line_scan_isd(
+    if ik not in _FRAMES:
+        raise UnsupportedInstrumentError(f"{ctx.path}: NAIF code {ik} is none of the TMC-2 "
+                                         "views (-152210 nadir, -152211 fore, -152212 aft)")
+    out = line_scan_isd(
         ctx,
         sensor_name=_NAMES.get(ik, str(ik)),
         start_et=start,
@@ -64,3 +71,5 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         distortion={"radial": {"coefficients": coefficients}},
         detector_center=(line, sample),
     )
+    out["_sensor_frame"] = _FRAMES[ik]
+    return out

@@ -5,7 +5,7 @@ the middle of its exposure; the cube's AlphaCube places it on the 2048 x 2048
 detector. ISIS: summing 2 x SummingMode when that is > 0 (mode 0 is 1 x 1), detector
 origin BORESIGHT_SAMPLE/LINE (ISIS pixels; CSM = that - 0.5), focal plane from the
 instrument's ITRANSS/ITRANSL, time StartTime + ExposureDuration / 2 (the time the
-tables were made for). ale writes summing 0 (the raw SummingMode) and no distortion.
+tables were made for), camera frame TGO_CASSIS_FSA (-143420). ale writes summing 0 (the raw SummingMode) and no distortion.
 
 Distortion (TgoCassisDistortionMap): two rational models of chi = (x^2, xy, y^2, x, y,
 1), one each way: undistorted = (A1_CORR . chi, A2_CORR . chi) / A3_CORR . chi from
@@ -27,6 +27,9 @@ __all__ = ["build", "KEYS", "DESCRIPTION"]
 DESCRIPTION = "ExoMars TGO CaSSIS (TRACE GAS ORBITER / CaSSIS)"
 KEYS = [("TRACE GAS ORBITER", "CaSSIS")]
 
+#: TGO_CASSIS_FSA, the frame ISIS's TgoCassisCamera points with (SetFrame(-143420))
+SENSOR_FRAME = -143420
+
 
 def build(ctx: BuildContext) -> dict[str, Any]:
     """Camera part of a CaSSIS framelet ISD."""
@@ -39,7 +42,7 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         "half_width": 0.5 * pitch * pool.require_float(f"INS{ik}_FILTER_SAMPLES") + 0.2,
         "half_height": 0.5 * pitch * pool.require_float(f"INS{ik}_FILTER_LINES") + 0.2,
     }
-    return frame_isd(
+    out = frame_isd(
         ctx,
         sensor_name=label_text(ctx, "InstrumentId"),
         focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"),
@@ -48,3 +51,5 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         center_time=frame_time(ctx, lambda: utc_time(ctx, "StartTime")
                                + label_float(ctx, "ExposureDuration") / 2.0),
     )
+    out["_sensor_frame"] = SENSOR_FRAME
+    return out
