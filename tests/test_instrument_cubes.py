@@ -69,9 +69,8 @@ CUBES = [
     Cube("stitched-spice-2016-11-26T22-50-27.381_crop.cub", "frame", closure=0.02),
     Cube("ch2_tmc_ncf_20231030T1757326391_d_img_d18.cub", "line"),
     Cube("mocImage.cub", "line", closure=0.03),
-    Cube("thmIR.cub", "line", waits="themisir distortion (camera/distortion.py, issue10b)"),
-    Cube("I52634011RDR_crop.cub", "line",
-         waits="themisir distortion (camera/distortion.py, issue10b)"),
+    Cube("thmIR.cub", "line"),
+    Cube("I52634011RDR_crop.cub", "line"),
     *(Cube(f, "frame", waits="Viking VIS driver (branch issue10)")
       for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
                 "F704b51.lev1_slo_crop.cub", "F857a32.lev1_slo_crop.cub")),
@@ -271,6 +270,40 @@ def test_tagcams_matches_isis_camera_tests(file):
         assert math.degrees(math.atan2(y, x)) % 360.0 == pytest.approx(lon, abs=1e-6)
         back = model.ground_to_image(ground)[0] + 0.5
         assert back == pytest.approx([line, sample], abs=1e-6)
+
+
+# ------------------------------------------------------------- ISIS footprint polygons
+
+
+FOOTPRINTS = [c for c in CUBES if c.file in ("I52634011RDR_crop.cub",
+                                             "F704b51.lev1_slo_crop.cub",
+                                             "F857a32.lev1_slo_crop.cub")]
+
+
+@pytest.mark.parametrize("cube", FOOTPRINTS, ids=lambda c: c.file)
+def test_model_meets_isis_footprint(cube):
+    """These 5 x 5 crops start at their parent's first pixel and keep the parent's
+    footprintinit polygon: the first pixel centre lies on its outline (within 1 pixel),
+    the crop's centre inside it."""
+    import shapely.geometry
+
+    footprint = open_cube(_path(cube)).footprint()
+    isd = _isd(cube)
+    model = sensor_from_isd(isd)
+    radius = float(np.mean(isd["naif_keywords"][f"BODY{isd['naif_keywords']['BODY_CODE']}"
+                                                "_RADII"])) * 1000.0
+    res = float(np.mean(model.ground_resolution(0.5, 0.5, ellipsoid="triaxial")))
+    ground = model.image_to_ground([0.5, isd["image_lines"] / 2],
+                                   [0.5, isd["image_samples"] / 2], 0.0, ellipsoid="triaxial")
+    lat = np.degrees(np.arctan2(ground[:, 2], np.hypot(ground[:, 0], ground[:, 1])))
+    lon = np.degrees(np.arctan2(ground[:, 1], ground[:, 0])) % 360.0
+    corner = shapely.geometry.Point(lon[0], lat[0])
+    # degrees on the outline -> metres: longitudes shrink with cos(latitude)
+    dlon, dlat = (np.array(footprint.boundary.interpolate(footprint.boundary.project(corner))
+                           .coords[0]) - (lon[0], lat[0]))
+    distance = math.radians(math.hypot(dlon * math.cos(math.radians(lat[0])), dlat)) * radius
+    assert distance <= res
+    assert footprint.contains(shapely.geometry.Point(lon[1], lat[1]))
 
 
 # ------------------------------------------------------------------- csm2map end to end

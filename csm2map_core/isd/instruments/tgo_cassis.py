@@ -5,7 +5,8 @@ the middle of its exposure; the cube's AlphaCube places it on the 2048 x 2048
 detector. ISIS: summing 2 x SummingMode when that is > 0 (mode 0 is 1 x 1), detector
 origin BORESIGHT_SAMPLE/LINE (ISIS pixels; CSM = that - 0.5), focal plane from the
 instrument's ITRANSS/ITRANSL, time StartTime + ExposureDuration / 2 (the time the
-tables were made for), camera frame TGO_CASSIS_FSA (-143420). ale writes summing 0 (the raw SummingMode) and no distortion.
+tables were made for), camera frame TGO_CASSIS_FSA (-143420). ale writes summing 0
+(the raw SummingMode) and no distortion.
 
 Distortion (TgoCassisDistortionMap): two rational models of chi = (x^2, xy, y^2, x, y,
 1), one each way: undistorted = (A1_CORR . chi, A2_CORR . chi) / A3_CORR . chi from

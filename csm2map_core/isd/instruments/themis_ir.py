@@ -15,8 +15,11 @@ Start time: the clock count + SpacecraftClockOffset, plus (detector line - 0.5) 
 times for the filter. In CSM terms the detector line is the focal-plane line offset
 (120.5 - detector line + empirical): detector_center.line = -offset.
 
-Distortion (ThemisIrDistortionMap): x scales by k[band], y = u + a1 u + a2 u^2; the
-ISD names it ``themisir`` with ``band``, ``k``, ``alpha1``, ``alpha2``.
+Distortion (ThemisIrDistortionMap): distorted x = k[band] u_x, distorted y = u_y +
+a1 u_y + a2 u_y^2 (ISIS inverts that in closed form). That is usgscsm's ``transverse``
+polynomial term for term (x: coefficient k on u_x; y: 1 + a1 on u_y, a2 on u_y^2), so
+the ISD says ``transverse``, which usgscsm itself can evaluate (it has no ``themisir``,
+usgscsm#527); reading ale's ``themisir`` blocks is the camera's business.
 """
 
 from __future__ import annotations
@@ -84,7 +87,8 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         summing=summing,
         first_sample=0.0,
         focal_length=FOCAL_LENGTH,
-        distortion={"themisir": {"band": band, "k": _K[band - 1], "alpha1": ALPHA1,
-                                 "alpha2": ALPHA2}},
+        distortion={"transverse": {"x": [0.0, _K[band - 1]] + [0.0] * 8,
+                                   "y": [0.0, 0.0, 1.0 + ALPHA1, 0.0, 0.0, ALPHA2]
+                                   + [0.0] * 4}},
         detector_center=(-along_track, sample_boresight - 0.5),
     )
