@@ -42,14 +42,7 @@ import numpy as np
 
 from ..jit import ngjit
 from .isd_access import IsdReader
-from .isis_distortions import (
-    cassis_apply,
-    cassis_remove,
-    mocwa_apply,
-    mocwa_remove,
-    ocams_apply,
-    ocams_remove,
-)
+from .isis_distortions import CASSIS, MOCWA, OCAMS, isis_apply, isis_remove
 
 __all__ = [
     "Distortion",
@@ -78,10 +71,6 @@ DAWNFC = 3
 LROLROCNAC = 4
 CAHVOR = 5
 RADTAN = 6
-# 7..9 are left for lunarorbiter, legendre and themisir
-CASSIS = 10
-MOCWA = 11
-OCAMS = 12
 
 #: Length of the packed coefficient vector (CASSIS needs 38).
 NCOEFFS = 48
@@ -298,12 +287,8 @@ def remove_one(dx, dy, kind, c, f):
         sx, sy = dx - c[3], dy - c[4]
         dr = _radial_dr(c, sx * sx + sy * sy)
         return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
-    if kind == CASSIS:
-        return cassis_remove(dx, dy, c)
-    if kind == MOCWA:
-        return mocwa_remove(dx, dy, c, f)
-    if kind == OCAMS:
-        return ocams_remove(dx, dy, c)
+    if kind >= CASSIS:
+        return isis_remove(kind, dx, dy, c, f)
     # RADTAN works on coordinates normalised by the focal length
     ux, uy = _newton(dx / f, dy / f, kind, c)
     return ux * f, uy * f
@@ -384,12 +369,8 @@ def apply_one(ux, uy, kind, c, f):
         # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
         dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
         return dx + c[3], dy + c[4]
-    if kind == CASSIS:
-        return cassis_apply(ux, uy, c)
-    if kind == MOCWA:
-        return mocwa_apply(ux, uy, c, f)
-    if kind == OCAMS:
-        return ocams_apply(ux, uy, c)
+    if kind >= CASSIS:
+        return isis_apply(kind, ux, uy, c, f)
     x, y = ux / f, uy / f
     fx, fy, _a, _b, _c, _d = _radtan(x, y, c)
     return fx * f, fy * f

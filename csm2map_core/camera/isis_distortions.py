@@ -22,8 +22,13 @@ import math
 
 from ..jit import ngjit
 
-__all__ = ["cassis_remove", "cassis_apply", "mocwa_remove", "mocwa_apply", "ocams_remove",
-           "ocams_apply"]
+__all__ = ["CASSIS", "MOCWA", "OCAMS", "isis_remove", "isis_apply", "cassis_remove",
+           "cassis_apply", "mocwa_remove", "mocwa_apply", "ocams_remove", "ocams_apply"]
+
+# kind numbers in distortion.KINDS (7..9 are left for lunarorbiter, legendre, themisir)
+CASSIS = 10
+MOCWA = 11
+OCAMS = 12
 
 _TOL = 1e-13
 _MAXIT = 60
@@ -119,3 +124,23 @@ def ocams_remove(dx, dy, c):
             return nx, ny
         ux, uy = nx, ny
     return math.nan, math.nan
+
+
+@ngjit
+def isis_remove(kind, dx, dy, c, f):
+    """Distorted mm -> undistorted mm for the models of this module."""
+    if kind == CASSIS:
+        return cassis_remove(dx, dy, c)
+    if kind == MOCWA:
+        return mocwa_remove(dx, dy, c, f)
+    return ocams_remove(dx, dy, c)
+
+
+@ngjit
+def isis_apply(kind, ux, uy, c, f):
+    """Undistorted mm -> distorted mm for the models of this module."""
+    if kind == CASSIS:
+        return cassis_apply(ux, uy, c)
+    if kind == MOCWA:
+        return mocwa_apply(ux, uy, c, f)
+    return ocams_apply(ux, uy, c)
