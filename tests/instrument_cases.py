@@ -42,7 +42,13 @@ class Case:
 
     @property
     def label(self) -> Path:
-        return self.folder / self.meta["label"]
+        """The ISIS label of the image (ale's PDS3-only cases have one beside the PDS3 one)."""
+        label = self.folder / self.meta["label"]
+        if self.meta.get("label_kind") == "pds3":
+            isis = sorted(self.folder.glob(f"{self.name}*_isis*.lbl"))
+            if isis:
+                return isis[0]
+        return label
 
     @property
     def kernels(self) -> list[Path]:
@@ -122,8 +128,8 @@ def grid_difference(expected: dict[str, Any], ours: dict[str, Any]) -> Differenc
         max_px = float(np.nanmax(dist)) if failed < dist.size else math.nan
     look_e = model_e.look_vector(line, sample)
     look_o = model_o.look_vector(line, sample)
-    cos = np.clip(np.sum(look_e * look_o, axis=1), -1.0, 1.0)
-    look_px = float(np.max(np.arccos(cos)) / _ifov(model_o))
+    chord = np.linalg.norm(look_e - look_o, axis=1)  # unit vectors: exact for small angles
+    look_px = float(np.max(2.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))) / _ifov(model_o))
     return Difference(int(hit.sum()), max_px, failed, look_px)
 
 

@@ -14,10 +14,15 @@ from dataclasses import dataclass
 from typing import Any
 
 from ...errors import UnsupportedInstrumentError
+from . import clementine as _clementine
 from . import ctx as _ctx
 from . import frame_isd as _frame
 from . import galileo_ssi as _galileo
+from . import hayabusa as _hayabusa
+from . import hayabusa2_onc as _onc
 from . import lro_nac as _lro
+from . import near_msi as _msi
+from . import voyager as _voyager
 from .base import BuildContext
 
 __all__ = ["Builder", "BuildContext", "find_builder", "supported_instruments", "REGISTRY"]
@@ -37,6 +42,14 @@ def _norm(text: Any) -> str:
 
 REGISTRY: dict[tuple[str, str], Builder] = {}
 for _module in (_ctx, _lro, _galileo):
+    for _spacecraft, _instrument in _module.KEYS:
+        REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
+            _module.DESCRIPTION, _module.build
+        )
+
+#: Frame-camera families (both routes; kernel cases of the instrument test set).
+FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa)
+for _module in FRAME_FAMILIES:
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
             _module.DESCRIPTION, _module.build

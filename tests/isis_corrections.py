@@ -1,0 +1,155 @@
+"""Where ale's expected ISD is wrong for CSM and ISIS says otherwise: the corrections.
+
+cam2map equivalence is the goal, so our drivers follow ISIS's camera classes; where
+ale's expected ISD departs from them, the acceptance test applies the correction
+below to the expected ISD before comparing (and reports the raw difference too).
+Every correction names its evidence: the ISIS file and function that define the
+quantity. Values come from the expected ISD itself (its ``naif_keywords`` hold the
+IK / IAK values ale read), never from our drivers, so a correction cannot hide a bug of
+ours; where ISIS's quantity lies outside what an ISD key can carry (an exposure time
+ISIS computes differently) the correction takes the ephemeris blocks from our ISD and
+says so, and only the rest of the camera is compared.
+
+Common classes (REFERENCE §1 and §10; ale PR #739 / #740 make the same fix):
+
+- ``HALF_PIXEL``: ISIS's CameraFocalPlaneMap origin (``SetDetectorOrigin``) is an ISIS
+  pixel coordinate, first pixel centre at 1; usgscsm's ``detector_center`` is CSM,
+  first pixel centre at 0.5: ale copies BORESIGHT_SAMPLE/LINE without the -0.5.
+- ``RADIAL_OD_K``: ISIS's CameraDistortionMap (``SetDistortion``) reads INS<ik>_OD_K;
+  ale's driver for the instrument drops it (``radial [0, 0, 0]`` or none).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["Correction", "CORRECTIONS", "corrected"]
+
+Isd = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Correction:
+    """One documented change to ale's expected ISD."""
+
+    what: str
+    evidence: str  # ISIS file: function
+    apply: Callable[[Isd, Isd], None]  # (expected, ours) -> edits expected in place
+
+
+def _keyword(isd: Isd, name: str) -> Any:
+    value = isd["naif_keywords"][name]
+    return value[0] if isinstance(value, list) and len(value) == 1 else value
+
+
+def half_pixel(expected: Isd, ours: Isd) -> None:
+    expected["detector_center"]["line"] -= 0.5
+    expected["detector_center"]["sample"] -= 0.5
+
+
+HALF_PIXEL = Correction(
+    "detector centre: ISIS boresight (1-based pixel centre) - 0.5 for CSM",
+    "isis/src/base/objs/CameraFocalPlaneMap/CameraFocalPlaneMap.cpp: SetDetectorOrigin "
+    "(ISIS pixel coordinates); REFERENCE §1",
+    half_pixel,
+)
+
+
+def radial_od_k(ikid: int) -> Correction:
+    def apply(expected: Isd, ours: Isd) -> None:
+        k = list(_keyword(expected, f"INS{ikid}_OD_K"))
+        expected["optical_distortion"] = {"radial": {"coefficients": (k + [0.0] * 3)[:3]}}
+    return Correction(f"radial distortion INS{ikid}_OD_K, which ale drops",
+                      "isis/src/base/objs/CameraDistortionMap/CameraDistortionMap.cpp: "
+                      "SetDistortion (reads INS<ik>_OD_K)", apply)
+
+
+def ephemeris_from_ours(why: str, evidence: str) -> Correction:
+    """ISIS's exposure time differs from ale's: compare the camera, not the ephemeris."""
+    keys = ("center_ephemeris_time", "instrument_position", "instrument_pointing",
+            "body_rotation", "sun_position")
+
+    def apply(expected: Isd, ours: Isd) -> None:
+        for key in keys:
+            expected[key] = copy.deepcopy(ours[key])
+    return Correction(f"exposure time: {why} (ephemeris compared as ours)", evidence, apply)
+
+
+def radial(coefficients: list[float], what: str, evidence: str) -> Correction:
+    return Correction(what, evidence, lambda e, o: e.update(
+        optical_distortion={"radial": {"coefficients": list(coefficients)}}))
+
+
+def _uvvis(expected: Isd, ours: Isd) -> None:
+    k = list(_keyword(expected, "INS-40021_OD_K"))
+    expected["optical_distortion"] = {"radial": {"coefficients": [-v for v in k]}}
+
+
+FOCAL_MM = Correction(
+    "focal length: the IK holds metres, ISIS multiplies by 1000 (ale uses it as mm)",
+    "isis/src/hayabusa/objs/HayabusaAmicaCamera/HayabusaAmicaCamera.cpp and "
+    "HayabusaNirsCamera.cpp: SetFocalLength(FocalLength() * 1000.0)",
+    lambda e, o: e["focal_length_model"].update(
+        focal_length=e["focal_length_model"]["focal_length"] * 1000.0))
+
+CLEMENTINE = "isis/src/clementine/objs/"
+UVVIS_RADIAL = Correction(
+    "radial distortion -OD_K (ISIS: u = d + d (k0 + k1 r^2 + k2 r^4), PP = 0; the "
+    "decentering terms have no usgscsm form); ale has none",
+    CLEMENTINE + "UvvisCamera/UvvisCamera.cpp: UvvisCamera::UvvisCamera; "
+    "ClementineUvvisDistortionMap.cpp: SetFocalPlane", _uvvis)
+NIR_RADIAL = radial([0.0, 0.0006364, 0.0], "radial distortion [0, -K1, 0] with ISIS's K1 = "
+                    "-0.0006364; ale has none",
+                    CLEMENTINE + "NirCamera/NirCamera.cpp: NirCamera::NirCamera "
+                    "(new RadialDistortionMap(this, -0.0006364))")
+
+#: case -> corrections (applied in order).
+CORRECTIONS: dict[str, list[Correction]] = {
+    "LUA3107H.161": [HALF_PIXEL, UVVIS_RADIAL],
+    "LHA0775Q.001": [HALF_PIXEL],
+    "LNB4653M.093": [HALF_PIXEL, NIR_RADIAL],
+    "LLA5391Q.209": [HALF_PIXEL],
+    "m0126888978f7_2p": [
+        HALF_PIXEL,
+        Correction("radial distortion [0, -K1, 0] (ISIS: u = d (1 + K1 r^2)); ale has none",
+                   "isis/src/near/objs/MsiCamera/MsiCamera.cpp: MsiCamera::MsiCamera "
+                   "(new RadialDistortionMap(this, k1, 1))",
+                   lambda e, o: e.update(optical_distortion={"radial": {"coefficients": [
+                       0.0, -_keyword(e, "INS-93001_K1"), 0.0]}})),
+    ],
+    "hyb2_onc_20151203_084458_w2f_l2a": [HALF_PIXEL],
+    "st_2458542208_v": [HALF_PIXEL, FOCAL_MM],
+    "2392975548_lvl3_0": [
+        FOCAL_MM,
+        Correction("detector origin: ISIS detector pixel 0 of a detector that starts at 0 "
+                   "(CSM centre 0.5 with starting pixel 0)",
+                   "isis/src/hayabusa/objs/HayabusaNirsCamera/HayabusaNirsCamera.cpp: "
+                   "HayabusaNirsCamera (SetDetectorOrigin(BORESIGHT), "
+                   "SetStartingDetectorSample(0) / Line(0))",
+                   lambda e, o: e.update(detector_center={"line": 0.5, "sample": 0.5})),
+    ],
+    "E6I0032": [
+        HALF_PIXEL,
+        Correction("radial distortion [0, -K1, 0] (ISIS: u = d (1 + K1 r^2); ale writes [K1])",
+                   "isis/src/base/objs/RadialDistortionMap/RadialDistortionMap.cpp: "
+                   "SetUndistortedFocalPlane; REFERENCE §10",
+                   lambda e, o: e.update(optical_distortion={"radial": {"coefficients": [
+                       0.0, -_keyword(e, "INS-77001_K1"), 0.0]}})),
+        ephemeris_from_ours("ISIS takes the clock count SpacecraftClockStartCount, ale the UTC "
+                            "StartTime (1.25 s later for E6I0032)",
+                            "isis/src/galileo/objs/SsiCamera/SsiCamera.cpp: SsiCamera::SsiCamera "
+                            "(getClockTime(SpacecraftClockStartCount))"),
+    ],
+}
+
+
+def corrected(case: str, expected: Isd, ours: Isd) -> tuple[Isd, list[Correction]]:
+    """A copy of ``expected`` with the case's corrections applied, and the corrections."""
+    fixes = CORRECTIONS.get(case, [])
+    out = copy.deepcopy(expected)
+    for fix in fixes:
+        fix.apply(out, ours)
+    return out, fixes
