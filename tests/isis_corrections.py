@@ -122,6 +122,30 @@ CORRECTIONS: dict[str, list[Correction]] = {
     ],
     "hyb2_onc_20151203_084458_w2f_l2a": [HALF_PIXEL],
     "st_2458542208_v": [HALF_PIXEL, FOCAL_MM],
+    "AS15-M-1450": [Correction(
+        "detector origin: the frame's middle, ISIS (ParentSamples / 2, ParentLines / 2), "
+        "CSM - 0.5; ale writes 0, 0",
+        "isis/src/apollo/objs/ApolloMetricCamera/ApolloMetricCamera.cpp: ApolloMetricCamera "
+        "(SetDetectorOrigin(ParentSamples() / 2.0, ParentLines() / 2.0))",
+        lambda e, o: e.update(detector_center={"line": e["image_lines"] / 2.0 - 0.5,
+                                               "sample": e["image_samples"] / 2.0 - 0.5}))],
+    "H0010_0023_SR2": [Correction(
+        "detector origin: ISIS takes INS<ik>_CCD_CENTER as 0-based and adds 1 (ISIS 513.5, "
+        "CSM 513); ale writes CCD_CENTER - 0.5",
+        "isis/src/mex/objs/MexHrscSrcCamera/MexHrscSrcCamera.cpp: MexHrscSrcCamera "
+        "(SetDetectorOrigin(CCD_CENTER[0] + 1.0, CCD_CENTER[1] + 1.0))",
+        lambda e, o: e.update(detector_center={
+            "line": _keyword(e, "INS-41220_CCD_CENTER")[1] + 0.5,
+            "sample": _keyword(e, "INS-41220_CCD_CENTER")[0] + 0.5}))],
+    "3133_med_res": [HALF_PIXEL],  # LoMediumCamera: SetDetectorOrigin(BoresightSample, ...)
+    "3133_high_res_1": [HALF_PIXEL],  # LoHighCamera: SetDetectorOrigin(0.0, 0.0)
+    "FC21A0038582_15170161546F6F": [
+        Correction("distortion dawnfc [INS<ik>_RAD_DIST_COEFF]; ale's ISIS-label driver has none",
+                   "isis/src/dawn/objs/DawnFcCamera/DawnFcCamera.cpp: DawnFcCamera "
+                   "(new DawnFcDistortionMap(this, k)); DawnFcDistortionMap.cpp",
+                   lambda e, o: e.update(optical_distortion={"dawnfc": {"coefficients": [
+                       _keyword(e, "INS-203126_RAD_DIST_COEFF")]}})),
+    ],
     "2392975548_lvl3_0": [
         FOCAL_MM,
         Correction("detector origin: ISIS detector pixel 0 of a detector that starts at 0 "

@@ -14,13 +14,17 @@ from dataclasses import dataclass
 from typing import Any
 
 from ...errors import UnsupportedInstrumentError
+from . import apollo_metric as _apollo
 from . import clementine as _clementine
 from . import ctx as _ctx
+from . import dawn_fc as _dawn
 from . import frame_isd as _frame
 from . import galileo_ssi as _galileo
 from . import hayabusa as _hayabusa
 from . import hayabusa2_onc as _onc
 from . import lro_nac as _lro
+from . import lunar_orbiter as _lo
+from . import mex_hrsc_src as _src
 from . import near_msi as _msi
 from . import voyager as _voyager
 from .base import BuildContext
@@ -48,7 +52,8 @@ for _module in (_ctx, _lro, _galileo):
         )
 
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
-FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa)
+FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
+                  _src)
 for _module in FRAME_FAMILIES:
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(

@@ -1,0 +1,37 @@
+"""Apollo 15, 16, 17 Metric (mapping) camera: ISIS ApolloMetricCamera semantics.
+
+Exposure time: the label's StartTime is the shutter centre. Focal-plane origin: the
+middle of the scanned frame, ISIS pixel (ParentSamples / 2, ParentLines / 2), CSM
+- 0.5; focal length and iTrans from the IK. ISIS's ApolloMetricDistortionMap (radial to
+r^6 about the principal point INS<ik>_PP, plus decentering) has no usgscsm form and is
+left out: none.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .base import BuildContext, frame_time, label_text
+from .frame_isd import frame_isd
+
+__all__ = ["build", "KEYS", "DESCRIPTION"]
+
+DESCRIPTION = "Apollo 15 / 16 / 17 Metric camera"
+KEYS = [(f"APOLLO {n}", "METRIC") for n in (15, 16, 17)]
+
+
+def build(ctx: BuildContext) -> dict[str, Any]:
+    """Camera part of an Apollo Metric ISD."""
+    alpha = ctx.cube.alpha_cube() or {}
+    parent_lines = float(alpha.get("AlphaLines", ctx.lines))
+    parent_samples = float(alpha.get("AlphaSamples", ctx.samples))
+
+    def recipe() -> float:
+        assert ctx.source is not None
+        return ctx.source.utc_to_et(label_text(ctx, "StartTime"))
+
+    return frame_isd(ctx, sensor_name="METRIC",
+                     focal_length=ctx.pool.require_float(f"INS{ctx.ikid}_FOCAL_LENGTH"),
+                     summing=1.0, distortion={"radial": {"coefficients": [0.0, 0.0, 0.0]}},
+                     center_time=frame_time(ctx, recipe),
+                     detector_center=(parent_lines / 2.0 - 0.5, parent_samples / 2.0 - 0.5))
