@@ -106,6 +106,19 @@ NIR_RADIAL = radial([0.0, 0.0006364, 0.0], "radial distortion [0, -K1, 0] with I
                     CLEMENTINE + "NirCamera/NirCamera.cpp: NirCamera::NirCamera "
                     "(new RadialDistortionMap(this, -0.0006364))")
 
+def _juno_radtan(e: Isd) -> list[float]:
+    f, p = e["focal_length_model"]["focal_length"], _keyword(e, "INS-61500_PIXEL_PITCH")
+    k1, k2 = _keyword(e, "INS-61500_DISTORTION_K1"), _keyword(e, "INS-61500_DISTORTION_K2")
+    return [k1 * f**2 / p**2, k2 * f**4 / p**4, 0.0, 0.0, 0.0]
+
+
+VIKING_ORIGIN = Correction(
+    "detector origin: ISIS pixel (602, 528), CSM (601.5, 527.5); ale writes 0, 0",
+    "isis/src/viking/objs/VikingCamera/VikingCamera.cpp: VikingCamera "
+    "(focalMap->SetDetectorOrigin(602.0, 528.0))",
+    lambda e, o: e.update(detector_center={"line": 527.5, "sample": 601.5}))
+
+
 #: case -> corrections (applied in order).
 CORRECTIONS: dict[str, list[Correction]] = {
     "LUA3107H.161": [HALF_PIXEL, UVVIS_RADIAL],
@@ -137,6 +150,43 @@ CORRECTIONS: dict[str, list[Correction]] = {
         lambda e, o: e.update(detector_center={
             "line": _keyword(e, "INS-41220_CCD_CENTER")[1] + 0.5,
             "sample": _keyword(e, "INS-41220_CCD_CENTER")[0] + 0.5}))],
+    "lor_0034974380_0x630_sci_1": [
+        Correction("detector origin INS<ik>_CCD_CENTER + 1 (0-based in the IK), CSM + 0.5; "
+                   "ale writes the BORESIGHT vector's x, y (0, 0)",
+                   "isis/src/newhorizons/objs/NewHorizonsLorriCamera/NewHorizonsLorriCamera.cpp: "
+                   "NewHorizonsLorriCamera (SetDetectorOrigin(CCD_CENTER + 1.0))",
+                   lambda e, o: e.update(detector_center={
+                       "line": _keyword(e, "INS-98301_CCD_CENTER")[1] + 0.5,
+                       "sample": _keyword(e, "INS-98301_CCD_CENTER")[0] + 0.5})),
+        Correction("radial distortion [0, e2, 0] of INS<ik>_OOC_EM (u = d (1 - e2 r^2 - ...); "
+                   "the tilt terms e5, e6 have no usgscsm form); ale has none",
+                   "isis/src/newhorizons/objs/NewHorizonsLorriCamera/"
+                   "NewHorizonsLorriDistortionMap.cpp: SetFocalPlane",
+                   lambda e, o: e.update(optical_distortion={"radial": {"coefficients": [
+                       0.0, _keyword(e, "INS-98301_OOC_EM")[0], 0.0]}})),
+    ],
+    "JNCR_2016240_01M06152_V01": [
+        HALF_PIXEL,
+        Correction("framelet start: ISIS detector line INS<filter>_FILTER_OFFSET (-61504: "
+                   "284.52), CSM - 1; ale starts at 0",
+                   "isis/src/juno/objs/JunoCamera/JunoCamera.cpp: JunoCamera "
+                   "(detMap->SetStartingDetectorLine(FILTER_OFFSET))",
+                   lambda e, o: e.update(starting_detector_line=_keyword(
+                       e, "INS-61504_FILTER_OFFSET") - 1.0)),
+        Correction("distortion: distorted = u (1 + K1/p^2 r^2 + K2/p^4 r^4), usgscsm radtan "
+                   "[K1 f^2/p^2, K2 f^4/p^4, 0, 0, 0]; ale has none",
+                   "isis/src/juno/objs/JunoCamera/JunoDistortionMap.cpp: SetDistortion, "
+                   "SetUndistortedFocalPlane", lambda e, o: e.update(optical_distortion={
+                       "radtan": {"coefficients": _juno_radtan(e)}})),
+    ],
+    "27265": [HALF_PIXEL],  # held back; Mariner10Camera: SetDetectorOrigin(BORESIGHT_*)
+    **{case: [VIKING_ORIGIN] for case in ("f004a47", "f004b65", "f704b28", "f735a00")},
+    "N1702360370_1": [ephemeris_from_ours(
+        "ISIS takes UTC StartTime + ExposureDuration / 2 (the ISIS tables of this image, "
+        "cubes/N1702360370_1_*.tbl, hold that time: ET 376938208.2564); ale's PDS3 driver "
+        "is 15.6 ms earlier",
+        "isis/src/cassini/objs/IssNACamera/IssNACamera.cpp: IssNACamera "
+        "(str2et(StartTime) + ExposureDuration / 2)")],
     "3133_med_res": [HALF_PIXEL],  # LoMediumCamera: SetDetectorOrigin(BoresightSample, ...)
     "3133_high_res_1": [HALF_PIXEL],  # LoHighCamera: SetDetectorOrigin(0.0, 0.0)
     "FC21A0038582_15170161546F6F": [

@@ -15,6 +15,7 @@ from typing import Any
 
 from ...errors import UnsupportedInstrumentError
 from . import apollo_metric as _apollo
+from . import cassini_iss as _cassini
 from . import clementine as _clementine
 from . import ctx as _ctx
 from . import dawn_fc as _dawn
@@ -22,10 +23,14 @@ from . import frame_isd as _frame
 from . import galileo_ssi as _galileo
 from . import hayabusa as _hayabusa
 from . import hayabusa2_onc as _onc
+from . import junocam as _juno
 from . import lro_nac as _lro
 from . import lunar_orbiter as _lo
+from . import mariner10 as _mariner10
 from . import mex_hrsc_src as _src
 from . import near_msi as _msi
+from . import nh_lorri as _lorri
+from . import viking_vis as _viking
 from . import voyager as _voyager
 from .base import BuildContext
 
@@ -53,7 +58,8 @@ for _module in (_ctx, _lro, _galileo):
 
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
 FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
-                  _src)
+                  _src, _lorri, _juno, _mariner10, _viking,
+                  _cassini)
 for _module in FRAME_FAMILIES:
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
