@@ -30,6 +30,7 @@ from . import mariner10 as _mariner10
 from . import mex_hrsc_src as _src
 from . import near_msi as _msi
 from . import nh_lorri as _lorri
+from . import nh_mvic_frame as _mvic_frame
 from . import viking_vis as _viking
 from . import voyager as _voyager
 from .base import BuildContext
@@ -59,7 +60,7 @@ for _module in (_ctx, _lro, _galileo):
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
 FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
                   _src, _lorri, _juno, _mariner10, _viking,
-                  _cassini)
+                  _cassini, _mvic_frame)
 for _module in FRAME_FAMILIES:
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(

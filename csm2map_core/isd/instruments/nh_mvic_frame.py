@@ -1,0 +1,56 @@
+"""New Horizons MVIC in framing mode: ISIS NewHorizonsMvicFrameCamera semantics.
+
+MVIC framing stares: each band of the cube is one frame taken at its own time (BandBin
+UtcTime). The ISD describes band 1, ISIS's default band: exposure time UtcTime[0].
+Focal-plane origin ISIS pixel (2500.5, 64.5) (a constant of the camera class), CSM
+(2500, 64); focal length and iTrans from the IK. Distortion: ISIS's
+NewHorizonsMvicFrameCameraDistortionMap, Legendre polynomials with the 20 + 20
+coefficients INS-98900_DISTORTION_COEF_X/Y (the MVIC parent code), written as the
+``legendre`` block ale writes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ...errors import LabelError
+from .base import BuildContext, frame_time
+from .frame_isd import frame_isd
+
+__all__ = ["build", "KEYS", "DESCRIPTION", "DETECTOR_ORIGIN", "DISTORTION_CODE"]
+
+DESCRIPTION = "New Horizons MVIC framing (NEW HORIZONS / MVIC_FRAMING)"
+KEYS = [("NEW HORIZONS", "MVIC_FRAMING")]
+
+#: NewHorizonsMvicFrameCamera: focalMap->SetDetectorOrigin(2500.5, 64.5).
+DETECTOR_ORIGIN = (2500.5, 64.5)
+#: NewHorizonsMvicFrameCamera reads the distortion of INS-98900 whatever the detector.
+DISTORTION_CODE = -98900
+
+
+def _band_times(ctx: BuildContext) -> list[str]:
+    times = (ctx.cube.group("BandBin") or {}).get("UtcTime")
+    times = times if isinstance(times, list) else [times] if times else []
+    if not times:
+        raise LabelError(f"{ctx.path}: BandBin UtcTime (the time of each MVIC frame) is missing")
+    return [str(t) for t in times]
+
+
+def build(ctx: BuildContext) -> dict[str, Any]:
+    """Camera part of an MVIC framing ISD (band 1)."""
+    pool = ctx.pool
+
+    def recipe() -> float:
+        assert ctx.source is not None
+        return ctx.source.utc_to_et(_band_times(ctx)[0])
+
+    sample, line = DETECTOR_ORIGIN
+    return frame_isd(ctx, sensor_name="MVIC_FRAMING",
+                     focal_length=pool.require_float(f"INS{ctx.ikid}_FOCAL_LENGTH"),
+                     summing=1.0, distortion={"legendre": {
+                         "x_coefficients": pool.require_list(
+                             f"INS{DISTORTION_CODE}_DISTORTION_COEF_X", 20),
+                         "y_coefficients": pool.require_list(
+                             f"INS{DISTORTION_CODE}_DISTORTION_COEF_Y", 20)}},
+                     center_time=frame_time(ctx, recipe),
+                     detector_center=(line - 0.5, sample - 0.5))
