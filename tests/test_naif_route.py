@@ -132,6 +132,8 @@ def test_frame_chain_and_pointing_match_ale(name):
     assert np.abs(pointing.constant_rotation.ravel() - ip["constant_rotation"]).max() < 1e-14
     for got, want in zip(pointing.quaternions, ip["quaternions"], strict=False):
         assert angle_deg(got, want) < 1e-10
+    want_av = np.asarray(ip["angular_velocities"][:5])
+    assert np.abs(pointing.angular_velocities - want_av).max() < 1e-15  # rad/s
 
 
 def test_ck_time_bias_shifts_the_pointing():

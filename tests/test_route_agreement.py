@@ -46,6 +46,7 @@ def test_tables_and_kernels_agree(cube, case):
         pytest.skip(f"no driver for this instrument on one route yet: {exc}")
     assert from_kernels["center_ephemeris_time"] == pytest.approx(
         tables["center_ephemeris_time"], abs=1e-6)
+    assert _keys(from_kernels) == _keys(tables)  # the same ISD keys whichever route
     difference = grid_difference(tables, from_kernels)
     assert difference.on_body >= 20
     assert difference.worst() <= TOLERANCE_PX, difference
@@ -72,6 +73,16 @@ def test_csm2map_with_kernels_matches_the_table_route(tmp_path, capsys):
     from_kernels = _grid_numbers(capsys.readouterr().out)
     assert from_kernels[0] == tables[0]  # output size
     assert from_kernels[1] == pytest.approx(tables[1], rel=1e-7, abs=1e-6)
+
+
+def _keys(isd: dict) -> set[str]:
+    """Dotted keys of an ISD, naif_keywords' contents left out (they name what was read)."""
+    out = set()
+    for key, value in isd.items():
+        out.add(key)
+        if isinstance(value, dict) and key != "naif_keywords":
+            out |= {f"{key}.{sub}" for sub in value}
+    return out
 
 
 def _grid_numbers(text: str) -> tuple[str, dict[str, float]]:

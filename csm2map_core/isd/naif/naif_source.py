@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import spiceypy
+from spiceypy.utils.exceptions import SpiceyError
 
 from ...errors import KernelError
 from ..quaternions import matrix_to_quaternion
@@ -74,6 +75,21 @@ def naif_ids(ikid: int, target_name: str, fallback_target: Callable[[], int],
         raise KernelError(f"{source}: no body-fixed frame for target {name!r} ({target}); "
                           "pass the PCK or frames kernel that defines it with --kernel FILE")
     return NaifIds(int(ikid), spacecraft_code(ikid), target, name or str(target), int(frame))
+
+
+def _rotations(frame: str, times: np.ndarray, what: str
+               ) -> tuple[np.ndarray, np.ndarray | None]:
+    """J2000 -> ``frame`` matrices (n, 3, 3) and angular velocities (n, 3) rad/s at
+    ``times`` (``sxform`` + ``xf2rav``: the frame's rate relative to J2000, in J2000), or
+    no rates when the kernels have none (a CK without angular velocity)."""
+    try:
+        states = [spiceypy.sxform("J2000", frame, e) for e in times]
+    except SpiceyError:
+        matrices = [spice_call(f"{what} at ET {e:.6f}", spiceypy.pxform, "J2000", frame, e)
+                    for e in times]
+        return np.array(matrices), None
+    pairs = [spiceypy.xf2rav(state) for state in states]
+    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
 
 class NaifSource:
@@ -165,13 +181,13 @@ class NaifSource:
                   ) -> RotationStates:
         chain = frame_chain(start)
         name = spiceypy.frmnam(chain.moving)
-        t = np.asarray(times, dtype=float)
-        matrices = np.array([spice_call(f"{self.source}: {what} at ET {e:.6f}",
-                                        spiceypy.pxform, "J2000", name, e + bias) for e in t])
-        constant = chain.constant_rotation(float(t[0]) + bias)
-        frames = list(chain.constant_frames)
-        return RotationStates(t.copy(), matrix_to_quaternion(matrices), None,
-                              [chain.moving, J2000], frames, constant)
+        t = np.asarray(times, dtype=float) + bias
+        matrices, rates = _rotations(name, t, f"{self.source}: {what}")
+        fixed = len(chain.constant_frames) > 1  # as the tables: no constant part, no keys
+        return RotationStates(np.asarray(times, dtype=float).copy(),
+                              matrix_to_quaternion(matrices), rates, [chain.moving, J2000],
+                              list(chain.constant_frames) if fixed else None,
+                              chain.constant_rotation(float(t[0])) if fixed else None)
 
     def instrument_pointing(self, times: np.ndarray, *, sensor_frame: int | None = None
                             ) -> RotationStates:
