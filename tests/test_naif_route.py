@@ -290,3 +290,24 @@ def test_cli_isd_from_kernels(tmp_path, capsys):
     expected = c.expected()
     assert isd["starting_ephemeris_time"] == expected["starting_ephemeris_time"]
     assert len(isd["instrument_position"]["positions"]) == expected["image_lines"] + 1
+
+
+def test_table_source_converts_utc_with_a_leap_seconds_kernel(data_dir, monkeypatch):
+    from csm2map_core.isd.ephemeris import TableSource
+    from csm2map_core.isd.naif_kernels import build_kernel_pool
+
+    monkeypatch.delenv("ISISDATA", raising=False)
+    cube_path = data_dir / "ctx" / "B10_013341_1010_XN_79S172W.cub"
+    if not cube_path.exists():
+        pytest.skip("ctx cube not found")
+    cube = open_cube(cube_path)
+    pool = build_kernel_pool(cube.naif_keywords(), cube.group("Kernels"), cube=str(cube_path))
+    lsk = [p for p in case("B10_013341_1010_XN_79S172W").kernels if p.suffix == ".tls"]
+    source = TableSource(cube, pool, -74021, str(cube_path), lsk)
+    text = "2009-06-01T00:38:16.057"
+    with furnished(lsk):
+        want = spiceypy.str2et(text)
+    assert source.utc_to_et(text) == want
+    assert source.clock_to_et("0928283918:060") == pytest.approx(want, abs=0.001)
+    with pytest.raises(KernelError, match="leap-seconds kernel"):
+        TableSource(cube, pool, -74021, str(cube_path)).utc_to_et(text)
