@@ -6,12 +6,15 @@ closes image -> ground -> image, ``cube-info`` names the route and the driver, a
 data. Where ale has an expected ISD for the image, our model is held to it on the
 15 x 15 grid (<= 0.05 px) after the documented ISIS corrections (ale's table-route
 ISDs carry placeholders: see ``ALE_CASES``); where ISIS's own camera tests give
-ground points (OSIRIS-REx TAGCAMS, which ale lacks), to those. Cubes whose driver or
-sensor model comes with another branch are built as far as they go and marked.
+ground points (OSIRIS-REx TAGCAMS, which ale lacks), to those; where a cube keeps
+ISIS's footprint polygon, to that. Push-frame cameras (LRO WAC, MARCI) are refused with
+the reason.
 """
 
 from __future__ import annotations
 
+import copy
+import functools
 import json
 import math
 import sys
@@ -26,7 +29,7 @@ from conftest import data_root, need
 from csm2map_core.camera import sensor_from_isd
 from csm2map_core.cli import main
 from csm2map_core.cube import NULL, open_cube
-from csm2map_core.errors import IsdError, PixelDataMissingError, UnsupportedInstrumentError
+from csm2map_core.errors import PixelDataMissingError, UnsupportedInstrumentError
 from csm2map_core.isd import instrument_support, isd_from_cube
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -48,16 +51,13 @@ class Cube:
     closure: float = 1e-6
     #: grid points that reach the body (off-limb images see less)
     on_body: int = 225
-    #: why the ISD cannot be built yet (a model or driver of another branch)
-    waits: str = ""
-    notes: str = ""
 
 
 CUBES = [
     Cube("EN1072174528M.cub", "frame"),
     Cube("EN1072174528M_spiceinit.lbl", "frame"),
-    Cube("EW0131773041G.cal.crop.cub", "frame", on_body=120,
-         notes="ISIS's offBodyImage test cube: part of the crop looks past the limb"),
+    # ISIS's offBodyImage test cube: part of the crop looks past the limb
+    Cube("EW0131773041G.cal.crop.cub", "frame", on_body=120),
     Cube("20190425T211232S312_map_iofL2pan-crop.cub", "frame"),
     Cube("20200303T213031S138_ncm_L0-reduced.cub", "frame"),
     Cube("20201020T214241S004_nft_L0-reduced.cub", "frame"),
@@ -71,10 +71,9 @@ CUBES = [
     Cube("mocImage.cub", "line", closure=0.03),
     Cube("thmIR.cub", "line"),
     Cube("I52634011RDR_crop.cub", "line"),
-    *(Cube(f, "frame", waits="Viking VIS driver (branch issue10)")
-      for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
-                "F704b51.lev1_slo_crop.cub", "F857a32.lev1_slo_crop.cub")),
-    Cube("N1702360370_1_isis3.lbl", "frame", waits="Cassini ISS driver (branch issue10)"),
+    *(Cube(f, "frame") for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
+                                 "F704b51.lev1_slo_crop.cub", "F857a32.lev1_slo_crop.cub")),
+    Cube("N1702360370_1_isis3.lbl", "frame"),
     Cube("M1181493219CE.vis.odd.reduced.cub", "push frame"),
     Cube("K14_059003_3475_MA_00N112W_cropped.cub", "push frame"),
     Cube("P12_005901_3391_MA_00N096W_cropped.cub", "push frame"),
@@ -86,16 +85,14 @@ def _path(cube: Cube) -> Path:
     return need(cubes_dir() / cube.file)
 
 
+@functools.cache
+def _built(file: str) -> dict[str, Any]:
+    return isd_from_cube(need(cubes_dir() / file))
+
+
 def _isd(cube: Cube) -> dict[str, Any]:
-    """Our ISD, or the test marked as waiting when its driver or model is elsewhere."""
-    try:
-        isd = isd_from_cube(_path(cube))
-        sensor_from_isd(isd)
-    except (UnsupportedInstrumentError, IsdError) as exc:
-        if cube.waits:
-            pytest.xfail(f"waits for the {cube.waits}: {str(exc)[:120]}")
-        raise
-    return isd
+    """Our ISD of the cube (a copy: the build is shared by the tests of a cube)."""
+    return copy.deepcopy(_built(cube.file))
 
 
 @pytest.mark.parametrize("cube", BUILT, ids=lambda c: c.file)
@@ -119,7 +116,7 @@ def test_cube_info_names_route_and_support(cube):
         assert support["instrument_support"].startswith("unsupported: ")
         assert "push-frame" in support["instrument_support"]
         assert support["isd"] == "not built"
-    elif support["isd"] != "not built" or not cube.waits:
+    else:
         assert not support["instrument_support"].startswith("unsupported")
         assert support["isd"] == f"builds ({'frame' if cube.model == 'frame' else 'line scanner'})"
 
@@ -275,16 +272,20 @@ def test_tagcams_matches_isis_camera_tests(file):
 # ------------------------------------------------------------- ISIS footprint polygons
 
 
-FOOTPRINTS = [c for c in CUBES if c.file in ("I52634011RDR_crop.cub",
-                                             "F704b51.lev1_slo_crop.cub",
-                                             "F857a32.lev1_slo_crop.cub")]
+#: crop -> how far (px) its first pixel centre may lie from ISIS's outline. THEMIS: 1.
+#: Viking: ISIS's VikingCamera applies the reseau distortion measured on each image
+#: (ReseauDistortionMap with the label's Reseaus group, a warp no usgscsm ISD holds; ale
+#: drops it too), so the corner moves by several pixels (measured 6.7 and 5.4 px).
+FOOTPRINTS = {"I52634011RDR_crop.cub": 1.0, "F704b51.lev1_slo_crop.cub": 8.0,
+              "F857a32.lev1_slo_crop.cub": 8.0}
 
 
-@pytest.mark.parametrize("cube", FOOTPRINTS, ids=lambda c: c.file)
+@pytest.mark.parametrize("cube", [c for c in CUBES if c.file in FOOTPRINTS],
+                         ids=lambda c: c.file)
 def test_model_meets_isis_footprint(cube):
     """These 5 x 5 crops start at their parent's first pixel and keep the parent's
-    footprintinit polygon: the first pixel centre lies on its outline (within 1 pixel),
-    the crop's centre inside it."""
+    footprintinit polygon: the first pixel centre lies on its outline (within
+    :data:`FOOTPRINTS` pixels), the crop's centre inside it."""
     import shapely.geometry
 
     footprint = open_cube(_path(cube)).footprint()
@@ -302,7 +303,7 @@ def test_model_meets_isis_footprint(cube):
     dlon, dlat = (np.array(footprint.boundary.interpolate(footprint.boundary.project(corner))
                            .coords[0]) - (lon[0], lat[0]))
     distance = math.radians(math.hypot(dlon * math.cos(math.radians(lat[0])), dlat)) * radius
-    assert distance <= res
+    assert distance <= FOOTPRINTS[cube.file] * res
     assert footprint.contains(shapely.geometry.Point(lon[1], lat[1]))
 
 
@@ -351,13 +352,18 @@ def _sphere(crs: Any) -> dict[str, float]:
 
 
 @pytest.mark.parametrize("cube", BUILT, ids=lambda c: c.file)
-def test_csm2map_end_to_end(cube, tmp_path):
+def test_csm2map_end_to_end(cube, tmp_path, capsys):
     import rasterio
 
     isd = _isd(cube)
     out = tmp_path / "out.tif"
-    assert main(["csm2map", str(_path(cube)), str(out), "--shape-model", "ellipsoid",
-                 "-q"]) == 0
+    call = ["csm2map", str(_path(cube)), str(out), "--shape-model", "ellipsoid", "--jobs", "1",
+            "-q"]
+    if open_cube(_path(cube)).pixel_state == "absent":  # the Cassini label without pixels
+        assert main(call) == 1 and "label only, no pixel data" in capsys.readouterr().err
+        assert not out.exists()
+        return
+    assert main(call) == 0
     model = sensor_from_isd(isd)
     lines, samples = isd["image_lines"], isd["image_samples"]
     finest, edge_finest = _resolution_bounds(model, lines, samples)
@@ -430,10 +436,7 @@ def test_label_only_cassini_reads_its_tables_from_tbl_files(tmp_path, capsys):
     given = open_cube(alone, table_files=files)
     assert given.table("InstrumentPointing").records == 1
     args = [f"--table={name}={path}" for name, path in files.items()]
-    try:
-        isd = isd_from_cube(label)
-    except UnsupportedInstrumentError:
-        pytest.xfail("the Cassini ISS driver comes with branch issue10")
+    isd = isd_from_cube(label)
     assert main(["isd", str(alone), "-o", str(tmp_path / "isd.json"), *args]) == 0
     assert json.loads((tmp_path / "isd.json").read_text())["instrument_pointing"] == \
         isd["instrument_pointing"]

@@ -34,6 +34,9 @@ __all__ = ["FrameModel"]
 
 log = logging.getLogger(__name__)
 
+#: Pointing and body-rotation times this close (s) are one exposure.
+SAME_EXPOSURE = 1e-3
+
 
 @ngjit
 def _rays_kernel(lines, samples, R, P, dkind, dcoef, zs, out_look):
@@ -84,7 +87,9 @@ class FrameModel(SensorModel):
         self._set("exposure_time", float(pt[0]))
 
         union, q = sensor_to_body_table(reader)
-        if union.size != 1:
+        # jigsaw rewrites a frame's pointing with its time rounded (4.5 us off the body
+        # rotation's in ISIS's Viking network cubes): still one exposure
+        if union.size != 1 and np.ptp(union) > SAME_EXPOSURE:
             raise reader.error("instrument_pointing.ephemeris_times",
                                f"and body_rotation give {union.size} distinct times; a frame "
                                "camera needs one", "regenerate the ISD for a framing camera")

@@ -15,16 +15,31 @@ from dataclasses import dataclass
 from typing import Any
 
 from ...errors import UnsupportedInstrumentError
+from . import apollo_metric as _apollo
+from . import cassini_iss as _cassini
 from . import chandrayaan2_tmc as _tmc
+from . import clementine as _clementine
 from . import ctx as _ctx
+from . import dawn_fc as _dawn
 from . import frame_isd as _frame
 from . import galileo_ssi as _galileo
+from . import hayabusa as _hayabusa
+from . import hayabusa2_onc as _onc
+from . import junocam as _juno
 from . import lro_nac as _lro
+from . import lunar_orbiter as _lo
+from . import mariner10 as _mariner10
 from . import mdis as _mdis
+from . import mex_hrsc_src as _src
 from . import moc_wa as _moc_wa
+from . import near_msi as _msi
+from . import nh_lorri as _lorri
+from . import nh_mvic_frame as _mvic_frame
 from . import osirisrex as _osirisrex
 from . import tgo_cassis as _cassis
 from . import themis_ir as _themis_ir
+from . import viking_vis as _viking
+from . import voyager as _voyager
 from .base import BuildContext
 
 __all__ = ["Builder", "BuildContext", "find_builder", "supported_instruments", "REGISTRY",
@@ -45,6 +60,16 @@ def _norm(text: Any) -> str:
 
 REGISTRY: dict[tuple[str, str], Builder] = {}
 for _module in (_ctx, _lro, _galileo, _mdis, _osirisrex, _cassis, _tmc, _themis_ir, _moc_wa):
+    for _spacecraft, _instrument in _module.KEYS:
+        REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
+            _module.DESCRIPTION, _module.build
+        )
+
+#: Frame-camera families (both routes; kernel cases of the instrument test set).
+FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
+                  _src, _lorri, _juno, _mariner10, _viking,
+                  _cassini, _mvic_frame)
+for _module in FRAME_FAMILIES:
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
             _module.DESCRIPTION, _module.build
