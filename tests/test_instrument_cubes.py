@@ -131,46 +131,69 @@ def test_push_frame_cameras_say_why_they_are_unsupported(cube):
 # ------------------------------------------------------------------ against ale's ISDs
 
 
-#: Detector keys of ale's table-route MDIS NAC ISD (ale IsisSpice: INS_FOCAL_LENGTH, the
-#: boresight as the centre, summing 1, no distortion, the AlphaCube ignored) and what ISIS
-#: MdisCamera uses: the stored TempDependentFocalLength (computeFocalLength), detector
-#: origin BORESIGHT (512.5) as an ISIS pixel (CSM 512.0, CameraFocalPlaneMap), summing 2
-#: for FpuBinningMode 1, times the AlphaCube's 512 for the 1 x 1 crop (CameraDetectorMap,
-#: AlphaCube), TaylorCameraDistortionMap with OD_T_X/Y (= ale's kernel-route ISD's
-#: transverse block for the same image, EN1072174528M/expected_isd.json).
-def _mdis_nac_isis(scale: float) -> dict[str, Any]:
-    kernel_isd = json.loads((data_root() / "instruments" / "EN1072174528M" /
-                             "expected_isd.json").read_text())
+# ale's ISDs against ISIS: each correction takes its values from the expected ISD itself
+# (its naif_keywords hold the IK / IAK values ale read) or from ISIS's camera class, never
+# from our drivers, so that it cannot hide a bug of ours.
+
+
+def _nk(expected: dict[str, Any], key: str) -> Any:
+    return expected["naif_keywords"][key]
+
+
+def _mdis_nac_isis(expected: dict[str, Any], alpha: float) -> dict[str, Any]:
+    """ale's table-route MDIS NAC ISD (IsisSpice: INS_FOCAL_LENGTH, the boresight as the
+    centre, summing 1, no distortion, the AlphaCube ignored) -> ISIS MdisCamera: the
+    stored TempDependentFocalLength (computeFocalLength), detector origin BORESIGHT as
+    an ISIS pixel (CameraFocalPlaneMap::SetDetectorOrigin: CSM = that - 0.5), summing 2
+    for FpuBinningMode 1 times the AlphaCube's scale (CameraDetectorMap, AlphaCube),
+    TaylorCameraDistortionMap::SetDistortion with OD_T_X/Y (usgscsm ``transverse``)."""
     return {
-        "focal_length_model": {"focal_length": 549.5535053027719},
-        "detector_center": {"line": 512.0, "sample": 512.0},
-        "detector_sample_summing": 2.0 * scale,
-        "detector_line_summing": 2.0 * scale,
-        "optical_distortion": kernel_isd["optical_distortion"],
+        "focal_length_model": {"focal_length": _nk(expected, "TempDependentFocalLength")},
+        "detector_center": {"line": _nk(expected, "INS-236820_BORESIGHT_LINE") - 0.5,
+                            "sample": _nk(expected, "INS-236820_BORESIGHT_SAMPLE") - 0.5},
+        "detector_sample_summing": 2.0 * alpha,
+        "detector_line_summing": 2.0 * alpha,
+        "optical_distortion": {"transverse": {"x": _nk(expected, "INS-236820_OD_T_X"),
+                                              "y": _nk(expected, "INS-236820_OD_T_Y")}},
     }
 
 
-#: ale's MOC WA ISD (kernel route, the whole 640 x 768 image; mocImage.cub is its top-left
-#: 20 x 20 crop) and ISIS MocWideAngleCamera / MocLabels / MocWideAngleDistortionMap: the
-#: red detector origin 1674.65 (CSM 1674.15) and along-track offset 6.7785 (CSM line
-#: centre -6.7785, LineScanCameraDetectorMap puts the detector at the offset),
-#: CrosstrackSumming 4, starting detector FirstLineSample 673 (CSM 672,
-#: CameraDetectorMap::Compute), 0.4 s per line (LineExposureDuration x DowntrackSumming,
-#: MocLabels::Compute; ale's rate is 0.1 over a 307.2 s image), ISIS's field-angle
-#: distortion instead of ale's radial [0, -0.007, 0.007].
 def _moc_wa_isis(expected: dict[str, Any]) -> dict[str, Any]:
-    from csm2map_core.isd.instruments.moc_wa import DISTORTION
-
-    forward, inverse, scale = DISTORTION["RED"]
+    """ale's MOC WA ISD (kernel route, the whole 640 x 768 image; mocImage.cub is its
+    top-left 20 x 20 crop) -> ISIS MocWideAngleCamera: red detector origin
+    BORESIGHT_SAMPLE 1674.65 (CSM - 0.5) and along-track offset 6.7785 (the IAK's, as
+    ISIS's constructor sets them; LineScanCameraDetectorMap puts the detector at the
+    offset: CSM line centre -6.7785), CrosstrackSumming 4, starting detector
+    FirstLineSample 673 (CSM 672, CameraDetectorMap::Compute), 0.4 s per line
+    (MocLabels::Compute: LineExposureDuration x DowntrackSumming; ale's rate is 0.1 over
+    a 307.2 s image), and MocWideAngleDistortionMap's field-angle polynomials (red)
+    instead of ale's radial [0, -0.007, 0.007]."""
     start = expected["starting_ephemeris_time"]
     return {
-        "detector_center": {"line": -6.7785, "sample": 1674.15},
+        "detector_center": {"line": -_nk(expected, "INS-94032_ALONGTRACK_OFFSET"),
+                            "sample": _nk(expected, "INS-94032_BORESIGHT_SAMPLE") - 0.5},
         "detector_sample_summing": 4.0,
         "detector_line_summing": 4.0,
         "starting_detector_sample": 672.0,
         "line_scan_rate": [[0.5, start - expected["center_ephemeris_time"], 0.4]],
-        "optical_distortion": {"mocwa": {"forward": forward, "inverse": inverse,
-                                         "y_scale": scale}},
+        "optical_distortion": {"mocwa": {
+            "forward": [0.9993258, 0.4655529, -0.1548756, 1.827967, -3.057435, 2.226331],
+            "inverse": [0.9995458, -0.4237090, 0.2810857, -0.1697522, 0.068131536,
+                        -0.012665644],
+            "y_scale": 1.0}},
+    }
+
+
+def _cassini_isis(expected: dict[str, Any]) -> dict[str, Any]:
+    """ale's table-route Cassini ISS ISD -> ISIS IssNACamera: detector origin BORESIGHT
+    as an ISIS pixel (CameraFocalPlaneMap::SetDetectorOrigin: CSM = that - 0.5),
+    RadialDistortionMap with INS-82360_K1 (u = d (1 + K1 r^2): usgscsm radial
+    [0, -K1, 0]); ale has no distortion."""
+    return {
+        "detector_center": {"line": _nk(expected, "INS-82360_BORESIGHT_LINE") - 0.5,
+                            "sample": _nk(expected, "INS-82360_BORESIGHT_SAMPLE") - 0.5},
+        "optical_distortion": {"radial": {"coefficients": [
+            0.0, -_nk(expected, "INS-82360_K1"), 0.0]}},
     }
 
 
@@ -185,10 +208,11 @@ class AleCase:
 
 ALE_CASES = [
     AleCase("EN1072174528M.cub", "EN1072174528M.expected_isd.json",
-            lambda e: _mdis_nac_isis(512.0)),
+            lambda e: _mdis_nac_isis(e, 512.0)),
     AleCase("EN1072174528M_spiceinit.lbl", "EN1072174528M_spiceinit.expected_isd.json",
-            lambda e: {**_mdis_nac_isis(1.0), "image_lines": 512, "image_samples": 512}),
+            lambda e: {**_mdis_nac_isis(e, 1.0), "image_lines": 512, "image_samples": 512}),
     AleCase("mocImage.cub", "mocImage.expected_isd.json", _moc_wa_isis, crop=(20, 20)),
+    AleCase("N1702360370_1_isis3.lbl", "N1702360370_1_isis3.expected_isd.json", _cassini_isis),
 ]
 
 
