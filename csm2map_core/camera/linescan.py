@@ -20,7 +20,11 @@ the inverse iTrans, lens-distortion removal and the camera ray (-x, -y, -f).
 detector line, as usgscsm's groundToImage does: the detector-line residual r(line) is
 driven to zero by secant steps (from a projective first guess and a modelled slope),
 each point stopping on its own once its error is below ``tolerance`` pixels. Typically
-two or three evaluations of the model per point.
+two or three evaluations of the model per point. Where the lens distortion folds over the
+detector (its principal inverse misses the detector line, as on ale's MOC WA ISD) that
+residual has no usable inverse distortion; ground_to_image then solves for (line, sample)
+by Newton's method in the undistorted focal plane instead (``_g2i_folded_kernel``).
+usgscsm has no such path (its radial applyDistortion iteration diverges there).
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from .base import (
     frozen_array,
     pixel_to_focal,
 )
-from .distortion import apply_one, remove_one
+from .distortion import RADIAL, apply_one, remove_one
 from .interpolation import (
     _lagrange_eval,
     hermite_resample,
@@ -187,7 +191,8 @@ def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, d
 
 
 # layout of the first-guess vector built by LineScanModel._fit_first_guess
-_G_LINE, _G_SAMP, _G_CENTRE, _G_SCALE, _G_SLOPE, _G_KAPPA, _G_SIZE = 0, 7, 14, 17, 18, 24, 25
+_G_LINE, _G_SAMP, _G_CENTRE, _G_SCALE, _G_SLOPE, _G_KAPPA, _G_FOLDS, _G_SIZE = (
+    0, 7, 14, 17, 18, 24, 25, 26)
 
 
 @ngjit
@@ -216,7 +221,7 @@ def _guess(gx, gy, gz, proj):
              + proj[o + 4] * u * v + proj[o + 5] * v * v)
     if not (abs(slope) > 1e-6) or not math.isfinite(slope):
         slope = 1.0
-    return line, slope
+    return line, samp, slope
 
 
 @ngjit
@@ -285,7 +290,7 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
             gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
             out[i, 0] = math.nan
             out[i, 1] = math.nan
-            l0, sl = _guess(gx, gy, gz, proj)
+            l0, _, sl = _guess(gx, gy, gz, proj)
             r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
                                dkind, dcoef, zs, p, q, R)
             if not math.isfinite(r0):
@@ -323,6 +328,80 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
                     break
                 l0, r0, s0 = l1, r1, s1
                 l1 = l1 + step
+
+
+@ngjit
+def _undistorted_detector(s, P, dkind, dcoef):
+    """Image sample ``s`` on the detector line, undistorted, as image (line, sample)."""
+    x, y = pixel_to_focal(0.0, s, P)
+    ux, uy = remove_one(x, y, dkind, dcoef, P[P_F])
+    return focal_to_pixel(ux, uy, P)
+
+
+@ngjit
+def _g2i_folded_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
+                       proj, tol, out):
+    """ground_to_image where the distortion folds over the detector (see _folds).
+
+    There the inverse distortion has several roots and is ill-conditioned near the fold,
+    so none is taken: Newton's method solves U(sample) = G(line) for (line, sample), U
+    the undistorted detector line (closed form), G the ground point's undistorted
+    projection at the line's exposure (both as image coordinates, through the iTrans);
+    G's line derivative by secants, first by a difference of 0.01 line; damped so that
+    |U - G| decreases. A point stops when both steps are below ``tol`` pixels.
+    """
+    none = np.zeros(3)  # radial, all zero: _detector then projects without distortion
+    p = np.empty(3)
+    q = np.empty(12)
+    R = np.empty((3, 3))
+    for i in range(ground.shape[0]):
+        gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
+        out[i, 0] = math.nan
+        out[i, 1] = math.nan
+        ln, sm, _ = _guess(gx, gy, gz, proj)
+        pl, ps = _detector(ln, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                           RADIAL, none, zs, p, q, R)
+        al, as_ = _detector(ln + 0.01, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
+                            P, RADIAL, none, zs, p, q, R)
+        gll, gls = (al - pl) / 0.01, (as_ - ps) / 0.01  # dG / dline
+        ul, us = _undistorted_detector(sm, P, dkind, dcoef)
+        fl, fs = ul - pl, us - ps
+        res = abs(fl) + abs(fs)
+        for _ in range(_MAX_SECANT):
+            if not math.isfinite(res):
+                break
+            bl, bs = _undistorted_detector(sm + 0.01, P, dkind, dcoef)
+            usl, uss = (bl - ul) / 0.01, (bs - us) / 0.01  # dU / dsample
+            # Newton step (dl, ds) from dU/ds ds - dG/dl dl = -(U - G)
+            det = usl * -gls + gll * uss
+            if det == 0.0 or not math.isfinite(det):
+                break
+            ds = -(-gls * fl + gll * fs) / det
+            dl = -(usl * fs - uss * fl) / det
+            small = max(abs(dl), abs(ds))
+            if small <= tol:  # Newton: the error is far below the step
+                out[i, 0] = ln + dl
+                out[i, 1] = sm + ds
+                break
+            step = 1.0
+            for _ in range(30):  # halve the step until |U - G| drops
+                l2, s2 = ln + step * dl, sm + step * ds
+                ql, qs = _detector(l2, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
+                                   P, RADIAL, none, zs, p, q, R)
+                vl, vs = _undistorted_detector(s2, P, dkind, dcoef)
+                nres = abs(vl - ql) + abs(vs - qs)
+                if nres < res:
+                    break
+                step *= 0.5
+            else:
+                if small <= 1e-6:  # |U - G| at its rounding floor: nothing better exists
+                    out[i, 0] = ln + dl
+                    out[i, 1] = sm + ds
+                break
+            if abs(l2 - ln) > 1e-4:  # shorter secants are rounding noise
+                gll, gls = (ql - pl) / (l2 - ln), (qs - ps) / (l2 - ln)
+            ln, sm, pl, ps, ul, us = l2, s2, ql, qs, vl, vs
+            fl, fs, res = ul - pl, us - ps, nres
 
 
 @ngjit
@@ -408,6 +487,9 @@ class LineScanModel(SensorModel):
         self._set("_zsign", 1.0)
         self._set("_zsign", self._look_sign())
         self._set("_proj", self._fit_first_guess())
+        if self._proj[_G_FOLDS]:
+            log.info("%s: the distortion folds over the detector; ground_to_image solves in "
+                     "the undistorted focal plane", reader.name)
         log.debug("line scanner %s: %d position nodes, %d quaternion nodes", reader.name,
                   self._pos.shape[0], self._quat.shape[0])
 
@@ -441,6 +523,7 @@ class LineScanModel(SensorModel):
         proj[_G_SCALE] = 1.0
         proj[_G_SLOPE] = 1.0
         proj[_G_KAPPA] = 1.0
+        proj[_G_FOLDS] = float(self._folds())
         proj[_G_SIZE:] = lines, samples
         ll, ss = np.meshgrid(np.linspace(0, lines, 7), np.linspace(0, samples, 7), indexing="ij")
         ll, ss = ll.ravel(), ss.ravel()
@@ -480,6 +563,17 @@ class LineScanModel(SensorModel):
         proj[_G_KAPPA] = 10.0 * kappa + 1e-6
         return frozen_array(proj)
 
+    def _folds(self) -> bool:
+        """True when the distortion's principal inverse misses the detector line somewhere
+        on the image (+- 10 %), i.e. the model folds there: ale's MOC WA radial polynomial
+        turns at r = 2.4 mm while its detector spans r = 2.9 ... 7.4 mm."""
+        samples = self.image_size[1]
+        det = [pixel_to_focal(0.0, s, self._P) for s in np.linspace(-0.1, 1.1, 241) * samples]
+        x, y = np.array(det).T
+        dist, f = self.focal.distortion, self.focal.focal_length
+        bx, by = dist.apply(*dist.remove(x, y, f), f)
+        return not bool(np.all(np.hypot(bx - x, by - y) <= 1e-9))
+
     # -- public API -----------------------------------------------------------------------
     def line_time(self, line: Any) -> np.ndarray:
         """Ephemeris time (s) of the middle of the exposure of CSM ``line`` (any shape)."""
@@ -499,8 +593,9 @@ class LineScanModel(SensorModel):
         g = self._ground(xyz)
         tol = 0.25 * self._check_tolerance(tolerance)
         out = np.empty((g.shape[0], 2))
+        kernel = _g2i_folded_kernel if self._proj[_G_FOLDS] else _g2i_kernel
         with thread_limit(None):
-            _g2i_kernel(g, *self._kernel_state(), self._proj, tol, out)
+            kernel(g, *self._kernel_state(), self._proj, tol, out)
         return out
 
     def sun_position(self, line: Any = None) -> np.ndarray:
