@@ -30,6 +30,10 @@ MODELS = {
     "lrolrocnac": {"lrolrocnac": {"coefficients": [1.81e-05]}},
     "cahvor": {"cahvor": {"coefficients": [1e-4, 2e-5, 0.0, 0.1, -0.2]}},
     "radtan": {"radtan": {"coefficients": [0.01, -0.002, 1e-4, -2e-4, 1e-4]}},
+    "themisir": {"themisir": {"k": 0.992389, "alpha1": 0.00447623, "alpha2": 0.00107556}},
+    "lunarorbiter": {"lunarorbiter": {  # LO3 HRC (lo02.ti), OD_K given in the block
+        "perspective_x": -3e-06, "perspective_y": 8e-07, "center_point_x": -1.11,
+        "center_point_y": 0.3, "coefficients": [0.00027963, -2.869e-08]}},
 }
 
 
@@ -149,3 +153,132 @@ def test_usgscsm_backend_unavailable_or_matches_native():
     ll, ss = np.meshgrid(np.linspace(0, 16, 5), np.linspace(0, 16, 5))
     np.testing.assert_allclose(ref.image_to_ground(ll, ss), nat.image_to_ground(ll, ss),
                                atol=1e-3)
+
+
+# ----------------------------------------------- ISIS-defined models (not in usgscsm)
+
+# New Horizons MVIC, INS-98900_DISTORTION_COEF_X / _Y of mvicAddendum004.ti
+MVIC_X = [-2.184e-05, 0.00032911, -2.43e-06, 7.444e-05, -0.00019201, -2.18e-06, 6.86e-06,
+          -5.02e-06, -0.0014441, 6.62e-06, -1.94e-06, 5.37e-06, -8.43e-06, 2.01e-06, -2.89e-06,
+          -1.53e-06, -2.09e-06, -6.7e-07, -4.9e-06, -0.00012455]
+MVIC_Y = [0.0019459, 0.0016936, 1.1e-05, -3.5e-05, 0.0060964, -4.3e-05, 4e-06, -0.002871,
+          -0.001149, -5.1e-05, 0.000336, -0.000414, -0.000388, -0.001225, 0.000373, 0.000415,
+          4.5e-05, 0.000113, -0.0006, 0.000409]
+
+
+def _legendre(x=None, y=None, line=False, lines=128, **extra) -> Distortion:
+    """An MVIC-like legendre model: 5000 x ``lines`` pixels of 0.013 mm (hx = 32.5 mm)."""
+    block = {"x_coefficients": x if x is not None else [0.0] * 20,
+             "y_coefficients": y if y is not None else [0.0] * 20, **extra}
+    return distortion_from_isd(IsdReader({
+        "optical_distortion": {"legendre": block},
+        "name_model": "USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL" if line
+        else "USGS_ASTRO_FRAME_SENSOR_MODEL",
+        "focal2pixel_samples": [0.0, -1 / 0.013, 0.0], "focal2pixel_lines": [0.0, 0.0, 1 / 0.013],
+        "image_samples": 5000, "image_lines": lines}))
+
+
+def _one(i, v=1.0):
+    c = [0.0] * 20
+    c[i] = v
+    return c
+
+
+def test_themisir_closed_form():
+    # ThemisIrDistortionMap: distorted = (k x, y (1 + a1) + a2 y^2)
+    d = distortion_from_isd(IsdReader({"optical_distortion": {"themisir": {
+        "k": 0.99, "alpha1": 0.004, "alpha2": 0.001}}}))
+    np.testing.assert_allclose(d.apply(10.0, 2.0, 1.0), [9.9, 2.012], rtol=0, atol=1e-15)
+    # the root of 0.001 y^2 + 1.004 y = 2.012: sqrt(1.004^2 + 0.008048) = 1.008
+    np.testing.assert_allclose(d.remove(9.9, 2.012, 1.0), [10.0, 2.0], rtol=0, atol=1e-14)
+
+
+def test_lunarorbiter_closed_form():
+    # LoHighDistortionMap: p = d (1 + px x + py y), u = p - (k0 + k1 r^2)(p - c)
+    def lo(px, py, x0, y0, k0, k1):
+        return distortion_from_isd(IsdReader({"optical_distortion": {"lunarorbiter": {
+            "perspective_x": px, "perspective_y": py, "center_point_x": x0,
+            "center_point_y": y0, "coefficients": [k0, k1]}}}))
+    # radial only: r^2 = 25, dr/r = 1e-3 + 2.5e-4
+    np.testing.assert_allclose(lo(0, 0, 0, 0, 1e-3, 1e-5).remove(3.0, 4.0, 1.0),
+                               [3 * (1 - 1.25e-3), 4 * (1 - 1.25e-3)], rtol=0, atol=1e-15)
+    # perspective 1 + 0.002 + 0.006 -> p = (2.016, 3.024); 1 % of p - (1, 1) taken off
+    np.testing.assert_allclose(lo(1e-3, 2e-3, 1, 1, 0.01, 0).remove(2.0, 3.0, 1.0),
+                               [2.00584, 3.00376], rtol=0, atol=1e-14)
+    # within 1e-3 mm of the point of symmetry ISIS skips the radial term
+    np.testing.assert_array_equal(lo(0, 0, 1, 1, 0.01, 0).remove(1.0005, 1.0, 1.0),
+                                  [1.0005, 1.0])
+
+
+def test_lunarorbiter_od_k_from_naif_keywords():
+    isd = {"optical_distortion": {"lunarorbiter": {
+        "perspective_x": -3e-06, "perspective_y": 8e-07, "center_point_x": -1.11,
+        "center_point_y": 0.3}},
+        "naif_keywords": {"INS-533001_PERSPECTIVE_FACTORS": [-3e-06, 8e-07],
+                          "INS-533001_OD_K": [0.00027963, -2.869e-08, 0.0],
+                          "INS-533002_PERSPECTIVE_FACTORS": [1e-6, 0.0],
+                          "INS-533002_OD_K": [9.0, 9.0, 9.0]}}
+    d = distortion_from_isd(IsdReader(isd))
+    np.testing.assert_array_equal(d.coeffs[:6], [-3e-06, 8e-07, -1.11, 0.3, 0.00027963,
+                                                 -2.869e-08])
+    del isd["naif_keywords"]["INS-533001_OD_K"]
+    with pytest.raises(IsdError, match="lunarorbiter.coefficients"):
+        distortion_from_isd(IsdReader(isd))
+
+
+def test_legendre_polynomials_match_numpy():
+    from numpy.polynomial import legendre as npleg
+
+    from csm2map_core.camera.isis_distortion import _legendre
+
+    for t in np.linspace(-1, 1, 11):
+        np.testing.assert_allclose(_legendre(t), [npleg.legval(t, _one(n)) for n in range(1, 6)],
+                                   rtol=0, atol=1e-15)
+
+
+def test_legendre_frame_closed_form():
+    # NewHorizonsMvicFrameCameraDistortionMap: s = -d / h, u = -(s + delta(s)) h,
+    # h = (32.5, 0.832) mm for 5000 x 128 pixels of 0.013 mm
+    np.testing.assert_allclose(_legendre(x=_one(1, 1e-3)).remove(10.0, 0.3, 1.0),
+                               [10.01, 0.3], rtol=0, atol=1e-14)  # a P1(x): u = x (1 + a)
+    np.testing.assert_allclose(_legendre(y=_one(0, 1e-2)).remove(10.0, 0.3, 1.0),
+                               [10.0, 0.303], rtol=0, atol=1e-14)  # b P1(y): u = y (1 + b)
+    # a P2(x) at x = 0: delta = -a / 2, u = a h / 2
+    np.testing.assert_allclose(_legendre(x=_one(4, 2e-3)).remove(0.0, 0.0, 1.0),
+                               [0.0325, 0.0], rtol=0, atol=1e-15)
+    # b P3(x) P1(y) at s = (-0.5, -0.5): P3 = 0.4375, P1 = -0.5, u_y = (0.5 + 0.21875 b) hy
+    np.testing.assert_allclose(_legendre(y=_one(12, 1e-2)).remove(16.25, 0.416, 1.0),
+                               [16.25, 0.416 + 0.832 * 0.0021875], rtol=0, atol=1e-15)
+    # off the detector: the identity
+    np.testing.assert_array_equal(_legendre(x=_one(1, 1e-3)).remove(33.0, 0.1, 1.0),
+                                  [33.0, 0.1])
+    np.testing.assert_array_equal(_legendre(x=_one(1, 1e-3)).remove(3.0, 0.9, 1.0), [3.0, 0.9])
+
+
+def test_legendre_line_scanner_closed_form():
+    # NewHorizonsMvicTdiCameraDistortionMap: y_s = 0, y unchanged, only |x| > hx is off
+    d = _legendre(x=_one(0, 1e-3), y=_one(0, 1e-2), line=True)
+    np.testing.assert_array_equal(d.remove(10.0, 0.9, 1.0), [10.0, 0.9])  # P1(0) = 0
+    d = _legendre(x=_one(4, 2e-3), line=True)
+    np.testing.assert_allclose(d.remove(0.0, 5.0, 1.0), [0.0325, 5.0], rtol=0, atol=1e-15)
+    # residuals in the detector sample s = 2500.5 - x / 0.013 (the first terms unused)
+    d = _legendre(line=True, residual_col_coefficients=[9, 1e-3, 0, 0, 0, 0],
+                  residual_row_coefficients=[9, 0, 1e-8, 0, 0, 0])
+    np.testing.assert_allclose(d.remove(0.0, 0.0, 1.0),
+                               [-0.013 * 1e-3 * 2500.5, 0.013 * 1e-8 * 2500.5**2],
+                               rtol=1e-14, atol=0)
+    with pytest.raises(IsdError, match="residual_col_coefficients"):
+        _legendre(residual_col_coefficients=[0] * 6)
+
+
+@pytest.mark.parametrize("line", [False, True])
+def test_legendre_mvic_round_trip_to_1e9_mm(line):
+    d = _legendre(MVIC_X, MVIC_Y, line=line)
+    x, y = np.meshgrid(np.linspace(-32.5, 32.5, 101), np.linspace(-0.832, 0.832, 11))
+    ux, uy = d.remove(x, y, 657.5)
+    bx, by = d.apply(ux, uy, 657.5)
+    assert np.max(np.hypot(bx - x, by - y)) <= 1e-9
+    fx, fy = d.remove(*d.apply(ux, uy, 657.5), 657.5)
+    assert np.max(np.hypot(fx - ux, fy - uy)) <= 1e-9
+    # off the detector both ways are the identity
+    np.testing.assert_array_equal(d.apply(40.0, 0.5, 657.5), [40.0, 0.5])

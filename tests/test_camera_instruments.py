@@ -66,3 +66,54 @@ def test_moc_wa_table_route_isd_inverts():
 def test_unfolded_line_scanners_keep_the_secant_path():
     model = sensor_from_isd(need(data_root() / "ctx" / "ctxLineScan.json"))
     assert model._proj[_G_FOLDS] == 0.0
+
+
+def test_lunar_orbiter_hrc_lunarorbiter_distortion():
+    # ale's block holds the perspective factors and the point of symmetry; k0, k1 come
+    # from the ISD's naif_keywords INS-533001_OD_K (lo02.ti), as ISIS's LoHighDistortionMap
+    isd = _expected("3133_high_res_1")
+    model = sensor_from_isd(isd)
+    np.testing.assert_array_equal(model.focal.distortion.coeffs[:6],
+                                  [-3e-06, 8e-07, -1.11, 0.3, 0.00027963, -2.869e-08])
+    hit, err = _grid_round_trip(model)
+    assert hit > 200 and err <= 1e-6
+    # the distortion matters: 0.028 mm (4 px) at the first pixel, 117 mm off the axis
+    x, y = pixel_to_focal(0.0, 0.0, model._P)
+    ux, uy = model.focal.distortion.remove(x, y, model.focal.focal_length)
+    assert 0.02 < np.hypot(ux - x, uy - y) < 0.04
+
+
+def test_new_horizons_mvic_tdi_legendre_distortion():
+    model = sensor_from_isd(_expected("mc3_0034948318_0x536_sci_1"))
+    assert model.focal.distortion.name == "legendre"
+    assert model.focal.distortion.coeffs[2] == 1.0  # the TDI (line-scan) form
+    hit, err = _grid_round_trip(model)
+    assert hit > 50 and err <= 1e-6  # Jupiter fills part of the frame
+
+
+def test_new_horizons_mvic_frame_legendre_round_trip():
+    # ale's framing ISD has 129 position records, which usgscsm's frame model (and ours)
+    # refuses; its distortion block is checked over the detector instead
+    from csm2map_core.camera.distortion import distortion_from_isd
+    from csm2map_core.camera.isd_access import IsdReader
+
+    isd = _expected("mpf_0295610274_0x539_sci")
+    d = distortion_from_isd(IsdReader(isd))
+    assert d.coeffs[:3].tolist() == pytest.approx([32.5, 0.832, 0.0])
+    x, y = np.meshgrid(np.linspace(-32.5, 32.5, 201), np.linspace(-0.832, 0.832, 15))
+    ux, uy = d.remove(x, y, 657.5)
+    bx, by = d.apply(ux, uy, 657.5)
+    assert np.max(np.hypot(bx - x, by - y)) <= 1e-9
+    assert np.max(np.hypot(ux - x, uy - y)) > 0.03  # a few pixels of distortion
+
+
+def test_themisir_distortion_on_a_line_scanner():
+    # No ISD in the set carries ``themisir`` (ale writes none for THEMIS IR): ISIS's
+    # band-10 constants on the CTX geometry (x scaled by 1.2 %)
+    isd = json.loads(need(data_root() / "ctx" / "ctxLineScan.json").read_text())
+    isd["optical_distortion"] = {"themisir": {"k": 0.9877, "alpha1": 0.00447623,
+                                              "alpha2": 0.00107556}}
+    model = sensor_from_isd(isd)
+    assert model.focal.distortion.name == "themisir"
+    hit, err = _grid_round_trip(model)
+    assert hit == 225 and err <= 1e-6

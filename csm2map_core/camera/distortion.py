@@ -21,6 +21,8 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
 - ``lrolrocnac.coefficients`` [k]: undistorted y = y / (1 + k y^2), x unchanged.
 - ``cahvor.coefficients`` [k0, k1, k2, x0, y0]: radial about the offset centre.
 - ``radtan.coefficients`` [k1, k2, p1, p2, k3]: OpenCV form on coordinates / focal length.
+- ``themisir``, ``legendre`` and ``lunarorbiter``, which usgscsm does not define: ISIS's
+  forms, see :mod:`.isis_distortion`.
 """
 
 from __future__ import annotations
@@ -33,6 +35,17 @@ import numpy as np
 
 from ..jit import ngjit
 from .isd_access import IsdReader
+from .isis_distortion import (
+    legendre_apply,
+    legendre_remove,
+    lunarorbiter_apply,
+    lunarorbiter_remove,
+    pack_legendre,
+    pack_lunarorbiter,
+    pack_themisir,
+    themisir_apply,
+    themisir_remove,
+)
 
 __all__ = [
     "Distortion",
@@ -47,6 +60,9 @@ __all__ = [
     "LROLROCNAC",
     "CAHVOR",
     "RADTAN",
+    "THEMISIR",
+    "LEGENDRE",
+    "LUNARORBITER",
     "KINDS",
 ]
 
@@ -57,6 +73,9 @@ DAWNFC = 3
 LROLROCNAC = 4
 CAHVOR = 5
 RADTAN = 6
+THEMISIR = 7
+LEGENDRE = 8
+LUNARORBITER = 9
 
 KINDS = {
     "radial": RADIAL,
@@ -66,7 +85,12 @@ KINDS = {
     "lrolrocnac": LROLROCNAC,
     "cahvor": CAHVOR,
     "radtan": RADTAN,
+    "themisir": THEMISIR,
+    "legendre": LEGENDRE,
+    "lunarorbiter": LUNARORBITER,
 }
+#: Length of every packed coefficient vector (the Legendre model's is the longest).
+_NCOEF = 64
 
 _TOL = 1e-13  # mm; well below 1e-8 px for any pixel pitch in use
 DAWNFC_TOL = 1e-6  # mm; usgscsm's removeDistortion default, kept for DAWNFC (see remove_one)
@@ -120,7 +144,7 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
         raise reader.error(f"optical_distortion.{name}", "is an unknown distortion type",
                            f"use one of {sorted(KINDS)}")
     base = f"optical_distortion.{name}"
-    c = np.zeros(20)
+    c = np.zeros(_NCOEF)
     if kind == RADIAL:
         v = _coeff_list(reader, base + ".coefficients", at_most=3)
         c[: v.size] = v
@@ -139,15 +163,20 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
     elif kind == CAHVOR:
         v = _coeff_list(reader, base + ".coefficients", at_most=5)
         c[: v.size] = v
-    else:  # RADTAN
+    elif kind == RADTAN:
         c[:5] = _coeff_list(reader, base + ".coefficients", size=5)
+    else:
+        pack = {THEMISIR: pack_themisir, LEGENDRE: pack_legendre,
+                LUNARORBITER: pack_lunarorbiter}[kind]
+        v = pack(reader, base)
+        c[: v.size] = v
     c.setflags(write=False)
     return Distortion(str(name).lower(), kind, c)
 
 
 def no_distortion() -> Distortion:
     """The identity model (radial with zero coefficients)."""
-    c = np.zeros(20)
+    c = np.zeros(_NCOEF)
     c.setflags(write=False)
     return Distortion("radial", RADIAL, c)
 
@@ -252,6 +281,12 @@ def remove_one(dx, dy, kind, c, f):
         sx, sy = dx - c[3], dy - c[4]
         dr = _radial_dr(c, sx * sx + sy * sy)
         return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
+    if kind == THEMISIR:
+        return themisir_remove(dx, dy, c)
+    if kind == LEGENDRE:
+        return legendre_remove(dx, dy, c)
+    if kind == LUNARORBITER:
+        return lunarorbiter_remove(dx, dy, c)
     # RADTAN works on coordinates normalised by the focal length
     ux, uy = _newton(dx / f, dy / f, kind, c)
     return ux * f, uy * f
@@ -332,6 +367,12 @@ def apply_one(ux, uy, kind, c, f):
         # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
         dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
         return dx + c[3], dy + c[4]
+    if kind == THEMISIR:
+        return themisir_apply(ux, uy, c)
+    if kind == LEGENDRE:
+        return legendre_apply(ux, uy, c)
+    if kind == LUNARORBITER:
+        return lunarorbiter_apply(ux, uy, c)
     x, y = ux / f, uy / f
     fx, fy, _a, _b, _c, _d = _radtan(x, y, c)
     return fx * f, fy * f

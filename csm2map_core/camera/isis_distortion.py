@@ -1,0 +1,279 @@
+"""Lens distortion models that ale writes and ISIS defines but usgscsm does not: THEMIS IR
+(``themisir``), New Horizons MVIC (``legendre``) and Lunar Orbiter HRC (``lunarorbiter``).
+
+usgscsm has no ``themisir`` or ``legendre`` model (src/Utilities.cpp getDistortionModel
+knows radial, transverse, kaguyalism, dawnfc, lrolrocnac, cahvor, lunarorbiter, radtan
+and, in forks, kplo_shadowcam and cassis); ``lunarorbiter`` is a name in its enum with no
+coefficients parsed (getDistortionCoeffs) and no case in removeDistortion /
+applyDistortion, i.e. no distortion at all. The forms here are therefore ISIS's camera
+distortion maps (SetFocalPlane = ``remove``, distorted -> undistorted mm):
+
+- ThemisIrDistortionMap: x_u = x / k, y_u = 2 y / (1 + a1 + sqrt((1 + a1)^2 + 4 a2 y)),
+  the root of y = y_u (1 + a1) + a2 y_u^2 (its SetUndistortedFocalPlane = ``apply``).
+- NewHorizonsMvicFrameCameraDistortionMap: x_s = -x / hx, y_s = -y / hy (hx, hy half the
+  image in mm: samples (lines) x pixel pitch / 2), u = -(s + delta(s)) h with delta the
+  20 Legendre products P_i(x_s) P_j(y_s), i + j = 1 ... 5, in ISIS's order; identity
+  off the detector (|x| > hx or |y| > hy). NewHorizonsMvicTdiCameraDistortionMap (the
+  line scanner): y_s = 0, y unchanged, identity only for |x| > hx, plus ISIS's residual
+  column / row polynomials in the detector sample s = hx / pitch + 0.5 - x / pitch.
+- LoHighDistortionMap: p = (x, y) (1 + px x + py y), d = p - (x0, y0), r^2 = |d|^2,
+  u = p - (k0 + k1 r^2) d (u = p where r^2 <= 1e-6 mm^2).
+
+``apply`` inverts ``remove`` exactly (Newton's method to ~1e-13 mm, forward-difference
+Jacobian) where ISIS iterates loosely (MVIC: 50 fixed-point steps to 1e-6 of the half
+width, i.e. up to 2.5e-3 px in x) or approximates in closed form (LO: distortion at the
+undistorted radius and 1 - p instead of 1 / (1 + p), ~1e-6 mm, ~1.5e-4 px). A Legendre
+root off the detector falls back to the identity of ISIS's off-detector branch when the
+undistorted point lies off it too, else NaN (ISIS's map is not one-to-one there).
+
+ISD layouts (``optical_distortion``) and packed vectors:
+
+- ``themisir``: ``k`` (ISIS's band factor, 0.996005 for band 1 ... 0.9877 for band 10),
+  ``alpha1`` and ``alpha2`` (ISIS: 0.00447623, 0.00107556) -> [k, a1, a2].
+- ``legendre`` (ale): ``x_coefficients``, ``y_coefficients`` (20 each, the IK's
+  INS-98900_DISTORTION_COEF_X/Y); for line scanners optionally
+  ``residual_col_coefficients`` / ``residual_row_coefficients`` (6 each, the IK's
+  RESIDUAL_COL/ROW_DIST_COEF; ale leaves them out) -> [hx, hy, line scanner, pitch,
+  0, x (20), y (20), col (6), row (6)].
+- ``lunarorbiter`` (ale): ``perspective_x``, ``perspective_y``, ``center_point_x``,
+  ``center_point_y``, and ``coefficients`` [k0, k1] -- ale leaves these out, so they are
+  otherwise taken from the ISD's ``naif_keywords`` INS<code>_OD_K of the instrument
+  whose PERSPECTIVE_FACTORS are the block's -> [px, py, x0, y0, k0, k1].
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+
+import numpy as np
+
+from ..jit import ngjit
+from .isd_access import IsdReader
+
+__all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "themisir_remove",
+           "themisir_apply", "legendre_remove", "legendre_apply", "lunarorbiter_remove",
+           "lunarorbiter_apply"]
+
+_TOL = 1e-13  # mm, relative to the point's size past 1 mm
+_MAXIT = 60
+#: Offsets into the packed Legendre vector.
+_L_HX, _L_HY, _L_LINE, _L_PITCH, _L_X, _L_Y, _L_COL, _L_ROW = 0, 1, 2, 3, 5, 25, 45, 51
+_EDGE = 1e-9  # mm; a root this close to the detector's edge lies on it (rounding)
+_LO_SKIP_R2 = 1.0e-6  # mm^2; ISIS leaves the point of symmetry's neighbourhood alone
+
+
+# ------------------------------------------------------------------------- THEMIS IR
+
+
+@ngjit
+def themisir_remove(dx, dy, c):
+    """Distorted -> undistorted mm (ThemisIrDistortionMap::SetFocalPlane)."""
+    rad = (1.0 + c[1]) * (1.0 + c[1]) + 4.0 * c[2] * dy
+    if rad < 0.0:
+        return math.nan, math.nan
+    den = 1.0 + c[1] + math.sqrt(rad)
+    if den == 0.0:
+        return math.nan, math.nan
+    return dx / c[0], 2.0 * dy / den
+
+
+@ngjit
+def themisir_apply(ux, uy, c):
+    """Undistorted -> distorted mm (ThemisIrDistortionMap::SetUndistortedFocalPlane)."""
+    return ux * c[0], uy + c[1] * uy + c[2] * uy * uy
+
+
+# ------------------------------------------------------------------ New Horizons MVIC
+
+
+@ngjit
+def _legendre(t):
+    """P_1 ... P_5 at t (P_0 = 1)."""
+    t2 = t * t
+    return (t, 0.5 * (3.0 * t2 - 1.0), 0.5 * t * (5.0 * t2 - 3.0),
+            0.125 * ((35.0 * t2 - 30.0) * t2 + 3.0), 0.125 * t * ((63.0 * t2 - 70.0) * t2 + 15.0))
+
+
+@ngjit
+def _legendre_sum(c, o, x1, x2, x3, x4, x5, y1, y2, y3, y4, y5):
+    """ISIS's 20 products P_i(x) P_j(y), i + j = 1 ... 5, weighted by c[o:o + 20]."""
+    return (c[o] * y1 + c[o + 1] * x1
+            + c[o + 2] * y2 + c[o + 3] * x1 * y1 + c[o + 4] * x2
+            + c[o + 5] * y3 + c[o + 6] * x1 * y2 + c[o + 7] * x2 * y1 + c[o + 8] * x3
+            + c[o + 9] * y4 + c[o + 10] * x1 * y3 + c[o + 11] * x2 * y2 + c[o + 12] * x3 * y1
+            + c[o + 13] * x4
+            + c[o + 14] * y5 + c[o + 15] * x1 * y4 + c[o + 16] * x2 * y3 + c[o + 17] * x3 * y2
+            + c[o + 18] * x4 * y1 + c[o + 19] * x5)
+
+
+@ngjit
+def _legendre_branch(dx, dy, c):
+    """The on-detector branch of ``legendre_remove``, without the detector test."""
+    hx, hy, line = c[_L_HX], c[_L_HY], c[_L_LINE] > 0.0
+    xs = -dx / hx
+    ys = 0.0 if line else -dy / hy
+    x1, x2, x3, x4, x5 = _legendre(xs)
+    y1, y2, y3, y4, y5 = _legendre(ys)
+    ux = -(xs + _legendre_sum(c, _L_X, x1, x2, x3, x4, x5, y1, y2, y3, y4, y5)) * hx
+    if not line:
+        dely = _legendre_sum(c, _L_Y, x1, x2, x3, x4, x5, y1, y2, y3, y4, y5)
+        return ux, -(ys + dely) * hy
+    pitch = c[_L_PITCH]
+    s = hx / pitch + 0.5 - dx / pitch  # ISIS's detector sample (2500.5 - x / 0.013)
+    rx = 0.0
+    ry = 0.0
+    sk = 1.0
+    for k in range(1, 6):
+        sk *= s
+        rx += c[_L_COL + k] * sk
+        ry += c[_L_ROW + k] * sk
+    return ux - rx * pitch, dy + ry * pitch
+
+
+@ngjit
+def _on_legendre_detector(x, y, c, slack):
+    return abs(x) <= c[_L_HX] + slack and (c[_L_LINE] > 0.0 or abs(y) <= c[_L_HY] + slack)
+
+
+@ngjit
+def legendre_remove(dx, dy, c):
+    """Distorted -> undistorted mm (NewHorizonsMvic{Frame,Tdi}CameraDistortionMap)."""
+    if not _on_legendre_detector(dx, dy, c, 0.0):
+        return dx, dy
+    return _legendre_branch(dx, dy, c)
+
+
+@ngjit
+def legendre_apply(ux, uy, c):
+    """Undistorted -> distorted mm: the on-detector root, else the off-detector identity."""
+    x, y = _solve(ux, uy, c, 0)
+    if math.isfinite(x) and _on_legendre_detector(x, y, c, _EDGE):
+        hx, hy = c[_L_HX], c[_L_HY]  # onto the detector, where legendre_remove takes it
+        if c[_L_LINE] > 0.0:
+            return min(max(x, -hx), hx), y
+        return min(max(x, -hx), hx), min(max(y, -hy), hy)
+    if not _on_legendre_detector(ux, uy, c, 0.0):
+        return ux, uy
+    return math.nan, math.nan
+
+
+# --------------------------------------------------------------------- Lunar Orbiter
+
+
+@ngjit
+def lunarorbiter_remove(dx, dy, c):
+    """Distorted -> undistorted mm (LoHighDistortionMap::SetFocalPlane)."""
+    factor = 1.0 + c[0] * dx + c[1] * dy
+    pcx, pcy = dx * factor, dy * factor
+    ex, ey = pcx - c[2], pcy - c[3]
+    r2 = ex * ex + ey * ey
+    if r2 <= _LO_SKIP_R2:
+        return pcx, pcy
+    g = c[4] + c[5] * r2
+    return pcx - g * ex, pcy - g * ey
+
+
+@ngjit
+def lunarorbiter_apply(ux, uy, c):
+    """Undistorted -> distorted mm: ``lunarorbiter_remove`` inverted by Newton's method."""
+    return _solve(ux, uy, c, 1)
+
+
+# -------------------------------------------------------------------------- inversion
+
+
+@ngjit
+def _branch(x, y, c, which):
+    if which == 0:
+        return _legendre_branch(x, y, c)
+    return lunarorbiter_remove(x, y, c)
+
+
+@ngjit
+def _solve(ux, uy, c, which):
+    """Solve _branch(d) = u for d by Newton's method from d = u (NaN: no convergence)."""
+    tol = _TOL * max(1.0, abs(ux) + abs(uy))
+    x, y = ux, uy
+    for _ in range(_MAXIT):
+        gx, gy = _branch(x, y, c, which)
+        rx, ry = ux - gx, uy - gy
+        if abs(rx) + abs(ry) <= tol:
+            return x, y
+        h = 1e-7 * (1.0 + abs(x) + abs(y))
+        ax, ay = _branch(x + h, y, c, which)
+        bx, by = _branch(x, y + h, c, which)
+        jxx, jyx = (ax - gx) / h, (ay - gy) / h
+        jxy, jyy = (bx - gx) / h, (by - gy) / h
+        det = jxx * jyy - jxy * jyx
+        if det == 0.0 or not math.isfinite(det):
+            break
+        x += (jyy * rx - jxy * ry) / det
+        y += (jxx * ry - jyx * rx) / det
+    return math.nan, math.nan
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+def pack_themisir(reader: IsdReader, base: str) -> np.ndarray:
+    """[k, alpha1, alpha2] of a ``themisir`` block."""
+    k = reader.float(base + ".k")
+    if k == 0.0:
+        raise reader.error(base + ".k", "is 0", "give ISIS's band factor (about 0.99)")
+    return np.array([k, reader.float(base + ".alpha1"), reader.float(base + ".alpha2")])
+
+
+def pack_legendre(reader: IsdReader, base: str) -> np.ndarray:
+    """The packed Legendre vector (see the module docstring) of a ``legendre`` block."""
+    line = reader.get("name_model", "") == "USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL"
+    its = reader.array("focal2pixel_samples", (3,))
+    scale = math.hypot(its[1], its[2])  # detector samples per mm
+    if scale == 0.0:
+        raise reader.error("focal2pixel_samples", "has no scale", "check the iTrans")
+    pitch = 1.0 / scale
+    c = np.zeros(_L_ROW + 6)
+    c[_L_HX] = 0.5 * reader.float("image_samples") * pitch
+    c[_L_HY] = 0.5 * reader.float("image_lines") * pitch
+    c[_L_LINE] = float(line)
+    c[_L_PITCH] = pitch
+    c[_L_X:_L_X + 20] = reader.array(base + ".x_coefficients", (20,))
+    c[_L_Y:_L_Y + 20] = reader.array(base + ".y_coefficients", (20,))
+    for name, offset in (("col", _L_COL), ("row", _L_ROW)):
+        key = f"{base}.residual_{name}_coefficients"
+        if reader.has(key):
+            if not line:
+                raise reader.error(key, "is for MVIC TDI line scanners only",
+                                   "drop it from a framing camera's ISD")
+            c[offset:offset + 6] = reader.array(key, (6,))
+    return c
+
+
+def pack_lunarorbiter(reader: IsdReader, base: str) -> np.ndarray:
+    """[px, py, x0, y0, k0, k1] of a ``lunarorbiter`` block (k from ``coefficients`` or
+    the ISD's naif_keywords, see the module docstring)."""
+    px, py = reader.float(base + ".perspective_x"), reader.float(base + ".perspective_y")
+    x0, y0 = reader.float(base + ".center_point_x"), reader.float(base + ".center_point_y")
+    if reader.has(base + ".coefficients"):
+        k = reader.array(base + ".coefficients", (2,))
+    else:
+        k = _lo_od_k(reader, base, px, py)
+    return np.array([px, py, x0, y0, k[0], k[1]])
+
+
+def _lo_od_k(reader: IsdReader, base: str, px: float, py: float) -> np.ndarray:
+    naif = reader.get("naif_keywords", {})
+    found = []
+    if isinstance(naif, Mapping):
+        for key, value in naif.items():
+            m = re.fullmatch(r"INS(-?\d+)_PERSPECTIVE_FACTORS", str(key))
+            if m and np.allclose(np.asarray(value, float), [px, py], rtol=1e-12, atol=0.0):
+                od = naif.get(f"INS{m.group(1)}_OD_K")
+                if od is not None:
+                    found.append(np.asarray(od, float).ravel())
+    if len(found) != 1 or found[0].size < 2 or not np.all(np.isfinite(found[0][:2])):
+        raise reader.error(base + ".coefficients", "missing, and naif_keywords hold no single "
+                           "INS<code>_OD_K for these perspective factors",
+                           "add [k0, k1] (the IK's OD_K) to the lunarorbiter block")
+    return found[0][:2]
