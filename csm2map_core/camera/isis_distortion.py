@@ -20,9 +20,10 @@ distortion maps (SetFocalPlane = ``remove``, distorted -> undistorted mm):
   u = p - (k0 + k1 r^2) d (u = p where r^2 <= 1e-6 mm^2).
 
 ``apply`` inverts ``remove`` exactly (Newton's method to ~1e-13 mm, forward-difference
-Jacobian) where ISIS iterates loosely (MVIC: 50 fixed-point steps to 1e-6 of the half
-width, i.e. up to 2.5e-3 px in x) or approximates in closed form (LO: distortion at the
-undistorted radius and 1 - p instead of 1 / (1 + p), ~1e-6 mm, ~1.5e-4 px). A Legendre
+Jacobian) where ISIS iterates loosely (MVIC: at most 50 fixed-point steps, stopping once
+a step is below 1e-6 of the half width, 3e-5 mm = 2.5e-3 px in x) or approximates in
+closed form (LO: the distortion at the undistorted radius and 1 - p for 1 / (1 + p); on
+ale's LO3 HRC ISD up to 5e-5 mm = 0.007 px from the exact inverse). A Legendre
 root off the detector falls back to the identity of ISIS's off-detector branch when the
 undistorted point lies off it too, else NaN (ISIS's map is not one-to-one there).
 
