@@ -35,17 +35,7 @@ import numpy as np
 
 from ..jit import ngjit
 from .isd_access import IsdReader
-from .isis_distortion import (
-    legendre_apply,
-    legendre_remove,
-    lunarorbiter_apply,
-    lunarorbiter_remove,
-    pack_legendre,
-    pack_lunarorbiter,
-    pack_themisir,
-    themisir_apply,
-    themisir_remove,
-)
+from .isis_distortion import isis_model, pack_legendre, pack_lunarorbiter, pack_themisir
 
 __all__ = [
     "Distortion",
@@ -73,7 +63,7 @@ DAWNFC = 3
 LROLROCNAC = 4
 CAHVOR = 5
 RADTAN = 6
-THEMISIR = 7
+THEMISIR = 7  # ISIS's models, in isis_distortion's order (its model = kind - THEMISIR)
 LEGENDRE = 8
 LUNARORBITER = 9
 
@@ -281,12 +271,8 @@ def remove_one(dx, dy, kind, c, f):
         sx, sy = dx - c[3], dy - c[4]
         dr = _radial_dr(c, sx * sx + sy * sy)
         return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
-    if kind == THEMISIR:
-        return themisir_remove(dx, dy, c)
-    if kind == LEGENDRE:
-        return legendre_remove(dx, dy, c)
-    if kind == LUNARORBITER:
-        return lunarorbiter_remove(dx, dy, c)
+    if kind >= THEMISIR:
+        return isis_model(kind - THEMISIR, False, dx, dy, c)
     # RADTAN works on coordinates normalised by the focal length
     ux, uy = _newton(dx / f, dy / f, kind, c)
     return ux * f, uy * f
@@ -367,12 +353,8 @@ def apply_one(ux, uy, kind, c, f):
         # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
         dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
         return dx + c[3], dy + c[4]
-    if kind == THEMISIR:
-        return themisir_apply(ux, uy, c)
-    if kind == LEGENDRE:
-        return legendre_apply(ux, uy, c)
-    if kind == LUNARORBITER:
-        return lunarorbiter_apply(ux, uy, c)
+    if kind >= THEMISIR:
+        return isis_model(kind - THEMISIR, True, ux, uy, c)
     x, y = ux / f, uy / f
     fx, fy, _a, _b, _c, _d = _radtan(x, y, c)
     return fx * f, fy * f

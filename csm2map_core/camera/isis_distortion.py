@@ -53,10 +53,11 @@ import numpy as np
 from ..jit import ngjit
 from .isd_access import IsdReader
 
-__all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "themisir_remove",
-           "themisir_apply", "legendre_remove", "legendre_apply", "lunarorbiter_remove",
-           "lunarorbiter_apply"]
+__all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "isis_model",
+           "THEMISIR", "LEGENDRE", "LUNARORBITER"]
 
+#: The models, numbered as ``isis_model`` takes them.
+THEMISIR, LEGENDRE, LUNARORBITER = 0, 1, 2
 _TOL = 1e-13  # mm, relative to the point's size past 1 mm
 _MAXIT = 60
 #: Offsets into the packed Legendre vector.
@@ -180,6 +181,20 @@ def lunarorbiter_remove(dx, dy, c):
 def lunarorbiter_apply(ux, uy, c):
     """Undistorted -> distorted mm: ``lunarorbiter_remove`` inverted by Newton's method."""
     return _solve(ux, uy, c, 1)
+
+
+# --------------------------------------------------------------------------- dispatch
+
+
+@ngjit
+def isis_model(model, apply, x, y, c):
+    """``model`` (THEMISIR, LEGENDRE or LUNARORBITER) at focal-plane (x, y) mm: ``apply``
+    (undistorted -> distorted, NaN where it has no solution) or remove."""
+    if model == THEMISIR:
+        return themisir_apply(x, y, c) if apply else themisir_remove(x, y, c)
+    if model == LEGENDRE:
+        return legendre_apply(x, y, c) if apply else legendre_remove(x, y, c)
+    return lunarorbiter_apply(x, y, c) if apply else lunarorbiter_remove(x, y, c)
 
 
 # -------------------------------------------------------------------------- inversion

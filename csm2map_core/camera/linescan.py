@@ -339,6 +339,53 @@ def _undistorted_detector(s, P, dkind, dcoef):
 
 
 @ngjit
+def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
+                  proj, tol, none, p, q, R):
+    """(line, sample) of one ground point by _g2i_folded_kernel's method, or NaNs."""
+    ln, sm, _ = _guess(gx, gy, gz, proj)
+    pl, ps = _detector(ln, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, RADIAL,
+                       none, zs, p, q, R)
+    al, as_ = _detector(ln + 0.01, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                        RADIAL, none, zs, p, q, R)
+    gll, gls = (al - pl) / 0.01, (as_ - ps) / 0.01  # dG / dline
+    ul, us = _undistorted_detector(sm, P, dkind, dcoef)
+    res = abs(ul - pl) + abs(us - ps)
+    for _ in range(_MAX_SECANT):
+        if not math.isfinite(res):
+            break
+        bl, bs = _undistorted_detector(sm + 0.01, P, dkind, dcoef)
+        usl, uss = (bl - ul) / 0.01, (bs - us) / 0.01  # dU / dsample
+        # Newton step (dl, ds) from dU/ds ds - dG/dl dl = -(U - G)
+        fl, fs = ul - pl, us - ps
+        det = usl * -gls + gll * uss
+        if det == 0.0 or not math.isfinite(det):
+            break
+        ds = -(-gls * fl + gll * fs) / det
+        dl = -(usl * fs - uss * fl) / det
+        small = max(abs(dl), abs(ds))
+        if small <= tol:  # Newton: the error is far below the step
+            return ln + dl, sm + ds
+        step = 1.0
+        for _ in range(30):  # halve the step until |U - G| drops
+            l2, s2 = ln + step * dl, sm + step * ds
+            ql, qs = _detector(l2, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                               RADIAL, none, zs, p, q, R)
+            vl, vs = _undistorted_detector(s2, P, dkind, dcoef)
+            nres = abs(vl - ql) + abs(vs - qs)
+            if nres < res:
+                break
+            step *= 0.5
+        else:
+            if small <= 1e-6:  # |U - G| at its rounding floor: nothing better exists
+                return ln + dl, sm + ds
+            break
+        if abs(l2 - ln) > 1e-4:  # shorter secants are rounding noise
+            gll, gls = (ql - pl) / (l2 - ln), (qs - ps) / (l2 - ln)
+        ln, sm, pl, ps, ul, us, res = l2, s2, ql, qs, vl, vs, nres
+    return math.nan, math.nan
+
+
+@ngjit
 def _g2i_folded_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
                        proj, tol, out):
     """ground_to_image where the distortion folds over the detector (see _folds).
@@ -355,53 +402,9 @@ def _g2i_folded_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dk
     q = np.empty(12)
     R = np.empty((3, 3))
     for i in range(ground.shape[0]):
-        gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
-        out[i, 0] = math.nan
-        out[i, 1] = math.nan
-        ln, sm, _ = _guess(gx, gy, gz, proj)
-        pl, ps = _detector(ln, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           RADIAL, none, zs, p, q, R)
-        al, as_ = _detector(ln + 0.01, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                            P, RADIAL, none, zs, p, q, R)
-        gll, gls = (al - pl) / 0.01, (as_ - ps) / 0.01  # dG / dline
-        ul, us = _undistorted_detector(sm, P, dkind, dcoef)
-        fl, fs = ul - pl, us - ps
-        res = abs(fl) + abs(fs)
-        for _ in range(_MAX_SECANT):
-            if not math.isfinite(res):
-                break
-            bl, bs = _undistorted_detector(sm + 0.01, P, dkind, dcoef)
-            usl, uss = (bl - ul) / 0.01, (bs - us) / 0.01  # dU / dsample
-            # Newton step (dl, ds) from dU/ds ds - dG/dl dl = -(U - G)
-            det = usl * -gls + gll * uss
-            if det == 0.0 or not math.isfinite(det):
-                break
-            ds = -(-gls * fl + gll * fs) / det
-            dl = -(usl * fs - uss * fl) / det
-            small = max(abs(dl), abs(ds))
-            if small <= tol:  # Newton: the error is far below the step
-                out[i, 0] = ln + dl
-                out[i, 1] = sm + ds
-                break
-            step = 1.0
-            for _ in range(30):  # halve the step until |U - G| drops
-                l2, s2 = ln + step * dl, sm + step * ds
-                ql, qs = _detector(l2, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                                   P, RADIAL, none, zs, p, q, R)
-                vl, vs = _undistorted_detector(s2, P, dkind, dcoef)
-                nres = abs(vl - ql) + abs(vs - qs)
-                if nres < res:
-                    break
-                step *= 0.5
-            else:
-                if small <= 1e-6:  # |U - G| at its rounding floor: nothing better exists
-                    out[i, 0] = ln + dl
-                    out[i, 1] = sm + ds
-                break
-            if abs(l2 - ln) > 1e-4:  # shorter secants are rounding noise
-                gll, gls = (ql - pl) / (l2 - ln), (qs - ps) / (l2 - ln)
-            ln, sm, pl, ps, ul, us = l2, s2, ql, qs, vl, vs
-            fl, fs, res = ul - pl, us - ps, nres
+        out[i, 0], out[i, 1] = _folded_point(
+            ground[i, 0], ground[i, 1], ground[i, 2], lsr, pos, t0e, dte, quat, t0q, dtq,
+            qorder, P, dkind, dcoef, zs, proj, tol, none, p, q, R)
 
 
 @ngjit
