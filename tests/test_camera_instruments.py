@@ -117,3 +117,62 @@ def test_themisir_distortion_on_a_line_scanner():
     assert model.focal.distortion.name == "themisir"
     hit, err = _grid_round_trip(model)
     assert hit == 225 and err <= 1e-6
+
+
+# ------------------------------------------------------------------------ push frame
+
+
+@pytest.mark.parametrize("case, framelet_lines, framelets", [
+    ("wac0000a1c4.uv.even", 4, 260),  # LRO WAC UV: 16 detector lines summed by 4
+    ("V46475015EDR", 192, 19),  # THEMIS VIS, framelets flipped
+])
+def test_push_frame_round_trip(case, framelet_lines, framelets):
+    isd = _expected(case)
+    model = sensor_from_isd(data_root() / "instruments" / case / "expected_isd.json")
+    assert model.kind == "pushframe"
+    assert model._geo[:2].tolist() == [framelet_lines, framelets]
+    # framelet k is exposed at start + exposure / 2 + k * interframe_delay
+    k = np.array([0, 1, framelets - 1])
+    np.testing.assert_allclose(
+        model.line_time(k * framelet_lines + 0.25),
+        isd["starting_ephemeris_time"] + 0.5 * isd["exposure_duration"]
+        + k * isd["interframe_delay"], rtol=0, atol=1e-6)
+    lines, samples = model.image_size
+    ll, ss = np.meshgrid(np.linspace(0, lines, 15), np.linspace(0, samples, 15), indexing="ij")
+    ll, ss = ll.ravel(), ss.ravel()
+    ground = model.image_to_ground(ll, ss)
+    assert np.all(np.isfinite(ground))
+    back = model.ground_to_image(ground)
+    # every answer is an image point of the same ground point (framelets overlap on the
+    # ground: a point near a framelet's edge may come back in the neighbour) ...
+    res = model.ground_resolution(ll, ss)[0]
+    again = model.image_to_ground(back[:, 0], back[:, 1])
+    assert np.all(np.linalg.norm(again - ground, axis=1) <= 1e-6 * res)
+    # ... and the image point itself where it is nearer its own framelet's middle
+    within = np.fmod(ll, framelet_lines)
+    middle = np.abs(within - framelet_lines / 2) <= framelet_lines / 4
+    err = np.hypot(back[:, 0] - ll, back[:, 1] - ss)
+    assert middle.sum() > 50 and err[middle].max() <= 1e-6
+
+
+def test_push_frame_flip_and_order():
+    # framelets_flipped reads a framelet's rows bottom up; framelet_order_reversed takes
+    # the framelets' times last first
+    isd = _expected("wac0000a1c4.uv.even")
+    plain = sensor_from_isd(isd)
+    flipped = sensor_from_isd({**isd, "framelets_flipped": True})
+    reversed_ = sensor_from_isd({**isd, "framelet_order_reversed": True})
+    h, n = 4, 260
+    k, row = np.array([3, 100, 200]), np.array([0.3, 1.7, 2.9])
+    s = np.array([10.5, 64.0, 120.25])
+    np.testing.assert_allclose(flipped.look_vector(k * h + row, s),
+                               plain.look_vector(k * h + (h - row), s), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(reversed_.sensor_position(k * h + row, s),
+                               plain.sensor_position((n - 1 - k) * h + row, s), rtol=0,
+                               atol=1e-6)
+    middle = np.array([1.2, 2.0, 2.8])  # rows nearer this framelet's middle than others'
+    for model in (flipped, reversed_):
+        ground = model.image_to_ground(k * h + middle, s)
+        back = model.ground_to_image(ground)
+        np.testing.assert_allclose(back, np.column_stack([k * h + middle, s]), rtol=0,
+                                   atol=1e-6)

@@ -5,7 +5,8 @@ In: a usgscsm ISD (a dict, a JSON file path or a JSON string). Out: an immutable
 
 ``sensor_from_isd(isd)`` builds a :class:`SensorModel` from an ISD dict, a JSON file
 path or a JSON string. The native models reproduce usgscsm's line-scan and frame models
-(``name_model`` USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL / USGS_ASTRO_FRAME_SENSOR_MODEL);
+(``name_model`` USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL / USGS_ASTRO_FRAME_SENSOR_MODEL /
+USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL);
 ``backend="usgscsm"`` wraps the csmapi + usgscsm Python bindings with the same API.
 Image coordinates are CSM (first pixel centre at 0.5, 0.5), ground body-fixed metres.
 """
@@ -21,12 +22,15 @@ from .base import SensorModel
 from .frame import FrameModel
 from .isd_access import IsdReader, load_isd
 from .linescan import LineScanModel
+from .pushframe import PushFrameModel
 
-__all__ = ["sensor_from_isd", "SensorModel", "LineScanModel", "FrameModel", "MODEL_NAMES"]
+__all__ = ["sensor_from_isd", "SensorModel", "LineScanModel", "FrameModel", "PushFrameModel",
+           "MODEL_NAMES"]
 
 MODEL_NAMES = {
     "USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL": LineScanModel,
     "USGS_ASTRO_FRAME_SENSOR_MODEL": FrameModel,
+    "USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL": PushFrameModel,
 }
 
 

@@ -56,7 +56,8 @@ from .interpolation import (
 )
 from .isd_access import IsdReader, unit_to_metres
 
-__all__ = ["LineScanModel", "orientation_table", "body_rotation_at", "sensor_to_body_table"]
+__all__ = ["LineScanModel", "orientation_table", "body_rotation_at", "sensor_to_body_table",
+           "trajectory"]
 
 log = logging.getLogger(__name__)
 
@@ -110,6 +111,45 @@ def _positions(r: IsdReader, key: str) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return times, pos, vel
 
 
+def trajectory(r: IsdReader, center: float) -> dict[str, Any]:
+    """usgscsm's sensor state tables, as the model attributes the kernels take.
+
+    ``_pos``, ``_t0e``, ``_dte``: ``instrument_position`` resampled to max(n, 25) equally
+    spaced times (cubic Hermite with velocities, linear without), rotated to the body
+    frame, metres; ``_quat``, ``_t0q``, ``_dtq``, ``_qorder``: the sensor -> body rotation
+    on the union of times SLERP-resampled uniformly ([x, y, z, w]). Times are relative to
+    ``center``.
+    """
+    pt, pp, pv = _positions(r, "instrument_position")
+    n_nodes = max(pt.size, MIN_POSITION_NODES)
+    if pt.size == 1:
+        t_nodes = np.full(n_nodes, pt[0])
+        step = 1.0
+    else:
+        step = (pt[-1] - pt[0]) / (n_nodes - 1)
+        t_nodes = pt[0] + step * np.arange(n_nodes)
+    if pv is not None:
+        p_j2000 = hermite_resample(pt, pp, pv, t_nodes)
+    else:
+        p_j2000 = linear_resample(pt, pp, t_nodes)
+    body = body_rotation_at(r, t_nodes)
+    union, merged = sensor_to_body_table(r)
+    if union.size == 1:
+        qstep = 1.0
+        q_nodes = merged
+    else:
+        qstep = (union[-1] - union[0]) / (union.size - 1)
+        q_nodes = make_continuous(
+            slerp_series(union, merged, union[0] + qstep * np.arange(union.size)))
+    return {
+        "_pos": frozen_array(np.einsum("nij,nj->ni", body, p_j2000)),
+        "_t0e": float(pt[0] - center), "_dte": float(step),
+        "_quat": frozen_array(q_nodes[:, [1, 2, 3, 0]]),  # usgscsm's [x, y, z, w]
+        "_t0q": float(union[0] - center), "_dtq": float(qstep),
+        "_qorder": 8 if union.size > 1 else 4,
+    }
+
+
 # ------------------------------------------------------------------------------ kernels
 
 
@@ -148,8 +188,9 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
 
 
 @ngjit_parallel
-def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
+def _rays_kernel(lines, samples, dlines, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
                  dcoef, zs, out_pos, out_look):
+    """Rays of image (line, sample) seen on detector line ``dlines`` (0: a line scanner)."""
     f = P[P_F]
     n = lines.size
     for k in prange((n + _CHUNK - 1) // _CHUNK):
@@ -159,7 +200,7 @@ def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, 
         for i in range(k * _CHUNK, min(n, (k + 1) * _CHUNK)):
             t = _line_time(lines[i], lsr)
             _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
-            x, y = pixel_to_focal(0.0, samples[i], P)  # the detector line itself
+            x, y = pixel_to_focal(dlines[i], samples[i], P)
             ux, uy = remove_one(x, y, dkind, dcoef, f)
             cx, cy, cz = -ux * zs, -uy * zs, -f * zs
             norm = math.sqrt(cx * cx + cy * cy + cz * cz)
@@ -451,38 +492,8 @@ class LineScanModel(SensorModel):
             raise reader.error("line_scan_rate", "start lines are not increasing")
         self._set("_lsr", frozen_array(lsr))
 
-        # positions: resample to >= 25 equally spaced nodes, rotate to body-fixed
-        pt, pp, pv = _positions(reader, "instrument_position")
-        n_nodes = max(pt.size, MIN_POSITION_NODES)
-        if pt.size == 1:
-            t_nodes = np.full(n_nodes, pt[0])
-            step = 1.0
-        else:
-            step = (pt[-1] - pt[0]) / (n_nodes - 1)
-            t_nodes = pt[0] + step * np.arange(n_nodes)
-        if pv is not None:
-            p_j2000 = hermite_resample(pt, pp, pv, t_nodes)
-        else:
-            p_j2000 = linear_resample(pt, pp, t_nodes)
-        body = body_rotation_at(reader, t_nodes)
-        self._set("_pos", frozen_array(np.einsum("nij,nj->ni", body, p_j2000)))
-        self._set("_t0e", float(pt[0] - center))
-        self._set("_dte", float(step))
-
-        # orientation: sensor -> body on the union of times, SLERP-resampled uniformly
-        union, merged = sensor_to_body_table(reader)
-        if union.size == 1:
-            qstep = 1.0
-            q_nodes = merged
-        else:
-            qstep = (union[-1] - union[0]) / (union.size - 1)
-            q_nodes = slerp_series(union, merged, union[0] + qstep * np.arange(union.size))
-            q_nodes = make_continuous(q_nodes)
-        self._set("_quat", frozen_array(q_nodes[:, [1, 2, 3, 0]]))  # usgscsm's [x, y, z, w]
-        self._set("_t0q", float(union[0] - center))
-        self._set("_dtq", float(qstep))
-        self._set("_qorder", 8 if union.size > 1 else 4)
-
+        for name, value in trajectory(reader, center).items():
+            self._set(name, value)
         self._set("_P", focal.packed())
         self._set("_dkind", int(focal.distortion.kind))
         self._set("_dcoef", focal.distortion.coeffs)
@@ -506,7 +517,7 @@ class LineScanModel(SensorModel):
         pos = np.empty((n, 3))
         look = np.empty((n, 3))
         with thread_limit(None):
-            _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample),
+            _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample), np.zeros(n),
                          *self._kernel_state(), pos, look)
         return pos, look
 

@@ -30,7 +30,7 @@ from ..errors import (
     UnsupportedInstrumentError,
 )
 from .instruments import BuildContext, find_builder
-from .instruments.base import FRAME, LINE_SCANNER, AlphaMap
+from .instruments.base import FRAME, LINE_SCANNER, PUSH_FRAME, AlphaMap
 from .naif_kernels import KernelPool, build_kernel_pool
 from .spice_tables import position_isd, read_position_table, read_rotation_table, rotation_isd
 
@@ -63,6 +63,8 @@ REQUIRED_KEYS: dict[str, tuple[str, ...]] = {
     ),
     LINE_SCANNER: ("line_scan_rate", "starting_ephemeris_time"),
     FRAME: (),
+    PUSH_FRAME: ("starting_ephemeris_time", "exposure_duration", "interframe_delay",
+                 "framelet_height", "framelets_flipped", "framelet_order_reversed"),
 }
 
 #: NAIF body codes of the targets ISIS cubes name (NAIF's built-in ids).
@@ -213,9 +215,10 @@ def _lookup(isd: Mapping[str, Any], dotted: str) -> Any:
 def validate_isd(isd: Mapping[str, Any], source: str = "<isd>") -> None:
     """Check that an ISD holds what a usgscsm sensor model needs; IsdError if not."""
     model = isd.get("name_model")
-    if model not in (LINE_SCANNER, FRAME):
+    if model not in (LINE_SCANNER, FRAME, PUSH_FRAME):
         raise IsdError(
-            f"{source}: name_model = {model!r}; expected {LINE_SCANNER} or {FRAME}"
+            f"{source}: name_model = {model!r}; expected {LINE_SCANNER}, {FRAME} or "
+            f"{PUSH_FRAME}"
         )
     for key in REQUIRED_KEYS["common"] + REQUIRED_KEYS[model]:
         try:

@@ -31,10 +31,12 @@ __all__ = [
     "frame_detector",
     "LINE_SCANNER",
     "FRAME",
+    "PUSH_FRAME",
 ]
 
 LINE_SCANNER = "USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL"
 FRAME = "USGS_ASTRO_FRAME_SENSOR_MODEL"
+PUSH_FRAME = "USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL"
 
 
 @dataclass(frozen=True)
