@@ -17,9 +17,12 @@ camera's line does. Rays, distortion and the ellipsoid are the line scanner's (l
 ``ground_to_image`` is usgscsm's: at most 20 secant steps over whole framelets on the
 ground point's distance (in lines, undistorted) from the framelet's middle line, from the
 first and last framelets, clipped to 0 ... N; then the point's line and sample in that
-framelet, closed form with the inverse distortion. usgscsm adds the framelet's first line
-to the detector line without undoing the flip of ``framelets_flipped``; we undo it, so
-that ground_to_image inverts image_to_ground there too. Framelets overlap on the ground:
+framelet, closed form with the inverse distortion. Two departures from usgscsm, both so
+that the answer is an image point of the ground point: usgscsm adds the framelet's first
+line to the detector line without undoing ``framelets_flipped`` (we undo it), and its
+framelet choice, made on undistorted lines, can leave the distorted point off that
+framelet's lines (seen at the edges of LRO WAC UV, 1 px off; we then take the neighbour
+framelet that holds it, nearer its middle). Framelets overlap on the ground:
 a point seen by two comes back in the framelet whose middle it is nearer (as in usgscsm),
 which for an image point in the outer part of its framelet is another image point of the
 same ground point.
