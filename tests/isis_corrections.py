@@ -212,10 +212,6 @@ CORRECTIONS: dict[str, list[Correction]] = {
                    "SetUndistortedFocalPlane; REFERENCE §10",
                    lambda e, o: e.update(optical_distortion={"radial": {"coefficients": [
                        0.0, -_keyword(e, "INS-77001_K1"), 0.0]}})),
-        ephemeris_from_ours("ISIS takes the clock count SpacecraftClockStartCount, ale the UTC "
-                            "StartTime (1.25 s later for E6I0032)",
-                            "isis/src/galileo/objs/SsiCamera/SsiCamera.cpp: SsiCamera::SsiCamera "
-                            "(getClockTime(SpacecraftClockStartCount))"),
     ],
 }
 
