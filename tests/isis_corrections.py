@@ -187,6 +187,11 @@ CORRECTIONS: dict[str, list[Correction]] = {
         "is 15.6 ms earlier",
         "isis/src/cassini/objs/IssNACamera/IssNACamera.cpp: IssNACamera "
         "(str2et(StartTime) + ExposureDuration / 2)")],
+    "mpf_0295610274_0x539_sci": [Correction(
+        "detector origin: ISIS pixel (2500.5, 64.5), CSM (2500, 64); ale writes -1, 0",
+        "isis/src/newhorizons/objs/NewHorizonsMvicFrameCamera/NewHorizonsMvicFrameCamera.cpp: "
+        "NewHorizonsMvicFrameCamera (focalMap->SetDetectorOrigin(2500.5, 64.5))",
+        lambda e, o: e.update(detector_center={"line": 64.0, "sample": 2500.0}))],
     "3133_med_res": [HALF_PIXEL],  # LoMediumCamera: SetDetectorOrigin(BoresightSample, ...)
     "3133_high_res_1": [HALF_PIXEL],  # LoHighCamera: SetDetectorOrigin(0.0, 0.0)
     "FC21A0038582_15170161546F6F": [

@@ -1,7 +1,9 @@
 """New Horizons MVIC in framing mode: ISIS NewHorizonsMvicFrameCamera semantics.
 
 MVIC framing stares: each band of the cube is one frame taken at its own time (BandBin
-UtcTime). The ISD describes band 1, ISIS's default band: exposure time UtcTime[0].
+UtcTime), which ISIS sets per band (``SetBand``). One ISD describes one band: the middle
+one (band 5 of 9), whose time is the observation's mid time, so that the other bands
+are off by the least; project a single band exactly by extracting it first.
 Focal-plane origin ISIS pixel (2500.5, 64.5) (a constant of the camera class), CSM
 (2500, 64); focal length and iTrans from the IK. Distortion: ISIS's
 NewHorizonsMvicFrameCameraDistortionMap, Legendre polynomials with the 20 + 20
@@ -37,12 +39,13 @@ def _band_times(ctx: BuildContext) -> list[str]:
 
 
 def build(ctx: BuildContext) -> dict[str, Any]:
-    """Camera part of an MVIC framing ISD (band 1)."""
+    """Camera part of an MVIC framing ISD (the middle band)."""
     pool = ctx.pool
 
     def recipe() -> float:
         assert ctx.source is not None
-        return ctx.source.utc_to_et(_band_times(ctx)[0])
+        times = _band_times(ctx)
+        return ctx.source.utc_to_et(times[(len(times) - 1) // 2])
 
     sample, line = DETECTOR_ORIGIN
     return frame_isd(ctx, sensor_name="MVIC_FRAMING",
