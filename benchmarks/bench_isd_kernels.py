@@ -3,8 +3,8 @@
 For each case of ``instruments/`` that our drivers build: the wall time of
 ``isd_from_cube(label, kernels=kernels.txt)`` (open the label, furnish the kernels,
 sample the ephemerides, write the ISD dict), the median of ``--repeat`` runs after one
-warm-up run (imports, numba caches), with the number of ephemeris samples. Budget: 1 s
-per case.
+warm-up run (imports, numba caches), wall and CPU seconds (the CPU time is what a busy
+machine inflates least), with the number of ephemeris samples. Budget: 1 s per case.
 
     python benchmarks/bench_isd_kernels.py [--data DIR] [--repeat N] [--case NAME ...]
 """
@@ -61,19 +61,23 @@ def main() -> None:
         except Csm2MapError as exc:
             skipped[name] = f"{type(exc).__name__}: {str(exc)[:120]}"
             continue
-        seconds = []
+        seconds, cpu = [], []
         for _ in range(args.repeat):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             isd_from_cube(label, kernels=kernels)
             seconds.append(time.perf_counter() - start)
+            cpu.append(time.process_time() - start_cpu)
         cases[name] = {"seconds": round(statistics.median(seconds), 4),
+                       "cpu_seconds": round(statistics.median(cpu), 4),
                        "kernels": len(kernels),
                        "samples": len(isd["instrument_position"]["ephemeris_times"]),
                        "model": isd["name_model"].split("_")[2].lower()}
     worst = max((c["seconds"] for c in cases.values()), default=float("nan"))
+    worst_cpu = max((c["cpu_seconds"] for c in cases.values()), default=float("nan"))
     print(json.dumps({"benchmark": "isd_from_kernels", "budget_s": BUDGET_S,
                       "repeat": args.repeat, "load": os.getloadavg()[0],
-                      "max_seconds": worst, "within_budget": worst <= BUDGET_S,
+                      "max_seconds": worst, "max_cpu_seconds": worst_cpu,
+                      "within_budget": worst <= BUDGET_S,
                       "cases": cases, "not_built": skipped}, indent=2))
 
 
