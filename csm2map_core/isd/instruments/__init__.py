@@ -14,10 +14,25 @@ from dataclasses import dataclass
 from typing import Any
 
 from ...errors import UnsupportedInstrumentError
+from . import apollo_metric as _apollo
+from . import cassini_iss as _cassini
+from . import clementine as _clementine
 from . import ctx as _ctx
+from . import dawn_fc as _dawn
 from . import frame_isd as _frame
 from . import galileo_ssi as _galileo
+from . import hayabusa as _hayabusa
+from . import hayabusa2_onc as _onc
+from . import junocam as _juno
 from . import lro_nac as _lro
+from . import lunar_orbiter as _lo
+from . import mariner10 as _mariner10
+from . import mex_hrsc_src as _src
+from . import near_msi as _msi
+from . import nh_lorri as _lorri
+from . import nh_mvic_frame as _mvic_frame
+from . import viking_vis as _viking
+from . import voyager as _voyager
 from .base import BuildContext
 
 __all__ = ["Builder", "BuildContext", "find_builder", "supported_instruments", "REGISTRY"]
@@ -37,6 +52,16 @@ def _norm(text: Any) -> str:
 
 REGISTRY: dict[tuple[str, str], Builder] = {}
 for _module in (_ctx, _lro, _galileo):
+    for _spacecraft, _instrument in _module.KEYS:
+        REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
+            _module.DESCRIPTION, _module.build
+        )
+
+#: Frame-camera families (both routes; kernel cases of the instrument test set).
+FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
+                  _src, _lorri, _juno, _mariner10, _viking,
+                  _cassini, _mvic_frame)
+for _module in FRAME_FAMILIES:
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
             _module.DESCRIPTION, _module.build
