@@ -2,7 +2,8 @@
 
 The engine, in the order data flows: :func:`open_cube` (cube) -> :func:`isd_from_cube`
 (ISD) -> :func:`sensor_from_isd` (camera) -> :class:`Projector` (grid, transform,
-resample) -> :func:`run_csm2map` (write). :func:`compare_products` is csm2map-compare.
+resample) -> :func:`run_csm2map` (write), or :func:`project` (the product as a lazy
+xarray DataArray). :func:`compare_products` is csm2map-compare.
 Names are imported on first use, so that ``import csm2map_core`` stays cheap.
 """
 
@@ -27,6 +28,8 @@ _PUBLIC = {
     "Projector": "job",
     "Settings": "job",
     "run_csm2map": "job",
+    "project": "job",
+    "project_dataset": "job",
     "Cam2MapParameters": "job",
     "compare_products": "compare",
     "compare_arrays": "compare",

@@ -12,11 +12,12 @@ import re
 from collections.abc import Iterable, Sequence
 from typing import NoReturn
 
+from ..errors import OptionError
+from ..job.params import parse_yes_no
+
 __all__ = ["OneLineParser", "isis_style_to_flags", "parse_bool"]
 
 _KEY_VALUE = re.compile(r"^([A-Za-z][A-Za-z_]*)=(.*)$", re.DOTALL)
-_TRUE = {"yes", "y", "true", "t", "1", "on"}
-_FALSE = {"no", "n", "false", "f", "0", "off"}
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -56,11 +57,9 @@ def isis_style_to_flags(
 
 
 def parse_bool(text: str) -> bool:
-    """ISIS booleans: yes/no, true/false, 1/0 (any case)."""
-    value = text.strip().lower()
-    if value in _TRUE:
-        return True
-    if value in _FALSE:
-        return False
-    raise argparse.ArgumentTypeError(f"expected yes or no, got {text!r}")
+    """ISIS booleans: yes/no, true/false, 1/0 (any case), for argparse."""
+    try:
+        return parse_yes_no(text)
+    except OptionError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 

@@ -5,8 +5,11 @@ In: cam2map's parameters (ISIS ``key=value`` names or GNU options, as
 the output grid (cube -> ISD -> camera -> grid -> warp -> resample), and
 :func:`run_csm2map`, which projects the whole grid block by block and writes it.
 
+Also :func:`project`, the product as a lazy xarray DataArray (dask chunks = output
+blocks).
+
 Modules: ``params`` (the parameters and their defaults), ``pipeline`` (the projector
-and the block-by-block job).
+and the block-by-block job), ``lazy_array`` (the lazy xarray product).
 """
 
 from .._lazy import lazy_exports
@@ -20,6 +23,9 @@ _EXPORTS = {
     "JobReport": "pipeline",
     "run_csm2map": "pipeline",
     "dry_run": "pipeline",
+    "project": "lazy_array",
+    "project_dataset": "lazy_array",
+    "ProjectorSpec": "lazy_array",
 }
 __all__ = list(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

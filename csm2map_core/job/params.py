@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field, fields
+import os
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+from typing import Any
 
 from ..errors import OptionError
 
-__all__ = ["Cam2MapParameters", "INTERP_ALIASES", "normalise_interp"]
+__all__ = ["Cam2MapParameters", "INTERP_ALIASES", "normalise_interp", "parse_yes_no"]
 
 #: Every spelling of an interpolation we accept -> our name (ISIS's names included).
 INTERP_ALIASES = {
@@ -22,6 +24,18 @@ INTERP_ALIASES = {
 FORMATS = ("gtiff", "cog", "isis")
 COMPRESSIONS = ("zstd", "deflate", "lzw", "none")
 
+_TRUE = {"yes", "y", "true", "t", "1", "on"}
+_FALSE = {"no", "n", "false", "f", "0", "off"}
+
+#: cam2map's names (and the CLI's option spellings) that differ from the field names.
+_ALIASES = {"from": "input", "to": "output", "map": "map_file", "kernel": "kernels"}
+_PATHS = ("input", "output", "map_file", "isd")
+_FLAGS = ("matchmap", "trim", "occlusion", "dense", "validate", "clip_to_footprint",
+          "isis_style")
+_FLOATS = ("resolution", "minlat", "maxlat", "minlon", "maxlon")
+_INTEGERS = ("step", "warp_tile", "jobs")
+_CHOICES = ("pixres", "defaultrange", "lonseam", "warp", "format", "compress")
+
 
 def normalise_interp(name: str) -> str:
     """``nearest`` | ``bilinear`` | ``bicubic`` for any accepted spelling."""
@@ -31,6 +45,41 @@ def normalise_interp(name: str) -> str:
         raise OptionError(
             f"unknown interpolation {name!r}: use nearest, bilinear or bicubic"
         ) from None
+
+
+def parse_yes_no(value: str | bool) -> bool:
+    """ISIS booleans: yes/no, true/false, 1/0, on/off (any case); a bool as it is."""
+    if isinstance(value, bool):
+        return value
+    text = str(value).strip().lower()
+    if text in _TRUE:
+        return True
+    if text in _FALSE:
+        return False
+    raise OptionError(f"expected yes or no, got {value!r}")
+
+
+def _option_value(name: str, value: Any) -> Any:
+    """One parameter's value as the field holds it (ISIS text converted; None: unset)."""
+    if isinstance(value, str) and not value.strip():
+        return None  # ISIS ``KEY=`` with nothing after it: the parameter is not given
+    if name in _FLAGS:
+        return parse_yes_no(value)
+    if name in _CHOICES:
+        return str(value).strip().lower()
+    converters: dict[str, Any] = {**dict.fromkeys(_PATHS, Path),
+                                  **dict.fromkeys(_FLOATS, float),
+                                  **dict.fromkeys(_INTEGERS, int)}
+    if name == "kernels":
+        items = [value] if isinstance(value, (str, os.PathLike)) else value
+        return tuple(Path(k) for k in items)
+    if name not in converters:
+        return value
+    try:
+        return converters[name](value)
+    except (TypeError, ValueError):
+        raise OptionError(f"{name}={value!r}: not a valid {name} (expected "
+                          f"{converters[name].__name__})") from None
 
 
 @dataclass(frozen=True)
@@ -120,15 +169,54 @@ class Cam2MapParameters:
         check_output_path(self.output)
 
     @classmethod
+    def from_options(cls, input: str | os.PathLike[str] | None = None, **options: Any
+                     ) -> Cam2MapParameters:
+        """Build from cam2map's names or the CLI's, as keywords: ``from_options("x.cub",
+        map="sinusoidal.map", pixres="mpp", resolution=100, interp="cubicconvolution",
+        shape_model="ellipsoid", kernels=[...])``.
+
+        Names are case-insensitive and may use ``-`` for ``_`` (``clip-to-footprint``);
+        values may be ISIS text (``"yes"``, ``"100"``); None or an empty string leaves a
+        parameter at its default. PIXRES defaults to MPP when a resolution is given.
+        """
+        known = {f.name for f in fields(cls)}
+        values: dict[str, Any] = {}
+        if input is not None:
+            options = {"input": input, **options}
+        for key, value in options.items():
+            name = key.strip().lower().replace("-", "_")
+            name = _ALIASES.get(name, name)
+            if name not in known:
+                raise OptionError(f"unknown parameter {key!r}: use cam2map's names (from, "
+                                  "to, map, pixres, ...) or csm2map's options")
+            value = None if value is None else _option_value(name, value)
+            if value is not None:
+                values[name] = value
+        if "input" not in values:
+            raise OptionError("no input cube given: add FROM=<cube> (or a first argument)")
+        if "pixres" not in values:
+            values["pixres"] = "mpp" if values.get("resolution") else "camera"
+        return cls(**values)
+
+    @classmethod
     def from_namespace(cls, args: argparse.Namespace) -> Cam2MapParameters:
         """Build from the ``isistools csm2map`` (or ``csm2map-view``) namespace."""
-        values = {f.name: getattr(args, f.name) for f in fields(cls) if hasattr(args, f.name)}
-        values["input"] = Path(args.input)
-        values["output"] = Path(args.output) if getattr(args, "output", None) else None
-        values["map_file"] = Path(args.map) if getattr(args, "map", None) else None
-        values["isd"] = Path(args.isd) if getattr(args, "isd", None) else None
-        values["kernels"] = tuple(Path(k) for k in getattr(args, "kernel", []) or [])
-        values["isis_style"] = bool(getattr(args, "isis_style", False))
-        if getattr(args, "pixres", None) is None:
-            values["pixres"] = "mpp" if getattr(args, "resolution", None) else "camera"
-        return cls(**{k: v for k, v in values.items() if v is not None})
+        names = {f.name for f in fields(cls)} | set(_ALIASES)
+        return cls.from_options(**{k: v for k, v in vars(args).items() if k in names})
+
+    def resolved(self) -> Cam2MapParameters:
+        """The same parameters with every file that exists here given as an absolute
+        path, so that they mean the same in another process or on another machine
+        (names that are not files here, such as ISIS's template ``sinusoidal.map``, are
+        kept as they are)."""
+        def absolute(path: Path | None) -> Path | None:
+            # abspath, not resolve: a symbolic link keeps its own name
+            return Path(os.path.abspath(path)) if path is not None and path.exists() else path
+
+        changes: dict[str, Any] = {name: absolute(getattr(self, name)) for name in _PATHS}
+        if self.output is not None:
+            changes["output"] = Path(os.path.abspath(self.output))
+        changes["kernels"] = tuple(absolute(k) for k in self.kernels)
+        if self.shape_model.lower() not in ("auto", "ellipsoid"):
+            changes["shape_model"] = str(absolute(Path(self.shape_model)))
+        return replace(self, **changes)

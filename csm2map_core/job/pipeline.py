@@ -39,7 +39,8 @@ from .params import Cam2MapParameters, normalise_interp
 if TYPE_CHECKING:
     from ..warp.isis_rubbersheet import IsisWarper
 
-__all__ = ["Settings", "Projector", "Projected", "JobReport", "run_csm2map", "dry_run"]
+__all__ = ["Settings", "Projector", "Projected", "JobReport", "run_csm2map", "dry_run",
+           "project_block", "TILE"]
 
 log = logging.getLogger(__name__)
 
@@ -327,6 +328,17 @@ def dry_run(params: Cam2MapParameters) -> str:
     return f"{g.samples} samples x {g.lines} lines\n" + format_mapping(g.mapping)
 
 
+def project_block(projector: Projector, band: int, block: tuple[int, int, int, int]
+                  ) -> Projected:
+    """One output block ``(row0, col0, lines, samples)`` of the grid, as the job projects
+    it: its kernels on this thread only, so that blocks side by side (the job's threads,
+    dask's) share the cores. ``projector`` is one with ``jobs=1`` (the resampler's own
+    thread count)."""
+    row0, col0, lines, samples = block
+    with thread_limit(1):
+        return projector.project(projector.grid.subgrid(row0, col0, lines, samples), band=band)
+
+
 def _blocks(grid: MapGrid, size: int = TILE) -> list[tuple[int, int, int, int]]:
     """Output blocks (row0, col0, lines, samples) in row-major order."""
     return [(r, c, min(size, grid.lines - r), min(size, grid.samples - c))
@@ -385,9 +397,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     single = projector.with_settings(jobs=1)
 
     def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
-        band, (row0, col0, lines, samples) = job
-        with thread_limit(1):
-            return single.project(grid.subgrid(row0, col0, lines, samples), band=band)
+        return project_block(single, *job)
 
     with contextlib.ExitStack() as stack:
         # Blocks start computing now, while the output (its CRS, GDAL) is being opened.
