@@ -33,7 +33,8 @@ import numpy as np
 from ._version import __version__
 from .errors import OutputError
 
-__all__ = ["GeoTiffTileWriter", "write_geotiff", "sidecar_path", "check_output_path"]
+__all__ = ["GeoTiffTileWriter", "write_geotiff", "sidecar_path", "check_output_path",
+           "temporaries"]
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +63,16 @@ def check_output_path(path: str | PathLike[str]) -> Path:
 
 def _temporary(path: Path, tag: str) -> Path:
     return path.with_name(f".{path.name}.{tag}{os.getpid()}.tmp")
+
+
+def temporaries(path: str | PathLike[str]) -> list[Path]:
+    """The temporaries that writes of ``path`` left behind when their process was killed
+    (ours, the cube writer's and the job's scratch arrays all start ``.NAME.`` and end in
+    ``.tmp``; GDAL may add ``.aux.xml``)."""
+    import glob
+
+    path = Path(path)
+    return sorted(path.parent.glob(f".{glob.escape(path.name)}.*.tmp*"))
 
 
 def _affine(transform: Any) -> Any:

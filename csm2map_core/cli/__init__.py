@@ -26,14 +26,16 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from .._version import __version__
 from ..errors import Csm2MapError
-from . import compare_cmd, csm2map_cmd, cube_info, demo_cmd, isd_cmd, view_cmd
+from . import batch_cmd, compare_cmd, csm2map_cmd, cube_info, demo_cmd, isd_cmd, view_cmd
+from .isis_batch import batch_argv
 from .options import OneLineParser
 
 __all__ = ["main", "run"]
 
-SUBCOMMANDS = (cube_info, isd_cmd, csm2map_cmd, compare_cmd, view_cmd, demo_cmd)
+SUBCOMMANDS = (cube_info, isd_cmd, csm2map_cmd, batch_cmd, compare_cmd, view_cmd, demo_cmd)
 # Subcommands that take ISIS-style key=value parameters rewrite argv before argparse.
-REWRITERS = {"csm2map": csm2map_cmd.rewrite, "csm2map-view": view_cmd.rewrite}
+REWRITERS = {"csm2map": csm2map_cmd.rewrite, "csm2map-batch": batch_cmd.rewrite,
+             "csm2map-view": view_cmd.rewrite}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -77,6 +79,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``isistools``; return the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     isis_style = False
+    if argv and argv[0] == "csm2map":  # ISIS's -batchlist: a batch, line by line
+        try:
+            batch = batch_argv(argv[1:])
+        except Csm2MapError as exc:
+            print(f"isistools csm2map: error: {exc}", file=sys.stderr)
+            return 2
+        argv = argv if batch is None else ["csm2map-batch", *batch]
     if argv and argv[0] in REWRITERS:
         rest, isis_style = REWRITERS[argv[0]](argv[1:])
         argv = [argv[0], *rest]

@@ -20,7 +20,7 @@ from ..job.params import INTERP_ALIASES, Cam2MapParameters
 from .options import isis_style_to_flags, parse_bool
 from .progress import progress_reporter
 
-__all__ = ["register"]
+__all__ = ["register", "add_arguments", "add_parameters", "rewrite"]
 
 ISIS_KEYS = (
     "map", "matchmap", "pixres", "resolution", "defaultrange", "minlat", "maxlat", "minlon",
@@ -32,11 +32,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "csm2map",
         help="map-project a spiceinit'd cube (drop-in for ISIS cam2map)",
-        description=__doc__,
+        description=__doc__ + "\nISIS's batch options work as in cam2map: "
+        "-batchlist=FILE ($1, $2 ... are its columns), -errlist=FILE, -onerror=abort|continue "
+        "(run on dask.distributed; see 'isistools csm2map-batch --help' for its options).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    add_arguments(p)
+    p.set_defaults(run=run)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """FROM, TO and every csm2map parameter, on ``p``."""
     p.add_argument("input", metavar="FROM", help="spiceinit'd ISIS cube (from=)")
     p.add_argument("output", metavar="TO", help="output file, .tif or .cub (to=)")
+    add_parameters(p)
+    p.add_argument("--dry-run", action="store_true", help="print the output grid, write nothing")
+
+
+def add_parameters(p: argparse.ArgumentParser) -> None:
+    """csm2map's parameters (all but FROM and TO) and ``--quiet``, on ``p``."""
     g = p.add_argument_group("cam2map parameters (also as key=value)")
     g.add_argument("--map", metavar="FILE",
                    help="map file (.map PVL) or a map-projected cube whose Mapping group to use")
@@ -87,9 +101,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "predictor; deflate for readers without ZSTD)")
     c.add_argument("--jobs", type=int, metavar="N",
                    help="worker threads, each projecting one block at a time (default: all cores)")
-    c.add_argument("--dry-run", action="store_true", help="print the output grid, write nothing")
     c.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
-    p.set_defaults(run=run)
 
 
 def rewrite(argv: list[str]) -> tuple[list[str], bool]:
@@ -100,7 +112,6 @@ def rewrite(argv: list[str]) -> tuple[list[str], bool]:
 
 def run(args: argparse.Namespace) -> int:
     from ..job.pipeline import dry_run, run_csm2map
-
 
     params = Cam2MapParameters.from_namespace(args)
     if args.dry_run:

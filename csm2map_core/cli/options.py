@@ -33,7 +33,8 @@ def isis_style_to_flags(
     """Rewrite ISIS ``key=value`` tokens into GNU flags.
 
     ``positional`` names ISIS parameters that are positional arguments here (``from``,
-    ``to``); they are moved, in that order, to the front. Returns the new argument
+    ``to``); they are moved, in that order, to the front. ``KEY=`` with nothing after
+    it is dropped (the parameter keeps its default, as in ISIS). Returns the new argument
     list and the set of ISIS keys that were given (lower case), so that a caller can
     apply cam2map's defaults to an ISIS-style call.
     """
@@ -46,6 +47,8 @@ def isis_style_to_flags(
         if match and match.group(1).lower() in known:
             key, value = match.group(1).lower(), match.group(2)
             seen.add(key)
+            if not value.strip():
+                continue  # ISIS: KEY= with no value leaves the parameter at its default
             if key in positional:
                 slots[key] = value
             else:

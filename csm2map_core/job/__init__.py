@@ -6,10 +6,11 @@ the output grid (cube -> ISD -> camera -> grid -> warp -> resample), and
 :func:`run_csm2map`, which projects the whole grid block by block and writes it.
 
 Also :func:`project`, the product as a lazy xarray DataArray (dask chunks = output
-blocks).
+blocks), and :func:`run_batch`, many jobs on dask.distributed (one task per cube).
 
 Modules: ``params`` (the parameters and their defaults), ``pipeline`` (the projector
-and the block-by-block job), ``lazy_array`` (the lazy xarray product).
+and the block-by-block job), ``lazy_array`` (the lazy xarray product), ``batch`` (the
+batch engine), ``completion`` (when a batch may skip a product).
 """
 
 from .._lazy import lazy_exports
@@ -26,6 +27,11 @@ _EXPORTS = {
     "project": "lazy_array",
     "project_dataset": "lazy_array",
     "ProjectorSpec": "lazy_array",
+    "BatchItem": "batch",
+    "BatchReport": "batch",
+    "run_batch": "batch",
+    "batch_client": "batch",
+    "is_complete": "completion",
 }
 __all__ = list(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
