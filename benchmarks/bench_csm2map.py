@@ -49,12 +49,18 @@ def make_cube(path: Path, lines: int, samples: int) -> Path:
     return path
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def bench_parser(doc: str) -> argparse.ArgumentParser:
+    """The options every CTX benchmark takes: --data, --workdir, --repeat."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--data", default=os.environ.get("CSM2MAP_TEST_DATA",
                                                      REPO.parent / "shared" / "data"))
     ap.add_argument("--workdir", default=Path(tempfile.gettempdir()) / "csm2map-bench")
     ap.add_argument("--repeat", type=int, default=1)
+    return ap
+
+
+def main() -> None:
+    ap = bench_parser(__doc__)
     ap.add_argument("--interp", default="cubicconvolution")
     args = ap.parse_args()
     data, work = Path(args.data), Path(args.workdir)

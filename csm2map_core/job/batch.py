@@ -331,9 +331,16 @@ def batch_client(scheduler: str | None = None, workers: int | None = None,
             yield client
         return
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    cluster = LocalCluster(
-        n_workers=workers or cores or 1, threads_per_worker=1, processes=True,
-        dashboard_address=":8787" if _free_port(8787) else ":0",
-        silence_logs=logging.ERROR if quiet else logging.WARNING)
-    with cluster, Client(cluster) as client:
-        yield client
+    # dask starts workers with MALLOC_TRIM_THRESHOLD_ set, which turns off glibc's
+    # adaptive mmap threshold: every block array (tens of MB) is then mapped and unmapped
+    # afresh, page faults and all: +30 % CPU on the CTX job, +25 % on Galileo (measured).
+    # Kept off for the cluster's whole life, as a restarted worker reads it again.
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        cluster = LocalCluster(
+            n_workers=workers or cores or 1, threads_per_worker=1, processes=True,
+            dashboard_address=":8787" if _free_port(8787) else ":0",
+            silence_logs=logging.ERROR if quiet else logging.WARNING)
+        with cluster, Client(cluster) as client:
+            yield client
