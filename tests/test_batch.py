@@ -97,7 +97,7 @@ def gnu_batch(cubes, kernels, dask_cluster, tmp_path_factory):
     """csm2map-batch over the folder's four cubes, on the shared 2-worker cluster."""
     out = tmp_path_factory.mktemp("gnu")
     argv = ["csm2map-batch", str(cubes / "*.cub"), "--out-dir", str(out / "products"),
-            *kernels, "--scheduler", dask_cluster.scheduler_address, "-q",
+            *kernels, "--scheduler", dask_cluster.scheduler_address, "--workers", "2", "-q",
             "--errlist", str(out / "failed.lis")]
     assert main(argv) == 1  # two cubes failed
     return argv, out
@@ -282,7 +282,7 @@ def test_isis_batchlist_runs_every_line(isis_batch, cubes, ctx_cube, data_dir, k
     assert read_batchlist(out / "err.lis") == failed
 
 
-def test_the_errlist_is_a_batchlist_and_abort_stops(isis_batch, dask_cluster):
+def test_the_errlist_is_a_batchlist_and_abort_stops(isis_batch, dask_cluster, monkeypatch):
     _, out, template = isis_batch
     assert main(["csm2map", *template, f"-batchlist={out / 'err.lis'}",
                  f"-errlist={out / 'err2.lis'}", "-onerror=continue", "--scheduler",
@@ -293,9 +293,10 @@ def test_the_errlist_is_a_batchlist_and_abort_stops(isis_batch, dask_cluster):
     lines = (out / "cubes.lis").read_text().splitlines()
     listing.write_text("\n".join([lines[0], lines[6], lines[1]]) + "\n")
     report = out / "abort.json"
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", dask_cluster.scheduler_address)
     assert main(["csm2map", *template, f"-batchlist={listing}", f"-errlist={out / 'e3.lis'}",
-                 "--report", str(report), "--scheduler", dask_cluster.scheduler_address,
-                 "-q"]) == 1
+                 "--report", str(report), "-q"]) == 1
+    assert json.loads(report.read_text())["scheduler"] == dask_cluster.scheduler_address
     items = json.loads(report.read_text())["items"]
     assert [i["status"] for i in items] == ["skipped", "failed", "not run"]
     assert read_batchlist(out / "e3.lis") == read_batchlist(listing)[1:]
