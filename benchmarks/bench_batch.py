@@ -42,6 +42,8 @@ import json, sys, time
 t = time.perf_counter()
 import csm2map_core
 import numpy as np
+import dask.array, rioxarray, xarray  # what project() imports on first use
+csm2map_core.project  # the engine: numba, GDAL, pyproj
 imported = time.perf_counter() - t
 cube, out, kw = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
 t = time.perf_counter(); da = csm2map_core.project(cube, **kw); first = time.perf_counter() - t

@@ -139,6 +139,7 @@ def _cube_items(args: argparse.Namespace) -> list:
         except (KeyError, IndexError, ValueError) as exc:
             raise OptionError(f"--output-name {args.output_name!r}: {exc}; use {{stem}}, "
                               "{name}, {parent} or {index}") from None
+        (out_dir / name).parent.mkdir(parents=True, exist_ok=True)  # '{parent}/{stem}.tif'
         namespace = copy.copy(args)
         namespace.input, namespace.output = str(cube), str(out_dir / name)
         params = Cam2MapParameters.from_namespace(namespace).resolved()

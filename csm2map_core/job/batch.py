@@ -327,7 +327,12 @@ def batch_client(scheduler: str | None = None, workers: int | None = None,
                               "check --scheduler / DASK_SCHEDULER_ADDRESS") from None
         with client:
             if workers:
-                client.wait_for_workers(workers, timeout=600)
+                try:
+                    client.wait_for_workers(workers, timeout=600)
+                except TimeoutError:
+                    have = len(client.scheduler_info().get("workers", {}))
+                    raise OptionError(f"--workers {workers}: only {have} worker(s) joined "
+                                      f"{address} in 10 minutes") from None
             yield client
         return
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._version import __version__
 from ..cube import special as sp
 from ..grid.build import MapGrid
 from .params import Cam2MapParameters
@@ -167,7 +168,7 @@ def project_dataset(cube: str | os.PathLike[str], *, chunks: int | tuple[int, in
         {"values": (dims, arrays["values"], {"long_name": Path(cube).stem, **mapping}),
          "special": (dims, arrays["special"], special_attrs)},
         coords={"band": np.arange(1, bands + 1), "y": y, "x": x},
-        attrs={"source": str(options.input), "history": "csm2map", **mapping},
+        attrs={"source": str(options.input), "history": f"csm2map {__version__}", **mapping},
     )
     dataset = dataset.rio.write_crs(grid.crs.to_wkt()).rio.write_transform(grid.transform)
     dataset["values"] = dataset["values"].rio.write_nodata(np.nan, encoded=False)
