@@ -79,6 +79,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``isistools``; return the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     isis_style = False
+    batch = None
     if argv and argv[0] == "csm2map":  # ISIS's -batchlist: a batch, line by line
         try:
             batch = batch_argv(argv[1:])
@@ -92,6 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     args.isis_style = isis_style
+    if batch is not None:
+        args.command = "csm2map"  # what the user typed, in messages
     if args.command is None:
         parser.print_help()
         return 2
