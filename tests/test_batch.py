@@ -334,6 +334,7 @@ def test_a_killed_worker_costs_only_a_retry(data_dir, kernels, tmp_path):
     assert "Restarting worker" in err  # dask's nanny saw its worker die
     items = json.loads((out / "csm2map-batch.json").read_text())["items"]
     assert [i["status"] for i in items] == ["done"] * 6
+    assert len({i["worker"] for i in items}) < 6  # a worker process took several cubes
     _single(tmp_path / "ref.tif", str(data_dir / "galileo" / "5165r.cub"), *kernels)
     for k in range(6):
         _same_product(out / f"g{k}.tif", tmp_path / "ref.tif")
