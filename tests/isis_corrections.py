@@ -78,6 +78,16 @@ def ephemeris_from_ours(why: str, evidence: str) -> Correction:
     return Correction(f"exposure time: {why} (ephemeris compared as ours)", evidence, apply)
 
 
+def states_from_ours(why: str, evidence: str) -> Correction:
+    """ale samples the states too coarsely for this image: its timing kept, our states."""
+    keys = ("instrument_position", "instrument_pointing", "body_rotation", "sun_position")
+
+    def apply(expected: Isd, ours: Isd) -> None:
+        for key in keys:
+            expected[key] = copy.deepcopy(ours[key])
+    return Correction(f"ephemeris sampling: {why} (states compared as ours)", evidence, apply)
+
+
 def radial(coefficients: list[float], what: str, evidence: str) -> Correction:
     return Correction(what, evidence, lambda e, o: e.update(
         optical_distortion={"radial": {"coefficients": list(coefficients)}}))
@@ -121,6 +131,12 @@ VIKING_ORIGIN = Correction(
 
 #: case -> corrections (applied in order).
 CORRECTIONS: dict[str, list[Correction]] = {
+    "ch2_ohr_nrp_20251109T1108358871_d_img_d18": [states_from_ours(
+        "ale samples StartTime..StopTime of the whole observation (15.58 s, 96125 lines; the "
+        "label of this 100-line crop keeps them) at lines + 1 = 101 times, 961 lines apart, "
+        "and the CK is interpolated over that; ours samples the crop's own 16 ms",
+        "ale/drivers/chandrayaan_drivers.py: Chandrayaan2OHRCIsisLabelNaifSpiceDriver."
+        "ephemeris_time (linspace(ephemeris_start_time, ephemeris_stop_time, lines + 1))")],
     "LUA3107H.161": [HALF_PIXEL, UVVIS_RADIAL],
     "LHA0775Q.001": [HALF_PIXEL],
     "LNB4653M.093": [HALF_PIXEL, NIR_RADIAL],

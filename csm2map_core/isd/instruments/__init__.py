@@ -16,6 +16,7 @@ from typing import Any
 from ...errors import UnsupportedInstrumentError
 from . import apollo_metric as _apollo
 from . import cassini_iss as _cassini
+from . import chandrayaan2 as _ch2
 from . import clementine as _clementine
 from . import ctx as _ctx
 from . import dawn_fc as _dawn
@@ -57,11 +58,13 @@ for _module in (_ctx, _lro, _galileo):
             _module.DESCRIPTION, _module.build
         )
 
+#: Line-scan families (both routes; kernel cases of the instrument test set).
+LINE_SCAN_FAMILIES = (_ch2,)
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
 FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
                   _src, _lorri, _juno, _mariner10, _viking,
                   _cassini, _mvic_frame)
-for _module in FRAME_FAMILIES:
+for _module in LINE_SCAN_FAMILIES + FRAME_FAMILIES:
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
             _module.DESCRIPTION, _module.build

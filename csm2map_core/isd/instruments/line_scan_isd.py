@@ -20,6 +20,10 @@ def line_scan_isd(
     focal_length: float,
     distortion: dict[str, Any],
     focal2pixel_lines: list[float] | None = None,
+    focal2pixel_samples: list[float] | None = None,
+    detector_center: tuple[float, float] | None = None,
+    first_line: float = 0.0,
+    line_summing: float | None = None,
 ) -> dict[str, Any]:
     """Camera keys of a line-scan ISD from ISIS's LineScanCameraDetectorMap inputs.
 
@@ -27,7 +31,9 @@ def line_scan_isd(
     per parent line; ``summing``: ISIS detector sample summing; ``first_sample``:
     ISIS starting detector sample minus 1 (SampleFirstPixel), i.e. the CSM detector
     sample of the parent's first pixel edge. The boresight keys of NaifKeywords give
-    the detector centre: sample - 0.5 (ISIS -> CSM), line as is (as ale does).
+    the detector centre: sample - 0.5 (ISIS -> CSM), line as is (as ale does), unless
+    ``detector_center`` (CSM line, sample) is given; ``first_line``: the starting detector
+    line; ``line_summing``: the line summing when it is not ``summing``.
     """
     ik = ctx.ikid
     pool = ctx.pool
@@ -39,18 +45,23 @@ def line_scan_isd(
     out.update(line_scan_timing(start_et, line_rate, ctx.lines, a))
     out.update({
         "detector_sample_summing": summing * a.sample_scale,
-        "detector_line_summing": summing,
+        "detector_line_summing": summing if line_summing is None else line_summing,
         "focal_length_model": {"focal_length": focal_length},
         "detector_center": {
+            "line": float(detector_center[0]),
+            "sample": float(detector_center[1]),
+        } if detector_center is not None else {
             "line": pool.require_float(f"INS{ik}_BORESIGHT_LINE"),
             "sample": pool.require_float(f"INS{ik}_BORESIGHT_SAMPLE") - 0.5,
         },
         "focal2pixel_lines": focal2pixel_lines
         if focal2pixel_lines is not None
         else pool.require_list(f"INS{ik}_ITRANSL", 3),
-        "focal2pixel_samples": pool.require_list(f"INS{ik}_ITRANSS", 3),
+        "focal2pixel_samples": focal2pixel_samples
+        if focal2pixel_samples is not None
+        else pool.require_list(f"INS{ik}_ITRANSS", 3),
         "optical_distortion": distortion,
-        "starting_detector_line": 0,
+        "starting_detector_line": first_line,
         "starting_detector_sample": first_sample + (a.sample_start - 0.5) * summing,
     })
     return out
