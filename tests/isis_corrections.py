@@ -129,8 +129,18 @@ VIKING_ORIGIN = Correction(
     lambda e, o: e.update(detector_center={"line": 527.5, "sample": 601.5}))
 
 
+DETECTOR_LINE_0 = Correction(
+    "detector line 0: ISIS images a line scanner on the focal plane's detector line offset "
+    "(0 unless the camera sets one; the starting detector line is not used); ale writes 1",
+    "isis/src/base/objs/LineScanCameraDetectorMap/LineScanCameraDetectorMap.cpp: SetParent "
+    "(p_detectorLine = FocalPlaneMap()->DetectorLineOffset()); "
+    "isis/src/kaguya/objs/KaguyaTcCamera/KaguyaTcCamera.cpp: KaguyaTcCamera (no offset)",
+    lambda e, o: e.update(starting_detector_line=0.0))
+
+
 #: case -> corrections (applied in order).
 CORRECTIONS: dict[str, list[Correction]] = {
+    "TC1S2B0_01_06691S820E0465": [DETECTOR_LINE_0],
     "ch2_ohr_nrp_20251109T1108358871_d_img_d18": [states_from_ours(
         "ale samples StartTime..StopTime of the whole observation (15.58 s, 96125 lines; the "
         "label of this 100-line crop keeps them) at lines + 1 = 101 times, 961 lines apart, "

@@ -25,6 +25,7 @@ from . import galileo_ssi as _galileo
 from . import hayabusa as _hayabusa
 from . import hayabusa2_onc as _onc
 from . import junocam as _juno
+from . import kaguya as _kaguya
 from . import lro_nac as _lro
 from . import lunar_orbiter as _lo
 from . import mariner10 as _mariner10
@@ -59,7 +60,7 @@ for _module in (_ctx, _lro, _galileo):
         )
 
 #: Line-scan families (both routes; kernel cases of the instrument test set).
-LINE_SCAN_FAMILIES = (_ch2,)
+LINE_SCAN_FAMILIES = (_ch2, _kaguya)
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
 FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
                   _src, _lorri, _juno, _mariner10, _viking,
