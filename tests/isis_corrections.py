@@ -138,8 +138,33 @@ DETECTOR_LINE_0 = Correction(
     lambda e, o: e.update(starting_detector_line=0.0))
 
 
+def sample_half_pixel(what: str, evidence: str) -> Correction:
+    """ISIS's origin sample is an ISIS pixel coordinate; the line is used as it is."""
+    return Correction(f"detector centre sample - 0.5: {what}", evidence,
+                      lambda e, o: e["detector_center"].update(
+                          sample=e["detector_center"]["sample"] - 0.5))
+
+
+def _m3(expected: Isd, ours: Isd) -> None:
+    expected["optical_distortion"] = {"chandrayaan1m3": {
+        "principal_point": list(_keyword(expected, "INS-86520_PP")),
+        "coefficients": list(_keyword(expected, "INS-86520_OD_K")),
+        "decentering": list(_keyword(expected, "INS-86520_DECENTER"))}}
+
+
+M3_CAMERA = "isis/src/chandrayaan1/objs/Chandrayaan1M3Camera/"
+
+
 #: case -> corrections (applied in order).
 CORRECTIONS: dict[str, list[Correction]] = {
+    "M3T20090630T083407_V03_RDN": [
+        sample_half_pixel("ISIS origin INS-86520_BORESIGHT_SAMPLE (ISIS pixels)",
+                          M3_CAMERA + "Chandrayaan1M3Camera.cpp: Chandrayaan1M3Camera "
+                          "(focalMap->SetDetectorOrigin(sampleBoreSight, lineBoreSight))"),
+        Correction("distortion: radial about INS_PP with INS_OD_K plus decentering "
+                   "INS_DECENTER (our chandrayaan1m3 block); ale has none",
+                   M3_CAMERA + "Chandrayaan1M3DistortionMap.cpp: SetFocalPlane", _m3),
+    ],
     "TC1S2B0_01_06691S820E0465": [DETECTOR_LINE_0],
     "ch2_ohr_nrp_20251109T1108358871_d_img_d18": [states_from_ours(
         "ale samples StartTime..StopTime of the whole observation (15.58 s, 96125 lines; the "

@@ -21,8 +21,9 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
 - ``lrolrocnac.coefficients`` [k]: undistorted y = y / (1 + k y^2), x unchanged.
 - ``cahvor.coefficients`` [k0, k1, k2, x0, y0]: radial about the offset centre.
 - ``radtan.coefficients`` [k1, k2, p1, p2, k3]: OpenCV form on coordinates / focal length.
-- ``themisir``, ``legendre`` and ``lunarorbiter``, which usgscsm does not define: ISIS's
-  forms, see :mod:`.isis_distortion`.
+- ``themisir``, ``legendre`` and ``lunarorbiter``, which usgscsm does not define, and
+  ``chandrayaan1m3`` and ``kaguyami`` (ours, ISIS's M3 and MI maps): ISIS's forms, see
+  :mod:`.isis_distortion`.
 """
 
 from __future__ import annotations
@@ -35,7 +36,14 @@ import numpy as np
 
 from ..jit import ngjit
 from .isd_access import IsdReader
-from .isis_distortion import isis_model, pack_legendre, pack_lunarorbiter, pack_themisir
+from .isis_distortion import (
+    isis_model,
+    pack_kaguyami,
+    pack_legendre,
+    pack_lunarorbiter,
+    pack_m3,
+    pack_themisir,
+)
 
 __all__ = [
     "Distortion",
@@ -53,6 +61,8 @@ __all__ = [
     "THEMISIR",
     "LEGENDRE",
     "LUNARORBITER",
+    "M3",
+    "KAGUYAMI",
     "KINDS",
 ]
 
@@ -66,6 +76,8 @@ RADTAN = 6
 THEMISIR = 7  # ISIS's models, in isis_distortion's order (its model = kind - THEMISIR)
 LEGENDRE = 8
 LUNARORBITER = 9
+M3 = 10
+KAGUYAMI = 11
 
 KINDS = {
     "radial": RADIAL,
@@ -78,6 +90,8 @@ KINDS = {
     "themisir": THEMISIR,
     "legendre": LEGENDRE,
     "lunarorbiter": LUNARORBITER,
+    "chandrayaan1m3": M3,
+    "kaguyami": KAGUYAMI,
 }
 #: Length of every packed coefficient vector (the Legendre model's is the longest).
 _NCOEF = 64
@@ -157,7 +171,7 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
         c[:5] = _coeff_list(reader, base + ".coefficients", size=5)
     else:
         pack = {THEMISIR: pack_themisir, LEGENDRE: pack_legendre,
-                LUNARORBITER: pack_lunarorbiter}[kind]
+                LUNARORBITER: pack_lunarorbiter, M3: pack_m3, KAGUYAMI: pack_kaguyami}[kind]
         v = pack(reader, base)
         c[: v.size] = v
     c.setflags(write=False)

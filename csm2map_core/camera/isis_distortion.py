@@ -1,5 +1,7 @@
 """Lens distortion models that ale writes and ISIS defines but usgscsm does not: THEMIS IR
-(``themisir``), New Horizons MVIC (``legendre``) and Lunar Orbiter HRC (``lunarorbiter``).
+(``themisir``), New Horizons MVIC (``legendre``) and Lunar Orbiter HRC (``lunarorbiter``);
+and two that ale does not write at all, Chandrayaan-1 M3 (``chandrayaan1m3``) and Kaguya MI
+(``kaguyami``).
 
 usgscsm has no ``themisir`` or ``legendre`` model (src/Utilities.cpp getDistortionModel
 knows radial, transverse, kaguyalism, dawnfc, lrolrocnac, cahvor, lunarorbiter, radtan
@@ -18,6 +20,11 @@ distortion maps (SetFocalPlane = ``remove``, distorted -> undistorted mm):
   column / row polynomials in the detector sample s = hx / pitch + 0.5 - x / pitch.
 - LoHighDistortionMap: p = (x, y) (1 + px x + py y), d = p - (x0, y0), r^2 = |d|^2,
   u = p - (k0 + k1 r^2) d (u = p where r^2 <= 1e-6 mm^2).
+- Chandrayaan1M3DistortionMap: (x, y) = d - pp, r^2 = x^2 + y^2, dr = k1 + k2 r^2 + k3 r^4,
+  u = d + (x, y) dr + (p1 (r^2 + 2 x^2) + 2 p2 x y, 2 p1 x y + p2 (r^2 + 2 y^2)).
+- KaguyaMiCameraDistortionMap: polynomials in the distorted y only (the detector's long
+  axis), u = d + (bx + P_x(y), by + P_y(y)), P of degree 2 (VIS) or 3 (NIR). usgscsm's
+  ``kaguyalism`` takes them in r = |d| instead, which flips the odd terms where y < 0.
 
 ``apply`` inverts ``remove`` exactly (Newton's method to ~1e-13 mm, forward-difference
 Jacobian) where ISIS iterates loosely (MVIC: at most 50 fixed-point steps, stopping once
@@ -40,6 +47,10 @@ ISD layouts (``optical_distortion``) and packed vectors:
   ``center_point_y``, and ``coefficients`` [k0, k1] -- ale leaves these out, so they are
   otherwise taken from the ISD's ``naif_keywords`` INS<code>_OD_K of the instrument
   whose PERSPECTIVE_FACTORS are the block's -> [px, py, x0, y0, k0, k1].
+- ``chandrayaan1m3`` (ours): ``principal_point`` [xp, yp] (INS<ik>_PP), ``coefficients``
+  [k1, k2, k3] (INS<ik>_OD_K), ``decentering`` [p1, p2] (INS<ik>_DECENTER) -> the 7 values.
+- ``kaguyami`` (ours): ``boresight_x``, ``boresight_y`` (INS<ik>_BORESIGHT x, y), ``x``, ``y``
+  (INS<ik>_DISTORTION_COEF_X / _Y, 3 or 4 each) -> [bx, by, x0..x3, y0..y3].
 """
 
 from __future__ import annotations
@@ -53,11 +64,11 @@ import numpy as np
 from ..jit import ngjit
 from .isd_access import IsdReader
 
-__all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "isis_model",
-           "THEMISIR", "LEGENDRE", "LUNARORBITER"]
+__all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "pack_m3", "pack_kaguyami",
+           "isis_model", "THEMISIR", "LEGENDRE", "LUNARORBITER", "M3", "KAGUYAMI"]
 
 #: The models, numbered as ``isis_model`` takes them.
-THEMISIR, LEGENDRE, LUNARORBITER = 0, 1, 2
+THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI = 0, 1, 2, 3, 4
 _TOL = 1e-13  # mm, relative to the point's size past 1 mm
 _MAXIT = 60
 #: Offsets into the packed Legendre vector.
@@ -183,18 +194,44 @@ def lunarorbiter_apply(ux, uy, c):
     return _solve(ux, uy, c, 1)
 
 
+# ---------------------------------------------------------- Chandrayaan-1 M3, Kaguya MI
+
+
+@ngjit
+def m3_remove(dx, dy, c):
+    """Distorted -> undistorted mm (Chandrayaan1M3DistortionMap::SetFocalPlane)."""
+    x, y = dx - c[0], dy - c[1]
+    rr = x * x + y * y
+    dr = c[2] + c[3] * rr + c[4] * rr * rr
+    dtx = c[5] * (rr + 2.0 * x * x) + 2.0 * c[6] * x * y
+    dty = 2.0 * c[5] * x * y + c[6] * (rr + 2.0 * y * y)
+    return dx + x * dr + dtx, dy + y * dr + dty
+
+
+@ngjit
+def kaguyami_remove(dx, dy, c):
+    """Distorted -> undistorted mm (KaguyaMiCameraDistortionMap::SetFocalPlane)."""
+    px = c[2] + dy * (c[3] + dy * (c[4] + dy * c[5]))
+    py = c[6] + dy * (c[7] + dy * (c[8] + dy * c[9]))
+    return dx + c[0] + px, dy + c[1] + py
+
+
 # --------------------------------------------------------------------------- dispatch
 
 
 @ngjit
 def isis_model(model, apply, x, y, c):
-    """``model`` (THEMISIR, LEGENDRE or LUNARORBITER) at focal-plane (x, y) mm: ``apply``
-    (undistorted -> distorted, NaN where it has no solution) or remove."""
+    """``model`` (THEMISIR, LEGENDRE, LUNARORBITER, M3 or KAGUYAMI) at focal-plane (x, y)
+    mm: ``apply`` (undistorted -> distorted, NaN where it has no solution) or remove."""
     if model == THEMISIR:
         return themisir_apply(x, y, c) if apply else themisir_remove(x, y, c)
     if model == LEGENDRE:
         return legendre_apply(x, y, c) if apply else legendre_remove(x, y, c)
-    return lunarorbiter_apply(x, y, c) if apply else lunarorbiter_remove(x, y, c)
+    if model == LUNARORBITER:
+        return lunarorbiter_apply(x, y, c) if apply else lunarorbiter_remove(x, y, c)
+    if apply:  # M3, KAGUYAMI: Newton's method on the closed-form remove
+        return _solve(x, y, c, model)
+    return m3_remove(x, y, c) if model == M3 else kaguyami_remove(x, y, c)
 
 
 # -------------------------------------------------------------------------- inversion
@@ -204,6 +241,10 @@ def isis_model(model, apply, x, y, c):
 def _branch(x, y, c, which):
     if which == 0:
         return _legendre_branch(x, y, c)
+    if which == M3:
+        return m3_remove(x, y, c)
+    if which == KAGUYAMI:
+        return kaguyami_remove(x, y, c)
     return lunarorbiter_remove(x, y, c)
 
 
@@ -276,6 +317,26 @@ def pack_lunarorbiter(reader: IsdReader, base: str) -> np.ndarray:
     else:
         k = _lo_od_k(reader, base, px, py)
     return np.array([px, py, x0, y0, k[0], k[1]])
+
+
+def pack_m3(reader: IsdReader, base: str) -> np.ndarray:
+    """[xp, yp, k1, k2, k3, p1, p2] of a ``chandrayaan1m3`` block."""
+    return np.concatenate([reader.array(base + ".principal_point", (2,)),
+                           reader.array(base + ".coefficients", (3,)),
+                           reader.array(base + ".decentering", (2,))])
+
+
+def pack_kaguyami(reader: IsdReader, base: str) -> np.ndarray:
+    """[bx, by, x0..x3, y0..y3] of a ``kaguyami`` block (3 terms padded with 0)."""
+    c = np.zeros(10)
+    c[0], c[1] = reader.float(base + ".boresight_x"), reader.float(base + ".boresight_y")
+    for name, offset in (("x", 2), ("y", 6)):
+        v = np.asarray(reader.get(f"{base}.{name}"), dtype=float).ravel()
+        if v.size not in (3, 4) or not np.all(np.isfinite(v)):
+            raise reader.error(f"{base}.{name}", f"has {v.size} values",
+                               "give the IK's 3 (VIS) or 4 (NIR) DISTORTION_COEF values")
+        c[offset:offset + v.size] = v
+    return c
 
 
 def _lo_od_k(reader: IsdReader, base: str, px: float, py: float) -> np.ndarray:

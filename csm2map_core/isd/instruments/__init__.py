@@ -16,6 +16,7 @@ from typing import Any
 from ...errors import UnsupportedInstrumentError
 from . import apollo_metric as _apollo
 from . import cassini_iss as _cassini
+from . import chandrayaan1_m3 as _m3
 from . import chandrayaan2 as _ch2
 from . import clementine as _clementine
 from . import ctx as _ctx
@@ -60,7 +61,7 @@ for _module in (_ctx, _lro, _galileo):
         )
 
 #: Line-scan families (both routes; kernel cases of the instrument test set).
-LINE_SCAN_FAMILIES = (_ch2, _kaguya)
+LINE_SCAN_FAMILIES = (_ch2, _kaguya, _m3)
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
 FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
                   _src, _lorri, _juno, _mariner10, _viking,
