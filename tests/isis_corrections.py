@@ -88,6 +88,18 @@ def states_from_ours(why: str, evidence: str) -> Correction:
     return Correction(f"ephemeris sampling: {why} (states compared as ours)", evidence, apply)
 
 
+def timing_from_ours(why: str, evidence: str) -> Correction:
+    """ISIS times the lines differently: our line times and states, ale's camera."""
+    keys = ("starting_ephemeris_time", "center_ephemeris_time", "line_scan_rate",
+            "instrument_position", "instrument_pointing", "body_rotation", "sun_position")
+
+    def apply(expected: Isd, ours: Isd) -> None:
+        for key in keys:
+            expected[key] = copy.deepcopy(ours[key])
+    return Correction(f"line times: {why} (timing and states compared as ours)", evidence,
+                      apply)
+
+
 def radial(coefficients: list[float], what: str, evidence: str) -> Correction:
     return Correction(what, evidence, lambda e, o: e.update(
         optical_distortion={"radial": {"coefficients": list(coefficients)}}))
@@ -153,10 +165,44 @@ def _m3(expected: Isd, ours: Isd) -> None:
 
 
 M3_CAMERA = "isis/src/chandrayaan1/objs/Chandrayaan1M3Camera/"
+KAGUYA_MI = "isis/src/kaguya/objs/KaguyaMiCamera/"
+
+
+def _kaguya_mi(expected: Isd, ours: Isd) -> None:
+    ik = _mi_code(expected)
+    center = _keyword(expected, f"INS{ik}_CENTER")
+    boresight = _keyword(expected, f"INS{ik}_BORESIGHT")
+    expected["detector_center"] = {"line": center[1] - 1.0, "sample": center[0] - 0.5}
+    expected["starting_detector_line"] = 0.0
+    expected["starting_detector_sample"] = 0.0
+    expected["optical_distortion"] = {"kaguyami": {
+        "x": list(_keyword(expected, f"INS{ik}_DISTORTION_COEF_X")),
+        "y": list(_keyword(expected, f"INS{ik}_DISTORTION_COEF_Y")),
+        "boresight_x": boresight[0], "boresight_y": boresight[1]}}
+
+
+def _mi_code(isd: Isd) -> int:
+    """The one MI band code -13133x / -13134x whose CENTER the ISD's naif_keywords hold."""
+    codes = sorted({k[3:-7] for k in isd["naif_keywords"]
+                    if k.startswith("INS-1313") and k.endswith("_CENTER")})
+    base = [c for c in codes if c in ("-131331", "-131341")]
+    return int((base or codes)[0])
 
 
 #: case -> corrections (applied in order).
 CORRECTIONS: dict[str, list[Correction]] = {
+    "MNA_2B2_01_04192S136E3573": [  # held back: written from ISIS, not from the answer
+        Correction("focal plane: origin (INS_CENTER[0], INS_CENTER[1] - 1), ISIS pixels; "
+                   "first detector sample 1, detector line 0; distortion polynomials in the "
+                   "detector y (our kaguyami block), not in r (kaguyalism)",
+                   KAGUYA_MI + "KaguyaMiCamera.cpp: KaguyaMiCamera (SetDetectorOrigin, "
+                   "SetStartingDetectorSample(1.0)); KaguyaMiCameraDistortionMap.cpp: "
+                   "SetFocalPlane", _kaguya_mi),
+        timing_from_ours("ISIS starts at the UTC StartTime and steps by "
+                         "CorrectedSamplingInterval",
+                         KAGUYA_MI + "KaguyaMiCamera.cpp: KaguyaMiCamera "
+                         "(iTime(StartTime), CorrectedSamplingInterval / 1000)"),
+    ],
     "M3T20090630T083407_V03_RDN": [
         sample_half_pixel("ISIS origin INS-86520_BORESIGHT_SAMPLE (ISIS pixels)",
                           M3_CAMERA + "Chandrayaan1M3Camera.cpp: Chandrayaan1M3Camera "

@@ -9,6 +9,13 @@ distortion KaguyaTcCameraDistortionMap = usgscsm's ``kaguyalism`` (INS<ik>_DISTO
 / _Y about the boresight INS<ik>_BORESIGHT x, y). The detector line is the focal
 plane's line offset, 0 (LineScanCameraDetectorMap::SetParent). The instrument frame is
 the label's NaifCkCode (ISIS ``Spice::init``), e.g. LISM_TC1_HEAD.
+
+MI (isis/src/kaguya/objs/KaguyaMiCamera): start = UTC StartTime; line rate
+CorrectedSamplingInterval (ms); no summing, first detector sample 1; pixel pitch
+INS<ik>_PIXEL_SIZE; focal-plane origin (INS<ik>_CENTER[0], INS<ik>_CENTER[1] - 1);
+distortion KaguyaMiCameraDistortionMap, polynomials in the detector's y
+(INS<ik>_DISTORTION_COEF_X / _Y, 3 terms VIS, 4 NIR, about INS<ik>_BORESIGHT x, y): our
+``kaguyami`` block (usgscsm's ``kaguyalism`` takes the polynomials in r instead).
 """
 
 from __future__ import annotations
@@ -72,7 +79,21 @@ def _tc(ctx: BuildContext) -> dict[str, Any]:
 
 
 def _mi(ctx: BuildContext) -> dict[str, Any]:
-    raise LabelError(f"{ctx.path}: Kaguya MI is not done yet")
+    ik, pool = ctx.ikid, ctx.pool
+    assert ctx.source is not None
+    center_sample, center_line = pool.require_list(f"INS{ik}_CENTER", 2)
+    block = kaguyalism(ctx, ik)["kaguyalism"]
+    return line_scan_isd(
+        ctx,
+        sensor_name=label_text(ctx, "InstrumentName", default=label_text(ctx, "InstrumentId")),
+        start_et=ctx.source.utc_to_et(label_text(ctx, "StartTime")),
+        line_rate=label_float(ctx, "CorrectedSamplingInterval") / 1000.0,
+        summing=1.0,
+        first_sample=0.0,
+        focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"),
+        distortion={"kaguyami": block},
+        detector_center=(center_line - 1.0, center_sample - 0.5),
+    )
 
 
 def build(ctx: BuildContext) -> dict[str, Any]:
