@@ -78,9 +78,10 @@ def ephemeris_from_ours(why: str, evidence: str) -> Correction:
     return Correction(f"exposure time: {why} (ephemeris compared as ours)", evidence, apply)
 
 
-def states_from_ours(why: str, evidence: str) -> Correction:
+def states_from_ours(why: str, evidence: str,
+                     keys: tuple[str, ...] = ("instrument_position", "instrument_pointing",
+                                              "body_rotation", "sun_position")) -> Correction:
     """ale samples the states too coarsely for this image: its timing kept, our states."""
-    keys = ("instrument_position", "instrument_pointing", "body_rotation", "sun_position")
 
     def apply(expected: Isd, ours: Isd) -> None:
         for key in keys:
@@ -166,6 +167,21 @@ def _m3(expected: Isd, ours: Isd) -> None:
 
 M3_CAMERA = "isis/src/chandrayaan1/objs/Chandrayaan1M3Camera/"
 KAGUYA_MI = "isis/src/kaguya/objs/KaguyaMiCamera/"
+HIRISE = "isis/src/mro/objs/HiriseCamera/HiriseCamera.cpp: HiriseCamera "
+
+
+def _hirise(expected: Isd, ours: Isd) -> None:
+    # The label of PSP_001446_1790_BG12_0: Tdi = 64, Summing = 4, ChannelNumber = 0,
+    # CpmmNumber = 4 (CCD 12, focal-plane code -74612); the ISD does not carry them.
+    tdi, summing = 64, 4
+    expected.update(
+        focal2pixel_lines=list(_keyword(expected, "INS-74612_ITRANSL")),
+        focal2pixel_samples=list(_keyword(expected, "INS-74612_ITRANSS")),
+        detector_center={"line": 0.0, "sample": 1024.0},
+        starting_detector_line=-64.0 + tdi / 2.0,
+        starting_detector_sample=1024.0,
+        detector_sample_summing=summing,
+        detector_line_summing=summing)
 
 
 def _kaguya_mi(expected: Isd, ours: Isd) -> None:
@@ -191,6 +207,22 @@ def _mi_code(isd: Isd) -> int:
 
 #: case -> corrections (applied in order).
 CORRECTIONS: dict[str, list[Correction]] = {
+    "PSP_001446_1790_BG12_0": [Correction(
+        "focal plane of the CCD (INS<-74600 - ccd>_ITRANS*, ale takes the instrument's "
+        "-74699), origin sample 1024.5 (CSM 1024), detector line -64 + Tdi / 2, summing "
+        "Summing, channel 0 from detector sample 1025 (CSM 1024); ale writes 0, 0, 1, 0",
+        HIRISE + "(CameraFocalPlaneMap(this, -74600 - ccd), SetDetectorOrigin(1024.5, 0.0), "
+        "SetDetectorOffset(0.0, ccdLine_c), SetDetectorSampleSumming / LineSumming(binMode), "
+        "SetStartingDetectorSample(1025.0))", _hirise),
+        states_from_ours(
+            "ale gives the pointing at the 18 records of the type 3 CK (0.05 s apart) and "
+            "usgscsm interpolates them with Lagrange polynomials, which do not follow the "
+            "CK's linear interpolation between records (0.38 px look at HiRISE's 1 urad); "
+            "ISIS caches the CK at the line times and interpolates linearly, as our 4001 "
+            "samples do",
+            "isis/src/base/objs/SpiceRotation/SpiceRotation.cpp: setEphemerisTimeMemcache "
+            "(linear interpolation of the cached rotations); CSPICE ckgp (type 3: linear "
+            "between records)", keys=("instrument_pointing",))],
     "MNA_2B2_01_04192S136E3573": [  # held back: written from ISIS, not from the answer
         Correction("focal plane: origin (INS_CENTER[0], INS_CENTER[1] - 1), ISIS pixels; "
                    "first detector sample 1, detector line 0; distortion polynomials in the "

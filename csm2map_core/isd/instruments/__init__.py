@@ -25,6 +25,7 @@ from . import frame_isd as _frame
 from . import galileo_ssi as _galileo
 from . import hayabusa as _hayabusa
 from . import hayabusa2_onc as _onc
+from . import hirise as _hirise
 from . import junocam as _juno
 from . import kaguya as _kaguya
 from . import lro_nac as _lro
@@ -61,7 +62,7 @@ for _module in (_ctx, _lro, _galileo):
         )
 
 #: Line-scan families (both routes; kernel cases of the instrument test set).
-LINE_SCAN_FAMILIES = (_ch2, _kaguya, _m3)
+LINE_SCAN_FAMILIES = (_ch2, _kaguya, _m3, _hirise)
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
 FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
                   _src, _lorri, _juno, _mariner10, _viking,
