@@ -101,6 +101,8 @@ def evaluate(name: str) -> Result:
     ours, error, seconds = our_isd(name)
     if ours is None:
         status = "no driver" if "UnsupportedInstrument" in error else "error"
+        if name in UNUSABLE:  # e.g. the missing CK stops the build itself
+            status, error = "reported", f"{UNUSABLE[name]}; {error}"
         return Result(name, "kernels", status, error, seconds=seconds)
     result = Result(name, "kernels", "pass", seconds=seconds)
     if case.held_back:

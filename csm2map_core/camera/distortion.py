@@ -22,8 +22,8 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
 - ``cahvor.coefficients`` [k0, k1, k2, x0, y0]: radial about the offset centre.
 - ``radtan.coefficients`` [k1, k2, p1, p2, k3]: OpenCV form on coordinates / focal length.
 - ``themisir``, ``legendre`` and ``lunarorbiter``, which usgscsm does not define, and
-  ``chandrayaan1m3`` and ``kaguyami`` (ours, ISIS's M3 and MI maps): ISIS's forms, see
-  :mod:`.isis_distortion`.
+  ``chandrayaan1m3``, ``kaguyami`` and ``mocwa`` (ours, ISIS's M3, MI and MOC WA maps):
+  ISIS's forms, see :mod:`.isis_distortion`.
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ from .isis_distortion import (
     pack_legendre,
     pack_lunarorbiter,
     pack_m3,
+    pack_mocwa,
     pack_themisir,
 )
 
@@ -63,6 +64,7 @@ __all__ = [
     "LUNARORBITER",
     "M3",
     "KAGUYAMI",
+    "MOCWA",
     "KINDS",
 ]
 
@@ -78,6 +80,7 @@ LEGENDRE = 8
 LUNARORBITER = 9
 M3 = 10
 KAGUYAMI = 11
+MOCWA = 12
 
 KINDS = {
     "radial": RADIAL,
@@ -92,6 +95,7 @@ KINDS = {
     "lunarorbiter": LUNARORBITER,
     "chandrayaan1m3": M3,
     "kaguyami": KAGUYAMI,
+    "mocwa": MOCWA,
 }
 #: Length of every packed coefficient vector (the Legendre model's is the longest).
 _NCOEF = 64
@@ -171,7 +175,8 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
         c[:5] = _coeff_list(reader, base + ".coefficients", size=5)
     else:
         pack = {THEMISIR: pack_themisir, LEGENDRE: pack_legendre,
-                LUNARORBITER: pack_lunarorbiter, M3: pack_m3, KAGUYAMI: pack_kaguyami}[kind]
+                LUNARORBITER: pack_lunarorbiter, M3: pack_m3, KAGUYAMI: pack_kaguyami,
+                MOCWA: pack_mocwa}[kind]
         v = pack(reader, base)
         c[: v.size] = v
     c.setflags(write=False)

@@ -1,7 +1,7 @@
 """Lens distortion models that ale writes and ISIS defines but usgscsm does not: THEMIS IR
 (``themisir``), New Horizons MVIC (``legendre``) and Lunar Orbiter HRC (``lunarorbiter``);
-and two that ale does not write at all, Chandrayaan-1 M3 (``chandrayaan1m3``) and Kaguya MI
-(``kaguyami``).
+and three that ale does not write at all, Chandrayaan-1 M3 (``chandrayaan1m3``), Kaguya MI
+(``kaguyami``) and MGS MOC wide angle (``mocwa``).
 
 usgscsm has no ``themisir`` or ``legendre`` model (src/Utilities.cpp getDistortionModel
 knows radial, transverse, kaguyalism, dawnfc, lrolrocnac, cahvor, lunarorbiter, radtan
@@ -25,6 +25,8 @@ distortion maps (SetFocalPlane = ``remove``, distorted -> undistorted mm):
 - KaguyaMiCameraDistortionMap: polynomials in the distorted y only (the detector's long
   axis), u = d + (bx + P_x(y), by + P_y(y)), P of degree 2 (VIS) or 3 (NIR). usgscsm's
   ``kaguyalism`` takes them in r = |d| instead, which flips the odd terms where y < 0.
+- MocWideAngleDistortionMap: y_s = y / scale, s = |(x, y_s)|, a = atan(s / f), a' = a P(a^2)
+  (P of degree 5), u = (x, y_s) f tan(a') / s.
 
 ``apply`` inverts ``remove`` exactly (Newton's method to ~1e-13 mm, forward-difference
 Jacobian) where ISIS iterates loosely (MVIC: at most 50 fixed-point steps, stopping once
@@ -51,6 +53,9 @@ ISD layouts (``optical_distortion``) and packed vectors:
   [k1, k2, k3] (INS<ik>_OD_K), ``decentering`` [p1, p2] (INS<ik>_DECENTER) -> the 7 values.
 - ``kaguyami`` (ours): ``boresight_x``, ``boresight_y`` (INS<ik>_BORESIGHT x, y), ``x``, ``y``
   (INS<ik>_DISTORTION_COEF_X / _Y, 3 or 4 each) -> [bx, by, x0..x3, y0..y3].
+- ``mocwa`` (ours): ``coefficients`` (6, ISIS's p_coefs of the filter), ``y_scale``
+  (ISIS's p_scale) and the ISD's focal length -> [f, scale, c0..c5]; ``apply`` solves for
+  the field angle (ISIS's own inverse, p_icoefs, is an approximation).
 """
 
 from __future__ import annotations
@@ -65,10 +70,11 @@ from ..jit import ngjit
 from .isd_access import IsdReader
 
 __all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "pack_m3", "pack_kaguyami",
-           "isis_model", "THEMISIR", "LEGENDRE", "LUNARORBITER", "M3", "KAGUYAMI"]
+           "pack_mocwa", "isis_model", "THEMISIR", "LEGENDRE", "LUNARORBITER", "M3",
+           "KAGUYAMI", "MOCWA"]
 
 #: The models, numbered as ``isis_model`` takes them.
-THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI = 0, 1, 2, 3, 4
+THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA = 0, 1, 2, 3, 4, 5
 _TOL = 1e-13  # mm, relative to the point's size past 1 mm
 _MAXIT = 60
 #: Offsets into the packed Legendre vector.
@@ -216,12 +222,60 @@ def kaguyami_remove(dx, dy, c):
     return dx + c[0] + px, dy + c[1] + py
 
 
+@ngjit
+def _mocwa_angle(a, c, first):
+    a2 = a * a
+    out = c[first + 5]
+    for i in range(first + 4, first - 1, -1):
+        out = out * a2 + c[i]
+    return out * a
+
+
+@ngjit
+def mocwa_apply(ux, uy, c):
+    """Undistorted -> distorted mm: the field angle a of the distorted point solves
+    a P(a^2) = atan(|u| / f) (bisection on [0, pi/2), the angle of the first root; the
+    direction is the undistorted one). ISIS's p_icoefs inverse is approximate."""
+    f = c[0]
+    sp = math.sqrt(ux * ux + uy * uy)
+    if sp == 0.0:
+        return ux, uy
+    target = math.atan(sp / f)
+    lo, hi = 0.0, 0.5 * math.pi - 1e-9
+    if _mocwa_angle(hi, c, 2) < target:
+        return math.nan, math.nan
+    hi = target
+    while _mocwa_angle(hi, c, 2) < target:  # the first bracket from 0 upwards
+        hi = min(hi * 1.25 + 1e-12, 0.5 * math.pi - 1e-9)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        if _mocwa_angle(mid, c, 2) < target:
+            lo = mid
+        else:
+            hi = mid
+    s = f * math.tan(0.5 * (lo + hi))
+    return ux * s / sp, uy * s / sp * c[1]
+
+
+@ngjit
+def mocwa_remove(dx, dy, c):
+    """Distorted -> undistorted mm (MocWideAngleDistortionMap::SetFocalPlane)."""
+    f, sdy = c[0], dy / c[1]
+    s = math.sqrt(dx * dx + sdy * sdy)
+    if s == 0.0:
+        return dx, sdy
+    sp = f * math.tan(_mocwa_angle(math.atan(s / f), c, 2))
+    return dx * sp / s, sdy * sp / s
+
+
 # --------------------------------------------------------------------------- dispatch
 
 
 @ngjit
 def isis_model(model, apply, x, y, c):
-    """``model`` (THEMISIR, LEGENDRE, LUNARORBITER, M3 or KAGUYAMI) at focal-plane (x, y)
+    """``model`` (THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA) at focal-plane (x, y)
     mm: ``apply`` (undistorted -> distorted, NaN where it has no solution) or remove."""
     if model == THEMISIR:
         return themisir_apply(x, y, c) if apply else themisir_remove(x, y, c)
@@ -229,9 +283,13 @@ def isis_model(model, apply, x, y, c):
         return legendre_apply(x, y, c) if apply else legendre_remove(x, y, c)
     if model == LUNARORBITER:
         return lunarorbiter_apply(x, y, c) if apply else lunarorbiter_remove(x, y, c)
+    if apply and model == MOCWA:
+        return mocwa_apply(x, y, c)
     if apply:  # M3, KAGUYAMI: Newton's method on the closed-form remove
         return _solve(x, y, c, model)
-    return m3_remove(x, y, c) if model == M3 else kaguyami_remove(x, y, c)
+    if model == M3:
+        return m3_remove(x, y, c)
+    return kaguyami_remove(x, y, c) if model == KAGUYAMI else mocwa_remove(x, y, c)
 
 
 # -------------------------------------------------------------------------- inversion
@@ -245,6 +303,8 @@ def _branch(x, y, c, which):
         return m3_remove(x, y, c)
     if which == KAGUYAMI:
         return kaguyami_remove(x, y, c)
+    if which == MOCWA:
+        return mocwa_remove(x, y, c)
     return lunarorbiter_remove(x, y, c)
 
 
@@ -337,6 +397,15 @@ def pack_kaguyami(reader: IsdReader, base: str) -> np.ndarray:
                                "give the IK's 3 (VIS) or 4 (NIR) DISTORTION_COEF values")
         c[offset:offset + v.size] = v
     return c
+
+
+def pack_mocwa(reader: IsdReader, base: str) -> np.ndarray:
+    """[f, scale, c0..c5] of a ``mocwa`` block (f: the ISD's focal length)."""
+    scale = reader.float(base + ".y_scale")
+    if scale == 0.0:
+        raise reader.error(base + ".y_scale", "is 0", "give ISIS's p_scale (about 1)")
+    return np.concatenate([[reader.float("focal_length_model.focal_length"), scale],
+                           reader.array(base + ".coefficients", (6,))])
 
 
 def _lo_od_k(reader: IsdReader, base: str, px: float, py: float) -> np.ndarray:
