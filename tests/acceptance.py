@@ -16,10 +16,15 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
+from unittest import mock
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from instrument_cases import (  # noqa: E402
@@ -70,6 +75,37 @@ class Result:
     self_px: float = math.nan
 
 
+#: ale's tests patch its table reader for label-only files; the patch holds the table.
+_PATCHED_TABLES = {"ale.drivers.mex_drivers.parse_table": "LineScanTimes"}
+
+
+@contextmanager
+def case_tables(case: Any) -> Iterator[None]:
+    """Serve the tables a case's ale test patches in (case.json ``ale_props.patched``:
+    data, e.g. HRSC's LineScanTimes, which its label-only file points past its end)."""
+    from csm2map_core.cube.reader import Cube
+    from csm2map_core.cube.tables import Table
+
+    patched = (case.meta.get("ale_props") or {}).get("patched") or {}
+    tables = {}
+    for target, table_name in _PATCHED_TABLES.items():
+        if target in patched:
+            columns = patched[target]["return_value"]
+            fields = {k: np.asarray(v) for k, v in columns.items()}
+            tables[table_name] = Table(table_name, {}, len(next(iter(fields.values()))),
+                                       fields)
+    if not tables:
+        yield
+        return
+    original = Cube.table
+
+    def table(self: Any, table_name: str) -> Any:
+        return tables[table_name] if table_name in tables else original(self, table_name)
+
+    with mock.patch.object(Cube, "table", table):
+        yield
+
+
 @cache
 def our_isd(name: str) -> tuple[dict[str, Any] | None, str, float]:
     """(our ISD or None, the error if it could not be built, seconds)."""
@@ -79,7 +115,8 @@ def our_isd(name: str) -> tuple[dict[str, Any] | None, str, float]:
     case = load_case(name)
     start = time.perf_counter()
     try:
-        isd = isd_from_cube(case.label, kernels=case.kernels)
+        with case_tables(case):
+            isd = isd_from_cube(case.label, kernels=case.kernels)
     except Csm2MapError as exc:
         return None, f"{type(exc).__name__}: {exc}", time.perf_counter() - start
     return isd, "", time.perf_counter() - start

@@ -31,6 +31,7 @@ from . import kaguya as _kaguya
 from . import lro_nac as _lro
 from . import lunar_orbiter as _lo
 from . import mariner10 as _mariner10
+from . import mex_hrsc as _hrsc
 from . import mex_hrsc_src as _src
 from . import mgs_moc as _moc
 from . import near_msi as _msi
@@ -63,7 +64,7 @@ for _module in (_ctx, _lro, _galileo):
         )
 
 #: Line-scan families (both routes; kernel cases of the instrument test set).
-LINE_SCAN_FAMILIES = (_ch2, _kaguya, _m3, _hirise, _moc)
+LINE_SCAN_FAMILIES = (_ch2, _kaguya, _m3, _hirise, _moc, _hrsc)
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
 FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
                   _src, _lorri, _juno, _mariner10, _viking,
