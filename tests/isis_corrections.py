@@ -197,6 +197,14 @@ def _kaguya_mi(expected: Isd, ours: Isd) -> None:
         "boresight_x": boresight[0], "boresight_y": boresight[1]}}
 
 
+def _mvic_tdi(expected: Isd, ours: Isd) -> None:
+    expected["detector_center"] = {"line": -16.5, "sample": 2500.0}
+    block = expected["optical_distortion"]["legendre"]
+    for name in ("COL", "ROW"):
+        block[f"residual_{name.lower()}_coefficients"] = list(
+            _keyword(expected, f"INS-98908_RESIDUAL_{name}_DIST_COEF"))
+
+
 def _mi_code(isd: Isd) -> int:
     """The one MI band code -13133x / -13134x whose CENTER the ISD's naif_keywords hold."""
     codes = sorted({k[3:-7] for k in isd["naif_keywords"]
@@ -207,6 +215,13 @@ def _mi_code(isd: Isd) -> int:
 
 #: case -> corrections (applied in order).
 CORRECTIONS: dict[str, list[Correction]] = {
+    "mc3_0034948318_0x536_sci_1": [Correction(
+        "focal plane origin ISIS (2500.5, -16.5), CSM (line -16.5, sample 2500); the "
+        "detector's residual column / row distortion INS-98908_RESIDUAL_COL/ROW_DIST_COEF; "
+        "ale writes 0, 0 and no residuals",
+        "isis/src/newhorizons/objs/NewHorizonsMvicTdiCamera/NewHorizonsMvicTdiCamera.cpp: "
+        "NewHorizonsMvicTdiCamera (SetDetectorOrigin(2500.5, -16.5); residual coefficients "
+        "into NewHorizonsMvicTdiCameraDistortionMap)", _mvic_tdi)],
     "PSP_001446_1790_BG12_0": [Correction(
         "focal plane of the CCD (INS<-74600 - ccd>_ITRANS*, ale takes the instrument's "
         "-74699), origin sample 1024.5 (CSM 1024), detector line -64 + Tdi / 2, summing "
