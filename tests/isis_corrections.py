@@ -215,6 +215,19 @@ def _mi_code(isd: Isd) -> int:
 
 #: case -> corrections (applied in order).
 CORRECTIONS: dict[str, list[Correction]] = {
+    "I74199019RDR": [Correction(  # held back: written from ISIS, not from the answer
+        "band 1 (TDI) focal plane with Kirk's empirical offsets: origin sample 160.5 - 0.021 "
+        "(CSM 159.979), detector line 120.5 - 8.5 - 0.076 = 111.924; focal length 203.9213; "
+        "ThemisIrDistortionMap band 1 (k 0.996005, alpha 0.00447623, 0.00107556)",
+        "isis/src/odyssey/objs/ThemisIrCamera/ThemisIrCamera.cpp: ThemisIrCamera, SetBand "
+        "(empiricalOffset, empiricalBoresightOffset, bandDetector_TDI); "
+        "ThemisIrDistortionMap.cpp: ThemisIrDistortionMap, SetBand",
+        lambda e, o: e.update(
+            detector_center={"line": 0.0, "sample": 160.5 - 0.021 - 0.5},
+            starting_detector_line=120.5 - 8.5 - 0.076,
+            focal_length_model={"focal_length": 203.9213},
+            optical_distortion={"themisir": {"band": 1, "k": 0.996005,
+                                             "alpha1": 0.00447623, "alpha2": 0.00107556}}))],
     "mc3_0034948318_0x536_sci_1": [Correction(
         "focal plane origin ISIS (2500.5, -16.5), CSM (line -16.5, sample 2500); the "
         "detector's residual column / row distortion INS-98908_RESIDUAL_COL/ROW_DIST_COEF; "

@@ -38,6 +38,7 @@ from . import near_msi as _msi
 from . import nh_lorri as _lorri
 from . import nh_mvic_frame as _mvic_frame
 from . import nh_mvic_tdi as _mvic_tdi
+from . import themis_ir as _themis_ir
 from . import viking_vis as _viking
 from . import voyager as _voyager
 from .base import BuildContext
@@ -65,7 +66,7 @@ for _module in (_ctx, _lro, _galileo):
         )
 
 #: Line-scan families (both routes; kernel cases of the instrument test set).
-LINE_SCAN_FAMILIES = (_ch2, _kaguya, _m3, _hirise, _moc, _hrsc, _mvic_tdi)
+LINE_SCAN_FAMILIES = (_ch2, _kaguya, _m3, _hirise, _moc, _hrsc, _mvic_tdi, _themis_ir)
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
 FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
                   _src, _lorri, _juno, _mariner10, _viking,
