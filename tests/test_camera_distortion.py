@@ -34,6 +34,14 @@ MODELS = {
     "lunarorbiter": {"lunarorbiter": {  # LO3 HRC (lo02.ti), OD_K given in the block
         "perspective_x": -3e-06, "perspective_y": 8e-07, "center_point_x": -1.11,
         "center_point_y": 0.3, "coefficients": [0.00027963, -2.869e-08]}},
+    "chandrayaan1m3": {"chandrayaan1m3": {  # m3Addendum005.ti, PP moved off the origin
+        "principal_point": [0.1, -0.2],
+        "coefficients": [0.000379921103637315, 0.000213226448051461, -4.01862878758592e-08],
+        "decentering": [0.004047, -5e-06]}},
+    "kaguyami": {"kaguyami": {  # SEL_MI_V01.TI, MI-NIR1 (4 terms)
+        "x": [-9.0474e-4, -2.4390e-3, -2.5248e-5, 2.8753e-5],
+        "y": [-1.7747e-4, 2.4504e-3, 1.0338e-4, -4.7280e-5],
+        "boresight_x": -1.5114, "boresight_y": -0.0084}},
 }
 
 
@@ -191,6 +199,65 @@ def test_themisir_closed_form():
     np.testing.assert_allclose(d.apply(10.0, 2.0, 1.0), [9.9, 2.012], rtol=0, atol=1e-15)
     # the root of 0.001 y^2 + 1.004 y = 2.012: sqrt(1.004^2 + 0.008048) = 1.008
     np.testing.assert_allclose(d.remove(9.9, 2.012, 1.0), [10.0, 2.0], rtol=0, atol=1e-14)
+
+
+def test_chandrayaan1m3_closed_form():
+    # Chandrayaan1M3DistortionMap::SetFocalPlane: u = d + (d - pp) dr + decentering
+    pp, k, p = (0.1, -0.2), (1e-3, 1e-4, 2e-6), (1e-3, 2e-3)
+    d = distortion_from_isd(IsdReader({"optical_distortion": {"chandrayaan1m3": {
+        "principal_point": list(pp), "coefficients": list(k), "decentering": list(p)}}}))
+    x, y = 1.0 - pp[0], 2.0 - pp[1]  # 0.9, 2.2
+    rr = x * x + y * y
+    dr = k[0] + k[1] * rr + k[2] * rr * rr
+    want = (1.0 + x * dr + p[0] * (rr + 2 * x * x) + 2 * p[1] * x * y,
+            2.0 + y * dr + 2 * p[0] * x * y + p[1] * (rr + 2 * y * y))
+    np.testing.assert_allclose(d.remove(1.0, 2.0, 1.0), want, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(d.apply(*want, 1.0), [1.0, 2.0], rtol=0, atol=1e-12)
+
+
+def test_kaguyami_is_a_polynomial_in_y_not_r():
+    # KaguyaMiCameraDistortionMap (VIS, 3 terms): u = d + (bx + P_x(y), by + P_y(y))
+    block = {"x": [1e-3, 2e-3, 3e-4], "y": [-1e-3, 4e-3, -2e-4], "boresight_x": 0.5,
+             "boresight_y": -0.1}
+    mi = distortion_from_isd(IsdReader({"optical_distortion": {"kaguyami": block}}))
+    for y in (3.0, -3.0):
+        want = (0.2 + 0.5 + 1e-3 + 2e-3 * y + 3e-4 * y * y,
+                y - 0.1 - 1e-3 + 4e-3 * y - 2e-4 * y * y)
+        np.testing.assert_allclose(mi.remove(0.2, y, 1.0), want, rtol=0, atol=1e-15)
+    lism = distortion_from_isd(IsdReader({"optical_distortion": {"kaguyalism": {
+        **block, "x": block["x"] + [0.0], "y": block["y"] + [0.0]}}}))
+    # usgscsm's kaguyalism takes the same terms in r: equal for y > 0 (x = 0), not below
+    np.testing.assert_allclose(lism.remove(0.0, 3.0, 1.0), mi.remove(0.0, 3.0, 1.0),
+                               rtol=0, atol=1e-15)
+    assert abs(lism.remove(0.0, -3.0, 1.0)[0] - mi.remove(0.0, -3.0, 1.0)[0]) > 0.01
+
+
+MOC_WA_RED = {"coefficients": [0.9993258, 0.4655529, -0.1548756, 1.827967, -3.057435,
+                               2.226331], "y_scale": 1.0}
+
+
+def _mocwa(block: dict) -> Distortion:
+    return distortion_from_isd(IsdReader({"optical_distortion": {"mocwa": block},
+                                          "focal_length_model": {"focal_length": 11.20537656}}))
+
+
+def test_mocwa_closed_form_and_round_trip_over_the_detector():
+    # MocWideAngleDistortionMap::SetFocalPlane: the field angle a -> a P(a^2)
+    f, scale = 11.20537656, 1.000452
+    d = _mocwa({**MOC_WA_RED, "y_scale": scale})
+    x, y = 0.3, -6.0
+    sy = y / scale
+    s = np.hypot(x, sy)
+    a = np.arctan(s / f)
+    angp = a * np.polyval(MOC_WA_RED["coefficients"][::-1], a * a)
+    want = np.array([x, sy]) * f * np.tan(angp) / s
+    np.testing.assert_allclose(d.remove(x, y, f), want, rtol=0, atol=1e-13)
+    # the RED detector spans about -11 ... 7 mm (the far end 61 deg undistorted): every
+    # point comes back, although the polynomial's angle passes 90 deg just beyond
+    dx, dy = np.meshgrid(np.linspace(-0.2, 0.2, 5), np.linspace(-11.5, 11.5, 47))
+    ux, uy = d.remove(dx.ravel(), dy.ravel(), f)
+    bx, by = d.apply(ux, uy, f)
+    assert np.max(np.hypot(bx - dx.ravel(), by - dy.ravel())) < 1e-10
 
 
 def test_lunarorbiter_closed_form():
