@@ -345,8 +345,10 @@ def test_never_spiceinited_written_cube(tmp_path):
 
 
 def test_unsupported_instrument_lists_supported(data_dir):
+    # LRO WAC (a push-frame camera, no driver); the MOC-WA cube used here before has one
     with pytest.raises(UnsupportedInstrumentError) as info:
-        isd_from_cube(need(data_dir / "formats" / "e0902065.cal.sub.cub"))
+        isd_from_cube(need(data_dir / "instruments" / "cubes" /
+                           "M1181493219CE.vis.odd.reduced.cub"))
     message = str(info.value)
     assert "MOC-WA" in message and "MRO CTX" in message and "LRO NAC" in message
     assert "Galileo SSI" in message and "\n" not in message
