@@ -215,6 +215,23 @@ def _mi_code(isd: Isd) -> int:
 
 #: case -> corrections (applied in order).
 CORRECTIONS: dict[str, list[Correction]] = {
+    "m0402852": [  # held back: written from ISIS, not from the answer
+        Correction("focal plane: origin sample 1024.5 (CSM 1024), detector line 0, summing "
+                   "CrosstrackSumming / DowntrackSumming (label: 8, 8), first detector sample "
+                   "FirstLineSample (label: 1; CSM 0), no distortion",
+                   "isis/src/mgs/objs/MocNarrowAngleCamera/MocNarrowAngleCamera.cpp: "
+                   "MocNarrowAngleCamera (SetDetectorOrigin(1024.5, 0.0), "
+                   "SetDetectorOffset(0.0, 0.0), SetDetectorSample/LineSumming, "
+                   "SetStartingDetectorSample(ss), CameraDistortionMap without coefficients)",
+                   lambda e, o: e.update(
+                       detector_center={"line": 0.0, "sample": 1024.0},
+                       starting_detector_line=0.0, starting_detector_sample=0.0,
+                       detector_sample_summing=8, detector_line_summing=8,
+                       optical_distortion={"radial": {"coefficients": [0.0, 0.0, 0.0]}})),
+        timing_from_ours("ISIS's line rate is LineExposureDuration x DowntrackSumming",
+                         "isis/src/mgs/objs/MocNarrowAngleCamera/MocNarrowAngleCamera.cpp: "
+                         "MocNarrowAngleCamera (lineRate *= dsum); MocLabels.cpp: Compute"),
+    ],
     "I74199019RDR": [Correction(  # held back: written from ISIS, not from the answer
         "band 1 (TDI) focal plane with Kirk's empirical offsets: origin sample 160.5 - 0.021 "
         "(CSM 159.979), detector line 120.5 - 8.5 - 0.076 = 111.924; focal length 203.9213; "
