@@ -58,3 +58,21 @@ def test_themis_ir_crop_from_tables():
     assert isd["focal_length_model"]["focal_length"] == 203.9213
     assert "themisir" in isd["optical_distortion"]
     assert self_consistency(isd) < 1e-6
+
+
+def test_kaguya_tc_start_is_isis_clock_time():
+    # KaguyaTcCamera: getClockTime(SpacecraftClockStartCount, -1, true), a tick count;
+    # spiceinit cached that conversion in the label's NaifKeywords
+    pytest.importorskip("spiceypy")
+    from acceptance import our_isd
+
+    from csm2map_core.cube import open_cube
+    from csm2map_core.isd.ephemeris import decode_clock_et
+
+    name = "TC1S2B0_01_06691S820E0465"
+    folder = _need(instruments_root() / name)
+    keywords = open_cube(folder / f"{name}_isis3.lbl").naif_keywords()
+    cached = decode_clock_et(keywords["CLOCK_ET_-131_922997380.174174_COMPUTED"])
+    isd, error, _ = our_isd(name)
+    assert isd is not None, error
+    assert isd["starting_ephemeris_time"] == pytest.approx(cached, abs=1e-6)

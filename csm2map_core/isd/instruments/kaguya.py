@@ -38,11 +38,11 @@ TC_FIRST_SAMPLE = {"FULL": 1.0, "NOMINAL": 297.0, "HALF": 1172.0}
 def clock_ticks_et(ctx: BuildContext, key: str) -> float:
     """ET of a clock count written as decimal seconds (ISIS getClockTime(..., true))."""
     assert ctx.source is not None
-    text = label_text(ctx, key)
+    text = label_text(ctx, key).split()[0]  # the number, without its unit
     ticks = getattr(ctx.source, "ticks_to_et", None)
     if ticks is None:  # tables: ISIS cached the conversion in NaifKeywords
         return ctx.source.clock_to_et(text)
-    return float(ticks(float(text.split()[0])))
+    return float(ticks(float(text)))
 
 
 def kaguyalism(ctx: BuildContext, code: int) -> dict[str, Any]:
