@@ -16,6 +16,8 @@ from typing import Any
 from ...errors import UnsupportedInstrumentError
 from . import apollo_metric as _apollo
 from . import cassini_iss as _cassini
+from . import chandrayaan1_m3 as _m3
+from . import chandrayaan2 as _ch2
 from . import clementine as _clementine
 from . import ctx as _ctx
 from . import dawn_fc as _dawn
@@ -23,14 +25,20 @@ from . import frame_isd as _frame
 from . import galileo_ssi as _galileo
 from . import hayabusa as _hayabusa
 from . import hayabusa2_onc as _onc
+from . import hirise as _hirise
 from . import junocam as _juno
+from . import kaguya as _kaguya
 from . import lro_nac as _lro
 from . import lunar_orbiter as _lo
 from . import mariner10 as _mariner10
+from . import mex_hrsc as _hrsc
 from . import mex_hrsc_src as _src
+from . import mgs_moc as _moc
 from . import near_msi as _msi
 from . import nh_lorri as _lorri
 from . import nh_mvic_frame as _mvic_frame
+from . import nh_mvic_tdi as _mvic_tdi
+from . import themis_ir as _themis_ir
 from . import viking_vis as _viking
 from . import voyager as _voyager
 from .base import BuildContext
@@ -57,11 +65,13 @@ for _module in (_ctx, _lro, _galileo):
             _module.DESCRIPTION, _module.build
         )
 
+#: Line-scan families (both routes; kernel cases of the instrument test set).
+LINE_SCAN_FAMILIES = (_ch2, _kaguya, _m3, _hirise, _moc, _hrsc, _mvic_tdi, _themis_ir)
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
 FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
                   _src, _lorri, _juno, _mariner10, _viking,
                   _cassini, _mvic_frame)
-for _module in FRAME_FAMILIES:
+for _module in LINE_SCAN_FAMILIES + FRAME_FAMILIES:
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
             _module.DESCRIPTION, _module.build
