@@ -2,7 +2,8 @@
 
 The engine, in the order data flows: :func:`open_cube` (cube) -> :func:`isd_from_cube`
 (ISD) -> :func:`sensor_from_isd` (camera) -> :class:`Projector` (grid, transform,
-resample) -> :func:`run_csm2map` (write). :func:`compare_products` is csm2map-compare.
+resample) -> :func:`run_csm2map` (write), or :func:`project` (the product as a lazy
+xarray DataArray). :func:`compare_products` is csm2map-compare.
 Names are imported on first use, so that ``import csm2map_core`` stays cheap.
 """
 
@@ -21,7 +22,8 @@ _PUBLIC = {
     "camera": ("sensor_from_isd",),
     "projection": ("load_mapping", "projection_from_mapping"),
     "grid": ("MapGrid",),
-    "job": ("Projector", "Settings", "run_csm2map", "Cam2MapParameters"),
+    "job": ("Projector", "Settings", "run_csm2map", "Cam2MapParameters", "project",
+            "project_dataset"),
     "compare": ("compare_products", "compare_arrays"),
     "errors": ("Csm2MapError",),
 }

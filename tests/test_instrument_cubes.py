@@ -51,6 +51,8 @@ class Cube:
     closure: float = 1e-6
     #: grid points that reach the body (off-limb images see less)
     on_body: int = 225
+    #: text kernels the cube's NaifKeywords lack (paths below instruments/)
+    kernels: tuple[str, ...] = ()
 
 
 CUBES = [
@@ -68,7 +70,9 @@ CUBES = [
                    ("16.833-PAN-00006", "_crop"))),
     Cube("stitched-spice-2016-11-26T22-50-27.381_crop.cub", "frame", closure=0.02),
     Cube("ch2_tmc_ncf_20231030T1757326391_d_img_d18.cub", "line"),
-    Cube("mocImage.cub", "line", closure=0.03),
+    # spiceinit wrote no BORESIGHT_SAMPLE / ALONGTRACK_OFFSET (ISIS's MocWideAngleCamera
+    # has them as constants); the IAK of ale's test data holds them
+    Cube("mocImage.cub", "line", kernels=("ab102401/kernels/mocAddendum004.ti",)),
     Cube("thmIR.cub", "line"),
     Cube("I52634011RDR_crop.cub", "line"),
     *(Cube(f, "frame") for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
@@ -85,14 +89,18 @@ def _path(cube: Cube) -> Path:
     return need(cubes_dir() / cube.file)
 
 
+def _kernels(cube: Cube) -> list[Path]:
+    return [need(data_root() / "instruments" / k) for k in cube.kernels]
+
+
 @functools.cache
-def _built(file: str) -> dict[str, Any]:
-    return isd_from_cube(need(cubes_dir() / file))
+def _built(cube: Cube) -> dict[str, Any]:
+    return isd_from_cube(_path(cube), kernels=_kernels(cube) or None)
 
 
 def _isd(cube: Cube) -> dict[str, Any]:
     """Our ISD of the cube (a copy: the build is shared by the tests of a cube)."""
-    return copy.deepcopy(_built(cube.file))
+    return copy.deepcopy(_built(cube))
 
 
 @pytest.mark.parametrize("cube", BUILT, ids=lambda c: c.file)
@@ -118,7 +126,11 @@ def test_cube_info_names_route_and_support(cube):
         assert support["isd"] == "not built"
     else:
         assert not support["instrument_support"].startswith("unsupported")
-        assert support["isd"] == f"builds ({'frame' if cube.model == 'frame' else 'line scanner'})"
+        if cube.kernels:  # without the kernel the cube lacks, cube-info says which and how
+            assert support["isd"].startswith("fails: ") and "--kernel" in support["isd"]
+        else:
+            assert support["isd"] == ("builds (frame)" if cube.model == "frame"
+                                      else "builds (line scanner)")
 
 
 @pytest.mark.parametrize("cube", [c for c in CUBES if c.model == "push frame"],
@@ -162,24 +174,23 @@ def _moc_wa_isis(expected: dict[str, Any]) -> dict[str, Any]:
     """ale's MOC WA ISD (kernel route, the whole 640 x 768 image; mocImage.cub is its
     top-left 20 x 20 crop) -> ISIS MocWideAngleCamera: red detector origin
     BORESIGHT_SAMPLE 1674.65 (CSM - 0.5) and along-track offset 6.7785 (the IAK's, as
-    ISIS's constructor sets them; LineScanCameraDetectorMap puts the detector at the
-    offset: CSM line centre -6.7785), CrosstrackSumming 4, starting detector
+    ISIS's constructor sets them; LineScanCameraDetectorMap puts the detector line at
+    the offset), CrosstrackSumming 4 and DowntrackSumming 4, starting detector
     FirstLineSample 673 (CSM 672, CameraDetectorMap::Compute), 0.4 s per line
     (MocLabels::Compute: LineExposureDuration x DowntrackSumming; ale's rate is 0.1 over
-    a 307.2 s image), and MocWideAngleDistortionMap's field-angle polynomials (red)
+    a 307.2 s image), and MocWideAngleDistortionMap's field-angle polynomial (red)
     instead of ale's radial [0, -0.007, 0.007]."""
     start = expected["starting_ephemeris_time"]
     return {
-        "detector_center": {"line": -_nk(expected, "INS-94032_ALONGTRACK_OFFSET"),
+        "detector_center": {"line": 0.0,
                             "sample": _nk(expected, "INS-94032_BORESIGHT_SAMPLE") - 0.5},
+        "starting_detector_line": _nk(expected, "INS-94032_ALONGTRACK_OFFSET"),
         "detector_sample_summing": 4.0,
         "detector_line_summing": 4.0,
         "starting_detector_sample": 672.0,
         "line_scan_rate": [[0.5, start - expected["center_ephemeris_time"], 0.4]],
         "optical_distortion": {"mocwa": {
-            "forward": [0.9993258, 0.4655529, -0.1548756, 1.827967, -3.057435, 2.226331],
-            "inverse": [0.9995458, -0.4237090, 0.2810857, -0.1697522, 0.068131536,
-                        -0.012665644],
+            "coefficients": [0.9993258, 0.4655529, -0.1548756, 1.827967, -3.057435, 2.226331],
             "y_scale": 1.0}},
     }
 
@@ -235,7 +246,7 @@ def _as_crop(isd: dict[str, Any], crop: tuple[int, int] | None) -> dict[str, Any
 
 @pytest.mark.parametrize("case", ALE_CASES, ids=lambda c: c.cube)
 def test_model_matches_ales_isd_with_isis_corrections(case):
-    ours = isd_from_cube(need(cubes_dir() / case.cube))
+    ours = _isd(next(c for c in CUBES if c.file == case.cube))
     expected = json.loads(need(cubes_dir() / case.expected).read_text())
     isis = case.isis(expected)
     for key, value in isis.items():  # our ISD holds ISIS's values
@@ -382,7 +393,7 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     isd = _isd(cube)
     out = tmp_path / "out.tif"
     call = ["csm2map", str(_path(cube)), str(out), "--shape-model", "ellipsoid", "--jobs", "1",
-            "-q"]
+            "-q", *(f"--kernel={k}" for k in _kernels(cube))]
     if open_cube(_path(cube)).pixel_state == "absent":  # the Cassini label without pixels
         assert main(call) == 1 and "label only, no pixel data" in capsys.readouterr().err
         assert not out.exists()

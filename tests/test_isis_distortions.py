@@ -1,5 +1,5 @@
-"""The lens models ISIS defines and usgscsm lacks (camera/isis_distortions.py), against
-the formulas of their ISIS distortion maps written out here in plain numpy."""
+"""CaSSIS and OSIRIS-REx MapCam lens models (camera/isis_distortion.py, ``cassis`` and
+``ocams``) against the formulas of their ISIS distortion maps written out in numpy."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import pytest
 from csm2map_core.camera.distortion import distortion_from_isd
 from csm2map_core.camera.isd_access import IsdReader
 from csm2map_core.errors import IsdError
-from csm2map_core.isd.instruments.moc_wa import DISTORTION
 
 # TGO CaSSIS IK values as the cubes of instruments/cubes carry them (INS-143400_OD_A*)
 CORR = [[0.0037613053094827, -0.013415415606581, -1.86749521007237e-05, 1.0002135268184,
@@ -54,26 +53,6 @@ def test_cassis_is_isis_rational_pair():
     assert np.max(np.hypot(bx - x, by - y)[inside]) / 0.01 < 0.02
 
 
-@pytest.mark.parametrize("flt", ["RED", "BLUE"])
-def test_mocwa_is_isis_field_angle_polynomial(flt):
-    forward, inverse, scale = DISTORTION[flt]
-    model = _model({"mocwa": {"forward": forward, "inverse": inverse, "y_scale": scale}})
-    f = 11.20537656
-    x = np.array([0.5, -3.0, 6.0, 1.0])
-    y = np.array([0.2, 2.0, -1.0, -7.0])
-    ux, uy = model.remove(x, y, f)
-    sy = y / scale
-    s = np.hypot(x, sy)
-    ang = np.arctan(s / f)
-    angp = ang * np.polyval(forward[::-1], ang * ang)
-    assert np.allclose(ux, x * f * np.tan(angp) / s, rtol=1e-14, atol=0)
-    assert np.allclose(uy, sy * f * np.tan(angp) / s, rtol=1e-14, atol=0)
-    dx, dy = model.apply(ux, uy, f)
-    # ISIS's inverse polynomial is a separate fit: back to within 0.15 detector pixels
-    # (7 um; 0.04 px of a 4 x summed image), in ISIS as here
-    assert np.max(np.hypot(dx - x, dy - y)) / 0.007 < 0.15
-
-
 def test_ocams_is_isis_offset_radial_polynomial():
     k = [2.21e-05, 0.000171, 5.96e-05, 0.0, 0.0]
     x0, y0 = -0.5287, -0.22355
@@ -89,7 +68,7 @@ def test_ocams_is_isis_offset_radial_polynomial():
     assert np.max(np.hypot(bx - ux, by - uy)) < 1e-12
 
 
-def test_mocwa_refuses_a_zero_y_scale():
-    forward, inverse, _ = DISTORTION["RED"]
-    with pytest.raises(IsdError, match="y_scale"):
-        _model({"mocwa": {"forward": forward, "inverse": inverse, "y_scale": 0.0}})
+def test_cassis_block_needs_three_rows_of_six():
+    with pytest.raises(IsdError, match="correction"):
+        _model({"cassis": {"correction": CORR[:2], "distortion": DIST, "half_width": 10.44,
+                           "half_height": 10.44}})

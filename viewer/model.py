@@ -40,7 +40,7 @@ class Reference:
     """The product csm2map is compared with, on ``grid`` (lines x samples).
 
     ``values`` float32 DN with NaN at special pixels; ``special`` the classes of
-    csm2map_core.special (None: NaN means no data); ``saturation`` the DNs that Lrs/Lis
+    csm2map_core.cube.special (None: NaN means no data); ``saturation`` the DNs that Lrs/Lis
     and His/Hrs stand for (see csm2map_core.compare); ``name`` how the panes call it.
     """
 

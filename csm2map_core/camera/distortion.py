@@ -21,15 +21,9 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
 - ``lrolrocnac.coefficients`` [k]: undistorted y = y / (1 + k y^2), x unchanged.
 - ``cahvor.coefficients`` [k0, k1, k2, x0, y0]: radial about the offset centre.
 - ``radtan.coefficients`` [k1, k2, p1, p2, k3]: OpenCV form on coordinates / focal length.
-
-Models ISIS defines and usgscsm lacks (:mod:`csm2map_core.camera.isis_distortions`):
-
-- ``cassis``: ``correction`` and ``distortion`` (3 rows of 6 each), ``half_width``,
-  ``half_height`` (mm) - TGO CaSSIS's rational pair.
-- ``mocwa``: ``forward`` and ``inverse`` (6 each), ``y_scale`` - MGS MOC WA's
-  field-angle polynomials.
-- ``ocams``: ``coefficients`` [k0..k4], ``center_x``, ``center_y`` (mm) - OSIRIS-REx
-  MapCam's radial polynomial about an offset centre.
+- ``themisir``, ``legendre`` and ``lunarorbiter``, which usgscsm does not define, and
+  ``chandrayaan1m3``, ``kaguyami``, ``mocwa``, ``cassis`` and ``ocams`` (ours, ISIS's M3,
+  MI, MOC WA, CaSSIS and MapCam maps): ISIS's forms, see :mod:`.isis_distortion`.
 """
 
 from __future__ import annotations
@@ -42,7 +36,17 @@ import numpy as np
 
 from ..jit import ngjit
 from .isd_access import IsdReader
-from .isis_distortions import CASSIS, MOCWA, OCAMS, isis_apply, isis_remove
+from .isis_distortion import (
+    isis_model,
+    pack_cassis,
+    pack_kaguyami,
+    pack_legendre,
+    pack_lunarorbiter,
+    pack_m3,
+    pack_mocwa,
+    pack_ocams,
+    pack_themisir,
+)
 
 __all__ = [
     "Distortion",
@@ -57,11 +61,15 @@ __all__ = [
     "LROLROCNAC",
     "CAHVOR",
     "RADTAN",
-    "CASSIS",
+    "THEMISIR",
+    "LEGENDRE",
+    "LUNARORBITER",
+    "M3",
+    "KAGUYAMI",
     "MOCWA",
+    "CASSIS",
     "OCAMS",
     "KINDS",
-    "NCOEFFS",
 ]
 
 RADIAL = 0
@@ -71,9 +79,14 @@ DAWNFC = 3
 LROLROCNAC = 4
 CAHVOR = 5
 RADTAN = 6
-
-#: Length of the packed coefficient vector (CASSIS needs 38).
-NCOEFFS = 48
+THEMISIR = 7  # ISIS's models, in isis_distortion's order (its model = kind - THEMISIR)
+LEGENDRE = 8
+LUNARORBITER = 9
+M3 = 10
+KAGUYAMI = 11
+MOCWA = 12
+CASSIS = 13
+OCAMS = 14
 
 KINDS = {
     "radial": RADIAL,
@@ -83,10 +96,17 @@ KINDS = {
     "lrolrocnac": LROLROCNAC,
     "cahvor": CAHVOR,
     "radtan": RADTAN,
-    "cassis": CASSIS,
+    "themisir": THEMISIR,
+    "legendre": LEGENDRE,
+    "lunarorbiter": LUNARORBITER,
+    "chandrayaan1m3": M3,
+    "kaguyami": KAGUYAMI,
     "mocwa": MOCWA,
+    "cassis": CASSIS,
     "ocams": OCAMS,
 }
+#: Length of every packed coefficient vector (the Legendre model's is the longest).
+_NCOEF = 64
 
 _TOL = 1e-13  # mm; well below 1e-8 px for any pixel pitch in use
 DAWNFC_TOL = 1e-6  # mm; usgscsm's removeDistortion default, kept for DAWNFC (see remove_one)
@@ -140,7 +160,7 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
         raise reader.error(f"optical_distortion.{name}", "is an unknown distortion type",
                            f"use one of {sorted(KINDS)}")
     base = f"optical_distortion.{name}"
-    c = np.zeros(NCOEFFS)
+    c = np.zeros(_NCOEF)
     if kind == RADIAL:
         v = _coeff_list(reader, base + ".coefficients", at_most=3)
         c[: v.size] = v
@@ -161,28 +181,19 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
         c[: v.size] = v
     elif kind == RADTAN:
         c[:5] = _coeff_list(reader, base + ".coefficients", size=5)
-    elif kind == CASSIS:
-        c[:18] = reader.array(base + ".correction", (3, 6)).ravel()
-        c[18:36] = reader.array(base + ".distortion", (3, 6)).ravel()
-        c[36] = reader.float(base + ".half_width")
-        c[37] = reader.float(base + ".half_height")
-    elif kind == MOCWA:
-        c[:6] = _coeff_list(reader, base + ".forward", size=6)
-        c[6:12] = _coeff_list(reader, base + ".inverse", size=6)
-        c[12] = reader.float(base + ".y_scale")
-        if c[12] == 0.0:
-            raise reader.error(base + ".y_scale", "is 0")
-    else:  # OCAMS
-        c[:5] = _coeff_list(reader, base + ".coefficients", size=5)
-        c[5] = reader.float(base + ".center_x")
-        c[6] = reader.float(base + ".center_y")
+    else:
+        pack = {THEMISIR: pack_themisir, LEGENDRE: pack_legendre,
+                LUNARORBITER: pack_lunarorbiter, M3: pack_m3, KAGUYAMI: pack_kaguyami,
+                MOCWA: pack_mocwa, CASSIS: pack_cassis, OCAMS: pack_ocams}[kind]
+        v = pack(reader, base)
+        c[: v.size] = v
     c.setflags(write=False)
     return Distortion(str(name).lower(), kind, c)
 
 
 def no_distortion() -> Distortion:
     """The identity model (radial with zero coefficients)."""
-    c = np.zeros(NCOEFFS)
+    c = np.zeros(_NCOEF)
     c.setflags(write=False)
     return Distortion("radial", RADIAL, c)
 
@@ -287,8 +298,8 @@ def remove_one(dx, dy, kind, c, f):
         sx, sy = dx - c[3], dy - c[4]
         dr = _radial_dr(c, sx * sx + sy * sy)
         return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
-    if kind >= CASSIS:
-        return isis_remove(kind, dx, dy, c, f)
+    if kind >= THEMISIR:
+        return isis_model(kind - THEMISIR, False, dx, dy, c)
     # RADTAN works on coordinates normalised by the focal length
     ux, uy = _newton(dx / f, dy / f, kind, c)
     return ux * f, uy * f
@@ -369,8 +380,8 @@ def apply_one(ux, uy, kind, c, f):
         # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
         dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
         return dx + c[3], dy + c[4]
-    if kind >= CASSIS:
-        return isis_apply(kind, ux, uy, c, f)
+    if kind >= THEMISIR:
+        return isis_model(kind - THEMISIR, True, ux, uy, c)
     x, y = ux / f, uy / f
     fx, fy, _a, _b, _c, _d = _radtan(x, y, c)
     return fx * f, fy * f

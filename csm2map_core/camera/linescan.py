@@ -20,7 +20,11 @@ the inverse iTrans, lens-distortion removal and the camera ray (-x, -y, -f).
 detector line, as usgscsm's groundToImage does: the detector-line residual r(line) is
 driven to zero by secant steps (from a projective first guess and a modelled slope),
 each point stopping on its own once its error is below ``tolerance`` pixels. Typically
-two or three evaluations of the model per point.
+two or three evaluations of the model per point. Where the lens distortion folds over the
+detector (its principal inverse misses the detector line, as on ale's MOC WA ISD) that
+residual has no usable inverse distortion; ground_to_image then solves for (line, sample)
+by Newton's method in the undistorted focal plane instead (``_g2i_folded_kernel``).
+usgscsm has no such path (its radial applyDistortion iteration diverges there).
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from .base import (
     frozen_array,
     pixel_to_focal,
 )
-from .distortion import apply_one, remove_one
+from .distortion import RADIAL, apply_one, remove_one
 from .interpolation import (
     _lagrange_eval,
     hermite_resample,
@@ -52,7 +56,8 @@ from .interpolation import (
 )
 from .isd_access import IsdReader, unit_to_metres
 
-__all__ = ["LineScanModel", "orientation_table", "body_rotation_at", "sensor_to_body_table"]
+__all__ = ["LineScanModel", "orientation_table", "body_rotation_at", "sensor_to_body_table",
+           "trajectory"]
 
 log = logging.getLogger(__name__)
 
@@ -106,6 +111,45 @@ def _positions(r: IsdReader, key: str) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return times, pos, vel
 
 
+def trajectory(r: IsdReader, center: float) -> dict[str, Any]:
+    """usgscsm's sensor state tables, as the model attributes the kernels take.
+
+    ``_pos``, ``_t0e``, ``_dte``: ``instrument_position`` resampled to max(n, 25) equally
+    spaced times (cubic Hermite with velocities, linear without), rotated to the body
+    frame, metres; ``_quat``, ``_t0q``, ``_dtq``, ``_qorder``: the sensor -> body rotation
+    on the union of times SLERP-resampled uniformly ([x, y, z, w]). Times are relative to
+    ``center``.
+    """
+    pt, pp, pv = _positions(r, "instrument_position")
+    n_nodes = max(pt.size, MIN_POSITION_NODES)
+    if pt.size == 1:
+        t_nodes = np.full(n_nodes, pt[0])
+        step = 1.0
+    else:
+        step = (pt[-1] - pt[0]) / (n_nodes - 1)
+        t_nodes = pt[0] + step * np.arange(n_nodes)
+    if pv is not None:
+        p_j2000 = hermite_resample(pt, pp, pv, t_nodes)
+    else:
+        p_j2000 = linear_resample(pt, pp, t_nodes)
+    body = body_rotation_at(r, t_nodes)
+    union, merged = sensor_to_body_table(r)
+    if union.size == 1:
+        qstep = 1.0
+        q_nodes = merged
+    else:
+        qstep = (union[-1] - union[0]) / (union.size - 1)
+        q_nodes = make_continuous(
+            slerp_series(union, merged, union[0] + qstep * np.arange(union.size)))
+    return {
+        "_pos": frozen_array(np.einsum("nij,nj->ni", body, p_j2000)),
+        "_t0e": float(pt[0] - center), "_dte": float(step),
+        "_quat": frozen_array(q_nodes[:, [1, 2, 3, 0]]),  # usgscsm's [x, y, z, w]
+        "_t0q": float(union[0] - center), "_dtq": float(qstep),
+        "_qorder": 8 if union.size > 1 else 4,
+    }
+
+
 # ------------------------------------------------------------------------------ kernels
 
 
@@ -144,8 +188,9 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
 
 
 @ngjit_parallel
-def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
+def _rays_kernel(lines, samples, dlines, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
                  dcoef, zs, out_pos, out_look):
+    """Rays of image (line, sample) seen on detector line ``dlines`` (0: a line scanner)."""
     f = P[P_F]
     n = lines.size
     for k in prange((n + _CHUNK - 1) // _CHUNK):
@@ -155,7 +200,7 @@ def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, 
         for i in range(k * _CHUNK, min(n, (k + 1) * _CHUNK)):
             t = _line_time(lines[i], lsr)
             _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
-            x, y = pixel_to_focal(0.0, samples[i], P)  # the detector line itself
+            x, y = pixel_to_focal(dlines[i], samples[i], P)
             ux, uy = remove_one(x, y, dkind, dcoef, f)
             cx, cy, cz = -ux * zs, -uy * zs, -f * zs
             norm = math.sqrt(cx * cx + cy * cy + cz * cz)
@@ -187,7 +232,8 @@ def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, d
 
 
 # layout of the first-guess vector built by LineScanModel._fit_first_guess
-_G_LINE, _G_SAMP, _G_CENTRE, _G_SCALE, _G_SLOPE, _G_KAPPA, _G_SIZE = 0, 7, 14, 17, 18, 24, 25
+_G_LINE, _G_SAMP, _G_CENTRE, _G_SCALE, _G_SLOPE, _G_KAPPA, _G_FOLDS, _G_SIZE = (
+    0, 7, 14, 17, 18, 24, 25, 26)
 
 
 @ngjit
@@ -216,7 +262,7 @@ def _guess(gx, gy, gz, proj):
              + proj[o + 4] * u * v + proj[o + 5] * v * v)
     if not (abs(slope) > 1e-6) or not math.isfinite(slope):
         slope = 1.0
-    return line, slope
+    return line, samp, slope
 
 
 @ngjit
@@ -285,7 +331,7 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
             gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
             out[i, 0] = math.nan
             out[i, 1] = math.nan
-            l0, sl = _guess(gx, gy, gz, proj)
+            l0, _, sl = _guess(gx, gy, gz, proj)
             r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
                                dkind, dcoef, zs, p, q, R)
             if not math.isfinite(r0):
@@ -323,6 +369,83 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
                     break
                 l0, r0, s0 = l1, r1, s1
                 l1 = l1 + step
+
+
+@ngjit
+def _undistorted_detector(s, P, dkind, dcoef):
+    """Image sample ``s`` on the detector line, undistorted, as image (line, sample)."""
+    x, y = pixel_to_focal(0.0, s, P)
+    ux, uy = remove_one(x, y, dkind, dcoef, P[P_F])
+    return focal_to_pixel(ux, uy, P)
+
+
+@ngjit
+def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
+                  proj, tol, none, p, q, R):
+    """(line, sample) of one ground point by _g2i_folded_kernel's method, or NaNs."""
+    ln, sm, _ = _guess(gx, gy, gz, proj)
+    pl, ps = _detector(ln, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, RADIAL,
+                       none, zs, p, q, R)
+    al, as_ = _detector(ln + 0.01, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                        RADIAL, none, zs, p, q, R)
+    gll, gls = (al - pl) / 0.01, (as_ - ps) / 0.01  # dG / dline
+    ul, us = _undistorted_detector(sm, P, dkind, dcoef)
+    res = abs(ul - pl) + abs(us - ps)
+    for _ in range(_MAX_SECANT):
+        if not math.isfinite(res):
+            break
+        bl, bs = _undistorted_detector(sm + 0.01, P, dkind, dcoef)
+        usl, uss = (bl - ul) / 0.01, (bs - us) / 0.01  # dU / dsample
+        # Newton step (dl, ds) from dU/ds ds - dG/dl dl = -(U - G)
+        fl, fs = ul - pl, us - ps
+        det = usl * -gls + gll * uss
+        if det == 0.0 or not math.isfinite(det):
+            break
+        ds = -(-gls * fl + gll * fs) / det
+        dl = -(usl * fs - uss * fl) / det
+        small = max(abs(dl), abs(ds))
+        if small <= tol:  # Newton: the error is far below the step
+            return ln + dl, sm + ds
+        step = 1.0
+        for _ in range(30):  # halve the step until |U - G| drops
+            l2, s2 = ln + step * dl, sm + step * ds
+            ql, qs = _detector(l2, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                               RADIAL, none, zs, p, q, R)
+            vl, vs = _undistorted_detector(s2, P, dkind, dcoef)
+            nres = abs(vl - ql) + abs(vs - qs)
+            if nres < res:
+                break
+            step *= 0.5
+        else:
+            if small <= 1e-6:  # |U - G| at its rounding floor: nothing better exists
+                return ln + dl, sm + ds
+            break
+        if abs(l2 - ln) > 1e-4:  # shorter secants are rounding noise
+            gll, gls = (ql - pl) / (l2 - ln), (qs - ps) / (l2 - ln)
+        ln, sm, pl, ps, ul, us, res = l2, s2, ql, qs, vl, vs, nres
+    return math.nan, math.nan
+
+
+@ngjit
+def _g2i_folded_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
+                       proj, tol, out):
+    """ground_to_image where the distortion folds over the detector (see _folds).
+
+    There the inverse distortion has several roots and is ill-conditioned near the fold,
+    so none is taken: Newton's method solves U(sample) = G(line) for (line, sample), U
+    the undistorted detector line (closed form), G the ground point's undistorted
+    projection at the line's exposure (both as image coordinates, through the iTrans);
+    G's line derivative by secants, first by a difference of 0.01 line; damped so that
+    |U - G| decreases. A point stops when both steps are below ``tol`` pixels.
+    """
+    none = np.zeros(3)  # radial, all zero: _detector then projects without distortion
+    p = np.empty(3)
+    q = np.empty(12)
+    R = np.empty((3, 3))
+    for i in range(ground.shape[0]):
+        out[i, 0], out[i, 1] = _folded_point(
+            ground[i, 0], ground[i, 1], ground[i, 2], lsr, pos, t0e, dte, quat, t0q, dtq,
+            qorder, P, dkind, dcoef, zs, proj, tol, none, p, q, R)
 
 
 @ngjit
@@ -369,38 +492,8 @@ class LineScanModel(SensorModel):
             raise reader.error("line_scan_rate", "start lines are not increasing")
         self._set("_lsr", frozen_array(lsr))
 
-        # positions: resample to >= 25 equally spaced nodes, rotate to body-fixed
-        pt, pp, pv = _positions(reader, "instrument_position")
-        n_nodes = max(pt.size, MIN_POSITION_NODES)
-        if pt.size == 1:
-            t_nodes = np.full(n_nodes, pt[0])
-            step = 1.0
-        else:
-            step = (pt[-1] - pt[0]) / (n_nodes - 1)
-            t_nodes = pt[0] + step * np.arange(n_nodes)
-        if pv is not None:
-            p_j2000 = hermite_resample(pt, pp, pv, t_nodes)
-        else:
-            p_j2000 = linear_resample(pt, pp, t_nodes)
-        body = body_rotation_at(reader, t_nodes)
-        self._set("_pos", frozen_array(np.einsum("nij,nj->ni", body, p_j2000)))
-        self._set("_t0e", float(pt[0] - center))
-        self._set("_dte", float(step))
-
-        # orientation: sensor -> body on the union of times, SLERP-resampled uniformly
-        union, merged = sensor_to_body_table(reader)
-        if union.size == 1:
-            qstep = 1.0
-            q_nodes = merged
-        else:
-            qstep = (union[-1] - union[0]) / (union.size - 1)
-            q_nodes = slerp_series(union, merged, union[0] + qstep * np.arange(union.size))
-            q_nodes = make_continuous(q_nodes)
-        self._set("_quat", frozen_array(q_nodes[:, [1, 2, 3, 0]]))  # usgscsm's [x, y, z, w]
-        self._set("_t0q", float(union[0] - center))
-        self._set("_dtq", float(qstep))
-        self._set("_qorder", 8 if union.size > 1 else 4)
-
+        for name, value in trajectory(reader, center).items():
+            self._set(name, value)
         self._set("_P", focal.packed())
         self._set("_dkind", int(focal.distortion.kind))
         self._set("_dcoef", focal.distortion.coeffs)
@@ -408,6 +501,9 @@ class LineScanModel(SensorModel):
         self._set("_zsign", 1.0)
         self._set("_zsign", self._look_sign())
         self._set("_proj", self._fit_first_guess())
+        if self._proj[_G_FOLDS]:
+            log.info("%s: the distortion folds over the detector; ground_to_image solves in "
+                     "the undistorted focal plane", reader.name)
         log.debug("line scanner %s: %d position nodes, %d quaternion nodes", reader.name,
                   self._pos.shape[0], self._quat.shape[0])
 
@@ -421,7 +517,7 @@ class LineScanModel(SensorModel):
         pos = np.empty((n, 3))
         look = np.empty((n, 3))
         with thread_limit(None):
-            _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample),
+            _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample), np.zeros(n),
                          *self._kernel_state(), pos, look)
         return pos, look
 
@@ -441,6 +537,7 @@ class LineScanModel(SensorModel):
         proj[_G_SCALE] = 1.0
         proj[_G_SLOPE] = 1.0
         proj[_G_KAPPA] = 1.0
+        proj[_G_FOLDS] = float(self._folds())
         proj[_G_SIZE:] = lines, samples
         ll, ss = np.meshgrid(np.linspace(0, lines, 7), np.linspace(0, samples, 7), indexing="ij")
         ll, ss = ll.ravel(), ss.ravel()
@@ -480,6 +577,17 @@ class LineScanModel(SensorModel):
         proj[_G_KAPPA] = 10.0 * kappa + 1e-6
         return frozen_array(proj)
 
+    def _folds(self) -> bool:
+        """True when the distortion's principal inverse misses the detector line somewhere
+        on the image (+- 10 %), i.e. the model folds there: ale's MOC WA radial polynomial
+        turns at r = 2.4 mm while its detector spans r = 2.9 ... 7.4 mm."""
+        samples = self.image_size[1]
+        det = [pixel_to_focal(0.0, s, self._P) for s in np.linspace(-0.1, 1.1, 241) * samples]
+        x, y = np.array(det).T
+        dist, f = self.focal.distortion, self.focal.focal_length
+        bx, by = dist.apply(*dist.remove(x, y, f), f)
+        return not bool(np.all(np.hypot(bx - x, by - y) <= 1e-9))
+
     # -- public API -----------------------------------------------------------------------
     def line_time(self, line: Any) -> np.ndarray:
         """Ephemeris time (s) of the middle of the exposure of CSM ``line`` (any shape)."""
@@ -499,8 +607,9 @@ class LineScanModel(SensorModel):
         g = self._ground(xyz)
         tol = 0.25 * self._check_tolerance(tolerance)
         out = np.empty((g.shape[0], 2))
+        kernel = _g2i_folded_kernel if self._proj[_G_FOLDS] else _g2i_kernel
         with thread_limit(None):
-            _g2i_kernel(g, *self._kernel_state(), self._proj, tol, out)
+            kernel(g, *self._kernel_state(), self._proj, tol, out)
         return out
 
     def sun_position(self, line: Any = None) -> np.ndarray:

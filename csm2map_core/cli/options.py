@@ -12,11 +12,12 @@ import re
 from collections.abc import Iterable, Sequence
 from typing import NoReturn
 
+from ..errors import OptionError
+from ..job.params import parse_yes_no
+
 __all__ = ["OneLineParser", "isis_style_to_flags", "parse_bool"]
 
 _KEY_VALUE = re.compile(r"^([A-Za-z][A-Za-z_]*)=(.*)$", re.DOTALL)
-_TRUE = {"yes", "y", "true", "t", "1", "on"}
-_FALSE = {"no", "n", "false", "f", "0", "off"}
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -32,7 +33,8 @@ def isis_style_to_flags(
     """Rewrite ISIS ``key=value`` tokens into GNU flags.
 
     ``positional`` names ISIS parameters that are positional arguments here (``from``,
-    ``to``); they are moved, in that order, to the front. Returns the new argument
+    ``to``); they are moved, in that order, to the front. ``KEY=`` with nothing after
+    it is dropped (the parameter keeps its default, as in ISIS). Returns the new argument
     list and the set of ISIS keys that were given (lower case), so that a caller can
     apply cam2map's defaults to an ISIS-style call.
     """
@@ -45,6 +47,8 @@ def isis_style_to_flags(
         if match and match.group(1).lower() in known:
             key, value = match.group(1).lower(), match.group(2)
             seen.add(key)
+            if not value.strip():
+                continue  # ISIS: KEY= with no value leaves the parameter at its default
             if key in positional:
                 slots[key] = value
             else:
@@ -56,11 +60,9 @@ def isis_style_to_flags(
 
 
 def parse_bool(text: str) -> bool:
-    """ISIS booleans: yes/no, true/false, 1/0 (any case)."""
-    value = text.strip().lower()
-    if value in _TRUE:
-        return True
-    if value in _FALSE:
-        return False
-    raise argparse.ArgumentTypeError(f"expected yes or no, got {text!r}")
+    """ISIS booleans: yes/no, true/false, 1/0 (any case), for argparse."""
+    try:
+        return parse_yes_no(text)
+    except OptionError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 

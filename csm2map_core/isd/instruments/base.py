@@ -34,13 +34,14 @@ __all__ = [
     "frame_detector",
     "utc_time",
     "cached_time_range",
-    "require_coverage",
     "LINE_SCANNER",
     "FRAME",
+    "PUSH_FRAME",
 ]
 
 LINE_SCANNER = "USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL"
 FRAME = "USGS_ASTRO_FRAME_SENSOR_MODEL"
+PUSH_FRAME = "USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL"
 
 
 @dataclass(frozen=True)
@@ -196,20 +197,3 @@ def cached_time_range(ctx: BuildContext) -> tuple[float, float]:
         raise IsdError(f"{ctx.path}: InstrumentPointing has no CkTableStartTime/EndTime; "
                        "re-run spiceinit attach=true") from None
 
-
-def require_coverage(ctx: BuildContext, start: float, end: float) -> None:
-    """On the table route, IsdError unless the SPICE tables cover the image's times
-    ``start``..``end`` (s).
-
-    A cube enlarged or reduced after spiceinit can keep tables made for another extent;
-    extrapolating them would place the image wrongly, so the cube needs spiceinit again.
-    """
-    if ctx.pointing is None:  # the kernel route samples the times the image needs
-        return
-    t0, t1 = cached_time_range(ctx)
-    slack = 1e-3 + 1e-3 * (end - start)
-    if t0 > start + slack or t1 < end - slack:
-        raise IsdError(
-            f"{ctx.path}: the SPICE tables cover ET {t0:.6f}..{t1:.6f} ({t1 - t0:.6g} s) but "
-            f"the image spans {start:.6f}..{end:.6f} ({end - start:.6g} s); run spiceinit on "
-            "the cube again")
