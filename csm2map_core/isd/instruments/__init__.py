@@ -85,8 +85,9 @@ for _module in LINE_SCAN_FAMILIES + FRAME_FAMILIES:
 GENERIC_FRAME = Builder(_frame.DESCRIPTION, _frame.build)
 
 _PUSH_FRAME = ("a push-frame camera (ISIS {isis} is a PushFrameCamera: each framelet is its "
-               "own exposure), and csm2map has no push-frame sensor model yet (usgscsm's "
-               "UsgsAstroPushFrameSensorModel); project it with ISIS cam2map")
+               "own exposure); csm2map's push-frame sensor model has no driver for its "
+               "framelets yet: project it with ISIS cam2map, or pass a push-frame ISD made "
+               "elsewhere (ale) with --isd")
 
 #: Instruments csm2map knows it cannot model, and why.
 UNSUPPORTED: dict[tuple[str, str], str] = {
