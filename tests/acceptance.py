@@ -52,7 +52,6 @@ UNUSABLE = {
 
 #: Cases whose ISD needs a sensor model or distortion we do not have yet.
 WAITING = {
-    "mpf_0295610274_0x539_sci": "distortion legendre and a multi-record frame model",
     "wac0000a1c4.uv.even": "the push-frame sensor model",
     "V46475015EDR": "the push-frame sensor model",
 }

@@ -92,8 +92,8 @@ def test_new_horizons_mvic_tdi_legendre_distortion():
 
 
 def test_new_horizons_mvic_frame_legendre_round_trip():
-    # ale's framing ISD has 129 position records, which usgscsm's frame model (and ours)
-    # refuses; its distortion block is checked over the detector instead
+    # ale's framing ISD has 129 position records: usgscsm's frame model refuses it, ours
+    # interpolates at the centre time (camera/frame.py); the distortion over the detector
     from csm2map_core.camera.distortion import distortion_from_isd
     from csm2map_core.camera.isd_access import IsdReader
 
@@ -105,6 +105,9 @@ def test_new_horizons_mvic_frame_legendre_round_trip():
     bx, by = d.apply(ux, uy, 657.5)
     assert np.max(np.hypot(bx - x, by - y)) <= 1e-9
     assert np.max(np.hypot(ux - x, uy - y)) > 0.03  # a few pixels of distortion
+    model = sensor_from_isd(isd)
+    assert model.kind == "frame" and model.focal.distortion.name == "legendre"
+    assert model.exposure_time == isd["center_ephemeris_time"]
 
 
 def test_themisir_distortion_on_a_line_scanner():

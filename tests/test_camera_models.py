@@ -282,15 +282,44 @@ def test_unsupported_model_and_backend():
         sensor_from_isd(_isd("ctxLineScan.json"), backend="spice")
 
 
-def test_frame_with_two_positions_is_rejected():
-    def edit(d):
-        ip = d["instrument_position"]
-        ip["positions"].append(ip["positions"][0])
-        ip["velocities"].append(ip["velocities"][0])
-        ip["ephemeris_times"].append(ip["ephemeris_times"][0] + 1)
+def test_frame_with_several_records_is_interpolated_at_the_centre():
+    # Beyond usgscsm (its frame model takes one record; ale's New Horizons MVIC framing ISD
+    # has 129): the state at center_ephemeris_time, interpolated as the line scanner does.
+    # Records off the centre: positions quadratic in time (exact through cubic Hermite and
+    # Lagrange), pointing a constant-rate turn; the one-record ISD at the centre is the answer.
+    from csm2map_core.camera.interpolation import quat_multiply
 
-    with pytest.raises(IsdError, match="instrument_position"):
-        sensor_from_isd(_broken("clem_uvvis_isd.json", edit))
+    one = _isd("clem_uvvis_isd.json")
+    tc = one["center_ephemeris_time"]
+    p0 = np.array(one["instrument_position"]["positions"][0])
+    v0 = np.array(one["instrument_position"]["velocities"][0])
+    acc = np.array([0.02, -0.01, 0.03])
+    q0 = np.array(one["instrument_pointing"]["quaternions"][0])
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    dt = 2.0 * (np.arange(-4, 5) + 0.3)
+
+    def edit(d):
+        ip, pointing = d["instrument_position"], d["instrument_pointing"]
+        ip["ephemeris_times"] = (tc + dt).tolist()
+        ip["positions"] = (p0 + np.outer(dt, v0) + 0.5 * np.outer(dt * dt, acc)).tolist()
+        ip["velocities"] = (v0 + np.outer(dt, acc)).tolist()
+        half = 0.5 * 1e-3 * dt  # 1 mrad/s about ``axis``
+        turn = np.column_stack([np.cos(half), np.outer(np.sin(half), axis)])
+        pointing["ephemeris_times"] = (tc + dt).tolist()
+        pointing["quaternions"] = quat_multiply(np.broadcast_to(q0, turn.shape), turn).tolist()
+        pointing["angular_velocities"] = []
+
+    many = sensor_from_isd(_broken("clem_uvvis_isd.json", edit))
+    ref = sensor_from_isd(one)
+    assert many.exposure_time == tc
+    lines, samples = np.meshgrid(np.linspace(0, ref.image_size[0], 5),
+                                 np.linspace(0, ref.image_size[1], 5))
+    a = many.image_to_ground(lines.ravel(), samples.ravel())
+    b = ref.image_to_ground(lines.ravel(), samples.ravel())
+    assert np.all(np.isfinite(b))
+    assert np.max(np.linalg.norm(a - b, axis=1)) < 1e-4  # m, of ~1 km moved across the table
+    back = many.ground_to_image(b)
+    assert np.max(np.hypot(back[:, 0] - lines.ravel(), back[:, 1] - samples.ravel())) < 1e-6
 
 
 def test_json_text_and_path_inputs():

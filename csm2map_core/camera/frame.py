@@ -2,7 +2,9 @@
 
 One exposure: the sensor position (``instrument_position``, one record, rotated into the
 body frame at its time) and the sensor -> body rotation
-``body(t) * inverse(constant * pointing(t))`` at the single pointing time. A pixel (line,
+``body(t) * inverse(constant * pointing(t))`` at the single pointing time; an ISD with
+several records (beyond usgscsm) is interpolated at ``center_ephemeris_time`` as the line
+scanner interpolates (see ``_exposure_state``). A pixel (line,
 sample) becomes detector coordinates ``line * summing + starting_line`` (likewise for
 samples), focal-plane mm through the inverse iTrans about ``detector_center``, is
 undistorted, and looks along (x, y, f) in the camera frame (usgscsm's frame convention).
@@ -28,7 +30,15 @@ from .base import (
 )
 from .distortion import apply_one, remove_one
 from .isd_access import IsdReader
-from .linescan import _positions, _sun_at, _sun_table, body_rotation_at, sensor_to_body_table
+from .linescan import (
+    _positions,
+    _state,
+    _sun_at,
+    _sun_table,
+    body_rotation_at,
+    sensor_to_body_table,
+    trajectory,
+)
 
 __all__ = ["FrameModel"]
 
@@ -65,6 +75,28 @@ def _g2i_kernel(ground, S, R, P, dkind, dcoef, zs, out):
         out[i, 0], out[i, 1] = focal_to_pixel(dx, dy, P)
 
 
+def _exposure_state(reader: IsdReader,
+                    center: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """Time, body-fixed sensor position (m) and sensor -> body rotation of the exposure.
+
+    One record (usgscsm's frame ISD): that record, at its own time. Several records (an
+    extension; usgscsm's frame model refuses them, ale's New Horizons MVIC framing ISD has
+    129): the line scanner's state at ``center_ephemeris_time``, i.e. Lagrange positions
+    and normalised Lagrange quaternions on the uniformly resampled tables.
+    """
+    pt, pp, _ = _positions(reader, "instrument_position")
+    union, q = sensor_to_body_table(reader)
+    if pt.size == 1 and union.size == 1:
+        return float(pt[0]), body_rotation_at(reader, pt)[0] @ pp[0], quaternion_to_matrix(q[0])
+    st = trajectory(reader, center)
+    position, rotation = np.empty(3), np.empty((3, 3))
+    _state(0.0, st["_pos"], st["_t0e"], st["_dte"], st["_quat"], st["_t0q"], st["_dtq"],
+           st["_qorder"], position, np.empty(12), rotation)
+    log.debug("frame %s: state interpolated at the centre time from %d position and %d "
+              "pointing records", reader.name, pt.size, union.size)
+    return center, position, rotation
+
+
 class FrameModel(SensorModel):
     """usgscsm-compatible framing camera built from an ISD (see the module docstring)."""
 
@@ -74,21 +106,10 @@ class FrameModel(SensorModel):
     def __init__(self, reader: IsdReader) -> None:
         super().__init__(reader)
         focal = self.focal
-        pt, pp, _ = _positions(reader, "instrument_position")
-        if pt.size != 1:
-            raise reader.error("instrument_position.positions",
-                               f"holds {pt.size} records; a frame camera needs exactly one",
-                               "use the line-scan model or regenerate the ISD")
-        body = body_rotation_at(reader, pt)[0]
-        self._set("_S", frozen_array(body @ pp[0]))
-        self._set("exposure_time", float(pt[0]))
-
-        union, q = sensor_to_body_table(reader)
-        if union.size != 1:
-            raise reader.error("instrument_pointing.ephemeris_times",
-                               f"and body_rotation give {union.size} distinct times; a frame "
-                               "camera needs one", "regenerate the ISD for a framing camera")
-        self._set("_R", frozen_array(quaternion_to_matrix(q[0])))
+        time, position, rotation = _exposure_state(reader, self.center_time)
+        self._set("_S", frozen_array(position))
+        self._set("exposure_time", time)
+        self._set("_R", frozen_array(rotation))
         self._set("_P", focal.packed())
         self._set("_dkind", int(focal.distortion.kind))
         self._set("_dcoef", focal.distortion.coeffs)
