@@ -46,14 +46,13 @@ UNUSABLE = {
     "ab102401": "the only CK is missing from ale's test data (MANIFEST)",
     "CAS-MCO-2016-11-26T22.32.14.582-RED-01000-B1": "ale marks its test xfail; summing 0",
     "20190303T100344S990_map_iofL2pan_V001": "ale marks its test xfail",
-    "V46475015EDR": "ale never runs its test (decorated @pytest.fixture)",
+    "V46475015EDR": "ale never runs its test (decorated @pytest.fixture); its ISD has 3648 "
+                    "lines, the test label 400 (framelets of 21 lines by ISIS's formula)",
     "I74199019RDR": "ale never runs its test (decorated @pytest.fixture)",
 }
 
 #: Cases whose ISD needs a sensor model or distortion we do not have yet.
 WAITING = {
-    "wac0000a1c4.uv.even": "the push-frame sensor model",
-    "V46475015EDR": "the push-frame sensor model",
 }
 
 

@@ -4,7 +4,8 @@ Each kernel case folder holds an ISIS label, ``kernels.txt`` (furnish order, pat
 relative to the folder), ``case.json`` (how ale's test calls ale) and, unless held back,
 ale's ``expected_isd.json``. The metric (issue 10): a 15 x 15 grid of image points, edges
 included, through the model of the expected ISD to the ground at height 0, back through
-the model of ours; the largest distance in pixels.
+the model of ours; the largest distance in pixels (push frame: grid lines in the middle
+of their framelets, see :func:`grid_points`).
 """
 
 from __future__ import annotations
@@ -81,10 +82,22 @@ def load_case(name: str) -> Case:
 
 
 def grid_points(isd: dict[str, Any], n: int = GRID) -> tuple[np.ndarray, np.ndarray]:
-    """CSM (line, sample) of an n x n grid over the whole image, edges included."""
+    """CSM (line, sample) of an n x n grid over the whole image, edges included.
+
+    Push frame: each grid line moves to the middle line of its framelet. Framelets overlap
+    on the ground, so a point near a framelet's edge is also seen by the neighbour
+    framelet and can come back there, correctly (usgscsm's ground_to_image picks the
+    framelet whose middle is nearer); from a framelet's middle it can only come back to
+    itself, and the distance measures the models, not the overlap.
+    """
     lines, samples = isd["image_lines"], isd["image_samples"]
-    ll, ss = np.meshgrid(np.linspace(0.0, lines, n), np.linspace(0.0, samples, n),
-                         indexing="ij")
+    grid_lines = np.linspace(0.0, lines, n)
+    if isd.get("name_model") == "USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL":
+        h = (int(isd["framelet_height"]) - int(isd.get("num_lines_overlap", 0))) // int(
+            isd["detector_line_summing"])
+        framelets = lines // h
+        grid_lines = (np.minimum(grid_lines // h, framelets - 1) + 0.5) * h
+    ll, ss = np.meshgrid(grid_lines, np.linspace(0.0, samples, n), indexing="ij")
     return ll.ravel(), ss.ravel()
 
 

@@ -366,6 +366,30 @@ CORRECTIONS: dict[str, list[Correction]] = {
         "isis/src/newhorizons/objs/NewHorizonsMvicFrameCamera/NewHorizonsMvicFrameCamera.cpp: "
         "NewHorizonsMvicFrameCamera (focalMap->SetDetectorOrigin(2500.5, 64.5))",
         lambda e, o: e.update(detector_center={"line": 64.0, "sample": 2500.0}))],
+    "wac0000a1c4.uv.even": [
+        Correction("detector origin: ISIS pixel (BORESIGHT + 1), CSM BORESIGHT + 0.5; ale "
+                   "writes BORESIGHT - 0.5",
+                   "isis/src/lro/objs/LroWideAngleCamera/LroWideAngleCamera.cpp: SetBand "
+                   "(fplane->SetDetectorOrigin(boreSightSample + 1.0, boreSightLine + 1.0))",
+                   lambda e, o: e.update(detector_center={
+                       "line": _keyword(e, "INS-85641_BORESIGHT_LINE") + 0.5,
+                       "sample": _keyword(e, "INS-85641_BORESIGHT_SAMPLE") + 0.5})),
+        Correction("first detector sample INS<ik>_COLOR_SAMPLE_OFFSET (264; ISIS starting "
+                   "sample 265); ale starts at 0",
+                   "isis/src/lro/objs/LroWideAngleCamera/LroWideAngleCamera.cpp: "
+                   "LroWideAngleCamera (dmap->SetStartingDetectorSample(sampOffset + 1))",
+                   lambda e, o: e.update(starting_detector_sample=_keyword(
+                       e, "INS-85626_COLOR_SAMPLE_OFFSET"))),
+        Correction("framelet times: ISIS exposes framelet f at clock start + exposure / 2 + "
+                   "f delay (the detector map's exposure duration stays 0); usgscsm adds "
+                   "exposure / 2 to starting_ephemeris_time, which ale sets to that time",
+                   "isis/src/lro/objs/LroWideAngleCamera/LroWideAngleCamera.cpp: "
+                   "LroWideAngleCamera (p_etStart = et + exposure / 2); "
+                   "isis/src/base/objs/PushFrameCameraDetectorMap/"
+                   "PushFrameCameraDetectorMap.cpp: SetFramelet",
+                   lambda e, o: e.update(starting_ephemeris_time=e["starting_ephemeris_time"]
+                                         - e["exposure_duration"] / 2.0)),
+    ],
     "3133_med_res": [HALF_PIXEL],  # LoMediumCamera: SetDetectorOrigin(BoresightSample, ...)
     "3133_high_res_1": [HALF_PIXEL],  # LoHighCamera: SetDetectorOrigin(0.0, 0.0)
     "FC21A0038582_15170161546F6F": [

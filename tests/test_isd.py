@@ -345,10 +345,11 @@ def test_never_spiceinited_written_cube(tmp_path):
 
 
 def test_unsupported_instrument_lists_supported(data_dir):
-    # LRO WAC (a push-frame camera, no driver); the MOC-WA cube used here before has one
+    # MRO MARCI (a push-frame camera, no driver); the MOC-WA and LRO WAC cubes used here
+    # before have one
     with pytest.raises(UnsupportedInstrumentError) as info:
         isd_from_cube(need(data_dir / "instruments" / "cubes" /
-                           "M1181493219CE.vis.odd.reduced.cub"))
+                           "P12_005901_3391_MA_00N096W_cropped.cub"))
     message = str(info.value)
     assert "MOC-WA" in message and "MRO CTX" in message and "LRO NAC" in message
     assert "Galileo SSI" in message and "\n" not in message

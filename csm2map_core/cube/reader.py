@@ -115,6 +115,12 @@ class Cube:
         return (bands, -(-lines // tl), -(-samples // ts), tl, ts)
 
     @property
+    def label_text(self) -> str:
+        """The label as written (pvl turns ``1023406812.230`` into a float; clock counts
+        need the digits as written)."""
+        return self._label_text
+
+    @property
     def data_bytes(self) -> int:
         """Bytes of the pixel area, padded tiles included."""
         return math.prod(self._grid()) * self._info.size  # Python ints: no overflow

@@ -29,6 +29,7 @@ from . import hirise as _hirise
 from . import junocam as _juno
 from . import kaguya as _kaguya
 from . import lro_nac as _lro
+from . import lro_wac as _lro_wac
 from . import lunar_orbiter as _lo
 from . import mariner10 as _mariner10
 from . import mex_hrsc as _hrsc
@@ -39,6 +40,7 @@ from . import nh_lorri as _lorri
 from . import nh_mvic_frame as _mvic_frame
 from . import nh_mvic_tdi as _mvic_tdi
 from . import themis_ir as _themis_ir
+from . import themis_vis as _themis_vis
 from . import viking_vis as _viking
 from . import voyager as _voyager
 from .base import BuildContext
@@ -71,7 +73,9 @@ LINE_SCAN_FAMILIES = (_ch2, _kaguya, _m3, _hirise, _moc, _hrsc, _mvic_tdi, _them
 FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
                   _src, _lorri, _juno, _mariner10, _viking,
                   _cassini, _mvic_frame)
-for _module in LINE_SCAN_FAMILIES + FRAME_FAMILIES:
+#: Push-frame families (usgscsm's push-frame model, camera/pushframe.py).
+PUSH_FRAME_FAMILIES = (_lro_wac, _themis_vis)
+for _module in LINE_SCAN_FAMILIES + FRAME_FAMILIES + PUSH_FRAME_FAMILIES:
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
             _module.DESCRIPTION, _module.build

@@ -9,6 +9,7 @@ beta_size``; in CSM terms ``alpha_csm = start - 0.5 + scale * beta_csm``.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -117,6 +118,8 @@ def clock_et(ctx: BuildContext, count_key: str, sclk: int | None = None) -> floa
     route (ISIS stores the conversion there).
     """
     count = label_text(ctx, count_key)
+    if isinstance(ctx.instrument.get(count_key), float):
+        count = _literal(ctx, count_key, count)
     if ctx.source is not None:
         return ctx.source.clock_to_et(count, sclk)
     suffix = f"_{count}_COMPUTED"
@@ -127,6 +130,15 @@ def clock_et(ctx: BuildContext, count_key: str, sclk: int | None = None) -> floa
         f"{ctx.path}: no NaifKeywords CLOCK_ET_*{suffix} for {count_key} = {count}; re-run "
         "spiceinit with ISIS >= 3.6 (it stores the clock conversion) or pass an ISD with --isd"
     )
+
+
+def _literal(ctx: BuildContext, key: str, fallback: str) -> str:
+    """The value of Instrument keyword ``key`` as the label writes it: a clock count that
+    pvl read as a number loses trailing zeros of its fraction (THEMIS VIS
+    ``1023406812.230`` is tick 230 of 256, not 23)."""
+    match = re.search(rf"^\s*{re.escape(key)}\s*=\s*\"?([0-9.:/]+)", ctx.cube.label_text,
+                      re.MULTILINE)
+    return match.group(1) if match else fallback
 
 
 def frame_time(ctx: BuildContext, recipe: Callable[[], float]) -> float:

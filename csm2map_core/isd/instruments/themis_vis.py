@@ -1,0 +1,67 @@
+"""Mars Odyssey THEMIS VIS (push frame): ISIS ThemisVisCamera semantics
+(isis/src/odyssey/objs/ThemisVisCamera/ThemisVisCamera.cpp).
+
+One ISD describes one band, the cube's first, whose time band is its BandBin FilterNumber
+(the ReferenceBand through ISIS's wavelength -> time-band table when the cube has one).
+Framelet 0 of time band b at the clock count SpacecraftClockCount + SpacecraftClockOffset
+- ExposureDuration / 2 + (b - 1) InterframeDelay - ExposureDuration / 2 (ISIS's start
+and band offset); framelet height ParentLines / (NumFramelets / SpatialSumming) detector
+lines (192), geometrically flipped; the band's first detector row (ISIS 1-based, from
+the IK) 4, 203, 404, 612, 814; focal length 202.059 mm and origin ISIS pixel
+(512.5, 512.5) (constants of the camera class); iTrans from the IK. ISIS's
+ThemisVisDistortionMap is not reproduced here (the ISD says no distortion, as ale's).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ...errors import LabelError
+from .base import BuildContext, clock_et, label_float
+from .push_frame_isd import push_frame_isd
+
+__all__ = ["build", "KEYS", "DESCRIPTION", "FOCAL_LENGTH", "BAND_FIRST_ROW"]
+
+DESCRIPTION = "Mars Odyssey THEMIS VIS push frame (MARS_ODYSSEY / THEMIS_VIS)"
+KEYS = [("MARS_ODYSSEY", "THEMIS_VIS"), ("MARS ODYSSEY", "THEMIS_VIS")]
+
+# ThemisVisCamera constants (no kernel holds them).
+FOCAL_LENGTH = 202.059  # mm, SetFocalLength
+ORIGIN = 512.5  # SetDetectorOrigin(512.5, 512.5), ISIS pixel
+BAND_FIRST_ROW = (4, 203, 404, 612, 814)  # visBandFirstRow, by time band
+WAVELENGTH_TO_TIME_BAND = (2, 5, 3, 4, 1)  # wavelengthToTimeBand, by reference band
+
+
+def _time_band(ctx: BuildContext) -> int:
+    if "ReferenceBand" in ctx.instrument:
+        return WAVELENGTH_TO_TIME_BAND[int(label_float(ctx, "ReferenceBand")) - 1]
+    numbers = (ctx.cube.group("BandBin") or {}).get("FilterNumber")
+    first = numbers[0] if isinstance(numbers, list) else numbers
+    if first is None:
+        raise LabelError(f"{ctx.path}: BandBin FilterNumber (THEMIS VIS time band) is missing")
+    band = int(float(first))
+    if not 1 <= band <= 5:
+        raise LabelError(f"{ctx.path}: THEMIS VIS filter {band}; the camera has filters 1 to 5")
+    return band
+
+
+def build(ctx: BuildContext) -> dict[str, Any]:
+    """Camera part of a THEMIS VIS ISD (the first band, see the module doc)."""
+    band = _time_band(ctx)
+    exposure = label_float(ctx, "ExposureDuration") / 1000.0
+    delay = label_float(ctx, "InterframeDelay")
+    summing = label_float(ctx, "SpatialSumming", default=1.0)
+    framelets = label_float(ctx, "NumFramelets")
+    parent_lines = round(ctx.lines * ctx.alpha.line_scale)
+    start = (clock_et(ctx, "SpacecraftClockCount")
+             + label_float(ctx, "SpacecraftClockOffset", default=0.0) - exposure / 2.0)
+    return push_frame_isd(
+        ctx, sensor_name="THEMIS_VIS",
+        first_framelet_et=start + (band - 1) * delay - exposure / 2.0,
+        exposure=exposure, interframe_delay=delay,
+        framelet_height=int(parent_lines / (framelets / summing)), summing=summing,
+        focal_length=FOCAL_LENGTH, detector_center=(ORIGIN - 0.5, ORIGIN - 0.5),
+        focal2pixel=(ctx.pool.require_list(f"INS{ctx.ikid}_ITRANSL", 3),
+                     ctx.pool.require_list(f"INS{ctx.ikid}_ITRANSS", 3)),
+        distortion={"radial": {"coefficients": [0.0, 0.0, 0.0]}},
+        flipped=True, first_line=float(BAND_FIRST_ROW[band - 1]))
