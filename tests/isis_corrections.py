@@ -389,6 +389,12 @@ CORRECTIONS: dict[str, list[Correction]] = {
                    "PushFrameCameraDetectorMap.cpp: SetFramelet",
                    lambda e, o: e.update(starting_ephemeris_time=e["starting_ephemeris_time"]
                                          - e["exposure_duration"] / 2.0)),
+        Correction("distortion: u = d (1 + k1 r^2 + k2 r^4 + k3 r^6) with the filter's OD_K "
+                   "(``lrowac``); ale writes -OD_K as usgscsm radial, i.e. at r^0, r^2, r^4",
+                   "isis/src/lro/objs/LroWideAngleCamera/LroWideAngleCameraDistortionMap.cpp: "
+                   "SetFocalPlane",
+                   lambda e, o: e.update(optical_distortion={"lrowac": {
+                       "coefficients": _keyword(e, "INS-85641_OD_K")}})),
     ],
     "3133_med_res": [HALF_PIXEL],  # LoMediumCamera: SetDetectorOrigin(BoresightSample, ...)
     "3133_high_res_1": [HALF_PIXEL],  # LoHighCamera: SetDetectorOrigin(0.0, 0.0)

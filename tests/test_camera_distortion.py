@@ -349,3 +349,20 @@ def test_legendre_mvic_round_trip_to_1e9_mm(line):
     assert np.max(np.hypot(fx - ux, fy - uy)) <= 1e-9
     # off the detector both ways are the identity
     np.testing.assert_array_equal(d.apply(40.0, 0.5, 657.5), [40.0, 0.5])
+
+
+def test_lrowac_closed_form_and_round_trip():
+    # LroWideAngleCameraDistortionMap::SetFocalPlane: u = d (1 + k1 r^2 + k2 r^4 + k3 r^6),
+    # the UV filter 1 OD_K of lro_instrumentAddendum_v04.ti (-85641)
+    k = [0.0258245827515546, 4.6613948359223396e-05, 0.000144650735580122]
+    d = distortion_from_isd(IsdReader({"optical_distortion": {"lrowac": {"coefficients": k}}}))
+    x, y = np.meshgrid(np.linspace(-4.6, 4.6, 41), np.linspace(-2.0, 2.0, 21))
+    ux, uy = d.remove(x, y, 4.669)
+    rr = x * x + y * y
+    dr = 1.0 + k[0] * rr + k[1] * rr**2 + k[2] * rr**3
+    np.testing.assert_allclose(ux, x * dr, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(uy, y * dr, rtol=1e-14, atol=0)
+    bx, by = d.apply(ux, uy, 4.669)
+    assert np.max(np.hypot(bx - x, by - y)) <= 1e-12
+    with pytest.raises(IsdError, match="lrowac.coefficients"):
+        distortion_from_isd(IsdReader({"optical_distortion": {"lrowac": {"coefficients": [1]}}}))

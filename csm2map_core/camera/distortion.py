@@ -40,6 +40,7 @@ from .isis_distortion import (
     isis_model,
     pack_kaguyami,
     pack_legendre,
+    pack_lrowac,
     pack_lunarorbiter,
     pack_m3,
     pack_mocwa,
@@ -65,6 +66,7 @@ __all__ = [
     "M3",
     "KAGUYAMI",
     "MOCWA",
+    "LROWAC",
     "KINDS",
 ]
 
@@ -81,6 +83,7 @@ LUNARORBITER = 9
 M3 = 10
 KAGUYAMI = 11
 MOCWA = 12
+LROWAC = 13
 
 KINDS = {
     "radial": RADIAL,
@@ -96,6 +99,7 @@ KINDS = {
     "chandrayaan1m3": M3,
     "kaguyami": KAGUYAMI,
     "mocwa": MOCWA,
+    "lrowac": LROWAC,
 }
 #: Length of every packed coefficient vector (the Legendre model's is the longest).
 _NCOEF = 64
@@ -176,7 +180,7 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
     else:
         pack = {THEMISIR: pack_themisir, LEGENDRE: pack_legendre,
                 LUNARORBITER: pack_lunarorbiter, M3: pack_m3, KAGUYAMI: pack_kaguyami,
-                MOCWA: pack_mocwa}[kind]
+                MOCWA: pack_mocwa, LROWAC: pack_lrowac}[kind]
         v = pack(reader, base)
         c[: v.size] = v
     c.setflags(write=False)

@@ -1,7 +1,7 @@
 """Lens distortion models that ale writes and ISIS defines but usgscsm does not: THEMIS IR
 (``themisir``), New Horizons MVIC (``legendre``) and Lunar Orbiter HRC (``lunarorbiter``);
-and three that ale does not write at all, Chandrayaan-1 M3 (``chandrayaan1m3``), Kaguya MI
-(``kaguyami``) and MGS MOC wide angle (``mocwa``).
+and four that ale does not write at all, Chandrayaan-1 M3 (``chandrayaan1m3``), Kaguya MI
+(``kaguyami``), MGS MOC wide angle (``mocwa``) and LRO WAC (``lrowac``).
 
 usgscsm has no ``themisir`` or ``legendre`` model (src/Utilities.cpp getDistortionModel
 knows radial, transverse, kaguyalism, dawnfc, lrolrocnac, cahvor, lunarorbiter, radtan
@@ -25,6 +25,9 @@ distortion maps (SetFocalPlane = ``remove``, distorted -> undistorted mm):
 - KaguyaMiCameraDistortionMap: polynomials in the distorted y only (the detector's long
   axis), u = d + (bx + P_x(y), by + P_y(y)), P of degree 2 (VIS) or 3 (NIR). usgscsm's
   ``kaguyalism`` takes them in r = |d| instead, which flips the odd terms where y < 0.
+- LroWideAngleCameraDistortionMap: r^2 = x^2 + y^2 of the distorted point,
+  u = d (1 + k1 r^2 + k2 r^4 + k3 r^6) (the filter's OD_K). ale writes the three as
+  usgscsm ``radial`` [-k1, -k2, -k3], i.e. at r^0, r^2, r^4, which is another model.
 - MocWideAngleDistortionMap: y_s = y / scale, s = |(x, y_s)|, a = atan(s / f), a' = a P(a^2)
   (P of degree 5), u = (x, y_s) f tan(a') / s.
 
@@ -70,11 +73,11 @@ from ..jit import ngjit
 from .isd_access import IsdReader
 
 __all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "pack_m3", "pack_kaguyami",
-           "pack_mocwa", "isis_model", "THEMISIR", "LEGENDRE", "LUNARORBITER", "M3",
-           "KAGUYAMI", "MOCWA"]
+           "pack_mocwa", "pack_lrowac", "isis_model", "THEMISIR", "LEGENDRE", "LUNARORBITER",
+           "M3", "KAGUYAMI", "MOCWA", "LROWAC"]
 
 #: The models, numbered as ``isis_model`` takes them.
-THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA = 0, 1, 2, 3, 4, 5
+THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA, LROWAC = 0, 1, 2, 3, 4, 5, 6
 _TOL = 1e-13  # mm, relative to the point's size past 1 mm
 _MAXIT = 60
 #: Offsets into the packed Legendre vector.
@@ -215,6 +218,14 @@ def m3_remove(dx, dy, c):
 
 
 @ngjit
+def lrowac_remove(dx, dy, c):
+    """Distorted -> undistorted mm (LroWideAngleCameraDistortionMap::SetFocalPlane)."""
+    rr = dx * dx + dy * dy
+    dr = 1.0 + rr * (c[0] + rr * (c[1] + rr * c[2]))
+    return dx * dr, dy * dr
+
+
+@ngjit
 def kaguyami_remove(dx, dy, c):
     """Distorted -> undistorted mm (KaguyaMiCameraDistortionMap::SetFocalPlane)."""
     px = c[2] + dy * (c[3] + dy * (c[4] + dy * c[5]))
@@ -285,10 +296,12 @@ def isis_model(model, apply, x, y, c):
         return lunarorbiter_apply(x, y, c) if apply else lunarorbiter_remove(x, y, c)
     if apply and model == MOCWA:
         return mocwa_apply(x, y, c)
-    if apply:  # M3, KAGUYAMI: Newton's method on the closed-form remove
+    if apply:  # M3, KAGUYAMI, LROWAC: Newton's method on the closed-form remove
         return _solve(x, y, c, model)
     if model == M3:
         return m3_remove(x, y, c)
+    if model == LROWAC:
+        return lrowac_remove(x, y, c)
     return kaguyami_remove(x, y, c) if model == KAGUYAMI else mocwa_remove(x, y, c)
 
 
@@ -305,6 +318,8 @@ def _branch(x, y, c, which):
         return kaguyami_remove(x, y, c)
     if which == MOCWA:
         return mocwa_remove(x, y, c)
+    if which == LROWAC:
+        return lrowac_remove(x, y, c)
     return lunarorbiter_remove(x, y, c)
 
 
@@ -406,6 +421,15 @@ def pack_mocwa(reader: IsdReader, base: str) -> np.ndarray:
         raise reader.error(base + ".y_scale", "is 0", "give ISIS's p_scale (about 1)")
     return np.concatenate([[reader.float("focal_length_model.focal_length"), scale],
                            reader.array(base + ".coefficients", (6,))])
+
+
+def pack_lrowac(reader: IsdReader, base: str) -> np.ndarray:
+    """[k1, k2, k3] of an ``lrowac`` block (the filter's OD_K; 2 values: k3 = 0)."""
+    v = np.asarray(reader.get(base + ".coefficients"), dtype=float).ravel()
+    if v.size not in (2, 3) or not np.all(np.isfinite(v)):
+        raise reader.error(base + ".coefficients", f"has {v.size} values",
+                           "give the filter's INS<code>_OD_K (2 or 3 values)")
+    return np.concatenate([v, np.zeros(3 - v.size)])
 
 
 def _lo_od_k(reader: IsdReader, base: str, px: float, py: float) -> np.ndarray:

@@ -9,9 +9,9 @@ Framelets of 16 detector lines summed by 4 (UV) or 14 unsummed (VIS), in reverse
 when DataFlipped, never geometrically flipped; framelet 0 at the clock count
 SpacecraftClockStartCount + ExposureDuration / 2; first detector sample
 INS<ik>_<InstrumentModeId>[Mode]_SAMPLE_OFFSET (ISIS starting sample offset + 1);
-focal-plane origin ISIS pixel (BORESIGHT + 1), CSM BORESIGHT + 0.5. Distortion: OD_K
-negated as usgscsm ``radial``, as ale writes it (ISIS's LroWideAngleCameraDistortionMap
-is not reproduced here; see the acceptance notes).
+focal-plane origin ISIS pixel (BORESIGHT + 1), CSM BORESIGHT + 0.5. Distortion: ISIS's
+LroWideAngleCameraDistortionMap with the filter's OD_K (``lrowac``,
+camera/isis_distortion.py; usgscsm has no such model, ale's ``radial`` is another one).
 """
 
 from __future__ import annotations
@@ -68,8 +68,7 @@ def build(ctx: BuildContext) -> dict[str, Any]:
                          pool.require_float(f"INS{code}_BORESIGHT_SAMPLE") + 0.5),
         focal2pixel=(pool.require_list(f"INS{code}_ITRANSL", 3),
                      pool.require_list(f"INS{code}_ITRANSS", 3)),
-        distortion={"radial": {"coefficients": [
-            -k for k in (pool.require_list(f"INS{code}_OD_K") + [0.0, 0.0, 0.0])[:3]]}},
+        distortion={"lrowac": {"coefficients": pool.require_list(f"INS{code}_OD_K")}},
         flipped=False, first_line=first_line, first_sample=sample_offset)
     isd["framelet_order_reversed"] = label_text(ctx, "DataFlipped", default="No").upper() == "YES"
     return isd
