@@ -366,3 +366,22 @@ def test_lrowac_closed_form_and_round_trip():
     assert np.max(np.hypot(bx - x, by - y)) <= 1e-12
     with pytest.raises(IsdError, match="lrowac.coefficients"):
         distortion_from_isd(IsdReader({"optical_distortion": {"lrowac": {"coefficients": [1]}}}))
+
+
+def test_themisvis_closed_form_and_round_trip():
+    # ThemisVisDistortionMap::SetFocalPlane, in IR pixels of 0.05 mm:
+    # dj = cy0 - cy1 j + cy2 j^2, c = cx0 (-j + 109.5 - 102.5 - dj), u = (x (1 + c/(1 - c)),
+    # (j - dj) 0.05)
+    from csm2map_core.isd.instruments.themis_vis import DISTORTION
+
+    d = distortion_from_isd(IsdReader({"optical_distortion": {"themisvis": DISTORTION}}))
+    x, y = np.meshgrid(np.linspace(-4.6, 4.6, 41), np.linspace(-4.6, 4.6, 41))
+    ux, uy = d.remove(x, y, 202.059)
+    j = y / 0.05
+    dj = -0.0176112 + 0.00718251 * j + 5.52591e-5 * j * j
+    c = -4.02919e-5 * (-j + 7.0 - dj)
+    np.testing.assert_allclose(ux, x * (1.0 + c / (1.0 - c)), rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(uy, (j - dj) * 0.05, rtol=1e-14, atol=1e-15)
+    assert np.max(np.hypot(ux - x, uy - y)) > 0.03  # several VIS pixels (9 um) at the edge
+    bx, by = d.apply(ux, uy, 202.059)
+    assert np.max(np.hypot(bx - x, by - y)) <= 1e-12

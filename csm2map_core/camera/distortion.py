@@ -45,6 +45,7 @@ from .isis_distortion import (
     pack_m3,
     pack_mocwa,
     pack_themisir,
+    pack_themisvis,
 )
 
 __all__ = [
@@ -67,6 +68,7 @@ __all__ = [
     "KAGUYAMI",
     "MOCWA",
     "LROWAC",
+    "THEMISVIS",
     "KINDS",
 ]
 
@@ -84,6 +86,7 @@ M3 = 10
 KAGUYAMI = 11
 MOCWA = 12
 LROWAC = 13
+THEMISVIS = 14
 
 KINDS = {
     "radial": RADIAL,
@@ -100,6 +103,7 @@ KINDS = {
     "kaguyami": KAGUYAMI,
     "mocwa": MOCWA,
     "lrowac": LROWAC,
+    "themisvis": THEMISVIS,
 }
 #: Length of every packed coefficient vector (the Legendre model's is the longest).
 _NCOEF = 64
@@ -180,7 +184,8 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
     else:
         pack = {THEMISIR: pack_themisir, LEGENDRE: pack_legendre,
                 LUNARORBITER: pack_lunarorbiter, M3: pack_m3, KAGUYAMI: pack_kaguyami,
-                MOCWA: pack_mocwa, LROWAC: pack_lrowac}[kind]
+                MOCWA: pack_mocwa, LROWAC: pack_lrowac,
+                THEMISVIS: pack_themisvis}[kind]
         v = pack(reader, base)
         c[: v.size] = v
     c.setflags(write=False)

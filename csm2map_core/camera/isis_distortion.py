@@ -1,7 +1,8 @@
 """Lens distortion models that ale writes and ISIS defines but usgscsm does not: THEMIS IR
 (``themisir``), New Horizons MVIC (``legendre``) and Lunar Orbiter HRC (``lunarorbiter``);
-and four that ale does not write at all, Chandrayaan-1 M3 (``chandrayaan1m3``), Kaguya MI
-(``kaguyami``), MGS MOC wide angle (``mocwa``) and LRO WAC (``lrowac``).
+and five that ale does not write at all, Chandrayaan-1 M3 (``chandrayaan1m3``), Kaguya MI
+(``kaguyami``), MGS MOC wide angle (``mocwa``), LRO WAC (``lrowac``) and THEMIS VIS
+(``themisvis``).
 
 usgscsm has no ``themisir`` or ``legendre`` model (src/Utilities.cpp getDistortionModel
 knows radial, transverse, kaguyalism, dawnfc, lrolrocnac, cahvor, lunarorbiter, radtan
@@ -28,6 +29,10 @@ distortion maps (SetFocalPlane = ``remove``, distorted -> undistorted mm):
 - LroWideAngleCameraDistortionMap: r^2 = x^2 + y^2 of the distorted point,
   u = d (1 + k1 r^2 + k2 r^4 + k3 r^6) (the filter's OD_K). ale writes the three as
   usgscsm ``radial`` [-k1, -k2, -k3], i.e. at r^0, r^2, r^4, which is another model.
+- ThemisVisDistortionMap: in IR pixels (pitch p_ir) j = y / p_ir,
+  dj = cy0 - cy1 j + cy2 j^2, c = cx0 (-j + line_offset - dj) (line_offset: ISIS's IR
+  boresight line 109.5 less band 5's effective line 102.5), u = (x (1 + c / (1 - c)),
+  (j - dj) p_ir).
 - MocWideAngleDistortionMap: y_s = y / scale, s = |(x, y_s)|, a = atan(s / f), a' = a P(a^2)
   (P of degree 5), u = (x, y_s) f tan(a') / s.
 
@@ -73,11 +78,11 @@ from ..jit import ngjit
 from .isd_access import IsdReader
 
 __all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "pack_m3", "pack_kaguyami",
-           "pack_mocwa", "pack_lrowac", "isis_model", "THEMISIR", "LEGENDRE", "LUNARORBITER",
-           "M3", "KAGUYAMI", "MOCWA", "LROWAC"]
+           "pack_mocwa", "pack_lrowac", "pack_themisvis", "isis_model", "THEMISIR", "LEGENDRE",
+           "LUNARORBITER", "M3", "KAGUYAMI", "MOCWA", "LROWAC", "THEMISVIS"]
 
 #: The models, numbered as ``isis_model`` takes them.
-THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA, LROWAC = 0, 1, 2, 3, 4, 5, 6
+THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA, LROWAC, THEMISVIS = range(8)
 _TOL = 1e-13  # mm, relative to the point's size past 1 mm
 _MAXIT = 60
 #: Offsets into the packed Legendre vector.
@@ -226,6 +231,16 @@ def lrowac_remove(dx, dy, c):
 
 
 @ngjit
+def themisvis_remove(dx, dy, c):
+    """Distorted -> undistorted mm (ThemisVisDistortionMap::SetFocalPlane); c = [IR pitch,
+    line offset, cx0, cy0, cy1, cy2]."""
+    j = dy / c[0]
+    dj = c[3] - c[4] * j + c[5] * j * j
+    cb = c[2] * (-j + c[1] - dj)
+    return dx * (1.0 + cb / (1.0 - cb)), (j - dj) * c[0]
+
+
+@ngjit
 def kaguyami_remove(dx, dy, c):
     """Distorted -> undistorted mm (KaguyaMiCameraDistortionMap::SetFocalPlane)."""
     px = c[2] + dy * (c[3] + dy * (c[4] + dy * c[5]))
@@ -296,12 +311,14 @@ def isis_model(model, apply, x, y, c):
         return lunarorbiter_apply(x, y, c) if apply else lunarorbiter_remove(x, y, c)
     if apply and model == MOCWA:
         return mocwa_apply(x, y, c)
-    if apply:  # M3, KAGUYAMI, LROWAC: Newton's method on the closed-form remove
+    if apply:  # M3, KAGUYAMI, LROWAC, THEMISVIS: Newton's method on the closed-form remove
         return _solve(x, y, c, model)
     if model == M3:
         return m3_remove(x, y, c)
     if model == LROWAC:
         return lrowac_remove(x, y, c)
+    if model == THEMISVIS:
+        return themisvis_remove(x, y, c)
     return kaguyami_remove(x, y, c) if model == KAGUYAMI else mocwa_remove(x, y, c)
 
 
@@ -320,6 +337,8 @@ def _branch(x, y, c, which):
         return mocwa_remove(x, y, c)
     if which == LROWAC:
         return lrowac_remove(x, y, c)
+    if which == THEMISVIS:
+        return themisvis_remove(x, y, c)
     return lunarorbiter_remove(x, y, c)
 
 
@@ -430,6 +449,15 @@ def pack_lrowac(reader: IsdReader, base: str) -> np.ndarray:
         raise reader.error(base + ".coefficients", f"has {v.size} values",
                            "give the filter's INS<code>_OD_K (2 or 3 values)")
     return np.concatenate([v, np.zeros(3 - v.size)])
+
+
+def pack_themisvis(reader: IsdReader, base: str) -> np.ndarray:
+    """[IR pitch, line offset, cx0, cy0, cy1, cy2] of a ``themisvis`` block."""
+    pitch = reader.float(base + ".ir_pixel_pitch")
+    if pitch == 0.0:
+        raise reader.error(base + ".ir_pixel_pitch", "is 0", "give ISIS's 0.05 mm")
+    return np.concatenate([[pitch, reader.float(base + ".line_offset")],
+                           reader.array(base + ".x", (1,)), reader.array(base + ".y", (3,))])
 
 
 def _lo_od_k(reader: IsdReader, base: str, px: float, py: float) -> np.ndarray:

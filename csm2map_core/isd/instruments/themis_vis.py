@@ -8,8 +8,8 @@ Framelet 0 of time band b at the clock count SpacecraftClockCount + SpacecraftCl
 and band offset); framelet height ParentLines / (NumFramelets / SpatialSumming) detector
 lines (192), geometrically flipped; the band's first detector row (ISIS 1-based, from
 the IK) 4, 203, 404, 612, 814; focal length 202.059 mm and origin ISIS pixel
-(512.5, 512.5) (constants of the camera class); iTrans from the IK. ISIS's
-ThemisVisDistortionMap is not reproduced here (the ISD says no distortion, as ale's).
+(512.5, 512.5) (constants of the camera class); iTrans from the IK; distortion ISIS's
+ThemisVisDistortionMap (``themisvis``, its constants; ale writes none).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from ...errors import LabelError
 from .base import BuildContext, clock_et, label_float
 from .push_frame_isd import push_frame_isd
 
-__all__ = ["build", "KEYS", "DESCRIPTION", "FOCAL_LENGTH", "BAND_FIRST_ROW"]
+__all__ = ["build", "KEYS", "DESCRIPTION", "FOCAL_LENGTH", "BAND_FIRST_ROW", "DISTORTION"]
 
 DESCRIPTION = "Mars Odyssey THEMIS VIS push frame (MARS_ODYSSEY / THEMIS_VIS)"
 KEYS = [("MARS_ODYSSEY", "THEMIS_VIS"), ("MARS ODYSSEY", "THEMIS_VIS")]
@@ -30,6 +30,10 @@ FOCAL_LENGTH = 202.059  # mm, SetFocalLength
 ORIGIN = 512.5  # SetDetectorOrigin(512.5, 512.5), ISIS pixel
 BAND_FIRST_ROW = (4, 203, 404, 612, 814)  # visBandFirstRow, by time band
 WAVELENGTH_TO_TIME_BAND = (2, 5, 3, 4, 1)  # wavelengthToTimeBand, by reference band
+#: ThemisVisDistortionMap's constants (camera/isis_distortion.py ``themisvis``): IR pixel
+#: pitch 0.05 mm, IR boresight line 109.5 less band 5's effective line (95 + 110) / 2.
+DISTORTION = {"ir_pixel_pitch": 0.05, "line_offset": 109.5 - (95.0 + 110.0) / 2.0,
+              "x": [-4.02919e-5], "y": [-0.0176112, -0.00718251, 5.52591e-5]}
 
 
 def _time_band(ctx: BuildContext) -> int:
@@ -63,5 +67,5 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         focal_length=FOCAL_LENGTH, detector_center=(ORIGIN - 0.5, ORIGIN - 0.5),
         focal2pixel=(ctx.pool.require_list(f"INS{ctx.ikid}_ITRANSL", 3),
                      ctx.pool.require_list(f"INS{ctx.ikid}_ITRANSS", 3)),
-        distortion={"radial": {"coefficients": [0.0, 0.0, 0.0]}},
+        distortion={"themisvis": DISTORTION},
         flipped=True, first_line=float(BAND_FIRST_ROW[band - 1]))
