@@ -85,8 +85,9 @@ LUNARORBITER = 9
 M3 = 10
 KAGUYAMI = 11
 MOCWA = 12
-LROWAC = 13
-THEMISVIS = 14
+# 13 and 14 are main's CASSIS and OCAMS (issue10c): kept free so the branches merge
+LROWAC = 15
+THEMISVIS = 16
 
 KINDS = {
     "radial": RADIAL,

@@ -82,7 +82,8 @@ __all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "pack_m3", "pa
            "LUNARORBITER", "M3", "KAGUYAMI", "MOCWA", "LROWAC", "THEMISVIS"]
 
 #: The models, numbered as ``isis_model`` takes them.
-THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA, LROWAC, THEMISVIS = range(8)
+THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA = 0, 1, 2, 3, 4, 5
+LROWAC, THEMISVIS = 8, 9  # 6 and 7 are main's CASSIS and OCAMS (issue10c)
 _TOL = 1e-13  # mm, relative to the point's size past 1 mm
 _MAXIT = 60
 #: Offsets into the packed Legendre vector.
