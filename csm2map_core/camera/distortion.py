@@ -41,11 +41,13 @@ from .isis_distortion import (
     pack_cassis,
     pack_kaguyami,
     pack_legendre,
+    pack_lrowac,
     pack_lunarorbiter,
     pack_m3,
     pack_mocwa,
     pack_ocams,
     pack_themisir,
+    pack_themisvis,
 )
 
 __all__ = [
@@ -69,6 +71,8 @@ __all__ = [
     "MOCWA",
     "CASSIS",
     "OCAMS",
+    "LROWAC",
+    "THEMISVIS",
     "KINDS",
 ]
 
@@ -87,6 +91,8 @@ KAGUYAMI = 11
 MOCWA = 12
 CASSIS = 13
 OCAMS = 14
+LROWAC = 15
+THEMISVIS = 16
 
 KINDS = {
     "radial": RADIAL,
@@ -104,6 +110,8 @@ KINDS = {
     "mocwa": MOCWA,
     "cassis": CASSIS,
     "ocams": OCAMS,
+    "lrowac": LROWAC,
+    "themisvis": THEMISVIS,
 }
 #: Length of every packed coefficient vector (the Legendre model's is the longest).
 _NCOEF = 64
@@ -184,7 +192,8 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
     else:
         pack = {THEMISIR: pack_themisir, LEGENDRE: pack_legendre,
                 LUNARORBITER: pack_lunarorbiter, M3: pack_m3, KAGUYAMI: pack_kaguyami,
-                MOCWA: pack_mocwa, CASSIS: pack_cassis, OCAMS: pack_ocams}[kind]
+                MOCWA: pack_mocwa, CASSIS: pack_cassis, OCAMS: pack_ocams,
+                LROWAC: pack_lrowac, THEMISVIS: pack_themisvis}[kind]
         v = pack(reader, base)
         c[: v.size] = v
     c.setflags(write=False)
