@@ -78,7 +78,8 @@ CUBES = [
     *(Cube(f, "frame") for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
                                  "F704b51.lev1_slo_crop.cub", "F857a32.lev1_slo_crop.cub")),
     Cube("N1702360370_1_isis3.lbl", "frame"),
-    Cube("M1181493219CE.vis.odd.reduced.cub", "push frame"),
+    # M1181493219CE.vis.odd.reduced.cub (LRO WAC) has a push-frame driver: its tests are in
+    # test_isd_push_frame.py. MARCI has none yet.
     Cube("K14_059003_3475_MA_00N112W_cropped.cub", "push frame"),
     Cube("P12_005901_3391_MA_00N096W_cropped.cub", "push frame"),
 ]
