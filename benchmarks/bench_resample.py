@@ -4,8 +4,10 @@ A 31 MP float32 input (5600 x 5600, 1 % special pixels) resampled to a 46 MP out
 (6800 x 6800) through a coarse grid every 16 output pixels of a rotated, scaled and
 slightly curved mapping, as cam2map's cubic convolution would. The anchor: scipy
 map_coordinates order 3 took 6.7 s; a fused numba kernel 0.66-0.72 s on 1 thread and
-0.33 s on 2. Prints JSON: compile time, best-of wall (and that run's CPU time) per
-method and thread count; the machine load is printed too, as it inflates wall times.
+0.33 s on 2. The kernel is serial; two threads resample strips of output rows side by
+side (grid.tiles.map_tiles), as the engine does. Prints JSON: compile time, best-of
+wall (and that run's CPU time) per method and thread count; the machine load is
+printed too, as it inflates wall times.
 
     python benchmarks/bench_resample.py [--repeat 3] [--methods cubic,bilinear,nearest]
 """
@@ -20,8 +22,11 @@ import time
 
 import numpy as np
 
-from csm2map_core.jit import max_threads
+from csm2map_core.grid.tiles import default_workers, map_tiles
 from csm2map_core.resample import resample_coarse
+
+#: Output rows per strip when resampling on several threads (a multiple of the step).
+STRIP_ROWS = 512
 
 
 def _case(lines=5600, samples=5600, h=6800, w=6800, step=16, seed=0):
@@ -42,6 +47,22 @@ def _case(lines=5600, samples=5600, h=6800, w=6800, step=16, seed=0):
     return image, special, node_line, node_sample, step, (h, w)
 
 
+def _resample(image, special, nl, ns, step, shape, method, threads):
+    """The whole output on one thread, or strips of rows on ``threads`` threads."""
+    if threads == 1:
+        return resample_coarse(image, special, nl, ns, step, shape, method)
+    h, w = shape
+
+    def strip(r0: int):
+        rows = min(STRIP_ROWS, h - r0)
+        j0 = r0 // step
+        nodes = slice(j0, j0 + max(2, -(-(rows - 1) // step) + 1))
+        return resample_coarse(image, special, nl[nodes], ns[nodes], step, (rows, w), method)
+
+    parts = map_tiles(strip, range(0, h, STRIP_ROWS), threads)
+    return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -59,19 +80,18 @@ def main() -> None:
         "output": list(shape),
         "step": step,
         "machine": platform.machine(),
-        "threads_available": max_threads(),
+        "threads_available": default_workers(),
         "first_call_s (compile or cache load)": round(compile_s, 3),
         "wall_s": {},
         "cpu_s": {},
     }
-    threads = sorted({1, min(2, max_threads())})
+    threads = sorted({1, min(2, default_workers())})
     for method in args.methods.split(","):
         for n in threads:
             best = cpu = np.inf
             for _ in range(args.repeat):
                 t, c = time.perf_counter(), time.process_time()
-                values, classes = resample_coarse(image, special, nl, ns, step, shape, method,
-                                                  threads=n)
+                values, classes = _resample(image, special, nl, ns, step, shape, method, n)
                 if time.perf_counter() - t < best:
                     best, cpu = time.perf_counter() - t, time.process_time() - c
             out["wall_s"][f"{method}/{n}t"] = round(best, 3)

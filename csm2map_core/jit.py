@@ -1,46 +1,66 @@
-"""Numba decorators and thread control, defined once for the whole package.
+"""Numba decorators, defined once for the whole package, and the list of our kernels.
 
-``ngjit`` compiles a function in nopython mode without the GIL; ``ngjit_parallel`` does
-the same with ``parallel=True`` so that ``prange`` loops run on numba's thread pool.
-Both cache the machine code on disk, because a cold compile of the resampling kernels
-costs more than resampling a whole CTX image. With ``NUMBA_DISABLE_JIT=1`` numba hands
-back the plain Python functions and ``prange`` is ``range``, which lets the test suite
-check the kernels' logic (and coverage tools see them).
+Every kernel is serial, compiled in nopython mode without the GIL and cached on disk:
+parallelism is over tiles of the output, on Python threads (:mod:`csm2map_core.grid.tiles`),
+never inside a kernel, so no numba thread pool starts and the threading layer (OpenMP,
+TBB or workqueue) makes no difference. ``parallel=True`` kernels also took twice as long
+to compile (measured). With ``NUMBA_DISABLE_JIT=1`` numba hands back the plain Python
+functions, which lets the test suite check the kernels' logic (and coverage tools see
+them).
+
+Each decorated function is recorded (:func:`kernels`), so that ``isistools warmup`` can
+check that it compiled all of them and the command line can tell a cold cache
+(:func:`uncompiled_kernels`) before the first run spends seconds compiling.
 """
 
 from __future__ import annotations
 
-import contextlib
-import logging
-import threading
-from collections.abc import Iterator
+import os
+from collections.abc import Callable
+from typing import Any
 
 import numba
 
-from .errors import OptionError
+__all__ = ["ngjit", "ngjit_kernel", "KERNEL_FLAGS", "jit_disabled", "kernels",
+           "kernel_name", "uncompiled_kernels"]
 
-__all__ = ["ngjit", "ngjit_parallel", "ngjit_pixel", "ngjit_kernel", "KERNEL_FLAGS", "prange",
-           "jit_disabled", "max_threads", "thread_limit"]
+_KERNELS: list[Any] = []
 
-log = logging.getLogger(__name__)
-
-_PARALLEL_LOCK = threading.RLock()
-
-ngjit = numba.jit(nopython=True, nogil=True, cache=True)
-ngjit_parallel = numba.jit(nopython=True, nogil=True, parallel=True, cache=True)
+_ngjit = numba.jit(nopython=True, nogil=True, cache=True)
 
 #: Float freedoms for the per-pixel kernels: fused multiply-add, reciprocals and fast
 #: library calls. Never 'nnan'/'ninf' (NaN marks special pixels and failed points) nor
 #: 'reassoc' (ISIS's order of summation is kept). Measured on the cubic kernel here:
-#: 1.3x faster; with inlining of the per-pixel helpers, 2.3x.
+#: 1.3x faster.
 KERNEL_FLAGS = frozenset({"contract", "arcp", "afn"})
-#: A per-pixel helper: always inlined into the kernel that calls it.
-ngjit_pixel = numba.jit(nopython=True, nogil=True, cache=True, inline="always",
-                        fastmath=set(KERNEL_FLAGS))
-#: A parallel per-pixel kernel (prange over output rows).
-ngjit_kernel = numba.jit(nopython=True, nogil=True, parallel=True, cache=True,
-                         fastmath=set(KERNEL_FLAGS))
-prange = numba.prange
+_ngjit_kernel = numba.jit(nopython=True, nogil=True, cache=True, fastmath=set(KERNEL_FLAGS))
+_ngjit_inline = numba.jit(nopython=True, nogil=True, cache=True, fastmath=set(KERNEL_FLAGS),
+                          inline="always")
+
+
+def _record(dispatcher: Any) -> Any:
+    _KERNELS.append(dispatcher)
+    return dispatcher
+
+
+def ngjit(func: Callable) -> Any:
+    """A serial nopython function without the GIL, cached on disk."""
+    return _record(_ngjit(func))
+
+
+def ngjit_kernel(func: Callable) -> Any:
+    """:func:`ngjit` with the float freedoms of :data:`KERNEL_FLAGS` (per-pixel kernels).
+
+    Helpers are not force-inlined: numba's inliner re-types the caller for every call
+    site, which cost 12 of the 14 s a cubic kernel took to compile. Small helpers are
+    inlined by LLVM anyway; the kernels keep their per-pixel fast path in one such helper.
+    """
+    return _record(_ngjit_kernel(func))
+
+
+def ngjit_inline(func: Callable) -> Any:
+    """:func:`ngjit_kernel`, inlined into its callers by numba (a kernel's fast path)."""
+    return _record(_ngjit_inline(func))
 
 
 def jit_disabled() -> bool:
@@ -48,44 +68,35 @@ def jit_disabled() -> bool:
     return bool(numba.config.DISABLE_JIT)
 
 
-def max_threads() -> int:
-    """The size of numba's thread pool (``NUMBA_NUM_THREADS``, default: all cores)."""
-    return int(numba.config.NUMBA_NUM_THREADS)
+def kernels() -> list[Any]:
+    """Every function decorated here so far (those of the modules imported)."""
+    return list(_KERNELS)
 
 
-def _concurrent_entry_safe() -> bool:
-    """True once numba runs on OpenMP or TBB, whose pools take several callers at once."""
-    try:
-        return numba.threading_layer() in ("omp", "tbb")
-    except ValueError:  # no parallel kernel has run yet, so no layer is chosen
-        return False
+def kernel_name(kernel: Any) -> str:
+    """``module.qualname`` of a kernel."""
+    func = getattr(kernel, "py_func", kernel)
+    return f"{func.__module__}.{func.__qualname__}"
 
 
-@contextlib.contextmanager
-def thread_limit(threads: int | None) -> Iterator[int]:
-    """Run the enclosed parallel kernels on at most ``threads`` threads (of this Python
-    thread: numba keeps the count per thread).
+def _index_path(kernel: Any) -> str | None:
+    # Numba's cache keeps one index file per function; where it lives (beside the
+    # source, NUMBA_CACHE_DIR or the user's cache) is the cache locator's choice.
+    cache = getattr(kernel, "_cache", None)
+    return getattr(cache, "_index_path", None)
 
-    ``None`` keeps the current setting. Values above the pool size are capped (numba
-    cannot grow its pool after start-up). Yields the number of threads in use. Numba's
-    fallback threading layer (workqueue, where neither OpenMP nor TBB is present)
-    aborts the process when two Python threads enter it at once (the viewer's worker
-    and its tracking can; so do csm2map's block workers): there, and until the layer
-    is known, the enclosed kernels run one Python thread at a time.
+
+def uncompiled_kernels(candidates: list[Any] | None = None) -> list[str]:
+    """Names of the kernels with nothing in numba's on-disk cache yet.
+
+    Only file-existence checks: cheap enough to run before every command. Empty when
+    the JIT is disabled (nothing will compile).
     """
-    if threads is not None and threads < 1:
-        raise OptionError(f"threads={threads!r}: need at least 1 thread; pass a positive count")
-    guard = contextlib.nullcontext() if _concurrent_entry_safe() else _PARALLEL_LOCK
-    with guard:
-        previous = numba.get_num_threads()
-        if threads is None:
-            yield previous
-            return
-        n = min(int(threads), max_threads())
-        if n < threads:
-            log.debug("thread_limit: %d threads requested, pool has %d", threads, n)
-        numba.set_num_threads(n)
-        try:
-            yield n
-        finally:
-            numba.set_num_threads(previous)
+    if jit_disabled():
+        return []
+    missing = []
+    for kernel in kernels() if candidates is None else candidates:
+        path = _index_path(kernel)
+        if path is not None and not os.path.exists(path):
+            missing.append(kernel_name(kernel))
+    return missing

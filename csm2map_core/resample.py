@@ -44,7 +44,7 @@ import numpy as np
 
 from .cube.special import NULL, VALID
 from .errors import GridError, OptionError
-from .jit import ngjit_kernel, ngjit_pixel, prange, thread_limit
+from .jit import ngjit_inline, ngjit_kernel
 
 __all__ = [
     "METHODS",
@@ -96,7 +96,7 @@ def method_code(method: str | int) -> int:
 # is reported through the ``miss`` flag.
 
 
-@ngjit_pixel
+@ngjit_inline
 def _read(img, cls, i, j, lines, samples, ol, os_):
     if i < 0 or j < 0 or i >= lines or j >= samples:
         return np.nan, _NULL, False
@@ -110,73 +110,19 @@ def _read(img, cls, i, j, lines, samples, ol, os_):
     return np.float64(img[li, lj]), _VALID, False
 
 
-@ngjit_pixel
-def _nearest(img, cls, y, x, lines, samples, ol, os_):
-    # ISIS: window start floor(x + 0.5) (1-based) -> index floor(x + 0.5) - 1
-    i = int(math.floor(y + 0.5)) - 1
-    j = int(math.floor(x + 0.5)) - 1
-    return _read(img, cls, i, j, lines, samples, ol, os_)
+@ngjit_inline
+def _bilinear_taps(img, li, lj, a, b):
+    # the four pixels from window index (li, lj), fractions a (samples) and b (lines)
+    return ((1.0 - a) * (1.0 - b) * img[li, lj] + a * (1.0 - b) * img[li, lj + 1]
+            + (1.0 - a) * b * img[li + 1, lj] + a * b * img[li + 1, lj + 1])
 
 
-@ngjit_pixel
-def _bilinear(img, cls, y, x, lines, samples, ol, os_):
-    fy = math.floor(y)
-    fx = math.floor(x)
-    b = y - fy
-    a = x - fx
-    i0 = int(fy) - 1
-    j0 = int(fx) - 1
-    li = i0 - ol
-    lj = j0 - os_
-    if li >= 0 and lj >= 0 and li + 2 <= img.shape[0] and lj + 2 <= img.shape[1]:
-        # fast path: all four reads inside the window (and so inside the image)
-        v = ((1.0 - a) * (1.0 - b) * img[li, lj] + a * (1.0 - b) * img[li, lj + 1]
-             + (1.0 - a) * b * img[li + 1, lj] + a * b * img[li + 1, lj + 1])
-        if v == v:
-            return v, _VALID, False
-    v00, c00, m00 = _read(img, cls, i0, j0, lines, samples, ol, os_)
-    v01, c01, m01 = _read(img, cls, i0, j0 + 1, lines, samples, ol, os_)
-    v10, c10, m10 = _read(img, cls, i0 + 1, j0, lines, samples, ol, os_)
-    v11, c11, m11 = _read(img, cls, i0 + 1, j0 + 1, lines, samples, ol, os_)
-    if m00 or m01 or m10 or m11:
-        return np.nan, _NULL, True
-    if c00 != _VALID or c01 != _VALID or c10 != _VALID or c11 != _VALID:
-        # ISIS: the nearest of the four, picked by rounding the fractions
-        di = int(b + 0.5)
-        dj = int(a + 0.5)
-        return _read(img, cls, i0 + di, j0 + dj, lines, samples, ol, os_)
-    v = (1.0 - a) * (1.0 - b) * v00 + a * (1.0 - b) * v01 + (1.0 - a) * b * v10 + a * b * v11
-    if v != v:
-        # NaN in pixels classed valid: data, not a special pixel
-        return v, _NULL, False
-    return v, _VALID, False
-
-
-@ngjit_pixel
-def _cubic(img, cls, y, x, lines, samples, ol, os_):
-    fy = math.floor(y)
-    fx = math.floor(x)
-    b = y - fy
-    a = x - fx
-    # ISIS window start floor(x - 1) (1-based) -> index floor(x) - 2
-    i0 = int(fy) - 2
-    j0 = int(fx) - 2
-    li = i0 - ol
-    lj = j0 - os_
-    inside = li >= 0 and lj >= 0 and li + 4 <= img.shape[0] and lj + 4 <= img.shape[1]
-    if not inside:
-        for r in range(4):
-            for c in range(4):
-                _, cc, m = _read(img, cls, i0 + r, j0 + c, lines, samples, ol, os_)
-                if m:
-                    return np.nan, _NULL, True
-                if cc != _VALID:
-                    return _bilinear(img, cls, y, x, lines, samples, ol, os_)
-        # not reached: a read beyond the array is either a miss or outside the image (Null)
-        return np.nan, _NULL, True
+@ngjit_inline
+def _cubic_taps(img, li, lj, a, b):
+    # the 16 pixels from window index (li, lj): Keys a = -1 weights, grouped as ISIS
+    # evaluates them
     aa = a * a
     bb = b * b
-    # Keys a = -1 weights, grouped as ISIS evaluates them
     wx0 = -a * (1.0 - a) * (1.0 - a)
     wx1 = 1.0 - 2.0 * aa + aa * a
     wx2 = a * (1.0 + a - aa)
@@ -192,49 +138,139 @@ def _cubic(img, cls, y, x, lines, samples, ol, os_):
           - wx3 * img[li + 2, lj + 3])
     r3 = (wx0 * img[li + 3, lj] + wx1 * img[li + 3, lj + 1] + wx2 * img[li + 3, lj + 2]
           - wx3 * img[li + 3, lj + 3])
-    v = wy0 * r0 + wy1 * r1 + wy2 * r2 + wy3 * r3
-    if v == v:
-        return v, _VALID, False
+    return wy0 * r0 + wy1 * r1 + wy2 * r2 + wy3 * r3
+
+
+@ngjit_inline
+def _all_valid(cls, li, lj):
+    # the 4 x 4 classes from window index (li, lj)
     for r in range(4):
         for c in range(4):
             if cls[li + r, lj + c] != _VALID:
-                return _bilinear(img, cls, y, x, lines, samples, ol, os_)
-    # NaN in pixels classed valid: data, not a special pixel
-    return v, _NULL, False
+                return False
+    return True
 
 
-@ngjit_pixel
+@ngjit_kernel
 def _sample_point(img, cls, line, sample, lines, samples, ol, os_, method):
-    """One output pixel from CSM (line, sample): (value, class, miss)."""
+    """One output pixel from CSM (line, sample), by all of ISIS's rules: (value, class,
+    miss). One function, called for the pixels :func:`_fast_point` leaves (edges,
+    special pixels), so that its reads are inlined once for both kernels."""
     if not (line >= 0.0 and line <= lines and sample >= 0.0 and sample <= samples):
         return np.nan, _NULL, False
     y = line + 0.5
     x = sample + 0.5
     if method == CUBIC:
-        return _cubic(img, cls, y, x, lines, samples, ol, os_)
+        fy = math.floor(y)
+        fx = math.floor(x)
+        # ISIS window start floor(x - 1) (1-based) -> index floor(x) - 2
+        i0 = int(fy) - 2
+        j0 = int(fx) - 2
+        li = i0 - ol
+        lj = j0 - os_
+        if li >= 0 and lj >= 0 and li + 4 <= img.shape[0] and lj + 4 <= img.shape[1]:
+            v = _cubic_taps(img, li, lj, x - fx, y - fy)
+            if v == v:
+                return v, _VALID, False
+            if _all_valid(cls, li, lj):
+                # NaN in pixels classed valid: data, not a special pixel
+                return v, _NULL, False
+        else:
+            # the reads in ISIS's order: the first miss or special pixel decides
+            for k in range(16):
+                _, cc, m = _read(img, cls, i0 + k // 4, j0 + k % 4, lines, samples, ol, os_)
+                if m:
+                    return np.nan, _NULL, True
+                if cc != _VALID:
+                    break
+            else:
+                # not reached: a read beyond the array is a miss or outside the image (Null)
+                return np.nan, _NULL, True
+        method = BILINEAR  # a special pixel among the 16: bilinear on the central 4
     if method == BILINEAR:
-        return _bilinear(img, cls, y, x, lines, samples, ol, os_)
-    return _nearest(img, cls, y, x, lines, samples, ol, os_)
+        fy = math.floor(y)
+        fx = math.floor(x)
+        b = y - fy
+        a = x - fx
+        i0 = int(fy) - 1
+        j0 = int(fx) - 1
+        li = i0 - ol
+        lj = j0 - os_
+        if li >= 0 and lj >= 0 and li + 2 <= img.shape[0] and lj + 2 <= img.shape[1]:
+            v = _bilinear_taps(img, li, lj, a, b)
+            if v == v:
+                return v, _VALID, False
+        miss = False
+        special = False
+        for k in range(4):
+            _, c, m = _read(img, cls, i0 + k // 2, j0 + k % 2, lines, samples, ol, os_)
+            miss = miss or m
+            special = special or c != _VALID
+        if miss:
+            return np.nan, _NULL, True
+        if special:
+            # ISIS: the nearest of the four, picked by rounding the fractions
+            return _read(img, cls, i0 + int(b + 0.5), j0 + int(a + 0.5), lines, samples, ol,
+                         os_)
+        # four valid reads lie in the window
+        v = _bilinear_taps(img, li, lj, a, b)
+        if v != v:
+            # NaN in pixels classed valid: data, not a special pixel
+            return v, _NULL, False
+        return v, _VALID, False
+    # ISIS: window start floor(x + 0.5) (1-based) -> index floor(x + 0.5) - 1
+    return _read(img, cls, int(math.floor(y + 0.5)) - 1, int(math.floor(x + 0.5)) - 1, lines,
+                 samples, ol, os_)
 
 
-_CHUNK = 4096
+@ngjit_inline
+def _fast_point(img, line, sample, lines, samples, ol, os_, method):
+    """The common case of :func:`_sample_point`, inlined into the kernels: a point inside
+    the image whose whole neighbourhood is in the window and holds data (special pixels
+    are NaN, so a number means none was read). NaN otherwise: the kernel then calls
+    :func:`_sample_point`."""
+    if not (line >= 0.0 and line <= lines and sample >= 0.0 and sample <= samples):
+        return np.nan
+    y = line + 0.5
+    x = sample + 0.5
+    if method == CUBIC:
+        fy = math.floor(y)
+        fx = math.floor(x)
+        li = int(fy) - 2 - ol
+        lj = int(fx) - 2 - os_
+        if li >= 0 and lj >= 0 and li + 4 <= img.shape[0] and lj + 4 <= img.shape[1]:
+            return _cubic_taps(img, li, lj, x - fx, y - fy)
+        return np.nan
+    if method == BILINEAR:
+        fy = math.floor(y)
+        fx = math.floor(x)
+        li = int(fy) - 1 - ol
+        lj = int(fx) - 1 - os_
+        if li >= 0 and lj >= 0 and li + 2 <= img.shape[0] and lj + 2 <= img.shape[1]:
+            return _bilinear_taps(img, li, lj, x - fx, y - fy)
+        return np.nan
+    li = int(math.floor(y + 0.5)) - 1 - ol
+    lj = int(math.floor(x + 0.5)) - 1 - os_
+    if li >= 0 and lj >= 0 and li < img.shape[0] and lj < img.shape[1]:
+        return np.float64(img[li, lj])
+    return np.nan
 
 
 @ngjit_kernel
 def _points_kernel(img, cls, line, sample, lines, samples, ol, os_, method, out_v, out_c):
-    n = line.shape[0]
-    nchunks = (n + _CHUNK - 1) // _CHUNK
-    misses = np.zeros(nchunks, np.int64)
-    for k in prange(nchunks):
-        stop = min(n, (k + 1) * _CHUNK)
-        for p in range(k * _CHUNK, stop):
-            v, c, m = _sample_point(img, cls, line[p], sample[p], lines, samples, ol, os_,
-                                    method)
+    misses = 0
+    for p in range(line.shape[0]):
+        v = _fast_point(img, line[p], sample[p], lines, samples, ol, os_, method)
+        if v == v:
             out_v[p] = v
-            out_c[p] = c
-            if m:
-                misses[k] += 1
-    return misses.sum()
+            out_c[p] = _VALID
+            continue
+        v, c, m = _sample_point(img, cls, line[p], sample[p], lines, samples, ol, os_, method)
+        out_v[p] = v
+        out_c[p] = c
+        if m:
+            misses += 1
+    return misses
 
 
 @ngjit_kernel
@@ -252,19 +288,18 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
     for jc in range(nx - 1):
         stop = w if jc == nx - 2 else min((jc + 1) * step, w)
         cell_w[jc] = max(0, stop - jc * step)
-    misses = np.zeros(h, np.int64)
-    for r in prange(h):
+    row_line = np.empty(nx, np.float64)
+    row_sample = np.empty(nx, np.float64)
+    misses = 0
+    for r in range(h):
         jr = min(r // step, ny - 2)
         t = (r - jr * step) / step
         u = 1.0 - t
         # node columns interpolated to this row: the row stage of the bilinear form
-        row_line = np.empty(nx, np.float64)
-        row_sample = np.empty(nx, np.float64)
         for k in range(nx):
             row_line[k] = u * node_line[jr, k] + t * node_line[jr + 1, k]
             row_sample[k] = u * node_sample[jr, k] + t * node_sample[jr + 1, k]
         dr = r - jr * step
-        nmiss = 0
         for c in range(w):
             jc = col_cell[c]
             off = cell_dense[jr, jc]
@@ -277,13 +312,17 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
                 q = 1.0 - s
                 ln = q * row_line[jc] + s * row_line[jc + 1]
                 sm = q * row_sample[jc] + s * row_sample[jc + 1]
+            v = _fast_point(img, ln, sm, lines, samples, ol, os_, method)
+            if v == v:
+                out_v[r, c] = v
+                out_c[r, c] = _VALID
+                continue
             v, cc, m = _sample_point(img, cls, ln, sm, lines, samples, ol, os_, method)
             out_v[r, c] = v
             out_c[r, c] = cc
             if m:
-                nmiss += 1
-        misses[r] = nmiss
-    return misses.sum()
+                misses += 1
+    return misses
 
 
 # ---------------------------------------------------------------------------------------
@@ -327,7 +366,6 @@ def interpolate(
     *,
     image_offset: tuple[int, int] = (0, 0),
     image_shape: tuple[int, int] | None = None,
-    threads: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Interpolate ``image`` at arbitrary CSM coordinates, the ISIS way.
 
@@ -359,9 +397,8 @@ def interpolate(
     flat_s = np.ascontiguousarray(sample).ravel()
     out_v = np.empty(flat_l.size, np.float32)
     out_c = np.empty(flat_l.size, np.uint8)
-    with thread_limit(threads):
-        misses = _points_kernel(image, special, flat_l, flat_s, lines, samples, ol, os_,
-                                code, out_v, out_c)
+    misses = _points_kernel(image, special, flat_l, flat_s, lines, samples, ol, os_, code,
+                            out_v, out_c)
     _raise_misses(int(misses), ol, os_, image.shape)
     return out_v.reshape(shape), out_c.reshape(shape)
 
@@ -422,7 +459,6 @@ def resample_coarse(
     dense_line: np.ndarray | None = None,
     dense_sample: np.ndarray | None = None,
     image_offset: tuple[int, int] = (0, 0),
-    threads: int | None = None,
     *,
     image_shape: tuple[int, int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -448,8 +484,6 @@ def resample_coarse(
         ``nearest``, ``bilinear`` or ``cubic`` (see :data:`METHODS`).
     cell_dense, dense_line, dense_sample
         Optional per-cell exact coordinates (layout: :func:`dense_layout`).
-    threads
-        Numba threads (None = the pool's current setting).
 
     Returns
     -------
@@ -496,10 +530,9 @@ def resample_coarse(
     out_c = np.empty((h, w), np.uint8)
     if h == 0 or w == 0:
         return out_v, out_c
-    with thread_limit(threads):
-        misses = _coarse_kernel(image, special, node_line, node_sample, step, h, w,
-                                cell_dense, dense_line, dense_sample, lines, samples, ol, os_,
-                                code, out_v, out_c)
+    misses = _coarse_kernel(image, special, node_line, node_sample, step, h, w, cell_dense,
+                            dense_line, dense_sample, lines, samples, ol, os_, code, out_v,
+                            out_c)
     _raise_misses(int(misses), ol, os_, image.shape)
     return out_v, out_c
 

@@ -342,17 +342,17 @@ def test_coarse_nan_nodes_and_dense_cells():
     assert (c[0:8, 8:16] == 0).mean() > 0.8
 
 
-def test_coarse_window_threads_and_checks():
+def test_coarse_window_and_checks():
     rng = np.random.default_rng(12)
     img, cls = _random_image(rng, (60, 60), 0.02)
     h, w, step = 40, 40, 16
     nl, ns = _nodes(h, w, step, *img.shape, rng)
     nl += 12
     ns += 9
-    full = resample_coarse(img, cls, nl, ns, step, (h, w), "cubic", threads=1)
+    full = resample_coarse(img, cls, nl, ns, step, (h, w), "cubic")
     l0, l1, s0, s1 = source_window(img.shape, [(nl, ns)])
     win = resample_coarse(img[l0:l1, s0:s1], cls[l0:l1, s0:s1], nl, ns, step, (h, w),
-                          "cubic", image_offset=(l0, s0), image_shape=img.shape, threads=2)
+                          "cubic", image_offset=(l0, s0), image_shape=img.shape)
     np.testing.assert_array_equal(win[0], full[0])
     np.testing.assert_array_equal(win[1], full[1])
     with pytest.raises(GridError, match="do not cover"):
@@ -377,8 +377,10 @@ def test_without_jit_subprocess():
     assert " passed" in res.stdout and "failed" not in res.stdout
 
 
-def test_parallel_kernels_from_two_threads_do_not_abort_numba_workqueue():
-    """The viewer projects in a worker while tracking projects one pixel: with numba's
+def test_kernels_from_two_threads_start_no_numba_thread_pool():
+    """The viewer projects in a worker while tracking projects one pixel, and a job runs
+    blocks side by side: kernels called from several threads at once must work under
+    every threading layer. They are serial, so numba never starts its pool: under the
     workqueue layer (no OpenMP/TBB) concurrent parallel calls would abort the process."""
     import subprocess
     import sys
@@ -387,20 +389,29 @@ def test_parallel_kernels_from_two_threads_do_not_abort_numba_workqueue():
     code = textwrap.dedent("""
         import threading, numpy as np
         from csm2map_core.resample import interpolate
+        from csm2map_core.job.pipeline import Projector
         img = np.random.default_rng(0).random((64, 64)).astype(np.float32)
         cls = np.zeros(img.shape, np.uint8)
         line = np.random.default_rng(1).uniform(0, 64, 200000)
+        want = interpolate(img, cls, line, line[::-1].copy(), "cubic")[0]
+        same = []
         def work():
             for _ in range(20):
-                interpolate(img, cls, line, line[::-1].copy(), "cubic")
+                got = interpolate(img, cls, line, line[::-1].copy(), "cubic")[0]
+                same.append(np.array_equal(got.view(np.uint32), want.view(np.uint32)))
         threads = [threading.Thread(target=work) for _ in range(2)]
         [t.start() for t in threads]
         [t.join() for t in threads]
+        demo = Projector.from_cube("assets/demo_frame.cub", isis_style=True)
+        assert demo.project().valid.sum() > 300_000  # strips on two threads
         import numba
-        print(numba.threading_layer())
+        try:
+            print(numba.threading_layer())
+        except ValueError:  # "threading layer is not initialized": no pool ever started
+            print("no pool", all(same), len(same))
     """)
     env = {**__import__("os").environ, "NUMBA_THREADING_LAYER": "workqueue"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=env, timeout=300)
+                         env=env, timeout=300, cwd=Path(__file__).resolve().parents[1])
     assert out.returncode == 0, out.stderr[-1000:]
-    assert out.stdout.strip() == "workqueue"
+    assert out.stdout.strip() == "no pool True 40"

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from ..isd.quaternions import matrix_to_quaternion, quaternion_to_matrix
-from ..jit import ngjit, ngjit_parallel, prange, thread_limit
+from ..jit import ngjit
 from .base import (
     P_F,
     SensorModel,
@@ -58,8 +58,6 @@ log = logging.getLogger(__name__)
 
 MIN_POSITION_NODES = 25
 _MAX_SECANT = 40
-#: Points per task of the parallel kernels (scratch arrays are per task).
-_CHUNK = 512
 
 
 def orientation_table(r: IsdReader, key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -143,28 +141,26 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
     R[2, 2] = w * w - x * x - y * y + z * z
 
 
-@ngjit_parallel
+@ngjit
 def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
                  dcoef, zs, out_pos, out_look):
     f = P[P_F]
-    n = lines.size
-    for k in prange((n + _CHUNK - 1) // _CHUNK):
-        p = np.empty(3)
-        q = np.empty(12)
-        R = np.empty((3, 3))
-        for i in range(k * _CHUNK, min(n, (k + 1) * _CHUNK)):
-            t = _line_time(lines[i], lsr)
-            _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
-            x, y = pixel_to_focal(0.0, samples[i], P)  # the detector line itself
-            ux, uy = remove_one(x, y, dkind, dcoef, f)
-            cx, cy, cz = -ux * zs, -uy * zs, -f * zs
-            norm = math.sqrt(cx * cx + cy * cy + cz * cz)
-            cx /= norm
-            cy /= norm
-            cz /= norm
-            for j in range(3):
-                out_pos[i, j] = p[j]
-                out_look[i, j] = R[j, 0] * cx + R[j, 1] * cy + R[j, 2] * cz
+    p = np.empty(3)
+    q = np.empty(12)
+    R = np.empty((3, 3))
+    for i in range(lines.size):
+        t = _line_time(lines[i], lsr)
+        _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
+        x, y = pixel_to_focal(0.0, samples[i], P)  # the detector line itself
+        ux, uy = remove_one(x, y, dkind, dcoef, f)
+        cx, cy, cz = -ux * zs, -uy * zs, -f * zs
+        norm = math.sqrt(cx * cx + cy * cy + cz * cz)
+        cx /= norm
+        cy /= norm
+        cz /= norm
+        for j in range(3):
+            out_pos[i, j] = p[j]
+            out_look[i, j] = R[j, 0] * cx + R[j, 1] * cy + R[j, 2] * cz
 
 
 @ngjit
@@ -265,7 +261,7 @@ def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qord
             out[i] = max(0.5 * d2 / d1, 0.5 * s2)
 
 
-@ngjit_parallel
+@ngjit
 def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
                 proj, tol, out):
     """Per point: secant iterations on the detector-line residual r(line).
@@ -276,53 +272,51 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
     build time with a safety factor) is.
     """
     kappa = proj[_G_KAPPA]
-    n = ground.shape[0]
-    for k in prange((n + _CHUNK - 1) // _CHUNK):
-        p = np.empty(3)
-        q = np.empty(12)
-        R = np.empty((3, 3))
-        for i in range(k * _CHUNK, min(n, (k + 1) * _CHUNK)):
-            gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
-            out[i, 0] = math.nan
-            out[i, 1] = math.nan
-            l0, sl = _guess(gx, gy, gz, proj)
-            r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                               dkind, dcoef, zs, p, q, R)
+    p = np.empty(3)
+    q = np.empty(12)
+    R = np.empty((3, 3))
+    for i in range(ground.shape[0]):
+        gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
+        out[i, 0] = math.nan
+        out[i, 1] = math.nan
+        l0, sl = _guess(gx, gy, gz, proj)
+        r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                           dkind, dcoef, zs, p, q, R)
+        if not math.isfinite(r0):
+            l0 = 0.5 * proj[_G_SIZE]
+            r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
+                               P, dkind, dcoef, zs, p, q, R)
             if not math.isfinite(r0):
-                l0 = 0.5 * proj[_G_SIZE]
-                r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                                   P, dkind, dcoef, zs, p, q, R)
-                if not math.isfinite(r0):
-                    continue
-            if abs(r0 / sl) <= tol:
-                out[i, 0] = l0 + r0 / sl
-                out[i, 1] = s0
                 continue
-            l1 = l0 + r0 / sl
-            for _ in range(_MAX_SECANT):
-                r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                                   P, dkind, dcoef, zs, p, q, R)
-                if not math.isfinite(r1):
-                    break
-                if r1 == r0:
-                    if abs(r1 / sl) <= tol:
-                        out[i, 0] = l1 + r1 / sl
-                        out[i, 1] = s1
-                    break
-                sec = (r0 - r1) / (l1 - l0)
-                step = r1 / sec
-                lr = l1 + step
-                # Stop when the step is below tol, or when the secant error bound is and the
-                # residual is one polynomial over [l0, l1, lr] (no node of the Lagrange
-                # tables or line-rate change in between: there its derivative jumps).
-                if abs(step) <= tol or (abs(step) <= 0.5
-                                        and kappa * abs(lr - l0) * abs(step) <= tol
-                                        and _same_piece(l0, l1, lr, lsr, t0e, dte, t0q, dtq)):
-                    out[i, 0] = lr
-                    out[i, 1] = s1 + (s1 - s0) * step / (l1 - l0)
-                    break
-                l0, r0, s0 = l1, r1, s1
-                l1 = l1 + step
+        if abs(r0 / sl) <= tol:
+            out[i, 0] = l0 + r0 / sl
+            out[i, 1] = s0
+            continue
+        l1 = l0 + r0 / sl
+        for _ in range(_MAX_SECANT):
+            r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
+                               P, dkind, dcoef, zs, p, q, R)
+            if not math.isfinite(r1):
+                break
+            if r1 == r0:
+                if abs(r1 / sl) <= tol:
+                    out[i, 0] = l1 + r1 / sl
+                    out[i, 1] = s1
+                break
+            sec = (r0 - r1) / (l1 - l0)
+            step = r1 / sec
+            lr = l1 + step
+            # Stop when the step is below tol, or when the secant error bound is and the
+            # residual is one polynomial over [l0, l1, lr] (no node of the Lagrange
+            # tables or line-rate change in between: there its derivative jumps).
+            if abs(step) <= tol or (abs(step) <= 0.5
+                                    and kappa * abs(lr - l0) * abs(step) <= tol
+                                    and _same_piece(l0, l1, lr, lsr, t0e, dte, t0q, dtq)):
+                out[i, 0] = lr
+                out[i, 1] = s1 + (s1 - s0) * step / (l1 - l0)
+                break
+            l0, r0, s0 = l1, r1, s1
+            l1 = l1 + step
 
 
 @ngjit
@@ -420,9 +414,8 @@ class LineScanModel(SensorModel):
         n = line.size
         pos = np.empty((n, 3))
         look = np.empty((n, 3))
-        with thread_limit(None):
-            _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample),
-                         *self._kernel_state(), pos, look)
+        _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample),
+                     *self._kernel_state(), pos, look)
         return pos, look
 
     def _fit_first_guess(self) -> np.ndarray:
@@ -499,8 +492,7 @@ class LineScanModel(SensorModel):
         g = self._ground(xyz)
         tol = 0.25 * self._check_tolerance(tolerance)
         out = np.empty((g.shape[0], 2))
-        with thread_limit(None):
-            _g2i_kernel(g, *self._kernel_state(), self._proj, tol, out)
+        _g2i_kernel(g, *self._kernel_state(), self._proj, tol, out)
         return out
 
     def sun_position(self, line: Any = None) -> np.ndarray:

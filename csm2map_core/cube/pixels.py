@@ -3,7 +3,7 @@
 :func:`special.decode` states the rules in numpy; on a tiled cube it costs two copies
 of the tile rows (the gather, then the window) and about ten passes over the result.
 :func:`decode_window` reads every stored value once, straight from the memory map's
-tiles, and writes its float32 value and class in parallel, by the same rules and with
+tiles, and writes its float32 value and class, by the same rules and with
 the same code table (tests hold the two equal for every pixel type). Byte-swapped
 cubes (numba reads native order only) and ``NUMBA_DISABLE_JIT`` keep the numpy path
 (:func:`fused_decode_available`).
@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ..jit import jit_disabled, ngjit_parallel, prange, thread_limit
+from ..jit import jit_disabled, ngjit
 from . import special as sp
 
 __all__ = ["decode_window", "fused_decode_available"]
@@ -25,7 +25,7 @@ _LRS = sp.LRS
 _HRS = sp.HRS
 
 
-@ngjit_parallel
+@ngjit
 def _decode_tiles(tiles, keys, l0, s0, lo, hi, codes, classes, scaled, base, mult,
                   out_v, out_c):
     """Window pixel (i, j) is full-grid pixel (l0 + i, s0 + j) of ``tiles`` (rows of
@@ -33,7 +33,7 @@ def _decode_tiles(tiles, keys, l0, s0, lo, hi, codes, classes, scaled, base, mul
     as the integers the codes are (Real: its uint32 bits)."""
     tl, ts = tiles.shape[2], tiles.shape[3]
     nl, ns = out_v.shape
-    for i in prange(nl):
+    for i in range(nl):
         tr, ir = divmod(l0 + i, tl)
         j = 0
         while j < ns:
@@ -78,8 +78,6 @@ def decode_window(tiles: np.ndarray, lines: tuple[int, int], samples: tuple[int,
     keys = tiles.view(np.uint32) if real else tiles
     out_v = np.empty((l1 - l0, s1 - s0), np.float32)
     out_c = np.empty((l1 - l0, s1 - s0), np.uint8)
-    with thread_limit(None):
-        _decode_tiles(np.asarray(tiles), np.asarray(keys), l0, s0, info.valid_min,
-                      info.valid_max, codes, classes, not real, float(base),
-                      float(multiplier), out_v, out_c)
+    _decode_tiles(np.asarray(tiles), np.asarray(keys), l0, s0, info.valid_min, info.valid_max,
+                  codes, classes, not real, float(base), float(multiplier), out_v, out_c)
     return out_v, out_c

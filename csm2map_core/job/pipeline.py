@@ -12,9 +12,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import time
-from collections import deque
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, fields, replace
 from functools import cached_property
 from pathlib import Path
@@ -29,8 +27,8 @@ from ..cube.special import saturation_values
 from ..errors import OptionError, OutputError
 from ..grid.build import MapGrid, build_grid
 from ..grid.footprint import footprint_mask, footprint_to_map
+from ..grid.tiles import BLOCK, blocks, default_workers, map_tiles, prefetched, strips
 from ..isd.builder import isd_from_cube, load_isd
-from ..jit import max_threads, thread_limit
 from ..resample import interpolate, resample_coarse, source_window
 from ..shape.models import ShapeModel, shape_from_option
 from ..warp.coarse_grid import coordinate_field, expand_field
@@ -45,10 +43,8 @@ log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[str, float, float], None]
 
-#: Output block size of a full job: bounded memory (a few blocks in flight), input
-#: windows that overlap little, and a multiple of the GeoTIFF tile (512). On the CTX job
-#: 2048 took 10-15 % less CPU and wall time than 1024 (measured), for 90 MB more RSS.
-TILE = 2048
+#: Output block size of a full job (see :data:`csm2map_core.grid.tiles.BLOCK`).
+TILE = BLOCK
 
 
 @dataclass(frozen=True)
@@ -64,6 +60,7 @@ class Settings:
     warp_tile: int | None = None
     trim: bool = False
     occlusion: bool = False
+    #: Threads for a job's blocks and a window's strips (None: all cores).
     jobs: int | None = None
 
     def __post_init__(self) -> None:
@@ -169,10 +166,13 @@ class Projector:
     def _read(self, band: int, l0: int, l1: int, s0: int, s1: int):
         if self.input_cache is None:
             return self.cube.read(band, lines=(l0, l1), samples=(s0, s1))
+        values, special = self._cached_band(band)
+        return values[l0:l1, s0:s1], special[l0:l1, s0:s1]
+
+    def _cached_band(self, band: int) -> tuple[np.ndarray, np.ndarray]:
         if band not in self.input_cache:
             self.input_cache[band] = self.cube.read(band)
-        values, special = self.input_cache[band]
-        return values[l0:l1, s0:s1], special[l0:l1, s0:s1]
+        return self.input_cache[band]
 
     def with_grid(self, grid: MapGrid) -> Projector:
         """The same projector on another output grid (e.g. an ISIS product's)."""
@@ -189,12 +189,36 @@ class Projector:
                           trim=self.trim_range, occlusion=self.settings.occlusion)
 
     def project(self, window: MapGrid | None = None, band: int = 1) -> Projected:
-        """The csm2map product on ``window`` (default: the whole grid)."""
+        """The csm2map product on ``window`` (default: the whole grid).
+
+        The window is cut into strips (:func:`csm2map_core.grid.tiles.strips`) projected
+        side by side on ``settings.jobs`` threads (None: all cores); the strips, and so
+        the pixels, are the same whatever the number of threads.
+        """
         window = window or self.grid
+        parts = strips(window)
+        if len(parts) == 1:
+            return self.project_tile(window, band)
+        if self.input_cache is not None:
+            self._cached_band(band)  # decoded once, before the threads ask for it
+        done = map_tiles(lambda part: self.project_tile(part, band, within=window), parts,
+                         self.settings.jobs)
+        stats = {key: sum(p.stats[key] for p in done) for key in done[0].stats}
+        return Projected(np.concatenate([p.values for p in done]),
+                         np.concatenate([p.special for p in done]), window, stats)
+
+    def project_tile(self, window: MapGrid, band: int = 1, *,
+                     within: MapGrid | None = None) -> Projected:
+        """The csm2map product on ``window`` as one piece, on the calling thread.
+
+        What a job's blocks and :meth:`project`'s strips run; ``within`` is the window a
+        strip belongs to (``--warp isis`` warps a window that is not a part of the
+        product grid as a product of its own, and its strips with it).
+        """
         s = self.settings
         t0 = time.perf_counter()
         if s.warp == "isis":
-            warp = self.isis_warper.window(window)
+            warp = self.isis_warper.window(window, within=within)
             coords, points, refined = warp.coordinates(), warp.evaluated, 0
             full = (warp.line, warp.sample)
         else:
@@ -211,8 +235,7 @@ class Projector:
             classes = np.full(window.shape, sp.NULL, np.uint8)
         else:
             image, special = self._read(band, l0, l1, s0, s1)
-            where = {"image_offset": (l0, s0), "image_shape": self.sensor.image_size,
-                     "threads": s.jobs}
+            where = {"image_offset": (l0, s0), "image_shape": self.sensor.image_size}
             if full is not None:
                 values, classes = interpolate(image, special, full[0], full[1], s.interp,
                                               **where)
@@ -327,38 +350,6 @@ def dry_run(params: Cam2MapParameters) -> str:
     return f"{g.samples} samples x {g.lines} lines\n" + format_mapping(g.mapping)
 
 
-def _blocks(grid: MapGrid, size: int = TILE) -> list[tuple[int, int, int, int]]:
-    """Output blocks (row0, col0, lines, samples) in row-major order."""
-    return [(r, c, min(size, grid.lines - r), min(size, grid.samples - c))
-            for r in range(0, grid.lines, size) for c in range(0, grid.samples, size)]
-
-
-@contextlib.contextmanager
-def _prefetched(func: Callable[[Any], Any], items: list[Any], workers: int = 1):
-    """Start computing ``func(item)`` for ``items`` now, on ``workers`` threads and at
-    most one item more ahead, and give an iterator of (item, result) in order.
-
-    The workers compute (numba kernels release the GIL) while the caller opens the
-    output, compresses and writes; the bound keeps memory at a few blocks.
-    """
-    ahead = workers + 1
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        pending = deque(pool.submit(func, item) for item in items[:ahead])
-
-        def results():
-            for k, item in enumerate(items):
-                result = pending.popleft().result()
-                if k + ahead < len(items):
-                    pending.append(pool.submit(func, items[k + ahead]))
-                yield item, result
-
-        try:
-            yield results()
-        finally:
-            for future in pending:
-                future.cancel()
-
-
 def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = None
                 ) -> JobReport:
     """The ``isistools csm2map`` job: build, project block by block, write, rename."""
@@ -374,24 +365,21 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     bands = cube.shape[0]
     fmt = params.output_format
     t = time.perf_counter()
-    jobs = [(band, block) for band in range(1, bands + 1) for block in _blocks(grid)]
+    jobs = [(band, block) for band in range(1, bands + 1) for block in blocks(grid)]
     valid = 0
 
-    # Blocks side by side, each on one thread: on two cores this beat one block at a
-    # time on parallel kernels (CTX job, project+write: 1.8-1.9 s against 2.2-2.6 s),
-    # since no pool then waits on a core that is busy compressing the output.
-    workers = params.jobs or max_threads()
-    # jobs=1: the resampler's own thread count; thread_limit(1): the other kernels'.
-    single = projector.with_settings(jobs=1)
+    # Blocks side by side, each on one thread (the kernels are serial): on two cores
+    # this beat one block at a time on parallel kernels (CTX job, project+write: 1.8-1.9 s
+    # against 2.2-2.6 s), since no pool then waits on a core busy compressing the output.
+    workers = params.jobs or default_workers()
 
     def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
         band, (row0, col0, lines, samples) = job
-        with thread_limit(1):
-            return single.project(grid.subgrid(row0, col0, lines, samples), band=band)
+        return projector.project_tile(grid.subgrid(row0, col0, lines, samples), band=band)
 
     with contextlib.ExitStack() as stack:
         # Blocks start computing now, while the output (its CRS, GDAL) is being opened.
-        results = stack.enter_context(_prefetched(work, jobs, workers))
+        results = stack.enter_context(prefetched(work, jobs, workers))
         writer = None
         if fmt == "isis":
             # The cube writer encodes row by row from these: on disk, they bound memory.

@@ -50,7 +50,7 @@ import numpy as np
 
 from ..errors import OptionError
 from ..grid.build import MapGrid
-from ..jit import max_threads, ngjit, ngjit_parallel, prange
+from ..jit import ngjit
 from ..shape.ground import ground_to_map, image_points_to_ground, map_to_image
 from ..shape.models import ShapeModel
 
@@ -588,19 +588,14 @@ def _classify_patch(osamp, oline, isamp, iline, ons, onl, box, coef, qr, rdiag, 
     return _PAINT
 
 
-_BLOCK = 4096
-
-
-@ngjit_parallel
+@ngjit
 def _classify_many(osamp, oline, isamp, iline, ons, onl, status, box, coef):
-    n = osamp.shape[0]
-    for b in prange((n + _BLOCK - 1) // _BLOCK):
-        qr = np.empty((4, 3))
-        rdiag = np.empty(3)
-        x = np.empty(4)
-        for p in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            status[p] = _classify_patch(osamp[p], oline[p], isamp[p], iline[p], ons, onl,
-                                        box[p], coef[p], qr, rdiag, x)
+    qr = np.empty((4, 3))
+    rdiag = np.empty(3)
+    x = np.empty(4)
+    for p in range(osamp.shape[0]):
+        status[p] = _classify_patch(osamp[p], oline[p], isamp[p], iline[p], ons, onl, box[p],
+                                    coef[p], qr, rdiag, x)
 
 
 @ngjit
@@ -664,21 +659,6 @@ def _paint_window(lat_os, lat_ol, pos_s, pos_l, js0, js1, il0, il1, status, box,
                     leaf += 1
 
 
-@ngjit_parallel
-def _paint_bands(lat_os, lat_ol, pos_s, pos_l, js0, js1, il0, il1, status, box, row_lo,
-                 row_hi, leaf_top, leaf_coef, leaf_box, ons, onl, r0, r1, c0, c1, out_l,
-                 out_s, band):
-    # Bands of output lines are independent: each walks all patches in ISIS's order and
-    # writes only its own lines, so the last-write-wins order holds within every band.
-    nb = (r1 - r0 + band - 1) // band
-    for b in prange(nb):
-        b0 = r0 + b * band
-        b1 = min(r1, b0 + band)
-        _paint_window(lat_os, lat_ol, pos_s, pos_l, js0, js1, il0, il1, status, box,
-                      row_lo, row_hi, leaf_top, leaf_coef, leaf_box, ons, onl, b0, b1, c0,
-                      c1, out_l[b0 - r0:b1 - r0], out_s[b0 - r0:b1 - r0])
-
-
 def _patch_axis(n: int, start: int, size: int, step: int) -> tuple[np.ndarray, np.ndarray]:
     """Start and end (ISIS pixels) of the patches along one input axis, as ISIS clips them."""
     first = np.arange(start, n + 1, step, dtype=np.float64)
@@ -725,11 +705,10 @@ class ForwardPlan:
         out_l = np.full((r1 - r0, c1 - c0), np.nan)
         out_s = np.full_like(out_l, np.nan)
         onl, ons = self.out_shape
-        band = max(64, -(-(r1 - r0) // (2 * max_threads())))
-        _paint_bands(self.lat_os, self.lat_ol, self.pos_s, self.pos_l, self.js0, self.js1,
-                     self.il0, self.il1, self.status, self.box, self.row_lo, self.row_hi,
-                     self.leaf_top, self.leaf_coef, self.leaf_box, ons, onl, r0, r1, c0, c1,
-                     out_l, out_s, band)
+        _paint_window(self.lat_os, self.lat_ol, self.pos_s, self.pos_l, self.js0, self.js1,
+                      self.il0, self.il1, self.status, self.box, self.row_lo, self.row_hi,
+                      self.leaf_top, self.leaf_coef, self.leaf_box, ons, onl, r0, r1, c0, c1,
+                      out_l, out_s)
         return out_l, out_s
 
 
@@ -885,20 +864,25 @@ class IsisWarper:
         self.tile = PATCH_SIZE if forward else (MODERN_FRAME_TILE if tile is None
                                                  else int(tile))
         self._product_plan: ForwardPlan | None = None
+        self._window_plan: tuple[MapGrid, ForwardPlan] | None = None
         self._lock = threading.Lock()
 
-    def window(self, window: MapGrid | None = None) -> IsisWarp:
+    def window(self, window: MapGrid | None = None, *, within: MapGrid | None = None
+               ) -> IsisWarp:
         """Input coordinates for ``window`` of the product (default: all of it).
 
         A window that is not a subgrid of the product (another resolution, a fractional
-        offset: a viewer's viewport) is warped as a product of its own.
+        offset: a viewer's viewport) is warped as a product of its own; ``within`` names
+        the window that ``window`` is a strip of, so that each strip is warped as a part
+        of it (the same coordinates as the whole, strip by strip).
         """
         window = window or self.grid
         grid = self.grid
         offset = _window_offset(grid, window)
         if offset is None:
             log.debug("isis warp: window is not a subgrid of the product; warping it alone")
-            grid, offset = window, (0, 0)
+            grid = window if within is None else within
+            offset = _window_offset(grid, window) or (0, 0)
         row0, col0 = offset
         rows, cols = (row0, row0 + window.lines), (col0, col0 + window.samples)
         if self.driver == "forward":
@@ -916,15 +900,23 @@ class IsisWarper:
         return IsisWarp(iline, isamp, self.driver, self.tile, evaluated)
 
     def _plan(self, grid: MapGrid) -> ForwardPlan:
-        """The forward plan on ``grid``; the product's is computed once and kept."""
-        if grid is not self.grid:  # a viewport warped as a product of its own
-            return forward_plan(forward_xform(self.sensor, self.shape, grid, trim=self.trim),
-                                self.sensor.image_size, grid.shape)
+        """The forward plan on ``grid``, computed once by whichever thread asks first.
+
+        The product's is kept; so is the last other grid's (a viewport whose strips
+        all need it).
+        """
         with self._lock:
-            if self._product_plan is None:
-                xform = forward_xform(self.sensor, self.shape, grid, trim=self.trim)
-                self._product_plan = forward_plan(xform, self.sensor.image_size, grid.shape)
-            return self._product_plan
+            if grid is self.grid or grid == self.grid:
+                if self._product_plan is None:
+                    self._product_plan = self._new_plan(grid)
+                return self._product_plan
+            if self._window_plan is None or self._window_plan[0] != grid:
+                self._window_plan = (grid, self._new_plan(grid))
+            return self._window_plan[1]
+
+    def _new_plan(self, grid: MapGrid) -> ForwardPlan:
+        xform = forward_xform(self.sensor, self.shape, grid, trim=self.trim)
+        return forward_plan(xform, self.sensor.image_size, grid.shape)
 
 
 def isis_warp(sensor, shape: ShapeModel, grid: MapGrid, window: MapGrid | None = None, *,
