@@ -27,6 +27,7 @@ from ..shape.ground import (
     ground_to_map,
     image_points_to_ground,
     inside_image,
+    map_to_image,
     pixel_resolution,
     surface_points,
     visible,
@@ -43,6 +44,7 @@ __all__ = [
     "build_grid",
     "grid_from_mapping",
     "isis_round",
+    "image_boundary",
 ]
 
 log = logging.getLogger(__name__)
@@ -489,21 +491,66 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
     return grid
 
 
+def image_boundary(image_size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """CSM (line, sample) of every pixel edge along the image's outline, in order around
+    it (top, right, bottom, left; closed). A 1- or 3-line strip is all outline."""
+    lines, samples = image_size
+    s = np.arange(samples + 1, dtype=np.float64)
+    ln = np.arange(lines + 1, dtype=np.float64)
+    line = np.concatenate([np.zeros(samples + 1), ln[1:], np.full(samples, float(lines)),
+                           ln[::-1][1:]])
+    sample = np.concatenate([s, np.full(lines, float(samples)), s[::-1][1:],
+                             np.zeros(lines)])
+    return line, sample
+
+
 def _check_overlap(grid: MapGrid, sensor, shape) -> None:
-    """A user range that misses the image entirely is an error, not an empty product."""
-    step = max(1, max(grid.samples, grid.lines) // 64)
-    x, y = grid.pixel_centres(slice(None, None, step), slice(None, None, step))
+    """A user range that misses the image entirely is an error, not an empty product.
+
+    Decided from the camera, whatever the image's shape: the image outline (every edge
+    pixel) projected into the map overlaps the grid's extent when an outline point falls
+    inside it or the outline crosses it, and the grid lies inside the image when a grid
+    point the camera sees falls inside the image.
+    """
+    line, sample = image_boundary(sensor.image_size)
+    x, y = ground_to_map(grid.projection, image_points_to_ground(sensor, shape, line, sample))
+    if _outline_meets_box(x, y, grid.bounds) or _grid_point_in_image(grid, sensor, shape):
+        return
+    raise GridError(
+        "the requested ground range does not overlap the image; check "
+        "MINLAT/MAXLAT/MINLON/MAXLON or the map file's range"
+    )
+
+
+def _outline_meets_box(x: np.ndarray, y: np.ndarray,
+                       bounds: tuple[float, float, float, float]) -> bool:
+    """True when a point of the outline lies in the box, or one of its segments between
+    consecutive projected points crosses it (a strip across a large range)."""
+    import shapely
+
+    xmin, xmax, ymin, ymax = bounds
+    good = np.isfinite(x) & np.isfinite(y)
+    inside = good & (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
+    if inside.any():
+        return True
+    pair = good[:-1] & good[1:]
+    if not pair.any():
+        return False
+    xy = np.stack([x, y], axis=-1)
+    segments = shapely.linestrings(np.stack([xy[:-1][pair], xy[1:][pair]], axis=1))
+    return bool(shapely.intersects(segments, shapely.box(xmin, ymin, xmax, ymax)).any())
+
+
+def _grid_point_in_image(grid: MapGrid, sensor, shape, points: int = 3) -> bool:
+    """True when one of ``points`` x ``points`` grid pixels (corners and centre for 3) is
+    seen inside the image: the grid within a larger image."""
+    rows = np.unique(np.linspace(0, grid.lines - 1, points).round().astype(int))
+    cols = np.unique(np.linspace(0, grid.samples - 1, points).round().astype(int))
+    x, y = grid.pixel_centres(rows, cols)
     xx, yy = np.meshgrid(x, y)
-    lat, lon = grid.projection.to_latlon(xx.ravel(), yy.ravel())
-    lat_c, lon_e = grid.projection.to_ocentric_east(lat, lon)
-    ok = np.isfinite(lat_c)
-    ground = surface_points(shape, lat_c[ok], lon_e[ok])
-    image = sensor.ground_to_image(ground)
-    if not (np.isfinite(image[:, 0]) & inside_image(sensor, image)).any():
-        raise GridError(
-            "the requested ground range does not overlap the image; check "
-            "MINLAT/MAXLAT/MINLON/MAXLON or the map file's range"
-        )
+    line, sample = map_to_image(sensor, shape, grid.projection, xx, yy)
+    with np.errstate(invalid="ignore"):
+        return bool(inside_image(sensor, np.stack([line, sample], axis=-1)).any())
 
 
 def _match_map(map_cube, target_name: str) -> MapGrid:

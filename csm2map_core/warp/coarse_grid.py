@@ -14,7 +14,10 @@ the nodes cannot be trusted there:
   larger than an input pixel): the cell takes its coordinates from a sub-grid
   ``SUBDIVIDE`` times finer (or from every pixel, when even that would not do).
 
-Cells whose four nodes all failed stay empty. ``dense`` evaluates every pixel.
+Cells whose four nodes all failed stay empty, and so do cells whose four nodes lie
+beyond one edge of the image by more than their estimated error: a thin image in a
+large window leaves most of the window there, where a line scanner's extrapolated
+model curves wildly but nothing can come inside. ``dense`` evaluates every pixel.
 """
 
 from __future__ import annotations
@@ -109,6 +112,23 @@ def _near_boundary(node_line: np.ndarray, node_sample: np.ndarray,
         at_line_edge = ((l0 <= 0) & (l1 >= 0)) | ((l0 <= lines) & (l1 >= lines))
         at_sample_edge = ((s0 <= 0) & (s1 >= 0)) | ((s0 <= samples) & (s1 >= samples))
     return (at_line_edge & overlaps_s) | (at_sample_edge & overlaps_l)
+
+
+def _beyond_edge(node_line: np.ndarray, node_sample: np.ndarray,
+                 image_size: tuple[int, int], margin: np.ndarray) -> np.ndarray:
+    """Cells whose four nodes all lie beyond the same image edge by more than ``margin``
+    (per cell, px): their coordinates, bilinear or exact, stay outside the image."""
+    lines, samples = image_size
+
+    def corners(nodes: np.ndarray) -> list[np.ndarray]:
+        return [nodes[:-1, :-1], nodes[1:, :-1], nodes[:-1, 1:], nodes[1:, 1:]]
+
+    with np.errstate(invalid="ignore"):
+        lo_l, hi_l = np.minimum.reduce(corners(node_line)), np.maximum.reduce(corners(node_line))
+        lo_s = np.minimum.reduce(corners(node_sample))
+        hi_s = np.maximum.reduce(corners(node_sample))
+        return ((hi_l < -margin) | (lo_l > lines + margin) | (hi_s < -margin)
+                | (lo_s > samples + margin))
 
 
 def _bilinear_into(out_line, out_sample, node_line, node_sample, py, px, step, cj, ci):
@@ -208,8 +228,9 @@ def coordinate_field(
     # curved beyond even that, or with failed nodes, are evaluated at every pixel.
     sub = max(1, step // SUBDIVIDE)
     gain = (step / sub) ** 2
-    exact = (any_failed & ~all_failed) | (curvature > refine_tolerance * gain)
-    curved = (curvature > refine_tolerance) & ~exact
+    outside = _beyond_edge(node_line, node_sample, sensor.image_size, 2.0 * curvature + 1.0)
+    exact = ((any_failed & ~all_failed) | (curvature > refine_tolerance * gain)) & ~outside
+    curved = (curvature > refine_tolerance) & ~exact & ~outside
     if curved.mean() > WHOLE_SUBGRID_FRACTION and sub < step:
         # Most of the window curves: a finer coarse grid everywhere is cheaper.
         return coordinate_field(sensor, shape, grid, step=sub, trim=trim, occlusion=occlusion,
