@@ -21,8 +21,8 @@ from typing import Any
 
 import numba
 
-__all__ = ["ngjit", "ngjit_kernel", "KERNEL_FLAGS", "jit_disabled", "kernels",
-           "kernel_name", "uncompiled_kernels"]
+__all__ = ["ngjit", "ngjit_kernel", "ngjit_inline", "KERNEL_FLAGS", "jit_disabled", "kernels",
+           "kernel_name", "cache_index", "uncompiled_kernels"]
 
 _KERNELS: list[Any] = []
 
@@ -59,8 +59,11 @@ def ngjit_kernel(func: Callable) -> Any:
 
 
 def ngjit_inline(func: Callable) -> Any:
-    """:func:`ngjit_kernel`, inlined into its callers by numba (a kernel's fast path)."""
-    return _record(_ngjit_inline(func))
+    """:func:`ngjit_kernel`, inlined into its callers by numba (a kernel's fast path).
+
+    Not a kernel of its own: it is compiled as part of its callers, never alone.
+    """
+    return _ngjit_inline(func)
 
 
 def jit_disabled() -> bool:
@@ -79,24 +82,33 @@ def kernel_name(kernel: Any) -> str:
     return f"{func.__module__}.{func.__qualname__}"
 
 
-def _index_path(kernel: Any) -> str | None:
-    # Numba's cache keeps one index file per function; where it lives (beside the
-    # source, NUMBA_CACHE_DIR or the user's cache) is the cache locator's choice.
-    cache = getattr(kernel, "_cache", None)
-    return getattr(cache, "_index_path", None)
+def cache_index(kernel: Any) -> str | None:
+    """The index file of a kernel in numba's on-disk cache (None: not cached at all).
+
+    Numba keeps one per function; where it lives (beside the source, NUMBA_CACHE_DIR or
+    the user's cache folder) is its cache locator's choice.
+    """
+    cache_file = getattr(getattr(kernel, "_cache", None), "_cache_file", None)
+    return getattr(cache_file, "_index_path", None)
+
+
+def _cached(kernel: Any) -> bool:
+    cache_file = getattr(getattr(kernel, "_cache", None), "_cache_file", None)
+    if cache_file is None:
+        return False
+    try:  # empty when absent, or written for another version of the source
+        return bool(cache_file._load_index())
+    except Exception:  # noqa: BLE001 - numba's private layout changed: trust the file
+        return os.path.exists(cache_file._index_path)
 
 
 def uncompiled_kernels(candidates: list[Any] | None = None) -> list[str]:
-    """Names of the kernels with nothing in numba's on-disk cache yet.
+    """Names of the kernels with nothing usable in numba's on-disk cache yet.
 
-    Only file-existence checks: cheap enough to run before every command. Empty when
-    the JIT is disabled (nothing will compile).
+    Reads only the cache's small index files: cheap enough to run before every
+    command. Empty when the JIT is disabled (nothing will compile).
     """
     if jit_disabled():
         return []
-    missing = []
-    for kernel in kernels() if candidates is None else candidates:
-        path = _index_path(kernel)
-        if path is not None and not os.path.exists(path):
-            missing.append(kernel_name(kernel))
-    return missing
+    return [kernel_name(k) for k in (kernels() if candidates is None else candidates)
+            if not _cached(k)]

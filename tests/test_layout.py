@@ -21,8 +21,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "csm2map_core"
 #: import its own stage or a lower one). ``resample`` sits below ``shape`` because DEM
 #: shapes sample their DEM with ISIS's interpolators.
 LAYERS = ["_lazy", "_version", "errors", "jit", "cube", "isd", "camera", "projection",
-          "resample", "shape", "grid", "warp", "writers", "job", "compare", "demo", "cli",
-          "__main__"]
+          "resample", "shape", "grid", "warp", "writers", "job", "compare", "demo", "warmup",
+          "cli", "__main__"]
 #: Sub-packages: each has a door (``__init__``) with a docstring and ``__all__``.
 STAGE_PACKAGES = ["cube", "isd", "camera", "projection", "shape", "grid", "warp", "job",
                   "compare", "cli"]

@@ -26,12 +26,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from .._version import __version__
 from ..errors import Csm2MapError
-from . import compare_cmd, csm2map_cmd, cube_info, demo_cmd, isd_cmd, view_cmd
+from . import compare_cmd, csm2map_cmd, cube_info, demo_cmd, isd_cmd, view_cmd, warmup_cmd
 from .options import OneLineParser
 
 __all__ = ["main", "run"]
 
-SUBCOMMANDS = (cube_info, isd_cmd, csm2map_cmd, compare_cmd, view_cmd, demo_cmd)
+SUBCOMMANDS = (cube_info, isd_cmd, csm2map_cmd, compare_cmd, view_cmd, demo_cmd, warmup_cmd)
 # Subcommands that take ISIS-style key=value parameters rewrite argv before argparse.
 REWRITERS = {"csm2map": csm2map_cmd.rewrite, "csm2map-view": view_cmd.rewrite}
 

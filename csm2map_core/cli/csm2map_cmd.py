@@ -18,7 +18,7 @@ import sys
 
 from ..job.params import INTERP_ALIASES, Cam2MapParameters
 from .options import isis_style_to_flags, parse_bool
-from .progress import progress_reporter
+from .progress import compile_notice, progress_reporter
 
 __all__ = ["register"]
 
@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run:
         print(dry_run(params))
         return 0
-    with progress_reporter(quiet=args.quiet) as progress:
+    with compile_notice(args.quiet), progress_reporter(quiet=args.quiet) as progress:
         report = run_csm2map(params, progress=progress)
     if not args.quiet:
         print(report.summary(), file=sys.stderr)

@@ -27,14 +27,14 @@ def run(args: argparse.Namespace) -> int:
     from ..demo import demo_cube
     from ..job.params import Cam2MapParameters
     from ..job.pipeline import run_csm2map
-    from .progress import progress_reporter
+    from .progress import compile_notice, progress_reporter
 
     cube = demo_cube()
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     for name in ("demo.tif", "demo.cub"):
         params = Cam2MapParameters(input=cube, output=out / name, isis_style=True)
-        with progress_reporter(quiet=args.quiet) as progress:
+        with compile_notice(args.quiet), progress_reporter(quiet=args.quiet) as progress:
             report = run_csm2map(params, progress=progress)
         print(report.summary(), file=sys.stderr)
     print(f"demo input {cube}; products in {out}/ (open them in QGIS or qview, or run "

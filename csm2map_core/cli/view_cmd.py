@@ -54,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
     from viewer.serve import serve_viewer
 
     from ..job.params import Cam2MapParameters
+    from .progress import compile_notice
 
     params = Cam2MapParameters.from_namespace(args) if args.input else None
-    serve_viewer(params, isis=args.isis, port=args.port, open_browser=not args.no_browser)
+    with compile_notice():
+        serve_viewer(params, isis=args.isis, port=args.port, open_browser=not args.no_browser)
     return 0

@@ -1,0 +1,168 @@
+"""Compile every numba kernel once (``isistools warmup``), and tell a cold cache.
+
+Numba compiles a kernel the first time it runs and keeps the machine code in its
+on-disk cache; a fresh environment (a CI runner, a container, each dask worker) pays
+a few seconds of compiling on its first job. :func:`warm_up` pays them ahead: it runs
+the engine on the embedded demo frame and on a line scanner made from it (every warp,
+the coarse grid and the dense one) and decodes a cube of every pixel type, so that
+every kernel's usual specialisation lands in the cache. :func:`cold_kernels` tells,
+from the cache's index files alone, whether a run will compile.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .jit import cache_index, kernels, uncompiled_kernels
+
+__all__ = ["KERNEL_MODULES", "WarmupReport", "warm_up", "cold_kernels", "all_kernels"]
+
+log = logging.getLogger(__name__)
+
+#: Every module that defines numba kernels (tests/test_warmup.py holds the list whole).
+KERNEL_MODULES = (
+    "csm2map_core.cube.pixels",
+    "csm2map_core.camera.base",
+    "csm2map_core.camera.distortion",
+    "csm2map_core.camera.interpolation",
+    "csm2map_core.camera.frame",
+    "csm2map_core.camera.linescan",
+    "csm2map_core.resample",
+    "csm2map_core.warp.isis_rubbersheet",
+)
+
+#: Seconds per line of the warm-up line scanner: it moves about a ground pixel a line.
+_LINE_RATE = 0.005
+_SPEED_KM_S = 7.2
+
+
+@dataclass(frozen=True)
+class WarmupReport:
+    """What :func:`warm_up` did: kernels known, those still without a cache entry, and
+    the wall time (seconds)."""
+
+    kernels: int
+    missing: tuple[str, ...]
+    seconds: float
+    cache: str
+
+    def summary(self) -> str:
+        text = (f"{self.kernels - len(self.missing)} of {self.kernels} kernels compiled and "
+                f"cached in {self.seconds:.1f} s ({self.cache})")
+        if self.missing:
+            text += "; not cached: " + ", ".join(self.missing)
+        return text
+
+
+def all_kernels() -> list[Any]:
+    """Every kernel of the package (their modules imported)."""
+    for name in KERNEL_MODULES:
+        importlib.import_module(name)
+    return kernels()
+
+
+def cold_kernels() -> list[str]:
+    """Names of the kernels numba has not cached yet (a first run will compile them)."""
+    return uncompiled_kernels(all_kernels())
+
+
+def warm_up() -> WarmupReport:
+    """Run every kernel once on small inputs, so that numba compiles and caches them."""
+    from .demo import demo_cube
+
+    t0 = time.perf_counter()
+    found = all_kernels()
+    cube = demo_cube()
+    with tempfile.TemporaryDirectory(prefix="csm2map-warmup-") as tmp:
+        folder = Path(tmp)
+        _decode_every_pixel_type(folder)
+        _project(cube, None)
+        _project(cube, _line_scan_isd_file(cube, folder / "line_scan.json"))
+        _distortion_arrays()
+    missing = tuple(uncompiled_kernels(found))
+    cache = _cache_folder(found)
+    log.info("warm-up: %d kernels, %d not cached", len(found), len(missing))
+    return WarmupReport(len(found), missing, time.perf_counter() - t0, cache)
+
+
+def _cache_folder(found: list[Any]) -> str:
+    paths = [str(Path(p).parent) for p in map(cache_index, found) if p]
+    return os.path.commonpath(paths) if paths else "no cache: NUMBA_DISABLE_JIT"
+
+
+def _decode_every_pixel_type(folder: Path) -> None:
+    """Read a window and the whole of a small cube of each pixel type (the fused decoder
+    compiles once per stored type and tile layout)."""
+    from .cube.reader import open_cube
+    from .cube.writer import write_cube
+
+    values = np.arange(48 * 40, dtype=np.float32).reshape(48, 40) % 200 + 1
+    for pixel_type in ("UnsignedByte", "SignedWord", "UnsignedWord", "Real"):
+        path = write_cube(folder / f"{pixel_type}.cub", values, pixel_type=pixel_type,
+                          tile=(16, 16))
+        cube = open_cube(path)
+        cube.read(1)  # whole tiles: a contiguous array of tiles
+        cube.read(1, lines=(5, 30), samples=(20, 38))  # some of the tiles
+
+
+def _project(cube: Path, isd: Path | None) -> None:
+    """A corner of the product with every warp (coarse grid, dense, ISIS's drivers), and
+    the sensor's other uses (exposure times)."""
+    from .job.params import Cam2MapParameters
+    from .job.pipeline import Projector
+
+    projector = Projector.from_params(Cam2MapParameters(input=cube, output=None, isd=isd,
+                                                        isis_style=True))
+    grid = projector.grid
+    corner = grid.subgrid(grid.lines // 3, grid.samples // 3, min(64, grid.lines),
+                          min(64, grid.samples))
+    for settings in ({}, {"dense": True}, {"warp": "isis"}, {"warp": "isis", "warp_tile": 16}):
+        projector.with_settings(**settings).project_tile(corner)
+    projector.sensor.line_time(np.array([0.5, grid.lines / 2.0]))
+
+
+def _line_scan_isd_file(cube: Path, path: Path) -> Path:
+    """A pushbroom made from the demo frame: its camera flies along the frame's lines at
+    orbital speed, one line every :data:`_LINE_RATE` seconds, the detector line through
+    the frame's centre."""
+    from .isd.builder import isd_from_cube, save_isd
+    from .isd.instruments.base import LINE_SCANNER
+    from .isd.quaternions import quaternion_to_matrix
+
+    isd = isd_from_cube(cube)
+    lines = int(isd["image_lines"])
+    centre = float(isd["center_ephemeris_time"])
+    half = lines * _LINE_RATE / 2.0
+    times = [centre - half, centre + half]
+    along = quaternion_to_matrix(np.asarray(isd["instrument_pointing"]["quaternions"][0]))[1]
+    velocity = _SPEED_KM_S * along
+    position = np.asarray(isd["instrument_position"]["positions"][0])
+    isd["instrument_position"].update(
+        ephemeris_times=times, positions=[list(position - velocity * half),
+                                          list(position + velocity * half)],
+        velocities=[list(velocity)] * 2)
+    for key in ("instrument_pointing", "body_rotation"):
+        table = isd[key]
+        table.update(ephemeris_times=times, quaternions=[table["quaternions"][0]] * 2)
+    isd.update(name_model=LINE_SCANNER, interpolation_method="lagrange",
+               line_scan_rate=[[0.5, -half, _LINE_RATE]], starting_ephemeris_time=times[0],
+               starting_detector_line=isd["detector_center"]["line"])
+    return save_isd(isd, path)
+
+
+def _distortion_arrays() -> None:
+    """The distortion models' array forms (Distortion.apply / remove)."""
+    from .camera.distortion import no_distortion
+
+    model = no_distortion()
+    x, y = model.apply(np.array([0.1, -0.2]), np.array([0.3, 0.05]), 100.0)
+    model.remove(x, y, 100.0)

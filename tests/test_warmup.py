@@ -1,0 +1,131 @@
+"""``isistools warmup`` compiles and caches every kernel; a first run says it compiles.
+
+Each subprocess gets its own empty ``NUMBA_CACHE_DIR``, as a fresh install would.
+"""
+
+from __future__ import annotations
+
+import ast
+import os
+import pty
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from csm2map_core.cli.progress import COMPILING
+from csm2map_core.jit import jit_disabled
+from csm2map_core.warmup import KERNEL_MODULES
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGE = REPO / "csm2map_core"
+DEMO = REPO / "assets" / "demo_frame.cub"
+needs_jit = pytest.mark.skipif(jit_disabled(), reason="nothing compiles without numba's JIT")
+
+
+def _decorated_modules() -> set[str]:
+    """Modules whose functions carry a recorded numba decorator (ngjit, ngjit_kernel)."""
+    found = set()
+    for path in PACKAGE.rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef) and any(
+                    getattr(d, "id", None) in ("ngjit", "ngjit_kernel")
+                    for d in node.decorator_list):
+                parts = path.relative_to(REPO).with_suffix("").parts
+                found.add(".".join(parts))
+    return found
+
+
+def test_kernel_modules_are_every_module_with_kernels():
+    assert set(KERNEL_MODULES) == _decorated_modules()
+
+
+def _env(cache: Path) -> dict[str, str]:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(REPO))
+    env.pop("NUMBA_DISABLE_JIT", None)
+    return env
+
+
+def _run(args: list[str], cache: Path, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, *args], env=_env(cache), cwd=REPO, text=True,
+                          capture_output=True, timeout=900, **kw)
+
+
+@needs_jit
+def test_warmup_caches_every_kernel_and_jobs_then_compile_nothing(tmp_path):
+    cache = tmp_path / "numba"
+    first = _run(["-m", "csm2map_core", "warmup"], cache)
+    assert first.returncode == 0, first.stderr[-2000:]
+    assert COMPILING not in first.stderr  # not a terminal: nothing said
+    check = textwrap.dedent(f"""
+        import json, os
+        from numba.core import event
+        from csm2map_core.jit import cache_index, kernel_name
+        from csm2map_core.warmup import all_kernels, cold_kernels
+        compiled = []
+        class Count(event.Listener):
+            def on_start(self, ev):
+                compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+            def on_end(self, ev):
+                pass
+        event.register("numba:compile", Count())
+        found = all_kernels()
+        index = {{kernel_name(k): cache_index(k) for k in found}}
+        from csm2map_core.cli import main
+        assert main(["demo", "--output-dir", {str(tmp_path / "demo")!r}, "-q"]) == 0
+        assert main(["csm2map", {str(DEMO)!r}, {str(tmp_path / "isis.tif")!r}, "-q",
+                     "--warp", "isis", "-i", "nearest"]) == 0
+        print(json.dumps({{"index": index, "cold": cold_kernels(), "compiled": compiled}}))
+    """)
+    second = _run(["-c", check], cache)
+    assert second.returncode == 0, second.stderr[-2000:]
+    import json
+
+    out = json.loads(second.stdout.strip().splitlines()[-1])
+    assert len(out["index"]) >= 30
+    on_disk = {p.name for p in cache.rglob("*.nbi")}
+    for name, path in out["index"].items():
+        assert path and Path(path).is_relative_to(cache) and Path(path).name in on_disk, name
+    assert out["cold"] == []
+    assert out["compiled"] == []  # the demo and an ISIS-warp job load everything
+    summary = first.stderr.strip().splitlines()[-1]
+    assert summary.startswith(f"{len(out['index'])} of {len(out['index'])} kernels compiled")
+
+
+def _on_a_terminal(args: list[str], cache: Path) -> tuple[str, str]:
+    """Run with stderr on a pseudo-terminal; (stdout, what the terminal showed)."""
+    leader, follower = pty.openpty()
+    try:
+        proc = subprocess.Popen([sys.executable, *args], env=_env(cache), cwd=REPO,
+                                stdout=subprocess.PIPE, stderr=follower, text=True)
+        os.close(follower)
+        shown = b""
+        while True:
+            try:
+                chunk = os.read(leader, 65536)
+            except OSError:  # the child closed the terminal
+                break
+            if not chunk:
+                break
+            shown += chunk
+        stdout, _ = proc.communicate(timeout=900)
+        assert proc.returncode == 0, shown.decode(errors="replace")[-2000:]
+    finally:
+        os.close(leader)
+    return stdout, shown.decode(errors="replace")
+
+
+@needs_jit
+def test_first_run_says_once_on_a_terminal_that_it_compiles(tmp_path):
+    cache = tmp_path / "numba"
+    job = ["-m", "csm2map_core", "csm2map", str(DEMO), str(tmp_path / "out.tif"), "-r", "60"]
+    stdout, shown = _on_a_terminal(job, cache)
+    assert shown.count(COMPILING) == 1
+    assert COMPILING not in stdout
+    stdout, shown = _on_a_terminal(job, cache)  # warm: nothing compiles, nothing said
+    assert COMPILING not in shown and "valid pixels" in shown
+    cold = _run(job, tmp_path / "other")  # not a terminal: nothing said, though it compiles
+    assert cold.returncode == 0 and COMPILING not in cold.stderr + cold.stdout
