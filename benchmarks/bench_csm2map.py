@@ -2,9 +2,13 @@
 
 A generated 11264 x 5000 Real cube with the geometry of ctx/ctxLineScan.json (passed
 as ``--isd``), ``map=maps/bench_ctx_equi.map defaultrange=map``, cubic convolution, as
-a child process so that its wall time per stage and peak RSS are its own.
+a child process so that its wall time per stage and peak RSS are its own. Each repeat
+runs once under every numba threading layer of ``--layers`` (alternating, so that the
+machine's load falls on all of them alike): the kernels are serial, so the layer should
+make no difference.
 
     python benchmarks/bench_csm2map.py [--data DIR] [--workdir DIR] [--repeat N]
+        [--layers default,workqueue]
 """
 
 from __future__ import annotations
@@ -56,7 +60,10 @@ def main() -> None:
     ap.add_argument("--workdir", default=Path(tempfile.gettempdir()) / "csm2map-bench")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--interp", default="cubicconvolution")
+    ap.add_argument("--layers", default="default,workqueue",
+                    help="NUMBA_THREADING_LAYER values to run under ('default': unset)")
     args = ap.parse_args()
+    layers = args.layers.split(",")
     data, work = Path(args.data), Path(args.workdir)
     work.mkdir(parents=True, exist_ok=True)
     isd = data / "ctx" / "ctxLineScan.json"
@@ -70,27 +77,35 @@ def main() -> None:
     warm = subprocess.run(command, capture_output=True, text=True, cwd=REPO)
     if warm.returncode != 0:
         sys.exit(f"csm2map failed: {warm.stderr.strip()}")
-    runs = []
+    runs: dict[str, list[dict]] = {layer: [] for layer in layers}
     for _ in range(args.repeat):
-        out.unlink(missing_ok=True)
-        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        t = time.perf_counter()
-        proc = subprocess.run(command, capture_output=True, text=True, cwd=REPO)
-        wall = time.perf_counter() - t
-        if proc.returncode != 0:
-            sys.exit(f"csm2map failed: {proc.stderr.strip()}")
-        rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        stages = dict(re.findall(r"(\w[\w+]*) ([0-9.]+) s", proc.stderr.splitlines()[-1]))
-        runs.append({"wall_s": round(wall, 3),
-                     "stages_s": {k: float(v) for k, v in stages.items()},
-                     "peak_rss_mb": round(max(rss_kb, before) / 1024, 1)})
+        for layer in layers:
+            env = dict(os.environ)
+            env.pop("NUMBA_THREADING_LAYER", None)
+            if layer != "default":
+                env["NUMBA_THREADING_LAYER"] = layer
+            out.unlink(missing_ok=True)
+            before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+            t = time.perf_counter()
+            proc = subprocess.run(command, capture_output=True, text=True, cwd=REPO, env=env)
+            wall = time.perf_counter() - t
+            if proc.returncode != 0:
+                sys.exit(f"csm2map failed: {proc.stderr.strip()}")
+            rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+            stages = dict(re.findall(r"(\w[\w+]*) ([0-9.]+) s", proc.stderr.splitlines()[-1]))
+            runs[layer].append({"wall_s": round(wall, 3),
+                                "stages_s": {k: float(v) for k, v in stages.items()},
+                                "peak_rss_mb": round(max(rss_kb, before) / 1024, 1)})
     import rasterio
 
     with rasterio.open(out) as ds:
         width, height = ds.width, ds.height
     in_bytes = meta["image_lines"] * meta["image_samples"] * 4
     out_bytes = width * height * 4
-    best = min(runs, key=lambda r: r["wall_s"])
+    by_layer = {layer: {"best": min(r, key=lambda x: x["wall_s"]),
+                        "median_wall_s": float(np.median([x["wall_s"] for x in r])),
+                        "runs": r} for layer, r in runs.items()}
+    first = by_layer[layers[0]]
     print(json.dumps({
         "benchmark": "csm2map full-size CTX (ctxLineScan.json, bench_ctx_equi.map)",
         "cores": os.cpu_count(),
@@ -99,9 +114,9 @@ def main() -> None:
         "input_mb": round(in_bytes / 2**20, 1),
         "output_mb": round(out_bytes / 2**20, 1),
         "rss_limit_mb": round(1.5 * (in_bytes + out_bytes) / 2**20, 1),
-        "best": best,
-        "median_wall_s": float(np.median([r["wall_s"] for r in runs])),
-        "runs": runs,
+        "best": first["best"],
+        "median_wall_s": first["median_wall_s"],
+        "threading_layers": by_layer,
         "targets": {"wall_s": 2.5, "rss": "<= 1.5 x (input + output)"},
     }, indent=2))
 

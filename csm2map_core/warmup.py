@@ -100,8 +100,8 @@ def _cache_folder(found: list[Any]) -> str:
 
 
 def _decode_every_pixel_type(folder: Path) -> None:
-    """Read a window and the whole of a small cube of each pixel type (the fused decoder
-    compiles once per stored type and tile layout)."""
+    """Read a small cube of each pixel type (the fused decoder compiles once per stored
+    type)."""
     from .cube.reader import open_cube
     from .cube.writer import write_cube
 
@@ -109,9 +109,7 @@ def _decode_every_pixel_type(folder: Path) -> None:
     for pixel_type in ("UnsignedByte", "SignedWord", "UnsignedWord", "Real"):
         path = write_cube(folder / f"{pixel_type}.cub", values, pixel_type=pixel_type,
                           tile=(16, 16))
-        cube = open_cube(path)
-        cube.read(1)  # whole tiles: a contiguous array of tiles
-        cube.read(1, lines=(5, 30), samples=(20, 38))  # some of the tiles
+        open_cube(path).read(1, lines=(5, 30), samples=(20, 38))
 
 
 def _project(cube: Path, isd: Path | None) -> None:

@@ -122,7 +122,10 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
 
     ``q_out`` has 12 slots: the quaternion, then 8 weights of scratch (no allocation).
     """
-    _lagrange_eval(pos, t0e, dte, t, 8, p_out, q_out, 4)
+    # Order 8 for positions, as a run-time value like qorder (4 or 8): numba types a
+    # constant argument literally and would compile a second _lagrange_eval for it.
+    porder = max(qorder, 8)
+    _lagrange_eval(pos, t0e, dte, t, porder, p_out, q_out, 4)
     _lagrange_eval(quat, t0q, dtq, t, qorder, q_out, q_out, 4)
     x, y, z, w = q_out[0], q_out[1], q_out[2], q_out[3]
     n = math.sqrt(x * x + y * y + z * z + w * w)
@@ -187,11 +190,13 @@ _G_LINE, _G_SAMP, _G_CENTRE, _G_SCALE, _G_SLOPE, _G_KAPPA, _G_SIZE = 0, 7, 14, 1
 
 
 @ngjit
-def _projective(c, o, x, y, z, fallback):
-    den = 1.0 + c[o + 4] * x + c[o + 5] * y + c[o + 6] * z
+def _projective(c, x, y, z, fallback):
+    # c: the 7 coefficients of one fit (a view: the same type for the line's and the
+    # sample's, so one compiled function)
+    den = 1.0 + c[4] * x + c[5] * y + c[6] * z
     if den == 0.0:
         return fallback
-    g = (c[o] + c[o + 1] * x + c[o + 2] * y + c[o + 3] * z) / den
+    g = (c[0] + c[1] * x + c[2] * y + c[3] * z) / den
     return g if math.isfinite(g) else fallback
 
 
@@ -203,8 +208,8 @@ def _guess(gx, gy, gz, proj):
     x = (gx - proj[_G_CENTRE]) / sc
     y = (gy - proj[_G_CENTRE + 1]) / sc
     z = (gz - proj[_G_CENTRE + 2]) / sc
-    line = min(max(_projective(proj, _G_LINE, x, y, z, 0.5 * nl), 0.0), nl)
-    samp = min(max(_projective(proj, _G_SAMP, x, y, z, 0.5 * ns), 0.0), ns)
+    line = min(max(_projective(proj[_G_LINE:_G_SAMP], x, y, z, 0.5 * nl), 0.0), nl)
+    samp = min(max(_projective(proj[_G_SAMP:_G_CENTRE], x, y, z, 0.5 * ns), 0.0), ns)
     u = line / nl - 0.5
     v = samp / ns - 0.5
     o = _G_SLOPE

@@ -67,9 +67,11 @@ def decode_window(tiles: np.ndarray, lines: tuple[int, int], samples: tuple[int,
     """``(values, special)`` of full-grid lines [l0, l1) x samples [s0, s1) of ``tiles``.
 
     ``tiles`` is 4-D (tile rows, tile columns, tile lines, tile samples) of stored
-    values with the window's first tile at [0, 0]; a band-sequential band is one tile
-    (``band[None, None]``), and ``lines``/``samples`` count from the first tile's origin.
-    Native byte order only (see :func:`fused_decode_available`).
+    values, lines and samples counted from the origin of tile [0, 0]; a band-sequential
+    band is one tile (``band[None, None]``). Pass a whole band's memory map, not the
+    tiles of the window: only the window's pages are read, and a contiguous array of
+    one type per pixel type is one compiled kernel for every window. Native byte order
+    only (see :func:`fused_decode_available`).
     """
     (l0, l1), (s0, s1) = lines, samples
     info = sp.pixel_type_info(pixel_type)

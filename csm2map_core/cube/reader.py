@@ -221,15 +221,10 @@ class Cube:
                 or not fused_decode_available(mm.dtype)):
             raw = self.read_raw(band, lines, samples)
             return sp.decode(raw, self.pixel_type, self.base, self.multiplier)
-        if self.tile_shape is None:
-            tiles, origin = mm[b, l0:l1, s0:s1][None, None], (l0, s0)
-        else:
-            tl, ts = self.tile_shape
-            r0, c0 = l0 // tl, s0 // ts
-            tiles = mm[b, r0:-(-l1 // tl), c0:-(-s1 // ts)]  # only the tiles it touches
-            origin = (r0 * tl, c0 * ts)
-        return decode_window(tiles, (l0 - origin[0], l1 - origin[0]),
-                             (s0 - origin[1], s1 - origin[1]), self.pixel_type, self.base,
+        # The whole band (only the pages of the window are read): a contiguous array of
+        # the same type for every window, so the decoder compiles once per pixel type.
+        tiles = mm[b][None, None] if self.tile_shape is None else mm[b]
+        return decode_window(tiles, (l0, l1), (s0, s1), self.pixel_type, self.base,
                              self.multiplier)
 
     # -- label groups and objects ------------------------------------------------
