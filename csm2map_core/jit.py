@@ -9,8 +9,8 @@ functions, which lets the test suite check the kernels' logic (and coverage tool
 them).
 
 Each decorated function is recorded (:func:`kernels`), so that ``isistools warmup`` can
-check that it compiled all of them and the command line can tell a cold cache
-(:func:`uncompiled_kernels`) before the first run spends seconds compiling.
+check from numba's cache index that it compiled and cached all of them
+(:func:`uncompiled_kernels`).
 """
 
 from __future__ import annotations
@@ -49,19 +49,16 @@ def ngjit(func: Callable) -> Any:
 
 
 def ngjit_kernel(func: Callable) -> Any:
-    """:func:`ngjit` with the float freedoms of :data:`KERNEL_FLAGS` (per-pixel kernels).
-
-    Helpers are not force-inlined: numba's inliner re-types the caller for every call
-    site, which cost 12 of the 14 s a cubic kernel took to compile. Small helpers are
-    inlined by LLVM anyway; the kernels keep their per-pixel fast path in one such helper.
-    """
+    """:func:`ngjit` with the float freedoms of :data:`KERNEL_FLAGS` (per-pixel kernels)."""
     return _record(_ngjit_kernel(func))
 
 
 def ngjit_inline(func: Callable) -> Any:
-    """:func:`ngjit_kernel`, inlined into its callers by numba (a kernel's fast path).
-
-    Not a kernel of its own: it is compiled as part of its callers, never alone.
+    """:func:`ngjit_kernel`, inlined into its callers by numba: for a kernel's per-pixel
+    fast path only (a call there costs 2x). Numba's inliner re-types the caller at every
+    call site: forced on all the resampler's helpers, it took 12 of the 14 s its cubic
+    kernel compiled in; on the three of the fast path, 0.4 s. Not a kernel of its own
+    (compiled as part of its callers, never alone), so not recorded.
     """
     return _ngjit_inline(func)
 

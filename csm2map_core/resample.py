@@ -233,27 +233,22 @@ def _fast_point(img, line, sample, lines, samples, ol, os_, method):
         return np.nan
     y = line + 0.5
     x = sample + 0.5
+    if method == NEAREST:
+        li = int(math.floor(y + 0.5)) - 1 - ol
+        lj = int(math.floor(x + 0.5)) - 1 - os_
+        if li >= 0 and lj >= 0 and li < img.shape[0] and lj < img.shape[1]:
+            return np.float64(img[li, lj])
+        return np.nan
+    fy = math.floor(y)
+    fx = math.floor(x)
+    half = 2 if method == CUBIC else 1  # the 4 x 4 or 2 x 2 window from floor(x) - half
+    li = int(fy) - half - ol
+    lj = int(fx) - half - os_
+    if li < 0 or lj < 0 or li + 2 * half > img.shape[0] or lj + 2 * half > img.shape[1]:
+        return np.nan
     if method == CUBIC:
-        fy = math.floor(y)
-        fx = math.floor(x)
-        li = int(fy) - 2 - ol
-        lj = int(fx) - 2 - os_
-        if li >= 0 and lj >= 0 and li + 4 <= img.shape[0] and lj + 4 <= img.shape[1]:
-            return _cubic_taps(img, li, lj, x - fx, y - fy)
-        return np.nan
-    if method == BILINEAR:
-        fy = math.floor(y)
-        fx = math.floor(x)
-        li = int(fy) - 1 - ol
-        lj = int(fx) - 1 - os_
-        if li >= 0 and lj >= 0 and li + 2 <= img.shape[0] and lj + 2 <= img.shape[1]:
-            return _bilinear_taps(img, li, lj, x - fx, y - fy)
-        return np.nan
-    li = int(math.floor(y + 0.5)) - 1 - ol
-    lj = int(math.floor(x + 0.5)) - 1 - os_
-    if li >= 0 and lj >= 0 and li < img.shape[0] and lj < img.shape[1]:
-        return np.float64(img[li, lj])
-    return np.nan
+        return _cubic_taps(img, li, lj, x - fx, y - fy)
+    return _bilinear_taps(img, li, lj, x - fx, y - fy)
 
 
 @ngjit_kernel
