@@ -8,7 +8,7 @@ job (ISIS style, exact warp and ``--warp isis``) and ``isistools warmup``. The c
 warm-up also reports what numba compiled, per kernel: CPU seconds of its own (callees
 excluded) and in all. Targets: Galileo job <= 8 s cold, demo project+write <= 6 s cold.
 
-    python benchmarks/bench_cold_start.py [--data DIR] [--repeat N]
+    python benchmarks/bench_cold_start.py [--data DIR] [--repeat N] [--commands a,b]
 """
 
 from __future__ import annotations
@@ -83,6 +83,8 @@ def main() -> None:
     ap.add_argument("--data", default=os.environ.get("CSM2MAP_TEST_DATA",
                                                      REPO.parent / "shared" / "data"))
     ap.add_argument("--repeat", type=int, default=1, help="cold/warm pairs per command")
+    ap.add_argument("--commands", default="demo,galileo_exact,galileo_warp_isis,warmup",
+                    help="which commands, comma-separated")
     args = ap.parse_args()
     g = Path(args.data) / "galileo"
     work = Path(tempfile.mkdtemp(prefix="csm2map-cold-"))
@@ -95,8 +97,10 @@ def main() -> None:
         "galileo_warp_isis": [*galileo, f"to={work / 'g_isis.tif'}", "--warp", "isis"],
         "warmup": ["warmup"],
     }
-    if not (g / "5165r.cub").exists():
-        commands = {k: v for k, v in commands.items() if not k.startswith("galileo")}
+    wanted = args.commands.split(",")
+    have_galileo = (g / "5165r.cub").exists()
+    commands = {k: v for k, v in commands.items()
+                if k in wanted and (have_galileo or not k.startswith("galileo"))}
     out: dict = {"benchmark": "cold (empty NUMBA_CACHE_DIR) and warm runs per command",
                  "cores": os.cpu_count(), "load_avg_before": [round(v, 2) for v in
                                                               os.getloadavg()],

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .jit import cache_index, kernels, uncompiled_kernels
+from .jit import cache_index, jit_disabled, kernels, uncompiled_kernels
 
 __all__ = ["KERNEL_MODULES", "WarmupReport", "warm_up", "cold_kernels", "all_kernels"]
 
@@ -47,15 +47,17 @@ _SPEED_KM_S = 7.2
 
 @dataclass(frozen=True)
 class WarmupReport:
-    """What :func:`warm_up` did: kernels known, those still without a cache entry, and
-    the wall time (seconds)."""
+    """What :func:`warm_up` did: kernels known, those still without a cache entry, the
+    wall time (seconds) and the cache folder (None: the JIT is disabled)."""
 
     kernels: int
     missing: tuple[str, ...]
     seconds: float
-    cache: str
+    cache: str | None
 
     def summary(self) -> str:
+        if self.cache is None:
+            return "nothing to compile: NUMBA_DISABLE_JIT is set"
         text = (f"{self.kernels - len(self.missing)} of {self.kernels} kernels compiled and "
                 f"cached in {self.seconds:.1f} s ({self.cache})")
         if self.missing:
@@ -81,6 +83,8 @@ def warm_up() -> WarmupReport:
 
     t0 = time.perf_counter()
     found = all_kernels()
+    if jit_disabled():  # nothing compiles, and the kernels would run as slow Python
+        return WarmupReport(len(found), (), 0.0, None)
     cube = demo_cube()
     with tempfile.TemporaryDirectory(prefix="csm2map-warmup-") as tmp:
         folder = Path(tmp)
@@ -96,7 +100,7 @@ def warm_up() -> WarmupReport:
 
 def _cache_folder(found: list[Any]) -> str:
     paths = [str(Path(p).parent) for p in map(cache_index, found) if p]
-    return os.path.commonpath(paths) if paths else "no cache: NUMBA_DISABLE_JIT"
+    return os.path.commonpath(paths) if paths else "numba keeps no cache"
 
 
 def _decode_every_pixel_type(folder: Path) -> None:

@@ -199,13 +199,20 @@ class Projector:
         parts = strips(window)
         if len(parts) == 1:
             return self.project_tile(window, band)
-        if self.input_cache is not None:
-            self._cached_band(band)  # decoded once, before the threads ask for it
+        self._share(band)
         done = map_tiles(lambda part: self.project_tile(part, band, within=window), parts,
                          self.settings.jobs)
         stats = {key: sum(p.stats[key] for p in done) for key in done[0].stats}
         return Projected(np.concatenate([p.values for p in done]),
                          np.concatenate([p.special for p in done]), window, stats)
+
+    def _share(self, band: int) -> None:
+        """Build, before threads use them, what they share: ISIS's warper (one forward
+        plan for all) and an input cache's decoded band."""
+        if self.settings.warp == "isis":
+            _ = self.isis_warper
+        if self.input_cache is not None:
+            self._cached_band(band)
 
     def project_tile(self, window: MapGrid, band: int = 1, *,
                      within: MapGrid | None = None) -> Projected:
@@ -372,6 +379,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     # this beat one block at a time on parallel kernels (CTX job, project+write: 1.8-1.9 s
     # against 2.2-2.6 s), since no pool then waits on a core busy compressing the output.
     workers = params.jobs or default_workers()
+    projector._share(1)
 
     def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
         band, (row0, col0, lines, samples) = job
