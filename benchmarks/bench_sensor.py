@@ -2,9 +2,10 @@
 
 Random on-image points at random heights within the ISD's reference heights are sent to
 ground with ``image_to_ground`` and timed back through ``ground_to_image``. Prints one
-JSON object. Run on one core for the issue's targets:
+JSON object. The kernels are serial (the engine runs tiles side by side for more
+cores), so the figures are one core's:
 
-    NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/bench_sensor.py
+    .venv/bin/python benchmarks/bench_sensor.py
 
 Targets: >= 1,000,000 points/s (line scanner, ctx/ctxLineScan.json) and >= 5,000,000
 points/s (frame camera) for ground_to_image at the default tolerance.
@@ -89,13 +90,11 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--tolerance", type=float, default=1e-6)
     args = ap.parse_args()
-    import numba
-
     results = [run(c, p, args.n, args.repeat, args.tolerance) for c, p in CASES.items()
                if p.exists()]
     print(json.dumps({
         "benchmark": "sensor_ground_to_image",
-        "numba_threads": numba.get_num_threads(),
+        "threads": 1,
         "load_average_1min": os.getloadavg()[0],
         "machine": platform.machine(),
         "python": platform.python_version(),
