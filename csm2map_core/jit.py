@@ -21,8 +21,8 @@ from typing import Any
 
 import numba
 
-__all__ = ["ngjit", "ngjit_kernel", "ngjit_inline", "callback", "KERNEL_FLAGS", "jit_disabled",
-           "kernels", "kernel_name", "cache_index", "uncompiled_kernels"]
+__all__ = ["ngjit", "ngjit_kernel", "ngjit_inline", "KERNEL_FLAGS", "jit_disabled", "kernels",
+           "kernel_name", "cache_index", "uncompiled_kernels"]
 
 _KERNELS: list[Any] = []
 
@@ -61,16 +61,6 @@ def ngjit_inline(func: Callable) -> Any:
     (compiled as part of its callers, never alone), so not recorded.
     """
     return _ngjit_inline(func)
-
-
-def callback(signature: Any, func: Any) -> Any:
-    """``func`` (a plain or :func:`ngjit` function) as a C callback of ``signature``,
-    compiled and cached on disk: what a kernel takes as a function-pointer argument,
-    typed by its signature only, so one compiled kernel serves every callback. The
-    function itself when the JIT is disabled."""
-    if jit_disabled():
-        return func
-    return numba.cfunc(signature, cache=True)(getattr(func, "py_func", func))
 
 
 def jit_disabled() -> bool:

@@ -4,9 +4,8 @@ Numba compiles a kernel the first time it runs and keeps the machine code in its
 on-disk cache; a fresh environment (a CI runner, a container, each dask worker) pays
 a few seconds of compiling on its first job. :func:`warm_up` pays them ahead: it runs
 the engine on the embedded demo frame and on a line scanner made from it (every warp,
-the coarse grid and the dense one), compiles every distortion model and decodes a
-cube of every pixel type, so that every kernel's usual specialisation lands in the
-cache. :func:`cold_kernels` tells,
+the coarse grid and the dense one) and decodes a cube of every pixel type, so that
+every kernel's usual specialisation lands in the cache. :func:`cold_kernels` tells,
 from the cache's index files alone, whether a run will compile.
 """
 
@@ -92,7 +91,7 @@ def warm_up() -> WarmupReport:
         _decode_every_pixel_type(folder)
         _project(cube, None)
         _project(cube, _line_scan_isd_file(cube, folder / "line_scan.json"))
-        _distortion_models()
+        _distortion_arrays()
     missing = tuple(uncompiled_kernels(found))
     cache = _cache_folder(found)
     log.info("warm-up: %d kernels, %d not cached", len(found), len(missing))
@@ -162,13 +161,10 @@ def _line_scan_isd_file(cube: Path, path: Path) -> Path:
     return save_isd(isd, path)
 
 
-def _distortion_models() -> None:
-    """Every distortion model's callbacks (the camera kernels take their model's), and
-    the models' array forms (Distortion.apply / remove)."""
-    from .camera.distortion import KINDS, model_functions, no_distortion
+def _distortion_arrays() -> None:
+    """The distortion models' array forms (Distortion.apply / remove)."""
+    from .camera.distortion import no_distortion
 
-    for kind in KINDS.values():
-        model_functions(kind)
     model = no_distortion()
     x, y = model.apply(np.array([0.1, -0.2]), np.array([0.3, 0.05]), 100.0)
     model.remove(x, y, 100.0)

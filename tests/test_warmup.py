@@ -78,10 +78,7 @@ def test_warmup_caches_every_kernel_and_jobs_then_compile_nothing(tmp_path):
         assert main(["demo", "--output-dir", {str(tmp_path / "demo")!r}, "-q"]) == 0
         assert main(["csm2map", {str(DEMO)!r}, {str(tmp_path / "isis.tif")!r}, "-q",
                      "--warp", "isis", "-i", "nearest"]) == 0
-        from csm2map_core.camera.distortion import KINDS, model_functions
-        hits = [f.cache_hits for k in KINDS.values() for f in model_functions(k)]
-        print(json.dumps({{"index": index, "cold": cold_kernels(), "compiled": compiled,
-                           "model_hits": hits}}))
+        print(json.dumps({{"index": index, "cold": cold_kernels(), "compiled": compiled}}))
     """)
     second = _run(["-c", check], cache)
     assert second.returncode == 0, second.stderr[-2000:]
@@ -94,7 +91,6 @@ def test_warmup_caches_every_kernel_and_jobs_then_compile_nothing(tmp_path):
         assert path and Path(path).is_relative_to(cache) and Path(path).name in on_disk, name
     assert out["cold"] == []
     assert out["compiled"] == []  # the demo and an ISIS-warp job load everything
-    assert out["model_hits"] == [1] * 14  # every distortion model's two callbacks too
     summary = first.stderr.strip().splitlines()[-1]
     assert summary.startswith(f"{len(out['index'])} of {len(out['index'])} kernels compiled")
 

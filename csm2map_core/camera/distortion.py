@@ -25,15 +25,13 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import types
 
-from ..jit import callback, ngjit
+from ..jit import ngjit
 from .isd_access import IsdReader
 
 __all__ = [
@@ -42,8 +40,6 @@ __all__ = [
     "no_distortion",
     "apply_one",
     "remove_one",
-    "model_functions",
-    "MODEL_SIGNATURE",
     "RADIAL",
     "TRANSVERSE",
     "KAGUYALISM",
@@ -220,69 +216,44 @@ def _radial_dr(c, rr):
     return c[0] + rr * (c[1] + rr * c[2])
 
 
-# --------------------------------------------------------------- one model, one function
-
-# Each model's remove (distorted -> undistorted) and apply (undistorted -> distorted)
-# is a function of its own, (x, y, coefficients, focal length) -> (x, y): the camera
-# kernels get the two of their model (:func:`model_functions`), so that a run compiles
-# the model it uses and not the six others.
-
-
 @ngjit
-def _remove_radial(dx, dy, c, f):
-    dr = _radial_dr(c, dx * dx + dy * dy)
-    return dx * (1.0 - dr), dy * (1.0 - dr)
-
-
-@ngjit
-def _remove_transverse(dx, dy, c, f):
-    return _newton(dx, dy, TRANSVERSE, c)
-
-
-@ngjit
-def _remove_kaguyalism(dx, dy, c, f):
-    r2 = dx * dx + dy * dy
-    r = math.sqrt(r2)
-    r3 = r2 * r
-    return (dx + c[1] + c[2] * r + c[3] * r2 + c[4] * r3 + c[0],
-            dy + c[6] + c[7] * r + c[8] * r2 + c[9] * r3 + c[5])
-
-
-@ngjit
-def _remove_dawnfc(dx, dy, c, f):
-    # usgscsm's own loop and stopping rule (1e-6 mm, 20 tries, else no correction):
-    # its early stop leaves up to ~1e-6 mm, and its reference values depend on it.
-    k = c[0]
-    r2 = dx * dx + dy * dy
-    for _ in range(20):
-        gx = dx / (1.0 + k * r2)
-        gy = dy / (1.0 + k * r2)
-        r2 = gx * gx + gy * gy
-        if (abs(gx * (1.0 + k * r2) - dx) < DAWNFC_TOL
-                and abs(gy * (1.0 + k * r2) - dy) < DAWNFC_TOL):
-            return gx, gy
-    return dx, dy
-
-
-@ngjit
-def _remove_lrolrocnac(dx, dy, c, f):
-    den = 1.0 + c[0] * dy * dy
-    if den == 0.0:
-        return math.nan, math.nan
-    return dx, dy / den
-
-
-@ngjit
-def _remove_cahvor(dx, dy, c, f):
-    sx, sy = dx - c[3], dy - c[4]
-    dr = _radial_dr(c, sx * sx + sy * sy)
-    return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
-
-
-@ngjit
-def _remove_radtan(dx, dy, c, f):
+def remove_one(dx, dy, kind, c, f):
+    """Distorted mm -> undistorted mm for one point."""
+    if kind == RADIAL:
+        dr = _radial_dr(c, dx * dx + dy * dy)
+        return dx * (1.0 - dr), dy * (1.0 - dr)
+    if kind == TRANSVERSE:
+        return _newton(dx, dy, kind, c)
+    if kind == KAGUYALISM:
+        r2 = dx * dx + dy * dy
+        r = math.sqrt(r2)
+        r3 = r2 * r
+        return (dx + c[1] + c[2] * r + c[3] * r2 + c[4] * r3 + c[0],
+                dy + c[6] + c[7] * r + c[8] * r2 + c[9] * r3 + c[5])
+    if kind == DAWNFC:
+        # usgscsm's own loop and stopping rule (1e-6 mm, 20 tries, else no correction):
+        # its early stop leaves up to ~1e-6 mm, and its reference values depend on it.
+        k = c[0]
+        r2 = dx * dx + dy * dy
+        for _ in range(20):
+            gx = dx / (1.0 + k * r2)
+            gy = dy / (1.0 + k * r2)
+            r2 = gx * gx + gy * gy
+            if (abs(gx * (1.0 + k * r2) - dx) < DAWNFC_TOL
+                    and abs(gy * (1.0 + k * r2) - dy) < DAWNFC_TOL):
+                return gx, gy
+        return dx, dy
+    if kind == LROLROCNAC:
+        den = 1.0 + c[0] * dy * dy
+        if den == 0.0:
+            return math.nan, math.nan
+        return dx, dy / den
+    if kind == CAHVOR:
+        sx, sy = dx - c[3], dy - c[4]
+        dr = _radial_dr(c, sx * sx + sy * sy)
+        return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
     # RADTAN works on coordinates normalised by the focal length
-    ux, uy = _newton(dx / f, dy / f, RADTAN, c)
+    ux, uy = _newton(dx / f, dy / f, kind, c)
     return ux * f, uy * f
 
 
@@ -328,116 +299,42 @@ def _lroc_apply(uy, k):
 
 
 @ngjit
-def _apply_radial(ux, uy, c, f):
-    if c[0] == 0.0 and c[1] == 0.0 and c[2] == 0.0:
-        return ux, uy
-    return _radial_apply(ux, uy, c)
-
-
-@ngjit
-def _apply_transverse(ux, uy, c, f):
-    fx, fy, _a, _b, _c, _d = _transverse(ux, uy, c)
-    return fx, fy
-
-
-@ngjit
-def _apply_kaguyalism(ux, uy, c, f):
-    xt, yt = ux - c[0], uy - c[5]
-    xp, yp = 1e6, 1e6
-    for _ in range(_MAXIT):
-        r2 = xt * xt + yt * yt
-        r = math.sqrt(r2)
-        r3 = r2 * r
-        xt = ux - (c[1] + c[2] * r + c[3] * r2 + c[4] * r3) - c[0]
-        yt = uy - (c[6] + c[7] * r + c[8] * r2 + c[9] * r3) - c[5]
-        if abs(xt - xp) <= _TOL and abs(yt - yp) <= _TOL:
-            return xt, yt
-        xp, yp = xt, yt
-    return math.nan, math.nan
-
-
-@ngjit
-def _apply_dawnfc(ux, uy, c, f):
-    s = 1.0 + c[0] * (ux * ux + uy * uy)
-    return ux * s, uy * s
-
-
-@ngjit
-def _apply_lrolrocnac(ux, uy, c, f):
-    if abs(uy) > 40.0:  # no root there (usgscsm's guard); far off the detector
+def apply_one(ux, uy, kind, c, f):
+    """Undistorted mm -> distorted mm for one point (NaN when not solvable)."""
+    if kind == RADIAL:
+        if c[0] == 0.0 and c[1] == 0.0 and c[2] == 0.0:
+            return ux, uy
+        return _radial_apply(ux, uy, c)
+    if kind == TRANSVERSE:
+        fx, fy, _a, _b, _c, _d = _transverse(ux, uy, c)
+        return fx, fy
+    if kind == KAGUYALISM:
+        xt, yt = ux - c[0], uy - c[5]
+        xp, yp = 1e6, 1e6
+        for _ in range(_MAXIT):
+            r2 = xt * xt + yt * yt
+            r = math.sqrt(r2)
+            r3 = r2 * r
+            xt = ux - (c[1] + c[2] * r + c[3] * r2 + c[4] * r3) - c[0]
+            yt = uy - (c[6] + c[7] * r + c[8] * r2 + c[9] * r3) - c[5]
+            if abs(xt - xp) <= _TOL and abs(yt - yp) <= _TOL:
+                return xt, yt
+            xp, yp = xt, yt
         return math.nan, math.nan
-    return ux, _lroc_apply(uy, c[0])
-
-
-@ngjit
-def _apply_cahvor(ux, uy, c, f):
-    # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
-    dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
-    return dx + c[3], dy + c[4]
-
-
-@ngjit
-def _apply_radtan(ux, uy, c, f):
+    if kind == DAWNFC:
+        s = 1.0 + c[0] * (ux * ux + uy * uy)
+        return ux * s, uy * s
+    if kind == LROLROCNAC:
+        if abs(uy) > 40.0:  # no root there (usgscsm's guard); far off the detector
+            return math.nan, math.nan
+        return ux, _lroc_apply(uy, c[0])
+    if kind == CAHVOR:
+        # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
+        dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
+        return dx + c[3], dy + c[4]
     x, y = ux / f, uy / f
     fx, fy, _a, _b, _c, _d = _radtan(x, y, c)
     return fx * f, fy * f
-
-
-@ngjit
-def remove_one(dx, dy, kind, c, f):
-    """Distorted mm -> undistorted mm for one point, any model."""
-    if kind == RADIAL:
-        return _remove_radial(dx, dy, c, f)
-    if kind == TRANSVERSE:
-        return _remove_transverse(dx, dy, c, f)
-    if kind == KAGUYALISM:
-        return _remove_kaguyalism(dx, dy, c, f)
-    if kind == DAWNFC:
-        return _remove_dawnfc(dx, dy, c, f)
-    if kind == LROLROCNAC:
-        return _remove_lrolrocnac(dx, dy, c, f)
-    if kind == CAHVOR:
-        return _remove_cahvor(dx, dy, c, f)
-    return _remove_radtan(dx, dy, c, f)
-
-
-@ngjit
-def apply_one(ux, uy, kind, c, f):
-    """Undistorted mm -> distorted mm for one point, any model (NaN when not solvable)."""
-    if kind == RADIAL:
-        return _apply_radial(ux, uy, c, f)
-    if kind == TRANSVERSE:
-        return _apply_transverse(ux, uy, c, f)
-    if kind == KAGUYALISM:
-        return _apply_kaguyalism(ux, uy, c, f)
-    if kind == DAWNFC:
-        return _apply_dawnfc(ux, uy, c, f)
-    if kind == LROLROCNAC:
-        return _apply_lrolrocnac(ux, uy, c, f)
-    if kind == CAHVOR:
-        return _apply_cahvor(ux, uy, c, f)
-    return _apply_radtan(ux, uy, c, f)
-
-
-_APPLY = {RADIAL: _apply_radial, TRANSVERSE: _apply_transverse,
-          KAGUYALISM: _apply_kaguyalism, DAWNFC: _apply_dawnfc,
-          LROLROCNAC: _apply_lrolrocnac, CAHVOR: _apply_cahvor, RADTAN: _apply_radtan}
-_REMOVE = {RADIAL: _remove_radial, TRANSVERSE: _remove_transverse,
-           KAGUYALISM: _remove_kaguyalism, DAWNFC: _remove_dawnfc,
-           LROLROCNAC: _remove_lrolrocnac, CAHVOR: _remove_cahvor, RADTAN: _remove_radtan}
-
-#: Every model's apply and remove: (x, y, packed coefficients, focal length) -> (x, y).
-MODEL_SIGNATURE = types.UniTuple(types.float64, 2)(
-    types.float64, types.float64, types.Array(types.float64, 1, "C", readonly=True),
-    types.float64)
-
-
-@functools.cache
-def model_functions(kind: int) -> tuple[Any, Any]:
-    """(apply, remove) of one model, as the camera kernels take them: C callbacks called
-    through a pointer, so that one compiled kernel serves every model and a run
-    compiles only the model it uses (about 1.1 s of a frame camera's first run)."""
-    return callback(MODEL_SIGNATURE, _APPLY[kind]), callback(MODEL_SIGNATURE, _REMOVE[kind])
 
 
 @ngjit

@@ -26,7 +26,7 @@ from .base import (
     frozen_array,
     pixel_to_focal,
 )
-from .distortion import model_functions
+from .distortion import apply_one, remove_one
 from .isd_access import IsdReader
 from .linescan import _positions, _sun_at, _sun_table, body_rotation_at, sensor_to_body_table
 
@@ -36,17 +36,17 @@ log = logging.getLogger(__name__)
 
 
 @ngjit
-def _rays_kernel(lines, samples, R, P, undistort, dcoef, zs, out_look):
+def _rays_kernel(lines, samples, R, P, dkind, dcoef, zs, out_look):
     f = P[P_F]
     for i in range(lines.size):
         x, y = pixel_to_focal(lines[i], samples[i], P)
-        ux, uy = undistort(x, y, dcoef, f)
+        ux, uy = remove_one(x, y, dkind, dcoef, f)
         for j in range(3):
             out_look[i, j] = zs * (R[j, 0] * ux + R[j, 1] * uy + R[j, 2] * f)
 
 
 @ngjit
-def _g2i_kernel(ground, S, R, P, distort, dcoef, zs, out):
+def _g2i_kernel(ground, S, R, P, dkind, dcoef, zs, out):
     f = P[P_F]
     for i in range(ground.shape[0]):
         bx = ground[i, 0] - S[0]
@@ -61,7 +61,7 @@ def _g2i_kernel(ground, S, R, P, distort, dcoef, zs, out):
             continue
         ux = f * cx / cz
         uy = f * cy / cz
-        dx, dy = distort(ux, uy, dcoef, f)
+        dx, dy = apply_one(ux, uy, dkind, dcoef, f)
         out[i, 0], out[i, 1] = focal_to_pixel(dx, dy, P)
 
 
@@ -104,7 +104,7 @@ class FrameModel(SensorModel):
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         look = np.empty((line.size, 3))
         _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample), self._R,
-                     self._P, model_functions(self._dkind)[1], self._dcoef, self._zsign, look)
+                     self._P, self._dkind, self._dcoef, self._zsign, look)
         pos = np.broadcast_to(self._S, look.shape).copy()
         return pos, look
 
@@ -122,8 +122,7 @@ class FrameModel(SensorModel):
         g = self._ground(xyz)
         self._check_tolerance(tolerance)
         out = np.empty((g.shape[0], 2))
-        _g2i_kernel(g, self._S, self._R, self._P, model_functions(self._dkind)[0], self._dcoef,
-                    self._zsign, out)
+        _g2i_kernel(g, self._S, self._R, self._P, self._dkind, self._dcoef, self._zsign, out)
         return out
 
     def sun_position(self, line: Any = None) -> np.ndarray:

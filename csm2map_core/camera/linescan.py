@@ -40,7 +40,7 @@ from .base import (
     frozen_array,
     pixel_to_focal,
 )
-from .distortion import model_functions
+from .distortion import apply_one, remove_one
 from .interpolation import (
     _lagrange_eval,
     hermite_resample,
@@ -145,8 +145,8 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
 
 
 @ngjit
-def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, distort,
-                 undistort, dcoef, zs, out_pos, out_look):
+def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
+                 dcoef, zs, out_pos, out_look):
     f = P[P_F]
     p = np.empty(3)
     q = np.empty(12)
@@ -155,7 +155,7 @@ def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, 
         t = _line_time(lines[i], lsr)
         _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
         x, y = pixel_to_focal(0.0, samples[i], P)  # the detector line itself
-        ux, uy = undistort(x, y, dcoef, f)
+        ux, uy = remove_one(x, y, dkind, dcoef, f)
         cx, cy, cz = -ux * zs, -uy * zs, -f * zs
         norm = math.sqrt(cx * cx + cy * cy + cz * cz)
         cx /= norm
@@ -167,7 +167,7 @@ def _rays_kernel(lines, samples, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, 
 
 
 @ngjit
-def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, distort, dcoef,
+def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef,
               zs, p, q, R):
     """(detector-line residual, image sample) of a ground point seen at image ``line``."""
     t = _line_time(line, lsr)
@@ -181,7 +181,7 @@ def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, d
         return math.nan, math.nan
     fx = cx * f / cz
     fy = cy * f / cz
-    dx, dy = distort(fx, fy, dcoef, f)
+    dx, dy = apply_one(fx, fy, dkind, dcoef, f)
     return focal_to_pixel(dx, dy, P)
 
 
@@ -240,8 +240,8 @@ def _same_piece(la, lb, lc, lsr, t0e, dte, t0q, dtq):
 
 
 @ngjit
-def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, distort,
-                      undistort, dcoef, zs, out):
+def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
+                      dcoef, zs, out):
     """max(|r''| / 2|r'|, |sample''| / 2) per line by central differences of step h,
     NaN where the stencil crosses a node of the state tables."""
     p = np.empty(3)
@@ -254,11 +254,11 @@ def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qord
             continue
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
         ra, sa = _detector(la, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           distort, dcoef, zs, p, q, R)
+                           dkind, dcoef, zs, p, q, R)
         rb, sb = _detector(lb, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           distort, dcoef, zs, p, q, R)
+                           dkind, dcoef, zs, p, q, R)
         rc, sc = _detector(lc, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           distort, dcoef, zs, p, q, R)
+                           dkind, dcoef, zs, p, q, R)
         d1 = abs(rc - ra) / (2 * h)
         d2 = abs(rc - 2 * rb + ra) / (h * h)
         s2 = abs(sc - 2 * sb + sa) / (h * h)
@@ -267,8 +267,8 @@ def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qord
 
 
 @ngjit
-def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, distort, undistort,
-                dcoef, zs, proj, tol, out):
+def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
+                proj, tol, out):
     """Per point: secant iterations on the detector-line residual r(line).
 
     r(l) ~ slope * (l* - l). The first step uses the modelled slope; then secants. A
@@ -286,11 +286,11 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, distort, 
         out[i, 1] = math.nan
         l0, sl = _guess(gx, gy, gz, proj)
         r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           distort, dcoef, zs, p, q, R)
+                           dkind, dcoef, zs, p, q, R)
         if not math.isfinite(r0):
             l0 = 0.5 * proj[_G_SIZE]
             r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                               P, distort, dcoef, zs, p, q, R)
+                               P, dkind, dcoef, zs, p, q, R)
             if not math.isfinite(r0):
                 continue
         if abs(r0 / sl) <= tol:
@@ -300,7 +300,7 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, distort, 
         l1 = l0 + r0 / sl
         for _ in range(_MAX_SECANT):
             r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                               P, distort, dcoef, zs, p, q, R)
+                               P, dkind, dcoef, zs, p, q, R)
             if not math.isfinite(r1):
                 break
             if r1 == r0:
@@ -325,8 +325,8 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, distort, 
 
 
 @ngjit
-def _slopes_kernel(lines, ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, distort,
-                   undistort, dcoef, zs, out):
+def _slopes_kernel(lines, ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
+                   dcoef, zs, out):
     """Slope -dr/dl of the detector-line residual at (line, ground point) pairs."""
     p = np.empty(3)
     q = np.empty(12)
@@ -334,9 +334,9 @@ def _slopes_kernel(lines, ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
     for i in range(lines.size):
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
         ra, _ = _detector(lines[i] - 0.5, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                          qorder, P, distort, dcoef, zs, p, q, R)
+                          qorder, P, dkind, dcoef, zs, p, q, R)
         rb, _ = _detector(lines[i] + 0.5, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                          qorder, P, distort, dcoef, zs, p, q, R)
+                          qorder, P, dkind, dcoef, zs, p, q, R)
         out[i] = ra - rb
 
 
@@ -413,7 +413,7 @@ class LineScanModel(SensorModel):
     # -- internals -----------------------------------------------------------------------
     def _kernel_state(self) -> tuple[Any, ...]:
         return (self._lsr, self._pos, self._t0e, self._dte, self._quat, self._t0q, self._dtq,
-                self._qorder, self._P, *model_functions(self._dkind), self._dcoef, self._zsign)
+                self._qorder, self._P, self._dkind, self._dcoef, self._zsign)
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = line.size
