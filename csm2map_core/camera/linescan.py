@@ -122,10 +122,9 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
 
     ``q_out`` has 12 slots: the quaternion, then 8 weights of scratch (no allocation).
     """
-    # Order 8 for positions, as a run-time value like qorder (4 or 8): numba types a
-    # constant argument literally and would compile a second _lagrange_eval for it.
-    porder = max(qorder, 8)
-    _lagrange_eval(pos, t0e, dte, t, porder, p_out, q_out, 4)
+    # The constant order specialises the positions' _lagrange_eval (numba types it
+    # literally): a second compiled copy, 0.5 s once, for 3-6 % of the camera's speed.
+    _lagrange_eval(pos, t0e, dte, t, 8, p_out, q_out, 4)
     _lagrange_eval(quat, t0q, dtq, t, qorder, q_out, q_out, 4)
     x, y, z, w = q_out[0], q_out[1], q_out[2], q_out[3]
     n = math.sqrt(x * x + y * y + z * z + w * w)
