@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..isd.quaternions import matrix_to_quaternion, quaternion_to_matrix
-from ..jit import ngjit, ngjit_parallel, prange, thread_limit
+from ..jit import ngjit
 from .base import (
     P_F,
     SensorModel,
@@ -63,8 +63,6 @@ log = logging.getLogger(__name__)
 
 MIN_POSITION_NODES = 25
 _MAX_SECANT = 40
-#: Points per task of the parallel kernels (scratch arrays are per task).
-_CHUNK = 512
 
 
 def orientation_table(r: IsdReader, key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -168,6 +166,8 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
 
     ``q_out`` has 12 slots: the quaternion, then 8 weights of scratch (no allocation).
     """
+    # The constant order specialises the positions' _lagrange_eval (numba types it
+    # literally): a second compiled copy, 0.5 s once, for 3-6 % of the camera's speed.
     _lagrange_eval(pos, t0e, dte, t, 8, p_out, q_out, 4)
     _lagrange_eval(quat, t0q, dtq, t, qorder, q_out, q_out, 4)
     x, y, z, w = q_out[0], q_out[1], q_out[2], q_out[3]
@@ -187,29 +187,27 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
     R[2, 2] = w * w - x * x - y * y + z * z
 
 
-@ngjit_parallel
+@ngjit
 def _rays_kernel(lines, samples, dlines, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
                  dcoef, zs, out_pos, out_look):
     """Rays of image (line, sample) seen on detector line ``dlines`` (0: a line scanner)."""
     f = P[P_F]
-    n = lines.size
-    for k in prange((n + _CHUNK - 1) // _CHUNK):
-        p = np.empty(3)
-        q = np.empty(12)
-        R = np.empty((3, 3))
-        for i in range(k * _CHUNK, min(n, (k + 1) * _CHUNK)):
-            t = _line_time(lines[i], lsr)
-            _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
-            x, y = pixel_to_focal(dlines[i], samples[i], P)
-            ux, uy = remove_one(x, y, dkind, dcoef, f)
-            cx, cy, cz = -ux * zs, -uy * zs, -f * zs
-            norm = math.sqrt(cx * cx + cy * cy + cz * cz)
-            cx /= norm
-            cy /= norm
-            cz /= norm
-            for j in range(3):
-                out_pos[i, j] = p[j]
-                out_look[i, j] = R[j, 0] * cx + R[j, 1] * cy + R[j, 2] * cz
+    p = np.empty(3)
+    q = np.empty(12)
+    R = np.empty((3, 3))
+    for i in range(lines.size):
+        t = _line_time(lines[i], lsr)
+        _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
+        x, y = pixel_to_focal(dlines[i], samples[i], P)
+        ux, uy = remove_one(x, y, dkind, dcoef, f)
+        cx, cy, cz = -ux * zs, -uy * zs, -f * zs
+        norm = math.sqrt(cx * cx + cy * cy + cz * cz)
+        cx /= norm
+        cy /= norm
+        cz /= norm
+        for j in range(3):
+            out_pos[i, j] = p[j]
+            out_look[i, j] = R[j, 0] * cx + R[j, 1] * cy + R[j, 2] * cz
 
 
 @ngjit
@@ -237,11 +235,13 @@ _G_LINE, _G_SAMP, _G_CENTRE, _G_SCALE, _G_SLOPE, _G_KAPPA, _G_FOLDS, _G_SIZE = (
 
 
 @ngjit
-def _projective(c, o, x, y, z, fallback):
-    den = 1.0 + c[o + 4] * x + c[o + 5] * y + c[o + 6] * z
+def _projective(c, x, y, z, fallback):
+    # c: the 7 coefficients of one fit (a view: the same type for the line's and the
+    # sample's, so one compiled function)
+    den = 1.0 + c[4] * x + c[5] * y + c[6] * z
     if den == 0.0:
         return fallback
-    g = (c[o] + c[o + 1] * x + c[o + 2] * y + c[o + 3] * z) / den
+    g = (c[0] + c[1] * x + c[2] * y + c[3] * z) / den
     return g if math.isfinite(g) else fallback
 
 
@@ -253,8 +253,8 @@ def _guess(gx, gy, gz, proj):
     x = (gx - proj[_G_CENTRE]) / sc
     y = (gy - proj[_G_CENTRE + 1]) / sc
     z = (gz - proj[_G_CENTRE + 2]) / sc
-    line = min(max(_projective(proj, _G_LINE, x, y, z, 0.5 * nl), 0.0), nl)
-    samp = min(max(_projective(proj, _G_SAMP, x, y, z, 0.5 * ns), 0.0), ns)
+    line = min(max(_projective(proj[_G_LINE:_G_SAMP], x, y, z, 0.5 * nl), 0.0), nl)
+    samp = min(max(_projective(proj[_G_SAMP:_G_CENTRE], x, y, z, 0.5 * ns), 0.0), ns)
     u = line / nl - 0.5
     v = samp / ns - 0.5
     o = _G_SLOPE
@@ -311,7 +311,7 @@ def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qord
             out[i] = max(0.5 * d2 / d1, 0.5 * s2)
 
 
-@ngjit_parallel
+@ngjit
 def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
                 proj, tol, out):
     """Per point: secant iterations on the detector-line residual r(line).
@@ -322,53 +322,51 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
     build time with a safety factor) is.
     """
     kappa = proj[_G_KAPPA]
-    n = ground.shape[0]
-    for k in prange((n + _CHUNK - 1) // _CHUNK):
-        p = np.empty(3)
-        q = np.empty(12)
-        R = np.empty((3, 3))
-        for i in range(k * _CHUNK, min(n, (k + 1) * _CHUNK)):
-            gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
-            out[i, 0] = math.nan
-            out[i, 1] = math.nan
-            l0, _, sl = _guess(gx, gy, gz, proj)
-            r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                               dkind, dcoef, zs, p, q, R)
+    p = np.empty(3)
+    q = np.empty(12)
+    R = np.empty((3, 3))
+    for i in range(ground.shape[0]):
+        gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
+        out[i, 0] = math.nan
+        out[i, 1] = math.nan
+        l0, _, sl = _guess(gx, gy, gz, proj)
+        r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                           dkind, dcoef, zs, p, q, R)
+        if not math.isfinite(r0):
+            l0 = 0.5 * proj[_G_SIZE]
+            r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
+                               P, dkind, dcoef, zs, p, q, R)
             if not math.isfinite(r0):
-                l0 = 0.5 * proj[_G_SIZE]
-                r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                                   P, dkind, dcoef, zs, p, q, R)
-                if not math.isfinite(r0):
-                    continue
-            if abs(r0 / sl) <= tol:
-                out[i, 0] = l0 + r0 / sl
-                out[i, 1] = s0
                 continue
-            l1 = l0 + r0 / sl
-            for _ in range(_MAX_SECANT):
-                r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                                   P, dkind, dcoef, zs, p, q, R)
-                if not math.isfinite(r1):
-                    break
-                if r1 == r0:
-                    if abs(r1 / sl) <= tol:
-                        out[i, 0] = l1 + r1 / sl
-                        out[i, 1] = s1
-                    break
-                sec = (r0 - r1) / (l1 - l0)
-                step = r1 / sec
-                lr = l1 + step
-                # Stop when the step is below tol, or when the secant error bound is and the
-                # residual is one polynomial over [l0, l1, lr] (no node of the Lagrange
-                # tables or line-rate change in between: there its derivative jumps).
-                if abs(step) <= tol or (abs(step) <= 0.5
-                                        and kappa * abs(lr - l0) * abs(step) <= tol
-                                        and _same_piece(l0, l1, lr, lsr, t0e, dte, t0q, dtq)):
-                    out[i, 0] = lr
-                    out[i, 1] = s1 + (s1 - s0) * step / (l1 - l0)
-                    break
-                l0, r0, s0 = l1, r1, s1
-                l1 = l1 + step
+        if abs(r0 / sl) <= tol:
+            out[i, 0] = l0 + r0 / sl
+            out[i, 1] = s0
+            continue
+        l1 = l0 + r0 / sl
+        for _ in range(_MAX_SECANT):
+            r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
+                               P, dkind, dcoef, zs, p, q, R)
+            if not math.isfinite(r1):
+                break
+            if r1 == r0:
+                if abs(r1 / sl) <= tol:
+                    out[i, 0] = l1 + r1 / sl
+                    out[i, 1] = s1
+                break
+            sec = (r0 - r1) / (l1 - l0)
+            step = r1 / sec
+            lr = l1 + step
+            # Stop when the step is below tol, or when the secant error bound is and the
+            # residual is one polynomial over [l0, l1, lr] (no node of the Lagrange
+            # tables or line-rate change in between: there its derivative jumps).
+            if abs(step) <= tol or (abs(step) <= 0.5
+                                    and kappa * abs(lr - l0) * abs(step) <= tol
+                                    and _same_piece(l0, l1, lr, lsr, t0e, dte, t0q, dtq)):
+                out[i, 0] = lr
+                out[i, 1] = s1 + (s1 - s0) * step / (l1 - l0)
+                break
+            l0, r0, s0 = l1, r1, s1
+            l1 = l1 + step
 
 
 @ngjit
@@ -516,9 +514,8 @@ class LineScanModel(SensorModel):
         n = line.size
         pos = np.empty((n, 3))
         look = np.empty((n, 3))
-        with thread_limit(None):
-            _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample), np.zeros(n),
-                         *self._kernel_state(), pos, look)
+        _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample), np.zeros(n),
+                     *self._kernel_state(), pos, look)
         return pos, look
 
     def _fit_first_guess(self) -> np.ndarray:
@@ -608,8 +605,7 @@ class LineScanModel(SensorModel):
         tol = 0.25 * self._check_tolerance(tolerance)
         out = np.empty((g.shape[0], 2))
         kernel = _g2i_folded_kernel if self._proj[_G_FOLDS] else _g2i_kernel
-        with thread_limit(None):
-            kernel(g, *self._kernel_state(), self._proj, tol, out)
+        kernel(g, *self._kernel_state(), self._proj, tol, out)
         return out
 
     def sun_position(self, line: Any = None) -> np.ndarray:

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from ..jit import ngjit, thread_limit
+from ..jit import ngjit
 from .base import SensorModel, frozen_array
 from .distortion import RADIAL
 from .isd_access import IsdReader
@@ -175,10 +175,8 @@ class PushFrameModel(LineScanModel):
         n = line.size
         pos = np.empty((n, 3))
         look = np.empty((n, 3))
-        with thread_limit(None):
-            _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample),
-                         np.ascontiguousarray(within + half_overlap), *self._kernel_state(),
-                         pos, look)
+        _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample),
+                     np.ascontiguousarray(within + half_overlap), *self._kernel_state(), pos, look)
         return pos, look
 
     def ground_to_image(self, xyz: Any, tolerance: float = 1e-6) -> np.ndarray:
