@@ -17,6 +17,7 @@ import argparse
 import sys
 
 from ..job.params import INTERP_ALIASES, Cam2MapParameters
+from .isd_cmd import add_isd_backend
 from .options import isis_style_to_flags, parse_bool
 from .progress import compile_notice, progress_reporter
 
@@ -92,6 +93,7 @@ def add_parameters(p: argparse.ArgumentParser) -> None:
     c.add_argument("--warp-tile", type=int, metavar="N",
                    help="with --warp isis: the start tile size (128 reproduces ISIS 3.1)")
     c.add_argument("--isd", metavar="FILE", help="use this ISD JSON instead of the cube's SPICE")
+    add_isd_backend(c)
     c.add_argument("--kernel", action="append", default=[], metavar="FILE",
                    help="NAIF kernel (repeatable, furnished in order): binary kernels or a "
                    "meta-kernel build the ISD from kernels; text kernels alone replace the "

@@ -8,7 +8,7 @@ import sys
 
 from ..errors import OptionError
 
-__all__ = ["register", "table_files"]
+__all__ = ["register", "table_files", "add_isd_backend"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,7 +30,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="read SPICE table NAME (InstrumentPointing, InstrumentPosition, "
                    "BodyRotation, SunPosition) from an ISIS table file (repeatable); a "
                    "label-only file finds <stem>_<NAME>.tbl beside it by itself")
+    add_isd_backend(p)
     p.set_defaults(run=run)
+
+
+def add_isd_backend(p: argparse.ArgumentParser) -> None:
+    """The ``--isd-backend`` option (isd and csm2map)."""
+    p.add_argument("--isd-backend", choices=["native", "ale"], default="native",
+                   help="who builds the ISD: our drivers (default), or ale where it is "
+                   "installed (conda-forge), for instruments we do not cover")
 
 
 def table_files(specs: list[str]) -> dict[str, str]:
@@ -49,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from ..isd.builder import isd_from_cube, save_isd
 
     isd = isd_from_cube(args.cube, kernels=args.kernel or None,
-                        tables=table_files(args.table) or None)
+                        tables=table_files(args.table) or None, backend=args.isd_backend)
     if args.output:
         save_isd(isd, args.output)
     else:

@@ -27,6 +27,7 @@ from ..errors import (
     KernelError,
     LabelError,
     NotSpiceinitError,
+    OptionError,
     OutputError,
     UnsupportedInstrumentError,
 )
@@ -166,8 +167,12 @@ def isd_from_cube(
     path: str | os.PathLike[str],
     kernels: Iterable[str | os.PathLike[str]] | None = None,
     tables: Mapping[str, str | os.PathLike[str]] | None = None,
+    backend: str = "native",
 ) -> dict[str, Any]:
     """Build the usgscsm ISD of an ISIS cube or label-only file.
+
+    ``backend="ale"`` asks ale itself (optional, :mod:`.ale_backend`) instead of our
+    drivers, for instruments they do not cover.
 
     The route (:func:`isd_route`): ``kernels`` naming a binary kernel or a meta-kernel
     -> the NAIF kernels, exactly those, in order; else the cube's SPICE tables (then
@@ -179,6 +184,12 @@ def isd_from_cube(
     maps SPICE table names to ISIS table files that replace the label's (a label-only
     file finds ``<stem>_<Name>.tbl`` beside it by itself).
     """
+    if backend == "ale":
+        from .ale_backend import isd_from_ale
+
+        return isd_from_ale(path, kernels)
+    if backend != "native":
+        raise OptionError(f"ISD backend {backend!r}: use native or ale")
     cube = open_cube(path, table_files=tables)
     source = str(path)
     explicit = [Path(os.fspath(k)) for k in kernels or []]

@@ -116,6 +116,7 @@ class Cam2MapParameters:
     warp: str = "exact"
     warp_tile: int | None = None
     isd: Path | None = None
+    isd_backend: str = "native"
     kernels: tuple[Path, ...] = field(default_factory=tuple)
     format: str | None = None
     compress: str = "zstd"

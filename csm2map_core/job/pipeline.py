@@ -114,7 +114,7 @@ class Projector:
         cube = open_cube(params.input)
         cube.require_pixels()  # before any ISD work: a label-only file cannot be projected
         isd = load_isd(params.isd) if params.isd else isd_from_cube(
-            params.input, kernels=list(params.kernels) or None)
+            params.input, kernels=list(params.kernels) or None, backend=params.isd_backend)
         sensor = sensor_from_isd(isd)
         target = _target_name(cube, isd)
         settings = Settings.from_params(params)

@@ -131,5 +131,6 @@ def find_builder(spacecraft: Any, instrument_id: Any, ctx: BuildContext | None =
     raise UnsupportedInstrumentError(
         f"{source}: no ISD builder for SpacecraftName = {spacecraft!r}, InstrumentId = "
         f"{instrument_id!r}; supported: {'; '.join(supported_instruments())}; "
-        "or pass an ISD made elsewhere (ale) with --isd"
+        "or let ale build it (--isd-backend ale, where ale is installed) or pass an ISD "
+        "made elsewhere with --isd"
     )
