@@ -36,6 +36,8 @@ KERNEL_MODULES = (
     "csm2map_core.camera.interpolation",
     "csm2map_core.camera.frame",
     "csm2map_core.camera.linescan",
+    "csm2map_core.camera.pushframe",
+    "csm2map_core.camera.isis_distortion",
     "csm2map_core.resample",
     "csm2map_core.warp.isis_rubbersheet",
 )
@@ -90,7 +92,9 @@ def warm_up() -> WarmupReport:
         folder = Path(tmp)
         _decode_every_pixel_type(folder)
         _project(cube, None)
-        _project(cube, _line_scan_isd_file(cube, folder / "line_scan.json"))
+        line_scan = _line_scan_isd_file(cube, folder / "line_scan.json")
+        _project(cube, line_scan)
+        _other_line_scanners(line_scan)
         _distortion_arrays()
     missing = tuple(uncompiled_kernels(found))
     cache = _cache_folder(found)
@@ -159,6 +163,33 @@ def _line_scan_isd_file(cube: Path, path: Path) -> Path:
                line_scan_rate=[[0.5, -half, _LINE_RATE]], starting_ephemeris_time=times[0],
                starting_detector_line=isd["detector_center"]["line"])
     return save_isd(isd, path)
+
+
+def _other_line_scanners(line_scan: Path) -> None:
+    """The kernels only some line scanners run: the folded-distortion inverse (MOC WA's
+    kind of detector) and the push-frame model, on the warm-up pushbroom's geometry."""
+    import json
+
+    from .camera import linescan as ls
+    from .camera import sensor_from_isd
+    from .isd.instruments.base import PUSH_FRAME
+
+    isd = json.loads(line_scan.read_text())
+    model = sensor_from_isd(isd)
+    lines, samples = model.image_size
+    image = np.array([[lines / 2.0, samples / 2.0], [lines / 3.0, samples / 4.0]])
+    ground = model.image_to_ground(image[:, 0], image[:, 1], 0.0)
+    ls._g2i_folded_kernel(np.ascontiguousarray(ground), *model._kernel_state(), model._proj,
+                          1e-6, np.empty((ground.shape[0], 2)))
+    ls._undistorted_detector(1.0, *model._kernel_state()[8:11])
+    height = 8
+    rate = float(isd["line_scan_rate"][0][2])
+    isd.update(name_model=PUSH_FRAME, framelet_height=height, num_lines_overlap=0,
+               framelet_order_reversed=False, framelets_flipped=False,
+               exposure_duration=rate, interframe_delay=rate * height,
+               image_lines=(lines // height) * height)
+    push = sensor_from_isd(isd)
+    push.ground_to_image(push.image_to_ground(image[:, 0], image[:, 1], 0.0))
 
 
 def _distortion_arrays() -> None:

@@ -22,6 +22,7 @@ from typing import Any
 from ..cube.label import require_int
 from ..cube.reader import Cube, open_cube
 from ..errors import (
+    BackendUnavailableError,
     CubeError,
     IsdError,
     KernelError,
@@ -171,7 +172,7 @@ def isd_from_cube(
 ) -> dict[str, Any]:
     """Build the usgscsm ISD of an ISIS cube or label-only file.
 
-    ``backend="ale"`` asks ale itself (optional, :mod:`.ale_backend`) instead of our
+    ``backend="ale"`` asks ale itself (optional: it is not on PyPI) instead of our
     drivers, for instruments they do not cover.
 
     The route (:func:`isd_route`): ``kernels`` naming a binary kernel or a meta-kernel
@@ -185,9 +186,7 @@ def isd_from_cube(
     file finds ``<stem>_<Name>.tbl`` beside it by itself).
     """
     if backend == "ale":
-        from .ale_backend import isd_from_ale
-
-        return isd_from_ale(path, kernels)
+        return _isd_from_ale(path, kernels)
     if backend != "native":
         raise OptionError(f"ISD backend {backend!r}: use native or ale")
     cube = open_cube(path, table_files=tables)
@@ -219,6 +218,25 @@ def _context(cube: Cube, instrument: dict[str, Any], pool: KernelPool, ikid: int
         kernels_group=cube.group("Kernels") or {}, pool=pool, ikid=ikid, lines=lines,
         samples=samples, alpha=AlphaMap.from_values(cube.alpha_cube()), **more,
     )
+
+
+def _isd_from_ale(path: str | os.PathLike[str],
+                  kernels: Iterable[str | os.PathLike[str]] | None) -> dict[str, Any]:
+    """The ISD ale's ``loads`` makes of a cube or label, for instruments our drivers do
+    not cover. ale is not on PyPI (conda-forge has it), so it is imported on use."""
+    try:
+        import ale
+    except ImportError as exc:
+        raise BackendUnavailableError(
+            "--isd-backend ale needs ale, which is not on PyPI: install it with "
+            "'conda install -c conda-forge ale', or use the native ISD builder") from exc
+    props = {"kernels": [os.fspath(k) for k in kernels]} if kernels else {}
+    try:
+        text = ale.loads(os.fspath(path), props=props, formatter="ale")
+    except Exception as exc:  # ale raises many kinds; each means "no ISD for this cube"
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise IsdError(f"{path}: ale could not build an ISD ({first[:200]})") from exc
+    return parse_isd_json(text, os.fspath(path))
 
 
 def _table_isd(cube: Cube, instrument: dict[str, Any], kernels: list[Path],
