@@ -69,6 +69,34 @@ def test_counts_and_statistics_are_exact():
     json.loads(c.to_json())  # plain values only
 
 
+def test_classify_pixels_flags_and_differences_are_exact():
+    from csm2map_core.compare.comparison import (
+        FLAG_BOTH,
+        FLAG_CSM_ONLY,
+        FLAG_ISIS_ONLY,
+        FLAG_ISIS_SATURATED,
+        classify_pixels,
+        mask_classes,
+    )
+
+    px = classify_pixels(*ISIS, CSM, saturation=(0.0, 255.0))
+    b, c, i, h = FLAG_BOTH, FLAG_CSM_ONLY, FLAG_ISIS_ONLY, FLAG_ISIS_SATURATED
+    assert px.flags.tolist() == [[b, b, b, b],
+                                 [b, b, i, c],
+                                 [b | h, b, b, 0],
+                                 [0, c, b, b]]
+    d = px.difference
+    assert d[np.isfinite(d)].tolist() == DIFFS  # row-major, as in the statistics
+    assert d[2, 0] == 0.0 and np.isnan(d[1, 2]) and np.isnan(d[1, 3])
+    for tol in (0.0, 1.0, 5.0):
+        assert np.array_equal(px.mask(tol), compare_arrays(*ISIS, CSM, tolerance=tol,
+                                                           saturation=(0.0, 255.0)).mask)
+    # Flags OR-ed over a block: the most severe class the block holds.
+    flags = np.array([b | c, b | i | c, b, b, 0], np.uint8)
+    worst = np.array([0.2, 0.0, -3.0, np.nan, np.nan])
+    assert mask_classes(flags, worst, 1.0).tolist() == [3, 4, 2, 1, 0]
+
+
 def test_tolerance_moves_pixels_between_agree_and_differs():
     c = compare_arrays(*ISIS, CSM, tolerance=5.0, saturation=(0.0, 255.0))
     assert c.stats["frac_within_tolerance"] == 10 / 11
@@ -302,6 +330,28 @@ def test_galileo_product_against_itself(galileo_map, tmp_path):
     # And the cube against itself: the same numbers through the cube reader twice.
     s2 = compare_products(galileo_map, galileo_map).stats
     assert (s2["both_valid"], s2["max_abs"]) == (902_279, 0.0)
+
+
+def test_galileo_classify_pixels_is_compare_arrays(data_dir, galileo_map):
+    """On a real csm2map product: the per-pixel classes are csm2map-compare's mask, and
+    the worst pixel (ISIS Hrs, counted as 255, against csm2map's 71) has d = -184."""
+    from conftest import need
+
+    from csm2map_core.compare.comparison import FLAG_ISIS_SATURATED, classify_pixels
+    from csm2map_core.job.pipeline import Projector
+
+    folder = data_dir / "galileo"
+    projector = Projector.from_cube(
+        need(folder / "5165r.cub"), map_file=galileo_map, matchmap=True,
+        kernels=[need(folder / k) for k in ("ssiAddendum005.ti", "pck00008_europa.tpc")])
+    csm = projector.as_data(projector.project())
+    isis = load_product(galileo_map)
+    c = compare_arrays(isis.values, isis.special, csm, saturation=isis.saturation)
+    px = classify_pixels(isis.values, isis.special, csm, saturation=isis.saturation)
+    assert np.array_equal(px.mask(1.0), c.mask)
+    assert int(np.count_nonzero(px.flags & FLAG_ISIS_SATURATED)) == c.stats["isis_saturated"] == 289
+    assert np.nanmax(np.abs(px.difference)) == c.stats["max_abs"] == 184.0
+    assert (px.difference[854, 873], isis.special[854, 873], csm[854, 873]) == (-184.0, HRS, 71.0)
 
 
 def test_galileo_offset_by_one_column(galileo_map, tmp_path):

@@ -239,3 +239,28 @@ def test_blocks_side_by_side_equal_one_at_a_time(tmp_path):
     assert np.isfinite(one).sum() > 1_000_000
     for other in (many, turns):
         np.testing.assert_array_equal(one.view(np.uint32), other.view(np.uint32))
+
+
+def test_iter_blocks_give_the_job_pixels(tmp_path):
+    """``iter_blocks`` (the product in memory, block by block) holds the GeoTIFF's
+    pixels bit for bit, on a grid of several blocks."""
+    from csm2map_core.job.blocks import block_count, iter_blocks
+    from csm2map_core.job.params import Cam2MapParameters
+    from csm2map_core.job.pipeline import Projector, run_csm2map
+
+    demo = Path(__file__).resolve().parents[1] / "assets" / "demo_frame.cub"
+    params = Cam2MapParameters(input=demo, output=tmp_path / "demo.tif", pixres="mpp",
+                               resolution=9.0)
+    run_csm2map(params)
+    with rasterio.open(params.output) as ds:
+        written = ds.read(1)
+    projector = Projector.from_params(params)
+    assembled = np.full(written.shape, -1.0, np.float32)
+    seen = 0
+    for row0, col0, block in iter_blocks(projector):
+        h, w = block.values.shape
+        assembled[row0:row0 + h, col0:col0 + w] = projector.as_data(block)
+        seen += 1
+    assert seen == block_count(projector) >= 4
+    assert np.isfinite(written).sum() > 1_000_000
+    np.testing.assert_array_equal(assembled.view(np.uint32), written.view(np.uint32))

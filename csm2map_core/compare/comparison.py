@@ -48,6 +48,15 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MASK_CLASSES",
+    "FLAG_BOTH",
+    "FLAG_CSM_ONLY",
+    "FLAG_ISIS_ONLY",
+    "FLAG_ISIS_SATURATED",
+    "FLAG_CSM_SATURATED",
+    "FLAG_NO_DN",
+    "PixelClasses",
+    "classify_pixels",
+    "mask_classes",
     "SIGMA_WINDOW",
     "Comparison",
     "CompareResult",
@@ -66,6 +75,11 @@ MASK_CLASSES = {
     MASK_CSM_ONLY: "csm2map only",
     MASK_ISIS_ONLY: "ISIS only",
 }
+#: Per-pixel flags of :func:`classify_pixels` (bits, so that the OR over a block of
+#: pixels says which kinds it holds): both sides valid, one side only, saturated on a
+#: side (counted as data), and both valid but without a DN to compare (Real cubes).
+FLAG_BOTH, FLAG_CSM_ONLY, FLAG_ISIS_ONLY = 1, 2, 4
+FLAG_ISIS_SATURATED, FLAG_CSM_SATURATED, FLAG_NO_DN = 8, 16, 32
 DN_THRESHOLDS = (0.0, 0.5, 1.0, 5.0)
 SIGMA_THRESHOLDS = (0.1, 0.5, 1.0)
 SIGMA_WINDOW = 3
@@ -159,8 +173,86 @@ def compare_arrays(
         inner = slice(r0 - e0, r1 - e0)
         isis = tuple(a[inner] for a in isis)
         csm = _data(csm_values[r0:r1], _rows(csm_special, r0, r1), csm_saturation)
-        mask[r0:r1] = acc.add(isis, csm, sigma[inner], count[inner])
+        mask[r0:r1] = acc.add(_classify(isis, csm), sigma[inner], count[inner])
     return Comparison(stats=acc.stats(), mask=mask)
+
+
+@dataclass(frozen=True)
+class PixelClasses:
+    """What :func:`classify_pixels` says about each pixel of two rasters on one grid.
+
+    ``flags`` (uint8) holds the ``FLAG_*`` bits; ``difference`` is csm2map minus ISIS in
+    DN (float64, saturated pixels at their saturation DN) where both sides have a DN,
+    NaN elsewhere.
+    """
+
+    flags: np.ndarray
+    difference: np.ndarray
+
+    def mask(self, tolerance: float) -> np.ndarray:
+        """The 4-class mask of ``compare_arrays`` at ``tolerance`` DN."""
+        return mask_classes(self.flags, self.difference, tolerance)
+
+
+def classify_pixels(
+    isis_values: np.ndarray,
+    isis_special: np.ndarray | None,
+    csm_values: np.ndarray,
+    *,
+    saturation: tuple[float, float] | None = None,
+    csm_special: np.ndarray | None = None,
+    csm_saturation: tuple[float, float] | None = None,
+) -> PixelClasses:
+    """Per-pixel coverage, saturation and DN difference, as ``compare_arrays`` counts them.
+
+    Arguments as for :func:`compare_arrays` (no tolerance: the flags and differences do
+    not depend on it; :meth:`PixelClasses.mask` applies one). For callers that show the
+    comparison pixel by pixel (the viewer), so that what they show is what
+    ``csm2map-compare`` counts.
+    """
+    isis_values = np.asarray(isis_values)
+    csm_values = np.asarray(csm_values)
+    if isis_values.shape != csm_values.shape:
+        raise GridError(f"array shapes differ: ISIS {isis_values.shape} vs csm2map "
+                        f"{csm_values.shape}; compare rasters on the same grid")
+    _check_special(isis_special, isis_values.shape, "ISIS")
+    _check_special(csm_special, csm_values.shape, "csm2map")
+    if csm_saturation is None:
+        csm_saturation = saturation
+    return _classify(_data(isis_values, isis_special, saturation),
+                     _data(csm_values, csm_special, csm_saturation))
+
+
+def mask_classes(flags: np.ndarray, difference: np.ndarray, tolerance: float) -> np.ndarray:
+    """The mask class (uint8, ``MASK_CLASSES``) of ``flags`` and ``difference``.
+
+    For one pixel this is ``compare_arrays``'s mask. For flags OR-ed over a block of
+    pixels with the block's difference of largest magnitude it is the block's most
+    severe class: ISIS only, then csm2map only, then DN differs, then agree.
+    """
+    both = (flags & FLAG_BOTH) != 0
+    mask = np.where(both, np.uint8(MASK_AGREE), np.uint8(MASK_NODATA))
+    with np.errstate(invalid="ignore"):
+        mask[both & (np.abs(difference) > tolerance)] = MASK_DIFFERS
+    mask[(flags & FLAG_CSM_ONLY) != 0] = MASK_CSM_ONLY
+    mask[(flags & FLAG_ISIS_ONLY) != 0] = MASK_ISIS_ONLY
+    return mask
+
+
+def _classify(isis: tuple[np.ndarray, ...], csm: tuple[np.ndarray, ...]) -> PixelClasses:
+    """Flags and difference from the ``_data`` tuples of both sides."""
+    (iv, idn, isat), (cv, cdn, csat) = isis, csm
+    both = iv & cv
+    comparable = both & ~np.isnan(idn) & ~np.isnan(cdn)
+    flags = both.astype(np.uint8)  # FLAG_BOTH
+    flags[cv & ~iv] = FLAG_CSM_ONLY
+    flags[iv & ~cv] = FLAG_ISIS_ONLY
+    flags[isat] |= FLAG_ISIS_SATURATED
+    flags[csat] |= FLAG_CSM_SATURATED
+    flags[both & ~comparable] |= FLAG_NO_DN
+    difference = np.full(iv.shape, np.nan)
+    np.subtract(cdn, idn, out=difference, where=comparable)
+    return PixelClasses(flags, difference)
 
 
 def compare_products(
@@ -268,25 +360,20 @@ class _Accumulator:
         self.adiff: list[np.ndarray] = []
         self.sigma: list[np.ndarray] = []
 
-    def add(self, isis: tuple[np.ndarray, ...], csm: tuple[np.ndarray, ...],
-            sigma: np.ndarray, count: np.ndarray) -> np.ndarray:
+    def add(self, px: PixelClasses, sigma: np.ndarray, count: np.ndarray) -> np.ndarray:
         """Fold one strip in; return its mask."""
-        (iv, idn, isat), (cv, cdn, csat) = isis, csm
-        both = iv & cv
-        comparable = both & ~np.isnan(idn) & ~np.isnan(cdn)
-        diff = cdn[comparable] - idn[comparable]
+        flags, d = px.flags, px.difference
+        comparable = ~np.isnan(d)
+        diff = d[comparable]
         adiff = np.abs(diff)
-        mask = np.zeros(iv.shape, np.uint8)
-        mask[both] = MASK_AGREE  # saturated pixels without a DN stay "agree"
-        differs = np.zeros(iv.shape, bool)
-        differs[comparable] = adiff > self.tolerance
-        mask[differs] = MASK_DIFFERS
-        mask[cv & ~iv] = MASK_CSM_ONLY
-        mask[iv & ~cv] = MASK_ISIS_ONLY
+        mask = mask_classes(flags, d, self.tolerance)  # saturated without a DN: "agree"
         self.classes += np.bincount(mask.ravel(), minlength=5)
-        for key, a in (("isis_valid", iv), ("csm_valid", cv), ("isis_saturated", isat),
-                       ("csm_saturated", csat), ("saturated_without_dn", both & ~comparable)):
-            self.counts[key] += int(np.count_nonzero(a))
+        for key, bits in (("isis_valid", FLAG_BOTH | FLAG_ISIS_ONLY),
+                          ("csm_valid", FLAG_BOTH | FLAG_CSM_ONLY),
+                          ("isis_saturated", FLAG_ISIS_SATURATED),
+                          ("csm_saturated", FLAG_CSM_SATURATED),
+                          ("saturated_without_dn", FLAG_NO_DN)):
+            self.counts[key] += int(np.count_nonzero(flags & bits))
         if diff.size:
             self._moments(diff, adiff)
             enough = count[comparable] >= SIGMA_MIN_PIXELS

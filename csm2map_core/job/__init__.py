@@ -6,7 +6,7 @@ the output grid (cube -> ISD -> camera -> grid -> warp -> resample), and
 :func:`run_csm2map`, which projects the whole grid block by block and writes it.
 
 Modules: ``params`` (the parameters and their defaults), ``pipeline`` (the projector
-and the block-by-block job).
+and the block-by-block job), ``blocks`` (the job's blocks in memory, one by one).
 """
 
 from .._lazy import lazy_exports
@@ -14,5 +14,6 @@ from .._lazy import lazy_exports
 _EXPORTS = {
     "params": ("Cam2MapParameters", "INTERP_ALIASES"),
     "pipeline": ("Projector", "Projected", "Settings", "JobReport", "run_csm2map", "dry_run"),
+    "blocks": ("iter_blocks", "block_count"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

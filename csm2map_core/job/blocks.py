@@ -1,0 +1,33 @@
+"""A whole product in memory-sized pieces: the blocks ``run_csm2map`` writes, one by one.
+
+For callers that need every pixel of the product but not a file (the viewer's exact
+overviews): the same blocks (``TILE`` pixels square, row-major) give the same pixels as
+the job, since a block's coarse grid starts at its own corner.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+# The job's own block list, so that the pixels are the file's pixels.
+from .pipeline import TILE, _blocks
+
+if TYPE_CHECKING:
+    from .pipeline import Projected, Projector
+
+__all__ = ["iter_blocks", "block_count"]
+
+
+def block_count(projector: Projector, size: int = TILE) -> int:
+    """How many blocks :func:`iter_blocks` yields (for a progress bar)."""
+    return len(_blocks(projector.grid, size))
+
+
+def iter_blocks(projector: Projector, band: int = 1, size: int = TILE
+                ) -> Iterator[tuple[int, int, Projected]]:
+    """``(row0, col0, projected block)`` over ``projector.grid``, as ``run_csm2map``
+    computes them (``projector.as_data`` gives the values its GeoTIFF holds)."""
+    grid = projector.grid
+    for row0, col0, lines, samples in _blocks(grid, size):
+        yield row0, col0, projector.project(grid.subgrid(row0, col0, lines, samples), band=band)
