@@ -128,3 +128,22 @@ def test_progress_bar_only_on_a_terminal(monkeypatch) -> None:
         callback("projecting", 1, 2)
     with progress_reporter(quiet=True) as callback:
         assert callback is None
+
+
+def test_viewer_with_a_missing_isis_product_fails_before_serving(tmp_path):
+    """``csm2map-view IN.cub --isis nope.cub``: one line on stderr, exit 1, no server."""
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    demo = Path(__file__).resolve().parents[1] / "assets" / "demo_frame.cub"
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, "-m", "csm2map_core", "csm2map-view", str(demo),
+                          "--isis", str(tmp_path / "nope.cub"), "--no-browser"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 1
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "nope.cub" in lines[0] and "not found" in lines[0], res.stderr
+    assert "csm2map-view: error:" in lines[0]
+    assert time.perf_counter() - t0 < 60 and "http://" not in res.stdout

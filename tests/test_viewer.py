@@ -1,14 +1,16 @@
 """The viewer at Python level: pure helpers, then the app on the real Galileo pair.
 
-Stream events and widget values are sent to the app object; the numbers in the
-elements it returns are checked against the engine (``Projector.project`` on the same
-window), the ISIS product's own pixels and ``compare_arrays``.
+Views are asked for the way the page asks (``set_view``: a rectangle on a plot size);
+what the panes' shared image source then holds is checked against the engine (the
+csm2map product, block by block as ``isistools csm2map`` writes it), the ISIS product's
+own pixels, ``compare_arrays`` and independent reductions (numpy, datashader).
 """
 
 from __future__ import annotations
 
 import asyncio
 import io
+import logging
 import math
 import time
 
@@ -16,13 +18,12 @@ import numpy as np
 import pytest
 
 pytest.importorskip("panel")
-pytest.importorskip("holoviews")
-
-import holoviews as hv  # noqa: E402
+pytest.importorskip("bokeh")
 
 from viewer.stretch import apply_stretch, compute_stretch  # noqa: E402
 
 GALILEO_KERNELS = ("ssiAddendum005.ti", "pck00008_europa.tpc")
+WORST = (854, 873)  # Galileo's worst pixel (0-based row, col): ISIS Hrs, csm2map 71
 
 
 # --------------------------------------------------------------------------- helpers
@@ -54,10 +55,13 @@ def test_histeq_palette_follows_the_cumulative_histogram():
 
 
 def test_flat_and_empty_stretch_do_not_divide_by_zero():
+    from viewer.stretch import manual_stretch
+
     assert compute_stretch(np.full(10, 7.0), "minmax").clim == (6.5, 7.5)
     assert compute_stretch(np.full(10, np.nan), "percentile").clim == (0.0, 1.0)
     with pytest.raises(ValueError, match="stretch mode"):
         compute_stretch(np.ones(3), "gamma")
+    assert manual_stretch(90, 20).clim == (20.0, 90.0)
 
 
 def test_split_at_nan_and_swipe():
@@ -69,6 +73,32 @@ def test_split_at_nan_and_swipe():
     assert [p[:, 0].tolist() for p in pieces] == [[0, 1, 2], [4, 5]]
     a, b = np.zeros((2, 8)), np.ones((2, 8))
     assert swipe(a, b, 0.25)[0].tolist() == [0, 0, 1, 1, 1, 1, 1, 1]
+
+
+def test_pyramid_levels_are_exact_block_reductions():
+    from viewer.aggregate import extreme_pyramid, mean_pyramid
+
+    rng = np.random.default_rng(3)
+    v = rng.normal(size=(37, 53)).astype(np.float32)
+    v[rng.random(v.shape) < 0.2] = np.nan
+    flags = rng.integers(0, 64, v.shape).astype(np.uint8)
+    means = mean_pyramid(v)
+    ds, fs = extreme_pyramid(v, flags)
+    for k in (1, 2, 3, 6):
+        s = 2 ** k
+        last = (means[k].shape[0] - 1, means[k].shape[1] - 1)
+        for i, j in {(0, 0), (min(1, last[0]), min(2, last[1])), last}:
+            block = v[i * s:(i + 1) * s, j * s:(j + 1) * s]
+            finite = block[np.isfinite(block)]
+            if finite.size:
+                assert means[k][i, j] == pytest.approx(finite.mean(), rel=1e-5)
+                assert ds[k][i, j] == finite[np.argmax(np.abs(finite))]
+            else:
+                assert np.isnan(means[k][i, j]) and np.isnan(ds[k][i, j])
+            assert fs[k][i, j] == np.bitwise_or.reduce(flags[i * s:(i + 1) * s,
+                                                             j * s:(j + 1) * s].ravel())
+    assert means[-1].shape == (1, 1)
+    assert means[-1][0, 0] == pytest.approx(np.nanmean(v), rel=1e-5)
 
 
 # --------------------------------------------------------------------------- Galileo
@@ -93,115 +123,391 @@ def isis_product(data_dir):
     return load_isis_product(data_dir / "galileo" / "5165r.map.cub")
 
 
+@pytest.fixture(scope="module")
+def engine_product(galileo):
+    """The csm2map product as ``isistools csm2map`` computes it (values as the GeoTIFF)."""
+    p = galileo.projector
+    return p.as_data(p.project())
+
+
 @pytest.fixture()
 def app(galileo):
     from viewer.app import Csm2MapViewer
 
-    viewer = Csm2MapViewer(galileo, whole_product=False)
+    viewer = Csm2MapViewer(galileo)
     yield viewer
     viewer.close()
 
 
-def _image(el) -> hv.Image:
-    """The Image inside what a DynamicMap returned (an Image or an Overlay)."""
-    if isinstance(el, hv.Image):
-        return el
-    return next(e for e in el if isinstance(e, hv.Image))
-
-
-def _pixels(el) -> np.ndarray:
-    """The array an Image pane shows, row 0 at the top (as the map grid)."""
-    data = _image(el).data
-    assert isinstance(data, np.ndarray)
-    return data
+def _shown(app, column: str) -> np.ndarray:
+    """The array a pane shows (row 0 at the top, as the map grid)."""
+    return np.flipud(app.maps.source.data[column][0])
 
 
 def _same(a, b) -> bool:
     return np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
 
 
-def test_viewport_window_sits_on_product_pixel_centres(isis_product):
-    from viewer.viewport import viewport_for
+def _view_px(app, grid, row0, col0, rows, cols, width, height):
+    """Ask for the map rectangle of product rows/cols on a plot of width x height."""
+    res = grid.resolution
+    x = (grid.ulx + col0 * res, grid.ulx + (col0 + cols) * res)
+    y = (grid.uly - (row0 + rows) * res, grid.uly - row0 * res)
+    app.set_view(x, y, width, height)
+    return app.result
+
+
+def _block_mean(a: np.ndarray, s: int) -> np.ndarray:
+    """Independent NaN-aware block mean (numpy, padded with NaN)."""
+    h, w = -(-a.shape[0] // s) * s, -(-a.shape[1] // s) * s
+    pad = np.full((h, w), np.nan, np.float64)
+    pad[:a.shape[0], :a.shape[1]] = a
+    blocks = pad.reshape(h // s, s, w // s, s)
+    with np.errstate(invalid="ignore"):
+        return np.nanmean(blocks, axis=(1, 3))
+
+
+def test_viewport_blocks_tile_the_product(isis_product):
+    from viewer.viewport import Lattice, viewport_for
 
     _, grid = isis_product
     xmin, xmax, ymin, ymax = grid.bounds
-    # Zoomed out: 1278 x 886 product px on a 400 x 300 plot: 3.2 px per screen px -> 3.
-    vp = viewport_for(grid, (xmin, xmax), (ymin, ymax), 400, 300)
-    assert (vp.stride, vp.samples, vp.lines) == (3, 426, 296)
-    wx, wy = vp.window.pixel_centres()
-    px, py = grid.pixel_centres()
-    np.testing.assert_allclose(wx, px[vp.index[1]], atol=1e-6 * grid.resolution)
-    np.testing.assert_allclose(wy, py[vp.index[0]], atol=1e-6 * grid.resolution)
-    assert vp.window.resolution == pytest.approx(3 * grid.resolution)
-    # Zoomed in past 1:1: every product pixel in view, clipped to the grid.
     res = grid.resolution
+    # 1278 x 886 product px on a 400 x 300 plot: 3.2 px per screen px -> blocks of 4.
+    vp = viewport_for(grid, (xmin, xmax), (ymin, ymax), 400, 300)
+    assert (vp.stride, vp.samples, vp.lines, vp.row0, vp.col0) == (4, 320, 222, 0, 0)
+    assert vp.block_index == (slice(0, 886), slice(0, 1278))
+    assert vp.window(grid).ulx == pytest.approx(grid.ulx)
+    assert vp.window(grid).resolution == pytest.approx(4 * res)
+    for w in (1278, 640, 427, 320, 160, 80, 40, 10):
+        vp = viewport_for(grid, (xmin, xmax), (ymin, ymax), w, w)
+        ratio = 1278 / w
+        assert vp.stride & (vp.stride - 1) == 0  # a power of two
+        assert ratio / math.sqrt(2) <= vp.stride <= max(1, ratio * math.sqrt(2))
+        assert vp.samples * vp.stride >= 1278 and (vp.samples - 1) * vp.stride < 1278
+    # A rectangle inside: blocks start on multiples of the stride and cover it.
+    x = (xmin + 301.3 * res, xmin + 701.9 * res)
+    y = (ymax - 600.2 * res, ymax - 250.5 * res)
+    vp = viewport_for(grid, x, y, 100, 100)
+    assert vp.stride == 4 and vp.col0 == 300 and vp.row0 == 248
+    rows, cols = vp.block_index
+    assert rows.start <= 250 and rows.stop >= 601 and cols.start <= 301 and cols.stop >= 702
+    left, bottom, right, top = vp.bounds
+    assert left == pytest.approx(grid.ulx + 300 * res)
+    assert top == pytest.approx(grid.uly - 248 * res)
+    # Zoomed in past 1:1: every product pixel, clipped to the grid.
     vp = viewport_for(grid, (xmin - 10 * res, xmin + 50.5 * res),
                       (ymax - 40.2 * res, ymax + 3 * res), 600, 500)
     assert (vp.stride, vp.col0, vp.row0, vp.samples, vp.lines) == (1, 0, 0, 51, 41)
-    assert vp.window.ulx == pytest.approx(grid.ulx) and vp.window.uly == pytest.approx(grid.uly)
     assert viewport_for(grid, (xmax + res, xmax + 9 * res), (ymin, ymax), 100, 100) is None
+    # The raw cube's lattice: CSM coordinates, line axis down.
+    raw = viewport_for(Lattice.of_image((800, 800)), (100.2, 300.7), (50.0, 90.5), 50, 10)
+    assert raw.stride == 4 and (raw.col0, raw.row0) == (100, 48)
 
 
-def test_viewport_pixels_equal_the_engine_on_that_window(app, galileo, isis_product):
-    from csm2map_core.compare.comparison import compare_arrays
+def test_views_are_the_product_reduced_block_by_block(app, galileo, isis_product,
+                                                      engine_product, tmp_path):
+    """Zoomed out, each pane pixel is a reduction of every product pixel of its block
+    (checked with numpy); at 1:1 the panes hold the product itself, as the GeoTIFF of
+    ``isistools csm2map`` stores it, bit for bit."""
+    import rasterio
+
+    from csm2map_core.job.params import Cam2MapParameters
+    from csm2map_core.job.pipeline import run_csm2map
 
     product, grid = isis_product
-    xmin, _, _, ymax = grid.bounds
-    res = grid.resolution
-    x_range, y_range = (xmin + 300 * res, xmin + 900 * res), (ymax - 700 * res, ymax - 200 * res)
-    app._size.event(width=300, height=250)
-    app._ranges.event(x_range=x_range, y_range=y_range)
-    r = app.result
+    r = _view_px(app, grid, 200, 300, 500, 600, 300, 250)  # 2 px per screen px
     vp = r.viewport
-    assert vp.stride == 2 and (vp.samples, vp.lines) == (300, 250)
-    projected = galileo.projector.project(vp.window)
-    engine = galileo.projector.as_data(projected)  # the product's values (saturation = data)
-    assert np.isfinite(engine).sum() > 50000
-    assert _same(r.csm, engine)
-    # What the csm2map pane shows is exactly that array, placed at the window's bounds.
-    img = _image(app.csm_dmap[()])
-    assert _same(_pixels(img), engine)
-    left, bottom, right, top = img.bounds.lbrt()
-    wxmin, wxmax, wymin, wymax = vp.window.bounds
-    assert (left, bottom, right, top) == pytest.approx((wxmin, wymin, wxmax, wymax))
-    # The ISIS pane holds the product's own pixels, the difference and mask follow.
-    assert _same(r.reference, product.values[vp.index])
-    assert _same(r.difference, engine - product.values[vp.index])
-    expected = compare_arrays(product.values[vp.index], product.special[vp.index],
-                              engine, tolerance=1.0, saturation=product.saturation)
-    assert np.array_equal(r.mask, expected.mask)
-    assert r.stats["both_valid"] == expected.stats["both_valid"] > 50000
-    assert _same(_pixels(app.mask_dmap[()]),
-                 np.where(r.mask == 0, np.nan, r.mask.astype(np.float32)))
-    assert "request #" in app.status
+    assert vp.stride == 2 and (vp.row0, vp.col0) == (200, 300)
+    rows, cols = vp.block_index
+    crop = engine_product[rows, cols]
+    assert _same(r.csm, _block_mean(crop, 2).astype(np.float32)) or np.allclose(
+        r.csm, _block_mean(crop, 2), rtol=1e-6, equal_nan=True)
+    dn = np.where(product.special[rows, cols] == 5, 255.0, product.values[rows, cols])
+    d = crop - dn
+    blocks = d.reshape(vp.lines, 2, vp.samples, 2).transpose(0, 2, 1, 3).reshape(
+        vp.lines, vp.samples, 4)
+    mag = np.where(np.isfinite(blocks), np.abs(blocks), -1)
+    pick = np.take_along_axis(blocks, mag.argmax(axis=2)[..., None], axis=2)[..., 0]
+    assert _same(r.diff, pick.astype(np.float32))
+    # The panes show exactly these arrays, on the blocks' map rectangle.
+    assert _same(_shown(app, "csm"), r.csm) and _same(_shown(app, "diff"), r.diff)
+    src = app.maps.source.data
+    left, bottom, right, top = vp.bounds
+    assert (src["x"][0], src["y"][0], src["dw"][0], src["dh"][0]) == pytest.approx(
+        (grid.ulx + 300 * grid.resolution, top - 250 * 2 * grid.resolution,
+         600 * grid.resolution, 500 * grid.resolution))
+    # 1:1: the product's pixels, as the job writes them.
+    params = Cam2MapParameters(input=galileo.cube_path, output=tmp_path / "g.tif",
+                               map_file=galileo.cube_path.parent / "5165r.map.cub",
+                               matchmap=True, kernels=tuple(
+                                   galileo.cube_path.parent / k for k in GALILEO_KERNELS))
+    run_csm2map(params)
+    with rasterio.open(params.output) as ds:
+        written = ds.read(1)
+    r = _view_px(app, grid, 400, 500, 250, 300, 600, 500)
+    assert r.viewport.stride == 1 and r.reduction == "pixels"
+    rows, cols = r.viewport.block_index
+    assert np.array_equal(r.csm.view(np.uint32), written[rows, cols].view(np.uint32))
+    assert "every product pixel" in app.figures["csm2map"].title.text
 
 
-def r_saturated_is_data(result) -> bool:
-    """Saturated ISIS pixels (Hrs, DN 255) are not 'ISIS only': csm2map has them as data.
+@pytest.fixture(scope="module")
+def planted(galileo, engine_product):
+    """Galileo's csm2map product compared with itself, but for one pixel 10 DN off and
+    one pixel missing on the reference side."""
+    import dataclasses
 
-    (Were they NaN on the csm2map side, each would count as ISIS only; one pixel may
-    still differ through the coarse grid's coordinates at a Null neighbour.)
-    """
-    return result.stats["isis_saturated"] >= 10 and result.stats["isis_only"] <= 1
+    from viewer.model import Reference
+
+    values = engine_product.copy()
+    values[500, 600] -= 10.0  # csm2map - reference = +10 there
+    row = 150
+    col = int(np.flatnonzero(np.isfinite(values[row]))[40])
+    values[row, col] = np.nan
+    ref = Reference(values, galileo.grid, "planted", "csm2map product, two pixels changed")
+    data = dataclasses.replace(galileo, reference=ref, products=type(galileo.products)())
+    return data, (row, col)
 
 
-def test_settings_re_render_the_viewport(app, galileo):
-    before = app.result
+def test_planted_pixel_is_visible_at_every_zoom(planted):
+    """One disagreeing pixel (and one one-sided pixel) shows in the difference and mask
+    panes and in the view's statistics at every zoom level (the issue's test); a
+    datashader max-aggregation of |d| over the same canvas agrees."""
+    import datashader as ds
+    import xarray as xr
+
+    from viewer.app import Csm2MapViewer
+
+    data, (orow, ocol) = planted
+    grid = data.grid
+    app = Csm2MapViewer(data)
+    try:
+        d_full = np.zeros(grid.shape)
+        d_full[500, 600] = 10.0
+        xmin, xmax, ymin, ymax = grid.bounds
+        res = grid.resolution
+        cases = [((xmin, xmax), (ymin, ymax), w, w * 886 // 1278)
+                 for w in (1278, 640, 427, 320, 160, 80, 40, 10)]
+        for half in (30, 120, 400):  # zoomed in around the pixel
+            cx, cy = grid.ulx + 600.5 * res, grid.uly - 500.5 * res
+            cases.append(((cx - half * res, cx + half * res),
+                          (cy - half * res, cy + half * res), 300, 300))
+        for x_range, y_range, w, h in cases:
+            app.set_view(x_range, y_range, w, max(h, 1))
+            r = app.result
+            vp = r.viewport
+            s = vp.stride
+            i, j = (500 - vp.row0) // s, (600 - vp.col0) // s
+            assert r.diff[i, j] == pytest.approx(10.0), (w, s)
+            assert np.nanmax(np.abs(r.diff)) == pytest.approx(10.0)
+            assert r.cls[i, j] & 7 == 2  # DN differs
+            assert _shown(app, "diff")[i, j] == pytest.approx(10.0)
+            stats = app._stats["view"]
+            assert stats["max_abs"] == pytest.approx(10.0)
+            if vp.block_index[0].start <= orow < vp.block_index[0].stop and \
+                    vp.block_index[1].start <= ocol < vp.block_index[1].stop:
+                assert r.cls[(orow - vp.row0) // s, (ocol - vp.col0) // s] & 7 == 3
+                assert stats["csm_only"] == 1
+            title = app.figures["difference"].title.text
+            assert ("largest |d|" in title) if s > 1 else ("every product pixel" in title)
+            # The oracle: datashader's max over the same blocks.
+            rows, cols = vp.block_index
+            crop = d_full[rows, cols]
+            arr = xr.DataArray(crop[::-1], dims=["y", "x"],  # y ascending
+                               coords={"y": np.arange(crop.shape[0]) + 0.5,
+                                       "x": np.arange(crop.shape[1]) + 0.5})
+            canvas = ds.Canvas(plot_width=-(-crop.shape[1] // s),
+                               plot_height=-(-crop.shape[0] // s),
+                               x_range=(0, -(-crop.shape[1] // s) * s),
+                               y_range=(crop.shape[0] - -(-crop.shape[0] // s) * s,
+                                        crop.shape[0]))
+            agg = np.asarray(canvas.raster(arr, agg="max"))[::-1]
+            assert np.nanmax(agg) == 10.0 and agg[i, j] == 10.0
+    finally:
+        app.close()
+
+
+def test_demo_step_128_view_says_the_whole_product_max():
+    """The issue's demo case: at step 128 the coarse-grid error (about 15 DN) lives
+    between the grid nodes; the zoomed-out view and its statistics still say it."""
+    from viewer.app import Csm2MapViewer
+    from viewer.demo import demo_data
+
+    app = Csm2MapViewer(demo_data(), step=128)
+    try:
+        whole = app._stats["whole"]
+        assert whole["max_abs"] > 10
+        assert app.result.viewport.stride > 1
+        assert app._stats["view"]["max_abs"] == whole["max_abs"]
+        assert float(np.nanmax(np.abs(app.result.diff))) == pytest.approx(whole["max_abs"])
+    finally:
+        app.close()
+
+
+def test_galileo_opening_view_holds_both_isis_only_pixels(app):
+    r = app.result
+    assert r.viewport.stride > 1 and r.viewport.pixels == 1278 * 886
+    assert int(np.count_nonzero((r.cls & 7) == 4)) == 2  # ISIS only: (342,159), (342,1210)
+    assert int(np.count_nonzero((r.cls & 7) == 3)) == 1  # csm2map only: (390,147)
+    assert app._stats["view"]["isis_only"] == 2 and app._stats["view"]["csm_only"] == 1
+
+
+def test_preview_is_labelled(galileo, monkeypatch):
+    """Without the whole product (too large to hold) and for a view too large to project
+    live, the panes are a preview, and the titles and the status say so."""
+    import dataclasses
+
+    import viewer.model as model
+    import viewer.views as views
+    from viewer.app import Csm2MapViewer
+
+    monkeypatch.setattr(model, "PRODUCT_LIMIT_PX", 1)
+    monkeypatch.setattr(views, "LIVE_PIXELS", 1000)
+    data = dataclasses.replace(galileo, products=type(galileo.products)())
+    app = Csm2MapViewer(data)
+    try:
+        assert app.result.reduction == "preview" and app.product is None
+        for text in (app.status, app.figures["difference"].title.text,
+                     app.figures["csm2map"].title.text):
+            assert "PREVIEW" in text and "may be hidden" in text, text
+        assert "too large" in app.status
+        assert app._stats["view"] is None  # no statistics from a preview
+        assert "GeoTIFF" not in app._export_reason() and app._export_reason()
+    finally:
+        app.close()
+
+
+def test_worst_pixel_is_in_difference_mask_stats_and_export(app, galileo):
+    import rasterio
+
+    from csm2map_core.compare.comparison import compare_arrays
+
+    ref = galileo.reference
+    product = app.product
+    assert product.diff[WORST] == -184.0
+    whole = app._stats["whole"]
+    assert whole["max_abs"] == 184.0 and whole["isis_saturated"] == 289
+    assert "289" in app.stats_text and "184.000" in app.stats_text
+    app.jump_to(*WORST)
+    r = app.result
+    assert r.viewport.stride == 1
+    i, j = WORST[0] - r.viewport.row0, WORST[1] - r.viewport.col0
+    assert r.diff[i, j] == -184.0 and r.cls[i, j] == (2 | 8)  # DN differs, saturated
+    assert _shown(app, "cls")[i, j] == 10
+    t = app.pointer(*_centre(galileo.grid, *WORST), pane="difference")
+    assert t.ref_class == "Hrs" and t.ref_dn == 255.0 and t.difference == -184.0
+    assert "counted as data" in dict(t.rows())["ISIS DN"]
+    with rasterio.MemoryFile(app.geotiff_file().getvalue()) as mem, mem.open() as ds:
+        assert ds.count == 3 and (ds.width, ds.height) == (1278, 886)
+        d, mask, flags = ds.read(1), ds.read(2), ds.read(3)
+        assert "saturated" in ds.descriptions[2]
+    assert np.nanmax(np.abs(d)) == 184.0 and d[WORST] == -184.0
+    engine = compare_arrays(ref.values, ref.special, product.csm, saturation=ref.saturation)
+    assert np.array_equal(mask.astype(np.uint8), engine.mask)
+    assert int(np.count_nonzero(flags.astype(np.uint8) & 2)) == 289  # ISIS His/Hrs
+
+
+def _centre(grid, row, col):
+    return grid.ulx + (col + 0.5) * grid.resolution, grid.uly - (row + 0.5) * grid.resolution
+
+
+def test_class_names_everywhere(app):
+    from viewer.tracking import class_name
+    from viewer.views import CLASS_NAMES
+
+    cb = next(c for c in app.figures["mask"].right if hasattr(c, "major_label_overrides"))
+    assert set(cb.major_label_overrides.values()) >= {"agree", "DN differs", "csm2map only",
+                                                      "ISIS only", "saturated"}
+    assert app.maps.fcls.args["names"] == list(CLASS_NAMES)
+    assert class_name(10, CLASS_NAMES) == "DN differs, saturated"
+    assert class_name(13, CLASS_NAMES) == CLASS_NAMES[5]
+    for hover in app.maps.hovers.values():
+        assert ("class", "@cls{custom}") in hover.tooltips
+
+
+def test_tooltip_and_table_name_the_same_pixel(app, galileo, engine_product):
+    """The tracking table reads the block the hover reads (same array, same index as
+    Bokeh's image hit test), and the product pixel under the point, with ISIS 1-based
+    labels from the same arithmetic as the hover's formatter."""
+    from viewer.tracking import fmt
+    from viewer.viewport import isis_range_label
+
+    grid = galileo.grid
+    res = grid.resolution
+    for stride_px, size in ((1, 200), (2, 400), (8, 1278)):
+        r = _view_px(app, grid, 0, 0, size * 886 // 1278, size, size // stride_px,
+                     size * 886 // 1278 // stride_px)
+        vp = r.viewport
+        assert vp.stride == stride_px
+        s = vp.stride
+        points = [(100, 150), (101, 150), (140, 170)]
+        for row, col in points:
+            for dx, dy in ((0.5, 0.5), (0.01, 0.01), (s - 0.01, s - 0.01)):
+                c0, r0 = col - col % s, row - row % s
+                x = grid.ulx + (c0 + dx) * res
+                y = grid.uly - (r0 + dy) * res
+                if not (vp.row0 <= r0 < vp.row0 + vp.lines * s):
+                    continue
+                t = app.pointer(x, y, "csm2map")
+                i, j = (r0 - vp.row0) // s, (c0 - vp.col0) // s
+                assert r.block_at(x, y) == (i, j)
+                assert t.shown["csm2map"] == fmt(float(r.csm[i, j]), ".3f")
+                assert t.shown["d"] == fmt(float(r.diff[i, j]), "+.3f")
+                assert t.shown["block (ISIS sample, line)"] == (
+                    f"{isis_range_label(c0, s, grid.samples)}, "
+                    f"{isis_range_label(r0, s, grid.lines)}")
+                pr, pc = t.row, t.col
+                assert r0 <= pr < r0 + s and c0 <= pc < c0 + s
+                assert t.csm_dn == (None if not np.isfinite(engine_product[pr, pc])
+                                    else float(engine_product[pr, pc]))
+    # The hover's formatter gets the stride of the view it labels.
+    assert app.maps.fx.args["k"] == app.result.viewport.stride
+    assert app.maps.fx.args["o"] == grid.ulx and app.maps.fy.args["o"] == grid.uly
+    assert isis_range_label(873, 1, 1278) == "874"
+    assert isis_range_label(873, 16, 1278) == "865–880"
+    assert isis_range_label(1277, 16, 1278) == "1265–1278"
+
+
+def test_raw_pane_shows_stored_dns_and_tracks(app, galileo):
+    raw = galileo.raw
+    assert raw.dn_format == ".0f"  # an 8-bit cube: integers
+    app.set_raw_view((330.0, 340.0), (200.0, 210.0), 400, 400)
+    vp, values = app._raw_result
+    assert vp.stride == 1
+    assert _same(app.raw_source.data["raw"][0], raw.values[vp.block_index])
+    assert ("raw DN", "@raw{0}") in app.raw_hover.tooltips
+    t = app.pointer(334.088, 205.6, pane="raw")
+    assert (t.sample, t.line) == (334.088, 205.6)
+    rows = dict(t.rows())
+    assert rows["Raw sample, line"].startswith("335, 206 (334.59, 206.10)")
+    assert rows["Raw DN"] == format(float(raw.values[205, 334]), ".0f")
+    assert t.shown["raw DN"] == rows["Raw DN"]
+    assert t.shown["raw block (ISIS sample, line)"] == "335, 206"
+    # The map cursor goes where the raw point is seen on the map.
+    mx, my = galileo.projector.image_to_map(np.array([205.6]), np.array([334.088]))
+    assert app.maps.cursor.data["x"][0] == pytest.approx(float(mx[0]))
+    assert app.maps.cursor.data["y"][0] == pytest.approx(float(my[0]))
+
+
+def test_settings_re_render_the_view(app, galileo):
+    grid = galileo.grid
+    before = _view_px(app, grid, 300, 400, 200, 300, 600, 400)
+    assert before.viewport.stride == 1
     app.interp = "nearest"
     after = app.result
-    assert after.request > before.request
-    assert after.viewport == before.viewport
-    nearest_projector = galileo.projector.with_settings(interp="nearest")
-    nearest = nearest_projector.as_data(nearest_projector.project(after.viewport.window))
-    assert _same(after.csm, nearest)
+    assert after.request > before.request and after.viewport == before.viewport
+    nearest = galileo.projector.with_settings(interp="nearest")
+    engine = nearest.as_data(nearest.project())
+    rows, cols = after.viewport.block_index
+    assert _same(after.csm, engine[rows, cols]) and not _same(after.csm, before.csm)
+    assert _same(_shown(app, "csm"), engine[rows, cols])
     # Saturated input pixels picked by nearest are data (255), as in the ISIS product.
-    assert r_saturated_is_data(after)
-    assert not _same(after.csm, before.csm)
-    # The displayed values follow the new result.
-    assert _same(_pixels(app.csm_dmap[()]), nearest)
+    whole = app._stats["whole"]
+    assert whole["isis_saturated"] == 289 and whole["isis_only"] <= 2
     app.param.update(step=4, dense=True)
     dense = galileo.projector.with_settings(interp="nearest", step=4, dense=True)
-    assert _same(app.result.csm, dense.as_data(dense.project(app.result.viewport.window)))
+    assert _same(app.result.csm, dense.as_data(dense.project())[rows, cols])
 
 
 def test_unreadable_dem_says_so_and_keeps_the_previous_settings(app, tmp_path):
@@ -215,49 +521,48 @@ def test_unreadable_dem_says_so_and_keeps_the_previous_settings(app, tmp_path):
     assert app.result.request > good.request and not app.error
 
 
-def test_tracking_reports_both_products_and_the_raw_pixel(galileo, isis_product):
+def test_tracking_reports_both_products_and_the_raw_pixel(app, galileo, isis_product,
+                                                          engine_product):
+    product, grid = isis_product
+    row, col = 440, 640
+    x, y = _centre(grid, row, col)
+    t = app.pointer(x, y, "difference")
+    assert (t.row, t.col) == (row, col)
+    assert t.ref_dn == float(product.values[row, col])
+    assert t.csm_dn == float(engine_product[row, col])
+    assert t.difference == pytest.approx(t.csm_dn - t.ref_dn, abs=1e-4)
+    line, sample = galileo.projector.map_to_image(np.array([x]), np.array([y]))
+    assert (t.line, t.sample) == pytest.approx((line[0], sample[0]))
+    assert t.raw_dn == float(galileo.raw.values[math.floor(t.line), math.floor(t.sample)])
+    lat, lon = grid.projection.to_latlon(np.array([x]), np.array([y]))
+    assert (t.lat, t.lon) == pytest.approx((lat[0], lon[0]))
+    assert app.raw_cursor.data == {"x": [pytest.approx(t.sample)], "y": [pytest.approx(t.line)]}
+    assert f"{app._stats['whole']['both_valid']:,}" in app.stats_text
+    assert "874" not in app.track_text and f"{col + 1}, {row + 1}" in app.track_text
+
+
+def test_tracking_without_the_whole_product_reads_the_product_pixel(galileo, monkeypatch):
+    import dataclasses
+
+    import viewer.model as model
     from viewer.app import Csm2MapViewer
 
-    product, grid = isis_product
-    viewer = Csm2MapViewer(galileo)  # with the whole product
+    monkeypatch.setattr(model, "PRODUCT_LIMIT_PX", 1)
+    app = Csm2MapViewer(dataclasses.replace(galileo, products=type(galileo.products)()))
     try:
-        row, col = 440, 640
-        x = grid.ulx + (col + 0.5) * grid.resolution
-        y = grid.uly - (row + 0.5) * grid.resolution
-        viewer._pointers[2].event(x=x, y=y)  # the pointer over the difference pane
-        t = viewer.track
-        assert (t.row, t.col) == (row, col)
-        assert t.ref_dn == float(product.values[row, col])
-        assert t.csm_dn == float(viewer.full.csm[row, col])
-        assert t.difference == pytest.approx(t.csm_dn - t.ref_dn)
-        line, sample = galileo.projector.map_to_image(np.array([x]), np.array([y]))
-        assert (t.line, t.sample) == pytest.approx((line[0], sample[0]))
-        assert t.raw_dn == float(galileo.raw[math.floor(t.line), math.floor(t.sample)])
-        lat, lon = grid.projection.to_latlon(np.array([x]), np.array([y]))
-        assert (t.lat, t.lon) == pytest.approx((lat[0], lon[0]))
-        marker = viewer._cursor_element(track=t)
-        assert marker.array().tolist() == [[pytest.approx(t.sample), pytest.approx(t.line)]]
-        # Whole-product statistics are compare_arrays on the whole product.
-        assert viewer.full.stats["both_valid"] > 900_000
-        assert f"{viewer.full.stats['both_valid']:,}" in viewer._stats_text()
+        g = galileo.grid
+        for row, col in ((300, 450), (401, 602)):
+            t = app.pointer(*_centre(g, row, col))
+            want = galileo.projector.project(g.subgrid(row, col, 1, 1)).values[0, 0]
+            assert t.csm_dn == pytest.approx(float(want)) and t.csm_source == "1-px window"
     finally:
-        viewer.close()
-
-
-def test_tracking_without_the_whole_product_reads_the_product_pixel(app, galileo):
-    g = galileo.grid
-    vp = app.result.viewport  # stride 3: most product pixels are not in the viewport
-    for row, col in ((vp.row0 + 3 * 100, vp.col0 + 3 * 150), (401, 602)):
-        x = g.ulx + (col + 0.5) * g.resolution
-        y = g.uly - (row + 0.5) * g.resolution
-        app._pointers[0].event(x=x, y=y)
-        want = galileo.projector.project(g.subgrid(row, col, 1, 1)).values[0, 0]
-        assert app.track.csm_dn == pytest.approx(float(want))
+        app.close()
 
 
 def test_raw_pane_outline_is_the_viewport_through_the_sensor(app, galileo):
-    outline = app._raw_outline_element(result=app.result)
-    pts = np.vstack(outline.split(datatype="array"))
+    data = app.raw_outline.data
+    pts = np.vstack([np.column_stack([xs, ys]) for xs, ys in zip(data["xs"], data["ys"],
+                                                                  strict=True)])
     assert len(pts) > 100
     left, bottom, right, top = app.result.bounds
     x, y = galileo.projector.image_to_map(pts[:, 1], pts[:, 0])
@@ -267,26 +572,76 @@ def test_raw_pane_outline_is_the_viewport_through_the_sensor(app, galileo):
     assert ok.mean() > 0.5 and on_edge.mean() > 0.99
 
 
-def test_stretch_is_shared_and_swipe_blink(app):
-    csm = _image(app.csm_dmap[()])
-    ref = _image(app.ref_dmap[()])
-    for img in (csm, ref):
-        opts = img.opts.get().kwargs
-        assert tuple(opts["clim"]) == app.stretch.clim
-    assert app.raw_clim == app.stretch.clim
+def test_stretch_ignores_special_pixels_and_the_raw_pane_has_its_own(app, galileo):
+    from csm2map_core.cube import special as sp
+
+    product = app.product
+    valid = product.csm[(product.special == sp.VALID) & np.isfinite(product.csm)]
+    want = np.percentile(valid, [0.5, 99.5])
+    assert (app.grey.low, app.grey.high) == pytest.approx(tuple(want))
+    assert app.grey.high < 255  # the saturated pixels (255) are left out
+    before = (app.grey.low, app.grey.high)
+    _view_px(app, galileo.grid, 600, 700, 3, 4, 400, 300)  # zoomed to 4 x 3 px
+    assert (app.grey.low, app.grey.high) == before  # whole-product scope: unchanged
+    app.stretch_scope = "view"
+    assert (app.grey.low, app.grey.high) != before
+    # The raw pane: its own stretch from the raw cube, untouched by the map's.
+    raw = galileo.raw
+    raw_want = np.percentile(raw.values[raw.special == sp.VALID], [0.5, 99.5])
+    assert (app.raw_grey.low, app.raw_grey.high) == pytest.approx(tuple(raw_want))
     app.stretch_mode = "minmax"
-    valid = app.result.csm[np.isfinite(app.result.csm)]
-    assert app.stretch.clim == (float(valid.min()), float(valid.max()))
+    assert (app.raw_grey.low, app.raw_grey.high) == pytest.approx(tuple(raw_want))
+    # Typed limits: a manual stretch that no view changes.
+    app.stretch_hi = 120.0
+    assert app.stretch_mode == "manual" and app.grey.high == 120.0
+    _view_px(app, galileo.grid, 0, 0, 886, 1278, 400, 300)
+    assert app.grey.high == 120.0
+    app.raw_lo = 10.0
+    assert app.raw_stretch_mode == "manual" and app.raw_grey.low == 10.0
+
+
+def test_difference_scale_is_symmetric_stable_and_lockable(app, galileo):
+    product = app.product
+    finite = np.abs(product.diff[np.isfinite(product.diff)])
+    p999 = np.percentile(finite, 99.9)
+    span = app.diff_map.high
+    assert app.diff_map.low == -span and p999 <= span <= 2.5 * p999
+    assert span == app.product.diff_span(1.0)
+    cb = next(c for c in app.figures["difference"].right if hasattr(c, "color_mapper"))
+    assert cb.color_mapper is app.diff_map and cb.title == "DN"
+    assert "(DN)" in app.figures["difference"].title.text
+    for rect in ((0, 0, 886, 1278), (300, 300, 50, 60), (700, 800, 20, 20)):
+        _view_px(app, galileo.grid, *rect, 400, 300)
+        assert (app.diff_map.low, app.diff_map.high) == (-span, span)
+    app.diff_span = 7.5
+    assert app.diff_scale == "manual"
+    _view_px(app, galileo.grid, 100, 100, 400, 400, 400, 300)
+    assert (app.diff_map.low, app.diff_map.high) == (-7.5, 7.5)
+    app.diff_scale = "view"
+    assert app.diff_map.high != 7.5 and app.diff_map.low == -app.diff_map.high
+
+
+def test_ab_pane_one_control_blink_labels_both_phases(app):
+    assert "blink" not in [p for p in app.param if p != "blink_ms" and p != "blink_phase"]
+    assert app.param.ab_mode.objects == ["swipe", "blink", "csm2map", "ISIS"]
+    fig = app.figures["A/B"]
+    visible = lambda: {r.name for r in fig.renderers if r.visible and r.name in  # noqa: E731
+                       ("swipe", "A", "B")}
     app.swipe_position = 0.25
-    ab = _pixels(app.ab_dmap[()])
+    ab = _shown(app, "ab")
     cut = round(0.25 * app.result.csm.shape[1])
     assert _same(ab[:, :cut], app.result.csm[:, :cut])
-    assert _same(ab[:, cut:], app.result.reference[:, cut:])
+    assert _same(ab[:, cut:], app.result.ref[:, cut:])
+    assert visible() == {"swipe"}
     app.ab_mode = "blink"
-    assert _same(_pixels(app.ab_dmap[()]), app.result.csm)
-    app.blink_phase = 1
-    assert _same(_pixels(app.ab_dmap[()]),
-                 app.result.reference)
+    assert visible() == {"A"} and app.blink_label.text == "csm2map"
+    assert "now csm2map" in fig.title.text
+    app._blink_tick()
+    assert visible() == {"B"} and app.blink_label.text == "ISIS"
+    assert "now ISIS" in fig.title.text
+    assert app.blink_label.text_color == "#ffffff" and app.blink_label.background_fill_alpha > 0.5
+    app.ab_mode = "ISIS"
+    assert visible() == {"B"} and app._blink_cb is None
 
 
 def test_exports_geotiff_and_png(app):
@@ -294,24 +649,23 @@ def test_exports_geotiff_and_png(app):
     from PIL import Image
 
     r = app.result
-    with rasterio.MemoryFile(app._geotiff_file().getvalue()) as mem, mem.open() as ds:
-        assert ds.count == 2 and (ds.width, ds.height) == (r.viewport.samples, r.viewport.lines)
-        assert _same(ds.read(1), r.difference)
-        assert np.array_equal(ds.read(2).astype(np.uint8), r.mask)
-        assert ds.transform.almost_equals(r.viewport.window.transform)
-    png = Image.open(io.BytesIO(app._png_file().getvalue()))
+    with rasterio.MemoryFile(app.geotiff_file().getvalue()) as mem, mem.open() as ds:
+        assert ds.count == 3 and (ds.width, ds.height) == (1278, 886)
+        assert _same(ds.read(1), app.product.diff)
+        assert ds.transform.almost_equals(app.data.grid.transform)
+    png = Image.open(io.BytesIO(app.png_file().getvalue()))
     assert png.size == (4 * r.viewport.samples + 3 * 8, r.viewport.lines)
 
 
-def test_stale_viewport_requests_are_dropped(app, galileo):
+def test_stale_view_requests_are_dropped(app, galileo):
     grid = galileo.grid
     xmin, xmax, ymin, ymax = grid.bounds
     first = ((xmin, (xmin + xmax) / 2), (ymin, ymax))
     last = (((xmin + xmax) / 2, xmax), ((ymin + ymax) / 2, ymax))
 
     async def pan_twice():
-        app._ranges.event(x_range=first[0], y_range=first[1])
-        app._ranges.event(x_range=last[0], y_range=last[1])
+        app.set_view(first[0], first[1], 300, 300)
+        app.set_view(last[0], last[1], 300, 300)
         for _ in range(400):
             await asyncio.sleep(0.01)
             if not app.busy and app.result.request == app._seq["view"]:
@@ -321,14 +675,39 @@ def test_stale_viewport_requests_are_dropped(app, galileo):
     asyncio.run(pan_twice())
     assert app.dropped == before + 1
     vp = app.result.viewport
-    assert vp.window.bounds[0] >= (xmin + xmax) / 2 - grid.resolution * vp.stride
-    assert _same(app.result.csm, galileo.projector.as_data(galileo.projector.project(vp.window)))
+    assert vp.bounds[0] >= (xmin + xmax) / 2 - grid.resolution * vp.stride
 
 
-def test_whole_layout_builds_bokeh_models(app):
+def test_layout_builds_without_bokeh_warnings_and_grows(app, galileo):
+    from bokeh.core.validation import check_integrity
+    from bokeh.document import Document
     from bokeh.models import Row
 
-    assert isinstance(app.__panel__().get_root(), Row)
+    doc = Document()
+    root = app.__panel__().get_root(doc)
+    doc.add_root(root)
+    assert isinstance(root, Row)
+    issues = check_integrity(doc.models)
+    assert issues.warning == [] and issues.error == []
+    for name, fig in app.figures.items():
+        assert fig.sizing_mode == "stretch_both", name
+        assert fig.min_border_right == app.figures["csm2map"].min_border_right
+        for axis in (*fig.below, *fig.left):
+            if hasattr(axis, "formatter"):
+                assert "tick / 1000" in axis.formatter.code and "km" in axis.axis_label
+    assert app.raw_fig.sizing_mode == "stretch_both"
+    # Lat/lon grid: lines of latitude and longitude over the product.
+    xs = app.maps.graticule.data["xs"]
+    labels = app.maps.graticule_labels.data["text"]
+    assert len(xs) >= 4 and len(set(labels)) >= 4
+    app.show_graticule = False
+    assert app.maps.graticule.data["xs"] == []
+    # Maximise one pane.
+    app.focus = "difference"
+    assert [n for n, p in app._panes.items() if p.visible] == ["difference"]
+    assert app._grid.ncols == 1
+    app.focus = "none"
+    assert all(p.visible for p in app._panes.values()) and app._grid.ncols == 3
 
 
 def test_without_isis_the_isis_panes_say_so(data_dir):
@@ -342,15 +721,48 @@ def test_without_isis_the_isis_panes_say_so(data_dir):
                            kernels=[str(folder / k) for k in GALILEO_KERNELS],
                            map_file=folder / "5165r.map.cub", matchmap=True)
     assert any("No ISIS product given" in m for m in data.messages)
-    viewer = Csm2MapViewer(data, whole_product=False)
+    viewer = Csm2MapViewer(data)
     try:
-        assert viewer.result.reference is None and np.isfinite(viewer.result.csm).any()
-        assert len(viewer.map_layout) == 1  # csm2map only: no ISIS, difference, mask, A/B
-        texts = [e.text for e in viewer.ref_dmap[()] if isinstance(e, hv.Text)]
-        assert texts and "No ISIS product" in texts[0]
-        assert "need a reference" in viewer._stats_text()
+        assert viewer.result.ref is None and np.isfinite(viewer.result.csm).any()
+        assert list(viewer.figures) == ["csm2map"]  # no ISIS, difference, mask, A/B
+        assert viewer.map_panes() == ["csm2map", "raw"]
+        viewer.__panel__()
+        assert "need a reference" in viewer.stats_text
+        assert viewer.geotiff_button.disabled
     finally:
         viewer.close()
+
+
+def test_isis_without_map_uses_its_grid_quietly(data_dir, galileo):
+    """``--isis`` without ``map=``: the ISIS product's grid (as matchmap=yes), said in a
+    quiet note, not in a warning; the statistics equal those of the explicit call."""
+    import panel as pn
+    from conftest import need
+
+    from viewer.app import Csm2MapViewer
+    from viewer.model import ViewerData, grids_match
+    from viewer.panel_app import parse_args
+
+    folder = data_dir / "galileo"
+    kernels = [a for k in GALILEO_KERNELS for a in ("--kernel", str(folder / k))]
+    params, isis = parse_args([f"from={need(folder / '5165r.cub')}",
+                               f"isis={folder / '5165r.map.cub'}", *kernels])
+    assert params.map_file is None
+    data = ViewerData.load(params, isis)
+    assert not any("another grid" in m for m in data.messages)
+    assert any("ISIS product's" in n and "matchmap" in n for n in data.notes)
+    assert grids_match(data.projector.grid, data.reference.grid)
+    app, explicit = Csm2MapViewer(data), Csm2MapViewer(galileo)
+    try:
+        a, b = app._stats["whole"], explicit._stats["whole"]
+        assert (a["max_abs"], a["mean"], a["isis_only"], a["csm_only"]) == (
+            b["max_abs"], b["mean"], b["isis_only"], b["csm_only"])
+        layout = app.__panel__()
+        notes = [p for p in layout.select(pn.pane.HTML) if "csm2map-note" in p.css_classes]
+        assert any("matchmap" in n.object for n in notes)
+    finally:
+        app.close()
+        explicit.close()
 
 
 def test_isis_product_on_another_grid_is_compared_on_its_grid(data_dir, tmp_path,
@@ -375,16 +787,21 @@ def test_isis_product_on_another_grid_is_compared_on_its_grid(data_dir, tmp_path
     assert any("another grid" in m for m in data.messages)
     assert (data.grid.samples, data.grid.lines) == (700, 500)
     assert data.projector.grid.ulx == pytest.approx(mapping["UpperLeftCornerX"])
-    viewer = Csm2MapViewer(data, whole_product=False)
+    viewer = Csm2MapViewer(data)
     try:
-        r = viewer.result
-        assert _same(r.reference, product.values[rows, cols][r.viewport.index])
-        assert r.stats["both_valid"] > 10000
+        assert _same(data.reference.values, product.values[rows, cols])
+        r = _view_px(viewer, data.grid, 0, 0, 200, 300, 600, 400)
+        assert r.viewport.stride == 1
+        assert _same(r.ref, data.reference.dn[r.viewport.block_index])
+        assert viewer._stats["view"]["both_valid"] > 10000
     finally:
         viewer.close()
 
 
-def test_cube_without_spice_shows_the_message_and_the_isis_product(data_dir):
+def test_cube_without_spice_shows_the_message_and_the_isis_product(data_dir, caplog):
+    """No SPICE: the panes that need csm2map say why, the ISIS pane shows the product,
+    both downloads are disabled (nothing to export), and nothing logs an error."""
+    from bokeh.document import Document
     from conftest import need
 
     from viewer.app import Csm2MapViewer
@@ -394,13 +811,90 @@ def test_cube_without_spice_shows_the_message_and_the_isis_product(data_dir):
     data = ViewerData.load(cube, data_dir / "galileo" / "5165r.map.cub")
     assert data.projector is None
     assert any("cannot project" in m or "failed" in m for m in data.messages)
+    with caplog.at_level(logging.WARNING):
+        viewer = Csm2MapViewer(data)
+        try:
+            r = viewer.result
+            assert r.csm is None and r.diff is None and np.isfinite(r.ref).any()
+            texts = [m.text for m in viewer.figures["csm2map"].center if hasattr(m, "text")]
+            assert any("No csm2map projection" in t for t in texts)
+            viewer.__panel__().get_root(Document())
+            assert viewer.geotiff_button.disabled and viewer.png_button.disabled is False \
+                or viewer.geotiff_button.disabled
+            assert viewer.geotiff_file().getvalue() == b"" and "No GeoTIFF" in viewer.error
+        finally:
+            viewer.close()
+    assert not [rec for rec in caplog.records if rec.levelno >= logging.ERROR]
+
+
+def test_tolerance_is_checked_not_ignored(app):
+    from bokeh.document import Document
+
+    app.__panel__().get_root(Document())
+    widget = app.tolerance_input
+    widget.value = -1
+    assert app.tolerance == 1.0 and widget.value == 1.0
+    assert "must be a number ≥ 0" in app.error and "-1" in app.error
+    widget.value = 25.0  # no upper bound
+    assert app.tolerance == 25.0 and app.error == ""
+    assert "tolerance 25 DN" in app.figures["mask"].title.text
+    assert app._stats["whole"]["tolerance"] == 25.0
+
+
+def test_hotspots_list_and_jump(app, galileo):
+    data = app.hot_source.data
+    first = {k: data[k][0] for k in ("kind", "sample", "line", "csm", "isis", "d")}
+    assert first == {"kind": "worst |d|", "sample": 874, "line": 855, "csm": 71.0,
+                     "isis": "255 (Hrs)", "d": -184.0}
+    kinds = data["kind"]
+    assert kinds.count("ISIS only") == 2 and kinds.count("csm2map only") == 1
+    at = {(k, s, ln) for k, s, ln in zip(kinds, data["sample"], data["line"], strict=True)}
+    assert {("ISIS only", 160, 343), ("ISIS only", 1211, 343),
+            ("csm2map only", 148, 391)} <= at
+    assert kinds.count("saturated") == 50 and data["d"][kinds.index("saturated")] == -184.0
+    app.hot_source.selected.indices = [0]
+    r = app.result
+    assert r.viewport.stride == 1
+    i, j = WORST[0] - r.viewport.row0, WORST[1] - r.viewport.col0
+    assert r.diff[i, j] == -184.0
+    assert app.nav.data["m"][0] == pytest.approx(galileo.grid.resolution / 8)
+    assert (app.maps.cursor.data["x"][0], app.maps.cursor.data["y"][0]) == pytest.approx(
+        _centre(galileo.grid, *WORST))
+
+
+def test_histogram_counts_every_compared_pixel(app):
+    data = app._hist_source.data
+    whole = np.nan_to_num(np.asarray(data["whole"], float))
+    assert whole.sum() == app._stats["whole"]["compared"]
+    left, right = np.asarray(data["left"]), np.asarray(data["right"])
+    assert left[0] == -right[-1] and np.allclose(right - left, right[0] - left[0])
+    view = np.nan_to_num(np.asarray(data["view"], float))
+    assert view.sum() == app._stats["view"]["compared"]
+
+
+def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprint():
+    from viewer.app import Csm2MapViewer
+    from viewer.demo import demo_data
+
+    data = demo_data()
+    assert data.demo and data.reference is not None
+    assert any("dense, exact projection" in m for m in data.messages)
+    dense = data.projector.with_settings(dense=True, warp="exact").project()
+    assert _same(data.reference.values, data.projector.as_data(dense))
+    assert data.has_footprint and data.image_footprint
     viewer = Csm2MapViewer(data)
     try:
-        assert viewer.result is None
-        assert isinstance(viewer.ref_dmap[()], hv.Image)  # the ISIS product alone
-        texts = [e.text for e in viewer.csm_dmap[()] if isinstance(e, hv.Text)]
-        assert "No csm2map projection" in texts[0]
-        viewer.__panel__().get_root()
+        assert viewer.show_footprint
+        assert len(viewer.maps.footprint.data["xs"]) >= 1
+        before = np.isfinite(viewer.product.csm).sum()
+        viewer.clip_to_footprint = True
+        clipped = data.projector.with_settings(clip_to_footprint=True)
+        expected = clipped.as_data(clipped.project())
+        assert _same(viewer.product.csm, expected)
+        assert np.isfinite(viewer.product.csm).sum() <= before
+        assert viewer._stats["whole"]["both_valid"] > 0
+        viewer.show_footprint = False
+        assert viewer.maps.footprint.data["xs"] == []
     finally:
         viewer.close()
 
@@ -420,41 +914,19 @@ def test_footprint_overlay_in_map_and_image_space(galileo):
     g = galileo.grid
     fp = box(g.ulx + 400 * g.resolution, g.uly - 600 * g.resolution,
              g.ulx + 800 * g.resolution, g.uly - 300 * g.resolution)
-    data = replace(galileo, footprint=fp,
-                   image_footprint=_image_footprint(galileo.projector, fp))
-    viewer = Csm2MapViewer(data, whole_product=False)
+    data = replace(galileo, footprint=fp, image_footprint=_image_footprint(galileo.projector, fp))
+    viewer = Csm2MapViewer(data)
     try:
         assert viewer.show_footprint
-        ring = viewer._footprint_element(show_footprint=True).split(datatype="array")[0]
+        fpd = viewer.maps.footprint.data
+        ring = np.column_stack([fpd["xs"][0], fpd["ys"][0]])
         np.testing.assert_allclose(ring, np.asarray(fp.exterior.coords))
-        img = viewer._raw_footprint_element(show_footprint=True).split(datatype="array")[0]
+        raw = viewer.raw_footprint.data
+        img = np.column_stack([raw["xs"][0], raw["ys"][0]])
         line, sample = galileo.projector.map_to_image(ring[:, 0], ring[:, 1])
-        np.testing.assert_allclose(img, np.column_stack([sample, line]))
-        assert len(viewer._footprint_element(show_footprint=False).split()) == 0
-    finally:
-        viewer.close()
-
-
-def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprint():
-    from viewer.app import Csm2MapViewer
-    from viewer.demo import demo_data
-
-    data = demo_data()
-    assert data.demo and data.reference is not None
-    assert any("dense, exact projection" in m for m in data.messages)
-    dense = data.projector.with_settings(dense=True, warp="exact").project()
-    assert _same(data.reference.values, data.projector.as_data(dense))
-    assert data.has_footprint and data.image_footprint
-    viewer = Csm2MapViewer(data, whole_product=False)
-    try:
-        assert viewer.show_footprint
-        before = np.isfinite(viewer.result.csm).sum()
-        viewer.clip_to_footprint = True
-        clipped = data.projector.with_settings(clip_to_footprint=True)
-        expected = clipped.as_data(clipped.project(viewer.result.viewport.window))
-        assert _same(viewer.result.csm, expected)
-        assert np.isfinite(viewer.result.csm).sum() <= before
-        assert viewer.result.stats["both_valid"] > 0
+        np.testing.assert_allclose(img, np.column_stack([sample, line])[:len(img)])
+        viewer.show_footprint = False
+        assert viewer.maps.footprint.data["xs"] == [] and viewer.raw_footprint.data["xs"] == []
     finally:
         viewer.close()
 

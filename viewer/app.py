@@ -1,79 +1,72 @@
-"""The csm2map viewer: csm2map vs ISIS cam2map, side by side, re-projected live.
+"""The csm2map viewer: csm2map vs ISIS cam2map, side by side, pixel for pixel.
 
-One :class:`Csm2MapViewer` per browser session. Map panes (csm2map, reference,
-difference, mask, swipe/blink) are DynamicMaps over the latest computed viewport; the
-csm2map pane's RangeXY and PlotSize streams ask for a new viewport on every pan or zoom,
-which is computed off the event loop by the engine (``Projector.project`` on a window)
-and compared by ``csm2map_core.compare``; a request overtaken by a newer one is dropped.
+One :class:`Csm2MapViewer` per browser session. The map panes (csm2map, reference,
+difference, mask, A/B) are Bokeh figures drawing one shared image source; the page
+reports the csm2map frame's rectangle and size after each pan, zoom or resize, the
+server computes that view (``viewer.views``: from the whole product when it is built,
+else live from the engine) off the event loop, and replaces the source's data, the
+titles, colour scales and the status line in one document change. A request overtaken
+by a newer one is dropped. Statistics of the view follow in a second job.
 """
 
 from __future__ import annotations
 
 import asyncio
-import copy
-import dataclasses
 import io
 import logging
+import math
+import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
 from typing import Any
 
-import holoviews as hv
 import numpy as np
 import panel as pn
 import param
-from holoviews.operation.datashader import rasterize
+from bokeh.models import ColumnDataSource, DataTable, TableColumn
+from bokeh.plotting import figure
 
+from . import figures as F
 from .export import difference_geotiff, view_png
-from .model import ViewerData, ViewportResult, compute_viewport
-from .panes import (
-    MAP_KDIMS,
-    MASK_COLORS,
-    MASK_LABELS,
-    RAW_KDIMS,
-    difference_image,
-    difference_span,
-    geometry_rings,
-    map_image,
-    mask_image,
-    message_element,
-    paths,
-    raw_image,
-    split_at_nan,
-    stats_markdown,
-    swipe,
-)
-from .stretch import STRETCH_MODES, Stretch, compute_stretch
-from .tracking import Track, track_point
-from .viewport import full_viewport, viewport_for, whole_grid
+from .model import ViewerData
+from .panes import graticule, outline, stats_html, swipe
+from .product import ProductCache
+from .stretch import STRETCH_MODES, Stretch, compute_stretch, manual_stretch
+from .tracking import Track, fmt, track_point
+from .viewport import Lattice, full_viewport, isis_range_label, viewport_for, whole_grid
+from .views import CLASS_NAMES, SAT_BIT, ViewResult, compute_view, view_stats
 
 __all__ = ["Csm2MapViewer", "STEPS"]
 
 log = logging.getLogger(__name__)
 
-hv.extension("bokeh", logo=False)
-
 #: Coarse-grid steps offered (pixels between exactly projected grid nodes).
 STEPS = (1, 2, 4, 8, 16, 32, 64, 128)
 _SHAPE_CHOICES = ("auto", "ellipsoid", "DEM file")
-_PANE_BOX = (440, 360)  # the largest frame of one map pane, screen pixels
-_FULL_PRODUCT_LIMIT = 40_000_000  # pixels: above, whole-product statistics are skipped
-_OUTLINE_POINTS = 64  # per edge of the viewport outline drawn in the raw pane
+#: The plot size assumed for the first view, before the page has told its own.
+_FIRST_FRAME = (440, 306)
+_FOCUS = ("none", "csm2map", "reference", "difference", "mask", "A/B", "raw")
+_HIST_BINS = 41
 # Panel >= 1.9 calls a widget's title `label` (`name` is deprecated there).
 _LABEL = "label" if "label" in pn.widgets.Select.param else "name"
 
+_CSS = """
+.csm2map-table {border-collapse: collapse; font-size: 12px; line-height: 1.25;}
+.csm2map-table th {text-align: left; font-weight: normal; color: #555; padding: 0 8px 0 0;}
+.csm2map-table td {text-align: right; padding: 0 6px; font-variant-numeric: tabular-nums;}
+.csm2map-table tr:first-child th {font-weight: bold; color: #222;}
+"""
 
-def _frame(shape: tuple[int, int], box: tuple[int, int] = _PANE_BOX) -> tuple[int, int]:
-    """(width, height) of a frame that fits ``box`` with square pixels of ``shape``."""
-    lines, samples = shape
-    scale = min(box[0] / samples, box[1] / lines)
-    return max(120, int(round(samples * scale))), max(120, int(round(lines * scale)))
+
+def _mapper_palette(stretch: Stretch) -> list[str]:
+    return list(stretch.palette)
 
 
 class Csm2MapViewer(pn.viewable.Viewer):
     """The viewer of one cube (and its ISIS cam2map product) for one session."""
 
+    # csm2map settings: a change re-projects.
     interp = param.Selector(default="bicubic", objects=["nearest", "bilinear", "bicubic"],
                             doc="Interpolation of the csm2map projection")
     step = param.Selector(default=16, objects=list(STEPS),
@@ -84,35 +77,56 @@ class Csm2MapViewer(pn.viewable.Viewer):
                                       doc="Null the pixels outside the footprint polygon")
     shape_model = param.String(default="auto",
                                doc="auto | ellipsoid | path of an ISIS DEM cube")
-    tolerance = param.Number(default=1.0, bounds=(0, None), softbounds=(0, 20),
+    # The comparison.
+    tolerance = param.Number(default=1.0, bounds=(0, None),
                              doc="|difference| (DN) up to which the mask says 'agree'")
-    stretch_mode = param.Selector(default="percentile", objects=list(STRETCH_MODES),
-                                  doc="One stretch for every pane, from the csm2map viewport")
+    # Display.
+    image_reduction = param.Selector(default="mean", objects=["mean", "nearest"],
+                                     doc="Zoomed out, a grey pane shows each block's mean "
+                                         "or its centre pixel")
+    stretch_mode = param.Selector(default="percentile",
+                                  objects=[*STRETCH_MODES, "manual"],
+                                  doc="Grey stretch of the map panes (special pixels left out)")
+    stretch_scope = param.Selector(default="whole product", objects=["whole product", "view"],
+                                   doc="Stretch from the whole product or from the view")
+    stretch_lo = param.Number(default=0.0, doc="Grey stretch: black (DN)")
+    stretch_hi = param.Number(default=1.0, doc="Grey stretch: white (DN)")
+    raw_stretch_mode = param.Selector(default="percentile", objects=[*STRETCH_MODES, "manual"],
+                                      doc="Grey stretch of the raw pane (its own)")
+    raw_lo = param.Number(default=0.0, doc="Raw stretch: black (DN)")
+    raw_hi = param.Number(default=1.0, doc="Raw stretch: white (DN)")
+    diff_scale = param.Selector(default="whole product",
+                                objects=["whole product", "view", "manual"],
+                                doc="Difference colour scale: from the whole product (fixed), "
+                                    "the view, or typed")
+    diff_span = param.Number(default=1.0, bounds=(0, None),
+                             doc="Difference colour scale: ± this many DN")
+    mark_saturated = param.Boolean(default=True,
+                                   doc="Colour saturated pixels green in the difference pane")
     show_footprint = param.Boolean(default=True, doc="Draw the footprint polygon")
-    ab_mode = param.Selector(default="swipe", objects=["swipe", "blink"],
-                             doc="How the A/B pane shows csm2map against the reference")
+    show_graticule = param.Boolean(default=True, doc="Draw lines of latitude and longitude")
+    ab_mode = param.Selector(default="swipe", objects=["swipe", "blink", "csm2map", "ISIS"],
+                             doc="What the A/B pane shows")
     swipe_position = param.Number(default=0.5, bounds=(0, 1),
                                   doc="Swipe: csm2map left of it, the reference right")
-    blink = param.Boolean(default=False, doc="Blink csm2map and the reference")
     blink_ms = param.Integer(default=700, bounds=(100, 5000), doc="Blink period (ms)")
+    focus = param.Selector(default="none", objects=list(_FOCUS),
+                           doc="Show one pane large")
+    # The view, for links (map metres of the centre; product pixels per screen pixel).
+    view_x = param.Number(default=None, allow_None=True, precedence=-1)
+    view_y = param.Number(default=None, allow_None=True, precedence=-1)
+    view_scale = param.Number(default=None, allow_None=True, precedence=-1)
 
     # State (not widgets).
-    result = param.ClassSelector(class_=ViewportResult, allow_None=True, precedence=-1)
-    full = param.ClassSelector(class_=ViewportResult, allow_None=True, precedence=-1)
-    stretch = param.ClassSelector(class_=Stretch, precedence=-1)
-    raw_clim = param.Tuple(default=(0.0, 1.0), length=2, precedence=-1)
-    raw_palette = param.List(default=["#000000", "#ffffff"], precedence=-1)
+    result = param.ClassSelector(class_=ViewResult, allow_None=True, precedence=-1)
     track = param.ClassSelector(class_=Track, allow_None=True, precedence=-1)
     busy = param.Boolean(default=False, precedence=-1)
     status = param.String(default="", precedence=-1)
     error = param.String(default="", precedence=-1)
     blink_phase = param.Integer(default=0, precedence=-1)
 
-    def __init__(self, data: ViewerData, *, whole_product: bool = True, **params: Any) -> None:
-        """``whole_product=False`` skips the whole-product statistics (and the
-        tracking DNs then come from the viewport)."""
+    def __init__(self, data: ViewerData, **params: Any) -> None:
         self.data = data
-        self._whole_product = whole_product
         projector = data.projector
         if projector is not None:
             s = projector.settings
@@ -124,45 +138,225 @@ class Csm2MapViewer(pn.viewable.Viewer):
                       "shape_model": str(s.shape_model), **params}
         if not data.has_footprint:
             params["show_footprint"] = False
-        super().__init__(stretch=compute_stretch(None), **params)
+        super().__init__(**params)
+        self.stretch = self.raw_stretch = compute_stretch(None)
+        ref = data.reference
+        self._ref_name = ref.name if ref is not None else "ISIS"
+        self._ref_short = "ISIS" if self._ref_name == "ISIS" else "reference"
+        self.param.ab_mode.objects = ["swipe", "blink", "csm2map", self._ref_short]
+        if projector is not None:
+            # Settings given to the constructor (a link) win over the input's.
+            try:
+                projector = projector.with_settings(
+                    interp=self.interp, step=int(self.step), dense=self.dense,
+                    clip_to_footprint=self.clip_to_footprint, shape_model=self.shape_model)
+            except Exception as exc:
+                self.error = f"{type(exc).__name__}: {exc} — the input's settings are used."
         self._projector = projector  # the current settings
         self._good = projector  # the last settings that computed
-        self._seq = {"view": 0, "full": 0}
+        self._seq: dict[str, int] = {}
         self._pending = 0
-        self.dropped = 0  # stale viewport requests dropped (for tests and the status line)
+        self.dropped = 0  # stale view requests dropped (for tests and the status line)
         self._executors: dict[str, ThreadPoolExecutor] = {}
         self._blink_cb = None
         self._reverting = False
-        grid = data.grid
-        self._frame = _frame(grid.shape) if grid is not None else _PANE_BOX
+        self._quiet = False  # set while the server writes widget values itself
         self._view: tuple[Any, ...] | None = None
-        self._last_key: tuple[int, ...] | None = None
-        if grid is not None and projector is not None:
-            vp = full_viewport(grid, *self._frame)
-            self._last_key = (vp.row0, vp.col0, vp.stride, vp.lines, vp.samples)
-            self._view = ((grid.bounds[0], grid.bounds[1]), (grid.bounds[2], grid.bounds[3]),
-                          *self._frame)
-            self._apply_view(self._first_view(projector, vp), 0)
-            self._request_full()
-        elif data.reference is not None:
-            self.stretch = compute_stretch(data.reference.values, self.stretch_mode)
-        self._build()
+        self._last_key: tuple | None = None
+        self._client_seq = 0
+        self._shown_ms: float | None = None
+        self._stats: dict[str, Any] = {"whole": None, "view": None, "view_pixels": None}
+        self._raw_view: tuple | None = None
+        self._raw_result: tuple | None = None
+        self._job = None
+        self._layout = None
+        self.stats_text = ""
+        self.track_text = "<i>Move the cursor over a pane.</i>"
+        self._formats = {"ref": ref.dn_format if ref is not None else ".3f",
+                         "raw": data.raw.dn_format if data.raw is not None else ".3f"}
+        self._build_models()
+        if data.grid is not None:
+            vp = full_viewport(data.grid, *_FIRST_FRAME)
+            self._view = (tuple(vp.bounds[0::2]), tuple(vp.bounds[1::2]), *_FIRST_FRAME)
+            self._start_product()
+            self.request_view(force=False)
+        if data.raw is not None:
+            lines, samples = data.raw.values.shape
+            self.set_raw_view((0, samples), (0, lines), *_FIRST_FRAME)
+        self._restretch_raw()
 
-    # ------------------------------------------------------------------ computing
+    # ------------------------------------------------------------------ models
 
-    def _compute(self, projector, vp, request: int) -> ViewportResult:
-        return compute_viewport(projector, vp, self.data.reference, self.tolerance, request)
+    def _build_models(self) -> None:
+        """The Bokeh figures, sources and the JavaScript that reports back."""
+        data = self.data
+        grid = data.grid
+        if grid is not None:
+            xmin, xmax, ymin, ymax = grid.bounds
+            bounds = (xmin, ymin, xmax, ymax)
+            shape = (grid.samples, grid.lines)
+            origin = (grid.ulx, grid.uly)
+            res = grid.resolution
+        else:
+            bounds, shape, origin, res = (0.0, 0.0, 1.0, 1.0), (1, 1), (0.0, 1.0), 1.0
+        self.maps = m = F.MapFigures(bounds, origin, res, shape, CLASS_NAMES)
+        self.grey = F.grey_mapper()
+        self.diff_map = F.diff_mapper()
+        self.cls_map = F.class_mapper()
+        self.sat_map = F.saturation_mapper()
+        ref = self._ref_name
+        tips = self._tooltips(1)
+        self.figures: dict[str, Any] = {}
+        self.figures["csm2map"] = F.make_map_figure(
+            m, "csm2map", "csm2map", [{"field": "csm", "mapper": self.grey}],
+            (self.grey, "DN", {}), tips)
+        if data.reference is not None:
+            self.figures["reference"] = F.make_map_figure(
+                m, "reference", ref, [{"field": "ref", "mapper": self.grey}],
+                (self.grey, "DN", {}), tips)
+            self.figures["difference"] = F.make_map_figure(
+                m, "difference", f"csm2map − {ref} (DN)",
+                [{"field": "diff", "mapper": self.diff_map},
+                 {"field": "cls", "mapper": self.sat_map, "alpha": 0.6,
+                  "name": "saturated"}],
+                F.diff_colorbar(self.diff_map), tips)
+            self.figures["mask"] = F.make_map_figure(
+                m, "mask", "Mask", [{"field": "cls", "mapper": self.cls_map}],
+                F.class_colorbar(CLASS_NAMES), tips)
+            self.figures["A/B"] = F.make_map_figure(
+                m, "ab", f"A/B: csm2map | {ref}",
+                [{"field": "ab", "mapper": self.grey, "name": "swipe"},
+                 {"field": "csm", "mapper": self.grey, "name": "A"},
+                 {"field": "ref", "mapper": self.grey, "name": "B"}],
+                (self.grey, "DN", {}), tips)
+            self.blink_label = F.blink_label()
+            self.figures["A/B"].add_layout(self.blink_label)
+            self._ab_visibility()
+        csm_fig = self.figures["csm2map"]
+        self.view_msg = ColumnDataSource({k: [] for k in
+                                          ("x0", "x1", "y0", "y1", "w", "h", "seq")})
+        self.pointer_msg = ColumnDataSource({"x": [], "y": [], "pane": []})
+        self.probe_msg = ColumnDataSource({"seq": [], "ms": []})
+        self.nav = ColumnDataSource({"cx": [], "cy": [], "m": [], "n": []})
+        equal = F.js(F.EQUAL_SCALE_JS, fig=csm_fig, nav=self.nav)
+        csm_fig.js_on_change("inner_width", equal)
+        csm_fig.js_on_change("inner_height", equal)
+        csm_fig.js_on_event("reset", equal)
+        self.nav.js_on_change("data", equal)
+        report = F.js(F.VIEW_JS, fig=csm_fig, msg=self.view_msg)
+        for r in (m.x_range, m.y_range):
+            r.js_on_change("start", report)
+            r.js_on_change("end", report)
+        csm_fig.js_on_change("inner_width", report)
+        csm_fig.js_on_change("inner_height", report)
+        m.source.js_on_change("data", F.js(F.SHOWN_JS, probe=self.probe_msg))
+        for name, fig in self.figures.items():
+            fig.js_on_event("mousemove", F.js(F.POINTER_JS, msg=self.pointer_msg, pane=name))
+        self.view_msg.on_change("data", self._on_view_msg)
+        self.pointer_msg.on_change("data", self._on_pointer_msg)
+        self.probe_msg.on_change("data", self._on_probe_msg)
+        if grid is not None:
+            xs, ys, labels = graticule(grid)
+            self._graticule = ({"xs": xs, "ys": ys},
+                               {"x": [a for a, _, _ in labels], "y": [b for _, b, _ in labels],
+                                "text": [t for _, _, t in labels]})
+            if data.has_footprint:
+                from .geometry import geometry_rings
 
-    def _first_view(self, projector, vp) -> ViewportResult:
-        """The opening viewport, computed once per input and settings for all sessions
-        (a new session then opens without waiting for the engine)."""
-        key = (projector.settings, vp.row0, vp.col0, vp.stride, vp.lines, vp.samples,
-               self.tolerance)
-        cache = self.data.first_views
-        if key not in cache:
-            cache.clear()
-            cache[key] = self._compute(projector, vp, 0)
-        return copy.copy(cache[key])
+                rings = geometry_rings(data.footprint)
+                self._footprint = {"xs": [r[:, 0] for r in rings], "ys": [r[:, 1] for r in rings]}
+            else:
+                self._footprint = {"xs": [], "ys": []}
+
+        self.raw_source = ColumnDataSource({"raw": [np.full((1, 1), np.nan, np.float32)],
+                                            "x": [0], "y": [0], "dw": [1], "dh": [1]})
+        self.raw_cursor = ColumnDataSource({"x": [], "y": []})
+        self.raw_outline = ColumnDataSource({"xs": [], "ys": []})
+        self.raw_footprint = ColumnDataSource({"xs": [], "ys": []})
+        self.raw_grey = F.grey_mapper()
+        self.raw_fig = self.raw_hover = None
+        if data.raw is not None:
+            self.raw_fig, self.raw_hover, self._raw_fx, self._raw_fy = F.make_raw_figure(
+                data.raw.values.shape, self.raw_source, self.raw_grey,
+                {"footprint": self.raw_footprint, "outline": self.raw_outline,
+                 "cursor": self.raw_cursor})
+            self.raw_msg = ColumnDataSource({k: [] for k in ("x0", "x1", "y0", "y1", "w", "h")})
+            report = F.js(F.RAW_VIEW_JS, fig=self.raw_fig, msg=self.raw_msg)
+            for r in (self.raw_fig.x_range, self.raw_fig.y_range):
+                r.js_on_change("start", report)
+                r.js_on_change("end", report)
+            self.raw_fig.js_on_change("inner_width", report)
+            self.raw_fig.js_on_change("inner_height", report)
+            self.raw_fig.js_on_event("mousemove", F.js(F.POINTER_JS, msg=self.pointer_msg,
+                                                       pane="raw"))
+            self.raw_msg.on_change("data", self._on_raw_msg)
+            if data.image_footprint:
+                self.raw_footprint.data = {"xs": [p[:, 0] for p in data.image_footprint],
+                                           "ys": [p[:, 1] for p in data.image_footprint]}
+        if grid is not None:
+            self._overlays()
+        self._hist_source = ColumnDataSource({"left": [], "right": [], "whole": [],
+                                              "view": []})
+        self.hist_fig = self._histogram_figure()
+        self.hot_source = ColumnDataSource({k: [] for k in
+                                            ("kind", "sample", "line", "csm", "isis", "d",
+                                             "row", "col")})
+        self.hot_source.selected.on_change("indices", self._on_hotspot)
+        self._messages_in_panes()
+
+    def _tooltips(self, stride: int) -> list[tuple[str, str]]:
+        """The hover's rows (the same in every map pane): the ISIS pixel or block, and
+        every pane's value there."""
+        ref_fmt = "{0}" if self._formats["ref"] == ".0f" and stride == 1 else "{0.000}"
+        tips = [("ISIS sample", "$x{custom}"), ("ISIS line", "$y{custom}"),
+                ("csm2map", "@csm{0.000}")]
+        if self.data.reference is not None:
+            tips += [(self._ref_name, f"@ref{ref_fmt}"), ("d", "@diff{+0.000}"),
+                     ("class", "@cls{custom}")]
+        return tips
+
+    def _histogram_figure(self):
+        f = figure(height=200, sizing_mode="stretch_width", y_axis_type="log",
+                   title="Differences (count per bin; the end bins hold the rest)",
+                   toolbar_location=None, min_border_left=50, name="csm2map-histogram")
+        f.quad(left="left", right="right", bottom=0.5, top="whole", source=self._hist_source,
+               fill_color="#bbbbbb", line_color="#888888", legend_label="whole product")
+        f.step(x="left", y="view", source=self._hist_source, mode="after",
+               line_color="#d7301f", line_width=2, legend_label="view")
+        f.legend.label_text_font_size = "10px"
+        f.legend.location = "top_left"
+        f.xaxis.axis_label = "d = csm2map − reference (DN)"
+        f.title.text_font_size = "11px"
+        return f
+
+    def _overlays(self) -> None:
+        m = self.maps
+        m.graticule.data = self._graticule[0] if self.show_graticule else {"xs": [], "ys": []}
+        m.graticule_labels.data = (self._graticule[1] if self.show_graticule
+                                   else {"x": [], "y": [], "text": []})
+        m.footprint.data = self._footprint if self.show_footprint else {"xs": [], "ys": []}
+        if self.data.image_footprint and self.raw_fig is not None:
+            pieces = self.data.image_footprint if self.show_footprint else []
+            self.raw_footprint.data = {"xs": [p[:, 0] for p in pieces],
+                                       "ys": [p[:, 1] for p in pieces]}
+
+    def _messages_in_panes(self) -> None:
+        """Panes that cannot show anything say why, in the pane."""
+        from bokeh.models import Label
+
+        if self.data.projector is None:
+            reason = "No csm2map projection (see the message above)"
+            for name in ("csm2map", "difference", "mask", "A/B"):
+                if name in self.figures:
+                    self.figures[name].add_layout(Label(
+                        x=10, y=40, x_units="screen", y_units="screen", text=reason,
+                        text_font_size="12px", text_color="#555555", name="message"))
+
+    # ------------------------------------------------------------------ scheduling
+
+    def _doc(self):
+        doc = self.maps.source.document
+        return doc if doc is not None and doc.session_context is not None else None
 
     def _executor(self, slot: str) -> ThreadPoolExecutor:
         if slot not in self._executors:
@@ -171,145 +365,364 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     def _schedule(self, slot: str, work: Callable[[], Any],
                   apply: Callable[[Any, int], None]) -> None:
-        """Run ``work`` off the event loop and ``apply`` its result, unless a newer
-        request of the same ``slot`` came in meanwhile (then it is dropped)."""
-        self._seq[slot] += 1
-        req = self._seq[slot]
-        try:
-            asyncio.get_running_loop()
-            running = True
-        except RuntimeError:
-            running = False
-        doc = pn.state.curdoc
-        if not running and not (doc is not None and doc.session_context):
-            # No event loop (a script or a test): compute in place.
+        """Run ``work`` off the event loop and ``apply`` its result in the document,
+        unless a newer request of the same ``slot`` came in meanwhile (then dropped).
+        Without a served document or a running event loop (a script, a notebook cell,
+        a test) both run here and now."""
+        self._seq[slot] = req = self._seq.get(slot, 0) + 1
+        doc = self._doc()
+        loop = None
+        if doc is None:
             try:
-                out = work()
-            except Exception as exc:
-                out = exc
-            apply(out, req)
-            return
-
-        self._pending += 1
-        self.busy = True
-        stale = object()
-
-        async def run() -> None:
-            if req != self._seq[slot]:
-                out: Any = stale
-            else:
+                loop = asyncio.get_running_loop()
+            except RuntimeError:
                 try:
-                    loop = asyncio.get_running_loop()
-                    out = await loop.run_in_executor(self._executor(slot), work)
+                    out = work()
                 except Exception as exc:
                     out = exc
-            # Touch parameters only in a callback that holds the document lock: changes
-            # made in this unlocked task did not always reach the browser.
-            pn.state.execute(partial(finish, out), schedule=True)
+                apply(out, req)
+                return
+        self._pending += 1
+        self.busy = True
 
         def finish(out: Any) -> None:
             self._pending -= 1
-            if out is stale or req != self._seq[slot]:
+            if req != self._seq[slot]:
                 self.dropped += slot == "view"
+            elif doc is not None:
+                with pn.io.hold(doc):
+                    apply(out, req)
             else:
                 apply(out, req)
             if self._pending == 0:
-                self._later(busy=False)
+                self.busy = False
 
-        pn.state.execute(run)
+        def run() -> None:
+            out: Any = None
+            if req == self._seq[slot]:
+                try:
+                    out = work()
+                except Exception as exc:
+                    out = exc
+            if doc is not None:
+                doc.add_next_tick_callback(partial(self._in_doc, doc, finish, out))
+            else:
+                loop.call_soon_threadsafe(finish, out)
 
-    def _later(self, **values: Any) -> None:
-        """Set parameters in a callback of their own after this one: in the callback that
-        updated the panes, later changes sometimes did not reach the page."""
-        doc = pn.state.curdoc
-        if doc is not None and doc.session_context is not None:
-            doc.add_next_tick_callback(partial(self._set_in_doc, doc, values))
-        else:
-            self.param.update(**values)
+        self._executor(slot).submit(run)
 
-    def _set_in_doc(self, doc: Any, values: dict[str, Any]) -> None:
+    @staticmethod
+    def _in_doc(doc, fn, *args) -> None:
         from panel.io.state import set_curdoc
 
         with set_curdoc(doc):
-            self.param.update(**values)
+            fn(*args)
 
-    def _on_view(self, **_: Any) -> None:
-        """RangeXY / PlotSize changed: ask for the new viewport."""
-        x_range, y_range = self._ranges.x_range, self._ranges.y_range
-        width = self._size.width or self._frame[0]
-        height = self._size.height or self._frame[1]
-        if x_range is None or y_range is None:
+    # ------------------------------------------------------------------ product
+
+    def _start_product(self) -> None:
+        """Ask for the whole product of the current settings (built once per input and
+        settings, shared by sessions); when it lands, the view is recomputed from it."""
+        if self._projector is None:
+            self._job = None
             return
+        job = self.data.product_job(self._projector)
+        self._job = job
+        if job is None or job.future.done():
+            self._product_arrived(job)
+            return
+        doc = self._doc()
+
+        def landed(_future) -> None:
+            if doc is not None:
+                doc.add_next_tick_callback(partial(self._in_doc, doc, self._product_arrived,
+                                                   job))
+
+        job.future.add_done_callback(landed)
+
+    def _product_arrived(self, job) -> None:
+        if job is not self._job:
+            return  # settings changed meanwhile
+        if job is not None and job.future.done() and job.future.exception() is not None:
+            self.error = f"The whole product failed: {job.future.exception()}"
+            return
+        if job is not None and self._view is not None:
+            self.request_view(force=True)
+        product = self.product
+        if product is not None and self.data.reference is not None:
+            self._schedule("whole", lambda: self._whole_work(product), self._whole_apply)
+        self._restretch()
+        self._rescale()
+
+    @property
+    def product(self) -> ProductCache | None:
+        """The whole product of the current settings, when it is built."""
+        return self._job.ready() if self._job is not None else None
+
+    def _whole_work(self, product: ProductCache) -> dict[str, Any]:
+        edges = self._hist_edges(product.diff_span(self.tolerance))
+        return {"stats": view_stats(self.data, product, whole_grid(self.data.grid),
+                                    self.tolerance),
+                "hotspots": product.hotspots(self.data.reference),
+                "edges": edges, "counts": product.histogram(edges), "product": product}
+
+    def _whole_apply(self, out: Any, req: int) -> None:
+        if isinstance(out, Exception):
+            log.warning("whole-product statistics failed: %s", out)
+            return
+        if out["product"] is not self.product:
+            return
+        self._stats["whole"] = out["stats"]
+        self._edges = out["edges"]
+        self._whole_counts = out["counts"]
+        self._hotspots(out["hotspots"])
+        self._update_stats_pane()
+        self._update_histogram()
+
+    def _hist_edges(self, span: float) -> np.ndarray:
+        r = max(4.0 * span, self.tolerance, 1e-3)
+        return np.linspace(-r, r, _HIST_BINS + 1)
+
+    # ------------------------------------------------------------------ views
+
+    def set_view(self, x_range: tuple[float, float], y_range: tuple[float, float],
+                 width: int, height: int, seq: int = 0) -> None:
+        """The csm2map frame shows this rectangle on this many screen pixels (what the
+        page reports; tests call it directly)."""
         self._view = (tuple(x_range), tuple(y_range), int(width), int(height))
-        self.request_viewport(force=False)
+        self._client_seq = seq
+        self.request_view(force=False)
 
-    def request_viewport(self, force: bool = True) -> None:
-        """Recompute the current viewport with the current settings (``force=False``:
-        only when the view's pixels differ from the latest request's)."""
-        if self._view is None or self._projector is None or self.data.grid is None:
+    def _on_view_msg(self, attr, old, new) -> None:
+        if not new.get("w"):
             return
-        vp = viewport_for(self.data.grid, *self._view)
+        self.set_view((new["x0"][0], new["x1"][0]), (new["y0"][0], new["y1"][0]),
+                      new["w"][0], new["h"][0], int(new["seq"][0]))
+
+    def request_view(self, force: bool = True) -> None:
+        """Compute the current view with the current settings (``force=False``: only
+        when it would show other pixels than the latest request)."""
+        grid = self.data.grid
+        if self._view is None or grid is None:
+            return
+        vp = viewport_for(grid, *self._view)
         if vp is None:
             self.status = "The view is outside the product grid."
             return
-        key = (vp.row0, vp.col0, vp.stride, vp.lines, vp.samples)
+        projector, product = self._projector, self.product
+        key = (vp.key(), projector.settings if projector else None, self.tolerance,
+               self.image_reduction, product is not None)
         if not force and key == self._last_key:
             return
         self._last_key = key
-        projector = self._projector
-        self._schedule("view", lambda: self._compute(projector, vp, self._seq["view"]),
-                       self._apply_view)
+        seq = self._client_seq
+        tolerance, reduction = self.tolerance, self.image_reduction
+
+        def work() -> tuple[ViewResult, int, Any]:
+            r = compute_view(self.data, projector, product, vp, tolerance, reduction)
+            pieces = []
+            if projector is not None and self.raw_fig is not None:
+                pieces = outline(r.bounds, projector.map_to_image)
+            return r, seq, pieces
+
+        self._schedule("view", work, self._apply_view)
 
     def _apply_view(self, out: Any, req: int) -> None:
         if isinstance(out, Exception):
             self._failed(out)
             return
-        out.request = req
+        t0 = time.perf_counter()
+        result, seq, pieces = out
+        result.request = req
         self._good = self._projector
-        log.debug("viewport #%d computed in %.0f ms", req, out.elapsed_ms)
-        vp = out.viewport
-        status = (f"viewport {vp.samples} x {vp.lines} px (every {vp.stride} product px) in "
-                  f"{out.elapsed_ms:.0f} ms · request #{req} · {self.dropped} stale dropped")
-        self.param.update(result=out, error="", **self._stretch_update(out))
-        self._later(status=status)
+        self.result = result
+        self._push(result, seq)
+        self.raw_outline.data = {"xs": [p[:, 0] for p in pieces],
+                                 "ys": [p[:, 1] for p in pieces]}
+        self.error = ""
+        if self.stretch_scope == "view" or self.product is None:
+            self._restretch()
+        if self.diff_scale == "view" or self.product is None:
+            self._rescale()
+        self._remember_view(result)
+        push_ms = (time.perf_counter() - t0) * 1e3
+        self._status(result, push_ms)
+        if self.data.reference is not None:
+            product = self.product
+            self._schedule("stats", lambda: self._stats_work(product, result),
+                           self._apply_stats)
 
-    def _request_full(self) -> None:
-        grid = self.data.grid
-        if self._projector is None or grid is None or not self._whole_product:
-            return
-        if grid.samples * grid.lines > _FULL_PRODUCT_LIMIT:
-            self.full = None
-            return
-        projector = self._projector
-        key = (projector.settings, self.tolerance)
-        cache = self.data.whole_products
-        if key in cache:
-            self._seq["full"] += 1  # overtakes any whole product still being computed
-            self.full = cache[key]
-            return
+    def _stats_work(self, product: ProductCache | None, result: ViewResult) -> tuple:
+        """The view's statistics and histogram counts (off the event loop)."""
+        stats = view_stats(self.data, product, result.viewport, result.tolerance, result.live)
+        counts = None
+        if product is not None and stats is not None:
+            edges = self._hist_edges(product.diff_span(result.tolerance))
+            counts = product.histogram(edges, result.viewport.block_index)
+        return stats, result, counts
 
-        def apply(out: Any, req: int) -> None:
-            if isinstance(out, Exception):
-                log.warning("whole-product projection failed: %s", out)
-                self.full = None
-                return
-            if len(cache) > 4:  # a few settings' worth, not every one ever tried
-                cache.pop(next(iter(cache)))
-            cache[key] = out
-            self.full = out
+    def _push(self, r: ViewResult, seq: int) -> None:
+        """The view into the shared source, and every pane's title and hover."""
+        ab = None
+        if self.ab_mode == "swipe" and r.csm is not None and r.ref is not None:
+            ab = swipe(r.csm, r.ref, self.swipe_position)
+        self.maps.source.data = F.image_data({"csm": r.csm, "ref": r.ref, "diff": r.diff,
+                                              "cls": r.cls, "ab": ab}, r.viewport, seq)
+        stride = r.viewport.stride
+        for fmt_ in (self.maps.fx, self.maps.fy):
+            if fmt_.args["k"] != stride:
+                fmt_.args = {**fmt_.args, "k": stride}
+        tips = self._tooltips(stride)
+        for hover in self.maps.hovers.values():
+            if hover.tooltips != tips:
+                hover.tooltips = tips
+        self._titles(r)
 
-        self._schedule("full", lambda: self._compute(projector, whole_grid(grid), 0), apply)
+    def _titles(self, r: ViewResult) -> None:
+        f = self.figures
+        ref = self._ref_name
+        image = r.describe("image")
+        f["csm2map"].title.text = f"csm2map · {image}"
+        if "reference" in f:
+            f["reference"].title.text = f"{ref} · {image}"
+            f["difference"].title.text = f"csm2map − {ref} (DN) · {r.describe('difference')}"
+            f["mask"].title.text = (f"Mask (tolerance {r.tolerance:g} DN) · "
+                                    f"{r.describe('mask')}")
+            self._ab_title()
+
+    def _ab_title(self) -> None:
+        if "A/B" not in self.figures:
+            return
+        mode, ref = self.ab_mode, self._ref_name
+        if mode == "swipe":
+            text = f"A/B swipe: csm2map left | {ref} right"
+            label = ""
+        elif mode == "blink":
+            now = "csm2map" if self.blink_phase == 0 else ref
+            text = f"A/B blink ({self.blink_ms} ms): now {now}"
+            label = now
+        else:
+            label = "csm2map" if mode == "csm2map" else ref
+            text = f"A/B: {label}"
+        self.figures["A/B"].title.text = text
+        self.blink_label.text = label
+        self.blink_label.visible = bool(label)
+
+    def _ab_visibility(self) -> None:
+        fig = self.figures.get("A/B")
+        if fig is None:
+            return
+        show_a = self.ab_mode == "csm2map" or (self.ab_mode == "blink" and self.blink_phase == 0)
+        show_b = self.ab_mode == self._ref_short or (self.ab_mode == "blink"
+                                                     and self.blink_phase == 1)
+        for r in fig.renderers:
+            if r.name == "swipe":
+                r.visible = self.ab_mode == "swipe"
+            elif r.name == "A":
+                r.visible = show_a
+            elif r.name == "B":
+                r.visible = show_b
+
+    def _remember_view(self, r: ViewResult) -> None:
+        """The view's centre and scale into the parameters a link carries."""
+        if self._view is None or self.data.grid is None:
+            return
+        (x0, x1), (y0, y1), w, h = self._view
+        res = self.data.grid.resolution
+        scale = max(abs(x1 - x0) / w, abs(y1 - y0) / h) / res
+        self._quiet = True
+        try:
+            self.param.update(view_x=round((x0 + x1) / 2, 3), view_y=round((y0 + y1) / 2, 3),
+                              view_scale=float(f"{scale:.6g}"))
+        finally:
+            self._quiet = False
+
+    def _status(self, r: ViewResult, push_ms: float = 0.0) -> None:
+        vp = r.viewport
+        s = vp.stride
+        if r.reduction == "pixels":
+            what = "1:1, every product pixel"
+        elif r.reduction == "preview":
+            what = (f"PREVIEW: one projected point per {s}×{s} product px, disagreements "
+                    "may be hidden until the exact overview is ready")
+        else:
+            red = "mean" if r.image_reduction == "mean" else "centre pixel"
+            what = (f"{s}×{s} product px per screen px: images {red}, difference largest "
+                    f"|d|, mask most severe class")
+        src = "" if r.source == "product" else " · live window (the product's own pixels " \
+                                               "once it is built)"
+        parts = [f"view #{r.request}", what + src,
+                 f"server {r.elapsed_ms + push_ms:.0f} ms (compute {r.elapsed_ms:.0f})"]
+        if self._shown_ms is not None:
+            parts.append(f"on screen {self._shown_ms:.0f} ms after your pan/zoom")
+        job = self._job
+        if job is not None and not job.future.done():
+            eta = job.eta_s()
+            parts.append(f"exact overview: building {100 * job.progress:.0f} %"
+                         + ("" if eta is None else f", about {eta:.0f} s left"))
+        elif job is None and self._projector is not None and not self.data.holds_products:
+            parts.append("product too large for exact overviews: zoom in to see every pixel")
+        if self.dropped:
+            parts.append(f"{self.dropped} stale requests dropped")
+        self.status = " · ".join(parts)
+
+    def _on_probe_msg(self, attr, old, new) -> None:
+        if not new.get("ms"):
+            return
+        self._shown_ms = float(new["ms"][0])
+        if self.result is not None:
+            self._status(self.result)
+
+    def _apply_stats(self, out: Any, req: int) -> None:
+        if isinstance(out, Exception):
+            log.warning("view statistics failed: %s", out)
+            return
+        stats, result, counts = out
+        if result is not self.result:
+            return
+        self._stats["view"] = stats
+        self._stats["view_pixels"] = result.viewport.pixels if stats is not None else None
+        self._stats["view_counts"] = counts
+        self._update_stats_pane()
+        self._update_histogram()
+
+    def _update_stats_pane(self) -> None:
+        if self.data.reference is None:
+            self.stats_text = "<i>Statistics need a reference product (--isis).</i>"
+        else:
+            r = self.result
+            note = ""
+            if r is not None and not r.exact:
+                note = "after the exact overview"
+            elif self._stats["view"] is None:
+                note = "computing…"
+            self.stats_text = stats_html(self._stats["whole"], self._stats["view"],
+                                         self._ref_name, self.tolerance,
+                                         self._stats["view_pixels"], note)
+        if self._layout is not None:
+            self._stats_pane.object = self.stats_text
+
+    def _update_histogram(self) -> None:
+        edges = getattr(self, "_edges", None)
+        if edges is None:
+            return
+        whole = np.asarray(self._whole_counts, float)
+        view = self._stats.get("view_counts")
+        view = np.full(whole.shape, np.nan) if view is None else np.asarray(view, float)
+        self._hist_source.data = {"left": edges[:-1], "right": edges[1:],
+                                  "whole": np.where(whole > 0, whole, np.nan),
+                                  "view": np.where(view > 0, view, np.nan)}
 
     def _failed(self, exc: Exception) -> None:
         """A computation failed: say so, and go back to the last settings that worked."""
-        log.warning("viewport failed: %s", exc)
+        log.warning("view failed: %s", exc)
         self.error = f"{type(exc).__name__}: {exc}"
         if self._good is not None and self._projector is not self._good:
             self._projector = self._good
             self._revert_widgets(self._good.settings)
             self.error += " — back to the previous settings."
-            self.request_viewport()
-            self._request_full()
+            self._start_product()
+            self.request_view()
 
     def _revert_widgets(self, s: Any) -> None:
         self._reverting = True
@@ -319,6 +732,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
                               shape_model=str(s.shape_model))
         finally:
             self._reverting = False
+
+    # ------------------------------------------------------------------ settings
 
     @param.depends("interp", "step", "dense", "clip_to_footprint", "shape_model", watch=True)
     def _settings_changed(self) -> None:
@@ -334,278 +749,386 @@ class Csm2MapViewer(pn.viewable.Viewer):
             if self._projector is not None:
                 self._revert_widgets(self._projector.settings)
             return
-        self.request_viewport()
-        self._request_full()
+        self._stats.update(whole=None, view=None)
+        self._start_product()
+        self.request_view()
 
     @param.depends("tolerance", watch=True)
     def _tolerance_changed(self) -> None:
-        self.request_viewport()
-        self._request_full()
+        self._stats.update(whole=None, view=None)
+        self._update_stats_pane()
+        self.request_view()
+        product = self.product
+        if product is not None and self.data.reference is not None:
+            self._schedule("whole", lambda: self._whole_work(product), self._whole_apply)
 
-    def _stretch_update(self, r: ViewportResult | None) -> dict[str, Any]:
-        """The stretch parameters for result ``r`` (empty when they do not change)."""
-        values = r.csm if r is not None and np.isfinite(r.csm).any() else None
-        if values is None and r is not None and r.reference is not None:
-            values = r.reference
-        s = compute_stretch(values, self.stretch_mode)
-        if s == self.stretch:
-            return {}
-        return {"stretch": s, "raw_clim": s.clim, "raw_palette": list(s.palette)}
+    @param.depends("image_reduction", watch=True)
+    def _reduction_changed(self) -> None:
+        self.request_view()
 
-    @param.depends("stretch_mode", watch=True)
+    def set_tolerance(self, value: Any) -> bool:
+        """Take a tolerance typed by the user: a number of DN >= 0, else an error that
+        says so (the tolerance stays). Returns True when taken."""
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            v = float("nan")
+        if not (math.isfinite(v) and v >= 0):
+            self.error = (f"Tolerance {value} DN ignored: it must be a number ≥ 0 DN "
+                          f"(kept {self.tolerance:g} DN).")
+            return False
+        self.error = ""
+        self.tolerance = v
+        return True
+
+    # ------------------------------------------------------------------ stretches
+
+    def _stretch_values(self) -> np.ndarray | None:
+        """The values the map stretch is computed from (special pixels left out)."""
+        product, r = self.product, self.result
+        if self.stretch_scope == "whole product":
+            if product is not None:
+                return product.valid_sample()
+            if self.data.reference is not None and self._projector is None:
+                return self.data.reference.valid_sample()
+        if r is None:
+            return None
+        values = r.csm if r.csm is not None else r.ref
+        if values is None:
+            return None
+        ok = np.isfinite(values)
+        if r.cls is not None:
+            ok &= (r.cls & SAT_BIT) == 0
+        return values[ok]
+
+    @param.depends("stretch_mode", "stretch_scope", watch=True)
     def _restretch(self) -> None:
-        self.param.update(**self._stretch_update(self.result))
+        if self.stretch_mode == "manual":
+            s = manual_stretch(self.stretch_lo, self.stretch_hi)
+        else:
+            s = compute_stretch(self._stretch_values(), self.stretch_mode)
+        self._apply_stretch(self.grey, s, "stretch_lo", "stretch_hi")
+        self.stretch = s
 
-    @param.depends("blink", watch=True)
-    def _blink_toggled(self) -> None:
-        if self.blink:
-            self.ab_mode = "blink"
-            if self._blink_cb is None and pn.state.curdoc is not None:
+    @param.depends("stretch_lo", "stretch_hi", watch=True)
+    def _stretch_typed(self) -> None:
+        if self._quiet:
+            return
+        if self.stretch_mode != "manual":
+            self.stretch_mode = "manual"  # the watcher applies it
+        else:
+            self._restretch()
+
+    @param.depends("raw_stretch_mode", watch=True)
+    def _restretch_raw(self) -> None:
+        raw = self.data.raw
+        if raw is None:
+            return
+        if self.raw_stretch_mode == "manual":
+            s = manual_stretch(self.raw_lo, self.raw_hi)
+        else:
+            ok = raw.values if raw.special is None else raw.values[raw.special == 0]
+            step = max(1, ok.size // 4_000_000)
+            s = compute_stretch(ok.reshape(-1)[::step], self.raw_stretch_mode)
+        self._apply_stretch(self.raw_grey, s, "raw_lo", "raw_hi")
+        self.raw_stretch = s
+
+    @param.depends("raw_lo", "raw_hi", watch=True)
+    def _raw_typed(self) -> None:
+        if self._quiet:
+            return
+        if self.raw_stretch_mode != "manual":
+            self.raw_stretch_mode = "manual"
+        else:
+            self._restretch_raw()
+
+    def _apply_stretch(self, mapper, s: Stretch, lo: str, hi: str) -> None:
+        mapper.update(low=s.lo, high=s.hi, palette=_mapper_palette(s))
+        self._quiet = True
+        try:
+            self.param.update(**{lo: float(f"{s.lo:.6g}"), hi: float(f"{s.hi:.6g}")})
+        finally:
+            self._quiet = False
+
+    @param.depends("diff_scale", watch=True)
+    def _rescale(self) -> None:
+        if self.diff_scale == "manual":
+            span = self.diff_span
+        elif self.diff_scale == "whole product" and self.product is not None:
+            span = self.product.diff_span(self.tolerance)
+        else:
+            span = self._view_span()
+        self._quiet = True
+        try:
+            self.diff_span = float(span)
+        finally:
+            self._quiet = False
+        self.diff_map.update(low=-span, high=span)
+
+    def _view_span(self) -> float:
+        from .product import nice_span
+
+        r = self.result
+        if r is None or r.diff is None:
+            return max(self.tolerance, 1.0)
+        a = np.abs(r.diff[np.isfinite(r.diff)])
+        p = float(np.percentile(a, 99.9)) if a.size else 0.0
+        return max(nice_span(p), self.tolerance, 1e-3)
+
+    @param.depends("diff_span", watch=True)
+    def _span_typed(self) -> None:
+        if self._quiet:
+            return
+        self._quiet = True
+        try:
+            self.diff_scale = "manual"
+        finally:
+            self._quiet = False
+        span = max(self.diff_span, 1e-6)
+        self.diff_map.update(low=-span, high=span)
+
+    # ------------------------------------------------------------------ A/B, overlays
+
+    @param.depends("ab_mode", watch=True)
+    def _ab_mode_changed(self) -> None:
+        if self.ab_mode == "blink":
+            if self._blink_cb is None and self._doc() is not None:
                 self._blink_cb = pn.state.add_periodic_callback(self._blink_tick,
                                                                 period=self.blink_ms)
         elif self._blink_cb is not None:
             self._blink_cb.stop()
             self._blink_cb = None
+        self.blink_phase = 0
+        self._ab_visibility()
+        self._ab_title()
+        if self.ab_mode == "swipe" and self.result is not None:
+            self._push_swipe()
+
+    @param.depends("blink_ms", watch=True)
+    def _blink_period(self) -> None:
+        if self._blink_cb is not None:
+            self._blink_cb.period = self.blink_ms
+        self._ab_title()
 
     def _blink_tick(self) -> None:
         self.blink_phase = 1 - self.blink_phase
+        self._ab_visibility()
+        self._ab_title()
+
+    @param.depends("swipe_position", watch=True)
+    def _push_swipe(self) -> None:
+        r = self.result
+        if r is None or r.csm is None or r.ref is None or self.ab_mode != "swipe":
+            return
+        self.maps.source.data["ab"] = [F.flip(swipe(r.csm, r.ref, self.swipe_position))]
+
+    @param.depends("show_footprint", "show_graticule", watch=True)
+    def _overlays_changed(self) -> None:
+        if self.data.grid is not None:
+            self._overlays()
+
+    @param.depends("mark_saturated", watch=True)
+    def _mark_saturated(self) -> None:
+        fig = self.figures.get("difference")
+        if fig is not None:
+            for r in fig.renderers:
+                if r.name == "saturated":
+                    r.visible = self.mark_saturated
+
+    # ------------------------------------------------------------------ raw pane
+
+    def set_raw_view(self, x_range, y_range, width: int, height: int) -> None:
+        """The raw frame shows this rectangle (CSM sample, line) on this many pixels."""
+        raw = self.data.raw
+        if raw is None:
+            return
+        lat = Lattice.of_image(raw.values.shape)
+        vp = viewport_for(lat, x_range, y_range, width, height)
+        if vp is None or (self._raw_result is not None and self._raw_result[0] == vp):
+            return
+        if self.image_reduction == "nearest" and vp.stride > 1:
+            values = raw.values[vp.centre_index()]
+        else:
+            values = raw.levels[vp.level][vp.level_index]
+        self._raw_result = (vp, values)
+        self.raw_source.data = F.image_data({"raw": values}, vp, down=True)
+        self._raw_fx.args = {**self._raw_fx.args, "k": vp.stride}
+        self._raw_fy.args = {**self._raw_fy.args, "k": vp.stride}
+        fmt_raw = "{0}" if self._formats["raw"] == ".0f" and vp.stride == 1 else "{0.000}"
+        label = "raw DN" if vp.stride == 1 else f"raw DN ({self._raw_reduction(vp)})"
+        self.raw_hover.tooltips = [("ISIS sample", "$x{custom}"), ("ISIS line", "$y{custom}"),
+                                   (label, f"@raw{fmt_raw}")]
+        self.raw_fig.title.text = ("Raw cube (image space) · "
+                                   + ("every pixel" if vp.stride == 1
+                                      else self._raw_reduction(vp)))
+
+    def _raw_reduction(self, vp) -> str:
+        s = vp.stride
+        return f"centre pixel of {s}×{s}" if self.image_reduction == "nearest" \
+            else f"mean of {s}×{s}"
+
+    def _on_raw_msg(self, attr, old, new) -> None:
+        if new.get("w"):
+            self.set_raw_view((new["x0"][0], new["x1"][0]), (new["y0"][0], new["y1"][0]),
+                              new["w"][0], new["h"][0])
+
+    def raw_shown(self, line: float, sample: float) -> dict[str, str]:
+        """What the raw pane shows at CSM (line, sample): its block and value."""
+        if self._raw_result is None:
+            return {}
+        vp, values = self._raw_result
+        i = math.floor((line - vp.row0) / vp.stride)
+        j = math.floor((sample - vp.col0) / vp.stride)
+        if not (0 <= i < vp.lines and 0 <= j < vp.samples):
+            return {}
+        s = vp.stride
+        spec = self._formats["raw"] if s == 1 else ".3f"
+        return {"raw block (ISIS sample, line)":
+                f"{isis_range_label(vp.col0 + j * s, s, vp.lattice.samples)}, "
+                f"{isis_range_label(vp.row0 + i * s, s, vp.lattice.lines)}",
+                "raw DN": fmt(float(values[i, j]), spec)}
 
     # ------------------------------------------------------------------ tracking
 
-    def _on_pointer(self, x: float | None = None, y: float | None = None, **_: Any) -> None:
-        if x is None or y is None or self.data.grid is None:
-            return
-        full = self.full
-        track = track_point(
-            float(x), float(y), grid=self.data.grid, projector=self._projector,
-            csm=full.csm if full is not None else None,
-            reference=self.data.reference.values if self.data.reference else None,
-            raw=self.data.raw)
-        if full is None and track.row is not None and self._projector is not None:
-            track = dataclasses.replace(track, csm_dn=self._csm_pixel(track.row, track.col))
-        self.track = track
-
-    def _csm_pixel(self, row: int, col: int) -> float | None:
-        """The csm2map product's DN at one product pixel, without the whole product.
-
-        Always a 1-pixel window (exact there): a zoomed-out viewport's coarse grid is
-        coarser than the product's, so its values may differ from the product's in the
-        last few thousandths of a DN.
-        """
-        try:
-            one = self._projector.project(self.data.grid.subgrid(row, col, 1, 1))
-            v = float(self._projector.as_data(one)[0, 0])
-        except Exception as exc:  # tracking must not fail on one pixel
-            log.debug("no csm2map DN at %d, %d: %s", row, col, exc)
-            return None
-        return v if np.isfinite(v) else None
-
-    def _on_raw_pointer(self, x: float | None = None, y: float | None = None,
-                        **_: Any) -> None:
-        if x is None or y is None or self._projector is None:
-            return
-        mx, my = self._projector.image_to_map(np.array([float(y)]), np.array([float(x)]))
-        mx, my = float(np.ravel(mx)[0]), float(np.ravel(my)[0])
-        if np.isfinite(mx) and np.isfinite(my):
-            self._on_pointer(mx, my)
-
-    # ------------------------------------------------------------------ elements
-
-    def _map_opts(self, el: hv.Element) -> hv.Element:
+    def pointer(self, x: float, y: float, pane: str = "csm2map") -> Track | None:
+        """Track the pointer at (x, y) of ``pane`` (map metres; for "raw", CSM sample
+        and line): the tracking table, the raw cursor and the map cursor."""
         grid = self.data.grid
-        opts: dict[str, Any] = {"frame_width": self._frame[0], "frame_height": self._frame[1],
-                                "tools": ["hover"], "active_tools": ["pan", "wheel_zoom"],
-                                "default_tools": ["pan", "wheel_zoom", "reset", "save"]}
-        if grid is not None:
-            xmin, xmax, ymin, ymax = grid.bounds
-            opts.update(xlim=(xmin, xmax), ylim=(ymin, ymax))
-        return el.opts(**opts) if isinstance(el, hv.Image) else el
+        if grid is None:
+            return None
+        raw_point = None
+        if pane == "raw":
+            if self._projector is None:
+                return None
+            raw_point = (float(y), float(x))
+            mx, my = self._projector.image_to_map(np.array([raw_point[0]]),
+                                                  np.array([raw_point[1]]))
+            x, y = float(np.ravel(mx)[0]), float(np.ravel(my)[0])
+            if not (math.isfinite(x) and math.isfinite(y)):
+                return None
+        formats = {**self._formats,
+                   "ref_shown": self._formats["ref"] if self.result is not None
+                   and self.result.viewport.stride == 1 else ".3f"}
+        t = track_point(x, y, data=self.data, projector=self._projector,
+                        product=self.product, result=self.result, tolerance=self.tolerance,
+                        formats=formats, class_names=CLASS_NAMES, raw_point=raw_point)
+        if t.sample is not None:
+            t.shown.update(self.raw_shown(t.line, t.sample))
+        self.track = t
+        self.track_text = t.html(self._ref_name)
+        if self._layout is not None:
+            self._track_pane.object = self.track_text
+        self.raw_cursor.data = ({"x": [t.sample], "y": [t.line]} if t.sample is not None
+                                else {"x": [], "y": []})
+        self.maps.cursor.data = {"x": [x], "y": [y]}
+        return t
 
-    def _bounds(self) -> tuple[float, float, float, float]:
-        if self.data.grid is None:
-            return (0.0, 0.0, 1.0, 1.0)
-        xmin, xmax, ymin, ymax = self.data.grid.bounds
-        return (xmin, ymin, xmax, ymax)
+    def _on_pointer_msg(self, attr, old, new) -> None:
+        if new.get("x"):
+            try:
+                self.pointer(float(new["x"][0]), float(new["y"][0]), str(new["pane"][0]))
+            except Exception as exc:  # tracking must not break the page
+                log.debug("tracking failed: %s", exc)
 
-    def _message(self, text: str) -> hv.Overlay:
-        return message_element(text, MAP_KDIMS, self._bounds()).opts(
-            hv.opts.Image(frame_width=self._frame[0], frame_height=self._frame[1],
-                          xlim=(self._bounds()[0], self._bounds()[2]),
-                          ylim=(self._bounds()[1], self._bounds()[3])))
+    # ------------------------------------------------------------------ QA tools
 
-    def _grey(self, values: np.ndarray, label: str, stretch: Stretch) -> hv.Image:
-        img = map_image(values, self.result.bounds, label)
-        return self._map_opts(img.opts(cmap=list(stretch.palette), clim=stretch.clim))
+    def _hotspots(self, spots) -> None:
+        def num(v):
+            return np.nan if v is None else v
 
-    def _no_reference_text(self) -> str:
-        if self.data.projector is None and self.data.reference is None:
-            return "Nothing to show"
-        return "No ISIS product given\n(--isis ISIS.cub)"
+        self._hot_list = spots
+        self.hot_source.data = {
+            "kind": [h.kind for h in spots], "sample": [h.col + 1 for h in spots],
+            "line": [h.row + 1 for h in spots], "csm": [num(h.csm) for h in spots],
+            "isis": [num(h.isis) if h.isis_class in ("Valid", "") else
+                     f"{fmt(h.isis, '.0f')} ({h.isis_class})" for h in spots],
+            "d": [num(h.difference) for h in spots],
+            "row": [h.row for h in spots], "col": [h.col for h in spots]}
 
-    def _csm_element(self, result=None, stretch=None, **_: Any):
-        if result is None:
-            return self._message("No csm2map projection\n(see the message above)")
-        return self._grey(result.csm, "csm2map", stretch)
+    def _on_hotspot(self, attr, old, new) -> None:
+        if new:
+            row = self.hot_source.data["row"][new[0]]
+            col = self.hot_source.data["col"][new[0]]
+            self.jump_to(int(row), int(col))
 
-    def _reference_element(self, result=None, stretch=None, **_: Any):
-        ref = self.data.reference
-        if ref is None:
-            return self._message(self._no_reference_text())
-        if result is None:  # the cube cannot be projected: show the product alone
-            img = map_image(ref.values, self._bounds(), ref.name)
-            return self._map_opts(img.opts(cmap=list(stretch.palette), clim=stretch.clim))
-        return self._grey(result.reference, ref.name, stretch)
+    def jump_to(self, row: int, col: int, screen_px_per_pixel: float = 8.0) -> None:
+        """Centre the map panes on product pixel (row, col), zoomed so that one product
+        pixel spans ``screen_px_per_pixel`` screen pixels; the cursor marks it."""
+        g = self.data.grid
+        cx = g.ulx + (col + 0.5) * g.resolution
+        cy = g.uly - (row + 0.5) * g.resolution
+        self.navigate(cx, cy, g.resolution / screen_px_per_pixel)
+        self.maps.cursor.data = {"x": [cx], "y": [cy]}
 
-    def _difference_element(self, result=None, tolerance=1.0, **_: Any):
-        if result is None or result.difference is None:
-            return self._message(self._no_reference_text())
-        img = difference_image(result.difference, result.bounds, tolerance)
-        return self._map_opts(img.relabel(f"csm2map − {self.data.reference.name}"))
+    def navigate(self, cx: float, cy: float, metres_per_screen_px: float) -> None:
+        """Show the map panes centred on (cx, cy) at this scale (the page fits its frame;
+        without a page the view is computed for the last known frame size)."""
+        n = (self.nav.data["n"][0] + 1) if self.nav.data.get("n") else 1
+        self.nav.data = {"cx": [cx], "cy": [cy], "m": [metres_per_screen_px], "n": [n]}
+        if self._doc() is None and self._view is not None:
+            w, h = self._view[2], self._view[3]
+            half_w, half_h = metres_per_screen_px * w / 2, metres_per_screen_px * h / 2
+            self.set_view((cx - half_w, cx + half_w), (cy - half_h, cy + half_h), w, h)
 
-    def _mask_element(self, result=None, **_: Any):
-        if result is None or result.mask is None:
-            return self._message(self._no_reference_text())
-        return self._map_opts(mask_image(result.mask, result.bounds))
+    @param.depends("view_x", "view_y", "view_scale", watch=True)
+    def _view_from_link(self) -> None:
+        if self._quiet or self.data.grid is None:
+            return
+        g = self.data.grid
+        xmin, xmax, ymin, ymax = g.bounds
+        cx = (xmin + xmax) / 2 if self.view_x is None else self.view_x
+        cy = (ymin + ymax) / 2 if self.view_y is None else self.view_y
+        scale = self.view_scale
+        if scale is None or not scale > 0:
+            w, h = _FIRST_FRAME if self._view is None else self._view[2:]
+            scale = max((xmax - xmin) / w, (ymax - ymin) / h) / g.resolution
+        self.navigate(cx, cy, scale * g.resolution)
 
-    def _ab_element(self, result=None, stretch=None, ab_mode="swipe", swipe_position=0.5,
-                    blink_phase=0, **_: Any):
-        ref = self.data.reference
-        if result is None or result.reference is None:
-            return self._message(self._no_reference_text())
-        left, bottom, right, top = result.bounds
-        if ab_mode == "blink":
-            values, label = ((result.csm, "csm2map") if blink_phase == 0
-                             else (result.reference, ref.name))
-            tag = hv.Text(left + 0.02 * (right - left), top - 0.04 * (top - bottom), label,
-                          halign="left", valign="top", kdims=MAP_KDIMS).opts(
-                text_color="#ffcc00", text_font_size="12pt")
-            return self._grey(values, f"blink {label}", stretch) * tag
-        img = self._grey(swipe(result.csm, result.reference, swipe_position),
-                         f"swipe csm2map | {ref.name}", stretch)
-        return img * hv.VLine(left + swipe_position * (right - left)).opts(
-            color="#ffcc00", line_width=2)
+    # ------------------------------------------------------------------ exports
 
-    def _footprint_element(self, show_footprint=False, **_: Any):
-        rings = geometry_rings(self.data.footprint) if show_footprint else []
-        return paths(rings, MAP_KDIMS, color="#00e5ff", label="footprint")
+    def _export_reason(self) -> str:
+        """Why the GeoTIFF cannot be exported now ("" when it can)."""
+        if self.data.reference is None:
+            return "the difference needs a reference product (--isis)"
+        if self.data.projector is None:
+            return "csm2map cannot project this cube"
+        if not self.data.holds_products:
+            return "the product is too large to hold in memory; use csm2map-compare --mask-out"
+        if self.product is None:
+            job = self._job
+            done = 0 if job is None else 100 * job.progress
+            return f"the whole product is still being built ({done:.0f} %); try again shortly"
+        return ""
 
-    def _raw_outline_element(self, result=None, **_: Any):
-        """The current map viewport drawn into the raw image through the sensor model."""
-        if result is None or self._projector is None:
-            return paths([], RAW_KDIMS, color="#ffcc00")
-        left, bottom, right, top = result.bounds
-        t = np.linspace(0.0, 1.0, _OUTLINE_POINTS)
-        xs = np.concatenate([left + t * (right - left), np.full_like(t, right),
-                             right - t * (right - left), np.full_like(t, left)])
-        ys = np.concatenate([np.full_like(t, top), top - t * (top - bottom),
-                             np.full_like(t, bottom), bottom + t * (top - bottom)])
-        line, sample = self._projector.map_to_image(xs, ys)
-        pieces = split_at_nan(np.asarray(sample, float), np.asarray(line, float))
-        return paths(pieces, RAW_KDIMS, color="#ffcc00", label="map viewport", dash="dashed")
+    def geotiff_file(self) -> io.BytesIO:
+        """The whole product's difference, mask and saturation bits (3-band GeoTIFF)."""
+        reason = self._export_reason()
+        if reason:
+            self.error = f"No GeoTIFF: {reason}."
+            return io.BytesIO()
+        return io.BytesIO(difference_geotiff(self.product, self.data.reference,
+                                             self.data.grid, self.tolerance))
 
-    def _raw_footprint_element(self, show_footprint=False, **_: Any):
-        pieces = self.data.image_footprint if show_footprint else []
-        return paths(pieces or [], RAW_KDIMS, color="#00e5ff", label="footprint")
-
-    def _cursor_element(self, track=None, **_: Any):
-        pts = [] if track is None or track.sample is None else [(track.sample, track.line)]
-        return hv.Points(pts, kdims=RAW_KDIMS).opts(color="#ff2d2d", marker="cross",
-                                                     size=18, line_width=2)
+    def png_file(self) -> io.BytesIO:
+        """The view's panes side by side, in the page's colours."""
+        r = self.result
+        if r is None or (r.csm is None and r.ref is None):
+            self.error = "No PNG: nothing is shown yet."
+            return io.BytesIO()
+        return io.BytesIO(view_png(r.csm, self.stretch, r.ref, r.diff, r.cls, self.diff_span,
+                                   list(self.diff_map.palette)))
 
     # ------------------------------------------------------------------ layout
 
-    def _dmap(self, fn: Callable, names: list[str]) -> hv.DynamicMap:
-        # Each DynamicMap gets its own stream list (HoloViews appends to it).
-        return hv.DynamicMap(fn, streams=[hv.streams.Params(self, names)])
-
-    def _build(self) -> None:
-        self.csm_dmap = self._dmap(self._csm_element, ["result", "stretch"])
-        self.ref_dmap = self._dmap(self._reference_element, ["result", "stretch"])
-        self.diff_dmap = self._dmap(self._difference_element, ["result", "tolerance"])
-        self.mask_dmap = self._dmap(self._mask_element, ["result"])
-        self.ab_dmap = self._dmap(self._ab_element, ["result", "stretch", "ab_mode",
-                                                     "swipe_position", "blink_phase"])
-        self._ranges = hv.streams.RangeXY(source=self.csm_dmap)
-        self._size = hv.streams.PlotSize(source=self.csm_dmap)
-        self._ranges.add_subscriber(self._on_view)
-        self._size.add_subscriber(self._on_view)
-        self._pointers = []
-        panes = []
-        ref = self.data.reference.name if self.data.reference is not None else "ISIS"
-        titles = ("csm2map", ref, f"Difference: csm2map − {ref} (DN)",
-                  "Mask (agree / differs / only one side)", f"A/B: csm2map vs {ref}")
-        dmaps = (self.csm_dmap, self.ref_dmap, self.diff_dmap, self.mask_dmap, self.ab_dmap)
-        shown = list(zip(dmaps, titles, strict=True))
-        if self.data.reference is None:
-            shown = shown[:1]  # the messages say why the comparison panes are absent
-        for dm, title in shown:
-            ptr = hv.streams.PointerXY(source=dm)
-            ptr.add_subscriber(self._on_pointer)
-            self._pointers.append(ptr)
-            fp = self._dmap(self._footprint_element, ["show_footprint"])
-            panes.append((dm * fp).opts(title=title))
-        self.map_layout = hv.Layout(panes).cols(min(3, len(panes))).opts(shared_axes=True)
-
-        self.raw_dmap = None
-        raw = self.data.raw
-        if raw is not None:
-            fw, fh = _frame(raw.shape, (380, 380))
-            base = rasterize(raw_image(raw), precompute=True).apply.opts(
-                cmap=self.param.raw_palette, clim=self.param.raw_clim)
-            base = base.opts(frame_width=fw, frame_height=fh, invert_yaxis=True,
-                             xlim=(0, raw.shape[1]), ylim=(0, raw.shape[0]),
-                             tools=["hover"], active_tools=["pan", "wheel_zoom"],
-                             default_tools=["pan", "wheel_zoom", "reset", "save"],
-                             title="Raw cube (image space)")
-            self.raw_dmap = base
-            raw_ptr = hv.streams.PointerXY(source=base)
-            raw_ptr.add_subscriber(self._on_raw_pointer)
-            self._pointers.append(raw_ptr)
-            self.raw_overlay = (base
-                                * self._dmap(self._raw_footprint_element, ["show_footprint"])
-                                * self._dmap(self._raw_outline_element, ["result"])
-                                * self._dmap(self._cursor_element, ["track"]))
-
-    # Text of persistent panes: updating their text (rather than re-rendering a new pane)
-    # creates no Bokeh models after the page is up.
-
-    @param.depends("track")
-    def _track_text(self) -> str:
-        if self.track is None:
-            return "*Move the cursor over a pane.*"
-        name = self.data.reference.name if self.data.reference else "ISIS"
-        return self.track.markdown(name)
-
-    @param.depends("full", "result")
-    def _stats_text(self) -> str:
-        if self.data.reference is None:
-            return "*Statistics need a reference product (--isis).*"
-        whole = self.full.stats if self.full is not None else None
-        view = self.result.stats if self.result is not None else None
-        note = "" if whole is not None else "\n\n*Whole product: computing or too large.*"
-        return stats_markdown(whole, view, self.data.reference.name) + note
-
-    def _geotiff_file(self) -> io.BytesIO:
-        r = self.full if self.full is not None else self.result
-        if r is None or r.difference is None:
-            raise ValueError("nothing to export: the difference needs a reference product")
-        return io.BytesIO(difference_geotiff(r.difference, r.mask, r.viewport.window))
-
-    def _png_file(self) -> io.BytesIO:
-        r = self.result
-        if r is None:
-            raise ValueError("nothing to export yet")
-        span = difference_span(r.difference, self.tolerance)
-        return io.BytesIO(view_png(r.csm, self.stretch, r.reference, r.difference, r.mask,
-                                   span))
-
-    def _settings_panel(self) -> pn.Column:
+    def _widgets(self) -> pn.Column:
         w = pn.widgets
+        full = {"sizing_mode": "stretch_width", "margin": (2, 6)}
         shape_choice = w.Select(**{_LABEL: "Shape model"}, options=list(_SHAPE_CHOICES),
-                                value=self._shape_choice())
+                                value=self._shape_choice(), **full)
         dem = w.TextInput(**{_LABEL: "DEM cube"}, placeholder="/path/to/dem.cub",
                           value="" if self.shape_model in ("auto", "ellipsoid")
-                          else self.shape_model, visible=shape_choice.value == "DEM file")
+                          else self.shape_model, visible=shape_choice.value == "DEM file",
+                          **full)
 
         def shape_from_widgets(event=None) -> None:
             dem.visible = shape_choice.value == "DEM file"
@@ -623,71 +1146,176 @@ class Csm2MapViewer(pn.viewable.Viewer):
                 dem.value = self.shape_model
 
         self.param.watch(widgets_from_shape, "shape_model")
-        disabled = self.data.projector is None
+        off = self.data.projector is None
+        no_ref = self.data.reference is None
+        self.tolerance_input = w.FloatInput(**{_LABEL: "Tolerance (DN)"}, value=self.tolerance,
+                                            step=0.5, css_classes=["csm2map-tolerance"],
+                                            disabled=no_ref, **full)
+
+        def typed(event) -> None:
+            if event.new == self.tolerance:
+                return
+            if event.new is None or not self.set_tolerance(event.new):
+                self.tolerance_input.value = self.tolerance  # back to the one in use
+
+        self.tolerance_input.param.watch(typed, "value")
+        self.param.watch(lambda e: setattr(self.tolerance_input, "value", e.new), "tolerance")
+
+        def is_mode(mode: str, wanted: str) -> bool:
+            return mode == wanted
+
         settings = [
-            w.Select.from_param(self.param.interp, name="Interpolation", disabled=disabled,
-                                css_classes=["csm2map-interp"]),
-            w.Select.from_param(self.param.step, name="Coarse-grid step (px)",
-                                disabled=disabled),
+            w.Select.from_param(self.param.interp, name="Interpolation", disabled=off,
+                                css_classes=["csm2map-interp"], **full),
+            w.Select.from_param(self.param.step, name="Coarse-grid step (px)", disabled=off,
+                                **full),
             w.Checkbox.from_param(self.param.dense, name="Dense (every pixel exact)",
-                                  css_classes=["csm2map-dense"], disabled=disabled),
+                                  css_classes=["csm2map-dense"], disabled=off),
             w.Checkbox.from_param(self.param.clip_to_footprint, name="Clip to footprint",
                                   css_classes=["csm2map-clip"],
-                                  disabled=disabled or not self.data.has_footprint),
+                                  disabled=off or not self.data.has_footprint),
             shape_choice, dem,
         ]
         display = [
-            w.Select.from_param(self.param.stretch_mode, name="Stretch"),
+            self.tolerance_input,
+            w.RadioButtonGroup.from_param(self.param.image_reduction, name="Zoomed out",
+                                          css_classes=["csm2map-reduction"], **full),
+            w.Select.from_param(self.param.stretch_mode, name="Grey stretch", **full),
+            w.RadioButtonGroup.from_param(self.param.stretch_scope, name="Stretch from",
+                                          **full),
+            pn.Row(w.FloatInput.from_param(self.param.stretch_lo, name="black (DN)",
+                                           sizing_mode="stretch_width"),
+                   w.FloatInput.from_param(self.param.stretch_hi, name="white (DN)",
+                                           sizing_mode="stretch_width"),
+                   sizing_mode="stretch_width"),
+            w.Select.from_param(self.param.diff_scale, name="Difference scale", **full),
+            w.FloatInput.from_param(self.param.diff_span, name="± DN", step=0.5, **full),
+            w.Checkbox.from_param(self.param.mark_saturated, name="Mark saturated (green)"),
             w.Checkbox.from_param(self.param.show_footprint, name="Footprint overlay",
                                   css_classes=["csm2map-footprint"],
                                   disabled=not self.data.has_footprint),
-            w.FloatInput.from_param(self.param.tolerance, name="Tolerance (DN)", step=0.5),
+            w.Checkbox.from_param(self.param.show_graticule, name="Lat/lon grid"),
         ]
         compare = [
-            w.RadioButtonGroup.from_param(self.param.ab_mode, name="A/B"),
-            w.FloatSlider.from_param(self.param.swipe_position, name="Swipe", step=0.01),
-            w.Toggle.from_param(self.param.blink, name="Blink", css_classes=["csm2map-blink"]),
+            w.RadioButtonGroup.from_param(self.param.ab_mode, name="A/B",
+                                          css_classes=["csm2map-ab"], disabled=no_ref, **full),
+            w.FloatSlider.from_param(self.param.swipe_position, name="Swipe", step=0.01,
+                                     visible=pn.bind(is_mode, self.param.ab_mode, "swipe"),
+                                     **full),
+            w.IntSlider.from_param(self.param.blink_ms, name="Blink period (ms)", step=50,
+                                   visible=pn.bind(is_mode, self.param.ab_mode, "blink"),
+                                   **full),
+            w.Select.from_param(self.param.focus, name="Maximise pane",
+                                css_classes=["csm2map-focus"], **full),
         ]
-        export = [
-            w.FileDownload(callback=self._geotiff_file, filename="csm2map_difference_mask.tif",
-                           label="Difference + mask (GeoTIFF)", embed=False,
-                           disabled=self.data.reference is None),
-            w.FileDownload(callback=self._png_file, filename="csm2map_view.png",
-                           label="View (PNG)", embed=False),
+        raw = [
+            w.Select.from_param(self.param.raw_stretch_mode, name="Raw stretch", **full),
+            pn.Row(w.FloatInput.from_param(self.param.raw_lo, name="black (DN)",
+                                           sizing_mode="stretch_width"),
+                   w.FloatInput.from_param(self.param.raw_hi, name="white (DN)",
+                                           sizing_mode="stretch_width"),
+                   sizing_mode="stretch_width"),
         ]
-        legend = " ".join(f'<span style="color:{c}">■</span> {lab}'
-                          for c, lab in zip(MASK_COLORS, MASK_LABELS, strict=True))
+        reason = self._export_reason() if self.data.projector is None or no_ref else ""
+        self.geotiff_button = w.FileDownload(
+            callback=self.geotiff_file, filename="csm2map_difference_mask.tif",
+            label="Difference + mask + saturation (GeoTIFF)", embed=False,
+            disabled=bool(reason), css_classes=["csm2map-geotiff"], **full)
+        self.png_button = w.FileDownload(
+            callback=self.png_file, filename="csm2map_view.png", label="View (PNG)",
+            embed=False, disabled=self.data.projector is None and no_ref,
+            css_classes=["csm2map-png"], **full)
+        export = [self.geotiff_button, self.png_button]
+        if reason:
+            export.append(pn.pane.HTML(f"<small>{reason}</small>", **full))
         return pn.Column(
-            "### csm2map settings", *settings,
-            "### Display", *display,
-            "### csm2map vs reference", *compare,
-            pn.pane.HTML(f"<small>Mask: {legend}</small>"),
-            "### Export", *export,
-            width=300,
-        )
+            "#### csm2map settings", *settings,
+            "#### Comparison and display", *display,
+            "#### A/B and panes", *compare,
+            "#### Raw cube", *raw,
+            "#### Export", *export,
+            width=290, scroll=True, sizing_mode="stretch_height", margin=0,
+            css_classes=["csm2map-sidebar"])
 
     def _shape_choice(self) -> str:
         return self.shape_model if self.shape_model in ("auto", "ellipsoid") else "DEM file"
 
+    def map_panes(self) -> list[str]:
+        """The names of the panes shown (the comparison panes need a reference)."""
+        return [*self.figures, *(["raw"] if self.raw_fig is not None else [])]
+
     def __panel__(self) -> pn.viewable.Viewable:
-        self._status_pane = pn.pane.Str(self.param.status, css_classes=["csm2map-status"],
-                                        margin=(0, 5))
-        notes = [pn.pane.Alert(m, alert_type="warning", margin=(0, 5))
-                 for m in self.data.messages]
+        if self._layout is not None:
+            return self._layout
+        css = [_CSS]
         status = pn.Row(
-            pn.indicators.LoadingSpinner(value=self.param.busy, size=20),
-            self._status_pane,
-        )
-        maps = pn.pane.HoloViews(self.map_layout, linked_axes=True)
-        raw = (pn.pane.HoloViews(self.raw_overlay) if self.raw_dmap is not None
-               else pn.pane.Markdown("*No raw cube pixels to show.*"))
-        track = pn.pane.Markdown(self._track_text, css_classes=["csm2map-track"], width=330)
-        stats = pn.pane.Markdown(self._stats_text, css_classes=["csm2map-stats"], width=360)
-        error = pn.pane.Alert(self.param.error, alert_type="danger", margin=(0, 5),
-                              visible=pn.bind(bool, self.param.error))
-        lower = pn.Row(raw, pn.Column("### Tracking", track), pn.Column("### Statistics", stats))
-        main = pn.Column(f"## {self.data.title}", *notes, error, status, maps, lower)
-        return pn.Row(self._settings_panel(), main)
+            pn.indicators.LoadingSpinner(value=self.param.busy, size=18, margin=(2, 4)),
+            pn.pane.HTML(self.param.status, css_classes=["csm2map-status"],
+                         styles={"font-size": "12px"}, margin=(2, 4),
+                         sizing_mode="stretch_width"),
+            sizing_mode="stretch_width", height=26, margin=0)
+        alerts = [pn.pane.Alert(m, alert_type="warning", margin=(0, 4),
+                                styles={"padding": "2px 8px", "font-size": "12px"},
+                                sizing_mode="stretch_width") for m in self.data.messages
+                  if not m.startswith("Footprint overlay off")]
+        notes = [pn.pane.HTML(f"<small>{n}</small>", css_classes=["csm2map-note"],
+                              styles={"color": "#666"}, margin=(0, 6))
+                 for n in self.data.notes + [m for m in self.data.messages
+                                             if m.startswith("Footprint overlay off")]]
+        error = pn.pane.Alert(self.param.error, alert_type="danger", margin=(0, 4),
+                              visible=pn.bind(bool, self.param.error),
+                              css_classes=["csm2map-error"], sizing_mode="stretch_width")
+        self._panes = {}
+        for name in self.map_panes():
+            fig = self.raw_fig if name == "raw" else self.figures[name]
+            # A Column around the plot: Panel's Bokeh pane does not show again once hidden.
+            self._panes[name] = pn.Column(
+                pn.pane.Bokeh(fig, sizing_mode="stretch_both", margin=0),
+                sizing_mode="stretch_both", min_height=150, margin=2,
+                css_classes=["csm2map-pane", f"csm2map-{name.replace('/', '').lower()}"])
+        cols = 3 if len(self._panes) > 2 else len(self._panes)
+        self._grid = pn.GridBox(*self._panes.values(), ncols=cols, sizing_mode="stretch_both",
+                                margin=0)
+        self._track_pane = pn.pane.HTML(self.track_text, css_classes=["csm2map-track"],
+                                        stylesheets=css, margin=(0, 6))
+        self._update_stats_pane()
+        self._stats_pane = pn.pane.HTML(self.stats_text, css_classes=["csm2map-stats"],
+                                        stylesheets=css, margin=(0, 6))
+        tabs = []
+        if self.data.reference is not None:
+            table = DataTable(source=self.hot_source, index_position=None, height=200,
+                              sizing_mode="stretch_width", columns=[
+                                  TableColumn(field="kind", title="kind", width=90),
+                                  TableColumn(field="sample", title="ISIS sample", width=60),
+                                  TableColumn(field="line", title="line", width=50),
+                                  TableColumn(field="csm", title="csm2map", width=60),
+                                  TableColumn(field="isis", title=self._ref_name, width=70),
+                                  TableColumn(field="d", title="d", width=60)])
+            tabs = [("Hotspots (click: go there)", pn.pane.Bokeh(
+                        table, sizing_mode="stretch_width", css_classes=["csm2map-hotspots"])),
+                    ("Histogram", pn.pane.Bokeh(self.hist_fig, sizing_mode="stretch_width",
+                                                css_classes=["csm2map-histogram"]))]
+        lower = pn.Row(
+            pn.Column(self._track_pane, width=330, scroll=True, margin=0),
+            pn.Column(self._stats_pane, width=380, scroll=True, margin=0),
+            *( [pn.Tabs(*tabs, sizing_mode="stretch_width", margin=0)] if tabs else []),
+            height=250, sizing_mode="stretch_width", margin=0, css_classes=["csm2map-lower"])
+        main = pn.Column(status, *alerts, *notes, error, self._grid, lower,
+                         sizing_mode="stretch_both", margin=0)
+        self._layout = pn.Row(self._widgets(), main, sizing_mode="stretch_both",
+                              styles={"height": "100vh"}, margin=0)
+        self._apply_focus()
+        return self._layout
+
+    @param.depends("focus", watch=True)
+    def _apply_focus(self) -> None:
+        if self._layout is None:
+            return
+        key = {"none": None}.get(self.focus, self.focus)
+        for name, pane in self._panes.items():
+            pane.visible = key is None or name == key
+        shown = [p for p in self._panes.values() if p.visible]
+        self._grid.ncols = 3 if len(shown) > 2 else max(1, len(shown))
 
     def close(self) -> None:
         """Stop the blink timer and the worker threads (called when a session ends)."""
@@ -697,3 +1325,4 @@ class Csm2MapViewer(pn.viewable.Viewer):
         for ex in self._executors.values():
             ex.shutdown(wait=False, cancel_futures=True)
         self._executors.clear()
+

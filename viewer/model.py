@@ -1,38 +1,61 @@
-"""What the viewer shows, computed without any GUI: the inputs and one viewport's products.
+"""What the viewer shows, loaded without any GUI: the inputs, shared by every session.
 
-:class:`ViewerData` holds the loaded inputs, shared by every browser session (the
-Projector is immutable and thread-safe): the projector on the comparison grid, the
-reference product (the ISIS cam2map cube, or in the demo the dense exact projection),
-the raw cube band, footprints and the messages about what could not be loaded.
-:func:`compute_viewport` projects one window with the engine and compares it with the
-reference through csm2map_core.compare; nothing here projects, resamples or compares on
-its own.
+:class:`ViewerData` holds the projector on the comparison grid, the reference product
+(the ISIS cam2map cube, or in the demo the dense exact projection), the raw cube band,
+footprints, the messages about what could not be loaded, and the whole csm2map products
+already built (``viewer.product``), one per settings. Nothing here projects, resamples
+or compares on its own: the engine does (``Projector``, ``iter_blocks``,
+``classify_pixels``, ``compare_arrays``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import threading
 import time
+from collections import OrderedDict
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from csm2map_core.compare.comparison import compare_arrays
+from csm2map_core.cube import special as sp
 from csm2map_core.errors import Csm2MapError
 
+from .aggregate import mean_pyramid
 from .geometry import geometry_rings, split_at_nan
-from .viewport import Viewport
+from .product import SATURATED, ProductCache, build_product
 
 if TYPE_CHECKING:
     from csm2map_core.grid.build import MapGrid
     from csm2map_core.job.params import Cam2MapParameters
     from csm2map_core.job.pipeline import Projector
 
-__all__ = ["Reference", "ViewportResult", "ViewerData", "compute_viewport", "grids_match"]
+__all__ = ["Reference", "RawImage", "ViewerData", "ProductJob", "grids_match",
+           "describe_grid", "PRODUCT_LIMIT_PX", "SYNC_PIXELS"]
 
 log = logging.getLogger(__name__)
+
+#: Products up to this many pixels are held whole (exact overviews); larger ones are
+#: shown live only (zoomed-out views then are previews, and say so).
+PRODUCT_LIMIT_PX = 150_000_000
+#: Products up to this many pixels are built before the first view is shown (a second
+#: or less); larger ones in the background while the first views are computed live.
+SYNC_PIXELS = 4_000_000
+#: Whole products kept per input (the current settings and the previous ones).
+PRODUCTS_KEPT = 2
+_INTEGER_TYPES = ("UnsignedByte", "SignedWord", "UnsignedWord")
+
+
+def dn_format(pixel_type: str | None, base: float = 0.0, multiplier: float = 1.0) -> str:
+    """Format of stored DNs: integers for unscaled integer cubes, else 3 decimals."""
+    integer = (pixel_type in _INTEGER_TYPES and multiplier == 1.0
+               and float(base).is_integer())
+    return ".0f" if integer else ".3f"
 
 
 @dataclass(frozen=True)
@@ -40,8 +63,9 @@ class Reference:
     """The product csm2map is compared with, on ``grid`` (lines x samples).
 
     ``values`` float32 DN with NaN at special pixels; ``special`` the classes of
-    csm2map_core.special (None: NaN means no data); ``saturation`` the DNs that Lrs/Lis
-    and His/Hrs stand for (see csm2map_core.compare); ``name`` how the panes call it.
+    csm2map_core.cube.special (None: NaN means no data); ``saturation`` the DNs that
+    Lrs/Lis and His/Hrs stand for (see csm2map_core.compare); ``name`` how the panes call
+    it; ``dn_format`` how its DNs print (integers for an integer cube).
     """
 
     values: np.ndarray
@@ -50,52 +74,76 @@ class Reference:
     description: str
     special: np.ndarray | None = None
     saturation: tuple[float, float] | None = None
+    dn_format: str = ".3f"
 
-    def subset(self, vp: Viewport) -> tuple[np.ndarray, np.ndarray | None]:
-        """(values, special) of this product at the viewport's pixels."""
-        special = None if self.special is None else vp.subset(self.special)
-        return vp.subset(self.values), special
+    @cached_property
+    def dn(self) -> np.ndarray:
+        """The values with saturated pixels at their saturation DN (as compared)."""
+        if self.special is None or self.saturation is None:
+            return self.values
+        out = self.values.copy()
+        out[(self.special == sp.LRS) | (self.special == sp.LIS)] = self.saturation[0]
+        out[(self.special == sp.HIS) | (self.special == sp.HRS)] = self.saturation[1]
+        return out
+
+    @cached_property
+    def levels(self) -> list[np.ndarray]:
+        """Mean pyramid of ``dn`` (level 0: the pixels)."""
+        return mean_pyramid(self.dn)
+
+    def valid_sample(self, limit: int = 4_000_000) -> np.ndarray:
+        """Values of non-special pixels (every n-th of a large product)."""
+        step = max(1, -(-self.values.size // limit))
+        v = self.values.reshape(-1)[::step]
+        return v[np.isfinite(v)]
+
+    def class_name(self, row: int, col: int) -> str:
+        """ISIS's name of the pixel's class ("Valid", "Null", "Hrs", ...)."""
+        if self.special is None:
+            return "Valid" if np.isfinite(self.values[row, col]) else "Null"
+        return sp.CLASS_NAMES[int(self.special[row, col])]
 
 
 @dataclass
-class ViewportResult:
-    """One computed viewport: csm2map on the window and, with a reference, the DN
-    difference (csm2map - reference), the 4-class mask and the compare statistics."""
+class RawImage:
+    """The cube's first band: ``values`` float32 DN (NaN at Null, saturated pixels at
+    the pixel type's extremes), ``special`` the classes, and how its DNs print;
+    ``levels`` its mean pyramid for the raw pane."""
 
-    viewport: Viewport
-    csm: np.ndarray
-    reference: np.ndarray | None = None
-    difference: np.ndarray | None = None
-    mask: np.ndarray | None = None
-    stats: dict[str, Any] | None = None
-    elapsed_ms: float = 0.0
-    request: int = 0
-    settings: Any = None
+    values: np.ndarray
+    special: np.ndarray | None
+    dn_format: str = ".3f"
 
-    @property
-    def bounds(self) -> tuple[float, float, float, float]:
-        """(left, bottom, right, top) map metres of the window."""
-        return self.viewport.bounds
+    @cached_property
+    def levels(self) -> list[np.ndarray]:
+        return mean_pyramid(self.values)
+
+    def class_name(self, line: int, sample: int) -> str:
+        if self.special is None:
+            return "Valid"
+        return sp.CLASS_NAMES[int(self.special[line, sample])]
 
 
-def compute_viewport(projector: Projector, vp: Viewport, reference: Reference | None,
-                     tolerance: float = 1.0, request: int = 0) -> ViewportResult:
-    """Project ``vp.window`` with ``projector`` and compare it with ``reference``."""
-    t0 = time.perf_counter()
-    projected = projector.project(vp.window)
-    csm = projector.as_data(projected)  # saturated pixels are data, as in the GeoTIFF
-    result = ViewportResult(vp, csm, request=request, settings=projector.settings)
-    if reference is not None:
-        ref_values, ref_special = reference.subset(vp)
-        cmp = compare_arrays(ref_values, ref_special, csm, tolerance=tolerance,
-                             saturation=reference.saturation)
-        result.reference = np.asarray(ref_values, dtype=np.float32)
-        with np.errstate(invalid="ignore"):
-            result.difference = (csm - result.reference).astype(np.float32)
-        result.mask = cmp.mask
-        result.stats = cmp.stats
-    result.elapsed_ms = (time.perf_counter() - t0) * 1e3
-    return result
+@dataclass
+class ProductJob:
+    """A whole product being built (or built): ``future`` gives the ProductCache."""
+
+    future: Future
+    started: float = field(default_factory=time.perf_counter)
+    progress: float = 0.0
+
+    def ready(self) -> ProductCache | None:
+        """The product when it is built (None while building or when it failed)."""
+        if not self.future.done() or self.future.exception() is not None:
+            return None
+        return self.future.result()
+
+    def eta_s(self) -> float | None:
+        """Seconds left, from the progress so far."""
+        if self.progress <= 0.02:
+            return None
+        spent = time.perf_counter() - self.started
+        return spent * (1.0 - self.progress) / self.progress
 
 
 def grids_match(a: MapGrid, b: MapGrid, tol: float = 1e-6) -> bool:
@@ -121,31 +169,74 @@ def describe_grid(g: MapGrid) -> str:
 
 @dataclass
 class ViewerData:
-    """Everything loaded once per input, shared by all sessions (read-only after load).
+    """Everything loaded once per input, shared by all sessions.
 
     ``projector`` is None when the cube cannot be projected (then ``messages`` says why);
     ``grid`` is the comparison grid: the reference product's when there is one.
+    ``messages`` are warnings shown on the page; ``notes`` quiet facts (which grid).
     """
 
     cube_path: Path | None
     projector: Projector | None
     grid: MapGrid | None
     reference: Reference | None
-    raw: np.ndarray | None
+    raw: RawImage | None
     footprint: Any = None
     image_footprint: Any = None
     messages: list[str] = field(default_factory=list)
     title: str = "csm2map viewer"
     demo: bool = False
-    #: First viewports already computed, shared by sessions: (settings, viewport) -> result.
-    first_views: dict[Any, ViewportResult] = field(default_factory=dict, repr=False)
-    #: Whole products already computed, shared by sessions: (settings, tolerance) -> result.
-    whole_products: dict[Any, ViewportResult] = field(default_factory=dict, repr=False)
+    notes: list[str] = field(default_factory=list)
+    #: Whole products by settings, the latest last (see :meth:`product_job`).
+    products: OrderedDict = field(default_factory=OrderedDict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _builder: ThreadPoolExecutor | None = field(default=None, repr=False)
 
     @property
     def has_footprint(self) -> bool:
         """True when the cube carries a footprint polygon to draw."""
         return self.footprint is not None and not self.footprint.is_empty
+
+    @property
+    def holds_products(self) -> bool:
+        """True when whole products fit (see ``PRODUCT_LIMIT_PX``)."""
+        g = self.grid
+        return g is not None and g.samples * g.lines <= PRODUCT_LIMIT_PX
+
+    def product_job(self, projector: Projector) -> ProductJob | None:
+        """The whole product of ``projector``'s settings: built now for a small product,
+        in the background otherwise; None when products are too large to hold."""
+        if self.grid is None or not self.holds_products:
+            return None
+        key = projector.settings
+        with self._lock:
+            job = self.products.get(key)
+            if job is not None:
+                self.products.move_to_end(key)
+                return job
+            sync = self.grid.samples * self.grid.lines <= SYNC_PIXELS
+            job = ProductJob(Future())
+
+            def build() -> None:
+                def progress(f: float) -> None:
+                    job.progress = f
+
+                try:
+                    job.future.set_result(build_product(projector, self.reference, progress))
+                except BaseException as exc:  # the sessions say it failed
+                    log.warning("whole product failed: %s", exc)
+                    job.future.set_exception(exc)
+
+            self.products[key] = job
+            while len(self.products) > PRODUCTS_KEPT:
+                self.products.popitem(last=False)
+            if not sync:
+                if self._builder is None:
+                    self._builder = ThreadPoolExecutor(1, thread_name_prefix="csm2map-product")
+                self._builder.submit(build)
+        if sync:
+            build()
+        return job
 
     @classmethod
     def load(cls, cube: str | Path | Cam2MapParameters | None,
@@ -155,21 +246,36 @@ class ViewerData:
 
         ``cube`` is a path (then ``projector_kwargs`` go to ``Projector.from_cube``:
         map_file, pixres, isd, kernels, settings, ...) or the Cam2MapParameters of a
-        csm2map call. ``reference="dense-exact"`` compares with csm2map's own dense exact
-        projection (the demo). Problems end up in ``messages`` (one line each).
+        csm2map call. Without a map, an ISIS product's grid is used (as cam2map's
+        ``matchmap=yes``; ``notes`` says so). ``reference="dense-exact"`` compares with
+        csm2map's own dense exact projection (the demo). Problems end up in
+        ``messages`` (one line each).
         """
         from csm2map_core.job.params import Cam2MapParameters
         from csm2map_core.job.pipeline import Projector
 
         messages: list[str] = []
-        projector = None
+        notes: list[str] = []
         params = cube if isinstance(cube, Cam2MapParameters) else None
         cube_path = params.input if params else (Path(cube) if cube is not None else None)
+        ref = _load_isis(Path(isis), messages) if isis is not None else None
+        if ref is not None and cube_path is not None:
+            # No map given: the ISIS product's grid, as cam2map's matchmap=yes.
+            if params is not None and params.map_file is None:
+                params = dataclasses.replace(params, map_file=Path(isis), matchmap=True)
+                notes.append(f"Grid: the ISIS product's ({Path(isis).name}; no map= given, "
+                             "so as matchmap=yes).")
+            elif params is None and projector_kwargs.get("map_file") is None:
+                projector_kwargs = {**projector_kwargs, "map_file": Path(isis),
+                                    "matchmap": True}
+                notes.append(f"Grid: the ISIS product's ({Path(isis).name}; no map= given, "
+                             "so as matchmap=yes).")
+        projector = None
         if cube_path is not None:
             try:
                 projector = (Projector.from_params(params) if params is not None
                              else Projector.from_cube(cube_path, **projector_kwargs))
-                # Many windows of one cube: decode each band once, not per viewport.
+                # Many windows of one cube: decode each band once, not per view.
                 projector = projector.with_input_cache()
             except Csm2MapError as exc:
                 messages.append(f"csm2map cannot project {cube_path.name}: {exc}")
@@ -178,11 +284,7 @@ class ViewerData:
                 messages.append(f"csm2map failed on {cube_path.name}: "
                                 f"{type(exc).__name__}: {exc}")
         raw = _read_raw(projector, cube_path, messages)
-
-        ref = None
-        if isis is not None:
-            ref = _load_isis(Path(isis), messages)
-        elif reference == "dense-exact" and projector is not None:
+        if ref is None and isis is None and reference == "dense-exact" and projector:
             ref = _dense_exact(projector, messages)
 
         grid = projector.grid if projector is not None else None
@@ -204,11 +306,11 @@ class ViewerData:
             footprint, image_footprint = _footprints(projector, messages)
         title = f"csm2map viewer: {cube_path.name}" if cube_path else "csm2map viewer"
         return cls(cube_path, projector, grid, ref, raw, footprint, image_footprint,
-                   messages, title)
+                   messages, title, notes=notes)
 
 
 def _read_raw(projector: Projector | None, cube_path: Path | None,
-              messages: list[str]) -> np.ndarray | None:
+              messages: list[str]) -> RawImage | None:
     """The first band of the cube, float32 DN with NaN at special pixels."""
     if cube_path is None:
         return None
@@ -219,10 +321,16 @@ def _read_raw(projector: Projector | None, cube_path: Path | None,
             from csm2map_core.cube.reader import open_cube
 
             cube = open_cube(cube_path)
-        values = cube.read()
-        values = values[0] if isinstance(values, tuple) else values
-        values = np.asarray(values, dtype=np.float32)
-        return values[0] if values.ndim == 3 else values
+        values, special = cube.read(1)
+        if projector is not None and projector.input_cache is not None:
+            projector.input_cache.setdefault(1, (values, special))  # decoded once
+        ends = sp.saturation_values(cube.pixel_type, cube.base, cube.multiplier)
+        if ends is not None and np.isin(special, SATURATED).any():
+            # The raw pane shows DNs as stored: a saturated pixel is its extreme.
+            values = values.copy()
+            values[(special == sp.LRS) | (special == sp.LIS)] = ends[0]
+            values[(special == sp.HIS) | (special == sp.HRS)] = ends[1]
+        return RawImage(values, special, dn_format(cube.pixel_type, cube.base, cube.multiplier))
     except Exception as exc:
         messages.append(f"Cannot read the pixels of {cube_path.name} for the raw pane: {exc}")
         return None
@@ -230,15 +338,18 @@ def _read_raw(projector: Projector | None, cube_path: Path | None,
 
 def _load_isis(path: Path, messages: list[str]) -> Reference | None:
     from csm2map_core.compare.comparison import load_isis_product
+    from csm2map_core.cube.reader import open_cube
 
     try:
         p, grid = load_isis_product(path)
+        cube = open_cube(path)
     except Exception as exc:
         messages.append(f"Cannot read the ISIS product {path.name}: {exc}")
         return None
     return Reference(np.asarray(p.values, dtype=np.float32), grid, "ISIS",
                      f"ISIS cam2map product {path.name}", special=p.special,
-                     saturation=p.saturation)
+                     saturation=p.saturation,
+                     dn_format=dn_format(cube.pixel_type, cube.base, cube.multiplier))
 
 
 def _dense_exact(projector: Projector, messages: list[str]) -> Reference | None:

@@ -45,6 +45,6 @@ def build_app(cube: Any = None, isis: str | None = None, **csm2map_params: Any):
 
 
 if pn.state.served or __name__.startswith("bokeh_app"):
-    pn.extension(sizing_mode="fixed")
+    pn.extension()
     _params, _isis = parse_args(sys.argv[1:])
     build_app(_params, _isis).servable(title="csm2map viewer")

@@ -1,100 +1,20 @@
-"""HoloViews elements of the viewer's panes, built from arrays that are already computed.
-
-Map panes use key dimensions ``x``/``y`` (map metres) so that HoloViews links them; the
-raw pane uses ``sample``/``line`` (CSM image coordinates, 0.5 = centre of the first
-pixel) with the line axis pointing down, as the image is stored.
-"""
+"""GUI-free pieces of the viewer's panes: the statistics table, the swipe, the lat/lon
+graticule and the viewport outline, from arrays and grids that are already computed."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import html
+import math
+from typing import TYPE_CHECKING
 
-import holoviews as hv
 import numpy as np
 
-from .geometry import geometry_rings, split_at_nan
+from .geometry import split_at_nan
 
-__all__ = [
-    "MAP_KDIMS",
-    "RAW_KDIMS",
-    "MASK_COLORS",
-    "MASK_LABELS",
-    "map_image",
-    "difference_image",
-    "difference_span",
-    "mask_image",
-    "raw_image",
-    "paths",
-    "geometry_rings",
-    "message_element",
-    "split_at_nan",
-    "swipe",
-    "stats_markdown",
-]
+if TYPE_CHECKING:
+    from csm2map_core.grid.build import MapGrid
 
-MAP_KDIMS = [hv.Dimension("x", label="map x", unit="m"), hv.Dimension("y", label="map y", unit="m")]
-RAW_KDIMS = [hv.Dimension("sample"), hv.Dimension("line")]
-
-#: Colours of mask classes 1..4 (0, no data, is transparent).
-MASK_COLORS = ("#c8c8c8", "#d7301f", "#2b8cbe", "#f39c12")
-MASK_LABELS = ("agree", "DN differs", "csm2map only", "ISIS only")
-
-
-def map_image(values: np.ndarray, bounds: tuple[float, float, float, float], label: str,
-              vdim: str = "DN") -> hv.Image:
-    """A map-space image; ``values`` (lines, samples) row 0 at the top, NaN transparent."""
-    return hv.Image(np.asarray(values, dtype=np.float32), bounds=bounds, kdims=MAP_KDIMS,
-                    vdims=[vdim], label=label)
-
-
-def difference_span(diff: np.ndarray | None, tolerance: float) -> float:
-    """Half-width (DN) of the difference colour range: the 99th percentile of
-    |difference|, at least the tolerance, so that "within tolerance" always looks pale."""
-    finite = np.abs(diff[np.isfinite(diff)]) if diff is not None else np.array([])
-    span = float(np.percentile(finite, 99)) if finite.size else 1.0
-    return max(span, tolerance, 1e-6)
-
-
-def difference_image(diff: np.ndarray, bounds: tuple[float, float, float, float],
-                     tolerance: float) -> hv.Image:
-    """csm2map minus reference (DN), on a diverging map centred on zero."""
-    span = difference_span(diff, tolerance)
-    img = map_image(diff, bounds, "Difference", vdim="difference")
-    return img.opts(cmap="RdBu_r", clim=(-span, span), colorbar=True)
-
-
-def mask_image(mask: np.ndarray, bounds: tuple[float, float, float, float]) -> hv.Image:
-    """The disagreement mask (classes of csm2map_core.compare), no-data transparent."""
-    shown = np.where(mask == 0, np.nan, mask.astype(np.float32))
-    img = map_image(shown, bounds, "Mask", vdim="mask")
-    return img.opts(cmap=list(MASK_COLORS), clim=(0.5, 4.5), colorbar=False)
-
-
-def raw_image(raw: np.ndarray) -> hv.Image:
-    """The raw cube band (lines, samples) in CSM image coordinates."""
-    lines, samples = raw.shape
-    xs = np.arange(samples) + 0.5
-    ys = np.arange(lines) + 0.5
-    return hv.Image((xs, ys, np.asarray(raw, dtype=np.float32)), kdims=RAW_KDIMS,
-                    vdims=["DN"], label="Raw cube")
-
-
-def paths(pieces: Iterable[np.ndarray], kdims: Sequence, color: str, label: str = "",
-          width: float = 2.0, dash: str = "solid") -> hv.Path:
-    """An ``hv.Path`` of polylines (each an (n, 2) array) in ``kdims`` coordinates."""
-    return hv.Path(list(pieces), kdims=list(kdims), label=label).opts(
-        color=color, line_width=width, line_dash=dash)
-
-
-def message_element(text: str, kdims: Sequence = MAP_KDIMS,
-                    bounds: tuple[float, float, float, float] = (0, 0, 1, 1)) -> hv.Overlay:
-    """An empty pane that says ``text`` in the middle (e.g. "no ISIS product given")."""
-    left, bottom, right, top = bounds
-    blank = hv.Image(np.zeros((2, 2), np.float32), bounds=bounds, kdims=list(kdims)).opts(
-        alpha=0.0)
-    label = hv.Text((left + right) / 2, (bottom + top) / 2, text, kdims=list(kdims)).opts(
-        text_font_size="11pt", text_color="#555555")
-    return blank * label
+__all__ = ["swipe", "stats_html", "graticule", "outline", "STATS_ROWS"]
 
 
 def swipe(a: np.ndarray, b: np.ndarray, position: float) -> np.ndarray:
@@ -113,31 +33,102 @@ def _num(v: float | None, fmt: str = ".3f") -> str:
     return "–" if v is None else format(v, fmt)
 
 
-def stats_markdown(whole: dict | None, viewport: dict | None, ref_name: str = "ISIS") -> str:
-    """The csm2map-compare statistics of the whole product and of the viewport, side by
-    side, as a Markdown table (either may be None: "–")."""
-    def col(s: dict | None, key: str, kind: str) -> str:
-        if s is None:
-            return "–"
-        if kind == "int":
-            return f"{s[key]:,}"
-        if kind == "pct":
-            return _pct(s["frac_within"].get(key) if key in s["frac_within"] else None)
-        return _num(s[key], kind)
+#: (label, key, kind) of the statistics table; ``{ref}``/``{tol}`` are filled in.
+STATS_ROWS = (
+    ("pixels compared (both have a DN)", "compared", "int"),
+    ("{ref} only", "isis_only", "int"),
+    ("csm2map only", "csm_only", "int"),
+    ("DN differs (|d| > {tol} DN)", "DN differs", "mask"),
+    ("{ref} saturated (counted as data)", "isis_saturated", "int"),
+    ("csm2map from saturated input", "csm_from_saturated", "int"),
+    ("saturated without a DN", "saturated_without_dn", "int"),
+    ("mean d (DN)", "mean", "+.4f"),
+    ("std (DN)", "std", ".4f"),
+    ("rms (DN)", "rms", ".4f"),
+    ("max |d| (DN)", "max_abs", ".3f"),
+    ("|d| ≤ 0.5 DN", "0.5", "pct"),
+    ("|d| ≤ 1 DN", "1", "pct"),
+    ("|d| ≤ 5 DN", "5", "pct"),
+)
 
-    rows = [
-        ("both valid", "both_valid", "int"),
-        (f"{ref_name} only", "isis_only", "int"),
-        ("csm2map only", "csm_only", "int"),
-        ("mean diff (DN)", "mean", "+.4f"),
-        ("std (DN)", "std", ".4f"),
-        ("rms (DN)", "rms", ".4f"),
-        ("max abs diff (DN)", "max_abs", ".3f"),
-        ("≤ 0.5 DN", "0.5", "pct"),
-        ("≤ 1 DN", "1", "pct"),
-        ("≤ 5 DN", "5", "pct"),
-    ]
-    lines = ["| | whole product | viewport |", "|---|---:|---:|"]
-    for label, key, kind in rows:
-        lines.append(f"| {label} | {col(whole, key, kind)} | {col(viewport, key, kind)} |")
-    return "\n".join(lines)
+
+def _cell(s: dict | None, key: str, kind: str) -> str:
+    if s is None:
+        return "–"
+    if kind == "int":
+        return "–" if s.get(key) is None else f"{s[key]:,}"
+    if kind == "mask":
+        return f"{s['mask_counts'][key]:,}"
+    if kind == "pct":
+        return _pct(s["frac_within"].get(key))
+    return _num(s.get(key), kind)
+
+
+def stats_html(whole: dict | None, view: dict | None, ref_name: str = "ISIS",
+               tolerance: float = 1.0, view_pixels: int | None = None,
+               view_note: str = "") -> str:
+    """The csm2map-compare statistics of the whole product and of the view, side by
+    side, as a compact HTML table ("–" where not known yet)."""
+    head_view = "view" if view_pixels is None else f"view (all {view_pixels:,} px)"
+    if view_note:
+        head_view += f" — {view_note}"
+    rows = [f"<tr><th></th><th>whole product</th><th>{html.escape(head_view)}</th></tr>"]
+    for label, key, kind in STATS_ROWS:
+        text = label.format(ref=ref_name, tol=f"{tolerance:g}")
+        rows.append(f"<tr><th>{html.escape(text)}</th><td>{_cell(whole, key, kind)}</td>"
+                    f"<td>{_cell(view, key, kind)}</td></tr>")
+    return f'<table class="csm2map-table">{"".join(rows)}</table>'
+
+
+def _nice_step(span: float, lines: int = 5) -> float:
+    raw = span / lines
+    e = 10.0 ** math.floor(math.log10(raw))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if raw <= m * e:
+            return m * e
+    return 10.0 * e
+
+
+def graticule(grid: MapGrid, points: int = 200
+              ) -> tuple[list[np.ndarray], list[np.ndarray], list[tuple[float, float, str]]]:
+    """Lines of constant latitude and longitude (the Mapping group's conventions) over
+    the grid's lat/lon range: (xs, ys, labels at each line's first point in the grid)."""
+    m = grid.mapping
+    try:
+        lat0, lat1 = float(m["MinimumLatitude"]), float(m["MaximumLatitude"])
+        lon0, lon1 = float(m["MinimumLongitude"]), float(m["MaximumLongitude"])
+    except (KeyError, TypeError, ValueError):
+        return [], [], []
+    xmin, xmax, ymin, ymax = grid.bounds
+    xs: list[np.ndarray] = []
+    ys: list[np.ndarray] = []
+    labels: list[tuple[float, float, str]] = []
+
+    def add(lat: np.ndarray, lon: np.ndarray, text: str) -> None:
+        x, y = grid.projection.to_map(lat, lon)
+        inside = (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
+        x, y = np.where(inside, x, np.nan), np.where(inside, y, np.nan)
+        for piece in split_at_nan(x, y):
+            xs.append(piece[:, 0])
+            ys.append(piece[:, 1])
+            labels.append((float(piece[0, 0]), float(piece[0, 1]), text))
+
+    for lat in np.arange(math.ceil(lat0 / (s := _nice_step(lat1 - lat0))) * s, lat1, s):
+        add(np.full(points, lat), np.linspace(lon0, lon1, points), f"{lat:g}°")
+    for lon in np.arange(math.ceil(lon0 / (s := _nice_step(lon1 - lon0))) * s, lon1, s):
+        add(np.linspace(lat0, lat1, points), np.full(points, lon), f"{lon:g}°")
+    return xs, ys, labels
+
+
+def outline(bounds: tuple[float, float, float, float], to_image, points: int = 64
+            ) -> list[np.ndarray]:
+    """The rectangle ``bounds`` (left, bottom, right, top) taken through ``to_image``
+    (map x, y -> CSM line, sample): polylines of (sample, line), broken off the body."""
+    left, bottom, right, top = bounds
+    t = np.linspace(0.0, 1.0, points)
+    xs = np.concatenate([left + t * (right - left), np.full_like(t, right),
+                         right - t * (right - left), np.full_like(t, left)])
+    ys = np.concatenate([np.full_like(t, top), top - t * (top - bottom),
+                         np.full_like(t, bottom), bottom + t * (top - bottom)])
+    line, sample = to_image(xs, ys)
+    return split_at_nan(np.asarray(sample, float), np.asarray(line, float))

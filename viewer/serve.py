@@ -35,13 +35,37 @@ def load_data(cube: Any = None, isis: str | Path | None = None,
     return ViewerData.load(cube, isis, **csm2map_params)
 
 
+#: The view state a link carries: app parameter -> URL query key.
+URL_KEYS = {"view_x": "x", "view_y": "y", "view_scale": "zoom", "interp": "interp",
+            "step": "step", "dense": "dense", "clip_to_footprint": "clip",
+            "shape_model": "shape", "tolerance": "tol", "image_reduction": "reduce",
+            "stretch_mode": "stretch", "stretch_scope": "stretch_from",
+            "stretch_lo": "black", "stretch_hi": "white", "diff_scale": "dscale",
+            "diff_span": "dspan", "ab_mode": "ab", "focus": "focus"}
+
+
 def make_app(data: ViewerData):
-    """One session's viewer; its worker threads stop when the session ends."""
+    """One session's viewer; its worker threads stop when the session ends, and in a
+    served session the URL holds the view (centre, zoom, settings), so that a link
+    reproduces it."""
     from .app import Csm2MapViewer
 
     app = Csm2MapViewer(data)
-    if pn.state.curdoc is not None and pn.state.curdoc.session_context is not None:
+    doc = pn.state.curdoc
+    if doc is not None and doc.session_context is not None:
         pn.state.on_session_destroyed(lambda _ctx: app.close())
+        if pn.state.location is not None:
+            def bad_link(values: dict[str, Any]) -> None:
+                # One bad value must not drop the others: apply them one by one.
+                bad = []
+                for name, value in values.items():
+                    try:
+                        app.param.update(**{name: value})
+                    except Exception:
+                        bad.append(f"{URL_KEYS.get(name, name)}={value}")
+                app.error = f"Ignored in the link: {', '.join(bad)} (not a valid value)."
+
+            pn.state.location.sync(app, URL_KEYS, on_error=bad_link)
     return app
 
 

@@ -1,4 +1,4 @@
-"""One grey-level stretch shared by every image pane of the viewer.
+"""Grey-level stretches: one for the map panes (csm2map, reference, A/B), one for the raw cube.
 
 A :class:`Stretch` is a pair of DN limits and a grey palette spread linearly between them.
 Panes keep their real DN values (so hover and tracking read true numbers); the stretch is
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["STRETCH_MODES", "Stretch", "compute_stretch", "apply_stretch"]
+__all__ = ["STRETCH_MODES", "Stretch", "compute_stretch", "manual_stretch", "apply_stretch"]
 
 #: Stretch modes offered in the viewer, as shown in its selector.
 STRETCH_MODES = ("percentile", "minmax", "histeq")
@@ -80,6 +80,14 @@ def compute_stretch(
     else:
         levels = np.linspace(0.0, 1.0, n_colors)
     return Stretch(lo, hi, _grey_palette(levels), mode)
+
+
+def manual_stretch(lo: float, hi: float, n_colors: int = _N_COLORS) -> Stretch:
+    """A linear stretch between limits the user typed (widened when they are equal)."""
+    lo, hi = sorted((float(lo), float(hi)))
+    if not hi > lo:
+        lo, hi = lo - 0.5, hi + 0.5
+    return Stretch(lo, hi, _grey_palette(np.linspace(0.0, 1.0, n_colors)), "manual")
 
 
 def apply_stretch(values: np.ndarray, stretch: Stretch) -> np.ndarray:

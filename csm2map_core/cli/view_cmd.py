@@ -51,10 +51,18 @@ def rewrite(argv: list[str]) -> tuple[list[str], bool]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from viewer.serve import serve_viewer
 
+    from ..errors import CubeError
     from ..job.params import Cam2MapParameters
 
+    # Before any loading or serving: a wrong path is a one-line error, exit 1.
+    for path, what in ((args.input, "give a spiceinit'd cube (IN.cub)"),
+                       (args.isis, "give the ISIS cam2map product (--isis ISIS.cub)")):
+        if path is not None and not Path(path).is_file():
+            raise CubeError(f"{path}: file not found; {what}")
     params = Cam2MapParameters.from_namespace(args) if args.input else None
     serve_viewer(params, isis=args.isis, port=args.port, open_browser=not args.no_browser)
     return 0
