@@ -454,7 +454,7 @@ def test_tooltip_and_table_name_the_same_pixel(app, galileo, engine_product):
                 assert r.block_at(x, y) == (i, j)
                 assert t.shown["csm2map"] == fmt(float(r.csm[i, j]), ".3f")
                 assert t.shown["d"] == fmt(float(r.diff[i, j]), "+.3f")
-                assert t.shown["block (ISIS sample, line)"] == (
+                assert t.shown["block"] == (
                     f"{isis_range_label(c0, s, grid.samples)}, "
                     f"{isis_range_label(r0, s, grid.lines)}")
                 pr, pc = t.row, t.col
@@ -483,7 +483,7 @@ def test_raw_pane_shows_stored_dns_and_tracks(app, galileo):
     assert rows["Raw sample, line"].startswith("335, 206 (334.59, 206.10)")
     assert rows["Raw DN"] == format(float(raw.values[205, 334]), ".0f")
     assert t.shown["raw DN"] == rows["Raw DN"]
-    assert t.shown["raw block (ISIS sample, line)"] == "335, 206"
+    assert t.shown["raw block"] == "335, 206"
     # The map cursor goes where the raw point is seen on the map.
     mx, my = galileo.projector.image_to_map(np.array([205.6]), np.array([334.088]))
     assert app.maps.cursor.data["x"][0] == pytest.approx(float(mx[0]))

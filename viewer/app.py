@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import panel as pn
 import param
-from bokeh.models import ColumnDataSource, DataTable, TableColumn
+from bokeh.models import ColumnDataSource, DataTable, NumberFormatter, TableColumn
 from bokeh.plotting import figure
 
 from . import figures as F
@@ -52,9 +52,11 @@ _HIST_BINS = 41
 _LABEL = "label" if "label" in pn.widgets.Select.param else "name"
 
 _CSS = """
-.csm2map-table {border-collapse: collapse; font-size: 12px; line-height: 1.25;}
-.csm2map-table th {text-align: left; font-weight: normal; color: #555; padding: 0 8px 0 0;}
-.csm2map-table td {text-align: right; padding: 0 6px; font-variant-numeric: tabular-nums;}
+.csm2map-table {border-collapse: collapse; font-size: 11px; line-height: 1.2;}
+.csm2map-table th {text-align: left; font-weight: normal; color: #555; padding: 0 8px 0 0;
+                   white-space: nowrap;}
+.csm2map-table td {text-align: right; padding: 0 4px; font-variant-numeric: tabular-nums;
+                   white-space: nowrap;}
 .csm2map-table tr:first-child th {font-weight: bold; color: #222;}
 """
 
@@ -139,6 +141,9 @@ class Csm2MapViewer(pn.viewable.Viewer):
         if not data.has_footprint:
             params["show_footprint"] = False
         super().__init__(**params)
+        doc = pn.state.curdoc
+        self._session = doc if doc is not None and doc.session_context is not None else None
+        self._inline = True  # the first view is computed before the page is sent
         self.stretch = self.raw_stretch = compute_stretch(None)
         ref = data.reference
         self._ref_name = ref.name if ref is not None else "ISIS"
@@ -184,6 +189,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             lines, samples = data.raw.values.shape
             self.set_raw_view((0, samples), (0, lines), *_FIRST_FRAME)
         self._restretch_raw()
+        self._inline = False
 
     # ------------------------------------------------------------------ models
 
@@ -355,8 +361,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
     # ------------------------------------------------------------------ scheduling
 
     def _doc(self):
-        doc = self.maps.source.document
-        return doc if doc is not None and doc.session_context is not None else None
+        """The served session's document (None in a script, a test or a notebook)."""
+        return self._session
 
     def _executor(self, slot: str) -> ThreadPoolExecutor:
         if slot not in self._executors:
@@ -376,12 +382,15 @@ class Csm2MapViewer(pn.viewable.Viewer):
             try:
                 loop = asyncio.get_running_loop()
             except RuntimeError:
-                try:
-                    out = work()
-                except Exception as exc:
-                    out = exc
-                apply(out, req)
-                return
+                pass
+        if (doc is None and loop is None) or (self._inline and slot == "view"):
+            # No loop to come back to, or the first view (before the page is sent).
+            try:
+                out = work()
+            except Exception as exc:
+                out = exc
+            apply(out, req)
+            return
         self._pending += 1
         self.busy = True
 
@@ -432,11 +441,17 @@ class Csm2MapViewer(pn.viewable.Viewer):
             self._product_arrived(job)
             return
         doc = self._doc()
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            loop = None
 
-        def landed(_future) -> None:
+        def landed(_future) -> None:  # on the builder's thread
             if doc is not None:
                 doc.add_next_tick_callback(partial(self._in_doc, doc, self._product_arrived,
                                                    job))
+            elif loop is not None:
+                loop.call_soon_threadsafe(self._product_arrived, job)
 
         job.future.add_done_callback(landed)
 
@@ -983,7 +998,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             return {}
         s = vp.stride
         spec = self._formats["raw"] if s == 1 else ".3f"
-        return {"raw block (ISIS sample, line)":
+        return {"raw block":
                 f"{isis_range_label(vp.col0 + j * s, s, vp.lattice.samples)}, "
                 f"{isis_range_label(vp.row0 + i * s, s, vp.lattice.lines)}",
                 "raw DN": fmt(float(values[i, j]), spec)}
@@ -1020,7 +1035,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
             self._track_pane.object = self.track_text
         self.raw_cursor.data = ({"x": [t.sample], "y": [t.line]} if t.sample is not None
                                 else {"x": [], "y": []})
-        self.maps.cursor.data = {"x": [x], "y": [y]}
+        if pane == "raw":  # over a map pane the linked crosshair already marks the point
+            self.maps.cursor.data = {"x": [x], "y": [y]}
         return t
 
     def _on_pointer_msg(self, attr, old, new) -> None:
@@ -1248,12 +1264,11 @@ class Csm2MapViewer(pn.viewable.Viewer):
         if self._layout is not None:
             return self._layout
         css = [_CSS]
-        status = pn.Row(
-            pn.indicators.LoadingSpinner(value=self.param.busy, size=18, margin=(2, 4)),
-            pn.pane.HTML(self.param.status, css_classes=["csm2map-status"],
-                         styles={"font-size": "12px"}, margin=(2, 4),
-                         sizing_mode="stretch_width"),
-            sizing_mode="stretch_width", height=26, margin=0)
+        # No busy spinner: its class changes re-lay-out the whole page in BokehJS (two
+        # 200-400 ms passes per view, measured); the status line says what runs.
+        status = pn.pane.HTML(self.param.status, css_classes=["csm2map-status"],
+                              styles={"font-size": "12px"}, margin=(2, 6), height=22,
+                              sizing_mode="stretch_width")
         alerts = [pn.pane.Alert(m, alert_type="warning", margin=(0, 4),
                                 styles={"padding": "2px 8px", "font-size": "12px"},
                                 sizing_mode="stretch_width") for m in self.data.messages
@@ -1288,22 +1303,26 @@ class Csm2MapViewer(pn.viewable.Viewer):
                                   TableColumn(field="kind", title="kind", width=90),
                                   TableColumn(field="sample", title="ISIS sample", width=60),
                                   TableColumn(field="line", title="line", width=50),
-                                  TableColumn(field="csm", title="csm2map", width=60),
+                                  TableColumn(field="csm", title="csm2map", width=60,
+                                              formatter=NumberFormatter(format="0.000")),
                                   TableColumn(field="isis", title=self._ref_name, width=70),
-                                  TableColumn(field="d", title="d", width=60)])
+                                  TableColumn(field="d", title="d (DN)", width=60,
+                                              formatter=NumberFormatter(format="+0.000"))])
             tabs = [("Hotspots (click: go there)", pn.pane.Bokeh(
                         table, sizing_mode="stretch_width", css_classes=["csm2map-hotspots"])),
                     ("Histogram", pn.pane.Bokeh(self.hist_fig, sizing_mode="stretch_width",
                                                 css_classes=["csm2map-histogram"]))]
         lower = pn.Row(
-            pn.Column(self._track_pane, width=330, scroll=True, margin=0),
-            pn.Column(self._stats_pane, width=380, scroll=True, margin=0),
+            pn.Column(self._track_pane, width=300, scroll=True, margin=0),
+            pn.Column(self._stats_pane, width=400, scroll=True, margin=0),
             *( [pn.Tabs(*tabs, sizing_mode="stretch_width", margin=0)] if tabs else []),
             height=250, sizing_mode="stretch_width", margin=0, css_classes=["csm2map-lower"])
         main = pn.Column(status, *alerts, *notes, error, self._grid, lower,
                          sizing_mode="stretch_both", margin=0)
+        # The page is the window: panes share what is left after the sidebar and the
+        # tables (fractional pixels of the grid must not make a scroll bar).
         self._layout = pn.Row(self._widgets(), main, sizing_mode="stretch_both",
-                              styles={"height": "100vh"}, margin=0)
+                              styles={"height": "100vh", "overflow": "hidden"}, margin=0)
         self._apply_focus()
         return self._layout
 

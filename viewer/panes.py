@@ -35,11 +35,11 @@ def _num(v: float | None, fmt: str = ".3f") -> str:
 
 #: (label, key, kind) of the statistics table; ``{ref}``/``{tol}`` are filled in.
 STATS_ROWS = (
-    ("pixels compared (both have a DN)", "compared", "int"),
+    ("compared (both have a DN)", "compared", "int"),
     ("{ref} only", "isis_only", "int"),
     ("csm2map only", "csm_only", "int"),
     ("DN differs (|d| > {tol} DN)", "DN differs", "mask"),
-    ("{ref} saturated (counted as data)", "isis_saturated", "int"),
+    ("{ref} saturated, as data", "isis_saturated", "int"),
     ("csm2map from saturated input", "csm_from_saturated", "int"),
     ("saturated without a DN", "saturated_without_dn", "int"),
     ("mean d (DN)", "mean", "+.4f"),
@@ -69,7 +69,7 @@ def stats_html(whole: dict | None, view: dict | None, ref_name: str = "ISIS",
                view_note: str = "") -> str:
     """The csm2map-compare statistics of the whole product and of the view, side by
     side, as a compact HTML table ("–" where not known yet)."""
-    head_view = "view" if view_pixels is None else f"view (all {view_pixels:,} px)"
+    head_view = "view" if view_pixels is None else f"view ({view_pixels:,} px)"
     if view_note:
         head_view += f" — {view_note}"
     rows = [f"<tr><th></th><th>whole product</th><th>{html.escape(head_view)}</th></tr>"]

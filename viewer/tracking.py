@@ -147,7 +147,7 @@ def shown_at(result: ViewResult | None, x: float, y: float, formats: dict[str, s
     i, j = ij
     vp = result.viewport
     row0, col0 = vp.row0 + i * vp.stride, vp.col0 + j * vp.stride
-    out = {"block (ISIS sample, line)":
+    out = {"block":
            f"{isis_range_label(col0, vp.stride, vp.lattice.samples)}, "
            f"{isis_range_label(row0, vp.stride, vp.lattice.lines)}"}
 
