@@ -500,8 +500,12 @@ def test_a_link_reproduces_the_view(served, browser, galileo):
     page, errors, _ = _open(browser, url + search)
     try:
         again = apps[-1]
-        _wait(lambda: _settled(again) and again.result.viewport.stride ==
-              app.result.viewport.stride, what="the same view from the link")
+        try:
+            _wait(lambda: _settled(again) and again.result.viewport.stride ==
+                  app.result.viewport.stride, what="the same view from the link")
+        except AssertionError:
+            raise AssertionError((search, again.result.viewport, app.result.viewport,
+                                  again._view, app._view, again.error)) from None
         k2 = again.result.viewport.key()
         s = k2[2]
         assert abs(k2[0] - key[0]) <= s and abs(k2[1] - key[1]) <= s, (key, k2)

@@ -15,6 +15,8 @@ import asyncio
 import io
 import logging
 import math
+import os
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -48,6 +50,16 @@ _SHAPE_CHOICES = ("auto", "ellipsoid", "DEM file")
 _FIRST_FRAME = (440, 306)
 _FOCUS = ("none", "csm2map", "reference", "difference", "mask", "A/B", "raw")
 _HIST_BINS = 41
+_STATS_DELAY_S = 0.5
+_BACKGROUND_SLOTS = ("stats", "whole", "qa")
+
+
+def _lower_priority() -> None:
+    """Lower this worker thread's scheduling priority (Linux: per thread)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
+    except (AttributeError, OSError):  # not Linux, or not allowed: run as is
+        pass
 # Panel >= 1.9 calls a widget's title `label` (`name` is deprecated there).
 _LABEL = "label" if "label" in pn.widgets.Select.param else "name"
 
@@ -174,6 +186,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self._raw_view: tuple | None = None
         self._raw_result: tuple | None = None
         self._job = None
+        self._product_span: float | None = None
+        self._edges: np.ndarray | None = None
         self._layout = None
         self.stats_text = ""
         self.track_text = "<i>Move the cursor over a pane.</i>"
@@ -215,7 +229,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self.figures: dict[str, Any] = {}
         self.figures["csm2map"] = F.make_map_figure(
             m, "csm2map", "csm2map", [{"field": "csm", "mapper": self.grey}],
-            (self.grey, "DN", {}), tips)
+            (self.grey, "DN", {}), tips, graticule_labels=True)
         if data.reference is not None:
             self.figures["reference"] = F.make_map_figure(
                 m, "reference", ref, [{"field": "ref", "mapper": self.grey}],
@@ -256,8 +270,11 @@ class Csm2MapViewer(pn.viewable.Viewer):
         csm_fig.js_on_change("inner_width", report)
         csm_fig.js_on_change("inner_height", report)
         m.source.js_on_change("data", F.js(F.SHOWN_JS, probe=self.probe_msg))
+        pan_start, pan_end = F.js(F.PAN_START_JS), F.js(F.PAN_END_JS, report=report, fig=csm_fig)
         for name, fig in self.figures.items():
             fig.js_on_event("mousemove", F.js(F.POINTER_JS, msg=self.pointer_msg, pane=name))
+            fig.js_on_event("panstart", pan_start)
+            fig.js_on_event("panend", pan_end)
         self.view_msg.on_change("data", self._on_view_msg)
         self.pointer_msg.on_change("data", self._on_pointer_msg)
         self.probe_msg.on_change("data", self._on_probe_msg)
@@ -366,13 +383,18 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     def _executor(self, slot: str) -> ThreadPoolExecutor:
         if slot not in self._executors:
-            self._executors[slot] = ThreadPoolExecutor(1, thread_name_prefix=f"csm2map-{slot}")
+            # Statistics and QA yield the CPU to the views (on a shared 2-core machine a
+            # 5-s statistics job otherwise doubled the display time of the next pans).
+            init = _lower_priority if slot in _BACKGROUND_SLOTS else None
+            self._executors[slot] = ThreadPoolExecutor(
+                1, thread_name_prefix=f"csm2map-{slot}", initializer=init)
         return self._executors[slot]
 
     def _schedule(self, slot: str, work: Callable[[], Any],
-                  apply: Callable[[Any, int], None]) -> None:
+                  apply: Callable[[Any, int], None], delay: float = 0.0) -> None:
         """Run ``work`` off the event loop and ``apply`` its result in the document,
-        unless a newer request of the same ``slot`` came in meanwhile (then dropped).
+        unless a newer request of the same ``slot`` came in meanwhile (then dropped);
+        ``delay`` seconds first, so that a request soon overtaken costs nothing.
         Without a served document or a running event loop (a script, a notebook cell,
         a test) both run here and now."""
         self._seq[slot] = req = self._seq.get(slot, 0) + 1
@@ -408,6 +430,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
         def run() -> None:
             out: Any = None
+            if delay and req == self._seq[slot]:
+                time.sleep(delay)
             if req == self._seq[slot]:
                 try:
                     out = work()
@@ -437,6 +461,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             return
         job = self.data.product_job(self._projector)
         self._job = job
+        self._product_span = None
         if job is None or job.future.done():
             self._product_arrived(job)
             return
@@ -463,23 +488,47 @@ class Csm2MapViewer(pn.viewable.Viewer):
             return
         if job is not None and self._view is not None:
             self.request_view(force=True)
-        product = self.product
-        if product is not None and self.data.reference is not None:
-            self._schedule("whole", lambda: self._whole_work(product), self._whole_apply)
         self._restretch()
-        self._rescale()
+        self._start_qa()
+
+    def _start_qa(self) -> None:
+        """The whole product's QA (scale, histogram, hotspots; then its statistics),
+        off the event loop: on a large product each takes seconds."""
+        product = self.product
+        if product is None or self.data.reference is None:
+            return
+        tolerance = self.tolerance
+
+        def qa() -> dict[str, Any]:
+            span = product.diff_span(tolerance)
+            edges = self._hist_edges(span, tolerance)
+            return {"span": span, "edges": edges, "counts": product.histogram(edges),
+                    "hotspots": product.hotspots(self.data.reference), "product": product}
+
+        def stats() -> dict[str, Any]:
+            return {"stats": view_stats(self.data, product, whole_grid(self.data.grid),
+                                        tolerance), "product": product}
+
+        self._schedule("qa", qa, self._qa_apply)
+        self._schedule("whole", stats, self._whole_apply)
 
     @property
     def product(self) -> ProductCache | None:
         """The whole product of the current settings, when it is built."""
         return self._job.ready() if self._job is not None else None
 
-    def _whole_work(self, product: ProductCache) -> dict[str, Any]:
-        edges = self._hist_edges(product.diff_span(self.tolerance))
-        return {"stats": view_stats(self.data, product, whole_grid(self.data.grid),
-                                    self.tolerance),
-                "hotspots": product.hotspots(self.data.reference),
-                "edges": edges, "counts": product.histogram(edges), "product": product}
+    def _qa_apply(self, out: Any, req: int) -> None:
+        if isinstance(out, Exception):
+            log.warning("whole-product QA failed: %s", out)
+            return
+        if out["product"] is not self.product:
+            return
+        self._product_span = out["span"]
+        self._edges = out["edges"]
+        self._whole_counts = out["counts"]
+        self._hotspots(out["hotspots"])
+        self._rescale()
+        self._update_histogram()
 
     def _whole_apply(self, out: Any, req: int) -> None:
         if isinstance(out, Exception):
@@ -488,14 +537,11 @@ class Csm2MapViewer(pn.viewable.Viewer):
         if out["product"] is not self.product:
             return
         self._stats["whole"] = out["stats"]
-        self._edges = out["edges"]
-        self._whole_counts = out["counts"]
-        self._hotspots(out["hotspots"])
         self._update_stats_pane()
-        self._update_histogram()
 
-    def _hist_edges(self, span: float) -> np.ndarray:
-        r = max(4.0 * span, self.tolerance, 1e-3)
+    @staticmethod
+    def _hist_edges(span: float, tolerance: float) -> np.ndarray:
+        r = max(4.0 * span, tolerance, 1e-3)
         return np.linspace(-r, r, _HIST_BINS + 1)
 
     # ------------------------------------------------------------------ views
@@ -564,15 +610,16 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self._status(result, push_ms)
         if self.data.reference is not None:
             product = self.product
+            # Statistics of a large view take seconds: only for a view that stays.
             self._schedule("stats", lambda: self._stats_work(product, result),
-                           self._apply_stats)
+                           self._apply_stats, delay=_STATS_DELAY_S)
 
     def _stats_work(self, product: ProductCache | None, result: ViewResult) -> tuple:
         """The view's statistics and histogram counts (off the event loop)."""
         stats = view_stats(self.data, product, result.viewport, result.tolerance, result.live)
         counts = None
-        if product is not None and stats is not None:
-            edges = self._hist_edges(product.diff_span(result.tolerance))
+        if product is not None and stats is not None and self._histogram_shown():
+            edges = self._hist_edges(product.diff_span(result.tolerance), result.tolerance)
             counts = product.histogram(edges, result.viewport.block_index)
         return stats, result, counts
 
@@ -718,7 +765,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             self._stats_pane.object = self.stats_text
 
     def _update_histogram(self) -> None:
-        edges = getattr(self, "_edges", None)
+        edges = self._edges
         if edges is None:
             return
         whole = np.asarray(self._whole_counts, float)
@@ -773,9 +820,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self._stats.update(whole=None, view=None)
         self._update_stats_pane()
         self.request_view()
-        product = self.product
-        if product is not None and self.data.reference is not None:
-            self._schedule("whole", lambda: self._whole_work(product), self._whole_apply)
+        self._start_qa()
 
     @param.depends("image_reduction", watch=True)
     def _reduction_changed(self) -> None:
@@ -800,10 +845,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     def _stretch_values(self) -> np.ndarray | None:
         """The values the map stretch is computed from (special pixels left out)."""
-        product, r = self.product, self.result
+        r = self.result
         if self.stretch_scope == "whole product":
-            if product is not None:
-                return product.valid_sample()
             if self.data.reference is not None and self._projector is None:
                 return self.data.reference.valid_sample()
         if r is None:
@@ -818,8 +861,11 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     @param.depends("stretch_mode", "stretch_scope", watch=True)
     def _restretch(self) -> None:
+        product = self.product
         if self.stretch_mode == "manual":
             s = manual_stretch(self.stretch_lo, self.stretch_hi)
+        elif self.stretch_scope == "whole product" and product is not None:
+            s = product.stretch(self.stretch_mode)
         else:
             s = compute_stretch(self._stretch_values(), self.stretch_mode)
         self._apply_stretch(self.grey, s, "stretch_lo", "stretch_hi")
@@ -842,9 +888,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         if self.raw_stretch_mode == "manual":
             s = manual_stretch(self.raw_lo, self.raw_hi)
         else:
-            ok = raw.values if raw.special is None else raw.values[raw.special == 0]
-            step = max(1, ok.size // 4_000_000)
-            s = compute_stretch(ok.reshape(-1)[::step], self.raw_stretch_mode)
+            s = raw.stretch(self.raw_stretch_mode)
         self._apply_stretch(self.raw_grey, s, "raw_lo", "raw_hi")
         self.raw_stretch = s
 
@@ -869,8 +913,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
     def _rescale(self) -> None:
         if self.diff_scale == "manual":
             span = self.diff_span
-        elif self.diff_scale == "whole product" and self.product is not None:
-            span = self.product.diff_span(self.tolerance)
+        elif self.diff_scale == "whole product" and self._product_span is not None:
+            span = self._product_span
         else:
             span = self._view_span()
         self._quiet = True
@@ -1312,10 +1356,12 @@ class Csm2MapViewer(pn.viewable.Viewer):
                         table, sizing_mode="stretch_width", css_classes=["csm2map-hotspots"])),
                     ("Histogram", pn.pane.Bokeh(self.hist_fig, sizing_mode="stretch_width",
                                                 css_classes=["csm2map-histogram"]))]
+        self._tabs = pn.Tabs(*tabs, sizing_mode="stretch_width", margin=0)
+        self._tabs.param.watch(self._tab_changed, "active")
         lower = pn.Row(
             pn.Column(self._track_pane, width=300, scroll=True, margin=0),
             pn.Column(self._stats_pane, width=400, scroll=True, margin=0),
-            *( [pn.Tabs(*tabs, sizing_mode="stretch_width", margin=0)] if tabs else []),
+            *([self._tabs] if tabs else []),
             height=250, sizing_mode="stretch_width", margin=0, css_classes=["csm2map-lower"])
         main = pn.Column(status, *alerts, *notes, error, self._grid, lower,
                          sizing_mode="stretch_both", margin=0)
@@ -1325,6 +1371,16 @@ class Csm2MapViewer(pn.viewable.Viewer):
                               styles={"height": "100vh", "overflow": "hidden"}, margin=0)
         self._apply_focus()
         return self._layout
+
+    def _histogram_shown(self) -> bool:
+        """True when the view's histogram is on the page (without a page: always)."""
+        return self._layout is None or self._tabs.active == 1
+
+    def _tab_changed(self, event) -> None:
+        if event.new == 1 and self.result is not None and self.data.reference is not None:
+            product, result = self.product, self.result
+            self._schedule("stats", lambda: self._stats_work(product, result),
+                           self._apply_stats)
 
     @param.depends("focus", watch=True)
     def _apply_focus(self) -> None:

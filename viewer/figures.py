@@ -59,7 +59,13 @@ _LEFT_BORDER = 58
 _FONT = "10px"
 DIVERGING = "RdBu_r"
 
-KM_JS = "return (tick / 1000).toLocaleString('en-US', {maximumFractionDigits: 3});"
+# Metres -> km with as many decimals as the tick spacing needs (toLocaleString cost a
+# third of the page's paint time during a pan, measured).
+KM_JS = """
+const step = ticks.length > 1 ? Math.abs(ticks[1] - ticks[0]) / 1000 : 1;
+const n = Math.min(6, Math.max(0, -Math.floor(Math.log10(step) + 1e-9)));
+return (tick / 1000).toFixed(n);
+"""
 
 
 def axis_formatter_code() -> str:
@@ -210,10 +216,11 @@ def _plot(x_range: Range1d, y_range: Range1d, title: str, name: str,
 
 def make_map_figure(shared: MapFigures, name: str, title: str, renderers: list[dict],
                     colorbar: tuple[LinearColorMapper, str, dict] | None,
-                    tooltips: list[tuple[str, str]]) -> Plot:
+                    tooltips: list[tuple[str, str]], graticule_labels: bool = False) -> Plot:
     """One map pane: image renderers (``dict(field=..., mapper=..., alpha=...)``) from
-    the shared view source, footprint, graticule and cursor overlays, a colour bar,
-    km axes, the linked crosshair and the hover."""
+    the shared view source, footprint, graticule (labelled when ``graticule_labels``:
+    every text costs paint time) and cursor overlays, a colour bar, km axes, the linked
+    crosshair and the hover."""
     p = _plot(shared.x_range, shared.y_range, title, f"csm2map-{name}",
               ("map x (km)", "map y (km)"), shared.km)
     hovered = []
@@ -225,9 +232,10 @@ def make_map_figure(shared: MapFigures, name: str, title: str, renderers: list[d
             hovered.append(renderer)
     p.add_glyph(shared.graticule, MultiLine(xs="xs", ys="ys", line_color="#e0c000",
                                             line_alpha=0.45, line_width=1), name="graticule")
-    p.add_glyph(shared.graticule_labels, Text(x="x", y="y", text="text",
-                                              text_font_size="9px", text_color="#b09000"),
-                name="graticule-labels")
+    if graticule_labels:
+        p.add_glyph(shared.graticule_labels, Text(x="x", y="y", text="text",
+                                                  text_font_size="9px", text_color="#b09000"),
+                    name="graticule-labels")
     p.add_glyph(shared.footprint, MultiLine(xs="xs", ys="ys", line_color="#00e5ff",
                                             line_width=2), name="footprint")
     p.add_glyph(shared.cursor, Scatter(x="x", y="y", marker="cross", size=16, line_width=2,
@@ -322,6 +330,7 @@ VIEW_JS = """
 const st = window.__csm2map ??= {events: {}, seq: 0, t: 0, timer: null};
 st.t = performance.now();
 if (st.timer) clearTimeout(st.timer);
+if (st.panning) return;  // a drag: one request when it ends, not one per pause
 st.timer = setTimeout(() => {
   st.timer = null;
   const p = fig, w = p.inner_width, h = p.inner_height;
@@ -331,6 +340,18 @@ st.timer = setTimeout(() => {
   msg.data = {x0: [p.x_range.start], x1: [p.x_range.end], y0: [p.y_range.start],
               y1: [p.y_range.end], w: [w], h: [h], seq: [seq]};
 }, 30);
+"""
+
+#: A drag on any map pane: views are asked for when it ends (``VIEW_JS`` waits), so that
+#: the page does not receive, colour and paint the views it passed through.
+PAN_START_JS = """
+const st = window.__csm2map ??= {events: {}, seq: 0, t: 0, timer: null};
+st.panning = true;
+"""
+PAN_END_JS = """
+const st = window.__csm2map ??= {events: {}, seq: 0, t: 0, timer: null};
+st.panning = false;
+report.execute(fig);
 """
 
 #: The raw pane's view, the same way (no latency bookkeeping).

@@ -28,7 +28,8 @@ from csm2map_core.errors import Csm2MapError
 
 from .aggregate import mean_pyramid
 from .geometry import geometry_rings, split_at_nan
-from .product import SATURATED, ProductCache, build_product
+from .product import SATURATED, STRETCH_SAMPLE, ProductCache, build_product
+from .stretch import Stretch, compute_stretch
 
 if TYPE_CHECKING:
     from csm2map_core.grid.build import MapGrid
@@ -113,10 +114,20 @@ class RawImage:
     values: np.ndarray
     special: np.ndarray | None
     dn_format: str = ".3f"
+    _stretches: dict[str, Stretch] = field(default_factory=dict, repr=False)
 
     @cached_property
     def levels(self) -> list[np.ndarray]:
         return mean_pyramid(self.values)
+
+    def stretch(self, mode: str) -> Stretch:
+        """The raw pane's stretch of the valid pixels (every n-th of a large cube), once
+        per mode for all sessions."""
+        if mode not in self._stretches:
+            ok = self.values if self.special is None else self.values[self.special == sp.VALID]
+            step = max(1, ok.size // STRETCH_SAMPLE)
+            self._stretches[mode] = compute_stretch(ok.reshape(-1)[::step], mode)
+        return self._stretches[mode]
 
     def class_name(self, line: int, sample: int) -> str:
         if self.special is None:

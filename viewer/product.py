@@ -30,6 +30,7 @@ from csm2map_core.cube import special as sp
 from csm2map_core.job.blocks import block_count, iter_blocks
 
 from .aggregate import extreme_pyramid, mean_pyramid
+from .stretch import Stretch, compute_stretch
 
 if TYPE_CHECKING:
     from csm2map_core.job.pipeline import Projector
@@ -122,15 +123,15 @@ class ProductCache:
         a = np.abs(self.diff[np.isfinite(self.diff)])
         return float(np.percentile(a, _DIFF_PERCENTILE)) if a.size else 0.0
 
-    def valid_sample(self) -> np.ndarray:
-        """csm2map values of non-special pixels (every n-th of a large product): what
-        a whole-product stretch is computed from."""
-        def make() -> np.ndarray:
+    def stretch(self, mode: str) -> Stretch:
+        """The whole product's grey stretch in ``mode``, from its non-special pixels
+        (every n-th of a large product)."""
+        def make() -> Stretch:
             step = max(1, math.ceil(self.csm.size / STRETCH_SAMPLE))
             values = self.csm.reshape(-1)[::step]
-            return values[self.special.reshape(-1)[::step] == sp.VALID]
+            return compute_stretch(values[self.special.reshape(-1)[::step] == sp.VALID], mode)
 
-        return self._memo("valid", make)
+        return self._memo(f"stretch-{mode}", make)
 
     def hotspots(self, reference: Reference, n: int = 50) -> list[Hotspot]:
         """The worst |difference| pixels, the one-side-only pixels and the saturated
@@ -174,7 +175,13 @@ class ProductCache:
         bins), over the whole product or the pixels at ``index``."""
         if self.diff is None:
             return np.zeros(len(edges) - 1, np.int64)
-        d = self.diff if index is None else self.diff[index]
+        if index is None or index == (slice(0, self.diff.shape[0]), slice(0, self.diff.shape[1])):
+            key = f"hist{edges[0]!r},{edges[-1]!r},{len(edges)}"
+            return self._memo(key, lambda: self._histogram(self.diff, edges))
+        return self._histogram(self.diff[index], edges)
+
+    @staticmethod
+    def _histogram(d: np.ndarray, edges: np.ndarray) -> np.ndarray:
         d = d[np.isfinite(d)]
         counts, _ = np.histogram(np.clip(d, edges[0], edges[-1]), bins=edges)
         return counts

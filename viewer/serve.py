@@ -36,12 +36,13 @@ def load_data(cube: Any = None, isis: str | Path | None = None,
 
 
 #: The view state a link carries: app parameter -> URL query key.
+#: (Computed stretch limits and scales are left out: in a link they would become
+#: manual ones.)
 URL_KEYS = {"view_x": "x", "view_y": "y", "view_scale": "zoom", "interp": "interp",
             "step": "step", "dense": "dense", "clip_to_footprint": "clip",
             "shape_model": "shape", "tolerance": "tol", "image_reduction": "reduce",
             "stretch_mode": "stretch", "stretch_scope": "stretch_from",
-            "stretch_lo": "black", "stretch_hi": "white", "diff_scale": "dscale",
-            "diff_span": "dspan", "ab_mode": "ab", "focus": "focus"}
+            "diff_scale": "dscale", "ab_mode": "ab", "focus": "focus"}
 
 
 def make_app(data: ViewerData):
