@@ -51,38 +51,38 @@ def figures(data_dir, tmp_path_factory):
     return galileo_figures(data_dir, tmp_path_factory.mktemp("readme"))
 
 
-def _coverage(text: str, f: dict) -> None:
+#: Measured row -> (case of readme_figures, [(pattern, figure key)]).
+ROWS = {
+    "Galileo 5165r vs ISIS cam2map: the History's call": ("default", [
+        (r"mean ([+-]?[\d.]+) DN", "mean_dn"), (r"rms ([\d.]+) DN", "rms_dn"),
+        (r"max \\\|d\\\| ([\d.]+) DN", "max_abs_dn"),
+        (r"([\d.]+) % within 0\.5 DN", "within_0.5_pct"),
+        (r"([\d.]+) % within 1 DN", "within_1_pct"),
+        (r"([\d.]+) % within 5 DN", "within_5_pct"),
+        (r"(\d+) ISIS-saturated", "isis_saturated")]),
+    "the same call with `--format isis`": ("format_isis", [
+        (r"mean ([+-]?[\d.]+) DN", "mean_dn"), (r"rms ([\d.]+) DN", "rms_dn"),
+        (r"([\d.]+) % identical", "identical_pct"),
+        (r"([\d.]+) % within 1 DN", "within_1_pct"),
+        (r"([\d.]+) % within 5 DN", "within_5_pct")]),
+    "the same call with `--warp isis --warp-tile 128`": ("warp_isis", [
+        (r"([\d.]+) % identical", "identical_pct"),
+        (r"([\d.]+) % within 1 DN", "within_1_pct")]),
+}
+
+
+@pytest.mark.parametrize("marker", list(ROWS))
+def test_measured_row(figures, marker):
+    case, checks = ROWS[marker]
+    text, f = _row(marker), figures[case]
     _check(text, r"(\d+) ISIS-only", f["isis_only"])
     _check(text, r"\+ (\d+) csm2map-only", f["csm_only"])
+    for pattern, key in checks:
+        _check(text, pattern, f[key])
 
 
-def test_default_call_row(figures):
-    text, f = _row("Galileo 5165r vs ISIS cam2map: the History's call"), figures["default"]
-    _coverage(text, f)
-    _check(text, r"mean ([+-]?[\d.]+) DN", f["mean_dn"])
-    _check(text, r"rms ([\d.]+) DN", f["rms_dn"])
-    _check(text, r"max \\\|d\\\| ([\d.]+) DN", f["max_abs_dn"])
-    _check(text, r"([\d.]+) % within 0\.5 DN", f["within_0.5_pct"])
-    _check(text, r"([\d.]+) % within 1 DN", f["within_1_pct"])
-    _check(text, r"([\d.]+) % within 5 DN", f["within_5_pct"])
-    _check(text, r"(\d+) ISIS-saturated", f["isis_saturated"])
-
-
-def test_format_isis_row(figures):
-    text, f = _row("the same call with `--format isis`"), figures["format_isis"]
-    _coverage(text, f)
-    _check(text, r"mean ([+-]?[\d.]+) DN", f["mean_dn"])
-    _check(text, r"rms ([\d.]+) DN", f["rms_dn"])
-    _check(text, r"([\d.]+) % identical", f["identical_pct"])
-    _check(text, r"([\d.]+) % within 1 DN", f["within_1_pct"])
-    _check(text, r"([\d.]+) % within 5 DN", f["within_5_pct"])
-
-
-def test_warp_isis_row_and_sentence(figures):
-    text, f = _row("the same call with `--warp isis --warp-tile 128`"), figures["warp_isis"]
-    _coverage(text, f)
-    _check(text, r"([\d.]+) % identical", f["identical_pct"])
-    _check(text, r"([\d.]+) % within 1 DN", f["within_1_pct"])
+def test_warp_tile_sentence(figures):
+    f = figures["warp_isis"]
     sentence = README[README.index("`--warp-tile 128` gives ISIS 3.1's"):][:400]
     _check(sentence, r"([\d.]+) % of pixels identical", f["identical_pct"])
     assert "all\nwithin 1 DN" in sentence or "all within 1 DN" in sentence

@@ -424,6 +424,12 @@ def test_class_names_everywhere(app):
     assert class_name(13, CLASS_NAMES) == CLASS_NAMES[5]
     for hover in app.maps.hovers.values():
         assert ("class", "@cls{custom}") in hover.tooltips
+    # The difference pane says what its green means, and only while it is drawn.
+    assert "saturated" in app.saturated_legend.text and app.saturated_legend.visible
+    app.mark_saturated = False
+    assert not app.saturated_legend.visible
+    assert not [r for r in app.figures["difference"].renderers
+                if r.name == "saturated" and r.visible]
 
 
 def test_tooltip_and_table_name_the_same_pixel(app, galileo, engine_product):

@@ -249,6 +249,10 @@ class Csm2MapViewer(pn.viewable.Viewer):
                  {"field": "csm", "mapper": self.grey, "name": "A"},
                  {"field": "ref", "mapper": self.grey, "name": "B"}],
                 (self.grey, "DN", {}), tips)
+            self.saturated_legend = F.legend_label(
+                f"green: saturated on a side (compared at its saturation DN, e.g. "
+                f"{ref} Hrs as 255)")
+            self.figures["difference"].add_layout(self.saturated_legend)
             self.blink_label = F.blink_label()
             self.figures["A/B"].add_layout(self.blink_label)
             self._ab_visibility()
@@ -873,12 +877,16 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     @param.depends("stretch_lo", "stretch_hi", watch=True)
     def _stretch_typed(self) -> None:
+        self._limits_typed("stretch_mode", self._restretch)
+
+    def _limits_typed(self, mode: str, restretch: Callable[[], None]) -> None:
+        """Limits typed by the user: a manual stretch (unless the server wrote them)."""
         if self._quiet:
             return
-        if self.stretch_mode != "manual":
-            self.stretch_mode = "manual"  # the watcher applies it
+        if getattr(self, mode) != "manual":
+            setattr(self, mode, "manual")  # the mode's watcher applies it
         else:
-            self._restretch()
+            restretch()
 
     @param.depends("raw_stretch_mode", watch=True)
     def _restretch_raw(self) -> None:
@@ -894,12 +902,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     @param.depends("raw_lo", "raw_hi", watch=True)
     def _raw_typed(self) -> None:
-        if self._quiet:
-            return
-        if self.raw_stretch_mode != "manual":
-            self.raw_stretch_mode = "manual"
-        else:
-            self._restretch_raw()
+        self._limits_typed("raw_stretch_mode", self._restretch_raw)
 
     def _apply_stretch(self, mapper, s: Stretch, lo: str, hi: str) -> None:
         mapper.update(low=s.lo, high=s.hi, palette=_mapper_palette(s))
@@ -993,6 +996,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             for r in fig.renderers:
                 if r.name == "saturated":
                     r.visible = self.mark_saturated
+            self.saturated_legend.visible = self.mark_saturated
 
     # ------------------------------------------------------------------ raw pane
 
@@ -1356,7 +1360,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
                         table, sizing_mode="stretch_width", css_classes=["csm2map-hotspots"])),
                     ("Histogram", pn.pane.Bokeh(self.hist_fig, sizing_mode="stretch_width",
                                                 css_classes=["csm2map-histogram"]))]
-        self._tabs = pn.Tabs(*tabs, sizing_mode="stretch_width", margin=0)
+        # dynamic: a tab's models are made when it is first shown (a faster first page).
+        self._tabs = pn.Tabs(*tabs, sizing_mode="stretch_width", margin=0, dynamic=True)
         self._tabs.param.watch(self._tab_changed, "active")
         lower = pn.Row(
             pn.Column(self._track_pane, width=300, scroll=True, margin=0),

@@ -292,6 +292,13 @@ def make_raw_figure(shape: tuple[int, int], source: ColumnDataSource,
     return p, hover, fx, fy
 
 
+def legend_label(text: str) -> Label:
+    """A one-line legend at the bottom of a pane (annotations repaint, not re-lay-out)."""
+    return Label(x=4, y=4, x_units="screen", y_units="screen", text=text,
+                 text_color="#006000", text_font_size="9px", background_fill_color="#ffffff",
+                 background_fill_alpha=0.75, name="legend")
+
+
 def blink_label() -> Label:
     """The A/B pane's in-image label: white on translucent black, readable anywhere."""
     return Label(x=8, y=8, x_units="screen", y_units="screen", text="",
