@@ -9,8 +9,9 @@ Also :func:`project`, the product as a lazy xarray DataArray (dask chunks = outp
 blocks), and :func:`run_batch`, many jobs on dask.distributed (one task per cube).
 
 Modules: ``params`` (the parameters and their defaults), ``pipeline`` (the projector
-and the block-by-block job), ``lazy_array`` (the lazy xarray product), ``batch`` (the
-batch engine), ``completion`` (when a batch may skip a product).
+and the block-by-block job), ``blocks`` (the job's blocks in memory, one by one),
+``lazy_array`` (the lazy xarray product), ``batch`` (the batch engine),
+``completion`` (when a batch may skip a product).
 """
 
 from .._lazy import lazy_exports
@@ -21,5 +22,6 @@ _EXPORTS = {
     "lazy_array": ("project", "project_dataset", "ProjectorSpec"),
     "batch": ("BatchItem", "BatchReport", "run_batch", "batch_client"),
     "completion": ("is_complete",),
+    "blocks": ("iter_blocks", "block_count"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
