@@ -825,8 +825,8 @@ def test_cube_without_spice_shows_the_message_and_the_isis_product(data_dir, cap
             texts = [m.text for m in viewer.figures["csm2map"].center if hasattr(m, "text")]
             assert any("No csm2map projection" in t for t in texts)
             viewer.__panel__().get_root(Document())
-            assert viewer.geotiff_button.disabled and viewer.png_button.disabled is False \
-                or viewer.geotiff_button.disabled
+            assert viewer.geotiff_button.disabled and viewer.png_button.disabled
+            # Even if asked (a stale page): a message, an empty file, no exception.
             assert viewer.geotiff_file().getvalue() == b"" and "No GeoTIFF" in viewer.error
         finally:
             viewer.close()

@@ -1287,7 +1287,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             disabled=bool(reason), css_classes=["csm2map-geotiff"], **full)
         self.png_button = w.FileDownload(
             callback=self.png_file, filename="csm2map_view.png", label="View (PNG)",
-            embed=False, disabled=self.data.projector is None and no_ref,
+            embed=False, disabled=off,
             css_classes=["csm2map-png"], **full)
         export = [self.geotiff_button, self.png_button]
         if reason:
