@@ -206,7 +206,9 @@ def served(galileo):
         app.close()
 
 
-def _wait(predicate, timeout: float = 30.0, what: str = "condition"):
+# Generous: a loaded 2-core machine can take tens of seconds for a view (speed is measured
+# by benchmarks/bench_viewer.py, not here).
+def _wait(predicate, timeout: float = 90.0, what: str = "condition"):
     t0 = time.time()
     while time.time() - t0 < timeout:
         value = predicate()
