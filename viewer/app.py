@@ -50,7 +50,8 @@ _SHAPE_CHOICES = ("auto", "ellipsoid", "DEM file")
 _FIRST_FRAME = (440, 306)
 _FOCUS = ("none", "csm2map", "reference", "difference", "mask", "A/B", "raw")
 _HIST_BINS = 41
-_STATS_DELAY_S = 0.5
+_STATS_DELAY_S = 0.4
+_BIG_VIEW_PX = 10_000_000  # statistics over more pixels take a second or more
 _BACKGROUND_SLOTS = ("stats", "whole", "qa")
 
 
@@ -615,8 +616,9 @@ class Csm2MapViewer(pn.viewable.Viewer):
         if self.data.reference is not None:
             product = self.product
             # Statistics of a large view take seconds: only for a view that stays.
+            big = result.viewport.pixels > _BIG_VIEW_PX
             self._schedule("stats", lambda: self._stats_work(product, result),
-                           self._apply_stats, delay=_STATS_DELAY_S)
+                           self._apply_stats, delay=_STATS_DELAY_S * (3 if big else 1))
 
     def _stats_work(self, product: ProductCache | None, result: ViewResult) -> tuple:
         """The view's statistics and histogram counts (off the event loop)."""
