@@ -161,8 +161,10 @@ def _stop_servers():
     pn.state.kill_all_servers()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture()
 def galileo(data_dir):
+    # One data set per test: a module-wide one carried the previous tests' background
+    # product builds (one builder thread) into the next test's first view.
     from conftest import need
 
     from viewer.model import ViewerData
