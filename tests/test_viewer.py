@@ -373,7 +373,7 @@ def test_preview_is_labelled(galileo, monkeypatch):
             assert "PREVIEW" in text and "may be hidden" in text, text
         assert "too large" in app.status
         assert app._stats["view"] is None  # no statistics from a preview
-        assert "GeoTIFF" not in app._export_reason() and app._export_reason()
+        assert "GeoTIFF" not in app.export_reason() and app.export_reason()
     finally:
         app.close()
 
@@ -710,10 +710,10 @@ def test_layout_builds_without_bokeh_warnings_and_grows(app, galileo):
     assert app.maps.graticule.data["xs"] == []
     # Maximise one pane.
     app.focus = "difference"
-    assert [n for n, p in app._panes.items() if p.visible] == ["difference"]
-    assert app._grid.ncols == 1
+    assert [n for n, p in app._page.panes.items() if p.visible] == ["difference"]
+    assert app._page.grid.ncols == 1
     app.focus = "none"
-    assert all(p.visible for p in app._panes.values()) and app._grid.ncols == 3
+    assert all(p.visible for p in app._page.panes.values()) and app._page.grid.ncols == 3
 
 
 def test_without_isis_the_isis_panes_say_so(data_dir):
@@ -734,7 +734,7 @@ def test_without_isis_the_isis_panes_say_so(data_dir):
         assert viewer.map_panes() == ["csm2map", "raw"]
         viewer.__panel__()
         assert "need a reference" in viewer.stats_text
-        assert viewer.geotiff_button.disabled
+        assert viewer._page.widgets["geotiff"].disabled
     finally:
         viewer.close()
 
@@ -825,7 +825,7 @@ def test_cube_without_spice_shows_the_message_and_the_isis_product(data_dir, cap
             texts = [m.text for m in viewer.figures["csm2map"].center if hasattr(m, "text")]
             assert any("No csm2map projection" in t for t in texts)
             viewer.__panel__().get_root(Document())
-            assert viewer.geotiff_button.disabled and viewer.png_button.disabled
+            assert viewer._page.widgets["geotiff"].disabled and viewer._page.widgets["png"].disabled
             # Even if asked (a stale page): a message, an empty file, no exception.
             assert viewer.geotiff_file().getvalue() == b"" and "No GeoTIFF" in viewer.error
         finally:
@@ -837,7 +837,7 @@ def test_tolerance_is_checked_not_ignored(app):
     from bokeh.document import Document
 
     app.__panel__().get_root(Document())
-    widget = app.tolerance_input
+    widget = app._page.widgets["tolerance"]
     widget.value = -1
     assert app.tolerance == 1.0 and widget.value == 1.0
     assert "must be a number ≥ 0" in app.error and "-1" in app.error

@@ -314,7 +314,11 @@ def test_layout_fits_the_window(served, browser, size):
     page, errors, _ = _open(browser, url, w, h)
     try:
         app = apps[0]
-        _wait(lambda: _settled(app), what="the first view")
+        try:
+            _wait(lambda: _settled(app), what="the first view")
+        except AssertionError:
+            raise AssertionError((app.result and app.result.request, dict(app._seq),
+                                  app.busy, app._jobs.pending, app.status)) from None
         time.sleep(0.5)
         boxes = page.evaluate(_BOXES_JS)
         maps = [b for b in boxes if b["name"] and b["name"] != "csm2map-histogram"]

@@ -11,26 +11,23 @@ by a newer one is dropped. Statistics of the view follow in a second job.
 
 from __future__ import annotations
 
-import asyncio
 import io
 import logging
 import math
-import os
-import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
-from functools import partial
 from typing import Any
 
 import numpy as np
 import panel as pn
 import param
-from bokeh.models import ColumnDataSource, DataTable, NumberFormatter, TableColumn
+from bokeh.models import ColumnDataSource
 from bokeh.plotting import figure
 
 from . import figures as F
 from .export import difference_geotiff, view_png
+from .jobs import Jobs
+from .layout import Page
 from .model import ViewerData
 from .panes import graticule, outline, stats_html, swipe
 from .product import ProductCache
@@ -45,35 +42,12 @@ log = logging.getLogger(__name__)
 
 #: Coarse-grid steps offered (pixels between exactly projected grid nodes).
 STEPS = (1, 2, 4, 8, 16, 32, 64, 128)
-_SHAPE_CHOICES = ("auto", "ellipsoid", "DEM file")
 #: The plot size assumed for the first view, before the page has told its own.
 _FIRST_FRAME = (440, 306)
 _FOCUS = ("none", "csm2map", "reference", "difference", "mask", "A/B", "raw")
 _HIST_BINS = 41
 _STATS_DELAY_S = 0.4
 _BIG_VIEW_PX = 10_000_000  # statistics over more pixels take a second or more
-_BACKGROUND_SLOTS = ("stats", "whole", "qa")
-
-
-def _lower_priority() -> None:
-    """Lower this worker thread's scheduling priority (Linux: per thread)."""
-    try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
-    except (AttributeError, OSError):  # not Linux, or not allowed: run as is
-        pass
-# Panel >= 1.9 calls a widget's title `label` (`name` is deprecated there).
-_LABEL = "label" if "label" in pn.widgets.Select.param else "name"
-
-_CSS = """
-.csm2map-table {border-collapse: collapse; font-size: 11px; line-height: 1.2;}
-.csm2map-table th {text-align: left; font-weight: normal; color: #555; padding: 0 8px 0 0;
-                   white-space: nowrap;}
-.csm2map-table td {text-align: right; padding: 0 4px; font-variant-numeric: tabular-nums;
-                   white-space: nowrap;}
-.csm2map-table tr:first-child th {font-weight: bold; color: #222;}
-"""
-
-
 def _mapper_palette(stretch: Stretch) -> list[str]:
     return list(stretch.palette)
 
@@ -155,8 +129,11 @@ class Csm2MapViewer(pn.viewable.Viewer):
             params["show_footprint"] = False
         super().__init__(**params)
         doc = pn.state.curdoc
-        self._session = doc if doc is not None and doc.session_context is not None else None
-        self._inline = True  # the first view is computed before the page is sent
+        served = doc is not None and doc.session_context is not None
+        self._jobs = Jobs(doc if served else None,
+                          on_busy=lambda busy: setattr(self, "busy", busy))
+        self._seq = self._jobs.seq
+        self._jobs.starting = True  # the first view is computed before the page is sent
         self.stretch = self.raw_stretch = compute_stretch(None)
         ref = data.reference
         self._ref_name = ref.name if ref is not None else "ISIS"
@@ -172,10 +149,6 @@ class Csm2MapViewer(pn.viewable.Viewer):
                 self.error = f"{type(exc).__name__}: {exc} — the input's settings are used."
         self._projector = projector  # the current settings
         self._good = projector  # the last settings that computed
-        self._seq: dict[str, int] = {}
-        self._pending = 0
-        self.dropped = 0  # stale view requests dropped (for tests and the status line)
-        self._executors: dict[str, ThreadPoolExecutor] = {}
         self._blink_cb = None
         self._reverting = False
         self._quiet = False  # set while the server writes widget values itself
@@ -189,7 +162,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self._job = None
         self._product_span: float | None = None
         self._edges: np.ndarray | None = None
-        self._layout = None
+        self._page = None
         self.stats_text = ""
         self.track_text = "<i>Move the cursor over a pane.</i>"
         self._formats = {"ref": ref.dn_format if ref is not None else ".3f",
@@ -204,7 +177,10 @@ class Csm2MapViewer(pn.viewable.Viewer):
             lines, samples = data.raw.values.shape
             self.set_raw_view((0, samples), (0, lines), *_FIRST_FRAME)
         self._restretch_raw()
-        self._inline = False
+        if served:
+            pn.state.onload(self._jobs.start)
+        else:
+            self._jobs.start()
 
     # ------------------------------------------------------------------ models
 
@@ -384,77 +360,16 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     def _doc(self):
         """The served session's document (None in a script, a test or a notebook)."""
-        return self._session
-
-    def _executor(self, slot: str) -> ThreadPoolExecutor:
-        if slot not in self._executors:
-            # Statistics and QA yield the CPU to the views (on a shared 2-core machine a
-            # 5-s statistics job otherwise doubled the display time of the next pans).
-            init = _lower_priority if slot in _BACKGROUND_SLOTS else None
-            self._executors[slot] = ThreadPoolExecutor(
-                1, thread_name_prefix=f"csm2map-{slot}", initializer=init)
-        return self._executors[slot]
+        return self._jobs.doc
 
     def _schedule(self, slot: str, work: Callable[[], Any],
                   apply: Callable[[Any, int], None], delay: float = 0.0) -> None:
-        """Run ``work`` off the event loop and ``apply`` its result in the document,
-        unless a newer request of the same ``slot`` came in meanwhile (then dropped);
-        ``delay`` seconds first, so that a request soon overtaken costs nothing.
-        Without a served document or a running event loop (a script, a notebook cell,
-        a test) both run here and now."""
-        self._seq[slot] = req = self._seq.get(slot, 0) + 1
-        doc = self._doc()
-        loop = None
-        if doc is None:
-            try:
-                loop = asyncio.get_running_loop()
-            except RuntimeError:
-                pass
-        if (doc is None and loop is None) or (self._inline and slot == "view"):
-            # No loop to come back to, or the first view (before the page is sent).
-            try:
-                out = work()
-            except Exception as exc:
-                out = exc
-            apply(out, req)
-            return
-        self._pending += 1
-        self.busy = True
+        self._jobs.schedule(slot, work, apply, delay)
 
-        def finish(out: Any) -> None:
-            self._pending -= 1
-            if req != self._seq[slot]:
-                self.dropped += slot == "view"
-            elif doc is not None:
-                with pn.io.hold(doc):
-                    apply(out, req)
-            else:
-                apply(out, req)
-            if self._pending == 0:
-                self.busy = False
-
-        def run() -> None:
-            out: Any = None
-            if delay and req == self._seq[slot]:
-                time.sleep(delay)
-            if req == self._seq[slot]:
-                try:
-                    out = work()
-                except Exception as exc:
-                    out = exc
-            if doc is not None:
-                doc.add_next_tick_callback(partial(self._in_doc, doc, finish, out))
-            else:
-                loop.call_soon_threadsafe(finish, out)
-
-        self._executor(slot).submit(run)
-
-    @staticmethod
-    def _in_doc(doc, fn, *args) -> None:
-        from panel.io.state import set_curdoc
-
-        with set_curdoc(doc):
-            fn(*args)
+    @property
+    def dropped(self) -> int:
+        """Stale view requests dropped (for tests and the status line)."""
+        return self._jobs.dropped
 
     # ------------------------------------------------------------------ product
 
@@ -470,20 +385,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
         if job is None or job.future.done():
             self._product_arrived(job)
             return
-        doc = self._doc()
-        try:
-            loop = asyncio.get_running_loop()
-        except RuntimeError:
-            loop = None
-
-        def landed(_future) -> None:  # on the builder's thread
-            if doc is not None:
-                doc.add_next_tick_callback(partial(self._in_doc, doc, self._product_arrived,
-                                                   job))
-            elif loop is not None:
-                loop.call_soon_threadsafe(self._product_arrived, job)
-
-        job.future.add_done_callback(landed)
+        landed = self._jobs.poster(self._product_arrived)
+        job.future.add_done_callback(lambda _future: landed(job))  # the builder's thread
 
     def _product_arrived(self, job) -> None:
         if job is not self._job:
@@ -767,8 +670,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
             self.stats_text = stats_html(self._stats["whole"], self._stats["view"],
                                          self._ref_name, self.tolerance,
                                          self._stats["view_pixels"], note)
-        if self._layout is not None:
-            self._stats_pane.object = self.stats_text
+        if self._page is not None:
+            self._page.stats.object = self.stats_text
 
     def _update_histogram(self) -> None:
         edges = self._edges
@@ -1081,8 +984,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
             t.shown.update(self.raw_shown(t.line, t.sample))
         self.track = t
         self.track_text = t.html(self._ref_name)
-        if self._layout is not None:
-            self._track_pane.object = self.track_text
+        if self._page is not None:
+            self._page.track.object = self.track_text
         self.raw_cursor.data = ({"x": [t.sample], "y": [t.line]} if t.sample is not None
                                 else {"x": [], "y": []})
         if pane == "raw":  # over a map pane the linked crosshair already marks the point
@@ -1152,7 +1055,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     # ------------------------------------------------------------------ exports
 
-    def _export_reason(self) -> str:
+    def export_reason(self) -> str:
         """Why the GeoTIFF cannot be exported now ("" when it can)."""
         if self.data.reference is None:
             return "the difference needs a reference product (--isis)"
@@ -1168,7 +1071,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     def geotiff_file(self) -> io.BytesIO:
         """The whole product's difference, mask and saturation bits (3-band GeoTIFF)."""
-        reason = self._export_reason()
+        reason = self.export_reason()
         if reason:
             self.error = f"No GeoTIFF: {reason}."
             return io.BytesIO()
@@ -1186,204 +1089,23 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     # ------------------------------------------------------------------ layout
 
-    def _widgets(self) -> pn.Column:
-        w = pn.widgets
-        full = {"sizing_mode": "stretch_width", "margin": (2, 6)}
-        shape_choice = w.Select(**{_LABEL: "Shape model"}, options=list(_SHAPE_CHOICES),
-                                value=self._shape_choice(), **full)
-        dem = w.TextInput(**{_LABEL: "DEM cube"}, placeholder="/path/to/dem.cub",
-                          value="" if self.shape_model in ("auto", "ellipsoid")
-                          else self.shape_model, visible=shape_choice.value == "DEM file",
-                          **full)
-
-        def shape_from_widgets(event=None) -> None:
-            dem.visible = shape_choice.value == "DEM file"
-            if shape_choice.value != "DEM file":
-                self.shape_model = shape_choice.value
-            elif dem.value.strip():
-                self.shape_model = dem.value.strip()
-
-        shape_choice.param.watch(shape_from_widgets, "value")
-        dem.param.watch(shape_from_widgets, "value")
-
-        def widgets_from_shape(event) -> None:
-            shape_choice.value = self._shape_choice()
-            if shape_choice.value == "DEM file":
-                dem.value = self.shape_model
-
-        self.param.watch(widgets_from_shape, "shape_model")
-        off = self.data.projector is None
-        no_ref = self.data.reference is None
-        self.tolerance_input = w.FloatInput(**{_LABEL: "Tolerance (DN)"}, value=self.tolerance,
-                                            step=0.5, css_classes=["csm2map-tolerance"],
-                                            disabled=no_ref, **full)
-
-        def typed(event) -> None:
-            if event.new == self.tolerance:
-                return
-            if event.new is None or not self.set_tolerance(event.new):
-                self.tolerance_input.value = self.tolerance  # back to the one in use
-
-        self.tolerance_input.param.watch(typed, "value")
-        self.param.watch(lambda e: setattr(self.tolerance_input, "value", e.new), "tolerance")
-
-        def is_mode(mode: str, wanted: str) -> bool:
-            return mode == wanted
-
-        settings = [
-            w.Select.from_param(self.param.interp, name="Interpolation", disabled=off,
-                                css_classes=["csm2map-interp"], **full),
-            w.Select.from_param(self.param.step, name="Coarse-grid step (px)", disabled=off,
-                                **full),
-            w.Checkbox.from_param(self.param.dense, name="Dense (every pixel exact)",
-                                  css_classes=["csm2map-dense"], disabled=off),
-            w.Checkbox.from_param(self.param.clip_to_footprint, name="Clip to footprint",
-                                  css_classes=["csm2map-clip"],
-                                  disabled=off or not self.data.has_footprint),
-            shape_choice, dem,
-        ]
-        display = [
-            self.tolerance_input,
-            w.RadioButtonGroup.from_param(self.param.image_reduction, name="Zoomed out",
-                                          css_classes=["csm2map-reduction"], **full),
-            w.Select.from_param(self.param.stretch_mode, name="Grey stretch", **full),
-            w.RadioButtonGroup.from_param(self.param.stretch_scope, name="Stretch from",
-                                          **full),
-            pn.Row(w.FloatInput.from_param(self.param.stretch_lo, name="black (DN)",
-                                           sizing_mode="stretch_width"),
-                   w.FloatInput.from_param(self.param.stretch_hi, name="white (DN)",
-                                           sizing_mode="stretch_width"),
-                   sizing_mode="stretch_width"),
-            w.Select.from_param(self.param.diff_scale, name="Difference scale", **full),
-            w.FloatInput.from_param(self.param.diff_span, name="± DN", step=0.5, **full),
-            w.Checkbox.from_param(self.param.mark_saturated, name="Mark saturated (green)"),
-            w.Checkbox.from_param(self.param.show_footprint, name="Footprint overlay",
-                                  css_classes=["csm2map-footprint"],
-                                  disabled=not self.data.has_footprint),
-            w.Checkbox.from_param(self.param.show_graticule, name="Lat/lon grid"),
-        ]
-        compare = [
-            w.RadioButtonGroup.from_param(self.param.ab_mode, name="A/B",
-                                          css_classes=["csm2map-ab"], disabled=no_ref, **full),
-            w.FloatSlider.from_param(self.param.swipe_position, name="Swipe", step=0.01,
-                                     visible=pn.bind(is_mode, self.param.ab_mode, "swipe"),
-                                     **full),
-            w.IntSlider.from_param(self.param.blink_ms, name="Blink period (ms)", step=50,
-                                   visible=pn.bind(is_mode, self.param.ab_mode, "blink"),
-                                   **full),
-            w.Select.from_param(self.param.focus, name="Maximise pane",
-                                css_classes=["csm2map-focus"], **full),
-        ]
-        raw = [
-            w.Select.from_param(self.param.raw_stretch_mode, name="Raw stretch", **full),
-            pn.Row(w.FloatInput.from_param(self.param.raw_lo, name="black (DN)",
-                                           sizing_mode="stretch_width"),
-                   w.FloatInput.from_param(self.param.raw_hi, name="white (DN)",
-                                           sizing_mode="stretch_width"),
-                   sizing_mode="stretch_width"),
-        ]
-        reason = self._export_reason() if self.data.projector is None or no_ref else ""
-        self.geotiff_button = w.FileDownload(
-            callback=self.geotiff_file, filename="csm2map_difference_mask.tif",
-            label="Difference + mask + saturation (GeoTIFF)", embed=False,
-            disabled=bool(reason), css_classes=["csm2map-geotiff"], **full)
-        self.png_button = w.FileDownload(
-            callback=self.png_file, filename="csm2map_view.png", label="View (PNG)",
-            embed=False, disabled=off,
-            css_classes=["csm2map-png"], **full)
-        export = [self.geotiff_button, self.png_button]
-        if reason:
-            export.append(pn.pane.HTML(f"<small>{reason}</small>", **full))
-        return pn.Column(
-            "#### csm2map settings", *settings,
-            "#### Comparison and display", *display,
-            "#### A/B and panes", *compare,
-            "#### Raw cube", *raw,
-            "#### Export", *export,
-            width=290, scroll=True, sizing_mode="stretch_height", margin=0,
-            css_classes=["csm2map-sidebar"])
-
-    def _shape_choice(self) -> str:
-        return self.shape_model if self.shape_model in ("auto", "ellipsoid") else "DEM file"
-
     def map_panes(self) -> list[str]:
         """The names of the panes shown (the comparison panes need a reference)."""
         return [*self.figures, *(["raw"] if self.raw_fig is not None else [])]
 
     def __panel__(self) -> pn.viewable.Viewable:
-        if self._layout is not None:
-            return self._layout
-        css = [_CSS]
-        # No busy spinner: its class changes re-lay-out the whole page in BokehJS (two
-        # 200-400 ms passes per view, measured); the status line says what runs.
-        status = pn.pane.HTML(self.param.status, css_classes=["csm2map-status"],
-                              styles={"font-size": "12px"}, margin=(2, 6), height=22,
-                              sizing_mode="stretch_width")
-        alerts = [pn.pane.Alert(m, alert_type="warning", margin=(0, 4),
-                                styles={"padding": "2px 8px", "font-size": "12px"},
-                                sizing_mode="stretch_width") for m in self.data.messages
-                  if not m.startswith("Footprint overlay off")]
-        notes = [pn.pane.HTML(f"<small>{n}</small>", css_classes=["csm2map-note"],
-                              styles={"color": "#666"}, margin=(0, 6))
-                 for n in self.data.notes + [m for m in self.data.messages
-                                             if m.startswith("Footprint overlay off")]]
-        error = pn.pane.Alert(self.param.error, alert_type="danger", margin=(0, 4),
-                              visible=pn.bind(bool, self.param.error),
-                              css_classes=["csm2map-error"], sizing_mode="stretch_width")
-        self._panes = {}
-        for name in self.map_panes():
-            fig = self.raw_fig if name == "raw" else self.figures[name]
-            # A Column around the plot: Panel's Bokeh pane does not show again once hidden.
-            self._panes[name] = pn.Column(
-                pn.pane.Bokeh(fig, sizing_mode="stretch_both", margin=0),
-                sizing_mode="stretch_both", min_height=150, margin=2,
-                css_classes=["csm2map-pane", f"csm2map-{name.replace('/', '').lower()}"])
-        cols = 3 if len(self._panes) > 2 else len(self._panes)
-        self._grid = pn.GridBox(*self._panes.values(), ncols=cols, sizing_mode="stretch_both",
-                                margin=0)
-        self._track_pane = pn.pane.HTML(self.track_text, css_classes=["csm2map-track"],
-                                        stylesheets=css, margin=(0, 6))
-        self._update_stats_pane()
-        self._stats_pane = pn.pane.HTML(self.stats_text, css_classes=["csm2map-stats"],
-                                        stylesheets=css, margin=(0, 6))
-        tabs = []
-        if self.data.reference is not None:
-            table = DataTable(source=self.hot_source, index_position=None, height=200,
-                              sizing_mode="stretch_width", columns=[
-                                  TableColumn(field="kind", title="kind", width=90),
-                                  TableColumn(field="sample", title="ISIS sample", width=60),
-                                  TableColumn(field="line", title="line", width=50),
-                                  TableColumn(field="csm", title="csm2map", width=60,
-                                              formatter=NumberFormatter(format="0.000")),
-                                  TableColumn(field="isis", title=self._ref_name, width=70),
-                                  TableColumn(field="d", title="d (DN)", width=60,
-                                              formatter=NumberFormatter(format="+0.000"))])
-            tabs = [("Hotspots (click: go there)", pn.pane.Bokeh(
-                        table, sizing_mode="stretch_width", css_classes=["csm2map-hotspots"])),
-                    ("Histogram", pn.pane.Bokeh(self.hist_fig, sizing_mode="stretch_width",
-                                                css_classes=["csm2map-histogram"]))]
-        # dynamic: a tab's models are made when it is first shown (a faster first page).
-        self._tabs = pn.Tabs(*tabs, sizing_mode="stretch_width", margin=0, dynamic=True)
-        self._tabs.param.watch(self._tab_changed, "active")
-        lower = pn.Row(
-            pn.Column(self._track_pane, width=300, scroll=True, margin=0),
-            pn.Column(self._stats_pane, width=400, scroll=True, margin=0),
-            *([self._tabs] if tabs else []),
-            height=250, sizing_mode="stretch_width", margin=0, css_classes=["csm2map-lower"])
-        main = pn.Column(status, *alerts, *notes, error, self._grid, lower,
-                         sizing_mode="stretch_both", margin=0)
-        # The page is the window: panes share what is left after the sidebar and the
-        # tables (fractional pixels of the grid must not make a scroll bar).
-        self._layout = pn.Row(self._widgets(), main, sizing_mode="stretch_both",
-                              styles={"height": "100vh", "overflow": "hidden"}, margin=0)
-        self._apply_focus()
-        return self._layout
+        if self._page is None:
+            self._update_stats_pane()
+            self._page = Page(self)
+            self._apply_focus()
+        return self._page.root
 
     def _histogram_shown(self) -> bool:
         """True when the view's histogram is on the page (without a page: always)."""
-        return self._layout is None or self._tabs.active == 1
+        return self._page is None or self._page.tabs.active == 1
 
-    def _tab_changed(self, event) -> None:
+    def tab_changed(self, event) -> None:
+        """The page's tabs: the view's histogram is computed when it is shown."""
         if event.new == 1 and self.result is not None and self.data.reference is not None:
             product, result = self.product, self.result
             self._schedule("stats", lambda: self._stats_work(product, result),
@@ -1391,20 +1113,13 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     @param.depends("focus", watch=True)
     def _apply_focus(self) -> None:
-        if self._layout is None:
-            return
-        key = {"none": None}.get(self.focus, self.focus)
-        for name, pane in self._panes.items():
-            pane.visible = key is None or name == key
-        shown = [p for p in self._panes.values() if p.visible]
-        self._grid.ncols = 3 if len(shown) > 2 else max(1, len(shown))
+        if self._page is not None:
+            self._page.focus(None if self.focus == "none" else self.focus)
 
     def close(self) -> None:
         """Stop the blink timer and the worker threads (called when a session ends)."""
         if self._blink_cb is not None:
             self._blink_cb.stop()
             self._blink_cb = None
-        for ex in self._executors.values():
-            ex.shutdown(wait=False, cancel_futures=True)
-        self._executors.clear()
+        self._jobs.close()
 
