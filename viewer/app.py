@@ -160,6 +160,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self._raw_view: tuple | None = None
         self._raw_result: tuple | None = None
         self._job = None
+        self._closed = False
         self._product_span: float | None = None
         self._edges: np.ndarray | None = None
         self._page = None
@@ -389,8 +390,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
         job.future.add_done_callback(lambda _future: landed(job))  # the builder's thread
 
     def _product_arrived(self, job) -> None:
-        if job is not self._job:
-            return  # settings changed meanwhile
+        if job is not self._job or self._closed:
+            return  # settings changed meanwhile, or the session ended (a warm-up's)
         if job is not None and job.future.done() and job.future.exception() is not None:
             self.error = f"The whole product failed: {job.future.exception()}"
             return
@@ -1118,6 +1119,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
 
     def close(self) -> None:
         """Stop the blink timer and the worker threads (called when a session ends)."""
+        self._closed = True
         if self._blink_cb is not None:
             self._blink_cb.stop()
             self._blink_cb = None
