@@ -20,7 +20,7 @@ __all__ = ["halve_mean", "halve_extreme", "mean_pyramid", "extreme_pyramid", "to
 
 
 @ngjit
-def _halve_mean(v, n, out_v, out_n):  # pragma: no cover - compiled
+def _halve_mean(v, n, out_v, out_n):
     rows, cols = v.shape
     for i in range(out_v.shape[0]):
         for j in range(out_v.shape[1]):
@@ -38,7 +38,7 @@ def _halve_mean(v, n, out_v, out_n):  # pragma: no cover - compiled
 
 
 @ngjit
-def _halve_extreme(d, flags, out_d, out_f):  # pragma: no cover - compiled
+def _halve_extreme(d, flags, out_d, out_f):
     rows, cols = d.shape
     for i in range(out_d.shape[0]):
         for j in range(out_d.shape[1]):

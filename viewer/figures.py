@@ -46,7 +46,7 @@ from .viewport import Viewport
 
 __all__ = ["MapFigures", "make_map_figure", "make_raw_figure", "grey_mapper",
            "class_mapper", "diff_mapper", "CLASS_COLORS", "KM_JS", "flip",
-           "image_data", "axis_formatter_code"]
+           "image_data"]
 
 #: Colours of the mask pane's classes 0-5 (no data transparent); SAT_BIT values repeat.
 CLASS_COLORS = ("#00000000", "#c8c8c8", "#d7301f", "#2b8cbe", "#f39c12", "#00c000")
@@ -57,7 +57,6 @@ _TRANSPARENT = "#00000000"
 _RIGHT_BORDER = 128
 _LEFT_BORDER = 58
 _FONT = "10px"
-DIVERGING = "RdBu_r"
 
 # Metres -> km with as many decimals as the tick spacing needs (toLocaleString cost a
 # third of the page's paint time during a pan, measured).
@@ -66,11 +65,6 @@ const step = ticks.length > 1 ? Math.abs(ticks[1] - ticks[0]) / 1000 : 1;
 const n = Math.min(6, Math.max(0, -Math.floor(Math.log10(step) + 1e-9)));
 return (tick / 1000).toFixed(n);
 """
-
-
-def axis_formatter_code() -> str:
-    """The map axes' tick formatter (metres -> km), for tests."""
-    return KM_JS
 
 
 def flip(a: np.ndarray) -> np.ndarray:
