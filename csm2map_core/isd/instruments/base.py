@@ -10,7 +10,7 @@ beta_size``; in CSM terms ``alpha_csm = start - 0.5 + scale * beta_csm``.
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -171,6 +171,22 @@ def line_scan_timing(start_et: float, line_rate: float, lines: int,
         "line_scan_rate": [[0.5, start - center, rate]],
         "starting_ephemeris_time": start,
         "center_ephemeris_time": center,
+    }
+
+
+def focal_plane_keys(focal_length: float, detector_center: Sequence[float],
+                     focal2pixel: tuple[Sequence[float], Sequence[float]],
+                     distortion: dict[str, Any]) -> dict[str, Any]:
+    """The ISD keys of the focal plane that frame and push-frame models share
+    (focal length mm, ``detector_center`` CSM (line, sample), ``focal2pixel`` (lines,
+    samples) coefficients)."""
+    return {
+        "focal_length_model": {"focal_length": focal_length},
+        "detector_center": {"line": float(detector_center[0]),
+                            "sample": float(detector_center[1])},
+        "focal2pixel_lines": [float(v) for v in focal2pixel[0]],
+        "focal2pixel_samples": [float(v) for v in focal2pixel[1]],
+        "optical_distortion": distortion,
     }
 
 

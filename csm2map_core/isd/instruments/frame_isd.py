@@ -17,7 +17,15 @@ from collections.abc import Sequence
 from typing import Any
 
 from ...errors import UnsupportedInstrumentError
-from .base import FRAME, BuildContext, frame_detector, frame_time, label_float, label_text
+from .base import (
+    FRAME,
+    BuildContext,
+    focal_plane_keys,
+    frame_detector,
+    frame_time,
+    label_float,
+    label_text,
+)
 
 __all__ = ["frame_isd", "build", "accepts", "DESCRIPTION"]
 
@@ -59,13 +67,8 @@ def frame_isd(ctx: BuildContext, *, sensor_name: str, focal_length: float, summi
         "name_model": FRAME,
         "name_sensor": sensor_name,
         "center_ephemeris_time": float(center_time),
-        "focal_length_model": {"focal_length": focal_length},
-        "detector_center": {"line": float(detector_center[0]),
-                            "sample": float(detector_center[1])},
-        "focal2pixel_lines": [float(v) for v in focal2pixel[0]],
-        "focal2pixel_samples": [float(v) for v in focal2pixel[1]],
-        "optical_distortion": distortion,
     }
+    out.update(focal_plane_keys(focal_length, detector_center, focal2pixel, distortion))
     out.update(frame_detector(ctx, summing, first_sample, first_line))
     return out
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .base import PUSH_FRAME, BuildContext
+from .base import PUSH_FRAME, BuildContext, focal_plane_keys
 
 __all__ = ["push_frame_isd"]
 
@@ -43,12 +43,7 @@ def push_frame_isd(ctx: BuildContext, *, sensor_name: str, first_framelet_et: fl
         "num_lines_overlap": 0,
         "detector_sample_summing": summing,
         "detector_line_summing": summing,
-        "focal_length_model": {"focal_length": focal_length},
-        "detector_center": {"line": float(detector_center[0]),
-                            "sample": float(detector_center[1])},
-        "focal2pixel_lines": [float(v) for v in focal2pixel[0]],
-        "focal2pixel_samples": [float(v) for v in focal2pixel[1]],
-        "optical_distortion": distortion,
+        **focal_plane_keys(focal_length, detector_center, focal2pixel, distortion),
         "starting_detector_line": first_line,
         "starting_detector_sample": first_sample,
         "_ephemeris_times": np.linspace(start, stop, ctx.lines + 1),
