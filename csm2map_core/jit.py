@@ -16,10 +16,36 @@ check from numba's cache index that it compiled and cached all of them
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Callable
 from typing import Any
 
 import numba
+
+
+def _load_array_math_without_blas_probe() -> None:
+    """Import numba's array-math module with scipy's BLAS module hidden.
+
+    At import it probes for BLAS by importing scipy.linalg, 0.2 s of a 2.4 s CTX job
+    (measured), so that ``np.dot``-like calls can use it. No kernel here does linear
+    algebra; hidden, the probe answers "no BLAS" and numba's inner products
+    (``np.cov``, ``np.correlate``) use its own loop. Where scipy.linalg is already
+    loaded, nothing is hidden. ``np.linalg`` in numba code still finds scipy: numba
+    imports it again when it compiles such a call.
+    """
+    name = "scipy.linalg.cython_blas"
+    if name in sys.modules:
+        import numba.np.arraymath  # noqa: F401
+        return
+    sys.modules[name] = None  # type: ignore[assignment]  # import then raises ImportError
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        if sys.modules.get(name, False) is None:
+            del sys.modules[name]
+
+
+_load_array_math_without_blas_probe()
 
 __all__ = ["ngjit", "ngjit_kernel", "ngjit_inline", "KERNEL_FLAGS", "jit_disabled", "kernels",
            "kernel_name", "cache_index", "uncompiled_kernels"]

@@ -129,3 +129,28 @@ def test_first_run_says_once_on_a_terminal_that_it_compiles(tmp_path):
     assert COMPILING not in shown and "valid pixels" in shown
     cold = _run(job, tmp_path / "other")  # not a terminal: nothing said, though it compiles
     assert cold.returncode == 0 and COMPILING not in cold.stderr + cold.stdout
+
+
+def test_numba_is_loaded_without_scipy_and_scipy_still_works(tmp_path):
+    # jit.py skips numba's BLAS probe (0.2 s of a CTX job); the process must keep a
+    # working scipy.linalg, and numba code that does linear algebra must still compile
+    code = textwrap.dedent("""
+        import sys
+        import numpy as np
+        import csm2map_core.jit
+        assert "scipy.linalg" not in sys.modules, "numba's BLAS probe imported scipy"
+        assert "scipy.linalg.cython_blas" not in sys.modules
+        import numba
+        import scipy.linalg
+
+        @numba.njit
+        def inverse(a):
+            return np.linalg.inv(a)
+
+        a = np.array([[2.0, 1.0], [1.0, 3.0]])
+        assert np.allclose(inverse(a), scipy.linalg.inv(a))
+        print("ok")
+    """)
+    proc = _run(["-c", code], tmp_path / "cache")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "ok"
