@@ -4,14 +4,16 @@ Numba compiles a kernel the first time it runs and keeps the machine code in its
 on-disk cache; a fresh environment (a CI runner, a container, each dask worker) pays
 a few seconds of compiling on its first job. :func:`warm_up` pays them ahead: it runs
 the engine on the embedded demo frame and on a line scanner made from it (every warp,
-the coarse grid and the dense one) and decodes a cube of every pixel type, so that
-every kernel's usual specialisation lands in the cache. :func:`cold_kernels` tells,
+the coarse grid and the dense one), both again with one of ISIS's distortion models
+(the camera kernels compile apart for those), and decodes a cube of every pixel type,
+so that every kernel's usual specialisations land in the cache. :func:`cold_kernels` tells,
 from the cache's index files alone, whether a run will compile.
 """
 
 from __future__ import annotations
 
 import importlib
+import json
 import logging
 import os
 import tempfile
@@ -91,10 +93,14 @@ def warm_up() -> WarmupReport:
     with tempfile.TemporaryDirectory(prefix="csm2map-warmup-") as tmp:
         folder = Path(tmp)
         _decode_every_pixel_type(folder)
-        _project(cube, None)
         line_scan = _line_scan_isd_file(cube, folder / "line_scan.json")
-        _project(cube, line_scan)
-        _other_line_scanners(line_scan)
+        isis_frame = _with_isis_distortion(_frame_isd(cube), folder / "frame_isis.json")
+        isis_line_scan = _with_isis_distortion(json.loads(line_scan.read_text()),
+                                               folder / "line_scan_isis.json")
+        for isd in (None, line_scan, isis_frame, isis_line_scan):
+            _project(cube, isd)
+        for isd in (line_scan, isis_line_scan):
+            _other_line_scanners(isd)
         _distortion_arrays()
     missing = tuple(uncompiled_kernels(found))
     cache = _cache_folder(found)
@@ -136,15 +142,33 @@ def _project(cube: Path, isd: Path | None) -> None:
     projector.sensor.line_time(np.array([0.5, grid.lines / 2.0]))
 
 
+def _frame_isd(cube: Path) -> dict[str, Any]:
+    from .isd.builder import isd_from_cube
+
+    return isd_from_cube(cube)
+
+
+def _with_isis_distortion(isd: dict[str, Any], path: Path) -> Path:
+    """``isd`` with ISIS's Chandrayaan-1 M3 model, all coefficients 0 (the identity):
+    any of ISIS's models compiles the camera kernels' ISIS specialisation, which runs
+    every one of them."""
+    from .isd.builder import save_isd
+
+    isd = dict(isd, optical_distortion={"chandrayaan1m3": {
+        "principal_point": [0.0, 0.0], "coefficients": [0.0, 0.0, 0.0],
+        "decentering": [0.0, 0.0]}})
+    return save_isd(isd, path)
+
+
 def _line_scan_isd_file(cube: Path, path: Path) -> Path:
     """A pushbroom made from the demo frame: its camera flies along the frame's lines at
     orbital speed, one line every :data:`_LINE_RATE` seconds, the detector line through
     the frame's centre."""
-    from .isd.builder import isd_from_cube, save_isd
+    from .isd.builder import save_isd
     from .isd.instruments.base import LINE_SCANNER
     from .isd.quaternions import quaternion_to_matrix
 
-    isd = isd_from_cube(cube)
+    isd = _frame_isd(cube)
     lines = int(isd["image_lines"])
     centre = float(isd["center_ephemeris_time"])
     half = lines * _LINE_RATE / 2.0
@@ -168,8 +192,6 @@ def _line_scan_isd_file(cube: Path, path: Path) -> Path:
 def _other_line_scanners(line_scan: Path) -> None:
     """The kernels only some line scanners run: the folded-distortion inverse (MOC WA's
     kind of detector) and the push-frame model, on the warm-up pushbroom's geometry."""
-    import json
-
     from .camera import linescan as ls
     from .camera import sensor_from_isd
     from .isd.instruments.base import PUSH_FRAME
@@ -181,7 +203,7 @@ def _other_line_scanners(line_scan: Path) -> None:
     ground = model.image_to_ground(image[:, 0], image[:, 1], 0.0)
     ls._g2i_folded_kernel(np.ascontiguousarray(ground), *model._kernel_state(), model._proj,
                           1e-6, np.empty((ground.shape[0], 2)))
-    ls._undistorted_detector(1.0, *model._kernel_state()[8:11])
+    ls._undistorted_detector(1.0, *model._kernel_state()[8:12])
     height = 8
     rate = float(isd["line_scan_rate"][0][2])
     isd.update(name_model=PUSH_FRAME, framelet_height=height, num_lines_overlap=0,
@@ -193,9 +215,11 @@ def _other_line_scanners(line_scan: Path) -> None:
 
 
 def _distortion_arrays() -> None:
-    """The distortion models' array forms (Distortion.apply / remove)."""
-    from .camera.distortion import no_distortion
+    """The distortion models' array forms (Distortion.apply / remove), usgscsm's and
+    ISIS's."""
+    from .camera.distortion import M3, Distortion, no_distortion
 
-    model = no_distortion()
-    x, y = model.apply(np.array([0.1, -0.2]), np.array([0.3, 0.05]), 100.0)
-    model.remove(x, y, 100.0)
+    identity = no_distortion()
+    for model in (identity, Distortion("chandrayaan1m3", M3, identity.coeffs)):
+        x, y = model.apply(np.array([0.1, -0.2]), np.array([0.3, 0.05]), 100.0)
+        model.remove(x, y, 100.0)

@@ -78,6 +78,14 @@ def test_warmup_caches_every_kernel_and_jobs_then_compile_nothing(tmp_path):
         assert main(["demo", "--output-dir", {str(tmp_path / "demo")!r}, "-q"]) == 0
         assert main(["csm2map", {str(DEMO)!r}, {str(tmp_path / "isis.tif")!r}, "-q",
                      "--warp", "isis", "-i", "nearest"]) == 0
+        # one of ISIS's distortion models (the warm-up ran another one)
+        from csm2map_core.camera import sensor_from_isd
+        from csm2map_core.isd import isd_from_cube
+        isd = isd_from_cube({str(DEMO)!r})
+        isd["optical_distortion"] = {{"themisir": {{"k": 0.9982, "alpha1": 0.0,
+                                                   "alpha2": 0.0}}}}
+        sensor = sensor_from_isd(isd)
+        sensor.ground_to_image(sensor.image_to_ground([10.0, 20.0], [30.0, 40.0]))
         print(json.dumps({{"index": index, "cold": cold_kernels(), "compiled": compiled}}))
     """)
     second = _run(["-c", check], cache)
@@ -90,7 +98,7 @@ def test_warmup_caches_every_kernel_and_jobs_then_compile_nothing(tmp_path):
     for name, path in out["index"].items():
         assert path and Path(path).is_relative_to(cache) and Path(path).name in on_disk, name
     assert out["cold"] == []
-    assert out["compiled"] == []  # the demo and an ISIS-warp job load everything
+    assert out["compiled"] == []  # the demo, an ISIS-warp job, ISIS distortion: all loaded
     summary = first.stderr.strip().splitlines()[-1]
     assert summary.startswith(f"{len(out['index'])} of {len(out['index'])} kernels compiled")
 

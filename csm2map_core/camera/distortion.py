@@ -129,20 +129,30 @@ class Distortion:
     kind: int
     coeffs: np.ndarray
 
+    @property
+    def isis(self) -> int | None:
+        """ISIS's model number (:func:`isis_model`) for ISIS's models, else None.
+
+        The kernels take it as an argument of its own: numba drops the branch of a
+        None argument before it compiles, so a camera with a usgscsm model does not
+        compile ISIS's models (they were 9 s of a cold Galileo job, measured).
+        """
+        return self.kind - THEMISIR if self.kind >= THEMISIR else None
+
     def apply(self, x: Any, y: Any, focal_length: float) -> tuple[np.ndarray, np.ndarray]:
         """Undistorted focal-plane mm -> distorted mm (NaN where it does not converge)."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, np.float64))
         ox, oy = np.empty(x.shape), np.empty(x.shape)
-        _apply_many(x.ravel(), y.ravel(), self.kind, self.coeffs, float(focal_length),
-                    ox.reshape(-1), oy.reshape(-1))
+        _apply_many(x.ravel(), y.ravel(), self.kind, self.coeffs, self.isis,
+                    float(focal_length), ox.reshape(-1), oy.reshape(-1))
         return ox, oy
 
     def remove(self, x: Any, y: Any, focal_length: float) -> tuple[np.ndarray, np.ndarray]:
         """Distorted focal-plane mm -> undistorted mm (NaN where it does not converge)."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, np.float64))
         ox, oy = np.empty(x.shape), np.empty(x.shape)
-        _remove_many(x.ravel(), y.ravel(), self.kind, self.coeffs, float(focal_length),
-                     ox.reshape(-1), oy.reshape(-1))
+        _remove_many(x.ravel(), y.ravel(), self.kind, self.coeffs, self.isis,
+                     float(focal_length), ox.reshape(-1), oy.reshape(-1))
         return ox, oy
 
 
@@ -272,8 +282,8 @@ def _radial_dr(c, rr):
 
 
 @ngjit
-def remove_one(dx, dy, kind, c, f):
-    """Distorted mm -> undistorted mm for one point."""
+def remove_one(dx, dy, kind, c, isis, f):
+    """Distorted mm -> undistorted mm for one point (``isis``: see :attr:`Distortion.isis`)."""
     if kind == RADIAL:
         dr = _radial_dr(c, dx * dx + dy * dy)
         return dx * (1.0 - dr), dy * (1.0 - dr)
@@ -307,8 +317,8 @@ def remove_one(dx, dy, kind, c, f):
         sx, sy = dx - c[3], dy - c[4]
         dr = _radial_dr(c, sx * sx + sy * sy)
         return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
-    if kind >= THEMISIR:
-        return isis_model(kind - THEMISIR, False, dx, dy, c)
+    if isis is not None:
+        return isis_model(isis, False, dx, dy, c)
     # RADTAN works on coordinates normalised by the focal length
     ux, uy = _newton(dx / f, dy / f, kind, c)
     return ux * f, uy * f
@@ -356,7 +366,7 @@ def _lroc_apply(uy, k):
 
 
 @ngjit
-def apply_one(ux, uy, kind, c, f):
+def apply_one(ux, uy, kind, c, isis, f):
     """Undistorted mm -> distorted mm for one point (NaN when not solvable)."""
     if kind == RADIAL:
         if c[0] == 0.0 and c[1] == 0.0 and c[2] == 0.0:
@@ -389,20 +399,20 @@ def apply_one(ux, uy, kind, c, f):
         # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
         dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
         return dx + c[3], dy + c[4]
-    if kind >= THEMISIR:
-        return isis_model(kind - THEMISIR, True, ux, uy, c)
+    if isis is not None:
+        return isis_model(isis, True, ux, uy, c)
     x, y = ux / f, uy / f
     fx, fy, _a, _b, _c, _d = _radtan(x, y, c)
     return fx * f, fy * f
 
 
 @ngjit
-def _apply_many(x, y, kind, c, f, ox, oy):
+def _apply_many(x, y, kind, c, isis, f, ox, oy):
     for i in range(x.size):
-        ox[i], oy[i] = apply_one(x[i], y[i], kind, c, f)
+        ox[i], oy[i] = apply_one(x[i], y[i], kind, c, isis, f)
 
 
 @ngjit
-def _remove_many(x, y, kind, c, f, ox, oy):
+def _remove_many(x, y, kind, c, isis, f, ox, oy):
     for i in range(x.size):
-        ox[i], oy[i] = remove_one(x[i], y[i], kind, c, f)
+        ox[i], oy[i] = remove_one(x[i], y[i], kind, c, isis, f)

@@ -46,17 +46,17 @@ log = logging.getLogger(__name__)
 
 
 @ngjit
-def _rays_kernel(lines, samples, R, P, dkind, dcoef, zs, out_look):
+def _rays_kernel(lines, samples, R, P, dkind, dcoef, disis, zs, out_look):
     f = P[P_F]
     for i in range(lines.size):
         x, y = pixel_to_focal(lines[i], samples[i], P)
-        ux, uy = remove_one(x, y, dkind, dcoef, f)
+        ux, uy = remove_one(x, y, dkind, dcoef, disis, f)
         for j in range(3):
             out_look[i, j] = zs * (R[j, 0] * ux + R[j, 1] * uy + R[j, 2] * f)
 
 
 @ngjit
-def _g2i_kernel(ground, S, R, P, dkind, dcoef, zs, out):
+def _g2i_kernel(ground, S, R, P, dkind, dcoef, disis, zs, out):
     f = P[P_F]
     for i in range(ground.shape[0]):
         bx = ground[i, 0] - S[0]
@@ -71,7 +71,7 @@ def _g2i_kernel(ground, S, R, P, dkind, dcoef, zs, out):
             continue
         ux = f * cx / cz
         uy = f * cy / cz
-        dx, dy = apply_one(ux, uy, dkind, dcoef, f)
+        dx, dy = apply_one(ux, uy, dkind, dcoef, disis, f)
         out[i, 0], out[i, 1] = focal_to_pixel(dx, dy, P)
 
 
@@ -113,6 +113,7 @@ class FrameModel(SensorModel):
         self._set("_P", focal.packed())
         self._set("_dkind", int(focal.distortion.kind))
         self._set("_dcoef", focal.distortion.coeffs)
+        self._set("_disis", focal.distortion.isis)
         self._set("_sun", _sun_table(reader))
         self._set("_zsign", 1.0)
         self._set("_zsign", self._look_sign())
@@ -125,7 +126,7 @@ class FrameModel(SensorModel):
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         look = np.empty((line.size, 3))
         _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample), self._R,
-                     self._P, self._dkind, self._dcoef, self._zsign, look)
+                     self._P, self._dkind, self._dcoef, self._disis, self._zsign, look)
         pos = np.broadcast_to(self._S, look.shape).copy()
         return pos, look
 
@@ -143,7 +144,8 @@ class FrameModel(SensorModel):
         g = self._ground(xyz)
         self._check_tolerance(tolerance)
         out = np.empty((g.shape[0], 2))
-        _g2i_kernel(g, self._S, self._R, self._P, self._dkind, self._dcoef, self._zsign, out)
+        _g2i_kernel(g, self._S, self._R, self._P, self._dkind, self._dcoef, self._disis,
+                    self._zsign, out)
         return out
 
     def sun_position(self, line: Any = None) -> np.ndarray:

@@ -189,7 +189,7 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
 
 @ngjit
 def _rays_kernel(lines, samples, dlines, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
-                 dcoef, zs, out_pos, out_look):
+                 dcoef, disis, zs, out_pos, out_look):
     """Rays of image (line, sample) seen on detector line ``dlines`` (0: a line scanner)."""
     f = P[P_F]
     p = np.empty(3)
@@ -199,7 +199,7 @@ def _rays_kernel(lines, samples, dlines, lsr, pos, t0e, dte, quat, t0q, dtq, qor
         t = _line_time(lines[i], lsr)
         _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
         x, y = pixel_to_focal(dlines[i], samples[i], P)
-        ux, uy = remove_one(x, y, dkind, dcoef, f)
+        ux, uy = remove_one(x, y, dkind, dcoef, disis, f)
         cx, cy, cz = -ux * zs, -uy * zs, -f * zs
         norm = math.sqrt(cx * cx + cy * cy + cz * cz)
         cx /= norm
@@ -211,7 +211,7 @@ def _rays_kernel(lines, samples, dlines, lsr, pos, t0e, dte, quat, t0q, dtq, qor
 
 
 @ngjit
-def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef,
+def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis,
               zs, p, q, R):
     """(detector-line residual, image sample) of a ground point seen at image ``line``."""
     t = _line_time(line, lsr)
@@ -225,7 +225,7 @@ def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, d
         return math.nan, math.nan
     fx = cx * f / cz
     fy = cy * f / cz
-    dx, dy = apply_one(fx, fy, dkind, dcoef, f)
+    dx, dy = apply_one(fx, fy, dkind, dcoef, disis, f)
     return focal_to_pixel(dx, dy, P)
 
 
@@ -286,7 +286,7 @@ def _same_piece(la, lb, lc, lsr, t0e, dte, t0q, dtq):
 
 @ngjit
 def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
-                      dcoef, zs, out):
+                      dcoef, disis, zs, out):
     """max(|r''| / 2|r'|, |sample''| / 2) per line by central differences of step h,
     NaN where the stencil crosses a node of the state tables."""
     p = np.empty(3)
@@ -299,11 +299,11 @@ def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qord
             continue
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
         ra, sa = _detector(la, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           dkind, dcoef, zs, p, q, R)
+                           dkind, dcoef, disis, zs, p, q, R)
         rb, sb = _detector(lb, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           dkind, dcoef, zs, p, q, R)
+                           dkind, dcoef, disis, zs, p, q, R)
         rc, sc = _detector(lc, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           dkind, dcoef, zs, p, q, R)
+                           dkind, dcoef, disis, zs, p, q, R)
         d1 = abs(rc - ra) / (2 * h)
         d2 = abs(rc - 2 * rb + ra) / (h * h)
         s2 = abs(sc - 2 * sb + sa) / (h * h)
@@ -312,7 +312,7 @@ def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qord
 
 
 @ngjit
-def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
+def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs,
                 proj, tol, out):
     """Per point: secant iterations on the detector-line residual r(line).
 
@@ -331,11 +331,11 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
         out[i, 1] = math.nan
         l0, _, sl = _guess(gx, gy, gz, proj)
         r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           dkind, dcoef, zs, p, q, R)
+                           dkind, dcoef, disis, zs, p, q, R)
         if not math.isfinite(r0):
             l0 = 0.5 * proj[_G_SIZE]
             r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                               P, dkind, dcoef, zs, p, q, R)
+                               P, dkind, dcoef, disis, zs, p, q, R)
             if not math.isfinite(r0):
                 continue
         if abs(r0 / sl) <= tol:
@@ -345,7 +345,7 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
         l1 = l0 + r0 / sl
         for _ in range(_MAX_SECANT):
             r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                               P, dkind, dcoef, zs, p, q, R)
+                               P, dkind, dcoef, disis, zs, p, q, R)
             if not math.isfinite(r1):
                 break
             if r1 == r0:
@@ -370,29 +370,29 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
 
 
 @ngjit
-def _undistorted_detector(s, P, dkind, dcoef):
+def _undistorted_detector(s, P, dkind, dcoef, disis):
     """Image sample ``s`` on the detector line, undistorted, as image (line, sample)."""
     x, y = pixel_to_focal(0.0, s, P)
-    ux, uy = remove_one(x, y, dkind, dcoef, P[P_F])
+    ux, uy = remove_one(x, y, dkind, dcoef, disis, P[P_F])
     return focal_to_pixel(ux, uy, P)
 
 
 @ngjit
-def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
-                  proj, tol, none, p, q, R):
+def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis,
+                  zs, proj, tol, none, p, q, R):
     """(line, sample) of one ground point by _g2i_folded_kernel's method, or NaNs."""
     ln, sm, _ = _guess(gx, gy, gz, proj)
     pl, ps = _detector(ln, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, RADIAL,
-                       none, zs, p, q, R)
+                       none, None, zs, p, q, R)
     al, as_ = _detector(ln + 0.01, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                        RADIAL, none, zs, p, q, R)
+                        RADIAL, none, None, zs, p, q, R)
     gll, gls = (al - pl) / 0.01, (as_ - ps) / 0.01  # dG / dline
-    ul, us = _undistorted_detector(sm, P, dkind, dcoef)
+    ul, us = _undistorted_detector(sm, P, dkind, dcoef, disis)
     res = abs(ul - pl) + abs(us - ps)
     for _ in range(_MAX_SECANT):
         if not math.isfinite(res):
             break
-        bl, bs = _undistorted_detector(sm + 0.01, P, dkind, dcoef)
+        bl, bs = _undistorted_detector(sm + 0.01, P, dkind, dcoef, disis)
         usl, uss = (bl - ul) / 0.01, (bs - us) / 0.01  # dU / dsample
         # Newton step (dl, ds) from dU/ds ds - dG/dl dl = -(U - G)
         fl, fs = ul - pl, us - ps
@@ -408,8 +408,8 @@ def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dki
         for _ in range(30):  # halve the step until |U - G| drops
             l2, s2 = ln + step * dl, sm + step * ds
             ql, qs = _detector(l2, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                               RADIAL, none, zs, p, q, R)
-            vl, vs = _undistorted_detector(s2, P, dkind, dcoef)
+                               RADIAL, none, None, zs, p, q, R)
+            vl, vs = _undistorted_detector(s2, P, dkind, dcoef, disis)
             nres = abs(vl - ql) + abs(vs - qs)
             if nres < res:
                 break
@@ -425,8 +425,8 @@ def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dki
 
 
 @ngjit
-def _g2i_folded_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs,
-                       proj, tol, out):
+def _g2i_folded_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis,
+                       zs, proj, tol, out):
     """ground_to_image where the distortion folds over the detector (see _folds).
 
     There the inverse distortion has several roots and is ill-conditioned near the fold,
@@ -443,12 +443,12 @@ def _g2i_folded_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dk
     for i in range(ground.shape[0]):
         out[i, 0], out[i, 1] = _folded_point(
             ground[i, 0], ground[i, 1], ground[i, 2], lsr, pos, t0e, dte, quat, t0q, dtq,
-            qorder, P, dkind, dcoef, zs, proj, tol, none, p, q, R)
+            qorder, P, dkind, dcoef, disis, zs, proj, tol, none, p, q, R)
 
 
 @ngjit
 def _slopes_kernel(lines, ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
-                   dcoef, zs, out):
+                   dcoef, disis, zs, out):
     """Slope -dr/dl of the detector-line residual at (line, ground point) pairs."""
     p = np.empty(3)
     q = np.empty(12)
@@ -456,9 +456,9 @@ def _slopes_kernel(lines, ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
     for i in range(lines.size):
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
         ra, _ = _detector(lines[i] - 0.5, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                          qorder, P, dkind, dcoef, zs, p, q, R)
+                          qorder, P, dkind, dcoef, disis, zs, p, q, R)
         rb, _ = _detector(lines[i] + 0.5, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                          qorder, P, dkind, dcoef, zs, p, q, R)
+                          qorder, P, dkind, dcoef, disis, zs, p, q, R)
         out[i] = ra - rb
 
 
@@ -495,6 +495,7 @@ class LineScanModel(SensorModel):
         self._set("_P", focal.packed())
         self._set("_dkind", int(focal.distortion.kind))
         self._set("_dcoef", focal.distortion.coeffs)
+        self._set("_disis", focal.distortion.isis)
         self._set("_sun", _sun_table(reader))
         self._set("_zsign", 1.0)
         self._set("_zsign", self._look_sign())
@@ -508,7 +509,7 @@ class LineScanModel(SensorModel):
     # -- internals -----------------------------------------------------------------------
     def _kernel_state(self) -> tuple[Any, ...]:
         return (self._lsr, self._pos, self._t0e, self._dte, self._quat, self._t0q, self._dtq,
-                self._qorder, self._P, self._dkind, self._dcoef, self._zsign)
+                self._qorder, self._P, self._dkind, self._dcoef, self._disis, self._zsign)
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = line.size

@@ -58,17 +58,17 @@ def _frame_distance(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P
     calcFrameDistance)."""
     h = geo[_F_H]
     line, _ = _detector((f + 0.5) * h, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                        P, RADIAL, none, zs, p, q, R)
+                        P, RADIAL, none, None, zs, p, q, R)
     return line - geo[_F_HALF_OVERLAP] - 0.5 * h
 
 
 @ngjit
 def _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef,
-                    zs, geo, p, q, R):
+                    disis, zs, geo, p, q, R):
     """(line within framelet ``f``, sample) of the ground point, flip undone."""
     h = geo[_F_H]
     line, sample = _detector(0.5 + h * f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                             qorder, P, dkind, dcoef, zs, p, q, R)
+                             qorder, P, dkind, dcoef, disis, zs, p, q, R)
     line -= geo[_F_HALF_OVERLAP]
     if geo[_F_FLIP] > 0.0:
         line = h - line
@@ -82,7 +82,7 @@ def _round(x):
 
 
 @ngjit
-def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, zs, geo,
+def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, geo,
                 out):
     none = np.zeros(3)  # radial, all zero: _detector then projects without distortion
     p = np.empty(3)
@@ -106,14 +106,14 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
             d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
                                  zs, geo, none, p, q, R)
         line, sample = _framelet_point(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                                       qorder, P, dkind, dcoef, zs, geo, p, q, R)
+                                       qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
         if not 0.0 <= line <= h:  # off this framelet's lines: a neighbour holds the point
             best = math.inf
             for f in (f1 - 1.0, f1 + 1.0):
                 if not 0.0 <= f < n:
                     continue
                 l2, s2 = _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                                         qorder, P, dkind, dcoef, zs, geo, p, q, R)
+                                         qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
                 if 0.0 <= l2 <= h and abs(l2 - 0.5 * h) < best:
                     best, f1, line, sample = abs(l2 - 0.5 * h), f, l2, s2
         out[i, 0] = f1 * h + line
@@ -162,6 +162,7 @@ class PushFrameModel(LineScanModel):
         self._set("_P", self.focal.packed())
         self._set("_dkind", int(self.focal.distortion.kind))
         self._set("_dcoef", self.focal.distortion.coeffs)
+        self._set("_disis", self.focal.distortion.isis)
         self._set("_sun", _sun_table(reader))
         self._set("_zsign", 1.0)
         self._set("_zsign", self._look_sign())
