@@ -362,7 +362,7 @@ def test_preview_is_labelled(galileo, monkeypatch):
     import viewer.views as views
     from viewer.app import Csm2MapViewer
 
-    monkeypatch.setattr(model, "PRODUCT_LIMIT_PX", 1)
+    monkeypatch.setattr(model, "PRODUCT_MEMORY", 1)
     monkeypatch.setattr(views, "LIVE_PIXELS", 1000)
     data = dataclasses.replace(galileo, products=type(galileo.products)())
     app = Csm2MapViewer(data)
@@ -553,7 +553,7 @@ def test_tracking_without_the_whole_product_reads_the_product_pixel(galileo, mon
     import viewer.model as model
     from viewer.app import Csm2MapViewer
 
-    monkeypatch.setattr(model, "PRODUCT_LIMIT_PX", 1)
+    monkeypatch.setattr(model, "PRODUCT_MEMORY", 1)
     app = Csm2MapViewer(dataclasses.replace(galileo, products=type(galileo.products)()))
     try:
         g = galileo.grid
@@ -964,3 +964,23 @@ def test_serve_viewer_takes_the_cli_parameters_and_serves_the_page(data_dir):
         assert b"bokeh" in html.lower() and b"csm2map viewer: 5165r.cub" in html
     finally:
         pn.state.kill_all_servers()
+
+
+def test_whole_products_are_kept_as_far_as_memory_holds_them(galileo, monkeypatch):
+    import dataclasses
+
+    import viewer.model as model
+
+    data = dataclasses.replace(galileo, products=type(galileo.products)())
+    p = data.projector
+    settings = [p, p.with_settings(interp="nearest"), p.with_settings(interp="bilinear")]
+    jobs = [data.product_job(s) for s in settings]
+    held = jobs[-1].future.result().nbytes
+    # the estimate the budget uses is the memory a product holds, rounded up
+    assert held <= data.product_bytes <= 1.15 * held
+    assert list(data.products) == [s.settings for s in settings[1:]]  # PRODUCTS_KEPT = 2
+    monkeypatch.setattr(model, "PRODUCT_MEMORY", int(1.5 * data.product_bytes))
+    data.product_job(settings[0])
+    assert list(data.products) == [settings[0].settings]  # room for one only
+    monkeypatch.setattr(model, "PRODUCT_MEMORY", data.product_bytes - 1)
+    assert not data.holds_products and data.product_job(settings[1]) is None

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import threading
 import time
 from collections import OrderedDict
@@ -37,17 +38,31 @@ if TYPE_CHECKING:
     from csm2map_core.job.pipeline import Projector
 
 __all__ = ["Reference", "RawImage", "ViewerData", "ProductJob", "grids_match",
-           "describe_grid", "PRODUCT_LIMIT_PX", "SYNC_PIXELS"]
+           "describe_grid", "PRODUCT_MEMORY", "SYNC_PIXELS"]
 
 log = logging.getLogger(__name__)
 
-#: Products up to this many pixels are held whole (exact overviews); larger ones are
-#: shown live only (zoomed-out views then are previews, and say so).
-PRODUCT_LIMIT_PX = 150_000_000
+
+def _physical_memory() -> int:
+    """The machine's memory in bytes (8 GiB where the system does not say)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):  # AttributeError: no sysconf (Windows)
+        return 8 << 30
+
+#: Bytes a whole product holds per grid pixel: csm2map's values and classes (5), with a
+#: reference the difference and flags (5 more), and their pyramids (a third on top);
+#: the CTX product (87.6 Mpx, with a reference) measured 1139 MB.
+PRODUCT_BYTES_PER_PX = {False: 7, True: 14}
+#: Memory the whole products of one input may hold together: 4 GiB, or a quarter of
+#: the machine's memory where that is less. A product that does not fit is shown live
+#: only (zoomed-out views then are previews, and say so).
+PRODUCT_MEMORY = min(4 << 30, _physical_memory() // 4)
 #: Products up to this many pixels are built before the first view is shown (a second
 #: or less); larger ones in the background while the first views are computed live.
 SYNC_PIXELS = 4_000_000
-#: Whole products kept per input (the current settings and the previous ones).
+#: Whole products kept per input at most (the current settings and the previous one,
+#: so that toggling back is instant), as far as PRODUCT_MEMORY holds them.
 PRODUCTS_KEPT = 2
 _INTEGER_TYPES = ("UnsignedByte", "SignedWord", "UnsignedWord")
 
@@ -209,10 +224,23 @@ class ViewerData:
         return self.footprint is not None and not self.footprint.is_empty
 
     @property
-    def holds_products(self) -> bool:
-        """True when whole products fit (see ``PRODUCT_LIMIT_PX``)."""
+    def product_bytes(self) -> int:
+        """Memory one whole product of this grid holds (estimate, bytes)."""
         g = self.grid
-        return g is not None and g.samples * g.lines <= PRODUCT_LIMIT_PX
+        if g is None:
+            return 0
+        return g.samples * g.lines * PRODUCT_BYTES_PER_PX[self.reference is not None]
+
+    @property
+    def holds_products(self) -> bool:
+        """True when a whole product fits in ``PRODUCT_MEMORY``."""
+        return self.grid is not None and self.product_bytes <= PRODUCT_MEMORY
+
+    @property
+    def products_kept(self) -> int:
+        """How many whole products are kept: ``PRODUCTS_KEPT`` as far as
+        ``PRODUCT_MEMORY`` holds them, at least the current one."""
+        return max(1, min(PRODUCTS_KEPT, PRODUCT_MEMORY // max(self.product_bytes, 1)))
 
     def product_job(self, projector: Projector) -> ProductJob | None:
         """The whole product of ``projector``'s settings: built now for a small product,
@@ -239,7 +267,7 @@ class ViewerData:
                     job.future.set_exception(exc)
 
             self.products[key] = job
-            while len(self.products) > PRODUCTS_KEPT:
+            while len(self.products) > self.products_kept:
                 self.products.popitem(last=False)
             if not sync:
                 if self._builder is None:
