@@ -15,9 +15,12 @@ check from numba's cache index that it compiled and cached all of them
 
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 from collections.abc import Callable
+from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numba
@@ -47,8 +50,24 @@ def _load_array_math_without_blas_probe() -> None:
 
 _load_array_math_without_blas_probe()
 
-__all__ = ["ngjit", "ngjit_kernel", "ngjit_inline", "KERNEL_FLAGS", "jit_disabled", "kernels",
-           "kernel_name", "cache_index", "uncompiled_kernels"]
+__all__ = ["ngjit", "ngjit_kernel", "ngjit_inline", "KERNEL_FLAGS", "KERNEL_MODULES",
+           "jit_disabled", "kernels", "kernel_name", "cache_index", "uncompiled_kernels"]
+
+#: Every module that defines numba kernels (tests/test_warmup.py holds the list whole).
+KERNEL_MODULES = (
+    "csm2map_core.cube.pixels",
+    "csm2map_core.camera.base",
+    "csm2map_core.camera.distortion",
+    "csm2map_core.camera.interpolation",
+    "csm2map_core.camera.frame",
+    "csm2map_core.camera.linescan",
+    "csm2map_core.camera.pushframe",
+    "csm2map_core.camera.isis_distortion",
+    "csm2map_core.resample",
+    "csm2map_core.warp.isis_rubbersheet",
+)
+#: Modules whose constants kernels compile in (pixel classes).
+_CONSTANT_MODULES = ("csm2map_core.cube.special",)
 
 _KERNELS: list[Any] = []
 
@@ -64,7 +83,28 @@ _ngjit_inline = numba.jit(nopython=True, nogil=True, cache=True, fastmath=set(KE
                           inline="always")
 
 
+@cache
+def _sources_stamp() -> str:
+    """A hash of the source of every module a kernel's machine code depends on."""
+    root = Path(__file__).parent
+    digest = hashlib.sha256()
+    for name in (*KERNEL_MODULES, *_CONSTANT_MODULES, __name__):
+        path = root.joinpath(*name.split(".")[1:]).with_suffix(".py")
+        try:
+            digest.update(path.read_bytes())
+        except OSError:  # no source beside the package (a zip): numba's own stamp only
+            digest.update(name.encode())
+    return digest.hexdigest()
+
+
 def _record(dispatcher: Any) -> Any:
+    # Numba stamps a kernel's cache with the kernel's own file only, but the cached code
+    # holds its callees from other modules, compiled in: an edit there (a git pull on
+    # an editable install) would leave stale machine code. Every kernel's stamp gets
+    # the hash of all kernel sources, so any such edit recompiles.
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    if cache_file is not None and hasattr(cache_file, "_source_stamp"):
+        cache_file._source_stamp = (cache_file._source_stamp, _sources_stamp())
     _KERNELS.append(dispatcher)
     return dispatcher
 

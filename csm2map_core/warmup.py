@@ -24,25 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from .jit import cache_index, jit_disabled, kernels, uncompiled_kernels
+from .jit import KERNEL_MODULES, cache_index, jit_disabled, kernels, uncompiled_kernels
 
 __all__ = ["KERNEL_MODULES", "WarmupReport", "warm_up", "cold_kernels", "all_kernels"]
 
 log = logging.getLogger(__name__)
-
-#: Every module that defines numba kernels (tests/test_warmup.py holds the list whole).
-KERNEL_MODULES = (
-    "csm2map_core.cube.pixels",
-    "csm2map_core.camera.base",
-    "csm2map_core.camera.distortion",
-    "csm2map_core.camera.interpolation",
-    "csm2map_core.camera.frame",
-    "csm2map_core.camera.linescan",
-    "csm2map_core.camera.pushframe",
-    "csm2map_core.camera.isis_distortion",
-    "csm2map_core.resample",
-    "csm2map_core.warp.isis_rubbersheet",
-)
 
 #: Seconds per line of the warm-up line scanner: it moves about a ground pixel a line.
 _LINE_RATE = 0.005

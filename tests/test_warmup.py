@@ -162,3 +162,42 @@ def test_numba_is_loaded_without_scipy_and_scipy_still_works(tmp_path):
     proc = _run(["-c", code], tmp_path / "cache")
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "ok"
+
+
+@needs_jit
+def test_an_edit_in_a_module_a_kernel_depends_on_recompiles_it(tmp_path):
+    # numba stamps a cache with the kernel's own file; the pixel decoder compiles in
+    # cube/special.py's class codes, so editing that file must recompile it
+    import shutil
+
+    package = tmp_path / "src" / "csm2map_core"
+    shutil.copytree(PACKAGE, package, ignore=shutil.ignore_patterns("__pycache__"))
+    code = textwrap.dedent("""
+        import numpy as np
+        from numba.core import event
+        compiled = []
+        class Count(event.Listener):
+            def on_start(self, ev):
+                compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+            def on_end(self, ev):
+                pass
+        event.register("numba:compile", Count())
+        from csm2map_core.cube.pixels import decode_window
+        tiles = np.arange(16, dtype=np.uint8).reshape(1, 1, 4, 4)
+        decode_window(tiles, (0, 3), (1, 4), "UnsignedByte")
+        print("_decode_tiles" in compiled)
+    """)
+
+    def compiles() -> bool:
+        env = dict(_env(tmp_path / "numba"), PYTHONPATH=str(package.parent))
+        proc = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
+                              text=True, capture_output=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return proc.stdout.strip() == "True"
+
+    assert compiles()
+    assert not compiles()  # cached
+    special = package / "cube" / "special.py"
+    special.write_text(special.read_text() + "\n# an edit\n")
+    assert compiles()
+    assert not compiles()
