@@ -106,3 +106,37 @@ def test_isis_warp_in_strips_equals_the_whole_window(demo, pushbroom, driver):
         assert whole.valid.sum() > 50_000
         np.testing.assert_array_equal(_bits(whole.values), _bits(split.values))
         np.testing.assert_array_equal(whole.special, split.special)
+
+
+@needs_jit
+def test_a_window_of_the_product_holds_the_products_pixels(demo):
+    # windows that start between the coarse grid's nodes (the viewer's live views, the
+    # tracking table's single pixel), and the job's blocks, against the whole product:
+    # the same nodes, so the same pixels up to float32 rounding (a window's node map
+    # coordinates come from its own corner: they can differ in the last bit)
+    from csm2map_core.job.pipeline import project_block
+
+    projector = demo
+    grid = projector.grid
+    whole = projector.project()
+
+    def same(part, index):
+        np.testing.assert_allclose(part.values, whole.values[index], rtol=2.5e-7, atol=0)
+        np.testing.assert_array_equal(part.special, whole.special[index])
+
+    for row0, col0, lines, samples in ((5, 7, 301, 257), (130, 3, 1, 1), (37, 411, 90, 2)):
+        part = projector.project(grid.subgrid(row0, col0, lines, samples))
+        same(part, (slice(row0, row0 + lines), slice(col0, col0 + samples)))
+    for r, c, h, w in blocks(grid):
+        same(project_block(projector, 1, (r, c, h, w)), (slice(r, r + h), slice(c, c + w)))
+    # before, a window between the nodes interpolated from other nodes
+    off = projector.project_tile(grid.subgrid(5, 7, 301, 257))
+    assert np.nanmax(np.abs(off.values - whole.values[5:306, 7:264])) > 1e-4
+
+
+@pytest.mark.parametrize("step", [0, 3, 48, 256])
+def test_the_step_is_a_power_of_two_that_blocks_start_on(step):
+    from csm2map_core.errors import OptionError
+
+    with pytest.raises(OptionError, match=f"--step {step}: use a power of two from 1 to 128"):
+        Cam2MapParameters(input=DEMO, output=None, step=step)

@@ -270,16 +270,24 @@ def planted(galileo, engine_product):
     return data, (row, col)
 
 
-def test_planted_pixel_is_visible_at_every_zoom(planted):
+@pytest.mark.parametrize("source", ["product", "live"])
+def test_planted_pixel_is_visible_at_every_zoom(planted, source, monkeypatch):
     """One disagreeing pixel (and one one-sided pixel) shows in the difference and mask
-    panes and in the view's statistics at every zoom level (the issue's test); a
-    datashader max-aggregation of |d| over the same canvas agrees."""
+    panes and in the view's statistics at every zoom level (the issue's test), from the
+    whole product and live (before it exists, or too large to hold); a datashader
+    max-aggregation of |d| over the same canvas agrees; the titles say the reduction."""
+    import dataclasses
+
     import datashader as ds
     import xarray as xr
 
+    import viewer.model as model
     from viewer.app import Csm2MapViewer
 
     data, (orow, ocol) = planted
+    if source == "live":
+        monkeypatch.setattr(model, "PRODUCT_MEMORY", 1)
+        data = dataclasses.replace(data, products=type(data.products)())
     grid = data.grid
     app = Csm2MapViewer(data)
     try:
@@ -296,6 +304,7 @@ def test_planted_pixel_is_visible_at_every_zoom(planted):
         for x_range, y_range, w, h in cases:
             app.set_view(x_range, y_range, w, max(h, 1))
             r = app.result
+            assert r.source == source and r.reduction != "preview"
             vp = r.viewport
             s = vp.stride
             i, j = (500 - vp.row0) // s, (600 - vp.col0) // s
@@ -303,14 +312,23 @@ def test_planted_pixel_is_visible_at_every_zoom(planted):
             assert np.nanmax(np.abs(r.diff)) == pytest.approx(10.0)
             assert r.cls[i, j] & 7 == 2  # DN differs
             assert _shown(app, "diff")[i, j] == pytest.approx(10.0)
+            assert _shown(app, "cls")[i, j] & 7 == 2
             stats = app._stats["view"]
             assert stats["max_abs"] == pytest.approx(10.0)
             if vp.block_index[0].start <= orow < vp.block_index[0].stop and \
                     vp.block_index[1].start <= ocol < vp.block_index[1].stop:
                 assert r.cls[(orow - vp.row0) // s, (ocol - vp.col0) // s] & 7 == 3
                 assert stats["csm_only"] == 1
-            title = app.figures["difference"].title.text
-            assert ("largest |d|" in title) if s > 1 else ("every product pixel" in title)
+            titles = {k: app.figures[k].title.text for k in
+                      ("csm2map", "reference", "difference", "mask")}
+            if s > 1:
+                blocks = f"{s}×{s} px"
+                assert f"mean of {blocks}" in titles["csm2map"]
+                assert f"mean of {blocks}" in titles["reference"]
+                assert f"largest |d| of {blocks}" in titles["difference"]
+                assert f"most severe class of {blocks}" in titles["mask"]
+            else:
+                assert all("every product pixel" in t for t in titles.values()), titles
             # The oracle: datashader's max over the same blocks.
             rows, cols = vp.block_index
             crop = d_full[rows, cols]

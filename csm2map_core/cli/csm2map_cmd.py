@@ -80,7 +80,8 @@ def add_parameters(p: argparse.ArgumentParser) -> None:
                    help="ISIS projection used when there is no map file (default "
                    "Equirectangular)")
     c.add_argument("-s", "--step", type=int, default=16, metavar="N",
-                   help="coarse-grid spacing in output pixels (default 16)")
+                   help="coarse-grid spacing in output pixels, a power of two up to 128 "
+                   "(default 16)")
     c.add_argument("--dense", action="store_true", help="evaluate the camera at every output pixel")
     c.add_argument("--validate", action="store_true",
                    help="report the coarse-grid error against the exact model on a sample")

@@ -134,8 +134,12 @@ class Cam2MapParameters:
             )
         if self.lonseam not in ("auto", "error", "continue"):
             raise OptionError(f"LONSEAM={self.lonseam!r}: use auto, error or continue")
-        if self.step < 1:
-            raise OptionError(f"--step {self.step}: the coarse-grid step must be >= 1")
+        from ..grid.tiles import STRIP  # here: the grid stage loads numba
+
+        if self.step < 1 or self.step & (self.step - 1) or self.step > STRIP:
+            # blocks and strips are multiples of STRIP pixels: each then starts on a
+            # node of the coarse grid, and the product does not depend on how it is cut
+            raise OptionError(f"--step {self.step}: use a power of two from 1 to {STRIP}")
         if self.warp not in ("exact", "isis"):
             raise OptionError(f"--warp {self.warp!r}: use exact or isis")
         if self.warp_tile is not None and (self.warp != "isis" or self.warp_tile < 4):

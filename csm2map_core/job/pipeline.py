@@ -195,9 +195,50 @@ class Projector:
 
         The window is cut into strips (:func:`csm2map_core.grid.tiles.strips`) projected
         side by side on ``settings.jobs`` threads (None: all cores); the strips, and so
-        the pixels, are the same whatever the number of threads.
+        the pixels, are the same whatever the number of threads. A window on the pixels
+        of this projector's grid holds the very pixels of the whole product there: it is
+        projected from the coarse grid's node before it (see :meth:`_on_nodes`).
         """
         window = window or self.grid
+        on_nodes = self._on_nodes(window)
+        if on_nodes is not None:
+            grown, dr, dc = on_nodes
+            p = self._project_strips(grown, band)
+            index = (slice(dr, dr + window.lines), slice(dc, dc + window.samples))
+            return Projected(p.values[index], p.special[index], window, p.stats)
+        return self._project_strips(window, band)
+
+    def _on_nodes(self, window: MapGrid) -> tuple[MapGrid, int, int] | None:
+        """``window`` grown to the coarse grid's node lattice of the product grid, and
+        the offset (rows, columns) of ``window`` in it; None for a window off
+        the product's pixels (other resolution, fractional offset) or without a coarse
+        grid (dense, ISIS's warp).
+
+        The coarse grid interpolates between nodes every ``step`` pixels from a window's
+        corner: a window that starts between the product's nodes would interpolate from
+        other nodes, and differ from the product by up to the grid's error (1e-3 DN
+        measured on Galileo). On the same nodes the pixels are the product's (to float32
+        rounding), but where the window's cells refine otherwise than the product's
+        blocks (refinement weighs the window's curvature), within the grid's tolerance.
+        """
+        s, g = self.settings, self.grid
+        step = int(s.step)
+        if s.warp == "isis" or s.dense or step <= 1 or window.resolution != g.resolution \
+                or window.projection is not g.projection:
+            return None
+        rows = (g.uly - window.uly) / g.resolution
+        cols = (window.ulx - g.ulx) / g.resolution
+        r, c = round(rows), round(cols)
+        if abs(rows - r) > 1e-6 or abs(cols - c) > 1e-6:
+            return None
+        r0, c0 = r - r % step, c - c % step
+        # and to the node after it (or the grid's edge): a cell's refinement looks at the
+        # whole cell
+        r1 = max(min(-(-(r + window.lines) // step) * step, g.lines), r + window.lines)
+        c1 = max(min(-(-(c + window.samples) // step) * step, g.samples), c + window.samples)
+        return g.subgrid(r0, c0, r1 - r0, c1 - c0), r - r0, c - c0
+
+    def _project_strips(self, window: MapGrid, band: int) -> Projected:
         parts = strips(window)
         if len(parts) == 1:
             return self.project_tile(window, band)
