@@ -1002,3 +1002,35 @@ def test_whole_products_are_kept_as_far_as_memory_holds_them(galileo, monkeypatc
     assert list(data.products) == [settings[0].settings]  # room for one only
     monkeypatch.setattr(model, "PRODUCT_MEMORY", data.product_bytes - 1)
     assert not data.holds_products and data.product_job(settings[1]) is None
+
+
+def test_a_link_carries_typed_limits_only(app, galileo):
+    """Typed stretches and scales go into the link's ``limits``; computed ones do not; a
+    link's limits come back as typed ones, even with the mode set in the same link."""
+    from viewer.app import Csm2MapViewer, parse_limits
+    from viewer.serve import URL_KEYS
+
+    assert URL_KEYS["limits"] == "limits" and URL_KEYS["raw_stretch_mode"] == "raw_stretch"
+    assert app.limits == ""  # computed stretches and scale
+    app.param.update(stretch_lo=20.0, stretch_hi=180.0)
+    app.diff_span = 2.5
+    assert app.stretch_mode == "manual" and app.diff_scale == "manual"
+    assert app.limits == "grey:20,180 diff:2.5"
+    app.stretch_mode = "percentile"
+    assert app.limits == "diff:2.5"
+    other = Csm2MapViewer(galileo)
+    try:
+        # as Panel applies a link: every value first, then the watchers
+        other.param.update(stretch_mode="manual", raw_stretch_mode="manual",
+                           limits="grey:20,180 raw:3,90 diff:2.5")
+        assert (other.stretch_lo, other.stretch_hi) == (20.0, 180.0)
+        assert (other.grey.low, other.grey.high) == (20.0, 180.0)
+        assert (other.raw_lo, other.raw_hi, other.raw_stretch_mode) == (3.0, 90.0, "manual")
+        assert (other.diff_map.low, other.diff_map.high) == (-2.5, 2.5)
+        assert other.diff_scale == "manual"
+        assert other.limits == "grey:20,180 raw:3,90 diff:2.5"
+    finally:
+        other.close()
+    for bad in ("grey:1", "grey:5,1", "tint:1,2", "diff:x", "raw:0,nan"):
+        with pytest.raises(ValueError, match="limits"):
+            parse_limits(bad)

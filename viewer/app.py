@@ -36,7 +36,7 @@ from .tracking import Track, fmt, track_point
 from .viewport import Lattice, full_viewport, isis_range_label, viewport_for, whole_grid
 from .views import CLASS_NAMES, SAT_BIT, ViewResult, compute_view, view_stats
 
-__all__ = ["Csm2MapViewer", "STEPS"]
+__all__ = ["Csm2MapViewer", "STEPS", "parse_limits"]
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +48,25 @@ _FOCUS = ("none", "csm2map", "reference", "difference", "mask", "A/B", "raw")
 _HIST_BINS = 41
 _STATS_DELAY_S = 0.4
 _BIG_VIEW_PX = 10_000_000  # statistics over more pixels take a second or more
+def parse_limits(text: str) -> dict[str, tuple[float, ...]]:
+    """The typed limits of a link: ``"grey:10,200 raw:0,255 diff:2.5"`` -> {"grey": (10.0,
+    200.0), ...}; ValueError for anything else (the link then says it ignored them)."""
+    sizes = {"grey": 2, "raw": 2, "diff": 1}
+    out: dict[str, tuple[float, ...]] = {}
+    for part in text.split():
+        name, _, values = part.partition(":")
+        try:
+            numbers = tuple(float(v) for v in values.split(","))
+        except ValueError:
+            numbers = ()
+        if sizes.get(name) != len(numbers) or not all(map(np.isfinite, numbers)):
+            raise ValueError(f"limits {part!r}: use grey:LO,HI raw:LO,HI diff:SPAN")
+        if len(numbers) == 2 and not numbers[0] < numbers[1]:
+            raise ValueError(f"limits {part!r}: LO must be below HI")
+        out[name] = numbers
+    return out
+
+
 def _mapper_palette(stretch: Stretch) -> list[str]:
     return list(stretch.palette)
 
@@ -90,6 +109,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
                                     "the view, or typed")
     diff_span = param.Number(default=1.0, bounds=(0, None),
                              doc="Difference colour scale: ± this many DN")
+    limits = param.String(default="", doc="The typed limits a link carries, e.g. "
+                          "'grey:10,200 raw:0,255 diff:2.5' (manual stretches and scale only)")
     mark_saturated = param.Boolean(default=True,
                                    doc="Colour saturated pixels green in the difference pane")
     show_footprint = param.Boolean(default=True, doc="Draw the footprint polygon")
@@ -152,6 +173,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self._blink_cb = None
         self._reverting = False
         self._quiet = False  # set while the server writes widget values itself
+        self.param.watch(self._limits_from_link, "limits")
         self._view: tuple[Any, ...] | None = None
         self._last_key: tuple | None = None
         self._client_seq = 0
@@ -780,6 +802,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             s = compute_stretch(self._stretch_values(), self.stretch_mode)
         self._apply_stretch(self.grey, s, "stretch_lo", "stretch_hi")
         self.stretch = s
+        self._write_limits()
 
     @param.depends("stretch_lo", "stretch_hi", watch=True)
     def _stretch_typed(self) -> None:
@@ -805,6 +828,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             s = raw.stretch(self.raw_stretch_mode)
         self._apply_stretch(self.raw_grey, s, "raw_lo", "raw_hi")
         self.raw_stretch = s
+        self._write_limits()
 
     @param.depends("raw_lo", "raw_hi", watch=True)
     def _raw_typed(self) -> None:
@@ -832,6 +856,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         finally:
             self._quiet = False
         self.diff_map.update(low=-span, high=span)
+        self._write_limits()
 
     def _view_span(self) -> float:
         from .product import nice_span
@@ -854,6 +879,37 @@ class Csm2MapViewer(pn.viewable.Viewer):
             self._quiet = False
         span = max(self.diff_span, 1e-6)
         self.diff_map.update(low=-span, high=span)
+        self._write_limits()
+
+    def _write_limits(self) -> None:
+        """Keep ``limits`` (the link's) to the typed limits now in force."""
+        parts = []
+        if self.stretch_mode == "manual":
+            parts.append(f"grey:{self.stretch_lo:.6g},{self.stretch_hi:.6g}")
+        if self.raw_stretch_mode == "manual":
+            parts.append(f"raw:{self.raw_lo:.6g},{self.raw_hi:.6g}")
+        if self.diff_scale == "manual":
+            parts.append(f"diff:{self.diff_span:.6g}")
+        self._quiet = True
+        try:
+            self.limits = " ".join(parts)
+        finally:
+            self._quiet = False
+
+    def _limits_from_link(self, event: Any) -> None:
+        # The event's value: other watchers of the same link may have rewritten
+        # ``limits`` from the defaults before this one runs.
+        if self._quiet:
+            return
+        typed = parse_limits(event.new)
+        if "grey" in typed:
+            lo, hi = typed["grey"]
+            self.param.update(stretch_mode="manual", stretch_lo=lo, stretch_hi=hi)
+        if "raw" in typed:
+            lo, hi = typed["raw"]
+            self.param.update(raw_stretch_mode="manual", raw_lo=lo, raw_hi=hi)
+        if "diff" in typed:
+            self.diff_span = typed["diff"][0]
 
     # ------------------------------------------------------------------ A/B, overlays
 

@@ -36,13 +36,14 @@ def load_data(cube: Any = None, isis: str | Path | None = None,
 
 
 #: The view state a link carries: app parameter -> URL query key.
-#: (Computed stretch limits and scales are left out: in a link they would become
-#: manual ones.)
+#: (Computed stretch limits and scales are left out, since in a link they would become
+#: manual ones; typed ones travel in ``limits``.)
 URL_KEYS = {"view_x": "x", "view_y": "y", "view_scale": "zoom", "interp": "interp",
             "step": "step", "dense": "dense", "clip_to_footprint": "clip",
             "shape_model": "shape", "tolerance": "tol", "image_reduction": "reduce",
             "stretch_mode": "stretch", "stretch_scope": "stretch_from",
-            "diff_scale": "dscale", "ab_mode": "ab", "focus": "focus"}
+            "diff_scale": "dscale", "raw_stretch_mode": "raw_stretch", "limits": "limits",
+            "ab_mode": "ab", "focus": "focus"}
 
 
 def make_app(data: ViewerData):
