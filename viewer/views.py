@@ -5,7 +5,7 @@ pyramid level, a few milliseconds), else live from the engine: the window's own
 pixels at 1:1 or, zoomed out, every product pixel of a small enough view projected and
 reduced the same way; larger views before the product exists are a *preview* (one
 projected point per block), and say so. Statistics are always ``compare_arrays`` over
-every product pixel in view.
+every product pixel of the blocks in view.
 """
 
 from __future__ import annotations
