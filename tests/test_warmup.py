@@ -43,6 +43,19 @@ def test_kernel_modules_are_every_module_with_kernels():
     assert set(KERNEL_MODULES) == _decorated_modules()
 
 
+#: Child-process code that lists, in ``compiled``, the functions numba compiles.
+_COUNT_COMPILES = textwrap.dedent("""
+    from numba.core import event
+    compiled = []
+    class Count(event.Listener):
+        def on_start(self, ev):
+            compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+        def on_end(self, ev):
+            pass
+    event.register("numba:compile", Count())
+""")
+
+
 def _env(cache: Path) -> dict[str, str]:
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(REPO))
     env.pop("NUMBA_DISABLE_JIT", None)
@@ -60,18 +73,10 @@ def test_warmup_caches_every_kernel_and_jobs_then_compile_nothing(tmp_path):
     first = _run(["-m", "csm2map_core", "warmup"], cache)
     assert first.returncode == 0, first.stderr[-2000:]
     assert COMPILING not in first.stderr  # not a terminal: nothing said
-    check = textwrap.dedent(f"""
+    check = _COUNT_COMPILES + textwrap.dedent(f"""
         import json, os
-        from numba.core import event
         from csm2map_core.jit import cache_index, kernel_name
         from csm2map_core.warmup import all_kernels, cold_kernels
-        compiled = []
-        class Count(event.Listener):
-            def on_start(self, ev):
-                compiled.append(ev.data["dispatcher"].py_func.__qualname__)
-            def on_end(self, ev):
-                pass
-        event.register("numba:compile", Count())
         found = all_kernels()
         index = {{kernel_name(k): cache_index(k) for k in found}}
         from csm2map_core.cli import main
@@ -172,16 +177,8 @@ def test_an_edit_in_a_module_a_kernel_depends_on_recompiles_it(tmp_path):
 
     package = tmp_path / "src" / "csm2map_core"
     shutil.copytree(PACKAGE, package, ignore=shutil.ignore_patterns("__pycache__"))
-    code = textwrap.dedent("""
+    code = _COUNT_COMPILES + textwrap.dedent("""
         import numpy as np
-        from numba.core import event
-        compiled = []
-        class Count(event.Listener):
-            def on_start(self, ev):
-                compiled.append(ev.data["dispatcher"].py_func.__qualname__)
-            def on_end(self, ev):
-                pass
-        event.register("numba:compile", Count())
         from csm2map_core.cube.pixels import decode_window
         tiles = np.arange(16, dtype=np.uint8).reshape(1, 1, 4, 4)
         decode_window(tiles, (0, 3), (1, 4), "UnsignedByte")
