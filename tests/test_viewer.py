@@ -1034,3 +1034,23 @@ def test_a_link_carries_typed_limits_only(app, galileo):
     for bad in ("grey:1", "grey:5,1", "tint:1,2", "diff:x", "raw:0,nan"):
         with pytest.raises(ValueError, match="limits"):
             parse_limits(bad)
+
+
+def test_one_crosshair_for_every_map_pane(app):
+    """The map panes share one crosshair (the same spans), and the cursor marker is one
+    source drawn on each of them."""
+    from bokeh.models import CrosshairTool, Scatter
+
+    spans = None
+    names = ("csm2map", "reference", "difference", "mask", "A/B")
+    for name in names:
+        figure = app.figures[name]
+        tools = [t for t in figure.tools if isinstance(t, CrosshairTool)]
+        assert len(tools) == 1, name
+        overlay = list(tools[0].overlay)
+        assert len(overlay) == 2
+        spans = overlay if spans is None else spans
+        assert all(a is b for a, b in zip(overlay, spans, strict=True)), name
+        cursors = [r for r in figure.renderers
+                   if isinstance(r.glyph, Scatter) and r.data_source is app.maps.cursor]
+        assert len(cursors) == 1, name

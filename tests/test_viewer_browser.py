@@ -10,6 +10,7 @@ boxes, through the shadow DOM). Screenshots go to ``test-artifacts/``. Deselect 
 from __future__ import annotations
 
 import logging
+import re
 import time
 from pathlib import Path
 
@@ -296,6 +297,11 @@ def test_page_loads_toggles_a_setting_zooms_and_says_how_fast(served, browser):
         text = _wait(lambda: _status(page) if "on screen" in _status(page) else None,
                      what="the on-screen time in the status")
         assert "ms after your pan/zoom" in text and "1:1" in text
+        # ... for the view last asked for, as the page measured it
+        ms = float(re.search(r"on screen (\d+) ms", text).group(1))
+        page_shown = page.evaluate("() => [window.__csm2map.shown, window.__csm2map.seq]")
+        assert page_shown[0]["seq"] == page_shown[1]
+        assert 0 < ms < 10_000 and abs(ms - page_shown[0]["ms"]) <= 1
         page.screenshot(path=str(ARTIFACTS / "viewer_zoomed.png"))
         assert not errors, f"console errors: {errors}"
         origin = url.rstrip("/")
