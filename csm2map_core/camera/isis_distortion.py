@@ -385,13 +385,7 @@ def isis_model(model, apply, x, y, c):
         return mocwa_apply(x, y, c)
     if apply:  # M3, KAGUYAMI, LROWAC, THEMISVIS: Newton's method on the closed-form remove
         return _solve(x, y, c, model)
-    if model == M3:
-        return m3_remove(x, y, c)
-    if model == LROWAC:
-        return lrowac_remove(x, y, c)
-    if model == THEMISVIS:
-        return themisvis_remove(x, y, c)
-    return kaguyami_remove(x, y, c) if model == KAGUYAMI else mocwa_remove(x, y, c)
+    return _branch(x, y, c, model)  # M3, KAGUYAMI, MOCWA, LROWAC, THEMISVIS: closed form
 
 
 # -------------------------------------------------------------------------- inversion
