@@ -48,6 +48,8 @@ _FOCUS = ("none", "csm2map", "reference", "difference", "mask", "A/B", "raw")
 _HIST_BINS = 41
 _STATS_DELAY_S = 0.4
 _BIG_VIEW_PX = 10_000_000  # statistics over more pixels take a second or more
+
+
 def parse_limits(text: str) -> dict[str, tuple[float, ...]]:
     """The typed limits of a link: ``"grey:10,200 raw:0,255 diff:2.5"`` -> {"grey": (10.0,
     200.0), ...}; ValueError for anything else (the link then says it ignored them)."""
@@ -890,11 +892,11 @@ class Csm2MapViewer(pn.viewable.Viewer):
             parts.append(f"raw:{self.raw_lo:.6g},{self.raw_hi:.6g}")
         if self.diff_scale == "manual":
             parts.append(f"diff:{self.diff_span:.6g}")
-        self._quiet = True
+        quiet, self._quiet = self._quiet, True
         try:
             self.limits = " ".join(parts)
         finally:
-            self._quiet = False
+            self._quiet = quiet
 
     def _limits_from_link(self, event: Any) -> None:
         # The event's value: other watchers of the same link may have rewritten

@@ -50,6 +50,7 @@ def _physical_memory() -> int:
     except (AttributeError, OSError, ValueError):  # AttributeError: no sysconf (Windows)
         return 8 << 30
 
+
 #: Bytes a whole product holds per grid pixel: csm2map's values and classes (5), with a
 #: reference the difference and flags (5 more), and their pyramids (a third on top);
 #: the CTX product (87.6 Mpx, with a reference) measured 1139 MB.

@@ -196,8 +196,8 @@ class Projector:
         The window is cut into strips (:func:`csm2map_core.grid.tiles.strips`) projected
         side by side on ``settings.jobs`` threads (None: all cores); the strips, and so
         the pixels, are the same whatever the number of threads. A window on the pixels
-        of this projector's grid holds the very pixels of the whole product there: it is
-        projected from the coarse grid's node before it (see :meth:`_on_nodes`).
+        of this projector's grid is projected on the whole product's coarse-grid nodes,
+        so that it holds the product's pixels there (see :meth:`_on_nodes`).
         """
         window = window or self.grid
         on_nodes = self._on_nodes(window)
