@@ -70,6 +70,7 @@ def cold_kernels() -> list[str]:
 def warm_up() -> WarmupReport:
     """Run every kernel once on small inputs, so that numba compiles and caches them."""
     from .demo import demo_cube
+    from .isd.builder import isd_from_cube
 
     t0 = time.perf_counter()
     found = all_kernels()
@@ -80,7 +81,7 @@ def warm_up() -> WarmupReport:
         folder = Path(tmp)
         _decode_every_pixel_type(folder)
         line_scan = _line_scan_isd_file(cube, folder / "line_scan.json")
-        isis_frame = _with_isis_distortion(_frame_isd(cube), folder / "frame_isis.json")
+        isis_frame = _with_isis_distortion(isd_from_cube(cube), folder / "frame_isis.json")
         isis_line_scan = _with_isis_distortion(json.loads(line_scan.read_text()),
                                                folder / "line_scan_isis.json")
         for isd in (None, line_scan, isis_frame, isis_line_scan):
@@ -128,12 +129,6 @@ def _project(cube: Path, isd: Path | None) -> None:
     projector.sensor.line_time(np.array([0.5, grid.lines / 2.0]))
 
 
-def _frame_isd(cube: Path) -> dict[str, Any]:
-    from .isd.builder import isd_from_cube
-
-    return isd_from_cube(cube)
-
-
 def _with_isis_distortion(isd: dict[str, Any], path: Path) -> Path:
     """``isd`` with ISIS's Chandrayaan-1 M3 model, all coefficients 0 (the identity):
     any of ISIS's models compiles the camera kernels' ISIS specialisation, which runs
@@ -150,11 +145,11 @@ def _line_scan_isd_file(cube: Path, path: Path) -> Path:
     """A pushbroom made from the demo frame: its camera flies along the frame's lines at
     orbital speed, one line every :data:`_LINE_RATE` seconds, the detector line through
     the frame's centre."""
-    from .isd.builder import save_isd
+    from .isd.builder import isd_from_cube, save_isd
     from .isd.instruments.base import LINE_SCANNER
     from .isd.quaternions import quaternion_to_matrix
 
-    isd = _frame_isd(cube)
+    isd = isd_from_cube(cube)
     lines = int(isd["image_lines"])
     centre = float(isd["center_ephemeris_time"])
     half = lines * _LINE_RATE / 2.0
