@@ -130,14 +130,17 @@ class Distortion:
     coeffs: np.ndarray
 
     @property
-    def isis(self) -> int | None:
-        """ISIS's model number (:func:`isis_model`) for ISIS's models, else None.
+    def isis(self) -> tuple[int, ...]:
+        """``(ISIS's model number,)`` (see :func:`isis_model`) for ISIS's models, else ``()``.
 
-        The kernels take it as an argument of its own: numba drops the branch of a
-        None argument before it compiles, so a camera with a usgscsm model does not
-        compile ISIS's models (they were 9 s of a cold Galileo job, measured).
+        The kernels take it as an argument of its own. Numba knows a tuple's length when
+        it compiles and drops the branch that ``len(isis)`` rules out, so a camera with a
+        usgscsm model does not compile ISIS's models (9 s of a cold Galileo job,
+        measured). A None argument prunes the same way, but passed down to the
+        line scanner's per-iteration function it made ground_to_image 30 % slower
+        (measured); an empty tuple costs nothing.
         """
-        return self.kind - THEMISIR if self.kind >= THEMISIR else None
+        return (self.kind - THEMISIR,) if self.kind >= THEMISIR else ()
 
     def apply(self, x: Any, y: Any, focal_length: float) -> tuple[np.ndarray, np.ndarray]:
         """Undistorted focal-plane mm -> distorted mm (NaN where it does not converge)."""
@@ -283,7 +286,7 @@ def _radial_dr(c, rr):
 
 @ngjit
 def remove_one(dx, dy, kind, c, isis, f):
-    """Distorted mm -> undistorted mm for one point (``isis``: see :attr:`Distortion.isis`)."""
+    """Distorted mm -> undistorted mm for one point (``isis``: :attr:`Distortion.isis`)."""
     if kind == RADIAL:
         dr = _radial_dr(c, dx * dx + dy * dy)
         return dx * (1.0 - dr), dy * (1.0 - dr)
@@ -317,8 +320,8 @@ def remove_one(dx, dy, kind, c, isis, f):
         sx, sy = dx - c[3], dy - c[4]
         dr = _radial_dr(c, sx * sx + sy * sy)
         return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
-    if isis is not None:
-        return isis_model(isis, False, dx, dy, c)
+    if len(isis):
+        return isis_model(isis[0], False, dx, dy, c)
     # RADTAN works on coordinates normalised by the focal length
     ux, uy = _newton(dx / f, dy / f, kind, c)
     return ux * f, uy * f
@@ -399,8 +402,8 @@ def apply_one(ux, uy, kind, c, isis, f):
         # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
         dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
         return dx + c[3], dy + c[4]
-    if isis is not None:
-        return isis_model(isis, True, ux, uy, c)
+    if len(isis):
+        return isis_model(isis[0], True, ux, uy, c)
     x, y = ux / f, uy / f
     fx, fy, _a, _b, _c, _d = _radtan(x, y, c)
     return fx * f, fy * f

@@ -383,9 +383,9 @@ def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dki
     """(line, sample) of one ground point by _g2i_folded_kernel's method, or NaNs."""
     ln, sm, _ = _guess(gx, gy, gz, proj)
     pl, ps = _detector(ln, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, RADIAL,
-                       none, None, zs, p, q, R)
+                       none, (), zs, p, q, R)
     al, as_ = _detector(ln + 0.01, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                        RADIAL, none, None, zs, p, q, R)
+                        RADIAL, none, (), zs, p, q, R)
     gll, gls = (al - pl) / 0.01, (as_ - ps) / 0.01  # dG / dline
     ul, us = _undistorted_detector(sm, P, dkind, dcoef, disis)
     res = abs(ul - pl) + abs(us - ps)
@@ -408,7 +408,7 @@ def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dki
         for _ in range(30):  # halve the step until |U - G| drops
             l2, s2 = ln + step * dl, sm + step * ds
             ql, qs = _detector(l2, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                               RADIAL, none, None, zs, p, q, R)
+                               RADIAL, none, (), zs, p, q, R)
             vl, vs = _undistorted_detector(s2, P, dkind, dcoef, disis)
             nres = abs(vl - ql) + abs(vs - qs)
             if nres < res:

@@ -58,7 +58,7 @@ def _frame_distance(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P
     calcFrameDistance)."""
     h = geo[_F_H]
     line, _ = _detector((f + 0.5) * h, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                        P, RADIAL, none, None, zs, p, q, R)
+                        P, RADIAL, none, (), zs, p, q, R)
     return line - geo[_F_HALF_OVERLAP] - 0.5 * h
 
 
