@@ -1,11 +1,12 @@
-"""Benchmark of the fused coarse-grid resampler (REFERENCE §8 anchor).
+"""Benchmark of the fused coarse-grid resampler (the fused numba kernel against
+scipy.ndimage.map_coordinates).
 
 A 31 MP float32 input (5600 x 5600, 1 % special pixels) resampled to a 46 MP output
 (6800 x 6800) through a coarse grid every 16 output pixels of a rotated, scaled and
 slightly curved mapping, as cam2map's cubic convolution would. The anchor: scipy
 map_coordinates order 3 took 6.7 s; a fused numba kernel 0.66-0.72 s on 1 thread and
 0.33 s on 2. The kernel is serial; two threads resample strips of output rows side by
-side (grid.tiles.map_tiles), as the engine does. Prints JSON: compile time, best-of
+side (grid.parallel.thread_map), as the engine does. Prints JSON: compile time, best-of
 wall (and that run's CPU time) per method and thread count; the machine load is
 printed too, as it inflates wall times.
 
@@ -22,7 +23,7 @@ import time
 
 import numpy as np
 
-from csm2map_core.grid.tiles import default_workers, map_tiles
+from csm2map_core.grid.parallel import default_workers, thread_map
 from csm2map_core.resample import resample_coarse
 
 #: Output rows per strip when resampling on several threads (a multiple of the step).
@@ -59,7 +60,7 @@ def _resample(image, special, nl, ns, step, shape, method, threads):
         nodes = slice(j0, j0 + max(2, -(-(rows - 1) // step) + 1))
         return resample_coarse(image, special, nl[nodes], ns[nodes], step, (rows, w), method)
 
-    parts = map_tiles(strip, range(0, h, STRIP_ROWS), threads)
+    parts = thread_map(strip, range(0, h, STRIP_ROWS), threads)
     return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
 
 

@@ -60,7 +60,7 @@ def ctx_projector(data: Path, work: Path):
     cube = make_cube(work / "ctx_bench.cub", meta["image_lines"], meta["image_samples"])
     projector = Projector.from_cube(cube, isd=isd, map_file=data / "maps" / "bench_ctx_equi.map",
                                     defaultrange="map", pixres="map")
-    # As the viewer holds it (viewer.model.ViewerData.load): input decoded once.
+    # As the viewer holds it (viewer.data.ViewerData.load): input decoded once.
     return cube, isd, projector.with_input_cache()
 
 
@@ -76,7 +76,7 @@ def _ms(f, repeat: int) -> dict:
 
 
 def compute_side(projector, repeat: int) -> tuple[dict, np.ndarray]:
-    from viewer.model import Reference, ViewerData
+    from viewer.data import Reference, ViewerData
     from viewer.product import build_product
     from viewer.viewport import viewport_for
     from viewer.views import compute_view, view_stats
@@ -208,7 +208,7 @@ def page_side(cube: Path, isd: Path, map_file: Path, reference: Path) -> dict:
                 try:
                     page.goto(f"http://localhost:{port}/")
                     break
-                except Exception:
+                except Exception:  # noqa: BLE001 - not listening yet: try again
                     time.sleep(0.05)
             page.wait_for_selector("canvas", timeout=120_000)
             page.wait_for_function(f"() => ({_STATUS_JS})().includes('view #')",

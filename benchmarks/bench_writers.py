@@ -1,7 +1,7 @@
 """Benchmark of the GeoTIFF writer on a CTX-job-sized product.
 
 A 7322 x 11976 float32 raster (the output of the issue-4 CTX job; 350 MB), about a third
-NaN, written strip by strip through GeoTiffTileWriter as the pipeline does, once per
+NaN, written strip by strip through GeoTiffBlockWriter as the pipeline does, once per
 setting: the default (deflate level 1 + floating-point predictor), zstd level 1, no
 compression and a COG. Prints JSON: wall and CPU seconds, file size, load average (the
 machine is shared: wall time includes waiting for a core).
@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from csm2map_core.writers import GeoTiffTileWriter
+from csm2map_core.writers import GeoTiffBlockWriter
 
 SETTINGS = {
     "deflate (default)": {},
@@ -47,13 +47,13 @@ def main() -> None:
     ap.add_argument("--folder", default=tempfile.gettempdir())
     args = ap.parse_args()
     values = _product(args.rows, args.cols)
-    out = {"benchmark": "GeoTiffTileWriter", "shape": [args.rows, args.cols],
+    out = {"benchmark": "GeoTiffBlockWriter", "shape": [args.rows, args.cols],
            "nan_fraction": round(float(np.isnan(values).mean()), 3), "results": {}}
     path = os.path.join(args.folder, f"bench_writers_{os.getpid()}.tif")
     transform = (0.0, 6.0, 0.0, 0.0, 0.0, -6.0)
     for name, options in SETTINGS.items():
         t, c = time.perf_counter(), time.process_time()
-        with GeoTiffTileWriter(path, width=args.cols, height=args.rows, transform=transform,
+        with GeoTiffBlockWriter(path, width=args.cols, height=args.rows, transform=transform,
                                crs="+proj=eqc +R=3396190 +units=m +type=crs",
                                **options) as writer:
             for r0 in range(0, args.rows, args.strip):

@@ -22,7 +22,7 @@ _PUBLIC = {
     "camera": ("sensor_from_isd",),
     "projection": ("load_mapping", "projection_from_mapping"),
     "grid": ("MapGrid",),
-    "job": ("Projector", "Settings", "run_csm2map", "Cam2MapParameters", "project",
+    "job": ("Projector", "run_csm2map", "Cam2MapParameters", "project",
             "project_dataset"),
     "compare": ("compare_products", "compare_arrays"),
     "errors": ("Csm2MapError",),

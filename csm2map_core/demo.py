@@ -20,12 +20,16 @@ import os
 import tempfile
 from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 
 from .cube.writer import TableSpec, write_cube
 from .isd.quaternions import matrix_to_quaternion
+
+if TYPE_CHECKING:
+    from .camera.base import SensorModel
 
 __all__ = ["make_demo_cube", "demo_cube", "DEMO_NAME"]
 
@@ -156,7 +160,7 @@ def make_demo_cube(path: str | PathLike[str]) -> Path:
     return target
 
 
-def _footprint(sensor) -> MultiPolygon:
+def _footprint(sensor: SensorModel) -> MultiPolygon:
     """The image outline on the ground, lon/lat 0-360 east (footprintinit's form)."""
     n = 32
     edge = np.linspace(0.0, 1.0, n, endpoint=False)

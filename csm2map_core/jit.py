@@ -1,12 +1,12 @@
 """Numba decorators, defined once for the whole package, and the list of our kernels.
 
 Every kernel is serial, compiled in nopython mode without the GIL and cached on disk:
-parallelism is over tiles of the output, on Python threads (:mod:`csm2map_core.grid.tiles`),
-never inside a kernel, so no numba thread pool starts and the threading layer (OpenMP,
-TBB or workqueue) makes no difference. ``parallel=True`` kernels also took twice as long
-to compile (measured). With ``NUMBA_DISABLE_JIT=1`` numba hands back the plain Python
-functions, which lets the test suite check the kernels' logic (and coverage tools see
-them).
+parallelism is over pieces of the output (blocks, strips), on Python threads
+(:mod:`csm2map_core.grid.parallel`), never inside a kernel, so no numba thread pool
+starts and the threading layer (OpenMP, TBB or workqueue) makes no difference.
+``parallel=True`` kernels also took twice as long to compile (measured). With
+``NUMBA_DISABLE_JIT=1`` numba hands back the plain Python functions, which lets the
+test suite check the kernels' logic (and coverage tools see them).
 
 Each decorated function is recorded (:func:`kernels`), so that ``isistools warmup`` can
 check from numba's cache index that it compiled and cached all of them
@@ -38,7 +38,7 @@ def _load_array_math_without_blas_probe() -> None:
     """
     name = "scipy.linalg.cython_blas"
     if name in sys.modules:
-        import numba.np.arraymath  # noqa: F401
+        import numba.np.arraymath
         return
     sys.modules[name] = None  # type: ignore[assignment]  # import then raises ImportError
     try:
@@ -131,7 +131,7 @@ def ngjit_inline(func: Callable) -> Any:
 
 def jit_disabled() -> bool:
     """True when ``NUMBA_DISABLE_JIT`` is set, i.e. kernels run as plain Python."""
-    return bool(numba.config.DISABLE_JIT)
+    return bool(getattr(numba.config, "DISABLE_JIT", 0))
 
 
 def kernels() -> list[Any]:

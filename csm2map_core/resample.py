@@ -9,7 +9,8 @@ ISIS coordinate is CSM + 0.5. A point is inside the image when 0 <= line <= line
 0 <= sample <= samples (ISIS [0.5, N + 0.5]); outside points and NaN coordinates give
 Null.
 
-The rules are those of ISIS's ``Interpolator`` read through a ``Portal`` (REFERENCE §3):
+The rules are those of ISIS's ``Interpolator`` read through a ``Portal`` (docs/conventions.md,
+"Interpolation"):
 on the ISIS coordinate x the window starts at floor(x - hot), hot = -0.5 (nearest), 0
 (bilinear), 1 (cubic), and the fraction is x - floor(x). Cubic convolution is Keys with
 a = -1. If any of its 16 inputs is special it falls back to bilinear on the central 4;

@@ -125,7 +125,7 @@ def _project(cube: Path, isd: Path | None) -> None:
     corner = grid.subgrid(grid.lines // 3, grid.samples // 3, min(64, grid.lines),
                           min(64, grid.samples))
     for settings in ({}, {"dense": True}, {"warp": "isis"}, {"warp": "isis", "warp_tile": 16}):
-        projector.with_settings(**settings).project_tile(corner)
+        projector.with_params(**settings).project_piece(corner)
     projector.sensor.line_time(np.array([0.5, grid.lines / 2.0]))
 
 
@@ -179,6 +179,7 @@ def _other_line_scanners(line_scan: Path) -> None:
 
     isd = json.loads(line_scan.read_text())
     model = sensor_from_isd(isd)
+    assert isinstance(model, ls.LineScanModel)  # the warm-up's own line-scan ISD
     lines, samples = model.image_size
     image = np.array([[lines / 2.0, samples / 2.0], [lines / 3.0, samples / 4.0]])
     ground = model.image_to_ground(image[:, 0], image[:, 1], 0.0)

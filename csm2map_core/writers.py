@@ -1,7 +1,8 @@
 """GeoTIFF and Cloud-Optimized GeoTIFF output, tile by tile, committed atomically.
 
 Rasters are float32 (by default), tiled, deflate-compressed, with NaN as nodata and a
-pixel-is-area geotransform ``(ULX, res, 0, ULY, 0, -res)`` in map metres (REFERENCE §1).
+pixel-is-area geotransform ``(ULX, res, 0, ULY, 0, -res)`` in map metres (docs/conventions.md,
+"Map grids").
 Deflate runs at level 1 with the floating-point predictor by default: on a CTX-sized
 float32 product level 6 cost 45 % more CPU for 0.5 % less size, while the predictor saves
 13 % at no cost. GeoTIFF keys hold the CRS as WKT1 (an IAU code is not stored there but
@@ -33,7 +34,7 @@ import numpy as np
 from ._version import __version__
 from .errors import OutputError
 
-__all__ = ["GeoTiffTileWriter", "write_geotiff", "sidecar_path", "check_output_path",
+__all__ = ["GeoTiffBlockWriter", "write_geotiff", "sidecar_path", "check_output_path",
            "temporaries"]
 
 log = logging.getLogger(__name__)
@@ -96,15 +97,15 @@ def _rasterio_crs(crs: Any) -> Any:
     return CRS.from_user_input(crs)
 
 
-class GeoTiffTileWriter:
+class GeoTiffBlockWriter:
     """Write a GeoTIFF (or COG) window by window; commit on a clean exit.
 
     Use as a context manager::
 
-        with GeoTiffTileWriter("out.tif", width=w, height=h, transform=t, crs=c,
-                               mapping=m) as out:
-            for row0, tile in tiles:
-                out.write(row0, 0, tile)
+        with GeoTiffBlockWriter("out.tif", width=w, height=h, transform=t, crs=c,
+                                mapping=m) as out:
+            for row0, col0, block in blocks:
+                out.write(row0, col0, block)
 
     On leaving the block normally the file is finished (converted to a COG when
     ``cog=True``), the ``.pvl`` sidecar written, and both are renamed into place. When
@@ -124,8 +125,11 @@ class GeoTiffTileWriter:
         ``pyproj.CRS``, ``rasterio.crs.CRS`` or anything rasterio accepts.
     mapping
         The ISIS Mapping group for the sidecar (None: no sidecar).
+    notes
+        One-line notes for the sidecar, written as PVL comments above the group (e.g.
+        which default map a job used and why).
     tile
-        Tile size in pixels (a multiple of 16).
+        GeoTIFF tile size in pixels (a multiple of 16).
     compress
         ``deflate`` (default), ``lzw``, ``zstd`` or ``none``.
     level
@@ -161,6 +165,7 @@ class GeoTiffTileWriter:
         threads: int | None = None,
         level: int | None = None,
         predictor: int | None = None,
+        notes: Sequence[str] = (),
     ) -> None:
         self.path = Path(path)
         self.width, self.height, self.count = int(width), int(height), int(count)
@@ -176,6 +181,7 @@ class GeoTiffTileWriter:
         self.transform = _affine(transform)
         self.crs = crs
         self.mapping = mapping
+        self.notes = tuple(notes)
         self.tile = int(tile)
         self.compress = compress
         self.cog = bool(cog)
@@ -195,7 +201,7 @@ class GeoTiffTileWriter:
 
     # -- life cycle --------------------------------------------------------------------
 
-    def __enter__(self) -> GeoTiffTileWriter:
+    def __enter__(self) -> GeoTiffBlockWriter:
         self.open()
         return self
 
@@ -290,7 +296,7 @@ class GeoTiffTileWriter:
                 final = self._tmp_cog
             side = sidecar_path(self.path)
             if self.mapping is not None:
-                self._tmp_side.write_text(_sidecar_text(self.mapping))
+                self._tmp_side.write_text(_sidecar_text(self.mapping, self.notes))
             os.replace(final, self.path)
             if self.mapping is not None:
                 os.replace(self._tmp_side, side)
@@ -311,7 +317,7 @@ class GeoTiffTileWriter:
         if self._ds is not None:
             try:
                 self._ds.close()
-            except Exception:  # noqa: BLE001 - the file is deleted anyway
+            except Exception:
                 log.debug("closing %s failed", self._tmp, exc_info=True)
             self._ds = None
         for tmp in (self._tmp, self._tmp_cog, self._tmp_side):
@@ -334,10 +340,12 @@ class GeoTiffTileWriter:
         copy(self._tmp, self._tmp_cog, driver="COG", **options)
 
 
-def _sidecar_text(mapping: Mapping[str, Any]) -> str:
+def _sidecar_text(mapping: Mapping[str, Any], notes: Sequence[str] = ()) -> str:
     from .projection.mapfile import format_mapping
 
-    return format_mapping(mapping) + "End\n"
+    comments = "".join(f"/* {' '.join(note.replace('*/', '* /').split())} */\n"
+                       for note in notes)
+    return comments + format_mapping(mapping) + "End\n"
 
 
 def _short(exc: BaseException) -> str:
@@ -358,7 +366,7 @@ def write_geotiff(
     threads: int | None = None,
     level: int | None = None,
 ) -> Path:
-    """Write a whole array as a GeoTIFF (see :class:`GeoTiffTileWriter`).
+    """Write a whole array as a GeoTIFF (see :class:`GeoTiffBlockWriter`).
 
     ``values`` is (lines, samples) or (bands, lines, samples); its dtype is kept
     (float32 output from the engine). Writes in strips of ``tile`` rows. Returns the
@@ -370,7 +378,7 @@ def write_geotiff(
         raise OutputError(f"{path}: values of shape {values.shape}; expected 2-D or 3-D")
     stack = values[None] if values.ndim == 2 else values
     count, height, width = stack.shape
-    with GeoTiffTileWriter(path, width=width, height=height, count=count, transform=transform,
+    with GeoTiffBlockWriter(path, width=width, height=height, count=count, transform=transform,
                            crs=crs, mapping=mapping, tile=tile, compress=compress, cog=cog,
                            nodata=nodata, dtype=values.dtype.name, threads=threads,
                            level=level) as out:

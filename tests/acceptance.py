@@ -27,14 +27,14 @@ from unittest import mock
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from instrument_cases import (  # noqa: E402
+from instrument_cases import (
     Difference,
     case_names,
     grid_difference,
     load_case,
     self_consistency,
 )
-from isis_corrections import corrected  # noqa: E402
+from isis_corrections import corrected
 
 TOLERANCE_PX = 0.05
 

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import data_root  # noqa: E402
+from conftest import data_root
 
 GRID = 15
 #: Fewer expected-model grid points than this on the body: compare look directions too.

@@ -10,7 +10,8 @@ ours; where ISIS's quantity lies outside what an ISD key can carry (an exposure 
 ISIS computes differently) the correction takes the ephemeris blocks from our ISD and
 says so, and only the rest of the camera is compared.
 
-Common classes (REFERENCE §1 and §10; ale PR #739 / #740 make the same fix):
+Common classes (docs/conventions.md, "Instrument corrections"; ale PR #739 / #740 make
+the same fix):
 
 - ``HALF_PIXEL``: ISIS's CameraFocalPlaneMap origin (``SetDetectorOrigin``) is an ISIS
   pixel coordinate, first pixel centre at 1; usgscsm's ``detector_center`` is CSM,
@@ -53,7 +54,7 @@ def half_pixel(expected: Isd, ours: Isd) -> None:
 HALF_PIXEL = Correction(
     "detector centre: ISIS boresight (1-based pixel centre) - 0.5 for CSM",
     "isis/src/base/objs/CameraFocalPlaneMap/CameraFocalPlaneMap.cpp: SetDetectorOrigin "
-    "(ISIS pixel coordinates); REFERENCE §1",
+    "(ISIS pixel coordinates); docs/conventions.md, Pixel origins",
     half_pixel,
 )
 
@@ -418,7 +419,7 @@ CORRECTIONS: dict[str, list[Correction]] = {
         HALF_PIXEL,
         Correction("radial distortion [0, -K1, 0] (ISIS: u = d (1 + K1 r^2); ale writes [K1])",
                    "isis/src/base/objs/RadialDistortionMap/RadialDistortionMap.cpp: "
-                   "SetUndistortedFocalPlane; REFERENCE §10",
+                   "SetUndistortedFocalPlane; docs/conventions.md, Instrument corrections",
                    lambda e, o: e.update(optical_distortion={"radial": {"coefficients": [
                        0.0, -_keyword(e, "INS-77001_K1"), 0.0]}})),
     ],

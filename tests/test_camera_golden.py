@@ -30,7 +30,8 @@ def _isd_path(name: str) -> Path:
 @pytest.fixture(scope="module", params=GOLDEN or [None], ids=lambda p: p.name if p else "none")
 def case(request):
     if request.param is None:
-        pytest.skip("no golden files (set CSM2MAP_TEST_DATA)")
+        need(golden_root())  # absent: skips, or fails a strict run
+        pytest.fail(f"no usgscsm reference vectors (*.json) in {golden_root()}")
     ref = json.loads(request.param.read_text())
     model = sensor_from_isd(_isd_path(ref["isd"]))
     return ref, model

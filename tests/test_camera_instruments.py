@@ -20,8 +20,7 @@ from csm2map_core.camera.linescan import _G_FOLDS
 def _expected(case: str) -> dict:
     folder = data_root() / "instruments" / case
     meta = json.loads(need(folder / "case.json").read_text())
-    if not meta.get("expected"):
-        pytest.skip(f"{case}: the expected ISD is held back")
+    assert meta.get("expected"), f"{case}: the expected ISD is held back; test another case"
     return json.loads(need(folder / meta["expected"]).read_text())
 
 

@@ -147,3 +147,68 @@ def test_viewer_with_a_missing_isis_product_fails_before_serving(tmp_path):
     assert len(lines) == 1 and "nope.cub" in lines[0] and "not found" in lines[0], res.stderr
     assert "csm2map-view: error:" in lines[0]
     assert time.perf_counter() - t0 < 60 and "http://" not in res.stdout
+
+
+def test_one_settings_type_checks_every_change():
+    from csm2map_core.demo import demo_cube
+    from csm2map_core.job.pipeline import Projector
+
+    projector = Projector.from_cube(demo_cube())
+    assert projector.params.step == 16 and projector.params.trim is False
+    with pytest.raises(OptionError, match="--step 3: use a power of two"):
+        projector.with_params(step=3)
+    with pytest.raises(OptionError, match="--warp 'x': use exact or isis"):
+        projector.with_params(warp="x")
+    nearest = projector.with_params(interp="nearest")
+    assert nearest.params.interp == "nearest" and nearest.grid is projector.grid
+    request = projector.params.grid_request()
+    assert (request.pixres, request.defaultrange, request.map_file) == ("camera", "minimize",
+                                                                        None)
+
+
+def test_trim_is_read_from_the_grid_of_the_projector():
+    from csm2map_core.demo import demo_cube
+    from csm2map_core.job.pipeline import Projector
+
+    plain = Projector.from_cube(demo_cube(), defaultrange="camera")
+    assert plain.trim_range is None
+    trimmed = plain.with_params(trim=True)
+    m = trimmed.grid.mapping
+    assert trimmed.trim_range == (m["MinimumLatitude"], m["MaximumLatitude"],
+                                  m["MinimumLongitude"], m["MaximumLongitude"])
+    assert Projector.from_cube(demo_cube(), trim=True).trim_range is None  # MINIMIZE: no TRIM
+
+
+@pytest.mark.parametrize("style, expected, projection", [
+    ("isis", "MAP not given: cam2map's default, ISIS's sinusoidal template", "Sinusoidal"),
+    ("gnu", "no map file given: Equirectangular of the cube's target", "Equirectangular"),
+])
+def test_the_default_map_is_said_on_the_terminal_and_in_the_sidecar(style, expected,
+                                                                     projection, tmp_path,
+                                                                     capsys):
+    from csm2map_core.demo import demo_cube
+    from csm2map_core.projection.mapfile import load_mapping
+
+    out = tmp_path / "out.tif"
+    call = ([f"from={demo_cube()}", f"to={out}"] if style == "isis"
+            else [str(demo_cube()), str(out)])
+    assert main(["csm2map", *call]) == 0
+    err = capsys.readouterr().err
+    assert f"isistools csm2map: {expected}" in err
+    side = out.with_suffix(".pvl").read_text()
+    assert side.startswith(f"/* {expected}") and load_mapping(out.with_suffix(".pvl"))[
+        "ProjectionName"] == projection
+    # quiet: nothing on the terminal; a map given: no note anywhere
+    assert main(["csm2map", *call, "--map", "sinusoidal.map", "-q"]) == 0
+    assert capsys.readouterr().err == "" and not out.with_suffix(".pvl").read_text().startswith(
+        "/*")
+
+
+def test_project_says_its_default_map():
+    from csm2map_core import project
+    from csm2map_core.demo import demo_cube
+
+    da = project(demo_cube())
+    assert da.attrs["ProjectionName"] == "Equirectangular"
+    assert da.attrs["map_default"].startswith("no map file given: Equirectangular")
+    assert "map_default" not in project(demo_cube(), map="sinusoidal.map").attrs

@@ -10,9 +10,10 @@ import pytest
 import rasterio
 
 from csm2map_core.compare.comparison import compare_arrays, compare_products, load_isis_product
-from csm2map_core.compare.products import ProductGrid, load_product, match_grids
+from csm2map_core.compare.products import load_product, match_grids
 from csm2map_core.cube.special import HRS, NULL, VALID, saturation_values
 from csm2map_core.errors import CubeError, GridError, OutputError
+from csm2map_core.grid.map_grid import MapGrid
 from csm2map_core.writers import write_geotiff
 
 N = np.nan
@@ -180,12 +181,12 @@ def test_shapes_must_agree():
 
 
 def _grid(dx: float = 0.0, dy: float = 0.0, samples: int = 1278, lines: int = 886,
-          res: float = RES, **mapping) -> ProductGrid:
+          res: float = RES, **mapping) -> MapGrid:
     ulx = MAPPING["UpperLeftCornerX"] + dx * RES
     uly = MAPPING["UpperLeftCornerY"] - dy * RES
     m = {**MAPPING, "UpperLeftCornerX": ulx, "UpperLeftCornerY": uly,
          "PixelResolution": res, **mapping}
-    return ProductGrid(ulx, uly, res, samples, lines, m)
+    return MapGrid(None, ulx, uly, res, samples, lines, label=m)
 
 
 def test_keywords_on_one_side_are_notes_unless_the_crs_differs():
@@ -198,10 +199,10 @@ def test_keywords_on_one_side_are_notes_unless_the_crs_differs():
                     _grid_crs(b, "+proj=sinu +R=1564130 +lon_0=10"))
 
 
-def _grid_crs(g: ProductGrid, crs: str) -> ProductGrid:
+def _grid_crs(g: MapGrid, crs: str) -> MapGrid:
     from dataclasses import replace
 
-    return replace(g, crs=crs)
+    return replace(g, file_crs=crs)
 
 
 def test_tolerance_must_be_a_non_negative_number():
@@ -243,7 +244,7 @@ def test_grids_that_cannot_be_compared(other, message):
         match_grids(_grid(), other)
 
 
-def _write_tif(path, values, grid: ProductGrid, sidecar: bool = True,
+def _write_tif(path, values, grid: MapGrid, sidecar: bool = True,
                crs="+proj=sinu +R=1564130 +lon_0=171.6"):
     """A product as csm2map writes it (float32, NaN nodata, Mapping sidecar)."""
     write_geotiff(path, np.asarray(values, np.float32), transform=grid.transform, crs=crs,
@@ -299,7 +300,7 @@ def _as_csm2map_geotiff(cube_path, out, crop_first_column=False, sidecar=True):
     dn = np.where(product.special == HRS, 255.0, product.values)
     grid = product.grid
     if crop_first_column:
-        grid = grid.crop(slice(0, dn.shape[0]), slice(1, dn.shape[1]))
+        grid = grid.subgrid(0, 1, dn.shape[0], dn.shape[1] - 1)
         dn = dn[:, 1:]
     _write_tif(out, dn, grid, sidecar=sidecar, crs=grid.crs)
     return product.special
@@ -372,8 +373,10 @@ def test_galileo_without_sidecar_compares_the_crs(galileo_map, tmp_path):
     _as_csm2map_geotiff(galileo_map, tif, sidecar=False)
     c = compare_products(galileo_map, tif)
     assert c.stats["grid_identical"] and c.stats["both_valid"] == 902_279
-    product, grid = load_isis_product(galileo_map)
+    product = load_isis_product(galileo_map)
+    grid = product.grid
     assert (grid.samples, grid.lines, grid.resolution) == (1278, 886, RES)
+    assert grid.require_projection().name == "Sinusoidal"
     assert int(product.valid.sum()) == 902_279
 
 

@@ -14,7 +14,7 @@ from csm2map_core.cli import main
 from csm2map_core.compare.comparison import compare_products
 from csm2map_core.cube.reader import open_cube
 from csm2map_core.cube.writer import write_cube
-from csm2map_core.job.pipeline import TILE
+from csm2map_core.grid.parallel import BLOCK
 from csm2map_core.projection.mapfile import load_mapping
 
 
@@ -225,7 +225,7 @@ def _demo_run(out: Path, *extra: str, env: dict | None = None) -> np.ndarray:
                          timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     with rasterio.open(out) as ds:
-        assert ds.width > TILE and ds.height > TILE  # several blocks
+        assert ds.width > BLOCK and ds.height > BLOCK  # several blocks
         return ds.read(1)
 
 

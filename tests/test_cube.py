@@ -8,14 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rasterio
 from conftest import data_root, need
 
 from csm2map_core.cube import special as sp
 from csm2map_core.cube.label import read_label
 from csm2map_core.cube.reader import open_cube
 from csm2map_core.errors import CubeError
-
-rasterio = pytest.importorskip("rasterio")
 
 # The raw pixel file of isis3_detached.lbl is not a cube of its own.
 _NOT_CUBES = {"isis3_detached.cub"}

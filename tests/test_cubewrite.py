@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rasterio
 import shapely
 from conftest import need
 from pvl.collections import Quantity
@@ -15,8 +16,6 @@ from csm2map_core.cube import special as sp
 from csm2map_core.cube.reader import open_cube
 from csm2map_core.cube.writer import TableSpec, write_cube
 from csm2map_core.errors import OutputError
-
-rasterio = pytest.importorskip("rasterio")
 
 
 def _gdal(path: Path, band: int) -> tuple[np.ndarray, np.ndarray]:

@@ -9,7 +9,8 @@ import pytest
 
 from csm2map_core.cube.reader import open_cube
 from csm2map_core.errors import GridError, MapFileError
-from csm2map_core.grid.build import GroundRange, MapGrid, _snap, grid_from_mapping, isis_round
+from csm2map_core.grid.build import GroundRange, _snap, isis_round
+from csm2map_core.grid.map_grid import MapGrid, grid_from_mapping
 from csm2map_core.job.params import Cam2MapParameters
 from csm2map_core.job.pipeline import Projector
 from csm2map_core.projection.mapfile import default_map_file
@@ -36,7 +37,7 @@ def _params(galileo, **kw) -> Cam2MapParameters:
 
 
 def test_galileo_grid_matches_isis_cam2map(galileo):
-    """REFERENCE §10: 1278 x 886, every Mapping keyword within 1e-9 relative."""
+    """ISIS's own product: 1278 x 886, every Mapping keyword within 1e-9 relative."""
     projector = Projector.from_params(_params(galileo))
     grid = projector.grid
     isis = open_cube(galileo[1])

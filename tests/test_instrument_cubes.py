@@ -7,8 +7,9 @@ data. Where ale has an expected ISD for the image, our model is held to it on th
 15 x 15 grid (<= 0.05 px) after the documented ISIS corrections (ale's table-route
 ISDs carry placeholders: see ``ALE_CASES``); where ISIS's own camera tests give
 ground points (OSIRIS-REx TAGCAMS, which ale lacks), to those; where a cube keeps
-ISIS's footprint polygon, to that. Push-frame cameras (LRO WAC, MARCI) are refused with
-the reason.
+ISIS's footprint polygon, to that. Every cube of the folder is listed, and ``cube-info``
+agrees with ``csm2map`` on each: a cube it calls supported projects, one it calls
+unsupported (MRO MARCI, no driver yet) is refused with the same reason.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from csm2map_core.errors import PixelDataMissingError, UnsupportedInstrumentErro
 from csm2map_core.isd import instrument_support, isd_from_cube
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from instrument_cases import grid_difference, self_consistency  # noqa: E402
+from instrument_cases import grid_difference, self_consistency
 
 
 def cubes_dir() -> Path:
@@ -46,6 +47,8 @@ class Cube:
 
     file: str
     model: str  # "frame" | "line" | "push frame"
+    #: False: an instrument csm2map knows and has no driver for
+    supported: bool = True
     #: image -> ground -> image closure (px): ISIS's fitted inverse pairs (CaSSIS DIST vs
     #: CORR, MOC WA's two field-angle polynomials) close only to their fit
     closure: float = 1e-6
@@ -78,12 +81,16 @@ CUBES = [
     *(Cube(f, "frame") for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
                                  "F704b51.lev1_slo_crop.cub", "F857a32.lev1_slo_crop.cub")),
     Cube("N1702360370_1_isis3.lbl", "frame"),
-    # M1181493219CE.vis.odd.reduced.cub (LRO WAC) has a push-frame driver: its tests are in
-    # test_isd_push_frame.py. MARCI has none yet.
-    Cube("K14_059003_3475_MA_00N112W_cropped.cub", "push frame"),
-    Cube("P12_005901_3391_MA_00N096W_cropped.cub", "push frame"),
+    # LRO WAC's push-frame driver has more tests in test_isd_push_frame.py
+    Cube("M1181493219CE.vis.odd.reduced.cub", "push frame"),
+    Cube("K14_059003_3475_MA_00N112W_cropped.cub", "push frame", supported=False),
+    Cube("P12_005901_3391_MA_00N096W_cropped.cub", "push frame", supported=False),
 ]
-BUILT = [c for c in CUBES if c.model != "push frame"]
+BUILT = [c for c in CUBES if c.supported]
+#: usgscsm's name_model and cube-info's word for each kind of model
+MODELS = {"frame": ("USGS_ASTRO_FRAME_SENSOR_MODEL", "frame"),
+          "line": ("USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL", "line scanner"),
+          "push frame": ("USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL", "push frame")}
 
 
 def _path(cube: Cube) -> Path:
@@ -107,8 +114,7 @@ def _isd(cube: Cube) -> dict[str, Any]:
 @pytest.mark.parametrize("cube", BUILT, ids=lambda c: c.file)
 def test_isd_builds_and_its_model_closes(cube):
     isd = _isd(cube)
-    assert isd["name_model"].endswith("FRAME_SENSOR_MODEL" if cube.model == "frame"
-                                      else "LINE_SCANNER_SENSOR_MODEL")
+    assert isd["name_model"] == MODELS[cube.model][0]
     model = sensor_from_isd(isd)
     line, sample = np.meshgrid(np.linspace(0, isd["image_lines"], 15),
                                np.linspace(0, isd["image_samples"], 15), indexing="ij")
@@ -121,7 +127,7 @@ def test_isd_builds_and_its_model_closes(cube):
 def test_cube_info_names_route_and_support(cube):
     support = instrument_support(open_cube(_path(cube)))
     assert support["isd_route"] == "tables"
-    if cube.model == "push frame":
+    if not cube.supported:
         assert support["instrument_support"].startswith("unsupported: ")
         assert "push-frame" in support["instrument_support"]
         assert support["isd"] == "not built"
@@ -130,15 +136,24 @@ def test_cube_info_names_route_and_support(cube):
         if cube.kernels:  # without the kernel the cube lacks, cube-info says which and how
             assert support["isd"].startswith("fails: ") and "--kernel" in support["isd"]
         else:
-            assert support["isd"] == ("builds (frame)" if cube.model == "frame"
-                                      else "builds (line scanner)")
+            assert support["isd"] == f"builds ({MODELS[cube.model][1]})"
 
 
-@pytest.mark.parametrize("cube", [c for c in CUBES if c.model == "push frame"],
-                         ids=lambda c: c.file)
-def test_push_frame_cameras_say_why_they_are_unsupported(cube):
+def test_every_cube_of_the_folder_is_listed():
+    folder = need(cubes_dir())
+    files = {p.name for p in folder.iterdir() if p.suffix in (".cub", ".lbl")}
+    assert files == {c.file for c in CUBES}
+
+
+@pytest.mark.parametrize("cube", [c for c in CUBES if not c.supported], ids=lambda c: c.file)
+def test_unsupported_cameras_are_refused_as_cube_info_says(cube, tmp_path, capsys):
+    reason = instrument_support(open_cube(_path(cube)))["instrument_support"]
     with pytest.raises(UnsupportedInstrumentError, match="push-frame camera .* PushFrameCamera"):
         isd_from_cube(_path(cube))
+    out = tmp_path / "out.tif"
+    assert main(["csm2map", str(_path(cube)), str(out), "-q"]) == 1
+    assert reason.removeprefix("unsupported: ") in capsys.readouterr().err
+    assert not out.exists() and not list(tmp_path.iterdir())
 
 
 # ------------------------------------------------------------------ against ale's ISDs
@@ -392,6 +407,9 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     import rasterio
 
     isd = _isd(cube)
+    # cube-info calls it supported (test_cube_info_names_route_and_support): so it projects
+    assert not instrument_support(open_cube(_path(cube)))["instrument_support"].startswith(
+        "unsupported")
     out = tmp_path / "out.tif"
     call = ["csm2map", str(_path(cube)), str(out), "--shape-model", "ellipsoid", "--jobs", "1",
             "-q", *(f"--kernel={k}" for k in _kernels(cube))]
@@ -415,12 +433,16 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
         # no output pixel centre falls inside a 1 x 1 image (nor does in ISIS's cam2map)
         assert valid == 0 and max(shape) <= 3
         return
-    if (open_cube(_path(cube)).read()[1] == NULL).all():
+    null = open_cube(_path(cube)).read()[1] == NULL
+    if null.all():
         assert valid == 0  # the stitched CaSSIS crop lies outside the framelets: all Null
         return
     assert valid > 0
     if area is not None and valid > 400:  # the product covers the image's ground outline
-        assert valid * res * res == pytest.approx(area, rel=0.1)
+        if null.mean() < 0.05:
+            assert valid * res * res == pytest.approx(area, rel=0.1)
+        else:  # Null framelets (LRO WAC's odd/even cubes) leave gaps inside the outline
+            assert valid * res * res < 1.1 * (1 - null.mean()) * area
 
 
 # ------------------------------------------------------------ label-only with .tbl tables

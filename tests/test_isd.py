@@ -92,7 +92,7 @@ def test_ctx_equals_ales_isd(data_dir):
     ours = isd_from_cube(cube)
     ref = json.loads((data_dir / "ctx" / "ctx_isis_isd.json").read_text())
     assert differences(ours, ref) == []
-    # ale ignores SampleFirstPixel and SpatialSumming (REFERENCE §5); this cube has
+    # ale ignores SampleFirstPixel and SpatialSumming (docs/conventions.md); this cube has
     # SampleFirstPixel = 0 and SpatialSumming = 1, so both conventions coincide here
     # (see test_ctx_sampling_differences_from_ale for a cube where they do not).
     instrument = open_cube(cube).group("Instrument")
@@ -355,6 +355,17 @@ def test_unsupported_instrument_lists_supported(data_dir, tmp_path):
     message = str(info.value)
     assert "MOC-XX" in message and "MRO CTX" in message and "LRO NAC" in message
     assert "Galileo SSI" in message and "\n" not in message
+
+
+def test_no_registered_instrument_is_listed_as_unsupported():
+    from csm2map_core.isd.instruments import REGISTRY, UNSUPPORTED, Builder, lookup
+
+    assert not set(REGISTRY) & set(UNSUPPORTED)
+    for spacecraft, instrument in REGISTRY:
+        assert isinstance(lookup(spacecraft, instrument), Builder)
+    for spacecraft, instrument in UNSUPPORTED:
+        assert isinstance(lookup(spacecraft.lower(), instrument.replace(" ", "_")), str)
+    assert lookup("NOBODY", "NOTHING") is None
 
 
 def test_cube_without_clock_conversion_says_how_to_fix(data_dir):

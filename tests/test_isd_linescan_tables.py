@@ -12,25 +12,20 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import need
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from instrument_cases import instruments_root, self_consistency  # noqa: E402
+from instrument_cases import instruments_root, self_consistency
 
 CUBES = instruments_root() / "cubes"
-
-
-def _need(path: Path) -> Path:
-    if not path.exists():
-        pytest.skip(f"{path} not found (set CSM2MAP_TEST_DATA)")
-    return path
 
 
 def test_moc_wide_angle_crop_from_tables():
     from csm2map_core.isd import isd_from_cube
 
-    cube = _need(CUBES / "mocImage.cub")
+    cube = need(CUBES / "mocImage.cub")
     # The cube's NaifKeywords predate the IAK's BORESIGHT_SAMPLE / ALONGTRACK_OFFSET.
-    iak = _need(instruments_root() / "ab102401" / "kernels" / "mocAddendum004.ti")
+    iak = need(instruments_root() / "ab102401" / "kernels" / "mocAddendum004.ti")
     isd = isd_from_cube(cube, kernels=[iak])
     ale = json.loads((CUBES / "mocImage.expected_isd.json").read_text())
     # MocLabels: 100 ms x DowntrackSumming 4 per line; the same clock start as ale's
@@ -52,7 +47,7 @@ def test_moc_wide_angle_crop_from_tables():
 def test_themis_ir_crop_from_tables():
     from csm2map_core.isd import isd_from_cube
 
-    isd = isd_from_cube(_need(CUBES / "I52634011RDR_crop.cub"))
+    isd = isd_from_cube(need(CUBES / "I52634011RDR_crop.cub"))
     rate = isd["line_scan_rate"][0][2]
     assert rate == pytest.approx(33.2871e-3 * 1, abs=1e-15)  # Duxbury's rate x summing
     assert isd["focal_length_model"]["focal_length"] == 203.9213
@@ -63,14 +58,13 @@ def test_themis_ir_crop_from_tables():
 def test_kaguya_tc_start_is_isis_clock_time():
     # KaguyaTcCamera: getClockTime(SpacecraftClockStartCount, -1, true), a tick count;
     # spiceinit cached that conversion in the label's NaifKeywords
-    pytest.importorskip("spiceypy")
     from acceptance import our_isd
 
     from csm2map_core.cube import open_cube
     from csm2map_core.isd.ephemeris import decode_clock_et
 
     name = "TC1S2B0_01_06691S820E0465"
-    folder = _need(instruments_root() / name)
+    folder = need(instruments_root() / name)
     keywords = open_cube(folder / f"{name}_isis3.lbl").naif_keywords()
     cached = decode_clock_et(keywords["CLOCK_ET_-131_922997380.174174_COMPUTED"])
     isd, error, _ = our_isd(name)

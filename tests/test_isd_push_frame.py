@@ -16,8 +16,6 @@ from csm2map_core.camera import sensor_from_isd
 from csm2map_core.isd import isd_from_cube
 from csm2map_core.isd.ephemeris import decode_clock_et
 
-pytest.importorskip("spiceypy")
-
 
 def _case(name: str) -> tuple[str, list[str]]:
     folder = need(data_root() / "instruments" / name)

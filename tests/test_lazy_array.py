@@ -159,7 +159,8 @@ def test_to_raster_and_to_zarr(tmp_path):
 def test_the_graph_runs_on_process_workers(dask_cluster):
     """A spec of a few KB pickles; each worker process rebuilds the projector once and
     the values are those of the threaded scheduler."""
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     da = csm2map_core.project(demo_cube(), resolution=20, chunks=256)
     graph = da.__dask_graph__()
     blocks = next(name for name in graph.layers if name.startswith("csm2map-blocks-"))

@@ -11,31 +11,27 @@ import threading
 
 import numpy as np
 import pytest
-from instrument_cases import case_names, load_case
+import spiceypy
+from conftest import need
+from instrument_cases import instruments_root, load_case
 
 from csm2map_core.cube import open_cube, write_cube
 from csm2map_core.errors import KernelError, NotSpiceinitError
 from csm2map_core.isd import isd_from_cube, isd_route
-from csm2map_core.isd.quaternions import quaternion_to_matrix
-
-spiceypy = pytest.importorskip("spiceypy")
-
-from csm2map_core.isd.naif.frame_chain import frame_chain  # noqa: E402
-from csm2map_core.isd.naif.furnish import (  # noqa: E402
+from csm2map_core.isd.naif.frame_chain import frame_chain
+from csm2map_core.isd.naif.furnish import (
     SPICE_LOCK,
     furnished,
     kernel_format,
     label_kernels,
 )
-from csm2map_core.isd.naif.live_pool import LivePool  # noqa: E402
-from csm2map_core.isd.naif.naif_source import NaifSource, naif_ids, spacecraft_code  # noqa: E402
-
-CASES = set(case_names())
+from csm2map_core.isd.naif.live_pool import LivePool
+from csm2map_core.isd.naif.naif_source import NaifSource, naif_ids, spacecraft_code
+from csm2map_core.isd.quaternions import quaternion_to_matrix
 
 
 def case(name):
-    if name not in CASES:
-        pytest.skip(f"instrument case {name} not found (set CSM2MAP_TEST_DATA)")
+    need(instruments_root() / name)
     return load_case(name)
 
 
@@ -269,9 +265,7 @@ def test_routes(tmp_path, monkeypatch):
 
 
 def test_table_cube_stays_on_the_table_route(data_dir):
-    cube = data_dir / "ctx" / "B10_013341_1010_XN_79S172W.cub"
-    if not cube.exists():
-        pytest.skip("ctx cube not found")
+    cube = need(data_dir / "ctx" / "B10_013341_1010_XN_79S172W.cub")
     assert isd_route(open_cube(cube)) == "tables"
     c = case("B10_013341_1010_XN_79S172W")
     assert isd_route(open_cube(cube), c.kernels) == "kernels (--kernel)"
@@ -297,9 +291,7 @@ def test_table_source_converts_utc_with_a_leap_seconds_kernel(data_dir, monkeypa
     from csm2map_core.isd.naif_kernels import build_kernel_pool
 
     monkeypatch.delenv("ISISDATA", raising=False)
-    cube_path = data_dir / "ctx" / "B10_013341_1010_XN_79S172W.cub"
-    if not cube_path.exists():
-        pytest.skip("ctx cube not found")
+    cube_path = need(data_dir / "ctx" / "B10_013341_1010_XN_79S172W.cub")
     cube = open_cube(cube_path)
     pool = build_kernel_pool(cube.naif_keywords(), cube.group("Kernels"), cube=str(cube_path))
     lsk = [p for p in case("B10_013341_1010_XN_79S172W").kernels if p.suffix == ".tls"]

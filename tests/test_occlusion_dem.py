@@ -8,7 +8,7 @@ import pytest
 from csm2map_core.cube.writer import write_cube
 from csm2map_core.demo import demo_cube
 from csm2map_core.errors import OptionError
-from csm2map_core.job.pipeline import Projector, Settings
+from csm2map_core.job.pipeline import Projector
 
 RIDGE_LON = 83.45  # the demo image's centre longitude; the camera looks east at it
 
@@ -37,8 +37,8 @@ def ridge_dem(tmp_path_factory):
 def test_dem_changes_the_geometry_and_occlusion_hides_the_far_side_of_the_ridge(ridge_dem):
     flat = Projector.from_cube(demo_cube())
     grid = flat.grid
-    on_dem = flat.with_settings(shape_model=str(ridge_dem))
-    hidden = on_dem.with_settings(occlusion=True)
+    on_dem = flat.with_params(shape_model=str(ridge_dem))
+    hidden = on_dem.with_params(occlusion=True)
     a, b, c = flat.project(), on_dem.project(), hidden.project()
     valid_a, valid_b, valid_c = a.valid, b.valid, c.valid
     # The DEM moves the ridge's pixels: the products differ where it stands.
@@ -52,13 +52,13 @@ def test_dem_changes_the_geometry_and_occlusion_hides_the_far_side_of_the_ridge(
     dx = x[np.nonzero(lost)[1]] - ridge_x
     assert dx.min() > 0 and dx.max() < 12000 * np.tan(np.radians(35))
     # On the ellipsoid nothing is occluded.
-    ell = flat.with_settings(occlusion=True).project()
+    ell = flat.with_params(occlusion=True).project()
     assert (ell.valid == valid_a).all()
 
 
 def test_clip_to_footprint_needs_a_polygon_and_clips(data_dir):
     demo = Projector.from_cube(demo_cube())
-    clipped = demo.with_settings(clip_to_footprint=True)
+    clipped = demo.with_params(clip_to_footprint=True)
     full, clip = demo.project(), clipped.project()
     assert clip.valid.sum() <= full.valid.sum()
     assert (clip.valid & ~full.valid).sum() == 0
@@ -66,4 +66,4 @@ def test_clip_to_footprint_needs_a_polygon_and_clips(data_dir):
     with pytest.raises(OptionError, match="footprint"):
         Projector.from_cube(g / "5165r.cub",
                             kernels=[g / "ssiAddendum005.ti", g / "pck00008_europa.tpc"],
-                            settings=Settings(clip_to_footprint=True))
+                            clip_to_footprint=True)

@@ -249,7 +249,8 @@ def test_galileo_sinusoidal_corner(data_dir):
 @pytest.mark.parametrize("name", ["galileo/5165r.map.cub", "formats/isis3_unit_test.cub",
                                   "formats/dawnEqui1.cub", "formats/E0201461.tiny.cub"])
 def test_against_gdal_georeferencing(data_dir, name):
-    rasterio = pytest.importorskip("rasterio")
+    import rasterio
+
     path = need(data_dir / name)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -282,8 +283,15 @@ def test_against_gdal_georeferencing(data_dir, name):
 # Round trips, conventions, CRS
 # --------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("case", CASES, ids=[f"{c[0]}-{i}" for i, c in enumerate(CASES)])
-@pytest.mark.parametrize("conv", CONVENTIONS, ids=lambda c: f"{c[0][6:9]}-{c[1][8:]}-{c[2]}")
+def _isis_round_trips(case, conv) -> bool:
+    """False for the one combination whose ISIS forward is not the inverse's inverse:
+    ISIS's ocentric LAEA converts radians as degrees (test_laea_quirk checks it)."""
+    return not (case[0] == "LambertAzimuthalEqualArea" and conv[0] == "Planetocentric")
+
+
+@pytest.mark.parametrize("case, conv", [
+    pytest.param(case, conv, id=f"{case[0]}-{i}-{conv[0][6:9]}-{conv[1][8:]}-{conv[2]}")
+    for i, case in enumerate(CASES) for conv in CONVENTIONS if _isis_round_trips(case, conv)])
 def test_round_trip_all_conventions(case, conv):
     name, kw, _lat, _dlon = case
     p = projection_from_mapping(_mapping(name, *conv, **kw))
@@ -292,9 +300,6 @@ def test_round_trip_all_conventions(case, conv):
     x, y = p.to_map(lat, lon)
     assert np.isfinite(x).all() and np.isfinite(y).all()
     lat2, lon2 = p.to_latlon(x, y)
-    quirk = name == "LambertAzimuthalEqualArea" and conv[0] == "Planetocentric"
-    if quirk:
-        pytest.skip("ISIS's LAEA forward converts radians as degrees (see test_laea_quirk)")
     tol = 1e-9
     if name == "TransverseMercator":
         tol = 2e-8  # Snyder's series (ISIS's formulas), 2 degrees off the meridian
@@ -326,7 +331,7 @@ MARS_RADII = (MARS["EquatorialRadius"], MARS["PolarRadius"])
        u=st.floats(0.0, 1.0), v=st.floats(0.0, 1.0))
 def test_round_trip_hypothesis(case, conv, u, v):
     name, kw, (la0, la1), (dl0, dl1) = case
-    if name == "LambertAzimuthalEqualArea" and conv[0] == "Planetocentric":
+    if not _isis_round_trips(case, conv):
         return
     p = projection_from_mapping(_mapping(name, *conv, **kw))
     lat, lon = _user(p, la0 + u * (la1 - la0), 30.0 + dl0 + v * (dl1 - dl0))

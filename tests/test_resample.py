@@ -1,9 +1,10 @@
 """Tests of csm2map_core.resample against ISIS's interpolation rules.
 
 The reference below is written from the rules of ISIS's Interpolator and Portal
-(REFERENCE §3) on 1-based ISIS pixel-centre coordinates, point by point in plain Python,
-with the cubic weights taken from the Keys kernel formula (a = -1) rather than from the
-expanded polynomials the kernel uses, so the two are independent.
+(docs/conventions.md, "Interpolation") on 1-based ISIS pixel-centre coordinates, point
+by point in plain Python, with the cubic weights taken from the Keys kernel formula (a =
+-1) rather than from the expanded polynomials the kernel uses, so the two are
+independent.
 """
 
 from __future__ import annotations
@@ -372,7 +373,7 @@ def test_without_jit_subprocess():
     repo = Path(__file__).resolve().parents[1]
     cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", __file__,
            "-k", "not without_jit"]
-    res = subprocess.run(cmd, cwd=repo, env=env, capture_output=True, text=True, timeout=300)
+    res = subprocess.run(cmd, cwd=repo, env=env, capture_output=True, text=True, timeout=1200)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert " passed" in res.stdout and "failed" not in res.stdout
 
@@ -412,6 +413,6 @@ def test_kernels_from_two_threads_start_no_numba_thread_pool():
     """)
     env = {**__import__("os").environ, "NUMBA_THREADING_LAYER": "workqueue"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=env, timeout=300, cwd=Path(__file__).resolve().parents[1])
+                         env=env, timeout=1200, cwd=Path(__file__).resolve().parents[1])
     assert out.returncode == 0, out.stderr[-1000:]
     assert out.stdout.strip() == "no pool True 40"

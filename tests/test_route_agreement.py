@@ -8,14 +8,11 @@ case's kernels given, so the only difference is where the ephemerides come from.
 from __future__ import annotations
 
 import pytest
-from conftest import data_root
-from instrument_cases import case_names, grid_difference, load_case
+from conftest import data_root, need
+from instrument_cases import grid_difference, instruments_root, load_case
 
 from csm2map_core.cube import open_cube
-from csm2map_core.errors import UnsupportedInstrumentError
 from csm2map_core.isd import isd_from_cube, isd_route
-
-pytest.importorskip("spiceypy")
 
 TOLERANCE_PX = 0.05
 
@@ -33,17 +30,13 @@ PAIRS = [
 
 @pytest.mark.parametrize("cube, case", PAIRS)
 def test_tables_and_kernels_agree(cube, case):
-    path = data_root() / cube
-    if not path.exists() or case not in case_names():
-        pytest.skip(f"{cube} or the {case} kernels not found (set CSM2MAP_TEST_DATA)")
+    path = need(data_root() / cube)
+    need(instruments_root() / case)
     kernels = load_case(case).kernels
     assert isd_route(open_cube(path)) == "tables"
     assert isd_route(open_cube(path), kernels) == "kernels (--kernel)"
-    try:
-        tables = isd_from_cube(path)
-        from_kernels = isd_from_cube(path, kernels=kernels)
-    except UnsupportedInstrumentError as exc:
-        pytest.skip(f"no driver for this instrument on one route yet: {exc}")
+    tables = isd_from_cube(path)
+    from_kernels = isd_from_cube(path, kernels=kernels)
     assert from_kernels["center_ephemeris_time"] == pytest.approx(
         tables["center_ephemeris_time"], abs=1e-6)
     assert _keys(from_kernels) == _keys(tables)  # the same ISD keys whichever route
@@ -57,14 +50,9 @@ def test_csm2map_with_kernels_matches_the_table_route(tmp_path, capsys):
     the table route of the same cube (the 512 x 512 MDIS cube with pixels and tables)."""
     from csm2map_core.cli import main
 
-    cube = data_root() / "instruments/cubes/EN1072174528M_spiceinit.lbl"
-    if not cube.exists() or "EN1072174528M" not in case_names():
-        pytest.skip("MDIS cube or kernels not found (set CSM2MAP_TEST_DATA)")
+    cube = need(data_root() / "instruments/cubes/EN1072174528M_spiceinit.lbl")
+    need(instruments_root() / "EN1072174528M")
     kernels = load_case("EN1072174528M").kernels
-    try:
-        isd_from_cube(cube, kernels=kernels)
-    except UnsupportedInstrumentError as exc:
-        pytest.skip(f"no MDIS driver on the kernel route yet: {exc}")
     args = ["csm2map", f"from={cube}", f"to={tmp_path / 'x.tif'}", "--shape-model",
             "ellipsoid", "--dry-run"]
     assert main(args) == 0

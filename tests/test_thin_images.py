@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rasterio
+from conftest import need
 
 from csm2map_core.cube.label import get_object, parse_label, plain
 from csm2map_core.cube.reader import open_cube
@@ -98,8 +99,7 @@ def kaguya(data_dir, tmp_path_factory):
     """ISIS's LineScannerCube (4096 x 3) and 1- and 2-line crops of it, with their ISDs."""
     d = data_dir / "isis_tests" / "LineScannerImage"
     for name in ("defaultLineScanner.pvl", "defaultLineScanner.isd", "projDefaultLineScanner.pvl"):
-        if not (d / name).exists():
-            pytest.skip(f"test data {d / name} not found (set CSM2MAP_TEST_DATA)")
+        need(d / name)
     label = parse_label((d / "defaultLineScanner.pvl").read_text())
     spice = json.loads((d / "defaultLineScanner.isd").read_text())
     isis = get_object(label, "IsisCube")

@@ -17,10 +17,7 @@ import time
 import numpy as np
 import pytest
 
-pytest.importorskip("panel")
-pytest.importorskip("bokeh")
-
-from viewer.stretch import apply_stretch, compute_stretch  # noqa: E402
+from viewer.stretch import apply_stretch, compute_stretch
 
 GALILEO_KERNELS = ("ssiAddendum005.ti", "pck00008_europa.tpc")
 WORST = (854, 873)  # Galileo's worst pixel (0-based row, col): ISIS Hrs, csm2map 71
@@ -108,7 +105,7 @@ def test_pyramid_levels_are_exact_block_reductions():
 def galileo(data_dir):
     from conftest import need
 
-    from viewer.model import ViewerData
+    from viewer.data import ViewerData
 
     folder = data_dir / "galileo"
     cube, product = need(folder / "5165r.cub"), need(folder / "5165r.map.cub")
@@ -170,7 +167,7 @@ def _block_mean(a: np.ndarray, s: int) -> np.ndarray:
 def test_viewport_blocks_tile_the_product(isis_product):
     from viewer.viewport import Lattice, viewport_for
 
-    _, grid = isis_product
+    grid = isis_product.grid
     xmin, xmax, ymin, ymax = grid.bounds
     res = grid.resolution
     # 1278 x 886 product px on a 400 x 300 plot: 3.2 px per screen px -> blocks of 4.
@@ -215,7 +212,7 @@ def test_views_are_the_product_reduced_block_by_block(app, galileo, isis_product
     from csm2map_core.job.params import Cam2MapParameters
     from csm2map_core.job.pipeline import run_csm2map
 
-    product, grid = isis_product
+    product, grid = isis_product, isis_product.grid
     r = _view_px(app, grid, 200, 300, 500, 600, 300, 250)  # 2 px per screen px
     vp = r.viewport
     assert vp.stride == 2 and (vp.row0, vp.col0) == (200, 300)
@@ -258,7 +255,7 @@ def planted(galileo, engine_product):
     one pixel missing on the reference side."""
     import dataclasses
 
-    from viewer.model import Reference
+    from viewer.data import Reference
 
     values = engine_product.copy()
     values[500, 600] -= 10.0  # csm2map - reference = +10 there
@@ -281,12 +278,12 @@ def test_planted_pixel_is_visible_at_every_zoom(planted, source, monkeypatch):
     import datashader as ds
     import xarray as xr
 
-    import viewer.model as model
+    import viewer.data as data_module
     from viewer.app import Csm2MapViewer
 
     data, (orow, ocol) = planted
     if source == "live":
-        monkeypatch.setattr(model, "PRODUCT_MEMORY", 1)
+        monkeypatch.setattr(data_module, "PRODUCT_MEMORY", 1)
         data = dataclasses.replace(data, products=type(data.products)())
     grid = data.grid
     app = Csm2MapViewer(data)
@@ -376,11 +373,11 @@ def test_preview_is_labelled(galileo, monkeypatch):
     live, the panes are a preview, and the titles and the status say so."""
     import dataclasses
 
-    import viewer.model as model
+    import viewer.data as data_module
     import viewer.views as views
     from viewer.app import Csm2MapViewer
 
-    monkeypatch.setattr(model, "PRODUCT_MEMORY", 1)
+    monkeypatch.setattr(data_module, "PRODUCT_MEMORY", 1)
     monkeypatch.setattr(views, "LIVE_PIXELS", 1000)
     data = dataclasses.replace(galileo, products=type(galileo.products)())
     app = Csm2MapViewer(data)
@@ -521,7 +518,7 @@ def test_settings_re_render_the_view(app, galileo):
     app.interp = "nearest"
     after = app.result
     assert after.request > before.request and after.viewport == before.viewport
-    nearest = galileo.projector.with_settings(interp="nearest")
+    nearest = galileo.projector.with_params(interp="nearest")
     engine = nearest.as_data(nearest.project())
     rows, cols = after.viewport.block_index
     assert _same(after.csm, engine[rows, cols]) and not _same(after.csm, before.csm)
@@ -530,7 +527,7 @@ def test_settings_re_render_the_view(app, galileo):
     whole = app._stats["whole"]
     assert whole["isis_saturated"] == 289 and whole["isis_only"] <= 2
     app.param.update(step=4, dense=True)
-    dense = galileo.projector.with_settings(interp="nearest", step=4, dense=True)
+    dense = galileo.projector.with_params(interp="nearest", step=4, dense=True)
     assert _same(app.result.csm, dense.as_data(dense.project())[rows, cols])
 
 
@@ -547,7 +544,7 @@ def test_unreadable_dem_says_so_and_keeps_the_previous_settings(app, tmp_path):
 
 def test_tracking_reports_both_products_and_the_raw_pixel(app, galileo, isis_product,
                                                           engine_product):
-    product, grid = isis_product
+    product, grid = isis_product, isis_product.grid
     row, col = 440, 640
     x, y = _centre(grid, row, col)
     t = app.pointer(x, y, "difference")
@@ -568,10 +565,10 @@ def test_tracking_reports_both_products_and_the_raw_pixel(app, galileo, isis_pro
 def test_tracking_without_the_whole_product_reads_the_product_pixel(galileo, monkeypatch):
     import dataclasses
 
-    import viewer.model as model
+    import viewer.data as data_module
     from viewer.app import Csm2MapViewer
 
-    monkeypatch.setattr(model, "PRODUCT_MEMORY", 1)
+    monkeypatch.setattr(data_module, "PRODUCT_MEMORY", 1)
     app = Csm2MapViewer(dataclasses.replace(galileo, products=type(galileo.products)()))
     try:
         g = galileo.grid
@@ -738,7 +735,7 @@ def test_without_isis_the_isis_panes_say_so(data_dir):
     from conftest import need
 
     from viewer.app import Csm2MapViewer
-    from viewer.model import ViewerData
+    from viewer.data import ViewerData
 
     folder = data_dir / "galileo"
     data = ViewerData.load(need(folder / "5165r.cub"), None,
@@ -764,7 +761,7 @@ def test_isis_without_map_uses_its_grid_quietly(data_dir, galileo):
     from conftest import need
 
     from viewer.app import Csm2MapViewer
-    from viewer.model import ViewerData, grids_match
+    from viewer.data import ViewerData, same_grid
     from viewer.panel_app import parse_args
 
     folder = data_dir / "galileo"
@@ -775,7 +772,7 @@ def test_isis_without_map_uses_its_grid_quietly(data_dir, galileo):
     data = ViewerData.load(params, isis)
     assert not any("another grid" in m for m in data.messages)
     assert any("ISIS product's" in n and "matchmap" in n for n in data.notes)
-    assert grids_match(data.projector.grid, data.reference.grid)
+    assert same_grid(data.reference.grid, data.projector.grid)
     app, explicit = Csm2MapViewer(data), Csm2MapViewer(galileo)
     try:
         a, b = app._stats["whole"], explicit._stats["whole"]
@@ -794,9 +791,9 @@ def test_isis_product_on_another_grid_is_compared_on_its_grid(data_dir, tmp_path
     """A crop of the ISIS product (another grid): csm2map is computed on the crop's grid."""
     from csm2map_core.cube.writer import write_cube
     from viewer.app import Csm2MapViewer
-    from viewer.model import ViewerData
+    from viewer.data import ViewerData
 
-    product, grid = isis_product
+    product, grid = isis_product, isis_product.grid
     rows, cols = slice(100, 600), slice(200, 900)
     mapping = dict(product.grid.mapping)
     mapping["UpperLeftCornerX"] = grid.ulx + cols.start * grid.resolution
@@ -829,7 +826,7 @@ def test_cube_without_spice_shows_the_message_and_the_isis_product(data_dir, cap
     from conftest import need
 
     from viewer.app import Csm2MapViewer
-    from viewer.model import ViewerData
+    from viewer.data import ViewerData
 
     cube = need(data_dir / "formats" / "FC21B0037339_15142232818F1C_3bands_truncated.cub")
     data = ViewerData.load(cube, data_dir / "galileo" / "5165r.map.cub")
@@ -903,7 +900,7 @@ def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprin
     data = demo_data()
     assert data.demo and data.reference is not None
     assert any("dense, exact projection" in m for m in data.messages)
-    dense = data.projector.with_settings(dense=True, warp="exact").project()
+    dense = data.projector.with_params(dense=True, warp="exact").project()
     assert _same(data.reference.values, data.projector.as_data(dense))
     assert data.has_footprint and data.image_footprint
     viewer = Csm2MapViewer(data)
@@ -912,7 +909,7 @@ def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprin
         assert len(viewer.maps.footprint.data["xs"]) >= 1
         before = np.isfinite(viewer.product.csm).sum()
         viewer.clip_to_footprint = True
-        clipped = data.projector.with_settings(clip_to_footprint=True)
+        clipped = data.projector.with_params(clip_to_footprint=True)
         expected = clipped.as_data(clipped.project())
         assert _same(viewer.product.csm, expected)
         assert np.isfinite(viewer.product.csm).sum() <= before
@@ -931,7 +928,7 @@ def test_footprint_overlay_in_map_and_image_space(galileo):
     from shapely.geometry import box
 
     from viewer.app import Csm2MapViewer
-    from viewer.model import _image_footprint
+    from viewer.data import _image_footprint
 
     assert not galileo.has_footprint
     assert any("no footprint polygon" in m for m in galileo.messages)
@@ -987,20 +984,20 @@ def test_serve_viewer_takes_the_cli_parameters_and_serves_the_page(data_dir):
 def test_whole_products_are_kept_as_far_as_memory_holds_them(galileo, monkeypatch):
     import dataclasses
 
-    import viewer.model as model
+    import viewer.data as data_module
 
     data = dataclasses.replace(galileo, products=type(galileo.products)())
     p = data.projector
-    settings = [p, p.with_settings(interp="nearest"), p.with_settings(interp="bilinear")]
+    settings = [p, p.with_params(interp="nearest"), p.with_params(interp="bilinear")]
     jobs = [data.product_job(s) for s in settings]
     held = jobs[-1].future.result().nbytes
     # the estimate the budget uses is the memory a product holds, rounded up
     assert held <= data.product_bytes <= 1.15 * held
-    assert list(data.products) == [s.settings for s in settings[1:]]  # PRODUCTS_KEPT = 2
-    monkeypatch.setattr(model, "PRODUCT_MEMORY", int(1.5 * data.product_bytes))
+    assert list(data.products) == [s.params for s in settings[1:]]  # PRODUCTS_KEPT = 2
+    monkeypatch.setattr(data_module, "PRODUCT_MEMORY", int(1.5 * data.product_bytes))
     data.product_job(settings[0])
-    assert list(data.products) == [settings[0].settings]  # room for one only
-    monkeypatch.setattr(model, "PRODUCT_MEMORY", data.product_bytes - 1)
+    assert list(data.products) == [settings[0].params]  # room for one only
+    monkeypatch.setattr(data_module, "PRODUCT_MEMORY", data.product_bytes - 1)
     assert not data.holds_products and data.product_job(settings[1]) is None
 
 

@@ -15,7 +15,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+import panel as pn
 import pytest
+from playwright import sync_api
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
@@ -30,8 +32,6 @@ pytestmark = [
                        reason=f"{CHROMIUM} not installed (run .ci/install-browser)"),
 ]
 
-pn = pytest.importorskip("panel")
-sync_api = pytest.importorskip("playwright.sync_api")
 
 # The shared image source of the map panes as BokehJS holds it.
 _SOURCE_JS = """() => {
@@ -168,7 +168,7 @@ def galileo(data_dir):
     # product builds (one builder thread) into the next test's first view.
     from conftest import need
 
-    from viewer.model import ViewerData
+    from viewer.data import ViewerData
     from viewer.serve import warm_up
 
     folder = data_dir / "galileo"
@@ -269,9 +269,9 @@ def test_page_loads_toggles_a_setting_zooms_and_says_how_fast(served, browser):
 
         # A setting: nearest-neighbour interpolation re-renders the view.
         page.locator(".csm2map-interp select").select_option("nearest")
-        second = _wait(lambda: app.result if app.result.settings.interp == "nearest"
+        second = _wait(lambda: app.result if app.result.params.interp == "nearest"
                        and _settled(app) else None, what="the view with interp=nearest")
-        nearest = app.data.projector.with_settings(interp="nearest")
+        nearest = app.data.projector.with_params(interp="nearest")
         engine = nearest.as_data(nearest.project())
         assert not np.array_equal(second.csm, first.csm, equal_nan=True)
         _wait(lambda: _shown(page, second), what="the nearest view on the page")

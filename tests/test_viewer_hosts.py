@@ -51,9 +51,8 @@ def test_panel_serve_runs_the_demo_app(tmp_path):
 
 
 def test_the_app_renders_in_a_notebook_kernel(tmp_path):
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    pytest.importorskip("ipykernel")
+    import nbclient
+    import nbformat
     nb = nbformat.v4.new_notebook()
     nb.cells = [
         nbformat.v4.new_code_cell(

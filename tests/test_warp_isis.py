@@ -269,7 +269,7 @@ def test_bad_tile_is_an_error():
 def _sinusoidal_grid(sensor, shape, target, width=None):
     """A sinusoidal grid around the image footprint, ``width`` px across (default: the
     camera's own resolution), with a margin."""
-    from csm2map_core.grid.build import MapGrid
+    from csm2map_core.grid.map_grid import MapGrid
     from csm2map_core.projection.registry import projection_from_mapping
     from csm2map_core.shape.ground import ground_to_map, image_points_to_ground
     from csm2map_core.shape.models import xyz_to_latlon
@@ -362,14 +362,11 @@ def test_galileo_pair_matches_isis_31(data_dir):
     """--warp isis --warp-tile 128 against ISIS 3.1.22's own 5165r.map.cub."""
     from conftest import need
 
-    try:
-        from csm2map_core.isd.builder import isd_from_cube
-    except ImportError as exc:
-        pytest.skip(f"the cube -> ISD chain is not available yet ({exc})")
     from csm2map_core.camera import sensor_from_isd
     from csm2map_core.cube import special as sp
     from csm2map_core.cube.reader import open_cube
-    from csm2map_core.grid.build import grid_from_mapping
+    from csm2map_core.grid.map_grid import grid_from_mapping
+    from csm2map_core.isd.builder import isd_from_cube
     from csm2map_core.resample import interpolate
     from csm2map_core.shape.models import shape_from_option
 

@@ -14,7 +14,7 @@ from pyproj import CRS
 from csm2map_core import writers
 from csm2map_core.errors import OutputError
 from csm2map_core.projection.mapfile import load_mapping
-from csm2map_core.writers import GeoTiffTileWriter, sidecar_path, write_geotiff
+from csm2map_core.writers import GeoTiffBlockWriter, sidecar_path, write_geotiff
 
 MAPPING = {
     "ProjectionName": "Sinusoidal", "CenterLongitude": 231.5, "TargetName": "Ganymede",
@@ -91,7 +91,7 @@ def test_sidecar_parses_back(tmp_path):
 def test_tile_writer_windows_and_bands(tmp_path):
     out = tmp_path / "tiles.tif"
     full = np.stack([_data((100, 90), 1), _data((100, 90), 2)])
-    with GeoTiffTileWriter(out, width=90, height=100, count=2, transform=TRANSFORM,
+    with GeoTiffBlockWriter(out, width=90, height=100, count=2, transform=TRANSFORM,
                            crs=CRS_MARS, tile=32, compress="zstd") as w:
         for r0 in range(0, 100, 37):                   # windows not aligned to tiles
             for c0 in (0, 45):
@@ -149,7 +149,7 @@ def test_nothing_left_after_failures(tmp_path, monkeypatch):
     out.write_bytes(b"old product")
     # an error inside the with-block (e.g. the projection failed) removes the temporaries
     with pytest.raises(ZeroDivisionError):
-        with GeoTiffTileWriter(out, width=64, height=64, transform=TRANSFORM, crs=CRS_MARS,
+        with GeoTiffBlockWriter(out, width=64, height=64, transform=TRANSFORM, crs=CRS_MARS,
                                mapping=MAPPING, tile=16) as w:
             w.write(0, 0, np.zeros((16, 64), np.float32))
             raise ZeroDivisionError
@@ -157,7 +157,7 @@ def test_nothing_left_after_failures(tmp_path, monkeypatch):
     assert out.read_bytes() == b"old product"          # the old file is untouched
     # a tile that does not fit is an OutputError, and also leaves nothing behind
     with pytest.raises(OutputError, match="exceeds"):
-        with GeoTiffTileWriter(out, width=64, height=64, transform=TRANSFORM,
+        with GeoTiffBlockWriter(out, width=64, height=64, transform=TRANSFORM,
                                crs=CRS_MARS, tile=16) as w:
             w.write(60, 0, np.zeros((16, 64), np.float32))
     assert [p.name for p in tmp_path.iterdir()] == ["x.tif"]
@@ -167,7 +167,7 @@ def test_nothing_left_after_failures(tmp_path, monkeypatch):
 
     monkeypatch.setattr(writers.os, "replace", refuse)
     with pytest.raises(OutputError, match="cannot finish.*No space") as info:
-        with GeoTiffTileWriter(out, width=64, height=64, transform=TRANSFORM, crs=CRS_MARS,
+        with GeoTiffBlockWriter(out, width=64, height=64, transform=TRANSFORM, crs=CRS_MARS,
                                mapping=MAPPING, tile=16, cog=True) as w:
             w.write(0, 0, np.zeros((64, 64), np.float32))
     assert "\n" not in str(info.value)
@@ -177,10 +177,10 @@ def test_nothing_left_after_failures(tmp_path, monkeypatch):
 
 def test_argument_checks(tmp_path):
     with pytest.raises(OutputError, match="compress"):
-        GeoTiffTileWriter(tmp_path / "a.tif", width=8, height=8, transform=TRANSFORM,
+        GeoTiffBlockWriter(tmp_path / "a.tif", width=8, height=8, transform=TRANSFORM,
                           crs=CRS_MARS, compress="jpeg2000")
     with pytest.raises(OutputError, match="empty"):
-        GeoTiffTileWriter(tmp_path / "a.tif", width=0, height=8, transform=TRANSFORM,
+        GeoTiffBlockWriter(tmp_path / "a.tif", width=0, height=8, transform=TRANSFORM,
                           crs=CRS_MARS)
     with pytest.raises(OutputError, match="transform"):
         write_geotiff(tmp_path / "a.tif", _data((8, 8)), transform=(1, 2, 3), crs=CRS_MARS)

@@ -24,11 +24,13 @@ import param
 from bokeh.models import ColumnDataSource
 from bokeh.plotting import figure
 
+from csm2map_core.errors import Csm2MapError
+
 from . import figures as F
+from .data import ViewerData
 from .export import difference_geotiff, view_png
 from .jobs import Jobs
 from .layout import Page
-from .model import ViewerData
 from .panes import graticule, outline, stats_html, swipe
 from .product import ProductCache
 from .stretch import STRETCH_MODES, Stretch, compute_stretch, manual_stretch
@@ -141,7 +143,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self.data = data
         projector = data.projector
         if projector is not None:
-            s = projector.settings
+            s = projector.params
             step = int(s.step)
             if step not in self.param.step.objects:
                 self.param.step.objects = sorted([*self.param.step.objects, step])
@@ -165,10 +167,10 @@ class Csm2MapViewer(pn.viewable.Viewer):
         if projector is not None:
             # Settings given to the constructor (a link) win over the input's.
             try:
-                projector = projector.with_settings(
+                projector = projector.with_params(
                     interp=self.interp, step=int(self.step), dense=self.dense,
                     clip_to_footprint=self.clip_to_footprint, shape_model=self.shape_model)
-            except Exception as exc:
+            except Csm2MapError as exc:
                 self.error = f"{type(exc).__name__}: {exc} — the input's settings are used."
         self._projector = projector  # the current settings
         self._good = projector  # the last settings that computed
@@ -504,7 +506,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
             self.status = "The view is outside the product grid."
             return
         projector, product = self._projector, self.product
-        key = (vp.key(), projector.settings if projector else None, self.tolerance,
+        key = (vp.key(), projector.params if projector else None, self.tolerance,
                self.image_reduction, product is not None)
         if not force and key == self._last_key:
             return
@@ -715,7 +717,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self.error = f"{type(exc).__name__}: {exc}"
         if self._good is not None and self._projector is not self._good:
             self._projector = self._good
-            self._revert_widgets(self._good.settings)
+            self._revert_widgets(self._good.params)
             self.error += " — back to the previous settings."
             self._start_product()
             self.request_view()
@@ -736,14 +738,14 @@ class Csm2MapViewer(pn.viewable.Viewer):
         if self._reverting or self.data.projector is None:
             return
         try:
-            self._projector = self.data.projector.with_settings(
+            self._projector = self.data.projector.with_params(
                 interp=self.interp, step=int(self.step), dense=self.dense,
                 clip_to_footprint=self.clip_to_footprint, shape_model=self.shape_model)
-        except Exception as exc:
+        except Csm2MapError as exc:
             log.warning("settings rejected: %s", exc)
             self.error = f"{type(exc).__name__}: {exc} — back to the previous settings."
             if self._projector is not None:
-                self._revert_widgets(self._projector.settings)
+                self._revert_widgets(self._projector.params)
             return
         self._stats.update(whole=None, view=None)
         self._start_product()
@@ -1055,7 +1057,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         if new.get("x"):
             try:
                 self.pointer(float(new["x"][0]), float(new["y"][0]), str(new["pane"][0]))
-            except Exception as exc:  # tracking must not break the page
+            except Exception as exc:  # noqa: BLE001 - tracking must not break the page
                 log.debug("tracking failed: %s", exc)
 
     # ------------------------------------------------------------------ QA tools

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import logging
 
-from .model import ViewerData
+from csm2map_core.errors import Csm2MapError
+
+from .data import ViewerData
 
 __all__ = ["demo_data"]
 
@@ -19,7 +21,7 @@ def demo_data() -> ViewerData:
 
     try:
         cube = demo_cube()
-    except Exception as exc:
+    except (Csm2MapError, OSError) as exc:
         log.warning("no demo cube: %s", exc)
         return ViewerData(None, None, None, None, None,
                           messages=[f"The demo cube cannot be made ({exc}); give a cube: "

@@ -15,9 +15,9 @@ from .figures import CLASS_COLORS
 from .stretch import Stretch, apply_stretch
 
 if TYPE_CHECKING:
-    from csm2map_core.grid.build import MapGrid
+    from csm2map_core.grid.map_grid import MapGrid
 
-    from .model import Reference
+    from .data import Reference
     from .product import ProductCache
 
 __all__ = ["difference_geotiff", "view_png", "special_flags", "BAND_DESCRIPTIONS"]

@@ -114,7 +114,7 @@ class Jobs:
         if (doc is None and self._loop() is None) or (self.starting and slot == "view"):
             try:
                 out = work()
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - handed to the callback, which reports it
                 out = exc
             apply(out, req)
             return
@@ -146,7 +146,7 @@ class Jobs:
             if req == self.seq[slot]:
                 try:
                     out = work()
-                except Exception as exc:
+                except Exception as exc:  # noqa: BLE001 - handed to the callback, which says it
                     out = exc
             post(out)
 

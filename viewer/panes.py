@@ -12,7 +12,7 @@ import numpy as np
 from .geometry import split_at_nan
 
 if TYPE_CHECKING:
-    from csm2map_core.grid.build import MapGrid
+    from csm2map_core.grid.map_grid import MapGrid
 
 __all__ = ["swipe", "stats_html", "graticule", "outline", "STATS_ROWS"]
 

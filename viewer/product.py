@@ -35,7 +35,7 @@ from .stretch import Stretch, compute_stretch
 if TYPE_CHECKING:
     from csm2map_core.job.pipeline import Projector
 
-    from .model import Reference
+    from .data import Reference
 
 __all__ = ["ProductCache", "build_product", "classify_block", "nice_span", "Hotspot",
            "SATURATED", "STRETCH_SAMPLE"]
@@ -85,7 +85,7 @@ class ProductCache:
     ``flag_levels[k]`` the OR of the flags per 2**k block (level 0: the pixels).
     """
 
-    settings: Any
+    params: Any
     csm: np.ndarray
     special: np.ndarray
     diff: np.ndarray | None
@@ -221,7 +221,7 @@ def build_product(projector: Projector, reference: Reference | None,
                                                        block.special)
         if progress is not None:
             progress(0.9 * done / total)
-    cache = ProductCache(projector.settings, csm, special, diff, flags, mean_pyramid(csm))
+    cache = ProductCache(projector.params, csm, special, diff, flags, mean_pyramid(csm))
     if reference is not None:
         cache.diff_levels, cache.flag_levels = extreme_pyramid(diff, flags)
     cache.build_s = time.perf_counter() - t0

@@ -10,7 +10,7 @@ from typing import Any
 
 import panel as pn
 
-from .model import ViewerData
+from .data import ViewerData
 
 __all__ = ["serve_viewer", "load_data", "make_app", "free_port", "warm_up"]
 
@@ -63,7 +63,7 @@ def make_app(data: ViewerData):
                 for name, value in values.items():
                     try:
                         app.param.update(**{name: value})
-                    except Exception:
+                    except ValueError:  # param's own check of the value
                         bad.append(f"{URL_KEYS.get(name, name)}={value}")
                 app.error = f"Ignored in the link: {', '.join(bad)} (not a valid value)."
 

@@ -16,13 +16,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from csm2map_core.errors import Csm2MapError
+
 from .viewport import isis_range_label
 
 if TYPE_CHECKING:
-    from csm2map_core.grid.build import MapGrid
+    from csm2map_core.grid.map_grid import MapGrid
     from csm2map_core.job.pipeline import Projector
 
-    from .model import ViewerData
+    from .data import ViewerData
     from .product import ProductCache
     from .views import ViewResult
 
@@ -116,7 +118,7 @@ def latlon(grid: MapGrid, x: float, y: float) -> tuple[float | None, float | Non
     try:
         la, lo = grid.projection.to_latlon(np.array([x]), np.array([y]))
         la, lo = float(np.ravel(la)[0]), float(np.ravel(lo)[0])
-    except Exception as exc:  # off the projection's domain: no lat/lon, keep tracking
+    except (Csm2MapError, ValueError, FloatingPointError) as exc:  # off the domain: keep going
         log.debug("no lat/lon at %s, %s: %s", x, y, exc)
         return None, None
     return (la, lo) if math.isfinite(la) and math.isfinite(lo) else (None, None)

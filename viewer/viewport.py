@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from csm2map_core.grid.build import MapGrid
+    from csm2map_core.grid.map_grid import MapGrid
 
 __all__ = ["Lattice", "Viewport", "viewport_for", "full_viewport", "whole_grid",
            "stride_for", "isis_range_label"]
@@ -137,7 +137,7 @@ class Viewport:
     def window(self, grid: MapGrid) -> MapGrid:
         """The MapGrid whose pixel (i, j) is block (i, j): centred on the block's centre,
         ``stride`` product pixels wide (what a preview projects)."""
-        from csm2map_core.grid.build import MapGrid
+        from csm2map_core.grid.map_grid import MapGrid
 
         left, _, top, _ = self.edges
         return MapGrid(grid.projection, left, top, self.stride * grid.resolution,

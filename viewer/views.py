@@ -31,7 +31,7 @@ from .viewport import Lattice, Viewport
 if TYPE_CHECKING:
     from csm2map_core.job.pipeline import Projector
 
-    from .model import ViewerData
+    from .data import ViewerData
 
 __all__ = ["ViewResult", "compute_view", "view_stats", "display_classes", "CLASS_NAMES",
            "SAT_BIT", "LIVE_PIXELS"]
@@ -74,7 +74,7 @@ class ViewResult:
     diff: np.ndarray | None
     cls: np.ndarray | None
     tolerance: float
-    settings: Any = None
+    params: Any = None
     elapsed_ms: float = 0.0
     request: int = 0
     #: A live view's full-resolution pixels (index, csm2map values, classes): its stats.
@@ -172,7 +172,7 @@ def compute_view(data: ViewerData, projector: Projector | None, product: Product
             diff, flags = classify_block(ref, centres, csm, p.special)
             cls = display_classes(flags, diff, tolerance)
     return ViewResult(vp, reduction, source, image_reduction, csm, refv, diff, cls,
-                      tolerance, settings=projector.settings if projector else None,
+                      tolerance, params=projector.params if projector else None,
                       elapsed_ms=(time.perf_counter() - t0) * 1e3, request=request, live=live)
 
 

@@ -20,14 +20,14 @@ from typing import Any
 from ..errors import SensorModelError
 from .base import SensorModel
 from .frame import FrameModel
-from .isd_access import IsdReader, load_isd
+from .isd_access import IsdReader, isd_and_name
 from .linescan import LineScanModel
 from .pushframe import PushFrameModel
 
 __all__ = ["sensor_from_isd", "SensorModel", "LineScanModel", "FrameModel", "PushFrameModel",
            "MODEL_NAMES"]
 
-MODEL_NAMES = {
+MODEL_NAMES: dict[str, type[LineScanModel | FrameModel]] = {
     "USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL": LineScanModel,
     "USGS_ASTRO_FRAME_SENSOR_MODEL": FrameModel,
     "USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL": PushFrameModel,
@@ -41,7 +41,7 @@ def sensor_from_isd(isd: Mapping[str, Any] | str | Path, backend: str = "native"
     BackendUnavailableError when they are not importable). Raises IsdError naming the
     key for malformed ISDs, SensorModelError for an unsupported ``name_model``.
     """
-    data, name = load_isd(isd)
+    data, name = isd_and_name(isd)
     if backend == "usgscsm":
         from .usgscsm_backend import UsgsCsmModel
 

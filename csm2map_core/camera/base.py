@@ -30,8 +30,8 @@ from .distortion import Distortion, distortion_from_isd
 from .ellipsoid import intersect_biaxial, intersect_triaxial
 from .isd_access import IsdReader, unit_to_metres
 
-__all__ = ["SensorModel", "FocalPlane", "focal_plane_from_isd", "triaxial_radii_from_isd",
-           "frozen_array", "pixel_to_focal", "focal_to_pixel"]
+__all__ = ["SensorModel", "NativeSensorModel", "FocalPlane", "focal_plane_from_isd",
+           "triaxial_radii_from_isd", "frozen_array", "pixel_to_focal", "focal_to_pixel"]
 
 log = logging.getLogger(__name__)
 
@@ -176,6 +176,19 @@ class SensorModel(abc.ABC):
     """A CSM-style sensor model over one image (see the module docstring for units)."""
 
     kind: str = ""
+    # Set once in __init__ (the model is immutable afterwards):
+    name: str
+    #: (lines, samples)
+    image_size: tuple[int, int]
+    #: (semi-major, semi-minor) metres, the ISD's ellipsoid
+    radii: tuple[float, float]
+    #: (a, b, c) metres, the body's three radii where the ISD's NAIF keywords hold them
+    triaxial_radii: tuple[float, float, float]
+    focal: FocalPlane
+    #: (min, max) metres above the ellipsoid
+    reference_height: tuple[float, float]
+    #: center_ephemeris_time (s past J2000, TDB)
+    center_time: float
 
     def __init__(self, reader: IsdReader, focal: FocalPlane | None = None) -> None:
         if focal is None:
@@ -325,3 +338,31 @@ class SensorModel(abc.ABC):
             raise SensorModelError(f"tolerance={tolerance!r}: must be a positive number of "
                                    "pixels")
         return tol
+
+
+class NativeSensorModel(SensorModel):
+    """Our own numba models (line scanner, frame, push frame): the focal-plane state
+    their kernels share, set once by :meth:`_set_optics`."""
+
+    #: packed focal plane (iTrans, centre, summing, focal length; FocalPlane.packed)
+    _P: np.ndarray
+    #: lens distortion: kind, coefficients, ISIS model tuple ((model,) or ())
+    _dkind: int
+    _dcoef: np.ndarray
+    _disis: tuple[Any, ...]
+    #: sun positions for sun_position (None without a sun_position block)
+    _sun: Any
+    #: +1 or -1: the camera-axis sign that makes look vectors point at the body
+    _zsign: float
+
+    def _set_optics(self, sun: Any) -> None:
+        """The focal plane's and distortion's kernel state and the sun table, then the
+        look sign, which needs the rays: call it once the model's own state is set."""
+        focal = self.focal
+        self._set("_P", focal.packed())
+        self._set("_dkind", int(focal.distortion.kind))
+        self._set("_dcoef", focal.distortion.coeffs)
+        self._set("_disis", focal.distortion.isis)
+        self._set("_sun", sun)
+        self._set("_zsign", 1.0)
+        self._set("_zsign", self._look_sign())

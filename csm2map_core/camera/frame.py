@@ -23,7 +23,7 @@ from ..isd.quaternions import quaternion_to_matrix
 from ..jit import ngjit
 from .base import (
     P_F,
-    SensorModel,
+    NativeSensorModel,
     focal_to_pixel,
     frozen_array,
     pixel_to_focal,
@@ -97,26 +97,24 @@ def _exposure_state(reader: IsdReader,
     return center, position, rotation
 
 
-class FrameModel(SensorModel):
+class FrameModel(NativeSensorModel):
     """usgscsm-compatible framing camera built from an ISD (see the module docstring)."""
 
     kind = "frame"
     _root = "minus"
+    #: exposure (centre) time, s past J2000
+    exposure_time: float
+    # The numba kernels' state, set in __init__: sensor position, rotation, focal plane
+    _S: np.ndarray
+    _R: np.ndarray
 
     def __init__(self, reader: IsdReader) -> None:
         super().__init__(reader)
-        focal = self.focal
         time, position, rotation = _exposure_state(reader, self.center_time)
         self._set("_S", frozen_array(position))
         self._set("exposure_time", time)
         self._set("_R", frozen_array(rotation))
-        self._set("_P", focal.packed())
-        self._set("_dkind", int(focal.distortion.kind))
-        self._set("_dcoef", focal.distortion.coeffs)
-        self._set("_disis", focal.distortion.isis)
-        self._set("_sun", _sun_table(reader))
-        self._set("_zsign", 1.0)
-        self._set("_zsign", self._look_sign())
+        self._set_optics(_sun_table(reader))
         # usgscsm intersects its ray R (x, y, f) with root (-B - sqrt(D)) / 2A. Where that
         # ray points away from the body (an ISD whose camera axis is reversed, e.g. ale's
         # New Horizons LORRI test ISD) that is the far-side crossing of our body-pointing

@@ -18,7 +18,7 @@ from ..errors import IsdError
 
 __all__ = [
     "IsdReader",
-    "load_isd",
+    "isd_and_name",
     "unit_to_metres",
 ]
 
@@ -35,7 +35,7 @@ def unit_to_metres(unit: str | None, default: float = 1000.0) -> float:
     return factor
 
 
-def load_isd(isd: Mapping[str, Any] | str | Path) -> tuple[dict[str, Any], str]:
+def isd_and_name(isd: Mapping[str, Any] | str | Path) -> tuple[dict[str, Any], str]:
     """Return ``(isd_dict, name)`` from a dict, a JSON file path or a JSON string.
 
     Files are read (and their keys validated) by :func:`csm2map_core.isd.load_isd`;
@@ -43,11 +43,10 @@ def load_isd(isd: Mapping[str, Any] | str | Path) -> tuple[dict[str, Any], str]:
     """
     if isinstance(isd, Mapping):
         return dict(isd), "<isd>"
-    from ..isd.builder import load_isd as load_isd_file
-    from ..isd.builder import parse_isd_json
+    from ..isd.builder import load_isd, parse_isd_json
 
     if isinstance(isd, Path) or (isinstance(isd, str) and not isd.lstrip().startswith("{")):
-        return load_isd_file(isd), Path(isd).name
+        return load_isd(isd), Path(isd).name
     return parse_isd_json(isd), "<isd>"
 
 

@@ -39,7 +39,7 @@ from ..isd.quaternions import matrix_to_quaternion, quaternion_to_matrix
 from ..jit import ngjit
 from .base import (
     P_F,
-    SensorModel,
+    NativeSensorModel,
     focal_to_pixel,
     frozen_array,
     pixel_to_focal,
@@ -471,15 +471,24 @@ def _times_kernel(lines, lsr, out):
 # -------------------------------------------------------------------------------- model
 
 
-class LineScanModel(SensorModel):
+class LineScanModel(NativeSensorModel):
     """usgscsm-compatible pushbroom model built from an ISD (see the module docstring)."""
 
     kind = "linescan"
     _root = "smaller"
+    # The numba kernels' state (see trajectory and _kernel_state), set in __init__:
+    _lsr: np.ndarray
+    _pos: np.ndarray
+    _t0e: float
+    _dte: float
+    _quat: np.ndarray
+    _t0q: float
+    _dtq: float
+    _qorder: int
+    _proj: np.ndarray
 
     def __init__(self, reader: IsdReader) -> None:
         super().__init__(reader)
-        focal = self.focal
         lines, _ = self.image_size
         center = self.center_time
 
@@ -492,13 +501,7 @@ class LineScanModel(SensorModel):
 
         for name, value in trajectory(reader, center).items():
             self._set(name, value)
-        self._set("_P", focal.packed())
-        self._set("_dkind", int(focal.distortion.kind))
-        self._set("_dcoef", focal.distortion.coeffs)
-        self._set("_disis", focal.distortion.isis)
-        self._set("_sun", _sun_table(reader))
-        self._set("_zsign", 1.0)
-        self._set("_zsign", self._look_sign())
+        self._set_optics(_sun_table(reader))
         self._set("_proj", self._fit_first_guess())
         if self._proj[_G_FOLDS]:
             log.info("%s: the distortion folds over the detector; ground_to_image solves in "
@@ -537,8 +540,9 @@ class LineScanModel(SensorModel):
         proj[_G_KAPPA] = 1.0
         proj[_G_FOLDS] = float(self._folds())
         proj[_G_SIZE:] = lines, samples
-        ll, ss = np.meshgrid(np.linspace(0, lines, 7), np.linspace(0, samples, 7), indexing="ij")
-        ll, ss = ll.ravel(), ss.ravel()
+        grid_l, grid_s = np.meshgrid(np.linspace(0, lines, 7), np.linspace(0, samples, 7),
+                                     indexing="ij")
+        ll, ss = grid_l.ravel(), grid_s.ravel()
         g = np.concatenate([self.image_to_ground(ll, ss, 0.0),
                             self.image_to_ground(ll, ss, max(self.reference_height[1], 100.0))])
         ll, ss = np.concatenate([ll, ll]), np.concatenate([ss, ss])

@@ -130,6 +130,8 @@ class PushFrameModel(LineScanModel):
 
     kind = "pushframe"
     _root = "smaller"
+    #: framelet lines, framelets, flipped (0/1), half the overlap
+    _geo: np.ndarray
 
     def __init__(self, reader: IsdReader) -> None:
         SensorModel.__init__(self, reader)  # not the line scanner's: no line_scan_rate
@@ -159,13 +161,7 @@ class PushFrameModel(LineScanModel):
                                         overlap // 2]))
         for name, value in trajectory(reader, center).items():
             self._set(name, value)
-        self._set("_P", self.focal.packed())
-        self._set("_dkind", int(self.focal.distortion.kind))
-        self._set("_dcoef", self.focal.distortion.coeffs)
-        self._set("_disis", self.focal.distortion.isis)
-        self._set("_sun", _sun_table(reader))
-        self._set("_zsign", 1.0)
-        self._set("_zsign", self._look_sign())
+        self._set_optics(_sun_table(reader))
         log.debug("push frame %s: %d framelets of %d lines", reader.name, n, h)
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -27,8 +27,8 @@ log = logging.getLogger(__name__)
 def import_csm() -> Any:
     """Import csmapi and load the usgscsm plugin; BackendUnavailableError when absent."""
     try:
-        import csmapi  # type: ignore[import-not-found]
-        import usgscsm  # type: ignore[import-not-found]  # noqa: F401  (registers plugins)
+        import csmapi
+        import usgscsm  # noqa: F401  (registers plugins)
     except ImportError as exc:
         raise BackendUnavailableError(
             f"backend='usgscsm' needs csmapi and usgscsm ({exc.name} is not importable); "
@@ -38,6 +38,11 @@ def import_csm() -> Any:
 
 class UsgsCsmModel(SensorModel):
     """usgscsm's own model behind our API (same units and pixel convention)."""
+
+    #: the SWIG model, the csmapi module, and the lock that serialises calls
+    _model: Any
+    _csm: Any
+    _lock: threading.Lock
 
     def __init__(self, data: dict[str, Any], name: str = "<isd>") -> None:
         csmapi = import_csm()

@@ -165,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
     with batch_client(args.scheduler, args.workers, quiet=args.quiet) as client:
         if not args.quiet:
             workers = len(client.scheduler_info().get("workers", {}))
-            print(f"isistools {command}: {len(items)} cube(s) on {client.scheduler.address} "
+            address = client.scheduler.address if client.scheduler is not None else "?"
+            print(f"isistools {command}: {len(items)} cube(s) on {address} "
                   f"({workers} worker(s)); dashboard {client.dashboard_link}", file=sys.stderr)
         with progress_reporter(quiet=args.quiet) as progress:
             report = run_batch(items, client, overwrite=args.overwrite,

@@ -119,6 +119,9 @@ def run(args: argparse.Namespace) -> int:
     from ..job.pipeline import dry_run, run_csm2map
 
     params = Cam2MapParameters.from_namespace(args)
+    note = params.map_default()
+    if note and not args.quiet:
+        print(f"isistools csm2map: {note}", file=sys.stderr)
     if args.dry_run:
         print(dry_run(params))
         return 0

@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def add_isd_backend(p: argparse.ArgumentParser) -> None:
+def add_isd_backend(p: argparse._ActionsContainer) -> None:
     """The ``--isd-backend`` option (isd and csm2map)."""
     p.add_argument("--isd-backend", choices=["native", "ale"], default="native",
                    help="who builds the ISD: our drivers (default), or ale where it is "

@@ -47,6 +47,7 @@ _COLUMN = re.compile(r"\$(\d)")
 def _resolve(name: str) -> str | None:
     """The reserved parameter ``name`` abbreviates, when it is one of the batch options."""
     upper = name.upper()
+    full: str | None
     if upper in _RESERVED:
         full = upper
     else:
@@ -66,7 +67,7 @@ def batch_argv(argv: Sequence[str]) -> list[str] | None:
     for token in tokens:
         match = _RESERVED_TOKEN.match(token)
         name = _resolve(match.group(1)) if match else None
-        if name:
+        if match and name:
             reserved[name] = match.group(2)
         elif token in _ENGINE_VALUED:
             engine += [token, next(tokens, "")]

@@ -31,6 +31,7 @@ def progress_reporter(quiet: bool = False) -> Iterator[ProgressCallback | None]:
     from rich.progress import (
         BarColumn,
         Progress,
+        TaskID,
         TextColumn,
         TimeElapsedColumn,
         TimeRemainingColumn,
@@ -44,7 +45,7 @@ def progress_reporter(quiet: bool = False) -> Iterator[ProgressCallback | None]:
         TimeRemainingColumn(),
     )
     with Progress(*columns, console=Console(stderr=True), transient=False) as bar:
-        tasks: dict[str, int] = {}
+        tasks: dict[str, TaskID] = {}
 
         def update(stage: str, done: float, total: float) -> None:
             if stage not in tasks:

@@ -14,6 +14,6 @@ from .._lazy import lazy_exports
 _EXPORTS = {
     "comparison": ("compare_products", "compare_arrays", "Comparison", "load_isis_product",
                    "MASK_CLASSES", "classify_pixels", "mask_classes", "PixelClasses"),
-    "products": ("Product", "ProductGrid", "load_product", "match_grids", "write_mask_geotiff"),
+    "products": ("Product", "load_product", "match_grids", "write_mask_geotiff"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -37,14 +37,13 @@ from ..cube.special import HIS, HRS, LIS, LRS, NULL
 from ..errors import GridError, OptionError
 from .products import (
     Product,
-    ProductGrid,
     load_product,
     match_grids,
     write_mask_geotiff,
 )
 
 if TYPE_CHECKING:
-    from ..grid.build import MapGrid
+    from ..grid.map_grid import MapGrid
 
 __all__ = [
     "MASK_CLASSES",
@@ -99,7 +98,7 @@ class Comparison:
     stats: dict[str, Any]
     mask: np.ndarray
     grid_report: str = "grids not checked (arrays given)"
-    grid: ProductGrid | None = None
+    grid: MapGrid | None = None
     sources: dict[str, str] = field(default_factory=dict)
 
     def to_json(self) -> str:
@@ -168,10 +167,10 @@ def compare_arrays(
     for r0 in range(0, lines, step):
         r1 = min(lines, r0 + step)
         e0, e1 = max(0, r0 - halo), min(lines, r1 + halo)  # rows the local sigma needs
-        isis = _data(isis_values[e0:e1], _rows(isis_special, e0, e1), saturation)
-        sigma, count = _local_sigma(isis[1], isis[0])
+        halo_isis = _data(isis_values[e0:e1], _rows(isis_special, e0, e1), saturation)
+        sigma, count = _local_sigma(halo_isis[1], halo_isis[0])
         inner = slice(r0 - e0, r1 - e0)
-        isis = tuple(a[inner] for a in isis)
+        isis = (halo_isis[0][inner], halo_isis[1][inner], halo_isis[2][inner])
         csm = _data(csm_values[r0:r1], _rows(csm_special, r0, r1), csm_saturation)
         mask[r0:r1] = acc.add(_classify(isis, csm), sigma[inner], count[inner])
     return Comparison(stats=acc.stats(), mask=mask)
@@ -291,20 +290,18 @@ def compare_products(
     return result
 
 
-def load_isis_product(path: str | PathLike[str]) -> tuple[Product, MapGrid]:
-    """An ISIS map cube as (product: ``values``, ``special``, ``valid``; its MapGrid).
+def load_isis_product(path: str | PathLike[str]) -> Product:
+    """An ISIS map cube whose grid csm2map can project into (its projection known).
 
-    For the viewer, which needs the engine's grid (projection included) to ask the
-    projector for the same pixels. ``ProjectionError`` when csm2map cannot express the
-    cube's projection.
+    For the viewer, which asks the projector for the same pixels. ``GridError`` when
+    the file is not a map cube, ``ProjectionError`` when csm2map cannot express its
+    projection.
     """
-    from ..grid.build import grid_from_mapping  # the engine's grid; not needed for plain compares
-
     product = load_product(path)
-    if product.grid.mapping is None:
-        raise GridError(f"{path}: no Mapping group; give an ISIS map-projected cube")
-    return product, grid_from_mapping(product.grid.mapping, product.grid.samples,
-                                      product.grid.lines)
+    if product.kind != "cube":
+        raise GridError(f"{path}: not an ISIS cube; give the ISIS cam2map product")
+    product.grid.require_projection()
+    return product
 
 
 def _window(a: np.ndarray | None, win: tuple[slice, slice]) -> np.ndarray | None:

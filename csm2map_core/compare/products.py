@@ -2,8 +2,9 @@
 
 A product is an ISIS map-projected cube or a csm2map GeoTIFF (float32, NaN nodata, with
 its Mapping group in the PVL sidecar ``NAME.pvl`` of csm2map_core.writers). Its grid is
-ISIS's: pixel-is-area, ``UpperLeftCornerX/Y`` the outer corner of the first pixel,
-square pixels of ``PixelResolution`` metres (REFERENCE §1).
+a :class:`~csm2map_core.grid.MapGrid` carrying the file's own Mapping group and CRS:
+pixel-is-area, ``UpperLeftCornerX/Y`` the outer corner of the first pixel, square pixels
+of ``PixelResolution`` metres (docs/conventions.md, "Map grids").
 """
 
 from __future__ import annotations
@@ -20,10 +21,10 @@ import numpy as np
 
 from ..cube.special import NULL, saturation_values
 from ..errors import Csm2MapError, CubeError, GridError, OptionError
+from ..grid.map_grid import MapGrid, grid_from_mapping
 
 __all__ = [
     "Product",
-    "ProductGrid",
     "GridMatch",
     "load_product",
     "match_grids",
@@ -50,48 +51,6 @@ MASK_COLORMAP = {0: (0, 0, 0, 0), 1: (200, 200, 200, 255), 2: (215, 48, 31, 255)
 _TIFF_MAGIC = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
 
 
-@dataclass(frozen=True)
-class ProductGrid:
-    """A north-up pixel-is-area map grid.
-
-    ``ulx``/``uly``: map metres of the outer upper-left corner; ``resolution``: metres
-    per pixel; ``mapping``: the ISIS Mapping group (``None`` for a GeoTIFF without a
-    sidecar); ``crs``: a rasterio/pyproj CRS when known.
-    """
-
-    ulx: float
-    uly: float
-    resolution: float
-    samples: int
-    lines: int
-    mapping: dict[str, Any] | None = None
-    crs: Any = None
-
-    @property
-    def transform(self) -> Any:
-        """The GDAL geotransform as an ``affine.Affine``."""
-        from affine import Affine
-
-        return Affine(self.resolution, 0.0, self.ulx, 0.0, -self.resolution, self.uly)
-
-    def crop(self, rows: slice, cols: slice) -> ProductGrid:
-        """The grid of the pixels ``[rows, cols]`` (steps of 1, in range)."""
-        ulx = self.ulx + cols.start * self.resolution
-        uly = self.uly - rows.start * self.resolution
-        mapping = None
-        if self.mapping is not None:
-            mapping = {**self.mapping, "UpperLeftCornerX": ulx, "UpperLeftCornerY": uly}
-        return replace(self, ulx=ulx, uly=uly, samples=cols.stop - cols.start,
-                       lines=rows.stop - rows.start, mapping=mapping)
-
-    def describe(self) -> str:
-        """One line: projection, size, resolution and corner."""
-        proj = (self.mapping or {}).get("ProjectionName") or _crs_name(self.crs)
-        target = (self.mapping or {}).get("TargetName", "")
-        return (f"{proj} {target}".strip() + f", {self.samples}x{self.lines} px at "
-                f"{self.resolution:.14g} m/px, UL corner ({self.ulx:.14g}, {self.uly:.14g}) m")
-
-
 @dataclass
 class Product:
     """A map product in memory: band 1 as ``values`` (float32, NaN where not valid DN)
@@ -101,7 +60,7 @@ class Product:
     path: Path
     values: np.ndarray
     special: np.ndarray | None
-    grid: ProductGrid
+    grid: MapGrid
     saturation: tuple[float, float] | None
     kind: str  # "cube" or "geotiff"
     pixel_type: str | None = None  # the cube's ISIS pixel type (None for a GeoTIFF)
@@ -135,7 +94,7 @@ class GridMatch:
 
     identical: bool
     report: str
-    grid: ProductGrid
+    grid: MapGrid
     isis_window: tuple[slice, slice]
     csm_window: tuple[slice, slice]
 
@@ -165,27 +124,33 @@ def _load_cube(path: Path) -> Product:
     mapping = load_mapping(path)  # with units honoured (km radii), unlike the plain group
     _bands, lines, samples = cube.shape
     values, special = cube.read(band=1)
-    try:
-        ulx, uly = mapping["UpperLeftCornerX"], mapping["UpperLeftCornerY"]
-        res = mapping["PixelResolution"]
-    except KeyError as exc:
-        raise GridError(f"{path}: Mapping group lacks {exc.args[0]}; "
-                        "the cube is not a complete map product") from None
-    grid = ProductGrid(float(ulx), float(uly), float(res), samples, lines, mapping,
-                       _cube_crs(path, mapping))
+    for key in ("UpperLeftCornerX", "UpperLeftCornerY", "PixelResolution"):
+        if key not in mapping:
+            raise GridError(f"{path}: Mapping group lacks {key}; "
+                            "the cube is not a complete map product")
+    grid = _product_grid(path, mapping, samples, lines, None)
     return Product(path, values, special, grid,
                    saturation_values(cube.pixel_type, cube.base, cube.multiplier), "cube",
                    cube.pixel_type, cube.base, cube.multiplier)
 
 
-def _cube_crs(path: Path, mapping: dict[str, Any]) -> Any:
-    """The CRS of a map cube: ours when csm2map can express the projection, else GDAL's."""
+def _product_grid(path: Path, mapping: dict[str, Any], samples: int, lines: int,
+                  file_crs: Any) -> MapGrid:
+    """A product's grid with its file's Mapping group: with csm2map's projection when it
+    can express it, else with no projection and the CRS GDAL reads (``file_crs``, or the
+    cube's own through GDAL)."""
     try:
-        from ..projection.registry import projection_from_mapping
-
-        return projection_from_mapping(mapping).geometric_crs
+        return grid_from_mapping(mapping, samples, lines, from_file=True, file_crs=file_crs)
     except Csm2MapError as exc:  # an unsupported projection still has a grid to compare
-        log.debug("%s: no csm2map CRS (%s); asking GDAL", path, exc)
+        log.debug("%s: no csm2map projection (%s)", path, exc)
+    if file_crs is None:
+        file_crs = _gdal_crs(path)
+    return MapGrid(None, float(mapping["UpperLeftCornerX"]), float(mapping["UpperLeftCornerY"]),
+                   float(mapping["PixelResolution"]), samples, lines, label=mapping,
+                   file_crs=file_crs)
+
+
+def _gdal_crs(path: Path) -> Any:
     import rasterio
 
     try:
@@ -213,13 +178,14 @@ def _load_geotiff(path: Path) -> Product:
     if t.b != 0 or t.d != 0 or t.a <= 0 or not math.isclose(t.e, -t.a, rel_tol=REL_TOL):
         raise GridError(f"{path}: geotransform {tuple(t)[:6]} is not north-up with square "
                         "pixels; csm2map-compare needs ISIS-style grids")
-    mapping = None
+    lines, samples = values.shape
     side = sidecar_path(path)
     if side.is_file():
         mapping = load_mapping(side)
-        _check_sidecar(path, mapping, t)
-    lines, samples = values.shape
-    grid = ProductGrid(t.c, t.f, t.a, samples, lines, mapping, crs)
+        _check_sidecar(path, mapping, t)  # the geotransform places the grid, not the sidecar
+        grid = _product_grid(path, mapping, samples, lines, crs)
+    else:
+        grid = MapGrid(None, t.c, t.f, t.a, samples, lines, file_crs=crs)
     return Product(path, values, None, grid, None, "geotiff")
 
 
@@ -234,14 +200,6 @@ def _check_sidecar(path: Path, mapping: Mapping[str, Any], t: Any) -> None:
 def _same(a: float, b: float, scale: float = 0.0) -> bool:
     """Equal within REL_TOL of the larger magnitude (or of ``scale`` near zero)."""
     return abs(a - b) <= REL_TOL * max(abs(a), abs(b), abs(scale))
-
-
-def _crs_name(crs: Any) -> str:
-    if crs is None:
-        return "unknown CRS"
-    import pyproj
-
-    return pyproj.CRS.from_user_input(crs).name
 
 
 def _keyword_differences(a: Mapping[str, Any], b: Mapping[str, Any],
@@ -271,13 +229,13 @@ def _crs_differences(a: Any, b: Any, why: str) -> list[str]:
     return [f"CRS {ca.name!r} vs {cb.name!r} (compared as WKT: {why})"]
 
 
-def _projection_differences(a: ProductGrid, b: ProductGrid) -> tuple[list[str], list[str]]:
+def _projection_differences(a: MapGrid, b: MapGrid) -> tuple[list[str], list[str]]:
     """(differences that change the projection, notes that do not).
 
     Mapping keywords decide when both sides have them; a keyword on one side only is
     checked through the two CRSs (when known) and otherwise just noted.
     """
-    if a.mapping is not None and b.mapping is not None:
+    if a.mapping and b.mapping:
         keys = set(a.mapping) | set(b.mapping)
         differ, one_sided = _keyword_differences(a.mapping, b.mapping,
                                                  keys - _GRID_KEYS - _INFO_KEYS)
@@ -303,7 +261,7 @@ def _offset(a: float, b: float, res: float, name: str) -> tuple[int, str | None]
     return int(round(px)), phrase
 
 
-def match_grids(isis: ProductGrid, csm: ProductGrid) -> GridMatch:
+def match_grids(isis: MapGrid, csm: MapGrid) -> GridMatch:
     """Line up the csm2map grid with the ISIS grid.
 
     Identical grids, or grids of the same projection and resolution whose corners differ
@@ -332,7 +290,7 @@ def match_grids(isis: ProductGrid, csm: ProductGrid) -> GridMatch:
                         + " (ISIS vs csm2map); re-run csm2map with matchmap=ISIS.cub")
     isis_win = (slice(r0, r1), slice(c0, c1))
     csm_win = (slice(r0 - dy, r1 - dy), slice(c0 - dx, c1 - dx))
-    grid = isis.crop(*isis_win)
+    grid = isis.subgrid(r0, c0, r1 - r0, c1 - c0)
     notes = f"; descriptive keywords differ: {'; '.join(info)}" if info else ""
     if not parts:
         return GridMatch(True, f"identical: {isis.describe()}{notes}", grid,
@@ -342,7 +300,7 @@ def match_grids(isis: ProductGrid, csm: ProductGrid) -> GridMatch:
     return GridMatch(False, report, grid, isis_win, csm_win)
 
 
-def write_mask_geotiff(path: str | PathLike[str], mask: np.ndarray, grid: ProductGrid) -> Path:
+def write_mask_geotiff(path: str | PathLike[str], mask: np.ndarray, grid: MapGrid) -> Path:
     """Write a uint8 class mask as a tiled, compressed GeoTIFF (nodata 0) on ``grid``.
 
     Through csm2map_core.writers (temporary name, rename, ``.pvl`` sidecar with the
@@ -356,8 +314,8 @@ def write_mask_geotiff(path: str | PathLike[str], mask: np.ndarray, grid: Produc
     if mask.shape != (grid.lines, grid.samples) or mask.dtype != np.uint8:
         raise ValueError(f"mask {mask.shape} {mask.dtype} does not fit the "
                          f"{grid.samples}x{grid.lines} grid as uint8")
-    write_geotiff(path, mask, transform=grid.transform, crs=grid.crs, mapping=grid.mapping,
-                  nodata=0)
+    write_geotiff(path, mask, transform=grid.transform, crs=grid.crs,
+                  mapping=grid.mapping or None, nodata=0)
     try:  # decoration only: the mask itself is already complete and in place
         with rasterio.open(path, "r+") as ds:
             ds.update_tags(1, classes="0 no data, 1 agree, 2 DN differs, 3 csm2map only, "

@@ -6,8 +6,8 @@ float32 with NaN at special pixels and ``Base + Multiplier * stored`` elsewhere,
 ``special`` a uint8 class array (``VALID`` = 0, then ``NULL``, ``LRS``, ``LIS``, ``HIS``,
 ``HRS``). Writing does the reverse, rounding and saturating like ISIS's cube writer.
 
-The codes and valid ranges are those of ISIS ``SpecialPixel.h`` (REFERENCE §4); the
-read and write rules follow ISIS ``CubeIoHandler``:
+The codes and valid ranges are those of ISIS ``SpecialPixel.h`` (docs/conventions.md,
+"Special pixels"); the read and write rules follow ISIS ``CubeIoHandler``:
 
 - UnsignedByte: 0 is Null (Lrs and Lis share it), 255 is Hrs (His shares it).
 - SignedWord: -32768 Null, -32767 Lrs, -32766 Lis, -32765 His, -32764 Hrs; any other

@@ -150,7 +150,7 @@ def _layout_label(core: dict[str, Any], groups: Mapping[str, Any], objects: Mapp
             table_starts.append(pos)
             pos += len(payload)
         blob_starts = []
-        for _k, _n, payload in blobs:
+        for _k, _name, payload in blobs:
             blob_starts.append(pos)
             pos += len(payload)
         text = format_label(_build_label(core, core_start, groups, objects, tables,
@@ -283,7 +283,7 @@ def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real"
                     f.write(np.ascontiguousarray(tiles, dtype=out_dtype).tobytes())
             for _spec, payload, _n, _s in table_payloads:
                 f.write(payload)
-            for _k, _n, payload in blob_list:
+            for _k, _name, payload in blob_list:
                 f.write(payload)
         os.replace(tmp, out)
     except BaseException as exc:

@@ -1,21 +1,22 @@
 """Stage 7, the output grid: cam2map's rules -> the product's pixels in map space.
 
-In: the job's parameters, a sensor model, a shape, a projection. Out: a
-:class:`MapGrid` (upper-left corner, resolution, size, the output Mapping group), any
-window of it, the footprint polygon's mask on it, and its tiles (blocks of a job,
-strips of a window) with the threads that project them.
+In: a :class:`GridRequest` (the map, range and resolution asked for), a sensor model,
+a shape. Out: a :class:`MapGrid` (upper-left corner, resolution, size, the output
+Mapping group; also the grid of a map product read from a file), any window of it, the
+footprint polygon's mask on it, and its blocks (of a job) and strips (of a window) with
+the threads that project them.
 
-Modules: ``build`` (cam2map's camera walk for range and resolution, PIXRES,
-DEFAULTRANGE, MATCHMAP, TRIM), ``footprint`` (footprintinit polygons on a grid),
-``tiles`` (the engine's one parallel model: tiles on a thread pool).
+Modules: ``map_grid`` (the one grid type), ``build`` (cam2map's camera walk for range
+and resolution, PIXRES, DEFAULTRANGE, MATCHMAP), ``footprint`` (footprintinit polygons on a grid),
+``parallel`` (the engine's one parallel model: blocks and strips on a thread pool).
 """
 
 from .._lazy import lazy_exports
 
 _EXPORTS = {
-    "build": ("MapGrid", "GroundRange", "build_grid", "grid_from_mapping", "camera_ground_range",
-              "isis_round"),
+    "map_grid": ("MapGrid", "grid_from_mapping"),
+    "build": ("GridRequest", "GroundRange", "build_grid", "camera_ground_range", "isis_round"),
     "footprint": ("footprint_to_map", "footprint_mask"),
-    "tiles": ("blocks", "strips", "map_tiles", "default_workers"),
+    "parallel": ("blocks", "strips", "thread_map", "default_workers"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -1,8 +1,6 @@
 """Output grids, built by ISIS cam2map's rules.
 
-A :class:`MapGrid` is a map projection plus the upper-left corner, the pixel size and
-the size of a raster (pixel-is-area: ``x = ULX + (j + 0.5) * res`` at the centre of
-column index ``j``). :func:`build_grid` makes the grid cam2map would make for a camera:
+:func:`build_grid` makes the grid cam2map would make for a camera:
 the camera walk for the ground range and resolution (Camera::GroundRangeResolution),
 the Mapping group merged as cam2map merges it (map file, camera defaults, user
 overrides, LONSEAM), then the x/y range (DEFAULTRANGE=MINIMIZE walks the image boundary
@@ -14,11 +12,12 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from affine import Affine
 
 from ..errors import GridError, MapFileError
 from ..projection.mapfile import find_map_file, load_mapping, update_mapping
@@ -33,16 +32,16 @@ from ..shape.ground import (
     visible,
 )
 from ..shape.models import ShapeModel, xyz_to_latlon
+from .map_grid import MapGrid, grid_from_mapping
 
 if TYPE_CHECKING:
-    import pyproj
+    from ..camera.base import SensorModel
 
 __all__ = [
-    "MapGrid",
+    "GridRequest",
     "GroundRange",
     "camera_ground_range",
     "build_grid",
-    "grid_from_mapping",
     "isis_round",
     "image_boundary",
 ]
@@ -61,100 +60,29 @@ def isis_round(value: float) -> float:
 
 
 @dataclass(frozen=True)
-class MapGrid:
-    """A raster in a map projection: the corner of its first pixel, pixel size, size."""
+class GridRequest:
+    """What cam2map's output grid depends on: the map, range and resolution asked for.
 
-    projection: MapProjection
-    ulx: float
-    uly: float
-    resolution: float
-    samples: int
-    lines: int
-    extra: dict[str, Any] = field(default_factory=dict, compare=False)
+    The job's parameters (:class:`csm2map_core.job.Cam2MapParameters`, which check
+    every value) make one with ``grid_request()``; ``map_file`` None means ISIS's
+    sinusoidal template when ``isis_style``, else the generated ``projection`` map
+    (equirectangular by default) centred on the image. ``name`` names the image in
+    messages.
+    """
 
-    @property
-    def transform(self) -> Affine:
-        """GDAL geotransform as an Affine: (ULX, res, 0, ULY, 0, -res)."""
-        return Affine(self.resolution, 0.0, self.ulx, 0.0, -self.resolution, self.uly)
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """(lines, samples), as numpy orders a raster."""
-        return self.lines, self.samples
-
-    @property
-    def bounds(self) -> tuple[float, float, float, float]:
-        """(xmin, xmax, ymin, ymax) in map metres."""
-        return (self.ulx, self.ulx + self.samples * self.resolution,
-                self.uly - self.lines * self.resolution, self.uly)
-
-    @property
-    def crs(self) -> pyproj.CRS:
-        """The CRS written to GeoTIFFs: PROJ reproduces ISIS's x/y with it exactly."""
-        return self.projection.geometric_crs
-
-    @property
-    def mapping(self) -> dict[str, Any]:
-        """The Mapping group of this grid as cam2map writes it."""
-        scale = 2.0 * math.pi * self.projection.true_scale_radius / (360.0 * self.resolution)
-        return update_mapping(
-            self.projection.mapping,
-            UpperLeftCornerX=self.ulx,
-            UpperLeftCornerY=self.uly,
-            PixelResolution=self.resolution,
-            Scale=scale,
-        )
-
-    def pixel_centres(self, rows: slice = slice(None), cols: slice = slice(None)):
-        """Map (x, y) of the pixel centres of ``cols`` and ``rows`` (1-D arrays)."""
-        j = np.arange(self.samples, dtype=np.float64)[cols]
-        i = np.arange(self.lines, dtype=np.float64)[rows]
-        return self.ulx + (j + 0.5) * self.resolution, self.uly - (i + 0.5) * self.resolution
-
-    def subgrid(self, row0: int, col0: int, lines: int, samples: int) -> MapGrid:
-        """The part of this grid starting at pixel (row0, col0), same resolution."""
-        return MapGrid(self.projection, self.ulx + col0 * self.resolution,
-                       self.uly - row0 * self.resolution, self.resolution, samples, lines)
-
-    def window(self, xmin: float, xmax: float, ymin: float, ymax: float,
-               width: int, height: int | None = None) -> MapGrid:
-        """A grid covering the map rectangle with ``width`` square pixels across.
-
-        ``height`` defaults to what keeps pixels square; when given, the rectangle is
-        widened along the shorter side so that both fit (a viewport of ``width`` x
-        ``height`` screen pixels).
-        """
-        if not (xmax > xmin and ymax > ymin and width >= 1):
-            raise GridError(f"empty window x {xmin}..{xmax}, y {ymin}..{ymax}, width {width}")
-        res = (xmax - xmin) / width
-        if height is None:
-            height = max(1, round((ymax - ymin) / res))
-        else:
-            res = max(res, (ymax - ymin) / height)
-        cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
-        return MapGrid(self.projection, cx - width * res / 2, cy + height * res / 2, res,
-                       int(width), int(height))
-
-    def snapped_window(self, xmin: float, xmax: float, ymin: float, ymax: float) -> MapGrid:
-        """The pixels of this grid that cover a map rectangle (clipped to the grid)."""
-        col0 = max(0, math.floor((xmin - self.ulx) / self.resolution))
-        col1 = min(self.samples, math.ceil((xmax - self.ulx) / self.resolution))
-        row0 = max(0, math.floor((self.uly - ymax) / self.resolution))
-        row1 = min(self.lines, math.ceil((self.uly - ymin) / self.resolution))
-        if col1 <= col0 or row1 <= row0:
-            raise GridError("the window does not overlap the grid")
-        return self.subgrid(row0, col0, row1 - row0, col1 - col0)
-
-
-def grid_from_mapping(mapping: dict[str, Any], samples: int, lines: int) -> MapGrid:
-    """The grid of a map-projected cube from its Mapping group and size."""
-    for key in ("UpperLeftCornerX", "UpperLeftCornerY", "PixelResolution"):
-        if key not in mapping:
-            raise MapFileError(f"Mapping group lacks {key}: not a map-projected cube's label")
-    projection = projection_from_mapping(mapping)
-    return MapGrid(projection, float(mapping["UpperLeftCornerX"]),
-                   float(mapping["UpperLeftCornerY"]), float(mapping["PixelResolution"]),
-                   int(samples), int(lines))
+    map_file: Path | None = None
+    matchmap: bool = False
+    isis_style: bool = False
+    projection: str | None = None
+    pixres: str = "camera"
+    resolution: float | None = None
+    defaultrange: str = "minimize"
+    minlat: float | None = None
+    maxlat: float | None = None
+    minlon: float | None = None
+    maxlon: float | None = None
+    lonseam: str = "auto"
+    name: str = "the image"
 
 
 # --------------------------------------------------------------------------- camera walk
@@ -202,8 +130,9 @@ class GroundRange:
         return maxlon - minlon > 359.0
 
 
-def _first_hits(sensor, shape, rows: np.ndarray, samples: int, from_left: bool,
-                accept=None):
+def _first_hits(sensor: SensorModel, shape: ShapeModel, rows: np.ndarray, samples: int,
+                from_left: bool, accept: Callable[[np.ndarray], np.ndarray] | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
     """For each line in ``rows``, the first pixel edge (from one side) that sees the body.
 
     Returns (edge index or -1, ground point). ``accept(ground) -> bool`` can narrow what
@@ -236,7 +165,7 @@ def _first_hits(sensor, shape, rows: np.ndarray, samples: int, from_left: bool,
     return hit_sample, points
 
 
-def camera_ground_range(sensor, shape: ShapeModel) -> GroundRange:
+def camera_ground_range(sensor: SensorModel, shape: ShapeModel) -> GroundRange:
     """Walk the pixel edges as ISIS does; ground range and finest/coarsest resolution.
 
     Whole first and last lines, the first good edge from each side on every other line,
@@ -296,7 +225,8 @@ def camera_ground_range(sensor, shape: ShapeModel) -> GroundRange:
     return GroundRange(minlat, maxlat, minlon, maxlon, minlon180, maxlon180, minres, maxres)
 
 
-def _ground_in_image(sensor, shape, lat_c, lon_e):
+def _ground_in_image(sensor: SensorModel, shape: ShapeModel, lat_c: np.ndarray,
+                     lon_e: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """((line, sample) (1, 2), ground (1, 3)) when the surface point is seen inside the image."""
     ground = surface_points(shape, lat_c, lon_e)
     if not np.isfinite(ground).all():
@@ -341,7 +271,8 @@ def _snap(min_x: float, max_y: float, res: float) -> tuple[float, float]:
     return min_x, max_y
 
 
-def _minimize_xy(sensor, shape, projection: MapProjection):
+def _minimize_xy(sensor: SensorModel, shape: ShapeModel, projection: MapProjection
+                 ) -> tuple[float, float, float, float]:
     """CreateForCube(camera): x/y range of the image boundary walked through the map."""
     lines, samples = sensor.image_size
     edge = np.arange(samples + 1, dtype=np.float64)
@@ -372,27 +303,27 @@ def _minimize_xy(sensor, shape, projection: MapProjection):
     return float(x[good].min()), float(x[good].max()), float(y[good].min()), float(y[good].max())
 
 
-def build_grid(params, sensor, shape: ShapeModel, target_name: str,
+def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, target_name: str,
                ground_range: GroundRange | None = None) -> MapGrid:
-    """The output grid cam2map makes for ``params`` (a Cam2MapParameters)."""
+    """The output grid cam2map makes for ``request``."""
     from ..projection.mapfile import default_map_file
     from ..projection.names import canonical_projection_name
 
-    if params.matchmap:
-        return _match_map(params.map_file, target_name)
+    if request.matchmap:
+        return _match_map(request.map_file, target_name)
     a, _, c = shape.radii
-    if params.map_file is not None:
-        user = load_mapping(find_map_file(params.map_file))
-    elif params.isis_style:
+    if request.map_file is not None:
+        user = load_mapping(find_map_file(request.map_file))
+    elif request.isis_style:
         user = load_mapping(default_map_file())
     else:
-        name = canonical_projection_name(params.projection or "Equirectangular")
+        name = canonical_projection_name(request.projection or "Equirectangular")
         user = {"ProjectionName": name}
     if "ProjectionName" not in user:
-        raise MapFileError(f"{params.map_file}: the Mapping group has no ProjectionName")
+        raise MapFileError(f"{request.map_file}: the Mapping group has no ProjectionName")
     if "TargetName" in user and str(user["TargetName"]).strip().upper() != target_name.upper():
         raise MapFileError(
-            f"{params.map_file}: TargetName {user['TargetName']} does not match the cube's "
+            f"{request.map_file}: TargetName {user['TargetName']} does not match the cube's "
             f"target {target_name}; use a map file for {target_name}"
         )
     gr = ground_range or camera_ground_range(sensor, shape)
@@ -413,36 +344,36 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
         "ProjectionName": "Sinusoidal",
     }
     range_keys = ("MinimumLatitude", "MaximumLatitude", "MinimumLongitude", "MaximumLongitude")
-    if params.defaultrange == "map":
+    if request.defaultrange == "map":
         for key in range_keys:
             camera.pop(key)
     else:
         for key in range_keys:
             user.pop(key, None)
-    overrides = {"MinimumLatitude": params.minlat, "MaximumLatitude": params.maxlat,
-                 "MinimumLongitude": params.minlon, "MaximumLongitude": params.maxlon}
+    overrides = {"MinimumLatitude": request.minlat, "MaximumLatitude": request.maxlat,
+                 "MinimumLongitude": request.minlon, "MaximumLongitude": request.maxlon}
     user.update({k: v for k, v in overrides.items() if v is not None})
-    if params.pixres == "map":
+    if request.pixres == "map":
         camera.pop("PixelResolution")
-    elif params.pixres == "camera":
+    elif request.pixres == "camera":
         user.pop("Scale", None)
         user.pop("PixelResolution", None)
     for key, value in camera.items():
         user.setdefault(key, value)
-    if params.pixres == "mpp":
-        user["PixelResolution"] = params.resolution
+    if request.pixres == "mpp":
+        user["PixelResolution"] = request.resolution
         user.pop("Scale", None)
-    elif params.pixres == "ppd":
-        user["Scale"] = params.resolution
+    elif request.pixres == "ppd":
+        user["Scale"] = request.resolution
         user.pop("PixelResolution", None)
 
-    if params.defaultrange in ("camera", "minimize") and gr.crosses_seam(user):
-        if params.lonseam == "error":
+    if request.defaultrange in ("camera", "minimize") and gr.crosses_seam(user):
+        if request.lonseam == "error":
             raise GridError(
-                f"{params.input}: the image crosses the longitude seam (LONSEAM=ERROR); "
+                f"{request.name}: the image crosses the longitude seam (LONSEAM=ERROR); "
                 "use LONSEAM=AUTO or CONTINUE"
             )
-        if params.lonseam == "auto":
+        if request.lonseam == "auto":
             preferred = int(user.get("LongitudeDomain", 360))
             user["LongitudeDomain"] = 180 if preferred == 360 else 360
             if gr.crosses_seam(user):
@@ -452,10 +383,10 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
                 if given is None:
                     user[key] = isis_round(value)
 
-    if params.defaultrange == "map" and not all(k in user for k in range_keys):
+    if request.defaultrange == "map" and not all(k in user for k in range_keys):
         missing = [k for k in range_keys if k not in user]
         raise MapFileError(
-            f"{params.map_file}: DEFAULTRANGE=MAP needs {', '.join(missing)} in the map file "
+            f"{request.map_file}: DEFAULTRANGE=MAP needs {', '.join(missing)} in the map file "
             "(or give MINLAT/MAXLAT/MINLON/MAXLON)"
         )
     user = update_mapping(user, **{k: isis_round(v) for k, v in _projection_defaults(user).items()})
@@ -467,12 +398,12 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
         res = 2.0 * math.pi * radius / (360.0 * float(user["Scale"]))
     else:
         raise MapFileError(
-            f"{params.map_file}: PIXRES=MAP needs PixelResolution or Scale in the map file"
+            f"{request.map_file}: PIXRES=MAP needs PixelResolution or Scale in the map file"
         )
     res = isis_round(res)
     if not res > 0:
         raise GridError(f"pixel resolution {res} m is not positive")
-    if params.defaultrange == "minimize":
+    if request.defaultrange == "minimize":
         min_x, max_x, min_y, max_y = _minimize_xy(sensor, shape, projection)
     else:
         min_x, max_x, min_y, max_y = projection.xy_range(
@@ -487,7 +418,7 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
         raise GridError(f"the output grid would be {samples} x {lines} pixels")
     log.info("grid %s: %d x %d at %.6f m/px", projection.name, samples, lines, res)
     grid = MapGrid(projection, isis_round(ulx), isis_round(uly), res, samples, lines)
-    if params.defaultrange == "map" or any(v is not None for v in overrides.values()):
+    if request.defaultrange == "map" or any(v is not None for v in overrides.values()):
         # the image's own range always overlaps it, even when no output pixel centre
         # falls inside a 1 x 1 cube (ISIS then writes an all-Null product, as we do)
         _check_overlap(grid, sensor, shape)
@@ -507,7 +438,7 @@ def image_boundary(image_size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]
     return line, sample
 
 
-def _check_overlap(grid: MapGrid, sensor, shape) -> None:
+def _check_overlap(grid: MapGrid, sensor: SensorModel, shape: ShapeModel) -> None:
     """A user range that misses the image entirely is an error, not an empty product.
 
     Decided from the camera, whatever the image's shape: the image outline (every edge
@@ -516,7 +447,8 @@ def _check_overlap(grid: MapGrid, sensor, shape) -> None:
     point the camera sees falls inside the image.
     """
     line, sample = image_boundary(sensor.image_size)
-    x, y = ground_to_map(grid.projection, image_points_to_ground(sensor, shape, line, sample))
+    ground = image_points_to_ground(sensor, shape, line, sample)
+    x, y = ground_to_map(grid.require_projection(), ground)
     if _outline_meets_box(x, y, grid.bounds) or _grid_point_in_image(grid, sensor, shape):
         return
     raise GridError(
@@ -544,22 +476,25 @@ def _outline_meets_box(x: np.ndarray, y: np.ndarray,
     return bool(shapely.intersects(segments, shapely.box(xmin, ymin, xmax, ymax)).any())
 
 
-def _grid_point_in_image(grid: MapGrid, sensor, shape, points: int = 3) -> bool:
+def _grid_point_in_image(grid: MapGrid, sensor: SensorModel, shape: ShapeModel,
+                         points: int = 3) -> bool:
     """True when one of ``points`` x ``points`` grid pixels (corners and centre for 3) is
     seen inside the image: the grid within a larger image."""
     rows = np.unique(np.linspace(0, grid.lines - 1, points).round().astype(int))
     cols = np.unique(np.linspace(0, grid.samples - 1, points).round().astype(int))
     x, y = grid.pixel_centres(rows, cols)
     xx, yy = np.meshgrid(x, y)
-    line, sample = map_to_image(sensor, shape, grid.projection, xx, yy)
+    line, sample = map_to_image(sensor, shape, grid.require_projection(), xx, yy)
     with np.errstate(invalid="ignore"):
         return bool(inside_image(sensor, np.stack([line, sample], axis=-1)).any())
 
 
-def _match_map(map_cube, target_name: str) -> MapGrid:
+def _match_map(map_cube: Path | None, target_name: str) -> MapGrid:
     """MATCHMAP: the grid of a map-projected cube, exactly."""
     from ..cube.reader import open_cube
 
+    if map_cube is None:
+        raise MapFileError("MATCHMAP=yes needs MAP=<a map-projected cube>")
     cube = open_cube(map_cube)
     mapping = cube.mapping()
     if mapping is None:

@@ -4,10 +4,11 @@
 NaifKeywords (no SPICE library needed), or from NAIF kernels through spiceypy (given
 with ``kernels``, or named by the Kernels group and found under ``$ISISDATA``); see
 :func:`isd_route` and :mod:`csm2map_core.isd.ephemeris`. The result is usgscsm's ISD
-schema (REFERENCE §6): times in ephemeris seconds past J2000 (TDB), positions in km
-(J2000, relative to the target), quaternions [w, x, y, z] J2000 -> frame, CSM pixel
-conventions (first pixel centre at 0.5), plus ``naif_keywords`` with
-``BODY<code>_RADII`` (km) so that the map side can use the full triaxial ellipsoid.
+schema (docs/conventions.md, "ISD schema and units"): times in ephemeris seconds past
+J2000 (TDB), positions in km (J2000, relative to the target), quaternions [w, x, y, z]
+J2000 -> frame, CSM pixel conventions (first pixel centre at 0.5), plus
+``naif_keywords`` with ``BODY<code>_RADII`` (km) so that the map side can use the full
+triaxial ellipsoid.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from ..errors import (
     OutputError,
     UnsupportedInstrumentError,
 )
-from .ephemeris import SAMPLING_KEYS, TableSource, sample_times
+from .ephemeris import SAMPLING_KEYS, EphemerisSource, TableSource, sample_times
 from .instruments import BuildContext, find_builder
 from .instruments.base import FRAME, LINE_SCANNER, PUSH_FRAME, AlphaMap
 from .naif_kernels import KernelPool, build_kernel_pool
@@ -84,7 +85,7 @@ _BODY_CODES = {
 }
 
 
-def body_code(pool: KernelPool, target: str | None, source: str = "") -> int:
+def body_code(pool: KernelPool, target: str | None, name: str = "") -> int:
     """NAIF code of the target: BODY_CODE, else the one BODY<code>_RADII present,
     else NAIF's id for the TargetName."""
     if "BODY_CODE" in pool:
@@ -95,21 +96,21 @@ def body_code(pool: KernelPool, target: str | None, source: str = "") -> int:
     codes = {c for c in codes if c.lstrip("-").isdigit()}
     if len(codes) == 1:
         return int(codes.pop())
-    name = " ".join(str(target or "").upper().split())
-    if name in _BODY_CODES:
-        return _BODY_CODES[name]
+    known = " ".join(str(target or "").upper().split())
+    if known in _BODY_CODES:
+        return _BODY_CODES[known]
     raise KernelError(
-        f"{source}: cannot tell the NAIF code of target {target!r}; pass a PCK that defines "
+        f"{name}: cannot tell the NAIF code of target {target!r}; pass a PCK that defines "
         "only its BODY<code>_RADII with --kernel FILE"
     )
 
 
-def _int_keyword(group: Mapping[str, Any], keys: Iterable[str], source: str) -> int:
+def _int_keyword(group: Mapping[str, Any], keys: Iterable[str], name: str) -> int:
     for key in keys:
         if key in group:
-            return require_int(group, key, source, "Kernels")
+            return require_int(group, key, name, "Kernels")
     raise LabelError(
-        f"{source}: Kernels keyword NaifFrameCode is missing; run spiceinit attach=true again"
+        f"{name}: Kernels keyword NaifFrameCode is missing; run spiceinit attach=true again"
     )
 
 
@@ -190,33 +191,33 @@ def isd_from_cube(
     if backend != "native":
         raise OptionError(f"ISD backend {backend!r}: use native or ale")
     cube = open_cube(path, table_files=tables)
-    source = str(path)
+    name = str(path)
     explicit = [Path(os.fspath(k)) for k in kernels or []]
     route = isd_route(cube, explicit)
     instrument = cube.group("Instrument")
     if instrument is None:
         raise UnsupportedInstrumentError(
-            f"{source}: no Instrument group (a map-projected or derived cube?); build the ISD "
+            f"{name}: no Instrument group (a map-projected or derived cube?); build the ISD "
             "from the level-1 cube, or pass one with --isd"
         )
     if route == "tables":
-        return _table_isd(cube, instrument, explicit, source)
+        return _table_isd(cube, instrument, explicit, name)
     from .naif.furnish import label_kernels
 
     if route == "kernels (--kernel)":
         paths = explicit
     else:
-        paths = label_kernels(cube.group("Kernels") or {}, source) + explicit
-    return _kernel_isd(cube, instrument, paths, source)
+        paths = label_kernels(cube.group("Kernels") or {}, name) + explicit
+    return _kernel_isd(cube, instrument, paths, name)
 
 
 def _context(cube: Cube, instrument: dict[str, Any], pool: KernelPool, ikid: int,
-             path: str, **more: Any) -> BuildContext:
+             path: str, source: EphemerisSource, **more: Any) -> BuildContext:
     bands, lines, samples = cube.shape
     return BuildContext(
         path=path, cube=cube, instrument=instrument,
         kernels_group=cube.group("Kernels") or {}, pool=pool, ikid=ikid, lines=lines,
-        samples=samples, alpha=AlphaMap.from_values(cube.alpha_cube()), **more,
+        samples=samples, alpha=AlphaMap.from_values(cube.alpha_cube()), source=source, **more,
     )
 
 
@@ -240,40 +241,39 @@ def _isd_from_ale(path: str | os.PathLike[str],
 
 
 def _table_isd(cube: Cube, instrument: dict[str, Any], kernels: list[Path],
-               source: str) -> dict[str, Any]:
+               name: str) -> dict[str, Any]:
     kernels_group = cube.group("Kernels") or {}
-    pool = build_kernel_pool(cube.naif_keywords(), kernels_group, kernels, cube=source)
-    ikid = _int_keyword(kernels_group, ("NaifFrameCode", "NaifIkCode"), source)
-    tables = TableSource(cube, pool, ikid, source, kernels)
-    ctx = _context(cube, instrument, pool, ikid, source, pointing=tables.pointing,
+    pool = build_kernel_pool(cube.naif_keywords(), kernels_group, kernels, cube=name)
+    ikid = _int_keyword(kernels_group, ("NaifFrameCode", "NaifIkCode"), name)
+    tables = TableSource(cube, pool, ikid, name, kernels)
+    ctx = _context(cube, instrument, pool, ikid, name, pointing=tables.pointing,
                    position=tables.position, source=tables)
-    return _assemble(ctx, lambda: body_code(pool, instrument.get("TargetName"), source))
+    return _assemble(ctx, lambda: body_code(pool, instrument.get("TargetName"), name))
 
 
 def _kernel_isd(cube: Cube, instrument: dict[str, Any], paths: list[Path],
-                source: str) -> dict[str, Any]:
+                name: str) -> dict[str, Any]:
     from .naif.furnish import furnished
     from .naif.live_pool import LivePool
     from .naif.naif_source import NaifSource, naif_ids
 
-    ikid = _int_keyword(cube.group("Kernels") or {}, ("NaifFrameCode", "NaifIkCode"), source)
-    with furnished(paths, source):
-        pool = LivePool.collect([f"*{ikid}*"], cube.naif_keywords(), cube=source)
+    ikid = _int_keyword(cube.group("Kernels") or {}, ("NaifFrameCode", "NaifIkCode"), name)
+    with furnished(paths, name):
+        pool = LivePool.collect([f"*{ikid}*"], cube.naif_keywords(), cube=name)
         target = instrument.get("TargetName")
-        ids = naif_ids(ikid, str(target or ""), lambda: body_code(pool, target, source), source)
+        ids = naif_ids(ikid, str(target or ""), lambda: body_code(pool, target, name), name)
         pool.add_patterns([f"*{ids.target}*"])
-        kernels = NaifSource(ids, pool, source)
-        ctx = _context(cube, instrument, pool, ikid, source, source=kernels)
+        kernels = NaifSource(ids, pool, name)
+        ctx = _context(cube, instrument, pool, ikid, name, source=kernels)
         return _assemble(ctx, lambda: ids.target)
 
 
 def _assemble(ctx: BuildContext, target_code: Callable[[], int]) -> dict[str, Any]:
-    """The ISD from a driver's camera keys and the states its source gives."""
-    source, cube, instrument, pool = ctx.path, ctx.cube, ctx.instrument, ctx.pool
+    """The ISD from a driver's camera keys and the states its ephemeris source gives."""
+    name, cube, instrument, pool = ctx.path, ctx.cube, ctx.instrument, ctx.pool
     ephemeris = ctx.source
-    assert ephemeris is not None
     spacecraft = instrument.get("SpacecraftName")
-    builder = find_builder(spacecraft, instrument.get("InstrumentId"), ctx, source)
+    builder = find_builder(spacecraft, instrument.get("InstrumentId"), ctx, name)
     camera = builder.build(ctx)
     sampling = {key: camera.pop(key) for key in SAMPLING_KEYS if key in camera}
     times, body_times = sample_times({**camera, **sampling}, ctx.lines)
@@ -292,7 +292,7 @@ def _assemble(ctx: BuildContext, target_code: Callable[[], int]) -> dict[str, An
     naif_keywords.setdefault(f"BODY{code}_RADII", radii)
 
     isd: dict[str, Any] = {
-        "isis_camera_version": require_int(ctx.kernels_group, "CameraVersion", source,
+        "isis_camera_version": require_int(ctx.kernels_group, "CameraVersion", name,
                                            "Kernels", default=1),
         "image_lines": ctx.lines,
         "image_samples": ctx.samples,
@@ -313,9 +313,9 @@ def _assemble(ctx: BuildContext, target_code: Callable[[], int]) -> dict[str, An
     isd["instrument_position"] = position_isd(position)
     isd["sun_position"] = position_isd(sun)
     if cube.shape[0] > 1:
-        log.info("%s: %d bands; the ISD describes the geometry common to all", source,
+        log.info("%s: %d bands; the ISD describes the geometry common to all", name,
                  cube.shape[0])
-    validate_isd(isd, source)
+    validate_isd(isd, name)
     return isd
 
 
@@ -328,33 +328,33 @@ def _lookup(isd: Mapping[str, Any], dotted: str) -> Any:
     return node
 
 
-def validate_isd(isd: Mapping[str, Any], source: str = "<isd>") -> None:
+def validate_isd(isd: Mapping[str, Any], name: str = "<isd>") -> None:
     """Check that an ISD holds what a usgscsm sensor model needs; IsdError if not."""
     model = isd.get("name_model")
     if model not in (LINE_SCANNER, FRAME, PUSH_FRAME):
         raise IsdError(
-            f"{source}: name_model = {model!r}; expected {LINE_SCANNER}, {FRAME} or "
+            f"{name}: name_model = {model!r}; expected {LINE_SCANNER}, {FRAME} or "
             f"{PUSH_FRAME}"
         )
     for key in REQUIRED_KEYS["common"] + REQUIRED_KEYS[model]:
         try:
             value = _lookup(isd, key)
         except KeyError:
-            raise IsdError(f"{source}: key {key} is missing; it is not a complete usgscsm "
+            raise IsdError(f"{name}: key {key} is missing; it is not a complete usgscsm "
                            "ISD (build it with isd_from_cube or ale)") from None
         if value is None:
-            raise IsdError(f"{source}: key {key} is null")
+            raise IsdError(f"{name}: key {key} is null")
     for key in ("image_lines", "image_samples"):
         value = isd[key]
         if isinstance(value, bool) or not isinstance(value, int | float) or value < 1:
-            raise IsdError(f"{source}: {key} = {value!r} is not a positive pixel count")
+            raise IsdError(f"{name}: {key} = {value!r} is not a positive pixel count")
     for block, values in (("instrument_position", "positions"),
                           ("instrument_pointing", "quaternions"),
                           ("body_rotation", "quaternions")):
         n_values = len(isd[block][values])
         n_times = len(isd[block]["ephemeris_times"])
         if n_values != n_times or n_times == 0:
-            raise IsdError(f"{source}: {block} has {n_values} {values} for {n_times} "
+            raise IsdError(f"{name}: {block} has {n_values} {values} for {n_times} "
                            "ephemeris_times; they must match and not be empty")
 
 
@@ -370,15 +370,15 @@ def load_isd(path: str | os.PathLike[str]) -> dict[str, Any]:
     return isd
 
 
-def parse_isd_json(text: str, source: str = "<isd>") -> dict[str, Any]:
+def parse_isd_json(text: str, name: str = "<isd>") -> dict[str, Any]:
     """The ISD object of a JSON text (our IsdError when it is not JSON or not an object)."""
     try:
         isd = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise IsdError(f"{source}: not JSON ({exc.msg} at line {exc.lineno}); expected an "
+        raise IsdError(f"{name}: not JSON ({exc.msg} at line {exc.lineno}); expected an "
                        "ale/usgscsm ISD") from exc
     if not isinstance(isd, dict):
-        raise IsdError(f"{source}: the JSON is a {type(isd).__name__}, not an ISD object")
+        raise IsdError(f"{name}: the JSON is a {type(isd).__name__}, not an ISD object")
     return isd
 
 

@@ -50,8 +50,13 @@ SAMPLING_KEYS = ("_ephemeris_times", "_abcorr", "_sensor_frame", "_spacecraft")
 class EphemerisSource(Protocol):
     """What a driver and the builder may ask of an ephemeris source (module doc)."""
 
-    route: str
-    pool: KernelPool
+    @property
+    def route(self) -> str:
+        """``tables`` or ``kernels``."""
+
+    @property
+    def pool(self) -> KernelPool:
+        """The text-kernel constants of the route."""
 
     def clock_to_et(self, count: str, sclk: int | None = None) -> float:
         """Ephemeris time (s past J2000 TDB) of a spacecraft clock string."""
@@ -110,7 +115,7 @@ def clock_key(values: Mapping[str, Any], count: str, sclk: int | None = None) ->
             if m is not None and _as_number(m.group(1)) == number:
                 keys.append(k)
     preferred = [k for k in keys if sclk is not None and k.startswith(f"CLOCK_ET_{sclk}_")]
-    return (preferred or keys or [None])[0]
+    return next(iter(preferred or keys), None)
 
 
 def _wrap(source: str, func: Any, *args: Any, **kwargs: Any) -> Any:

@@ -346,6 +346,7 @@ def read_rotation_table(
         constant_rotation = rot.reshape(3, 3)
 
     names, data = _columns(table, name)
+    av: np.ndarray | None
     if data.shape[1] == 3:
         if data.shape[0] < 2:
             raise TableError(f"table {name}: an Euler-polynomial table needs at least 2 records")

@@ -16,17 +16,20 @@ from typing import Any
 from ..cube.reader import Cube
 from ..errors import Csm2MapError, NotSpiceinitError, UnsupportedInstrumentError
 from .builder import isd_from_cube, isd_route
-from .instruments import GENERIC_FRAME, REGISTRY, _norm, unsupported_reason
+from .instruments import GENERIC_FRAME, Builder, lookup
+from .instruments.base import FRAME, LINE_SCANNER, PUSH_FRAME
 
-__all__ = ["instrument_support"]
+__all__ = ["instrument_support", "MODEL_KINDS"]
+
+#: usgscsm's model names as ``cube-info`` says them.
+MODEL_KINDS = {LINE_SCANNER: "line scanner", FRAME: "frame", PUSH_FRAME: "push frame"}
 
 
 def _driver(spacecraft: Any, instrument_id: Any) -> str | None:
-    reason = unsupported_reason(spacecraft, instrument_id)
-    if reason is not None:
-        return f"unsupported: {reason}"
-    builder = REGISTRY.get((_norm(spacecraft), _norm(instrument_id)))
-    return None if builder is None else builder.description
+    found = lookup(spacecraft, instrument_id)
+    if isinstance(found, Builder):
+        return found.description
+    return None if found is None else f"unsupported: {found}"
 
 
 def instrument_support(cube: Cube, path: str | os.PathLike[str] | None = None
@@ -64,7 +67,7 @@ def instrument_support(cube: Cube, path: str | os.PathLike[str] | None = None
     except Csm2MapError as exc:
         return {"isd_route": route, "instrument_support": driver or GENERIC_FRAME.description,
                 "isd": f"fails: {exc}"}
-    model = "frame" if isd["name_model"].endswith("FRAME_SENSOR_MODEL") else "line scanner"
+    model = MODEL_KINDS[isd["name_model"]]
     return {"isd_route": route,
             "instrument_support": driver or f"generic {GENERIC_FRAME.description}",
             "isd": f"builds ({model})"}

@@ -18,7 +18,7 @@ from .._lazy import lazy_exports
 
 _EXPORTS = {
     "params": ("Cam2MapParameters", "INTERP_ALIASES"),
-    "pipeline": ("Projector", "Projected", "Settings", "JobReport", "run_csm2map", "dry_run"),
+    "pipeline": ("Projector", "Projected", "JobReport", "run_csm2map", "dry_run"),
     "lazy_array": ("project", "project_dataset", "ProjectorSpec"),
     "batch": ("BatchItem", "BatchReport", "run_batch", "batch_client"),
     "completion": ("is_complete",),

@@ -174,7 +174,7 @@ def project_item(params: Cam2MapParameters, overwrite: bool = False) -> dict[str
             run_csm2map(params)
             completion.mark_complete(params)
             outcome["status"] = DONE
-    except Exception as exc:  # noqa: BLE001 - one bad cube must not stop the batch
+    except Exception as exc:
         if not isinstance(exc, Csm2MapError):
             log.exception("%s: unexpected error", params.input)
         outcome.update(status=FAILED, error=_one_line(exc))
@@ -235,18 +235,19 @@ def run_batch(items: Sequence[BatchItem], client: Client, *, overwrite: bool = F
     t0 = time.perf_counter()
     results: list[ItemResult | None] = [None] * len(items)
     submit: list[int] = []
+    jobs: list[Cam2MapParameters] = []
     for k, item in enumerate(items):
-        if item.error is not None:
+        if item.params is None or item.error is not None:
             results[k] = _result(item, FAILED, error=item.error)
             if abort_on_error:
                 break
         else:
             submit.append(k)
+            # One thread per cube: the batch's parallelism is across cubes (and workers).
+            jobs.append(replace(item.params, jobs=item.params.jobs or 1))
     done = sum(r is not None for r in results)
     if progress:
         progress("cubes", done, len(items))
-    # One thread per cube: the batch's parallelism is across cubes (and workers).
-    jobs = [replace(items[k].params, jobs=items[k].params.jobs or 1) for k in submit]
     keys = [f"csm2map-{k}-{Path(items[k].name).stem}-{os.urandom(4).hex()}" for k in submit]
     futures = client.map(project_item, jobs, [overwrite] * len(jobs), key=keys, pure=False)
     index = {f.key: k for f, k in zip(futures, submit, strict=True)}
@@ -254,11 +255,11 @@ def run_batch(items: Sequence[BatchItem], client: Client, *, overwrite: bool = F
     try:
         for future in as_completed(futures):
             k = index[future.key]
-            results[k] = _collect(items[k], future)
+            result = results[k] = _collect(items[k], future)
             done += 1
             if progress:
                 progress("cubes", done, len(items))
-            if results[k].status == FAILED and abort_on_error:
+            if result.status == FAILED and abort_on_error:
                 log.info("%s failed: aborting the batch", items[k].name)
                 break
     except KeyboardInterrupt:
@@ -284,11 +285,12 @@ def _collect(item: BatchItem, future: Any) -> ItemResult:
 def _cluster_facts(client: Client) -> tuple[str | None, str | None, dict]:
     try:
         rss = client.run(_peak_rss_mb)
-    except Exception:  # noqa: BLE001 - the report does without it
+    except Exception:
         log.debug("peak RSS of the workers unavailable", exc_info=True)
         rss = {}
     workers = {address: {"peak_rss_mb": mb} for address, mb in sorted(rss.items())}
-    return client.scheduler.address, client.dashboard_link, workers
+    address = client.scheduler.address if client.scheduler is not None else None
+    return address, client.dashboard_link, workers
 
 
 def _free_port(port: int) -> bool:

@@ -65,7 +65,7 @@ def job_digest(params: Cam2MapParameters) -> str:
 
 def is_complete(params: Cam2MapParameters) -> bool:
     """True when the product of ``params`` is on disk, whole, and made by this same job."""
-    marker = marker_path(params.output)
+    marker = marker_path(params.output_path)
     try:
         record = json.loads(marker.read_text())
     except (OSError, ValueError):
@@ -77,7 +77,7 @@ def is_complete(params: Cam2MapParameters) -> bool:
 
 def mark_complete(params: Cam2MapParameters) -> Path:
     """Write the marker of a product just committed (temporary name, then rename)."""
-    marker = marker_path(params.output)
+    marker = marker_path(params.output_path)
     record = {"job": job_digest(params),
               "files": {str(p): _state(p) for p in product_files(params)}}
     tmp = marker.with_name(f"{marker.name}.{os.getpid()}.tmp")
@@ -89,7 +89,7 @@ def mark_complete(params: Cam2MapParameters) -> Path:
 def remove_leftovers(params: Cam2MapParameters) -> list[Path]:
     """Before (re)making a product: remove the temporaries a killed writer left and the
     old marker (the product is not complete until this run says so)."""
-    removed = [marker_path(params.output)]  # its own temporaries are the output's
+    removed = [marker_path(params.output_path)]  # its own temporaries are the output's
     for path in product_files(params):
         removed += temporaries(path)
     gone = []

@@ -27,9 +27,10 @@ import numpy as np
 
 from .._version import __version__
 from ..cube import special as sp
-from ..grid.build import MapGrid
+from ..grid.map_grid import MapGrid
+from ..grid.parallel import BLOCK
 from .params import Cam2MapParameters
-from .pipeline import TILE, Projector, project_block
+from .pipeline import Projector, project_block
 
 if TYPE_CHECKING:
     import xarray
@@ -60,7 +61,7 @@ def projector_for(spec: ProjectorSpec, built: Projector | None = None) -> Projec
         projector = _PROJECTORS.get(spec.token)
         if projector is None:
             built = built or Projector.from_params(spec.params, grid=spec.grid)
-            projector = built.with_settings(jobs=1)
+            projector = built.with_params(jobs=1)
             _PROJECTORS[spec.token] = projector
         _PROJECTORS.move_to_end(spec.token)
         while len(_PROJECTORS) > _KEEP:
@@ -97,7 +98,7 @@ def _chunk_shape(chunks: int | tuple[int, int] | None) -> tuple[int, int]:
     from ..errors import OptionError
 
     if chunks is None:
-        return TILE, TILE
+        return BLOCK, BLOCK
     lines, samples = (chunks, chunks) if isinstance(chunks, int) else tuple(chunks)
     if lines < 1 or samples < 1:
         raise OptionError(f"chunks={chunks!r}: chunks are at least 1 x 1 pixel")
@@ -112,14 +113,14 @@ def _dask_arrays(spec: ProjectorSpec, bands: int, chunks: tuple[int, int]) -> di
     grid = spec.grid
     rows, cols = _splits(grid.lines, chunks[0]), _splits(grid.samples, chunks[1])
     blocks = f"csm2map-blocks-{spec.token}"
-    tasks = {(blocks, b, i, j): (_project_chunk, spec, b + 1, (r0, c0, h, w))
+    tasks: dict[Any, Any] = {(blocks, b, i, j): (_project_chunk, spec, b + 1, (r0, c0, h, w))
              for b in range(bands) for i, (r0, h) in enumerate(rows)
              for j, (c0, w) in enumerate(cols)}
     shape = ((1,) * bands, tuple(h for _, h in rows), tuple(w for _, w in cols))
     arrays = {}
     for index, (name, dtype) in enumerate((("values", np.float32), ("special", np.uint8))):
         key = f"csm2map-{name}-{spec.token}"
-        layer = {(key, *k[1:]): (operator.getitem, k, index) for k in tasks}
+        layer: dict[Any, Any] = {(key, *k[1:]): (operator.getitem, k, index) for k in tasks}
         graph = HighLevelGraph({blocks: tasks, key: layer}, {blocks: set(), key: {blocks}})
         arrays[name] = da.Array(graph, key, chunks=shape, dtype=dtype,
                                 meta=np.empty((0, 0, 0), dtype))
@@ -159,6 +160,9 @@ def project_dataset(cube: str | os.PathLike[str], *, chunks: int | tuple[int, in
     arrays = _dask_arrays(spec, bands, _chunk_shape(chunks))
     x, y = grid.pixel_centres()
     mapping = {key: _attribute(value) for key, value in grid.mapping.items()}
+    note = options.map_default()
+    if note:  # which default map, and why (Cam2MapParameters.map_default)
+        mapping = {"map_default": note, **mapping}
     dims = ("band", "y", "x")
     classes = sorted(sp.CLASS_NAMES)
     special_attrs = {"long_name": "ISIS special pixel class",
@@ -185,5 +189,10 @@ def project(cube: str | os.PathLike[str], *, chunks: int | tuple[int, int] | Non
 
         da = project("5165r.cub", map="sinusoidal.map", kernels=["ssiAddendum005.ti"])
         da.rio.to_raster("5165r.tif", tiled=True, compress="zstd")
+
+    Without ``map=`` the default is the GNU-style call's: an equirectangular projection
+    of the cube's target centred on the image (``projection=`` names another ISIS
+    projection); ``map="sinusoidal.map"`` (or ``isis_style=True``) gives cam2map's own
+    default, ISIS's sinusoidal template. The attribute ``map_default`` says which.
     """
     return project_dataset(cube, chunks=chunks, **params)["values"]

@@ -6,9 +6,12 @@ import argparse
 import os
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import OptionError
+
+if TYPE_CHECKING:
+    from ..grid.build import GridRequest
 
 __all__ = ["Cam2MapParameters", "INTERP_ALIASES", "normalise_interp", "parse_yes_no"]
 
@@ -134,7 +137,7 @@ class Cam2MapParameters:
             )
         if self.lonseam not in ("auto", "error", "continue"):
             raise OptionError(f"LONSEAM={self.lonseam!r}: use auto, error or continue")
-        from ..grid.tiles import STRIP  # here: the grid stage loads numba
+        from ..grid.parallel import STRIP  # here: the grid stage loads numba
 
         if self.step < 1 or self.step & (self.step - 1) or self.step > STRIP:
             # blocks and strips are multiples of STRIP pixels: each then starts on a
@@ -165,13 +168,42 @@ class Cam2MapParameters:
         suffix = self.output.suffix.lower() if self.output else ".tif"
         return "isis" if suffix in (".cub", ".lbl") else "gtiff"
 
+    def grid_request(self) -> GridRequest:
+        """What the grid stage needs of these parameters."""
+        from ..grid.build import GridRequest
+
+        shared = {f.name for f in fields(GridRequest)} - {"name"}
+        return GridRequest(name=str(self.input), **{k: getattr(self, k) for k in shared})
+
+    def map_default(self) -> str | None:
+        """Which map a job without MAP= gets, and why (None when a map is given).
+
+        The two call styles differ here, as users of both expect: an ISIS-style call
+        (``from=``/``to=``) gets cam2map's own default, ISIS's sinusoidal template; a
+        GNU-style call (and :func:`csm2map_core.project`) an equirectangular projection
+        of the cube's target centred on the image (``projection`` names another).
+        """
+        if self.map_file is not None:
+            return None
+        if self.isis_style:
+            return ("MAP not given: cam2map's default, ISIS's sinusoidal template "
+                    "(an ISIS-style call, from=/to=)")
+        name = self.projection or "Equirectangular"
+        return (f"no map file given: {name} of the cube's target centred on the image (a "
+                "GNU-style call; map=sinusoidal.map gives cam2map's default)")
+
+    @property
+    def output_path(self) -> Path:
+        """The output file; OptionError when none was given."""
+        if self.output is None:
+            raise OptionError("no output file given: add TO=<file> (or a second argument)")
+        return self.output
+
     def check_output(self) -> None:
         """Fail before any work when the output cannot be written."""
         from ..writers import check_output_path
 
-        if self.output is None:
-            raise OptionError("no output file given: add TO=<file> (or a second argument)")
-        check_output_path(self.output)
+        check_output_path(self.output_path)
 
     @classmethod
     def from_options(cls, input: str | os.PathLike[str] | None = None, **options: Any

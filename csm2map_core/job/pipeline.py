@@ -1,10 +1,10 @@
 """csm2map end to end: cube -> ISD -> sensor model -> grid -> transform -> resample -> write.
 
 :class:`Projector` binds a cube, its sensor model, a shape model and an output grid,
-and projects any window of map space (the whole product, a tile, a viewer's
+and projects any window of map space (the whole product, a block, a viewer's
 viewport). :func:`run_csm2map` is the ``isistools csm2map`` job: it builds the
-projector from cam2map's parameters and writes the product tile by tile, so that a
-gigapixel output needs only a few tiles' worth of memory.
+projector from cam2map's parameters and writes the product block by block, so that a
+gigapixel output needs only a few blocks' worth of memory.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import contextlib
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,55 +25,27 @@ from ..cube import special as sp
 from ..cube.reader import Cube, open_cube
 from ..cube.special import saturation_values
 from ..errors import OptionError, OutputError
-from ..grid.build import MapGrid, build_grid
+from ..grid.build import build_grid
 from ..grid.footprint import footprint_mask, footprint_to_map
-from ..grid.tiles import BLOCK, blocks, default_workers, map_tiles, prefetched, strips
+from ..grid.map_grid import MapGrid
+from ..grid.parallel import blocks, default_workers, prefetched, strips, thread_map
 from ..isd.builder import isd_from_cube, load_isd
 from ..resample import interpolate, resample_coarse, source_window
 from ..shape.models import ShapeModel, shape_from_option
 from ..warp.coarse_grid import coordinate_field, expand_field
-from .params import Cam2MapParameters, normalise_interp
+from .params import Cam2MapParameters
 
 if TYPE_CHECKING:
+    from shapely.geometry.base import BaseGeometry
+
+    from ..camera.base import SensorModel
     from ..warp.isis_rubbersheet import IsisWarper
 
-__all__ = ["Settings", "Projector", "Projected", "JobReport", "run_csm2map", "dry_run",
-           "project_block", "TILE"]
+__all__ = ["Projector", "Projected", "JobReport", "run_csm2map", "dry_run", "project_block"]
 
 log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[str, float, float], None]
-
-#: Output block size of a full job (see :data:`csm2map_core.grid.tiles.BLOCK`).
-TILE = BLOCK
-
-
-@dataclass(frozen=True)
-class Settings:
-    """How a window is projected (the live settings of the viewer)."""
-
-    interp: str = "bicubic"
-    step: int = 16
-    dense: bool = False
-    clip_to_footprint: bool = False
-    shape_model: str = "auto"
-    warp: str = "exact"
-    warp_tile: int | None = None
-    trim: bool = False
-    occlusion: bool = False
-    #: Threads for a job's blocks and a window's strips (None: all cores).
-    jobs: int | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "interp", normalise_interp(self.interp))
-        if self.step < 1:
-            raise OptionError(f"step {self.step}: the coarse-grid step must be >= 1")
-
-    @classmethod
-    def from_params(cls, params: Cam2MapParameters) -> Settings:
-        """The settings part of a job's parameters (the fields share their names)."""
-        return cls(**{f.name: getattr(params, f.name) for f in fields(cls)})
-
 
 @dataclass
 class Projected:
@@ -92,16 +64,20 @@ class Projected:
 
 @dataclass(frozen=True)
 class Projector:
-    """A cube, its camera, a shape and an output grid: projects any map window."""
+    """A cube, its camera, a shape and an output grid: projects any map window.
+
+    ``params`` are the job's parameters; :meth:`with_params` changes how windows are
+    projected (interpolation, coarse grid, warp, shape, clip: the viewer's live
+    settings) while cube, camera and grid stay.
+    """
 
     cube: Cube
-    sensor: Any
+    sensor: SensorModel
     shape: ShapeModel
     grid: MapGrid
-    settings: Settings
+    params: Cam2MapParameters
     target: str
-    footprint_lonlat: Any = None
-    trim_range: tuple[float, float, float, float] | None = None
+    footprint_lonlat: BaseGeometry | None = None
     input_cache: dict[int, tuple[np.ndarray, np.ndarray]] | None = field(
         default=None, compare=False, repr=False)
 
@@ -117,64 +93,70 @@ class Projector:
             params.input, kernels=list(params.kernels) or None, backend=params.isd_backend)
         sensor = sensor_from_isd(isd)
         target = _target_name(cube, isd)
-        settings = Settings.from_params(params)
-        shape = shape_from_option(settings.shape_model, cube.group("Kernels"),
+        shape = shape_from_option(params.shape_model, cube.group("Kernels"),
                                   sensor.triaxial_radii)
         if grid is None:
-            grid = build_grid(params, sensor, shape, target)
-        trim = None
-        if params.trim and params.defaultrange != "minimize":
-            m = grid.mapping
-            trim = tuple(float(m[k]) for k in ("MinimumLatitude", "MaximumLatitude",
-                                               "MinimumLongitude", "MaximumLongitude"))
-        projector = cls(cube, sensor, shape, grid, settings, target, cube.footprint(), trim)
-        if settings.clip_to_footprint and projector.footprint_lonlat is None:
-            raise OptionError(
-                f"{params.input}: --clip-to-footprint needs a footprint polygon; run "
-                "ISIS footprintinit on the cube first"
-            )
+            grid = build_grid(params.grid_request(), sensor, shape, target)
+        projector = cls(cube, sensor, shape, grid, params, target, cube.footprint())
+        projector._check_footprint()
         return projector
 
     @classmethod
-    def from_cube(cls, cube_path, *, settings: Settings | None = None, **params: Any
-                  ) -> Projector:
-        """Convenience: ``Projector.from_cube("x.cub", map_file=..., pixres=...)``."""
-        merged = {**asdict(settings or Settings()), **params}
-        for key in ("map_file", "isd"):
-            if merged.get(key) is not None:
-                merged[key] = Path(merged[key])
-        merged["kernels"] = tuple(Path(k) for k in merged.get("kernels") or ())
-        return cls.from_params(Cam2MapParameters(input=Path(cube_path), **merged))
+    def from_cube(cls, cube_path: str | Path, **params: Any) -> Projector:
+        """Convenience: ``Projector.from_cube("x.cub", map_file=..., pixres=...)``, with
+        the names :meth:`Cam2MapParameters.from_options` takes."""
+        return cls.from_params(Cam2MapParameters.from_options(cube_path, **params))
 
-    def with_settings(self, **changes: Any) -> Projector:
-        """A projector with other settings; cube, camera and grid are shared."""
-        settings = replace(self.settings, **changes)
+    def with_params(self, **changes: Any) -> Projector:
+        """A projector with other parameters (checked again); cube, camera and grid are
+        shared."""
+        params = replace(self.params, **changes)
         shape = self.shape
-        if settings.shape_model != self.settings.shape_model:
-            shape = shape_from_option(settings.shape_model, self.cube.group("Kernels"),
+        if params.shape_model != self.params.shape_model:
+            shape = shape_from_option(params.shape_model, self.cube.group("Kernels"),
                                       self.sensor.triaxial_radii)
-        if settings.clip_to_footprint and self.footprint_lonlat is None:
-            raise OptionError(f"{self.cube.path}: the cube has no footprint polygon to clip to")
-        return replace(self, settings=settings, shape=shape)
+        projector = replace(self, params=params, shape=shape)
+        projector._check_footprint()
+        return projector
+
+    def _check_footprint(self) -> None:
+        if self.params.clip_to_footprint and self.footprint_lonlat is None:
+            raise OptionError(
+                f"{self.cube.path}: --clip-to-footprint needs a footprint polygon; run "
+                "ISIS footprintinit on the cube first"
+            )
+
+    @cached_property
+    def trim_range(self) -> tuple[float, float, float, float] | None:
+        """TRIM's latitude/longitude box (the grid's Mapping range), or None."""
+        if not self.params.trim or self.params.defaultrange == "minimize":
+            return None
+        m = self.grid.mapping
+        return (float(m["MinimumLatitude"]), float(m["MaximumLatitude"]),
+                float(m["MinimumLongitude"]), float(m["MaximumLongitude"]))
 
     def with_input_cache(self) -> Projector:
         """A projector that decodes each input band once and keeps it in memory.
 
         For callers that project many windows of one cube (the viewer); projectors made
-        from it with :meth:`with_settings` or :meth:`with_grid` share the cache.
+        from it with :meth:`with_params` or :meth:`with_grid` share the cache.
         """
         return replace(self, input_cache={})
 
-    def _read(self, band: int, l0: int, l1: int, s0: int, s1: int):
+    def _read(self, band: int, l0: int, l1: int, s0: int, s1: int
+              ) -> tuple[np.ndarray, np.ndarray]:
         if self.input_cache is None:
             return self.cube.read(band, lines=(l0, l1), samples=(s0, s1))
         values, special = self._cached_band(band)
         return values[l0:l1, s0:s1], special[l0:l1, s0:s1]
 
     def _cached_band(self, band: int) -> tuple[np.ndarray, np.ndarray]:
-        if band not in self.input_cache:
-            self.input_cache[band] = self.cube.read(band)
-        return self.input_cache[band]
+        cache = self.input_cache
+        if cache is None:
+            return self.cube.read(band)
+        if band not in cache:
+            cache[band] = self.cube.read(band)
+        return cache[band]
 
     def with_grid(self, grid: MapGrid) -> Projector:
         """The same projector on another output grid (e.g. an ISIS product's)."""
@@ -187,14 +169,14 @@ class Projector:
         """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``)."""
         from ..warp.isis_rubbersheet import IsisWarper
 
-        return IsisWarper(self.sensor, self.shape, self.grid, tile=self.settings.warp_tile,
-                          trim=self.trim_range, occlusion=self.settings.occlusion)
+        return IsisWarper(self.sensor, self.shape, self.grid, tile=self.params.warp_tile,
+                          trim=self.trim_range, occlusion=self.params.occlusion)
 
     def project(self, window: MapGrid | None = None, band: int = 1) -> Projected:
         """The csm2map product on ``window`` (default: the whole grid).
 
-        The window is cut into strips (:func:`csm2map_core.grid.tiles.strips`) projected
-        side by side on ``settings.jobs`` threads (None: all cores); the strips, and so
+        The window is cut into strips (:func:`csm2map_core.grid.parallel.strips`) projected
+        side by side on ``params.jobs`` threads (None: all cores); the strips, and so
         the pixels, are the same whatever the number of threads. A window on the pixels
         of this projector's grid is projected on the whole product's coarse-grid nodes,
         so that it holds the product's pixels there (see :meth:`_on_nodes`).
@@ -221,7 +203,7 @@ class Projector:
         rounding), but where the window's cells refine otherwise than the product's
         blocks (refinement weighs the window's curvature), within the grid's tolerance.
         """
-        s, g = self.settings, self.grid
+        s, g = self.params, self.grid
         step = int(s.step)
         if s.warp == "isis" or s.dense or step <= 1 or window.resolution != g.resolution \
                 or window.projection is not g.projection:
@@ -241,10 +223,10 @@ class Projector:
     def _project_strips(self, window: MapGrid, band: int) -> Projected:
         parts = strips(window)
         if len(parts) == 1:
-            return self.project_tile(window, band)
+            return self.project_piece(window, band)
         self._share(band)
-        done = map_tiles(lambda part: self.project_tile(part, band, within=window), parts,
-                         self.settings.jobs)
+        done = thread_map(lambda part: self.project_piece(part, band, within=window), parts,
+                         self.params.jobs)
         stats = {key: sum(p.stats[key] for p in done) for key in done[0].stats}
         return Projected(np.concatenate([p.values for p in done]),
                          np.concatenate([p.special for p in done]), window, stats)
@@ -252,12 +234,12 @@ class Projector:
     def _share(self, band: int) -> None:
         """Build, before threads use them, what they share: ISIS's warper (one forward
         plan for all) and an input cache's decoded band."""
-        if self.settings.warp == "isis":
+        if self.params.warp == "isis":
             _ = self.isis_warper
         if self.input_cache is not None:
             self._cached_band(band)
 
-    def project_tile(self, window: MapGrid, band: int = 1, *,
+    def project_piece(self, window: MapGrid, band: int = 1, *,
                      within: MapGrid | None = None) -> Projected:
         """The csm2map product on ``window`` as one piece, on the calling thread.
 
@@ -265,8 +247,9 @@ class Projector:
         strip belongs to (``--warp isis`` warps a window that is not a part of the
         product grid as a product of its own, and its strips with it).
         """
-        s = self.settings
+        s = self.params
         t0 = time.perf_counter()
+        full: tuple[np.ndarray, np.ndarray] | None
         if s.warp == "isis":
             warp = self.isis_warper.window(window, within=within)
             coords, points, refined = warp.coordinates(), warp.evaluated, 0
@@ -320,19 +303,19 @@ class Projector:
         """The footprintinit polygon in this grid's map x/y (metres), or None."""
         if self.footprint_lonlat is None:
             return None
-        return footprint_to_map(self.footprint_lonlat, self.grid.projection)
+        return footprint_to_map(self.footprint_lonlat, self.grid.require_projection())
 
     def map_to_image(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """CSM (line, sample) seen at map (x, y); NaN where there is none."""
         from ..shape.ground import map_to_image
 
-        return map_to_image(self.sensor, self.shape, self.grid.projection, x, y)
+        return map_to_image(self.sensor, self.shape, self.grid.require_projection(), x, y)
 
     def image_to_map(self, line, sample) -> tuple[np.ndarray, np.ndarray]:
         """Map (x, y) of CSM image points (NaN off the body)."""
         from ..shape.ground import ground_to_map, image_points_to_ground
 
-        return ground_to_map(self.grid.projection,
+        return ground_to_map(self.grid.require_projection(),
                              image_points_to_ground(self.sensor, self.shape, line, sample))
 
     def validate(self, samples: int = 4, size: int = 256) -> dict[str, float]:
@@ -343,7 +326,7 @@ class Projector:
         for r, c in zip(rows, cols, strict=True):
             window = self.grid.subgrid(int(r), int(c), min(size, self.grid.lines),
                                        min(size, self.grid.samples))
-            coarse = coordinate_field(self.sensor, self.shape, window, step=self.settings.step)
+            coarse = coordinate_field(self.sensor, self.shape, window, step=self.params.step)
             exact = coordinate_field(self.sensor, self.shape, window, dense=True)
             cl, cs = expand_field(coarse)
             el, es = expand_field(exact)
@@ -381,7 +364,7 @@ class JobReport:
 
     def summary(self) -> str:
         g = self.grid
-        text = (f"{self.output}: {g.samples} x {g.lines} {g.projection.name} at "
+        text = (f"{self.output}: {g.samples} x {g.lines} {g.require_projection().name} at "
                 f"{g.resolution:.6g} m/px, {self.valid_pixels} valid pixels; "
                 + ", ".join(f"{k} {v:.2f} s" for k, v in self.stages.items()))
         if self.validation:
@@ -406,15 +389,16 @@ def project_block(projector: Projector, band: int, block: tuple[int, int, int, i
     it: on this thread only (the kernels are serial), so that blocks side by side (the
     job's threads, dask's tasks) share the cores."""
     row0, col0, lines, samples = block
-    return projector.project_tile(projector.grid.subgrid(row0, col0, lines, samples), band=band)
+    return projector.project_piece(projector.grid.subgrid(row0, col0, lines, samples), band=band)
 
 
 def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = None
                 ) -> JobReport:
     """The ``isistools csm2map`` job: build, project block by block, write, rename."""
-    from ..writers import GeoTiffTileWriter
+    from ..writers import GeoTiffBlockWriter
 
     params.check_output()
+    output = params.output_path
     stages: dict[str, float] = {}
     t = time.perf_counter()
     projector = Projector.from_params(params)
@@ -444,14 +428,16 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
             # The cube writer encodes row by row from these: on disk, they bound memory.
             shape = (bands, grid.lines, grid.samples)
             out_v = stack.enter_context(
-                _scratch_array(params.output, "values", shape, np.float32))
+                _scratch_array(output, "values", shape, np.float32))
             out_c = stack.enter_context(
-                _scratch_array(params.output, "classes", shape, np.uint8))
+                _scratch_array(output, "classes", shape, np.uint8))
         else:
-            writer = stack.enter_context(GeoTiffTileWriter(
-                params.output, width=grid.samples, height=grid.lines, count=bands,
+            note = params.map_default()
+            writer = stack.enter_context(GeoTiffBlockWriter(
+                output, width=grid.samples, height=grid.lines, count=bands,
                 transform=grid.transform, crs=grid.crs, mapping=grid.mapping,
-                cog=(fmt == "cog"), compress=params.compress))
+                cog=(fmt == "cog"), compress=params.compress,
+                notes=[note] if note else ()))
         for done, ((band, (r, c, h, w)), p) in enumerate(results, start=1):
             if writer is None:
                 out_v[band - 1, r:r + h, c:c + w] = p.values
@@ -465,12 +451,12 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
         if writer is None:
             from ..cube.writer import write_cube
 
-            write_cube(params.output, out_v, special=out_c, pixel_type=cube.pixel_type,
+            write_cube(output, out_v, special=out_c, pixel_type=cube.pixel_type,
                        base=cube.base, multiplier=cube.multiplier,
                        groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube)})
     stages["project+write"] = time.perf_counter() - t
     validation = projector.validate() if params.validate else None
-    return JobReport(params.output, grid, stages, valid, validation)
+    return JobReport(output, grid, stages, valid, validation)
 
 
 @contextlib.contextmanager

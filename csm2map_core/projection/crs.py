@@ -7,6 +7,8 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import Any
 
+from ..errors import ProjectionError
+
 __all__ = [
     "build_crs",
 ]
@@ -61,9 +63,11 @@ def build_crs(proj4: str, target: Any, a: float, b: float, projection: str) -> A
         base = CRS.from_authority(*code)
     elif code is not None:
         # Keep the IAU datum (and its identifier) but count longitude eastward.
-        iau = CRS.from_authority("IAU_2015", code[1])
-        base = GeographicCRS(name=f"{iau.datum.name} / Ographic, east",
-                             datum=iau.datum, ellipsoidal_cs=Ellipsoidal2DCS())
+        datum = CRS.from_authority("IAU_2015", code[1]).datum
+        if datum is None:  # every IAU geographic CRS has one
+            raise ProjectionError(f"PROJ's IAU_2015:{code[1]} has no datum; update pyproj")
+        base = GeographicCRS(name=f"{datum.name} / Ographic, east",
+                             datum=datum, ellipsoidal_cs=Ellipsoidal2DCS())
     else:
         ellipsoid = CustomEllipsoid(name=body, semi_major_axis=a, semi_minor_axis=b)
         base = GeographicCRS(name=f"GCS_{body}",

@@ -7,10 +7,15 @@ body-fixed metres; latitudes here are planetocentric, longitudes positive east.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..projection.registry import MapProjection
 from .models import ShapeModel, latlon_to_xyz, xyz_to_latlon
+
+if TYPE_CHECKING:
+    from ..camera.base import SensorModel
 
 __all__ = [
     "image_points_to_ground",
@@ -25,7 +30,7 @@ __all__ = [
 ]
 
 
-def image_points_to_ground(sensor, shape: ShapeModel, line, sample) -> np.ndarray:
+def image_points_to_ground(sensor: SensorModel, shape: ShapeModel, line, sample) -> np.ndarray:
     """Surface points (N, 3) seen at CSM (line, sample): the shape met by the look rays."""
     line = np.atleast_1d(np.asarray(line, dtype=np.float64))
     sample = np.atleast_1d(np.asarray(sample, dtype=np.float64))
@@ -37,7 +42,7 @@ def surface_points(shape: ShapeModel, lat_c: np.ndarray, lon_e: np.ndarray) -> n
     return latlon_to_xyz(lat_c, lon_e, shape.radius(lat_c, lon_e))
 
 
-def pixel_resolution(sensor, line, sample, points: np.ndarray) -> np.ndarray:
+def pixel_resolution(sensor: SensorModel, line, sample, points: np.ndarray) -> np.ndarray:
     """ISIS's PixelResolution (m) at image points whose ground points are ``points``.
 
     ISIS: DetectorResolution = slant distance / (focal length / pixel pitch); the line
@@ -51,14 +56,15 @@ def pixel_resolution(sensor, line, sample, points: np.ndarray) -> np.ndarray:
     return distance * per_metre / abs(focal.focal_length)
 
 
-def inside_image(sensor, image: np.ndarray) -> np.ndarray:
+def inside_image(sensor: SensorModel, image: np.ndarray) -> np.ndarray:
     """ISIS's test: the point lies in [0.5, N + 0.5] (ISIS), i.e. [0, N] in CSM."""
     lines, samples = sensor.image_size
     li, sa = image[..., 0], image[..., 1]
     return (li >= 0) & (sa >= 0) & (li <= lines) & (sa <= samples)
 
 
-def visible(sensor, shape: ShapeModel, image: np.ndarray, ground: np.ndarray) -> np.ndarray:
+def visible(sensor: SensorModel, shape: ShapeModel, image: np.ndarray, ground: np.ndarray
+            ) -> np.ndarray:
     """ISIS's back check: the ground point faces the sensor (emission below 90 degrees).
 
     Judged on the ellipsoid normal, as ISIS's Sensor::SetGround does for ellipsoids.
@@ -81,7 +87,7 @@ def ground_to_map(projection: MapProjection, ground: np.ndarray):
 OCCLUSION_DEGREES = 1e-5
 
 
-def occluded(sensor, shape: ShapeModel, image: np.ndarray, lat_c: np.ndarray,
+def occluded(sensor: SensorModel, shape: ShapeModel, image: np.ndarray, lat_c: np.ndarray,
              lon_e: np.ndarray) -> np.ndarray:
     """True where the surface hides the ground point (lat_c, lon_e) seen at ``image``.
 
@@ -95,7 +101,8 @@ def occluded(sensor, shape: ShapeModel, image: np.ndarray, lat_c: np.ndarray,
         return ~((np.abs(lat2 - lat_c) <= OCCLUSION_DEGREES) & (dlon <= OCCLUSION_DEGREES))
 
 
-def map_to_image(sensor, shape: ShapeModel, projection: MapProjection, x, y, *,
+def map_to_image(sensor: SensorModel, shape: ShapeModel, projection: MapProjection, x, y,
+                 *,
                  trim: tuple[float, float, float, float] | None = None,
                  occlusion: bool = False,
                  tolerance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:

@@ -3,7 +3,8 @@
 Two shapes, as ISIS has them for cam2map:
 
 * :class:`EllipsoidShape`, the triaxial ellipsoid of the target (ISIS intersects all
-  three radii; REFERENCE §10 shows what a biaxial body costs);
+  three radii; docs/conventions.md, "Body-fixed frames", says what a biaxial body
+  costs);
 * :class:`DemShape`, an ISIS DEM cube whose pixels are radii in metres (Base and
   Multiplier applied, special pixels unknown), interpolated bilinearly as ISIS's
   DemShape does, with the 0/360 seam of global DEMs wrapped.

@@ -24,13 +24,17 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..grid.build import MapGrid
+from ..grid.map_grid import MapGrid
 from ..resample import cell_extent, dense_layout
 from ..shape.ground import map_to_image
 from ..shape.models import ShapeModel
+
+if TYPE_CHECKING:
+    from ..camera.base import SensorModel
 
 __all__ = ["CoordinateField", "coordinate_field", "expand_field", "DEFAULT_REFINE_TOLERANCE"]
 
@@ -139,7 +143,8 @@ def _bilinear_into(out_line, out_sample, node_line, node_sample, py, px, step, c
                   + fy * ((1 - fx) * nodes[cj + 1, ci] + fx * nodes[cj + 1, ci + 1]))
 
 
-def _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor, shape, grid, trim,
+def _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor: SensorModel,
+                   shape: ShapeModel, grid: MapGrid, trim,
                    occlusion, tolerance) -> int:
     """Replace the ``fine`` pixels' coordinates by bilinear ones from a ``sub``-px grid.
 
@@ -150,7 +155,7 @@ def _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor, shape, g
     keys = np.concatenate([(fy + a) * width + (fx + b) for a in (0, 1) for b in (0, 1)])
     nodes, index = np.unique(keys, return_inverse=True)
     node_y, node_x = np.divmod(nodes, width)
-    nl, ns = map_to_image(sensor, shape, grid.projection,
+    nl, ns = map_to_image(sensor, shape, grid.require_projection(),
                           grid.ulx + (node_x * sub + 0.5) * grid.resolution,
                           grid.uly - (node_y * sub + 0.5) * grid.resolution,
                           trim=trim, occlusion=occlusion, tolerance=tolerance)
@@ -184,7 +189,7 @@ def _dense_pixels(need: np.ndarray, step: int, out_shape: tuple[int, int],
 
 
 def coordinate_field(
-    sensor,
+    sensor: SensorModel,
     shape: ShapeModel,
     grid: MapGrid,
     *,
@@ -205,7 +210,7 @@ def coordinate_field(
     x = grid.ulx + (cols + 0.5) * grid.resolution
     y = grid.uly - (rows + 0.5) * grid.resolution
     xx, yy = np.meshgrid(x, y)
-    line, sample = map_to_image(sensor, shape, grid.projection, xx, yy, trim=trim,
+    line, sample = map_to_image(sensor, shape, grid.require_projection(), xx, yy, trim=trim,
                                 occlusion=occlusion, tolerance=tolerance)
     node_line, node_sample = line.reshape(ny, nx), sample.reshape(ny, nx)
     evaluated = ny * nx
@@ -258,7 +263,7 @@ def coordinate_field(
                      | (np.abs(dense_sample - samples) <= margin))
         redo = exact[cj, ci] | close | ~np.isfinite(dense_line)
         if redo.any():
-            dl, ds = map_to_image(sensor, shape, grid.projection,
+            dl, ds = map_to_image(sensor, shape, grid.require_projection(),
                                   grid.ulx + (px[redo] + 0.5) * grid.resolution,
                                   grid.uly - (py[redo] + 0.5) * grid.resolution,
                                   trim=trim, occlusion=occlusion, tolerance=tolerance)

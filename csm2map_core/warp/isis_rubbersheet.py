@@ -45,14 +45,18 @@ import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import OptionError
-from ..grid.build import MapGrid
+from ..grid.map_grid import MapGrid
 from ..jit import ngjit
 from ..shape.ground import ground_to_map, image_points_to_ground, map_to_image
 from ..shape.models import ShapeModel
+
+if TYPE_CHECKING:
+    from ..camera.base import SensorModel
 
 __all__ = [
     "IsisWarp",
@@ -139,7 +143,7 @@ class _Counter:
 # --------------------------------------------------------------------------- the camera
 
 
-def reverse_xform(sensor, shape: ShapeModel, grid: MapGrid, *,
+def reverse_xform(sensor: SensorModel, shape: ShapeModel, grid: MapGrid, *,
                   trim: tuple[float, float, float, float] | None = None,
                   occlusion: bool = False, tolerance: float = 1e-6) -> Xform:
     """cam2mapReverse::Xform on ``grid``: output (sample, line) -> input (sample, line).
@@ -153,7 +157,7 @@ def reverse_xform(sensor, shape: ShapeModel, grid: MapGrid, *,
     def xform(osamp: np.ndarray, oline: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = grid.ulx + (osamp - 0.5) * grid.resolution
         y = grid.uly - (oline - 0.5) * grid.resolution
-        line, sample = map_to_image(sensor, shape, grid.projection, x, y, trim=trim,
+        line, sample = map_to_image(sensor, shape, grid.require_projection(), x, y, trim=trim,
                                     occlusion=occlusion, tolerance=tolerance)
         with np.errstate(invalid="ignore"):
             inside = (line >= 0) & (sample >= 0) & (line <= lines) & (sample <= samples)
@@ -163,7 +167,8 @@ def reverse_xform(sensor, shape: ShapeModel, grid: MapGrid, *,
     return xform
 
 
-def force_point(sensor, shape: ShapeModel, grid: MapGrid) -> tuple[float, float] | None:
+def force_point(sensor: SensorModel, shape: ShapeModel, grid: MapGrid
+                ) -> tuple[float, float] | None:
     """cam2map's ForceTile point: the input image centre in output (sample, line).
 
     cam2map sets the camera at ISIS (samples / 2, lines / 2) and, when that sees the
@@ -176,7 +181,7 @@ def force_point(sensor, shape: ShapeModel, grid: MapGrid) -> tuple[float, float]
                                     [samples / 2.0 - 0.5])
     if not np.isfinite(ground).all():
         return None
-    x, y = ground_to_map(grid.projection, ground)
+    x, y = ground_to_map(grid.require_projection(), ground)
     if not (np.isfinite(x[0]) and np.isfinite(y[0])):
         return None
     return ((float(x[0]) - grid.ulx) / grid.resolution + 0.5,
@@ -334,10 +339,10 @@ def quad_tree(xform: Xform, rows: tuple[int, int], cols: tuple[int, int], *,
     row0, col0 = tr0 * tile, tc0 * tile
     out_l = np.full(((tr1 - tr0) * tile, (tc1 - tc0) * tile), np.nan)
     out_s = np.full_like(out_l, np.nan)
-    tl, tc = np.meshgrid(np.arange(tr0, tr1), np.arange(tc0, tc1), indexing="ij")
-    sl = (tl.ravel() * tile + 1).astype(np.int64)
-    ss = (tc.ravel() * tile + 1).astype(np.int64)
-    quads = np.stack([sl, ss, sl + tile - 1, ss + tile - 1], axis=1)
+    tile_r, tile_c = np.meshgrid(np.arange(tr0, tr1), np.arange(tc0, tc1), indexing="ij")
+    first_l = (tile_r.ravel() * tile + 1).astype(np.int64)
+    first_s = (tile_c.ravel() * tile + 1).astype(np.int64)
+    quads = np.stack([first_l, first_s, first_l + tile - 1, first_s + tile - 1], axis=1)
     slow: list[np.ndarray] = []
     fill: list[tuple[np.ndarray, list, list]] = []
     while quads.size:
@@ -440,7 +445,7 @@ _DROP, _PAINT, _SPLIT = 0, 1, 2
 _PATH_DIGITS = 20
 
 
-def forward_xform(sensor, shape: ShapeModel, grid: MapGrid, *,
+def forward_xform(sensor: SensorModel, shape: ShapeModel, grid: MapGrid, *,
                   trim: tuple[float, float, float, float] | None = None) -> Xform:
     """cam2mapForward::Xform on ``grid``: input (sample, line) -> output (sample, line).
 
@@ -454,11 +459,11 @@ def forward_xform(sensor, shape: ShapeModel, grid: MapGrid, *,
         shp = np.shape(isamp)
         ground = image_points_to_ground(sensor, shape, np.ravel(iline) - 0.5,
                                         np.ravel(isamp) - 0.5)
-        x, y = ground_to_map(grid.projection, ground)
+        x, y = ground_to_map(grid.require_projection(), ground)
         ok = np.isfinite(x) & np.isfinite(y)
         if trim is not None:
             lat_c, lon_e, _ = xyz_to_latlon(ground)
-            lat, lon = grid.projection.from_ocentric_east(lat_c, lon_e)
+            lat, lon = grid.require_projection().from_ocentric_east(lat_c, lon_e)
             minlat, maxlat, minlon, maxlon = trim
             with np.errstate(invalid="ignore"):
                 ok &= (lat >= minlat) & (lat <= maxlat) & (lon >= minlon) & (lon <= maxlon)
@@ -852,7 +857,8 @@ class IsisWarper:
     ``occlusion``: cam2map's OCCLUSION test (reverse driver, as in cam2mapReverse).
     """
 
-    def __init__(self, sensor, shape: ShapeModel, grid: MapGrid, *, tile: int | None = None,
+    def __init__(self, sensor: SensorModel, shape: ShapeModel, grid: MapGrid, *,
+                 tile: int | None = None,
                  trim: tuple[float, float, float, float] | None = None,
                  occlusion: bool = False, tolerance: float = 1e-6) -> None:
         if tile is not None and int(tile) < 1:
@@ -919,7 +925,8 @@ class IsisWarper:
         return forward_plan(xform, self.sensor.image_size, grid.shape)
 
 
-def isis_warp(sensor, shape: ShapeModel, grid: MapGrid, window: MapGrid | None = None, *,
+def isis_warp(sensor: SensorModel, shape: ShapeModel, grid: MapGrid,
+              window: MapGrid | None = None, *,
               tile: int | None = None,
               trim: tuple[float, float, float, float] | None = None,
               tolerance: float = 1e-6) -> IsisWarp:

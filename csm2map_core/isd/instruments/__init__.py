@@ -5,14 +5,15 @@ SpacecraftName and InstrumentId (case and ``_``/space insensitive); frame camera
 that no module names fall back to the generic frame builder when their cube carries
 what it needs (:func:`csm2map_core.isd.instruments.frame_isd.accepts`). Instruments in
 :data:`UNSUPPORTED` raise :class:`UnsupportedInstrumentError` with the reason; anything
-else raises it listing what is supported.
+else raises it listing what is supported. :func:`lookup` is the one look-up of both
+tables (``cube-info`` asks it too). Every module satisfies :class:`Driver`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 from ...errors import UnsupportedInstrumentError
 from . import apollo_metric as _apollo
@@ -49,8 +50,24 @@ from . import viking_vis as _viking
 from . import voyager as _voyager
 from .base import BuildContext
 
-__all__ = ["Builder", "BuildContext", "find_builder", "supported_instruments", "REGISTRY",
-           "UNSUPPORTED", "unsupported_reason"]
+__all__ = ["Builder", "BuildContext", "Driver", "find_builder", "lookup",
+           "supported_instruments", "REGISTRY", "UNSUPPORTED"]
+
+
+class Driver(Protocol):
+    """What an instrument module provides (each module of this package is one)."""
+
+    @property
+    def DESCRIPTION(self) -> str:
+        """The family's name in messages and ``cube-info``."""
+
+    @property
+    def KEYS(self) -> Sequence[tuple[str, str]]:
+        """The (SpacecraftName, InstrumentId) pairs of its labels."""
+
+    def build(self, ctx: BuildContext) -> dict[str, Any]:
+        """The camera part of the ISD (the builder adds the states)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -65,50 +82,41 @@ def _norm(text: Any) -> str:
     return " ".join(str(text or "").replace("_", " ").upper().split())
 
 
-REGISTRY: dict[tuple[str, str], Builder] = {}
-for _module in (_ctx, _lro, _galileo, _mdis, _osirisrex, _cassis):
-    for _spacecraft, _instrument in _module.KEYS:
-        REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
-            _module.DESCRIPTION, _module.build
-        )
-
+#: Families on the table route of real cubes (ISIS's and ale's test cubes).
+TABLE_FAMILIES: tuple[Driver, ...] = (_ctx, _lro, _galileo, _mdis, _osirisrex, _cassis)
 #: Line-scan families (both routes; kernel cases of the instrument test set).
-LINE_SCAN_FAMILIES = (_ch2, _kaguya, _m3, _hirise, _moc, _hrsc, _mvic_tdi, _themis_ir)
+LINE_SCAN_FAMILIES: tuple[Driver, ...] = (_ch2, _kaguya, _m3, _hirise, _moc, _hrsc,
+                                          _mvic_tdi, _themis_ir)
 #: Frame-camera families (both routes; kernel cases of the instrument test set).
-FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apollo,
-                  _src, _lorri, _juno, _mariner10, _viking,
-                  _cassini, _mvic_frame)
+FRAME_FAMILIES: tuple[Driver, ...] = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn,
+                                      _lo, _apollo, _src, _lorri, _juno, _mariner10,
+                                      _viking, _cassini, _mvic_frame)
 #: Push-frame families (usgscsm's push-frame model, camera/pushframe.py).
-PUSH_FRAME_FAMILIES = (_lro_wac, _themis_vis)
-for _module in LINE_SCAN_FAMILIES + FRAME_FAMILIES + PUSH_FRAME_FAMILIES:
-    for _spacecraft, _instrument in _module.KEYS:
-        REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
-            _module.DESCRIPTION, _module.build
-        )
+PUSH_FRAME_FAMILIES: tuple[Driver, ...] = (_lro_wac, _themis_vis)
+
+REGISTRY: dict[tuple[str, str], Builder] = {
+    (_norm(spacecraft), _norm(instrument)): Builder(module.DESCRIPTION, module.build)
+    for module in TABLE_FAMILIES + LINE_SCAN_FAMILIES + FRAME_FAMILIES + PUSH_FRAME_FAMILIES
+    for spacecraft, instrument in module.KEYS
+}
 
 GENERIC_FRAME = Builder(_frame.DESCRIPTION, _frame.build)
 
-_PUSH_FRAME = ("a push-frame camera (ISIS {isis} is a PushFrameCamera: each framelet is its "
-               "own exposure); csm2map's push-frame sensor model has no driver for its "
-               "framelets yet: project it with ISIS cam2map, or pass a push-frame ISD made "
-               "elsewhere (ale) with --isd")
-
-#: Instruments csm2map knows it cannot model, and why.
+#: Instruments csm2map knows and has no driver for, and why (none is also in REGISTRY).
 UNSUPPORTED: dict[tuple[str, str], str] = {
-    (_norm("LUNAR RECONNAISSANCE ORBITER"), _norm("WAC-VIS")):
-        "LRO WAC is " + _PUSH_FRAME.format(isis="LroWideAngleCamera"),
-    (_norm("LUNAR RECONNAISSANCE ORBITER"), _norm("WAC-UV")):
-        "LRO WAC is " + _PUSH_FRAME.format(isis="LroWideAngleCamera"),
     (_norm("MARS RECONNAISSANCE ORBITER"), _norm("MARCI")):
-        "MRO MARCI is " + _PUSH_FRAME.format(isis="MarciCamera"),
-    (_norm("MARS_ODYSSEY"), _norm("THEMIS_VIS")):
-        "THEMIS VIS is " + _PUSH_FRAME.format(isis="ThemisVisCamera"),
+        "MRO MARCI is a push-frame camera (ISIS MarciCamera is a PushFrameCamera: each "
+        "framelet is its own exposure); csm2map has no driver for its framelets yet: "
+        "project it with ISIS cam2map, or pass a push-frame ISD made elsewhere (ale) "
+        "with --isd",
 }
 
 
-def unsupported_reason(spacecraft: Any, instrument_id: Any) -> str | None:
-    """Why csm2map cannot model an instrument it knows, or None."""
-    return UNSUPPORTED.get((_norm(spacecraft), _norm(instrument_id)))
+def lookup(spacecraft: Any, instrument_id: Any) -> Builder | str | None:
+    """The driver registered for a SpacecraftName / InstrumentId pair, else the reason
+    csm2map cannot model an instrument it knows (a str), else None (unknown)."""
+    key = (_norm(spacecraft), _norm(instrument_id))
+    return REGISTRY.get(key) or UNSUPPORTED.get(key)
 
 
 def supported_instruments() -> list[str]:
@@ -118,18 +126,18 @@ def supported_instruments() -> list[str]:
 
 
 def find_builder(spacecraft: Any, instrument_id: Any, ctx: BuildContext | None = None,
-                 source: str = "") -> Builder:
-    """The builder for a SpacecraftName / InstrumentId pair (see module doc)."""
-    builder = REGISTRY.get((_norm(spacecraft), _norm(instrument_id)))
-    if builder is not None:
-        return builder
-    reason = unsupported_reason(spacecraft, instrument_id)
-    if reason is not None:
-        raise UnsupportedInstrumentError(f"{source}: {reason}")
+                 name: str = "") -> Builder:
+    """The builder for a SpacecraftName / InstrumentId pair (see module doc); ``name``
+    names the cube in messages."""
+    found = lookup(spacecraft, instrument_id)
+    if isinstance(found, Builder):
+        return found
+    if found is not None:
+        raise UnsupportedInstrumentError(f"{name}: {found}")
     if ctx is not None and _frame.accepts(ctx):
         return GENERIC_FRAME
     raise UnsupportedInstrumentError(
-        f"{source}: no ISD builder for SpacecraftName = {spacecraft!r}, InstrumentId = "
+        f"{name}: no ISD builder for SpacecraftName = {spacecraft!r}, InstrumentId = "
         f"{instrument_id!r}; supported: {'; '.join(supported_instruments())}; "
         "or let ale build it (--isd-backend ale, where ale is installed) or pass an ISD "
         "made elsewhere with --isd"

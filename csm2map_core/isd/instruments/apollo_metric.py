@@ -27,7 +27,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     parent_samples = float(alpha.get("AlphaSamples", ctx.samples))
 
     def recipe() -> float:
-        assert ctx.source is not None
         return ctx.source.utc_to_et(label_text(ctx, "StartTime"))
 
     return frame_isd(ctx, sensor_name="METRIC",

@@ -1,10 +1,10 @@
 """What every instrument module gets, and the pieces of an ISD they share.
 
 Pixel conventions: ISIS pixel centres are at integers (first pixel 1), usgscsm's at
-half-integers (first pixel 0.5), so ISIS = CSM + 0.5 (REFERENCE §1). An AlphaCube
-maps a cropped or reduced cube (beta) to its parent (alpha) per axis:
-``alpha = start + scale * (beta - 0.5)``, ISIS coordinates, ``scale = (end - start) /
-beta_size``; in CSM terms ``alpha_csm = start - 0.5 + scale * beta_csm``.
+half-integers (first pixel 0.5), so ISIS = CSM + 0.5 (docs/conventions.md, "Pixel
+origins"). An AlphaCube maps a cropped or reduced cube (beta) to its parent (alpha) per
+axis: ``alpha = start + scale * (beta - 0.5)``, ISIS coordinates, ``scale = (end -
+start) / beta_size``; in CSM terms ``alpha_csm = start - 0.5 + scale * beta_csm``.
 """
 
 from __future__ import annotations
@@ -14,12 +14,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from ...cube.label import require_float
 from ...cube.reader import Cube
-from ...errors import IsdError, KernelError, LabelError
-from ..ephemeris import EphemerisSource, clock_key, decode_clock_et
+from ...errors import IsdError, LabelError
+from ..ephemeris import EphemerisSource, decode_clock_et
 from ..naif_kernels import KernelPool
 from ..spice_tables import PositionStates, RotationStates
 
@@ -91,9 +89,9 @@ class BuildContext:
     lines: int
     samples: int
     alpha: AlphaMap
+    source: EphemerisSource
     pointing: RotationStates | None = None
     position: PositionStates | None = None
-    source: EphemerisSource | None = None
 
 
 def label_float(ctx: BuildContext, key: str, default: float | None = None) -> float:
@@ -122,16 +120,7 @@ def clock_et(ctx: BuildContext, count_key: str, sclk: int | None = None) -> floa
     count = label_text(ctx, count_key)
     if isinstance(ctx.instrument.get(count_key), float):
         count = _literal(ctx, count_key, count)
-    if ctx.source is not None:
-        return ctx.source.clock_to_et(count, sclk)
-    key = clock_key(ctx.pool.values, count)
-    if key is not None:
-        return decode_clock_et(ctx.pool.values[key], ctx.path, key)
-    raise KernelError(
-        f"{ctx.path}: no NaifKeywords CLOCK_ET_*_{count}_COMPUTED for {count_key} = {count}; "
-        "re-run spiceinit with ISIS >= 3.6 (it stores the clock conversion) or pass an ISD "
-        "with --isd"
-    )
+    return ctx.source.clock_to_et(count, sclk)
 
 
 def _literal(ctx: BuildContext, key: str, fallback: str) -> str:
@@ -146,10 +135,7 @@ def _literal(ctx: BuildContext, key: str, fallback: str) -> str:
 def frame_time(ctx: BuildContext, recipe: Callable[[], float]) -> float:
     """A frame camera's exposure (centre) time: the time spiceinit cached on the table
     route, ``recipe()`` (the driver's formula from label and kernels) on the kernel route."""
-    if ctx.source is not None:
-        return ctx.source.exposure_time(recipe)
-    times = ctx.pointing.times if ctx.pointing is not None else np.array([recipe()])
-    return float(times[0]) if times.size == 1 else float((times[0] + times[-1]) / 2.0)
+    return ctx.source.exposure_time(recipe)
 
 
 def line_scan_timing(start_et: float, line_rate: float, lines: int,
@@ -209,9 +195,6 @@ def frame_detector(ctx: BuildContext, summing: float, first_sample: float = 0.0,
 def utc_time(ctx: BuildContext, key: str) -> float:
     """Ephemeris time of the UTC in Instrument keyword ``key`` (through ``ctx.source``:
     the leap-seconds kernel of the route)."""
-    if ctx.source is None:
-        raise KernelError(f"{ctx.path}: converting {key} needs a leap-seconds kernel; pass "
-                          "one with --kernel naif0012.tls")
     return ctx.source.utc_to_et(label_text(ctx, key))
 
 

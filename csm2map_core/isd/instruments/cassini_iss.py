@@ -30,7 +30,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     k1 = pool.require_float(f"INS{ik}_K1")
 
     def recipe() -> float:
-        assert ctx.source is not None
         start = ctx.source.utc_to_et(label_text(ctx, "StartTime"))
         return start + label_float(ctx, "ExposureDuration") / 2000.0
 

@@ -36,7 +36,6 @@ TMC_VIEWS = {-152210: "CH2_TMC_NADIR", -152211: "CH2_TMC_FORE", -152212: "CH2_TM
 
 def _start_time(ctx: BuildContext, rate: float) -> float:
     """UTC StartTime (kernel route), the SPICE cache's start (table route)."""
-    assert ctx.source is not None
     if ctx.source.route != "tables":
         return ctx.source.utc_to_et(label_text(ctx, "StartTime"))
     cached, end = cached_time_range(ctx)
@@ -53,7 +52,6 @@ def _start_time(ctx: BuildContext, rate: float) -> float:
 def build(ctx: BuildContext) -> dict[str, Any]:
     """Camera part of a Chandrayaan-2 TMC-2 or OHRC ISD."""
     ik, pool = ctx.ikid, ctx.pool
-    assert ctx.source is not None
     center_sample, center_line = pool.require_list(f"INS{ik}_CENTER", 2)
     od_k = (pool.require_list(f"INS{ik}_OD_K") + [0.0, 0.0, 0.0])[:3]
     rate = label_float(ctx, "LineExposureDuration") / 1000.0

@@ -71,7 +71,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         distortion = {"radial": {"coefficients": [0.0, 0.0, 0.0]}}
 
     def recipe() -> float:
-        assert ctx.source is not None
         start = ctx.source.utc_to_et(label_text(ctx, "StartTime"))
         return start + label_float(ctx, "ExposureDuration") / 1000.0 / 2.0
 

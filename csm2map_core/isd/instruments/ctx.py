@@ -3,7 +3,8 @@
 Start time: CLOCK_ET of SpacecraftClockCount; line rate LineExposureDuration (ms) x
 SpatialSumming; starting detector sample SampleFirstPixel; radial distortion OD_K in
 usgscsm's (= ISIS CameraDistortionMap's) convention. ale gets two of these wrong
-(it ignores SampleFirstPixel and SpatialSumming, REFERENCE §5).
+(it ignores SampleFirstPixel and SpatialSumming; docs/conventions.md, "Instrument
+corrections").
 """
 
 from __future__ import annotations

@@ -29,7 +29,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     ik, pool = ctx.ikid, ctx.pool
 
     def recipe() -> float:
-        assert ctx.source is not None
         start = ctx.source.clock_to_et(label_text(ctx, "SpacecraftClockStartCount"))
         return start + CLEAR_DELAY + label_float(ctx, "ExposureDuration") / 2000.0
 

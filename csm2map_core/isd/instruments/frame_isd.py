@@ -1,8 +1,8 @@
 """Frame (framing) cameras: the shared ISD keys, and a generic builder.
 
-ISIS's CameraFocalPlaneMap puts the boresight at ISIS detector pixel
-(BORESIGHT_SAMPLE, BORESIGHT_LINE); in CSM that is half a pixel less on both axes
-(REFERENCE §10). ISIS caches a framing camera's SPICE at one time, the middle of the
+ISIS's CameraFocalPlaneMap puts the boresight at ISIS detector pixel (BORESIGHT_SAMPLE,
+BORESIGHT_LINE); in CSM that is half a pixel less on both axes (docs/conventions.md,
+"Pixel origins"). ISIS caches a framing camera's SPICE at one time, the middle of the
 exposure, so the table time is the centre time.
 
 The generic builder serves frame cameras whose NaifKeywords hold the focal-plane

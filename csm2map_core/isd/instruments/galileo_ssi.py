@@ -1,4 +1,4 @@
-"""Galileo Solid State Imaging (SSI): ISIS SsiCamera semantics (REFERENCE §10).
+"""Galileo Solid State Imaging (SSI): ISIS SsiCamera semantics.
 
 Focal length and K1: the _COVER values before 1994-04-01 (the protective cover was
 on), the plain ones after. ISIS's RadialDistortionMap maps distorted to undistorted
@@ -27,7 +27,6 @@ COVER_REMOVED = "1994-04-01T00:00:00"
 
 
 def _start_time(ctx: BuildContext) -> float:
-    assert ctx.source is not None
     return ctx.source.utc_to_et(label_text(ctx, "StartTime"))
 
 

@@ -33,7 +33,6 @@ def _amica(ctx: BuildContext, focal_length: float) -> dict[str, Any]:
     pool = ctx.pool
 
     def recipe() -> float:
-        assert ctx.source is not None
         start = ctx.source.clock_to_et(label_text(ctx, "SpacecraftClockStartCount"))
         return start + label_float(ctx, "ExposureDuration") / 2.0
 
@@ -50,7 +49,6 @@ def _amica(ctx: BuildContext, focal_length: float) -> dict[str, Any]:
 
 def _nirs(ctx: BuildContext, focal_length: float) -> dict[str, Any]:
     def recipe() -> float:
-        assert ctx.source is not None
         start = ctx.source.clock_to_et(label_text(ctx, "SpacecraftClockStartCount"))
         stop = ctx.source.clock_to_et(label_text(ctx, "SpacecraftClockStopCount"))
         return start + (stop - start) / 2.0

@@ -25,7 +25,6 @@ KEYS = [(sc, cam) for sc in ("HAYABUSA2", "HAYABUSA-2")
 def build(ctx: BuildContext) -> dict[str, Any]:
     """Camera part of a Hayabusa2 ONC ISD."""
     def recipe() -> float:
-        assert ctx.source is not None
         start = ctx.source.clock_to_et(label_text(ctx, "SpacecraftClockStartCount"))
         return start + label_float(ctx, "ExposureDuration") / 2.0
 

@@ -41,7 +41,6 @@ DETECTOR_ORIGIN_SAMPLE = 1024.5
 
 def build(ctx: BuildContext) -> dict[str, Any]:
     """Camera part of a HiRISE ISD (one channel of one CCD)."""
-    assert ctx.source is not None
     ik, pool = ctx.ikid, ctx.pool
     tdi = label_float(ctx, "Tdi")
     summing = label_float(ctx, "Summing")

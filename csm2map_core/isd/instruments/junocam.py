@@ -49,7 +49,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     offset = pool.require_float(f"INS{_filter_code(ctx)}_FILTER_OFFSET")
 
     def recipe() -> float:
-        assert ctx.source is not None
         start = ctx.source.clock_to_et(label_text(ctx, "SpacecraftClockStartCount"))
         step = (label_float(ctx, "InterFrameDelay")
                 + pool.require_float(f"INS{ik}_INTERFRAME_DELTA"))

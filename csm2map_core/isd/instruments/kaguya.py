@@ -37,7 +37,6 @@ TC_FIRST_SAMPLE = {"FULL": 1.0, "NOMINAL": 297.0, "HALF": 1172.0}
 
 def clock_ticks_et(ctx: BuildContext, key: str) -> float:
     """ET of a clock count written as decimal seconds (ISIS getClockTime(..., true))."""
-    assert ctx.source is not None
     text = label_text(ctx, key).split()[0]  # the number, without its unit
     ticks = getattr(ctx.source, "ticks_to_et", None)
     if ticks is None:  # tables: ISIS cached the conversion in NaifKeywords
@@ -80,7 +79,6 @@ def _tc(ctx: BuildContext) -> dict[str, Any]:
 
 def _mi(ctx: BuildContext) -> dict[str, Any]:
     ik, pool = ctx.ikid, ctx.pool
-    assert ctx.source is not None
     center_sample, center_line = pool.require_list(f"INS{ik}_CENTER", 2)
     block = kaguyalism(ctx, ik)["kaguyalism"]
     return line_scan_isd(

@@ -45,11 +45,10 @@ def along_track_direction(quaternion: np.ndarray, constant_rotation: np.ndarray 
 def spacecraft_direction(ctx: BuildContext, time: float) -> float | None:
     """:func:`along_track_direction` at the states nearest ``time`` (the table records,
     or kernels sampled there), or None when the position table has no velocities."""
-    position, pointing = ctx.position, ctx.pointing
-    if ctx.source is not None:  # tables: the whole table; kernels: a sample at ``time``
-        position = ctx.source.instrument_position(np.array([time]))
-        pointing = ctx.source.instrument_pointing(np.array([time]))
-    if position is None or pointing is None or position.velocities is None:
+    # tables: the whole table; kernels: a sample at ``time``
+    position = ctx.source.instrument_position(np.array([time]))
+    pointing = ctx.source.instrument_pointing(np.array([time]))
+    if position.velocities is None:
         return None
     pos_i = int(np.argmin(np.abs(position.times - time)))
     rot_i = int(np.argmin(np.abs(pointing.times - time)))

@@ -57,14 +57,16 @@ def fiducial_itrans(samples: Any, lines: Any, xs: Any, ys: Any, xdir: float
     return [float(v) for v in itransl], [float(v) for v in itranss]
 
 
-def _fiducials(ctx: BuildContext) -> tuple[list[float], ...] | None:
+def _fiducials(ctx: BuildContext
+               ) -> tuple[list[float], list[float], list[float], list[float]] | None:
     if not all(k in ctx.instrument for k in _FIDUCIAL_KEYS):
         return None
     values = [ctx.instrument[k] for k in _FIDUCIAL_KEYS]
     if not all(isinstance(v, list) and len(v) == len(values[0]) >= 3 for v in values):
         raise LabelError(f"{ctx.path}: the fiducial keywords {', '.join(_FIDUCIAL_KEYS)} must "
                          "be lists of one length (at least 3); run lofixlabel again")
-    return tuple([float(x) for x in v] for v in values)
+    samples, lines, xs, ys = ([float(x) for x in v] for v in values)
+    return samples, lines, xs, ys
 
 
 def build(ctx: BuildContext) -> dict[str, Any]:
@@ -94,7 +96,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         distortion = {"radial": {"coefficients": [0.0, 0.0, 0.0]}}
 
     def recipe() -> float:
-        assert ctx.source is not None
         return ctx.source.utc_to_et(label_text(ctx, "StartTime"))
 
     out = frame_isd(ctx, sensor_name=label_text(ctx, "InstrumentId"),

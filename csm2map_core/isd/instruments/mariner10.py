@@ -27,7 +27,6 @@ POINTING_FRAME = -76000
 def build(ctx: BuildContext) -> dict[str, Any]:
     """Camera part of a Mariner 10 ISD."""
     def recipe() -> float:
-        assert ctx.source is not None
         return ctx.source.utc_to_et(label_text(ctx, "StartTime"))
 
     out = frame_isd(ctx, sensor_name=label_text(ctx, "InstrumentId"),

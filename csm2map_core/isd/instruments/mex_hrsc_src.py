@@ -32,7 +32,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     centre = pool.require_list(f"INS{ik}_CCD_CENTER", 2)
 
     def recipe() -> float:
-        assert ctx.source is not None
         return ctx.source.utc_to_et(label_text(ctx, "StartTime"))
 
     return frame_isd(ctx, sensor_name="SRC",

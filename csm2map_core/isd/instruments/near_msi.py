@@ -24,7 +24,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     ik, pool = ctx.ikid, ctx.pool
 
     def recipe() -> float:
-        assert ctx.source is not None
         count = label_text(ctx, "SpacecraftClockStartCount").replace(".", "")
         return ctx.source.clock_to_et(count) + label_float(ctx, "ExposureDuration") / 2000.0
 

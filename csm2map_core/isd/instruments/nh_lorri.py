@@ -35,7 +35,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     e2 = pool.require_list(f"INS{ik}_OOC_EM", 3)[0]
 
     def recipe() -> float:
-        assert ctx.source is not None
         return ctx.source.clock_to_et(label_text(ctx, "SpacecraftClockStartCount"))
 
     return frame_isd(ctx, sensor_name="LORRI",

@@ -43,7 +43,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     pool = ctx.pool
 
     def recipe() -> float:
-        assert ctx.source is not None
         times = _band_times(ctx)
         return ctx.source.utc_to_et(times[(len(times) - 1) // 2])
 

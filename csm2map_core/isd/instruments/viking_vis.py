@@ -55,7 +55,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     def recipe() -> float:
         import spiceypy  # the kernel route is loaded: ISIS rounds the time through UTC
 
-        assert ctx.source is not None
         clock = ctx.source.clock_to_et(label_text(ctx, "SpacecraftClockCount"),
                                        CLOCKS[spacecraft])
         centre = clock + _offsets(exposure) + exposure / 2.0

@@ -32,7 +32,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     exposure = label_float(ctx, "ExposureDuration")
 
     def recipe() -> float:
-        assert ctx.source is not None
         close = ctx.source.utc_to_et(label_text(ctx, "StartTime")) - READOUT_DELAY
         return close - exposure / 2.0
 

@@ -33,12 +33,12 @@ from .product import SATURATED, STRETCH_SAMPLE, ProductCache, build_product
 from .stretch import Stretch, compute_stretch
 
 if TYPE_CHECKING:
-    from csm2map_core.grid.build import MapGrid
+    from csm2map_core.grid.map_grid import MapGrid
     from csm2map_core.job.params import Cam2MapParameters
     from csm2map_core.job.pipeline import Projector
 
-__all__ = ["Reference", "RawImage", "ViewerData", "ProductJob", "grids_match",
-           "describe_grid", "PRODUCT_MEMORY", "SYNC_PIXELS"]
+__all__ = ["Reference", "RawImage", "ViewerData", "ProductJob", "same_grid",
+           "PRODUCT_MEMORY", "SYNC_PIXELS"]
 
 log = logging.getLogger(__name__)
 
@@ -173,25 +173,15 @@ class ProductJob:
         return spent * (1.0 - self.progress) / self.progress
 
 
-def grids_match(a: MapGrid, b: MapGrid, tol: float = 1e-6) -> bool:
-    """Same projection parameters, pixel size, corner and size (to ``tol`` pixel)."""
-    if (a.samples, a.lines) != (b.samples, b.lines):
-        return False
-    res = a.resolution
-    if abs(a.resolution - b.resolution) > tol * res:
-        return False
-    if abs(a.ulx - b.ulx) > tol * res or abs(a.uly - b.uly) > tol * res:
-        return False
+def same_grid(a: MapGrid, b: MapGrid) -> bool:
+    """True when ``csm2map-compare`` would call the two grids identical."""
+    from csm2map_core.compare.products import match_grids
+    from csm2map_core.errors import GridError
+
     try:
-        return a.crs.equals(b.crs)
-    except Exception:  # a CRS that pyproj cannot compare: trust the numbers
-        return True
-
-
-def describe_grid(g: MapGrid) -> str:
-    """One line: size, resolution and corner of a grid."""
-    return (f"{g.samples} x {g.lines} px at {g.resolution:.6g} m, upper-left corner "
-            f"({g.ulx:.6g}, {g.uly:.6g})")
+        return match_grids(a, b).identical
+    except GridError:
+        return False
 
 
 @dataclass
@@ -248,7 +238,7 @@ class ViewerData:
         in the background otherwise; None when products are too large to hold."""
         if self.grid is None or not self.holds_products:
             return None
-        key = projector.settings
+        key = projector.params
         with self._lock:
             job = self.products.get(key)
             if job is not None:
@@ -263,7 +253,7 @@ class ViewerData:
 
                 try:
                     job.future.set_result(build_product(projector, self.reference, progress))
-                except BaseException as exc:  # the sessions say it failed
+                except BaseException as exc:  # noqa: BLE001 - the sessions say it failed
                     log.warning("whole product failed: %s", exc)
                     job.future.set_exception(exc)
 
@@ -329,10 +319,10 @@ class ViewerData:
 
         grid = projector.grid if projector is not None else None
         if ref is not None:
-            if grid is not None and not grids_match(grid, ref.grid):
+            if grid is not None and not same_grid(ref.grid, grid):
                 messages.append(
-                    f"The {ref.name} product is on another grid ({describe_grid(ref.grid)}) "
-                    f"than csm2map's ({describe_grid(grid)}): comparing csm2map on the "
+                    f"The {ref.name} product is on another grid ({ref.grid.describe()}) "
+                    f"than csm2map's ({grid.describe()}): comparing csm2map on the "
                     f"{ref.name} product's grid.")
             if projector is not None:
                 projector = projector.with_grid(ref.grid)
@@ -371,7 +361,7 @@ def _read_raw(projector: Projector | None, cube_path: Path | None,
             values[(special == sp.LRS) | (special == sp.LIS)] = ends[0]
             values[(special == sp.HIS) | (special == sp.HRS)] = ends[1]
         return RawImage(values, special, dn_format(cube.pixel_type, cube.base, cube.multiplier))
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - the page opens whatever fails, and says it
         messages.append(f"Cannot read the pixels of {cube_path.name} for the raw pane: {exc}")
         return None
 
@@ -381,12 +371,12 @@ def _load_isis(path: Path, messages: list[str]) -> Reference | None:
     from csm2map_core.cube.reader import open_cube
 
     try:
-        p, grid = load_isis_product(path)
+        p = load_isis_product(path)
         cube = open_cube(path)
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - the page opens whatever fails, and says it
         messages.append(f"Cannot read the ISIS product {path.name}: {exc}")
         return None
-    return Reference(np.asarray(p.values, dtype=np.float32), grid, "ISIS",
+    return Reference(np.asarray(p.values, dtype=np.float32), p.grid, "ISIS",
                      f"ISIS cam2map product {path.name}", special=p.special,
                      saturation=p.saturation,
                      dn_format=dn_format(cube.pixel_type, cube.base, cube.multiplier))
@@ -394,8 +384,8 @@ def _load_isis(path: Path, messages: list[str]) -> Reference | None:
 
 def _dense_exact(projector: Projector, messages: list[str]) -> Reference | None:
     try:
-        dense = projector.with_settings(dense=True, warp="exact").project()
-    except Exception as exc:
+        dense = projector.with_params(dense=True, warp="exact").project()
+    except Exception as exc:  # noqa: BLE001 - the page opens whatever fails, and says it
         messages.append(f"Cannot compute the dense exact reference: {exc}")
         return None
     messages.append("Demo: no ISIS product exists for this cube, so the reference is "
@@ -411,7 +401,7 @@ def _footprints(projector: Projector, messages: list[str]) -> tuple[Any, Any]:
     (shapely geometry in CSM (sample, line)); (None, None) when the cube has none."""
     try:
         fp = projector.footprint_map()
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - the page opens whatever fails, and says it
         messages.append(f"Footprint overlay off: the footprint cannot be read ({exc}).")
         return None, None
     if fp is None or fp.is_empty:

@@ -1,15 +1,15 @@
-"""Tiles of an output grid, and the threads that project them: the engine's one parallel model.
+"""Pieces of an output grid, and the threads that project them: the engine's one parallel model.
 
 Every numba kernel is serial and releases the GIL (:mod:`csm2map_core.jit`), so the
-engine runs in parallel by projecting independent tiles of the output on Python
-threads, here and nowhere else:
+engine runs in parallel by projecting independent pieces of the output on Python
+threads, here and nowhere else (DESIGN.md's glossary: a piece is a block or a strip):
 
 - a whole job cuts the grid into :data:`BLOCK` x :data:`BLOCK` blocks (:func:`blocks`),
   computed ahead of the writer (:func:`prefetched`);
 - a single window (a viewer's viewport) is cut into strips of :data:`STRIP` rows
-  (:func:`strips`) computed side by side (:func:`map_tiles`).
+  (:func:`strips`) computed side by side (:func:`thread_map`).
 
-Tiles are cut the same way whatever the number of threads, so a product does not
+Pieces are cut the same way whatever the number of threads, so a product does not
 depend on it (nor on numba's threading layer, which no kernel uses).
 """
 
@@ -22,9 +22,9 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
 
-from .build import MapGrid
+from .map_grid import MapGrid
 
-__all__ = ["BLOCK", "STRIP", "default_workers", "blocks", "strips", "map_tiles", "prefetched"]
+__all__ = ["BLOCK", "STRIP", "default_workers", "blocks", "strips", "thread_map", "prefetched"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -59,7 +59,7 @@ def strips(window: MapGrid, rows: int = STRIP) -> list[MapGrid]:
             for r in range(0, window.lines, rows)]
 
 
-def map_tiles(func: Callable[[T], R], items: Sequence[T], workers: int | None = None
+def thread_map(func: Callable[[T], R], items: Sequence[T], workers: int | None = None
               ) -> list[R]:
     """``[func(item) for item in items]``, on up to ``workers`` threads (None: all cores)."""
     workers = min(len(items), workers or default_workers())

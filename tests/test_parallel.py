@@ -1,4 +1,4 @@
-"""The one parallel model: tiles of the output on threads (grid.tiles), serial kernels.
+"""The one parallel model: tiles of the output on threads (grid.parallel), serial kernels.
 
 A window is cut into strips the same way whatever the number of threads, so its pixels
 do not depend on it; ISIS's warp gives the same coordinates strip by strip as for the
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from csm2map_core.grid.tiles import BLOCK, STRIP, blocks, map_tiles, strips
+from csm2map_core.grid.parallel import BLOCK, STRIP, blocks, strips, thread_map
 from csm2map_core.jit import jit_disabled
 from csm2map_core.job.params import Cam2MapParameters
 from csm2map_core.job.pipeline import Projector
@@ -57,15 +57,15 @@ def test_blocks_and_strips_cover_the_grid_once(demo):
     assert BLOCK % 512 == 0 and BLOCK % STRIP == 0
 
 
-def test_map_tiles_keeps_the_order_and_uses_the_threads():
+def test_thread_map_keeps_the_order_and_uses_the_threads():
     names = set()
 
     def work(k):
         names.add(threading.current_thread().name)
         return k * k
 
-    assert map_tiles(work, list(range(40)), 3) == [k * k for k in range(40)]
-    assert map_tiles(work, [5], 3) == [25]
+    assert thread_map(work, list(range(40)), 3) == [k * k for k in range(40)]
+    assert thread_map(work, [5], 3) == [25]
     assert len(names) > 1
 
 
@@ -80,15 +80,15 @@ def _viewport(grid, scale: float = 1.7):
 @pytest.mark.parametrize("warp", ["exact", "isis"])
 @pytest.mark.parametrize("which", ["product", "viewport"])
 def test_window_pixels_do_not_depend_on_the_threads(demo, warp, which):
-    projector = demo.with_settings(warp=warp)
+    projector = demo.with_params(warp=warp)
     window = projector.grid if which == "product" else _viewport(projector.grid)
     assert len(strips(window)) >= 3
-    one = projector.with_settings(jobs=1).project(window)
-    two = projector.with_settings(jobs=2).project(window)
+    one = projector.with_params(jobs=1).project(window)
+    two = projector.with_params(jobs=2).project(window)
     assert one.valid.sum() > 100_000
     np.testing.assert_array_equal(_bits(one.values), _bits(two.values))
     np.testing.assert_array_equal(one.special, two.special)
-    pieces = [projector.project_tile(s, within=window) for s in strips(window)]
+    pieces = [projector.project_piece(s, within=window) for s in strips(window)]
     np.testing.assert_array_equal(_bits(one.values),
                                   _bits(np.concatenate([p.values for p in pieces])))
 
@@ -98,11 +98,11 @@ def test_window_pixels_do_not_depend_on_the_threads(demo, warp, which):
 def test_isis_warp_in_strips_equals_the_whole_window(demo, pushbroom, driver):
     """ISIS's drivers are anchored to the product (or to a viewport warped as a product
     of its own): strips give the whole window's coordinates, bit for bit."""
-    projector = (demo if driver == "reverse" else pushbroom).with_settings(warp="isis")
+    projector = (demo if driver == "reverse" else pushbroom).with_params(warp="isis")
     assert projector.isis_warper.driver == driver
     for window in (projector.grid, _viewport(projector.grid, 1.3)):
-        whole = projector.project_tile(window)
-        split = projector.with_settings(jobs=2).project(window)
+        whole = projector.project_piece(window)
+        split = projector.with_params(jobs=2).project(window)
         assert whole.valid.sum() > 50_000
         np.testing.assert_array_equal(_bits(whole.values), _bits(split.values))
         np.testing.assert_array_equal(whole.special, split.special)
@@ -130,7 +130,7 @@ def test_a_window_of_the_product_holds_the_products_pixels(demo):
     for r, c, h, w in blocks(grid):
         same(project_block(projector, 1, (r, c, h, w)), (slice(r, r + h), slice(c, c + w)))
     # before, a window between the nodes interpolated from other nodes
-    off = projector.project_tile(grid.subgrid(5, 7, 301, 257))
+    off = projector.project_piece(grid.subgrid(5, 7, 301, 257))
     assert np.nanmax(np.abs(off.values - whole.values[5:306, 7:264])) > 1e-4
 
 
