@@ -88,16 +88,26 @@ def _second_difference_error(nodes: np.ndarray) -> np.ndarray:
 
 
 def _input_pixels_per_output_pixel(node_line: np.ndarray, node_sample: np.ndarray,
-                                   step: int) -> float:
-    """Median input-pixel length of one output pixel along rows (at least 1)."""
+                                   step: int) -> np.ndarray:
+    """Per cell, the input-pixel size of one output pixel (at least 1): the shorter of
+    its two sides, each the mean over the cell's two node edges along that axis.
+
+    Local, and the shorter side: near a pole an equirectangular pixel is stretched
+    along the parallel only (two input pixels wide, one tall), and a tolerance relaxed
+    by the stretch (or by the window's median) would let the coarse grid be off by
+    more than 0.01 of the pixel's real size (docs/seams_poles_crops.md).
+    """
     with np.errstate(invalid="ignore"):
-        d = np.hypot(np.diff(node_line, axis=1), np.diff(node_sample, axis=1)) / step
-    d = d[np.isfinite(d)]
-    return max(1.0, float(np.median(d))) if d.size else 1.0
+        along_x = np.hypot(np.diff(node_line, axis=1), np.diff(node_sample, axis=1)) / step
+        along_y = np.hypot(np.diff(node_line, axis=0), np.diff(node_sample, axis=0)) / step
+        sx = (along_x[:-1] + along_x[1:]) / 2.0
+        sy = (along_y[:, :-1] + along_y[:, 1:]) / 2.0
+        side = np.fmin(sx, sy)
+    return np.maximum(1.0, np.nan_to_num(side, nan=1.0))
 
 
 def _near_boundary(node_line: np.ndarray, node_sample: np.ndarray,
-                   image_size: tuple[int, int], margin: float) -> np.ndarray:
+                   image_size: tuple[int, int], margin: np.ndarray) -> np.ndarray:
     """Cells whose node box, widened by ``margin`` px, reaches an edge of the image."""
     def box(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         corners = [nodes[:-1, :-1], nodes[1:, :-1], nodes[:-1, 1:], nodes[1:, 1:]]
@@ -223,7 +233,8 @@ def coordinate_field(
     # The tolerance is in output pixels: when an output pixel covers several input
     # pixels (a zoomed-out viewer window), it is that many input pixels.
     base_tolerance = refine_tolerance
-    refine_tolerance *= _input_pixels_per_output_pixel(node_line, node_sample, step)
+    refine_tolerance = refine_tolerance * _input_pixels_per_output_pixel(
+        node_line, node_sample, step)
     # A sub-grid SUBDIVIDE times finer cuts the bilinear error SUBDIVIDE^2 times; cells
     # curved beyond even that, or with failed nodes, are evaluated at every pixel.
     sub = max(1, step // SUBDIVIDE)
@@ -252,10 +263,11 @@ def coordinate_field(
             evaluated += _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor,
                                         shape, grid, trim, occlusion, tolerance)
         lines, samples = sensor.image_size
+        near = margin[cj, ci]
         with np.errstate(invalid="ignore"):
-            close = ((np.abs(dense_line) <= margin) | (np.abs(dense_line - lines) <= margin)
-                     | (np.abs(dense_sample) <= margin)
-                     | (np.abs(dense_sample - samples) <= margin))
+            close = ((np.abs(dense_line) <= near) | (np.abs(dense_line - lines) <= near)
+                     | (np.abs(dense_sample) <= near)
+                     | (np.abs(dense_sample - samples) <= near))
         redo = exact[cj, ci] | close | ~np.isfinite(dense_line)
         if redo.any():
             dl, ds = map_to_image(sensor, shape, grid.projection,
