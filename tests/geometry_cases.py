@@ -101,6 +101,17 @@ def longitude_shifted_isd(isd: dict[str, Any], lon: float, *, line: float | None
     return rotated_isd(isd, rotate_z(lon - math.degrees(math.atan2(g[1], g[0]))))
 
 
+def narrowed_line_scan_isd(isd: dict[str, Any], first: int, samples: int) -> dict[str, Any]:
+    """A line scanner's ISD cut to ``samples`` detector columns from column ``first``
+    (what a sample crop's AlphaCube does to the ISD): a small image with the same
+    trajectory, timing and camera."""
+    out = copy.deepcopy(isd)
+    out["image_samples"] = int(samples)
+    out["starting_detector_sample"] = (float(isd["starting_detector_sample"])
+                                       + first * float(isd["detector_sample_summing"]))
+    return out
+
+
 # ----------------------------------------------------------------- cubes
 
 
@@ -288,3 +299,44 @@ def against_dense(projector, window=None) -> dict[str, float]:
                                  np.abs(exact[1].values - OFFSET - sample)[interior].max()))
         if interior.any() else 0.0,
     }
+
+
+def outline_latlon(isd: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """Planetocentric latitude and east longitude (0..360) of every pixel edge on the
+    image's outline: where ISIS's camera walk finds the ground range of an image that
+    sees the body everywhere."""
+    from csm2map_core.shape.models import xyz_to_latlon
+
+    sensor = sensor_from_isd(isd)
+    lines, samples = sensor.image_size
+    s = np.arange(samples + 1, dtype=np.float64)
+    ln = np.arange(lines + 1, dtype=np.float64)
+    line = np.concatenate([np.zeros_like(s), np.full_like(s, lines), ln, ln])
+    sample = np.concatenate([s, s, np.zeros_like(ln), np.full_like(ln, samples)])
+    ground = image_points_to_ground(sensor, EllipsoidShape(sensor.triaxial_radii), line,
+                                    sample)
+    lat, lon, _ = xyz_to_latlon(ground)
+    return lat, lon
+
+
+def in_domain(lon: np.ndarray, domain: int) -> np.ndarray:
+    """East longitudes in 0..360 put in a LongitudeDomain (360 or 180)."""
+    lon = np.asarray(lon, float)
+    return np.where(lon > 180.0, lon - 360.0, lon) if domain == 180 else lon
+
+
+def snapped(min_x: float, max_x: float, min_y: float, max_y: float, res: float
+            ) -> tuple[float, float, int, int]:
+    """ProjectionFactory::CreateForCube's corner and size: (ULX, ULY, samples, lines)."""
+    ulx, uly = min_x, max_y
+    if abs(math.fmod(min_x, res)) > 1e-6 and res - abs(math.fmod(min_x, res)) > 1e-6:
+        ulx = math.floor(min_x / res) * res
+    if abs(math.fmod(max_y, res)) > 1e-6 and res - abs(math.fmod(max_y, res)) > 1e-6:
+        uly = math.ceil(max_y / res) * res
+    return ulx, uly, int((max_x - ulx) / res + 0.5), int((uly - min_y) / res + 0.5)
+
+
+def local_radius(lat_deg: float, a: float, b: float) -> float:
+    """The ellipse's radius at a latitude (ISIS's LocalRadius, latitude as given)."""
+    t = math.radians(lat_deg)
+    return a * b / math.hypot(b * math.cos(t), a * math.sin(t))
