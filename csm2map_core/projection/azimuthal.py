@@ -378,7 +378,10 @@ class LambertAzimuthalEqualArea(MapProjection):
             centre = rho < DBL_EPSILON
             q = np.where(centre, self._qp * self._sinb1, q)
             lam = np.where(centre, self._lambda0, lam)
-        at_pole = fuzzy_equal(np.abs(q), abs(self._qp))
+        # ISIS snaps to the pole when q is fuzzily qp (1e-12 relative: all points within
+        # 4.8 m of Mars's pole); only a q at or past qp is the pole here, the rest
+        # converge or take the series below.
+        at_pole = np.abs(q) >= abs(self._qp)
         good &= at_pole | ~(np.abs(q) > 2)
         phi = np.arcsin(np.clip(q / 2, -1.0, 1.0))
         old = phi.copy()
@@ -398,7 +401,12 @@ class LambertAzimuthalEqualArea(MapProjection):
             done |= conv
             active &= ~conv
             old = phi.copy()
-        good &= at_pole | done
+        # ISIS's iteration (Snyder 3-16) divides by cos(phi): within a few pixels of a
+        # pole it runs away and ISIS writes Null there. Those points take the
+        # authalic-latitude series (Snyder 3-18) instead (docs/seams_poles_crops.md).
+        stray = good & ~at_pole & ~(done & (np.abs(phi) <= HALFPI))
+        phi = np.where(stray, _authalic_to_geographic(np.arcsin(np.clip(q / self._qp, -1, 1)),
+                                                       e), phi)
         phi = np.where(at_pole, np.copysign(HALFPI, q), phi)
         return self._finish_laea(phi, lam, good)
 
@@ -487,3 +495,12 @@ class LambertAzimuthalEqualArea(MapProjection):
                     self._a, self._a)
         return (f"+proj=laea +lat_0={clat!r} +lon_0={clon!r} +a={self._a!r} +b={self._b!r}",
                 self._a, self._b)
+
+
+def _authalic_to_geographic(beta: np.ndarray, e: float) -> np.ndarray:
+    """Geographic latitude (radians) of authalic latitude ``beta`` (Snyder 3-18)."""
+    e2 = e * e
+    e4, e6 = e2 * e2, e2 * e2 * e2
+    return (beta + (e2 / 3 + 31 * e4 / 180 + 517 * e6 / 5040) * np.sin(2 * beta)
+            + (23 * e4 / 360 + 251 * e6 / 3780) * np.sin(4 * beta)
+            + (761 * e6 / 45360) * np.sin(6 * beta))

@@ -1,0 +1,191 @@
+"""Images whose footprint holds a pole, projected to PolarStereographic, Orthographic,
+LambertAzimuthalEqualArea and Equirectangular with DEFAULTRANGE=MINIMIZE and CAMERA.
+
+Fixtures: Clementine UVVIS (frame, the Moon: a sphere) and MRO CTX (line scanner,
+Mars, cut to 512 detector columns) from the real ISDs, the body turned so that the
+image centre sees a pole (tests/geometry_cases.py); ramp pixels give back the input
+coordinates. The grid keywords are derived here from cam2map's rules: Camera::
+GroundRangeResolution's pole test (the pole seen inside the image makes the range
+MaximumLatitude 90 (or MinimumLatitude -90) and longitudes 0..360), the projections'
+defaults (CenterLatitude the middle of the range, +-90 for PolarStereographic;
+CenterLongitude 180), CreateForCube's MINIMIZE walk (outline and pole through the
+projection) and XYRange for CAMERA, with PolarStereographic's and Equirectangular's
+formulas written out; the pixels and the mask are checked against the exact
+projection to 0.01 px.
+"""
+
+from __future__ import annotations
+
+import math
+
+import geometry_cases as gc
+import numpy as np
+import pytest
+from conftest import need
+
+from csm2map_core.job.params import Cam2MapParameters
+from csm2map_core.job.pipeline import Projector
+
+PROJECTIONS = ("PolarStereographic", "Orthographic", "LambertAzimuthalEqualArea",
+               "Equirectangular")
+FRAME_RES = 121.0  # m, about the camera's
+LINE_SCAN_RES = 5.0
+
+
+@pytest.fixture(scope="module")
+def pole_cubes(data_dir, tmp_path_factory):
+    """(camera, pole latitude) -> (cube, ISD path, ISD) with the image centre on the pole."""
+    folder = tmp_path_factory.mktemp("poles")
+    frame = gc.load_isd_json(need(data_dir / "isds" / "clem_uvvis_isd.json"))
+    line_scan = gc.narrowed_line_scan_isd(
+        gc.load_isd_json(need(data_dir / "ctx" / "ctx_isd.json")), 2272, 512)
+    out = {}
+    for name, isd, target in (("frame", frame, "MOON"), ("linescan", line_scan, "MARS")):
+        for pole in (90.0, -90.0):
+            moved = gc.moved_isd(isd, pole, 0.0)
+            cube, isd_path = gc.ramp_cube(folder / f"{name}_{int(pole)}.cub", moved, target)
+            out[name, pole] = (cube, isd_path, moved)
+    return out
+
+
+def _projector(pole_cubes, camera, pole, projection, defaultrange) -> Projector:
+    cube, isd_path, _ = pole_cubes[camera, pole]
+    res = FRAME_RES if camera == "frame" else LINE_SCAN_RES
+    return Projector.from_params(Cam2MapParameters(
+        input=cube, isd=isd_path, projection=projection, defaultrange=defaultrange,
+        pixres="mpp", resolution=res, interp="bilinear"))
+
+
+def _ground_range(isd, pole: float) -> tuple[float, float]:
+    lat, _ = gc.outline_latlon(isd)
+    return (float(lat.min()), 90.0) if pole > 0 else (-90.0, float(lat.max()))
+
+
+def _assert_pixels(projector: Projector, window=None) -> dict:
+    r = gc.against_dense(projector, window)
+    assert r["mask_vs_exact"] == 0 and r["mask_vs_dense"] == 0, r
+    assert r["line_error"] <= 0.01 and r["sample_error"] <= 0.01, r
+    assert r["dense_error"] <= 1e-4, r
+    assert r["valid"] > 0
+    return r
+
+
+@pytest.mark.parametrize("pole", [90.0, -90.0])
+@pytest.mark.parametrize("defaultrange", ["minimize", "camera"])
+@pytest.mark.parametrize("projection", PROJECTIONS)
+def test_frame_over_a_pole(pole_cubes, pole, defaultrange, projection):
+    projector = _projector(pole_cubes, "frame", pole, projection, defaultrange)
+    isd = pole_cubes["frame", pole][2]
+    m = projector.grid.mapping
+    minlat, maxlat = _ground_range(isd, pole)
+    assert float(m["MinimumLatitude"]) == pytest.approx(minlat, abs=1e-9)
+    assert float(m["MaximumLatitude"]) == pytest.approx(maxlat, abs=1e-9)
+    assert (float(m["MinimumLongitude"]), float(m["MaximumLongitude"])) == (0.0, 360.0)
+    assert float(m["CenterLongitude"]) == 180.0
+    clat = math.copysign(90.0, pole) if projection == "PolarStereographic" else (
+        (minlat + maxlat) / 2)
+    assert float(m["CenterLatitude"]) == pytest.approx(clat, abs=1e-9)
+    _assert_xy(projector, isd, pole, defaultrange, FRAME_RES)
+    _assert_pixels(projector)
+
+
+def _assert_xy(projector: Projector, isd, pole: float, defaultrange: str, res: float) -> None:
+    """ULX, ULY and the size: the outline (and the pole) through the projection for
+    MINIMIZE; the lat/lon cap's extent for CAMERA, written out where it is simple."""
+    g = projector.grid
+    proj = g.projection
+    minlat, maxlat = _ground_range(isd, pole)
+    a = proj.equatorial_radius
+    sphere = proj.polar_radius == a
+    clat = (minlat + maxlat) / 2
+    r_c = gc.local_radius(clat, a, proj.polar_radius)  # Equirectangular's sphere
+    if defaultrange == "minimize":
+        lat, lon = gc.outline_latlon(isd)
+        lat, lon = np.append(lat, pole), np.append(lon, 0.0)  # the pole is in the image
+        if proj.name == "PolarStereographic" and sphere:
+            rho = 2 * a * np.tan(np.radians(45.0 - np.abs(lat) / 2))
+            dl = np.radians(lon - 180.0)
+            x, y = rho * np.sin(dl), (-1 if pole > 0 else 1) * rho * np.cos(dl)
+        elif proj.name == "Equirectangular":
+            x = r_c * math.cos(math.radians(clat)) * np.radians(lon - 180.0)
+            y = r_c * np.radians(lat)
+        else:
+            x, y = proj.to_map(lat, lon)
+        want = gc.snapped(x.min(), x.max(), y.min(), y.max(), res)
+    elif proj.name == "PolarStereographic" and sphere:
+        rho = 2 * a * math.tan(math.radians(45.0 - min(abs(minlat), abs(maxlat)) / 2))
+        want = gc.snapped(-rho, rho, -rho, rho, res)
+    elif proj.name == "Equirectangular":
+        w = math.pi * r_c * math.cos(math.radians(clat))
+        want = gc.snapped(-w, w, r_c * math.radians(minlat), r_c * math.radians(maxlat), res)
+    else:
+        # ISIS's oblique XYRange search: the cap's extent holds the image's
+        want = None
+        lat, lon = gc.outline_latlon(isd)
+        x, y = proj.to_map(lat, lon)
+        assert g.ulx <= x.min() and g.ulx + g.samples * res >= x.max()
+        assert g.uly >= y.max() and g.uly - g.lines * res <= y.min()
+    if want is not None:
+        ulx, uly, samples, lines = want
+        assert g.ulx == pytest.approx(ulx, abs=1e-6) and g.uly == pytest.approx(uly, abs=1e-6)
+        assert (g.samples, g.lines) == (samples, lines)
+
+
+@pytest.mark.parametrize("pole", [90.0, -90.0])
+@pytest.mark.parametrize("projection", ["PolarStereographic", "Orthographic",
+                                        "Equirectangular"])
+def test_line_scanner_over_a_pole(pole_cubes, pole, projection):
+    projector = _projector(pole_cubes, "linescan", pole, projection, "minimize")
+    isd = pole_cubes["linescan", pole][2]
+    m = projector.grid.mapping
+    minlat, maxlat = _ground_range(isd, pole)
+    assert float(m["MinimumLatitude"]) == pytest.approx(minlat, abs=1e-9)
+    assert float(m["MaximumLatitude"]) == pytest.approx(maxlat, abs=1e-9)
+    assert (float(m["MinimumLongitude"]), float(m["MaximumLongitude"])) == (0.0, 360.0)
+    _assert_xy(projector, isd, pole, "minimize", LINE_SCAN_RES)
+    _assert_pixels(projector)
+
+
+def test_line_scanner_over_a_pole_camera_range(pole_cubes):
+    """DEFAULTRANGE=CAMERA: the whole polar cap in the grid, the image exact in it."""
+    projector = _projector(pole_cubes, "linescan", 90.0, "Equirectangular", "camera")
+    _assert_xy(projector, pole_cubes["linescan", 90.0][2], 90.0, "camera", LINE_SCAN_RES)
+    _assert_pixels(projector)
+
+
+def test_planetocentric_lambert_azimuthal_on_an_ellipsoid_over_a_pole(pole_cubes):
+    """ISIS's LambertAzimuthalEqualArea converts a planetocentric latitude to
+    planetographic as if its radians were degrees in SetGround (not in SetCoordinate):
+    on an ellipsoid its forward folds above about 88.9 degrees, and the MINIMIZE range
+    of a 3 km image on Mars's pole is some 125 km across. csm2map keeps ISIS's grid
+    (docs/seams_poles_crops.md); the pixels come from the inverse, which is right: the
+    image is exact wherever the grid holds it, and the grid does not take long to build."""
+    projector = _projector(pole_cubes, "linescan", 90.0, "LambertAzimuthalEqualArea",
+                           "minimize")
+    g = projector.grid
+    assert g.samples * LINE_SCAN_RES > 100e3 and g.lines * LINE_SCAN_RES > 100e3
+    x, y = _map_point_of_pole(g.projection)
+    col = round((x - g.ulx) / g.resolution)
+    row = round((g.uly - y) / g.resolution)
+    window = g.subgrid(row - 350, col - 350, 700, 700)  # the image is 2.5 x 2 km
+    r = _assert_pixels(projector, window)
+    assert r["valid"] > 100_000
+
+
+def _map_point_of_pole(proj) -> tuple[float, float]:
+    """Map x/y of the north pole, found through the inverse (Newton on the body-fixed
+    x and y of the point, both 0 at the pole)."""
+    from csm2map_core.shape.models import latlon_to_xyz
+
+    def xy_of(p):
+        lat, lon = proj.to_latlon(p[0], p[1])
+        return latlon_to_xyz(np.array(lat), np.array(lon), np.array(1.0))[:2]
+
+    p = np.zeros(2)
+    for _ in range(20):
+        f = xy_of(p)
+        if np.hypot(*f) < 1e-8:  # 0.03 m on Mars (ISIS's inverse snaps to the pole closer)
+            break
+        jac = np.column_stack([(xy_of(p + d) - f) / 100.0 for d in 100.0 * np.eye(2)])
+        p = p - np.linalg.solve(jac, f)
+    return float(p[0]), float(p[1])
