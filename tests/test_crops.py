@@ -211,3 +211,21 @@ def test_childs_own_grid_is_the_parents_camera_over_its_area(family, camera, cha
                       ("MinimumLongitude", lon.min()), ("MaximumLongitude", lon.max())):
         # 1e-8 degree: 0.3 mm on the Moon (a line scanner's child times, see above)
         assert float(m[key]) == pytest.approx(float(want), abs=1e-8), key
+
+
+@pytest.mark.parametrize("camera", list(PARENTS))
+@pytest.mark.parametrize("chain", ["reduce", "reduce-enlarge"])
+def test_camera_resolution_of_a_scaled_cube_is_the_instruments(family, camera, chain):
+    """PIXRES=CAMERA: ISIS's PixelResolution is the detector's resolution times the
+    instrument's summing (Camera::LineResolution, SampleResolution), which the
+    AlphaCube does not change: a reduced or enlarged cube gets its parent's resolution,
+    over its own ground range."""
+    cubes, kernels = family[camera]
+    parent = Projector.from_params(Cam2MapParameters(input=cubes["ramp"], kernels=kernels,
+                                                     projection="Equirectangular"))
+    child = Projector.from_params(Cam2MapParameters(input=cubes[chain], kernels=kernels,
+                                                    projection="Equirectangular"))
+    ratio = child.grid.resolution / parent.grid.resolution
+    # the child walks every other parent edge (or every half one): its finest point
+    # need not be the parent's, within 1e-3 here
+    assert ratio == pytest.approx(1.0, abs=1e-3)

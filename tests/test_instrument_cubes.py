@@ -31,6 +31,7 @@ from csm2map_core.cli import main
 from csm2map_core.cube import NULL, open_cube
 from csm2map_core.errors import PixelDataMissingError, UnsupportedInstrumentError
 from csm2map_core.isd import instrument_support, isd_from_cube
+from csm2map_core.isd.instruments.base import AlphaMap
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from instrument_cases import grid_difference, self_consistency  # noqa: E402
@@ -346,10 +347,15 @@ def test_model_meets_isis_footprint(cube):
 # ------------------------------------------------------------------- csm2map end to end
 
 
-def _resolution_bounds(model: Any, lines: int, samples: int) -> tuple[float, float]:
+def _resolution_bounds(model: Any, lines: int, samples: int,
+                       summing_scale: tuple[float, float] = (1.0, 1.0)
+                       ) -> tuple[float, float]:
     """(finest anywhere, finest on the edges) of (line res + sample res) / 2 (m): ISIS's
     Camera::GroundRangeResolution walks the pixel edges of the image's outline, plus the
-    sub-spacecraft point when the image sees it, so its answer lies in between."""
+    sub-spacecraft point when the image sees it, so its answer lies in between. ISIS's
+    resolutions are the detector's times the instrument's summing: a reduced cube's
+    pixel sizes are divided by ``summing_scale`` (the AlphaCube's (line, sample) scale;
+    docs/seams_poles_crops.md)."""
     line = np.r_[np.zeros(samples + 1), np.full(samples + 1, lines),
                  np.arange(lines + 1), np.arange(lines + 1)].astype(float)
     sample = np.r_[np.arange(samples + 1), np.arange(samples + 1),
@@ -358,7 +364,7 @@ def _resolution_bounds(model: Any, lines: int, samples: int) -> tuple[float, flo
     line = np.r_[line, inner_l.ravel()]
     sample = np.r_[sample, inner_s.ravel()]
     line_res, sample_res = model.ground_resolution(line, sample, ellipsoid="triaxial")
-    res = (line_res + sample_res) / 2.0
+    res = (line_res / summing_scale[0] + sample_res / summing_scale[1]) / 2.0
     edges = 2 * (samples + 1) + 2 * (lines + 1)
     return float(np.nanmin(res)), float(np.nanmin(res[:edges]))
 
@@ -402,7 +408,10 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     assert main(call) == 0
     model = sensor_from_isd(isd)
     lines, samples = isd["image_lines"], isd["image_samples"]
-    finest, edge_finest = _resolution_bounds(model, lines, samples)
+    alpha = AlphaMap.from_values(open_cube(_path(cube)).alpha_cube())
+    scale = {"frame": (alpha.line_scale, alpha.sample_scale),
+             "linescan": (1.0, alpha.sample_scale)}.get(model.kind, (1.0, 1.0))
+    finest, edge_finest = _resolution_bounds(model, lines, samples, scale)
     with rasterio.open(out) as product:
         res = product.transform.a
         valid = product.read(1, masked=True).count()
@@ -412,8 +421,10 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     # PIXRES=CAMERA: the finest resolution ISIS's camera walk finds
     assert 0.99 * finest <= res <= 1.01 * edge_finest
     if lines * samples == 1:
-        # no output pixel centre falls inside a 1 x 1 image (nor does in ISIS's cam2map)
-        assert valid == 0 and max(shape) <= 3
+        # ale's 1 x 1 reductions of whole images: the one pixel is Null; the grid is at
+        # the instrument's resolution over the whole image, as ISIS's
+        assert valid == 0
+        assert max(shape) >= 0.5 * min(alpha.line_scale, alpha.sample_scale)
         return
     if (open_cube(_path(cube)).read()[1] == NULL).all():
         assert valid == 0  # the stitched CaSSIS crop lies outside the framelets: all Null

@@ -236,11 +236,14 @@ def _first_hits(sensor, shape, rows: np.ndarray, samples: int, from_left: bool,
     return hit_sample, points
 
 
-def camera_ground_range(sensor, shape: ShapeModel) -> GroundRange:
+def camera_ground_range(sensor, shape: ShapeModel,
+                        summing_scale: tuple[float, float] = (1.0, 1.0)) -> GroundRange:
     """Walk the pixel edges as ISIS does; ground range and finest/coarsest resolution.
 
     Whole first and last lines, the first good edge from each side on every other line,
     then the sub-spacecraft point, the poles and the 0/360 and 180 seams.
+    ``summing_scale``: what the ISD's summing holds beyond the instrument's (see
+    :func:`~csm2map_core.shape.ground.pixel_resolution`).
     """
     lines, samples = sensor.image_size
     edge = np.arange(samples + 1, dtype=np.float64)
@@ -265,7 +268,7 @@ def camera_ground_range(sensor, shape: ShapeModel) -> GroundRange:
     line, sample, points = line[good], sample[good], points[good]
     lat, lon, _ = xyz_to_latlon(points)
     lon180 = np.where(lon > 180.0, lon - 360.0, lon)
-    res = pixel_resolution(sensor, line, sample, points)
+    res = pixel_resolution(sensor, line, sample, points, summing_scale)
     res = res[res > 0]
     minres, maxres = float(res.min()), float(res.max())
     minlat, maxlat = float(lat.min()), float(lat.max())
@@ -277,7 +280,7 @@ def camera_ground_range(sensor, shape: ShapeModel) -> GroundRange:
     sub_lat, sub_lon, _ = xyz_to_latlon(spacecraft)
     seen = _ground_in_image(sensor, shape, sub_lat, sub_lon)
     if seen is not None:
-        r = pixel_resolution(sensor, seen[0][:, 0], seen[0][:, 1], seen[1])
+        r = pixel_resolution(sensor, seen[0][:, 0], seen[0][:, 1], seen[1], summing_scale)
         if r[0] > 0:
             minres, maxres = min(minres, float(r[0])), max(maxres, float(r[0]))
     for pole in (90.0, -90.0):
@@ -373,8 +376,10 @@ def _minimize_xy(sensor, shape, projection: MapProjection):
 
 
 def build_grid(params, sensor, shape: ShapeModel, target_name: str,
-               ground_range: GroundRange | None = None) -> MapGrid:
-    """The output grid cam2map makes for ``params`` (a Cam2MapParameters)."""
+               ground_range: GroundRange | None = None,
+               summing_scale: tuple[float, float] = (1.0, 1.0)) -> MapGrid:
+    """The output grid cam2map makes for ``params`` (a Cam2MapParameters);
+    ``summing_scale`` as :func:`camera_ground_range` takes it."""
     from ..projection.mapfile import default_map_file
     from ..projection.names import canonical_projection_name
 
@@ -395,7 +400,7 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
             f"{params.map_file}: TargetName {user['TargetName']} does not match the cube's "
             f"target {target_name}; use a map file for {target_name}"
         )
-    gr = ground_range or camera_ground_range(sensor, shape)
+    gr = ground_range or camera_ground_range(sensor, shape, summing_scale)
     probe = {"EquatorialRadius": a, "PolarRadius": c, **user}
     minlat, maxlat, minlon, maxlon = gr.in_conventions(probe)
     camera = {

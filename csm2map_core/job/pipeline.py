@@ -121,7 +121,8 @@ class Projector:
         shape = shape_from_option(settings.shape_model, cube.group("Kernels"),
                                   sensor.triaxial_radii)
         if grid is None:
-            grid = build_grid(params, sensor, shape, target)
+            scale = _summing_scale(cube, sensor) if params.isd is None else (1.0, 1.0)
+            grid = build_grid(params, sensor, shape, target, summing_scale=scale)
         trim = None
         if params.trim and params.defaultrange != "minimize":
             m = grid.mapping
@@ -355,6 +356,19 @@ class Projector:
                 count += err.size
         return {"max_px": worst, "mean_px": total / count if count else float("nan"),
                 "pixels": count}
+
+
+def _summing_scale(cube: Cube, sensor) -> tuple[float, float]:
+    """What our ISD's (line, sample) summing holds beyond the instrument's: the AlphaCube's
+    scale of a reduced or enlarged cube, along both axes of a frame camera and across a
+    line scanner's lines (its lines are times, their summing the instrument's). Push
+    frames keep the instrument's summing in their ISD (instruments/push_frame_isd.py)."""
+    from ..isd.instruments.base import AlphaMap
+
+    if sensor.kind == "pushframe":
+        return 1.0, 1.0
+    alpha = AlphaMap.from_values(cube.alpha_cube())
+    return (1.0 if sensor.kind == "linescan" else alpha.line_scale, alpha.sample_scale)
 
 
 def _target_name(cube: Cube, isd: dict) -> str:

@@ -37,17 +37,22 @@ def surface_points(shape: ShapeModel, lat_c: np.ndarray, lon_e: np.ndarray) -> n
     return latlon_to_xyz(lat_c, lon_e, shape.radius(lat_c, lon_e))
 
 
-def pixel_resolution(sensor, line, sample, points: np.ndarray) -> np.ndarray:
+def pixel_resolution(sensor, line, sample, points: np.ndarray,
+                     summing_scale: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
     """ISIS's PixelResolution (m) at image points whose ground points are ``points``.
 
     ISIS: DetectorResolution = slant distance / (focal length / pixel pitch); the line
-    and sample resolutions scale it by the summing; PixelResolution is their mean.
+    and sample resolutions scale it by the detector summing; PixelResolution is their
+    mean. ISIS's summing is the instrument's, not the cube's: the ISD's summing of a
+    reduced or enlarged cube holds the AlphaCube's scale too, and ``summing_scale``
+    (line, sample) divides it out (docs/seams_poles_crops.md).
     """
     position = sensor.sensor_position(line, sample)
     distance = np.linalg.norm(position - points, axis=1)
     focal = sensor.focal
     pitch_line, pitch_sample = focal.pixel_pitch
-    per_metre = (pitch_line * focal.line_summing + pitch_sample * focal.sample_summing) / 2
+    per_metre = (pitch_line * focal.line_summing / summing_scale[0]
+                 + pitch_sample * focal.sample_summing / summing_scale[1]) / 2
     return distance * per_metre / abs(focal.focal_length)
 
 
