@@ -229,3 +229,25 @@ def test_camera_resolution_of_a_scaled_cube_is_the_instruments(family, camera, c
     # the child walks every other parent edge (or every half one): its finest point
     # need not be the parent's, within 1e-3 here
     assert ratio == pytest.approx(1.0, abs=1e-3)
+
+
+def test_isis_output_of_a_crop_keeps_its_alphacube(family, tmp_path):
+    """cam2map's output carries the input's groups (Process::SetOutputCube) and writes
+    its own AlphaCube only when the input has none: a crop's product names the crop's
+    place in the raw image."""
+    from csm2map_core.cli import main
+
+    cubes, kernels = family["frame"]
+    out = tmp_path / "crop.map.cub"
+    assert main(["csm2map", str(cubes["crop-reduce-crop"]), str(out), "--projection",
+                 "Equirectangular", "-r", "460", "-q",
+                 *(f"--kernel={k}" for k in kernels)]) == 0
+    assert open_cube(out).alpha_cube() == open_cube(cubes["crop-reduce-crop"]).alpha_cube()
+    whole = tmp_path / "whole.map.cub"
+    assert main(["csm2map", str(cubes["ramp"]), str(whole), "--projection",
+                 "Equirectangular", "-r", "460", "-q",
+                 *(f"--kernel={k}" for k in kernels)]) == 0
+    assert open_cube(whole).alpha_cube() == {
+        "AlphaSamples": 800, "AlphaLines": 800, "AlphaStartingSample": 0.5,
+        "AlphaStartingLine": 0.5, "AlphaEndingSample": 800.5, "AlphaEndingLine": 800.5,
+        "BetaSamples": 800, "BetaLines": 800}

@@ -507,7 +507,11 @@ def _scratch_array(beside: Path, tag: str, shape: tuple[int, ...], dtype):
 
 
 def _alpha_cube(cube: Cube) -> dict[str, Any]:
-    """cam2map's AlphaCube group: the output's parent is the whole input image."""
+    """cam2map's AlphaCube group: the input's own (ISIS carries the input's groups over
+    and adds its own only when there is none), else the whole input image."""
+    own = cube.alpha_cube()
+    if own:
+        return dict(own)
     _, lines, samples = cube.shape
     return {"AlphaSamples": samples, "AlphaLines": lines, "AlphaStartingSample": 0.5,
             "AlphaStartingLine": 0.5, "AlphaEndingSample": samples + 0.5,
