@@ -189,3 +189,51 @@ def _map_point_of_pole(proj) -> tuple[float, float]:
         jac = np.column_stack([(xy_of(p + d) - f) / 100.0 for d in 100.0 * np.eye(2)])
         p = p - np.linalg.solve(jac, f)
     return float(p[0]), float(p[1])
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def _fails_in_one_line(argv, out, capsys, *needles) -> None:
+    from csm2map_core.cli import main
+
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    for needle in needles:
+        assert needle in err, err
+    assert not out.exists() and not list(out.parent.glob(f".{out.name}*"))
+
+
+@pytest.mark.parametrize("defaultrange", ["minimize", "camera"])
+def test_a_map_centred_on_the_other_side_cannot_reach_the_image(pole_cubes, tmp_path,
+                                                                 capsys, defaultrange):
+    cube, isd_path, _ = pole_cubes["frame", 90.0]
+    far = tmp_path / "far.map"
+    far.write_text("Group = Mapping\n  ProjectionName = Orthographic\n"
+                   "  CenterLatitude = -90\n  CenterLongitude = 0\nEnd_Group\nEnd\n")
+    out = tmp_path / "out.tif"
+    _fails_in_one_line(["csm2map", str(cube), str(out), f"--isd={isd_path}", "--map",
+                        str(far), f"defaultrange={defaultrange}", "-q"], out, capsys,
+                       "cannot reach the map", "CenterLatitude")
+
+
+@pytest.mark.parametrize("projection", ["PolarStereographic", "Equirectangular"])
+def test_a_range_around_the_other_pole_is_an_error(pole_cubes, tmp_path, capsys,
+                                                   projection):
+    cube, isd_path, _ = pole_cubes["frame", 90.0]
+    out = tmp_path / "out.tif"
+    _fails_in_one_line(["csm2map", str(cube), str(out), f"--isd={isd_path}", "--projection",
+                        projection, "defaultrange=camera", "minlat=-90", "maxlat=-80", "-q"],
+                       out, capsys, "does not overlap the image", "MINLAT")
+
+
+def test_a_dem_without_the_pole_is_an_error(pole_cubes, data_dir, tmp_path, capsys):
+    """The MOLA DEM of the test data stops 9 degrees short of the poles (its pad rows
+    are Null): the camera meets no surface there, and says why."""
+    dem = need(data_dir / "dem" / "mola_compressed_prep.cub")
+    cube, isd_path, _ = pole_cubes["linescan", 90.0]
+    out = tmp_path / "out.tif"
+    _fails_in_one_line(["csm2map", str(cube), str(out), f"--isd={isd_path}",
+                        f"--shape-model={dem}", "-q"], out, capsys,
+                       "DEM mola_compressed_prep.cub", "--shape-model ellipsoid")

@@ -177,3 +177,16 @@ def test_lonseam_continue_keeps_the_domain_and_loses_no_column(seam_cubes, camer
         assert edge in (cols[0], cols[-1])
         assert np.all(np.diff(cols) == 1)
         assert 0 < len(cols) < width - 8  # and ends inside the window
+
+
+def test_a_range_on_the_other_side_of_the_planet_is_an_error(seam_cubes, tmp_path, capsys):
+    """An image on the 180 meridian and a user range around the prime meridian."""
+    from csm2map_core.cli import main
+
+    cube, isd_path, _ = seam_cubes[0]["frame", 180.0]
+    out = tmp_path / "out.tif"
+    assert main(["csm2map", str(cube), str(out), f"--isd={isd_path}", "defaultrange=camera",
+                 "minlon=-10", "maxlon=10", "-q"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "does not overlap the image" in err
+    assert "MINLON" in err and not out.exists()

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from affine import Affine
 
-from ..errors import GridError, MapFileError
+from ..errors import GridError, MapFileError, ProjectionError
 from ..projection.mapfile import find_map_file, load_mapping, update_mapping
 from ..projection.registry import MapProjection, projection_from_mapping
 from ..shape.ground import (
@@ -32,7 +32,7 @@ from ..shape.ground import (
     surface_points,
     visible,
 )
-from ..shape.models import ShapeModel, xyz_to_latlon
+from ..shape.models import DemShape, ShapeModel, xyz_to_latlon
 
 if TYPE_CHECKING:
     import pyproj
@@ -264,6 +264,11 @@ def camera_ground_range(sensor, shape: ShapeModel,
     points = np.concatenate(pts)
     good = np.isfinite(points[:, 0])
     if not good.any():
+        if isinstance(shape, DemShape):
+            raise GridError(f"the camera meets no surface of the {shape.name}: the DEM has "
+                            "no radius under the image (Null or outside it, e.g. near a "
+                            "pole); use a DEM that covers the image or --shape-model "
+                            "ellipsoid")
         raise GridError("the camera misses the target everywhere (or its SPICE is off)")
     line, sample, points = line[good], sample[good], points[good]
     lat, lon, _ = xyz_to_latlon(points)
@@ -371,8 +376,17 @@ def _minimize_xy(sensor, shape, projection: MapProjection):
             x, y = np.concatenate([x, px]), np.concatenate([y, py])
     good = np.isfinite(x) & np.isfinite(y)
     if not good.any():
-        raise GridError("no point of the image boundary projects into the map")
+        raise _cannot_reach(projection, "no point of its outline projects into")
     return float(x[good].min()), float(x[good].max()), float(y[good].min()), float(y[good].max())
+
+
+def _cannot_reach(projection: MapProjection, why: str) -> GridError:
+    """The one-line error of an image the map cannot show (a map centred elsewhere)."""
+    m = projection.mapping
+    centre = ", ".join(f"{k} {m[k]}" for k in ("CenterLatitude", "CenterLongitude") if k in m)
+    return GridError(f"the image cannot reach the map: {why} {projection.name}"
+                     + (f" ({centre})" if centre else "")
+                     + "; centre the map on the image (CenterLatitude/CenterLongitude)")
 
 
 def build_grid(params, sensor, shape: ShapeModel, target_name: str,
@@ -480,9 +494,15 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
     if params.defaultrange == "minimize":
         min_x, max_x, min_y, max_y = _minimize_xy(sensor, shape, projection)
     else:
-        min_x, max_x, min_y, max_y = projection.xy_range(
-            float(user["MinimumLatitude"]), float(user["MaximumLatitude"]),
-            float(user["MinimumLongitude"]), float(user["MaximumLongitude"]))
+        try:
+            min_x, max_x, min_y, max_y = projection.xy_range(
+                float(user["MinimumLatitude"]), float(user["MaximumLatitude"]),
+                float(user["MinimumLongitude"]), float(user["MaximumLongitude"]))
+        except ProjectionError:
+            if params.defaultrange == "map" or any(v is not None for v in overrides.values()):
+                raise
+            # the range is the camera's: it is the map that misses the image
+            raise _cannot_reach(projection, "its ground range has no extent in") from None
     if not all(np.isfinite([min_x, max_x, min_y, max_y])) or max_x <= min_x or max_y <= min_y:
         raise GridError("the ground range gives an empty x/y range; check MINLAT..MAXLON")
     ulx, uly = _snap(min_x, max_y, res)
