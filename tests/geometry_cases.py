@@ -340,3 +340,32 @@ def local_radius(lat_deg: float, a: float, b: float) -> float:
     """The ellipse's radius at a latitude (ISIS's LocalRadius, latitude as given)."""
     t = math.radians(lat_deg)
     return a * b / math.hypot(b * math.cos(t), a * math.sin(t))
+
+
+def global_dem(path: Path, a: float, b: float, degrees: float = 2.0) -> Path:
+    """A global SimpleCylindrical radius DEM (metres) whose rows run past both poles by
+    one pixel (filled, as ISIS's demprep pads them, with the radius beyond the pole):
+    radius = b + 800 (x + 0.5 y + 0.3 z) over the unit vector, smooth across the poles
+    and the 0/360 seam."""
+    res = a * math.radians(degrees)
+    lat = 90.0 + degrees - degrees * (np.arange(int(180 / degrees) + 2) + 0.5)
+    lon = degrees * (np.arange(int(360 / degrees)) + 0.5)
+    la, lo = np.meshgrid(np.radians(lat), np.radians(lon), indexing="ij")
+    x, y, z = np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)
+    radius = (b + 800.0 * (x + 0.5 * y + 0.3 * z)).astype(np.float32)
+    mapping = {"ProjectionName": "SimpleCylindrical", "CenterLongitude": 180.0,
+               "TargetName": "Mars", "EquatorialRadius": a, "PolarRadius": b,
+               "LatitudeType": "Planetocentric", "LongitudeDirection": "PositiveEast",
+               "LongitudeDomain": 360, "MinimumLatitude": -90.0, "MaximumLatitude": 90.0,
+               "MinimumLongitude": 0.0, "MaximumLongitude": 360.0,
+               "UpperLeftCornerX": -math.pi * a, "UpperLeftCornerY": a * math.radians(
+                   90.0 + degrees), "PixelResolution": res,
+               "Scale": 1.0 / degrees}
+    return write_cube(path, radius, groups={"Mapping": mapping})
+
+
+def dem_radius(lat_c: np.ndarray, lon_e: np.ndarray, b: float) -> np.ndarray:
+    """:func:`global_dem`'s radius function at (ocentric lat, east lon)."""
+    la, lo = np.radians(lat_c), np.radians(lon_e)
+    return b + 800.0 * (np.cos(la) * np.cos(lo) + 0.5 * np.cos(la) * np.sin(lo)
+                        + 0.3 * np.sin(la))

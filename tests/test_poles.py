@@ -237,3 +237,28 @@ def test_a_dem_without_the_pole_is_an_error(pole_cubes, data_dir, tmp_path, caps
     _fails_in_one_line(["csm2map", str(cube), str(out), f"--isd={isd_path}",
                         f"--shape-model={dem}", "-q"], out, capsys,
                        "DEM mola_compressed_prep.cub", "--shape-model ellipsoid")
+
+
+def test_line_scanner_over_a_pole_on_a_global_dem(pole_cubes, tmp_path):
+    """ISIS3 #4420: cam2map ran for days on pole-crossing images with a global DEM.
+    Here a global DEM padded past the poles (as demprep pads them): the grid and the
+    product come out, the product exact against the camera on the DEM, and the camera
+    meets the DEM's surface (not the ellipsoid's)."""
+    from csm2map_core.shape.ground import image_points_to_ground
+    from csm2map_core.shape.models import xyz_to_latlon
+
+    cube, isd_path, _ = pole_cubes["linescan", 90.0]
+    a, b = 3396190.0, 3376200.0
+    dem = gc.global_dem(tmp_path / "dem.cub", a, b)
+    projector = Projector.from_params(Cam2MapParameters(
+        input=cube, isd=isd_path, projection="PolarStereographic", pixres="mpp",
+        resolution=LINE_SCAN_RES, interp="bilinear", shape_model=str(dem)))
+    assert float(projector.grid.mapping["MaximumLatitude"]) == 90.0
+    _assert_pixels(projector)
+    lines, samples = projector.sensor.image_size
+    ground = image_points_to_ground(projector.sensor, projector.shape,
+                                    np.linspace(0, lines, 9), np.linspace(0, samples, 9))
+    lat, lon, radius = xyz_to_latlon(ground)
+    # bilinear in a 2-degree DEM cell across the pole: within 20 m of the function
+    assert np.abs(radius - gc.dem_radius(lat, lon, b)).max() < 20.0
+    assert np.abs(radius - b).min() > 100.0  # and not on the ellipsoid
