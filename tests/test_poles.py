@@ -48,9 +48,10 @@ def pole_cubes(data_dir, tmp_path_factory):
     return out
 
 
-def _projector(pole_cubes, camera, pole, projection, defaultrange) -> Projector:
+def _projector(pole_cubes, camera, pole, projection, defaultrange,
+               res: float | None = None) -> Projector:
     cube, isd_path, _ = pole_cubes[camera, pole]
-    res = FRAME_RES if camera == "frame" else LINE_SCAN_RES
+    res = res or (FRAME_RES if camera == "frame" else LINE_SCAN_RES)
     return Projector.from_params(Cam2MapParameters(
         input=cube, isd=isd_path, projection=projection, defaultrange=defaultrange,
         pixres="mpp", resolution=res, interp="bilinear"))
@@ -76,17 +77,22 @@ def _assert_pixels(projector: Projector, window=None) -> dict:
 def test_frame_over_a_pole(pole_cubes, pole, defaultrange, projection):
     projector = _projector(pole_cubes, "frame", pole, projection, defaultrange)
     isd = pole_cubes["frame", pole][2]
+    _assert_range(projector, isd, pole)
+    _assert_xy(projector, isd, pole, defaultrange, FRAME_RES)
+    _assert_pixels(projector)
+
+
+def _assert_range(projector: Projector, isd, pole: float) -> None:
+    """The ground range and centre keywords of an image holding a pole."""
     m = projector.grid.mapping
     minlat, maxlat = _ground_range(isd, pole)
     assert float(m["MinimumLatitude"]) == pytest.approx(minlat, abs=1e-9)
     assert float(m["MaximumLatitude"]) == pytest.approx(maxlat, abs=1e-9)
     assert (float(m["MinimumLongitude"]), float(m["MaximumLongitude"])) == (0.0, 360.0)
     assert float(m["CenterLongitude"]) == 180.0
-    clat = math.copysign(90.0, pole) if projection == "PolarStereographic" else (
-        (minlat + maxlat) / 2)
+    clat = math.copysign(90.0, pole) if projector.grid.projection.name == \
+        "PolarStereographic" else (minlat + maxlat) / 2
     assert float(m["CenterLatitude"]) == pytest.approx(clat, abs=1e-9)
-    _assert_xy(projector, isd, pole, defaultrange, FRAME_RES)
-    _assert_pixels(projector)
 
 
 def _assert_xy(projector: Projector, isd, pole: float, defaultrange: str, res: float) -> None:
@@ -137,11 +143,7 @@ def _assert_xy(projector: Projector, isd, pole: float, defaultrange: str, res: f
 def test_line_scanner_over_a_pole(pole_cubes, pole, projection):
     projector = _projector(pole_cubes, "linescan", pole, projection, "minimize")
     isd = pole_cubes["linescan", pole][2]
-    m = projector.grid.mapping
-    minlat, maxlat = _ground_range(isd, pole)
-    assert float(m["MinimumLatitude"]) == pytest.approx(minlat, abs=1e-9)
-    assert float(m["MaximumLatitude"]) == pytest.approx(maxlat, abs=1e-9)
-    assert (float(m["MinimumLongitude"]), float(m["MaximumLongitude"])) == (0.0, 360.0)
+    _assert_range(projector, isd, pole)
     _assert_xy(projector, isd, pole, "minimize", LINE_SCAN_RES)
     _assert_pixels(projector)
 
@@ -160,16 +162,17 @@ def test_planetocentric_lambert_azimuthal_on_an_ellipsoid_over_a_pole(pole_cubes
     of a 3 km image on Mars's pole is some 125 km across. csm2map keeps ISIS's grid
     (docs/seams_poles_crops.md); the pixels come from the inverse, which is right: the
     image is exact wherever the grid holds it, and the grid does not take long to build."""
+    res = 2 * LINE_SCAN_RES
     projector = _projector(pole_cubes, "linescan", 90.0, "LambertAzimuthalEqualArea",
-                           "minimize")
+                           "minimize", res)
     g = projector.grid
-    assert g.samples * LINE_SCAN_RES > 100e3 and g.lines * LINE_SCAN_RES > 100e3
+    assert g.samples * res > 100e3 and g.lines * res > 100e3
     x, y = _map_point_of_pole(g.projection)
     col = round((x - g.ulx) / g.resolution)
     row = round((g.uly - y) / g.resolution)
-    window = g.subgrid(row - 350, col - 350, 700, 700)  # the image is 2.5 x 2 km
+    window = g.subgrid(row - 175, col - 175, 350, 350)  # the image is 2.5 x 2 km
     r = _assert_pixels(projector, window)
-    assert r["valid"] > 100_000
+    assert r["valid"] > 25_000
 
 
 def _map_point_of_pole(proj) -> tuple[float, float]:
