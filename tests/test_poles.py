@@ -265,3 +265,24 @@ def test_line_scanner_over_a_pole_on_a_global_dem(pole_cubes, tmp_path):
     # bilinear in a 2-degree DEM cell across the pole: within 20 m of the function
     assert np.abs(radius - gc.dem_radius(lat, lon, b)).max() < 20.0
     assert np.abs(radius - b).min() > 100.0  # and not on the ellipsoid
+
+
+def test_lambert_azimuthal_inverse_on_an_ellipsoid_near_the_pole():
+    """Within metres of the pole ISIS's latitude iteration runs away (it divides by
+    cos(latitude)) and ISIS writes Null; the inverse here comes back to the point
+    (to 1e-6 degree, 6 cm on Mars: a point that close takes the pole) and, further out,
+    to ISIS's 1e-9 degree."""
+    from csm2map_core.projection.registry import projection_from_mapping
+
+    p = projection_from_mapping({
+        "ProjectionName": "LambertAzimuthalEqualArea", "EquatorialRadius": 3396190.0,
+        "PolarRadius": 3376200.0, "LatitudeType": "Planetographic",
+        "LongitudeDirection": "PositiveEast", "LongitudeDomain": 360,
+        "CenterLatitude": 89.9, "CenterLongitude": 180.0})
+    lat = 90.0 - np.array([0.1, 1e-2, 1e-3, 1e-4, 1e-5, 5e-6, 1e-6, 0.0])
+    lon = np.linspace(0.0, 350.0, lat.size)
+    x, y = p.to_map(lat, lon)
+    back, _ = p.to_latlon(x, y)
+    assert np.isfinite(back).all()
+    assert np.abs(back - lat).max() <= 1e-6
+    assert np.abs(back - lat)[:4].max() <= 1e-9
