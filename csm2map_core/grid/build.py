@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import GridError, MapFileError
+from ..errors import GridError, MapFileError, ProjectionError
 from ..projection.mapfile import find_map_file, load_mapping, update_mapping
 from ..projection.registry import MapProjection, projection_from_mapping
 from ..shape.ground import (
@@ -31,7 +31,7 @@ from ..shape.ground import (
     surface_points,
     visible,
 )
-from ..shape.models import ShapeModel, xyz_to_latlon
+from ..shape.models import DemShape, ShapeModel, xyz_to_latlon
 from .map_grid import MapGrid, grid_from_mapping
 
 if TYPE_CHECKING:
@@ -165,11 +165,14 @@ def _first_hits(sensor: SensorModel, shape: ShapeModel, rows: np.ndarray, sample
     return hit_sample, points
 
 
-def camera_ground_range(sensor: SensorModel, shape: ShapeModel) -> GroundRange:
+def camera_ground_range(sensor: SensorModel, shape: ShapeModel,
+                        summing_scale: tuple[float, float] = (1.0, 1.0)) -> GroundRange:
     """Walk the pixel edges as ISIS does; ground range and finest/coarsest resolution.
 
     Whole first and last lines, the first good edge from each side on every other line,
     then the sub-spacecraft point, the poles and the 0/360 and 180 seams.
+    ``summing_scale``: what the ISD's summing holds beyond the instrument's (see
+    :func:`~csm2map_core.shape.ground.pixel_resolution`).
     """
     lines, samples = sensor.image_size
     edge = np.arange(samples + 1, dtype=np.float64)
@@ -190,11 +193,16 @@ def camera_ground_range(sensor: SensorModel, shape: ShapeModel) -> GroundRange:
     points = np.concatenate(pts)
     good = np.isfinite(points[:, 0])
     if not good.any():
+        if isinstance(shape, DemShape):
+            raise GridError(f"the camera meets no surface of the {shape.name}: the DEM has "
+                            "no radius under the image (Null or outside it, e.g. near a "
+                            "pole); use a DEM that covers the image or --shape-model "
+                            "ellipsoid")
         raise GridError("the camera misses the target everywhere (or its SPICE is off)")
     line, sample, points = line[good], sample[good], points[good]
     lat, lon, _ = xyz_to_latlon(points)
     lon180 = np.where(lon > 180.0, lon - 360.0, lon)
-    res = pixel_resolution(sensor, line, sample, points)
+    res = pixel_resolution(sensor, line, sample, points, summing_scale)
     res = res[res > 0]
     minres, maxres = float(res.min()), float(res.max())
     minlat, maxlat = float(lat.min()), float(lat.max())
@@ -206,7 +214,7 @@ def camera_ground_range(sensor: SensorModel, shape: ShapeModel) -> GroundRange:
     sub_lat, sub_lon, _ = xyz_to_latlon(spacecraft)
     seen = _ground_in_image(sensor, shape, sub_lat, sub_lon)
     if seen is not None:
-        r = pixel_resolution(sensor, seen[0][:, 0], seen[0][:, 1], seen[1])
+        r = pixel_resolution(sensor, seen[0][:, 0], seen[0][:, 1], seen[1], summing_scale)
         if r[0] > 0:
             minres, maxres = min(minres, float(r[0])), max(maxres, float(r[0]))
     for pole in (90.0, -90.0):
@@ -299,13 +307,24 @@ def _minimize_xy(sensor: SensorModel, shape: ShapeModel, projection: MapProjecti
             x, y = np.concatenate([x, px]), np.concatenate([y, py])
     good = np.isfinite(x) & np.isfinite(y)
     if not good.any():
-        raise GridError("no point of the image boundary projects into the map")
+        raise _cannot_reach(projection, "no point of its outline projects into")
     return float(x[good].min()), float(x[good].max()), float(y[good].min()), float(y[good].max())
 
 
+def _cannot_reach(projection: MapProjection, why: str) -> GridError:
+    """The one-line error of an image the map cannot show (a map centred elsewhere)."""
+    m = projection.mapping
+    centre = ", ".join(f"{k} {m[k]}" for k in ("CenterLatitude", "CenterLongitude") if k in m)
+    return GridError(f"the image cannot reach the map: {why} {projection.name}"
+                     + (f" ({centre})" if centre else "")
+                     + "; centre the map on the image (CenterLatitude/CenterLongitude)")
+
+
 def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, target_name: str,
-               ground_range: GroundRange | None = None) -> MapGrid:
-    """The output grid cam2map makes for ``request``."""
+               ground_range: GroundRange | None = None,
+               summing_scale: tuple[float, float] = (1.0, 1.0)) -> MapGrid:
+    """The output grid cam2map makes for ``request``; ``summing_scale`` as
+    :func:`camera_ground_range` takes it."""
     from ..projection.mapfile import default_map_file
     from ..projection.names import canonical_projection_name
 
@@ -326,7 +345,7 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
             f"{request.map_file}: TargetName {user['TargetName']} does not match the cube's "
             f"target {target_name}; use a map file for {target_name}"
         )
-    gr = ground_range or camera_ground_range(sensor, shape)
+    gr = ground_range or camera_ground_range(sensor, shape, summing_scale)
     probe = {"EquatorialRadius": a, "PolarRadius": c, **user}
     minlat, maxlat, minlon, maxlon = gr.in_conventions(probe)
     camera = {
@@ -406,9 +425,15 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
     if request.defaultrange == "minimize":
         min_x, max_x, min_y, max_y = _minimize_xy(sensor, shape, projection)
     else:
-        min_x, max_x, min_y, max_y = projection.xy_range(
-            float(user["MinimumLatitude"]), float(user["MaximumLatitude"]),
-            float(user["MinimumLongitude"]), float(user["MaximumLongitude"]))
+        try:
+            min_x, max_x, min_y, max_y = projection.xy_range(
+                float(user["MinimumLatitude"]), float(user["MaximumLatitude"]),
+                float(user["MinimumLongitude"]), float(user["MaximumLongitude"]))
+        except ProjectionError:
+            if request.defaultrange == "map" or any(v is not None for v in overrides.values()):
+                raise
+            # the range is the camera's: it is the map that misses the image
+            raise _cannot_reach(projection, "its ground range has no extent in") from None
     if not all(np.isfinite([min_x, max_x, min_y, max_y])) or max_x <= min_x or max_y <= min_y:
         raise GridError("the ground range gives an empty x/y range; check MINLAT..MAXLON")
     ulx, uly = _snap(min_x, max_y, res)

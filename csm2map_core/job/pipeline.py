@@ -96,7 +96,8 @@ class Projector:
         shape = shape_from_option(params.shape_model, cube.group("Kernels"),
                                   sensor.triaxial_radii)
         if grid is None:
-            grid = build_grid(params.grid_request(), sensor, shape, target)
+            scale = _summing_scale(cube, sensor) if params.isd is None else (1.0, 1.0)
+            grid = build_grid(params.grid_request(), sensor, shape, target, summing_scale=scale)
         projector = cls(cube, sensor, shape, grid, params, target, cube.footprint())
         projector._check_footprint()
         return projector
@@ -340,6 +341,19 @@ class Projector:
                 "pixels": count}
 
 
+def _summing_scale(cube: Cube, sensor: SensorModel) -> tuple[float, float]:
+    """What our ISD's (line, sample) summing holds beyond the instrument's: the AlphaCube's
+    scale of a reduced or enlarged cube, along both axes of a frame camera and across a
+    line scanner's lines (its lines are times, their summing the instrument's). Push
+    frames keep the instrument's summing in their ISD (instruments/push_frame_isd.py)."""
+    from ..isd.instruments.base import AlphaMap
+
+    if sensor.kind == "pushframe":
+        return 1.0, 1.0
+    alpha = AlphaMap.from_values(cube.alpha_cube())
+    return (1.0 if sensor.kind == "linescan" else alpha.line_scale, alpha.sample_scale)
+
+
 def _target_name(cube: Cube, isd: dict) -> str:
     instrument = cube.group("Instrument") or {}
     name = instrument.get("TargetName") or isd.get("target_name") or isd.get("name_target")
@@ -479,7 +493,11 @@ def _scratch_array(beside: Path, tag: str, shape: tuple[int, ...], dtype):
 
 
 def _alpha_cube(cube: Cube) -> dict[str, Any]:
-    """cam2map's AlphaCube group: the output's parent is the whole input image."""
+    """cam2map's AlphaCube group: the input's own (ISIS carries the input's groups over
+    and adds its own only when there is none), else the whole input image."""
+    own = cube.alpha_cube()
+    if own:
+        return dict(own)
     _, lines, samples = cube.shape
     return {"AlphaSamples": samples, "AlphaLines": lines, "AlphaStartingSample": 0.5,
             "AlphaStartingLine": 0.5, "AlphaEndingSample": samples + 0.5,
