@@ -82,6 +82,7 @@ class Orthographic(_Perspective):
 
     name = "Orthographic"
     _required = ("CenterLongitude", "CenterLatitude")
+    _defaults = {"CenterLongitude": "lon", "CenterLatitude": "lat"}
 
     def _setup(self, m):
         clon = float(m["CenterLongitude"])
@@ -172,6 +173,7 @@ class PointPerspective(_Perspective):
 
     name = "PointPerspective"
     _required = ("CenterLongitude", "CenterLatitude", "Distance")
+    _defaults = {"CenterLongitude": "lon", "CenterLatitude": "lat"}
 
     _south_x_sign = -1.0
 
@@ -219,6 +221,7 @@ class LambertAzimuthalEqualArea(MapProjection):
 
     name = "LambertAzimuthalEqualArea"
     _required = ("CenterLongitude", "CenterLatitude")
+    _defaults = {"CenterLongitude": "lon", "CenterLatitude": "lat"}
 
     def _setup(self, m):
         clon = float(m["CenterLongitude"])

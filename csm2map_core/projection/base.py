@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import MapFileError, ProjectionError
-from .crs import build_crs
+from .crs import build_crs, local_crs
 from .mapfile import update_mapping
 
 __all__ = [
@@ -208,6 +208,11 @@ class MapProjection:
 
     name: str = ""
     _required: tuple[str, ...] = ()
+    #: What ISIS's constructor puts in for a missing keyword when it may (allowDefaults):
+    #: "lon" / "lat" the middle of the longitude / latitude range, or a number.
+    _defaults: Mapping[str, str | float] = {}
+    #: Why the GeoTIFF gets a local CRS, for projections PROJ has no equal of.
+    _no_proj: str = ""
 
     def __init__(self, mapping: Mapping[str, Any]) -> None:
         m = dict(mapping)
@@ -243,6 +248,31 @@ class MapProjection:
     def __repr__(self) -> str:
         return f"<{type(self).__name__} a={self._a} b={self._b} {self._mapping!r}>"
 
+    @classmethod
+    def isis_defaults(cls, m: Mapping[str, Any]) -> dict[str, float]:
+        """The keywords ISIS's constructor fills in (allowDefaults) that ``m`` lacks.
+
+        A middle of a range needs that range's Minimum/Maximum keywords; without them
+        nothing is filled (and the projection then says which keyword is missing).
+        """
+        out: dict[str, float] = {}
+        for key, how in cls._defaults.items():
+            if key in m:
+                continue
+            if how in ("lon", "lat"):
+                ends = ("MinimumLongitude", "MaximumLongitude") if how == "lon" else (
+                    "MinimumLatitude", "MaximumLatitude")
+                if all(k in m for k in ends):
+                    out[key] = (float(m[ends[0]]) + float(m[ends[1]])) / 2.0
+            else:
+                out[key] = float(how)
+        return out
+
+    @classmethod
+    def keywords_without_default(cls) -> tuple[str, ...]:
+        """The keywords this projection needs that ISIS cannot put in by itself."""
+        return tuple(k for k in cls._required if k not in cls._defaults)
+
     # -- per-projection hooks -----------------------------------------------------------
     def _setup(self, m: dict[str, Any]) -> None:
         raise NotImplementedError
@@ -264,13 +294,14 @@ class MapProjection:
                   max_lon: float) -> None:
         raise NotImplementedError
 
-    def _proj4(self, gdal: bool) -> tuple[str, float, float]:
+    def _proj4(self, gdal: bool) -> tuple[str, float, float] | None:
         """A PROJ string of the conversion and the (a, b) of the base ellipsoid.
 
         ``gdal``: the parameters GDAL's ISIS3 driver derives from the label (it takes
-        centre latitudes as written); otherwise the ones ISIS computes with.
+        centre latitudes as written); otherwise the ones ISIS computes with. None when
+        PROJ has no conversion equal to ISIS's formulas (``_no_proj`` says why).
         """
-        raise ProjectionError(f"{self.name}: no PROJ equivalent to build a CRS from")
+        return None
 
     def _param_lat(self, key: str, gdal: bool) -> float:
         """A latitude keyword as GDAL reads it (as written) or as ISIS uses it (ographic)."""
@@ -401,6 +432,13 @@ class MapProjection:
                  max_lon: float) -> None:
         r.check([min_lat, max_lat, min_lat, max_lat], [min_lon, min_lon, max_lon, max_lon])
 
+    def _corners_and_equator(self, r: XYRange, min_lat: float, max_lat: float,
+                             min_lon: float, max_lon: float) -> None:
+        """The corners, and the range's ends on the equator when it crosses it."""
+        self._corners(r, min_lat, max_lat, min_lon, max_lon)
+        if min_lat < 0.0 < max_lat:
+            r.check([0.0, 0.0], [min_lon, max_lon])
+
     def with_values(self, **keywords: Any) -> MapProjection:
         """A new projection of the same kind with Mapping keywords set (``None`` removes one).
 
@@ -421,9 +459,13 @@ class MapProjection:
         Equirectangular, the ellipsoid for Planetographic Mercator, TransverseMercator,
         LambertConformal and PolarStereographic and a sphere (radius a; b for
         PolarStereographic) when they are Planetocentric. See :attr:`geometric_crs`.
+        GDAL reads none of Robinson, Mollweide, LunarAzimuthalEqualArea and
+        UpturnedEllipsoidTransverseAzimuthal: Mollweide is PROJ's moll on the sphere of
+        radius a, a spherical UpturnedEllipsoidTransverseAzimuthal PROJ's equatorial
+        stere; the others (and an ellipsoidal UpturnedEllipsoidTransverseAzimuthal) have
+        no PROJ equal and get a local metric CRS whose remarks say so (docs/projections.md).
         """
-        proj4, a, b = self._proj4(gdal=True)
-        return build_crs(proj4, self._mapping.get("TargetName"), a, b, self.name)
+        return self._build_crs(gdal=True)
 
     @cached_property
     def geometric_crs(self) -> Any:
@@ -433,8 +475,15 @@ class MapProjection:
         LambertConformal, PolarStereographic (ISIS computes them on the ellipsoid),
         Orthographic and PointPerspective (ISIS converts CenterLatitude to planetographic).
         """
-        proj4, a, b = self._proj4(gdal=False)
-        return build_crs(proj4, self._mapping.get("TargetName"), a, b, self.name)
+        return self._build_crs(gdal=False)
+
+    def _build_crs(self, gdal: bool) -> Any:
+        target = self._mapping.get("TargetName")
+        found = self._proj4(gdal)
+        if found is None:
+            return local_crs(target, self.name, self._no_proj)
+        proj4, a, b = found
+        return build_crs(proj4, target, a, b, self.name)
 
     # Scalar helpers for ISIS's stateful range searches.
     def _ground1(self, lat: float, lon: float) -> tuple[float, float] | None:

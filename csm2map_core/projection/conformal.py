@@ -34,6 +34,7 @@ class Mercator(MapProjection):
 
     name = "Mercator"
     _required = ("CenterLongitude", "CenterLatitude")
+    _defaults = {"CenterLongitude": "lon", "CenterLatitude": "lat"}
 
     def _setup(self, m):
         clat = self._graphic_deg(float(m["CenterLatitude"]))
@@ -78,6 +79,7 @@ class TransverseMercator(MapProjection):
 
     name = "TransverseMercator"
     _required = ("CenterLongitude", "CenterLatitude", "ScaleFactor")
+    _defaults = {"CenterLongitude": "lon", "CenterLatitude": "lat", "ScaleFactor": 1.0}
 
     def _setup(self, m):
         clat = float(m["CenterLatitude"])
@@ -225,6 +227,7 @@ class LambertConformal(MapProjection):
     name = "LambertConformal"
     _required = ("CenterLongitude", "CenterLatitude", "FirstStandardParallel",
                  "SecondStandardParallel")
+    _defaults = {"CenterLongitude": "lon", "CenterLatitude": "lat"}
 
     def _setup(self, m):
         clat = self._graphic_deg(float(m["CenterLatitude"]))
@@ -326,6 +329,15 @@ class PolarStereographic(MapProjection):
 
     name = "PolarStereographic"
     _required = ("CenterLongitude", "CenterLatitude")
+    _defaults = {"CenterLongitude": "lon", "CenterLatitude": "lat"}
+
+    @classmethod
+    def isis_defaults(cls, m):
+        """As the base, but the default CenterLatitude is the pole on the range's side."""
+        out = super().isis_defaults(m)
+        if "CenterLatitude" in out:
+            out["CenterLatitude"] = 90.0 if out["CenterLatitude"] > 0.0 else -90.0
+        return out
 
     def _setup(self, m):
         clat = float(m["CenterLatitude"])

@@ -1,5 +1,6 @@
 """pyproj CRSs for ISIS Mapping groups: the body's radii, its IAU_2015 datum where PROJ
-knows one with the same radii, otherwise a datum named after the target.
+knows one with the same radii, otherwise a datum named after the target; a local metric
+CRS, saying why, for a projection PROJ has no equal of.
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from typing import Any
 
 __all__ = [
     "build_crs",
+    "local_crs",
 ]
 
 
@@ -72,3 +74,23 @@ def build_crs(proj4: str, target: Any, a: float, b: float, projection: str) -> A
     conversion = CRS.from_proj4(proj4 + " +units=m +no_defs +type=crs").coordinate_operation
     return ProjectedCRS(conversion=conversion, geodetic_crs=base,
                         name=f"{body} {projection}")
+
+
+def local_crs(target: Any, projection: str, why: str) -> Any:
+    """A local (engineering) CRS in metres, east and north, for a projection PROJ lacks.
+
+    It tells a GIS the units and axes but not where the pixels are on the body: its
+    remarks say so and why, and name the Mapping group (the sidecar) as the definition.
+    """
+    from pyproj import CRS
+
+    body = str(target).strip().title() if target else "Unknown"
+    remark = (f"ISIS {projection}: no PROJ equivalent ({why}); x/y are ISIS's projection "
+              "metres, defined by the ISIS Mapping group (the .pvl sidecar)")
+    # WKT2 strings are quoted with doubled quotes inside
+    quoted = remark.replace('"', '""')
+    return CRS.from_wkt(
+        f'ENGCRS["{body} {projection} (ISIS)",EDATUM["{body}"],CS[Cartesian,2],'
+        'AXIS["easting (X)",east,ORDER[1],LENGTHUNIT["metre",1]],'
+        'AXIS["northing (Y)",north,ORDER[2],LENGTHUNIT["metre",1]],'
+        f'REMARK["{quoted}"]]')

@@ -33,6 +33,7 @@ class Sinusoidal(MapProjection):
 
     name = "Sinusoidal"
     _required = ("CenterLongitude",)
+    _defaults = {"CenterLongitude": "lon"}
 
     def _setup(self, m: dict[str, Any]) -> None:
         self._clon = self._center_lon(m)
@@ -53,9 +54,7 @@ class Sinusoidal(MapProjection):
         return lat * 180.0 / PI, lon, good & (np.abs(lon) < 1e10)
 
     def _xy_range(self, r, min_lat, max_lat, min_lon, max_lon):
-        self._corners(r, min_lat, max_lat, min_lon, max_lon)
-        if min_lat < 0.0 < max_lat:
-            r.check([0.0, 0.0], [min_lon, max_lon])
+        self._corners_and_equator(r, min_lat, max_lat, min_lon, max_lon)
 
     def _proj4(self, gdal):
         return f"+proj=sinu +lon_0={self._center_lon_east_deg()!r} +R={self._a!r}", self._a, self._a
@@ -66,6 +65,7 @@ class SimpleCylindrical(MapProjection):
 
     name = "SimpleCylindrical"
     _required = ("CenterLongitude",)
+    _defaults = {"CenterLongitude": "lon"}
 
     def _setup(self, m):
         self._clon = self._center_lon(m)
@@ -94,6 +94,7 @@ class Equirectangular(MapProjection):
 
     name = "Equirectangular"
     _required = ("CenterLongitude", "CenterLatitude")
+    _defaults = {"CenterLongitude": "lon", "CenterLatitude": "lat"}
 
     def _setup(self, m):
         self._clon = self._center_lon(m)

@@ -26,6 +26,7 @@ __all__ = [
     "update_mapping",
     "default_map_file",
     "find_map_file",
+    "shipped_template",
     "format_mapping",
     "format_number",
     "MAPPING_KEY_ORDER",
@@ -44,7 +45,7 @@ MAPPING_KEY_ORDER: tuple[str, ...] = (
     "UpperLeftCornerY", "PixelResolution", "Scale", "Rotation", "TrueScaleLatitude",
     "CenterLatitude", "CenterLatitudeRadius", "FirstStandardParallel",
     "SecondStandardParallel", "ScaleFactor", "Distance", "PoleLatitude", "PoleLongitude",
-    "PoleRotation", "XAxisVector", "YAxisVector", "ZAxisVector",
+    "PoleRotation", "MaximumLibration", "XAxisVector", "YAxisVector", "ZAxisVector",
 )
 
 _TEXT_KEYS = {"ProjectionName", "TargetName", "LatitudeType", "LongitudeDirection"}
@@ -70,24 +71,34 @@ def default_map_file() -> Path:
     return _TEMPLATES / "sinusoidal.map"
 
 
+def shipped_template(name: str) -> Path | None:
+    """csm2map's copy of the ISIS map template ``name`` (``robinson.map``), or None."""
+    path = _TEMPLATES / Path(name).name
+    return path if path.suffix == ".map" and path.is_file() else None
+
+
 def find_map_file(name: str | os.PathLike[str]) -> Path:
     """The file a MAP= value names, as a user of ISIS means it.
 
-    An existing path is itself; ``$base/templates/maps/x.map`` is looked up under
-    ``$ISISDATA``; failing that, a template name we ship (``sinusoidal.map``,
-    ``equirectangular.map``) is our own copy of ISIS's template. Otherwise the path is
-    returned as given (and reading it says it is missing).
+    An existing path is itself. A ``$VARIABLE/...`` path is the file it names when the
+    variable (or ISIS's data area under ``$ISISDATA``) is set and the file exists.
+    Failing that, one of ISIS's template paths (``$ISISROOT/appdata/templates/maps/
+    NAME.map``, ``$base/templates/maps/NAME.map``) or a bare ``NAME.map`` is csm2map's
+    copy of that template. Otherwise the path is returned as given (and reading it
+    says it is missing).
     """
     from ..isd.isisdata import resolve_isis_path
 
     path = Path(name)
     if path.exists():
         return path
-    found = resolve_isis_path(str(name))
+    text = str(name)
+    found = resolve_isis_path(text)
     if found is not None:
         return found
-    shipped = _TEMPLATES / path.name
-    if shipped.exists() and (str(name).startswith("$") or path.name == str(name)):
+    shipped = shipped_template(path.name)
+    in_templates = text.startswith("$") and path.parent.as_posix().endswith("templates/maps")
+    if shipped is not None and (in_templates or path.name == text):
         log.info("MAP=%s: using csm2map's copy of the ISIS template %s", name, path.name)
         return shipped
     return path

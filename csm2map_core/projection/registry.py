@@ -11,7 +11,8 @@ is reproduced), because csm2map must produce cam2map's grids.
 Points ISIS cannot project come back as NaN (ISIS's ``IsGood() == false``).
 
 This module is the entry point (the factory); the base class and helpers are in
-``base``, the projections in ``cylindrical`` / ``conformal`` / ``azimuthal``, ISIS's
+``base``, the projections in ``cylindrical`` / ``pseudocylindrical`` / ``conformal`` /
+``azimuthal`` / ``equatorial_azimuthal``, ISIS's
 boundary search in ``range_search``, the CRS builder in ``crs`` and the list of names
 (which ``mapfile`` reads too) in ``names``.
 """
@@ -42,12 +43,16 @@ from .cylindrical import (
     SimpleCylindrical,
     Sinusoidal,
 )
+from .equatorial_azimuthal import LunarAzimuthalEqualArea, UpturnedEllipsoidTransverseAzimuthal
 from .mapfile import normalise_mapping
-from .names import SUPPORTED_PROJECTIONS
+from .names import RING_PROJECTIONS, SUPPORTED_PROJECTIONS
+from .pseudocylindrical import Mollweide, Robinson
 
 __all__ = [
     "MapProjection",
     "projection_from_mapping",
+    "projection_class",
+    "projection_defaults",
     "to_planetographic",
     "to_planetocentric",
     "to_360_domain",
@@ -59,45 +64,48 @@ _CLASSES: dict[str, type[MapProjection]] = {
     cls.name: cls for cls in (
         Equirectangular, Sinusoidal, SimpleCylindrical, PolarStereographic, Orthographic,
         Mercator, TransverseMercator, LambertConformal, LambertAzimuthalEqualArea,
-        PointPerspective, ObliqueCylindrical)
+        PointPerspective, ObliqueCylindrical, Robinson, Mollweide, LunarAzimuthalEqualArea,
+        UpturnedEllipsoidTransverseAzimuthal)
 }
 
-def _fill_defaults(cls: type[MapProjection], m: dict[str, Any]) -> dict[str, Any]:
-    """ISIS's allowDefaults: centres from the middle of the Min/Max range keywords."""
-    out = dict(m)
-    have_range = all(k in m for k in ("MinimumLatitude", "MaximumLatitude",
-                                       "MinimumLongitude", "MaximumLongitude"))
-    if have_range:
-        mid_lat = (m["MinimumLatitude"] + m["MaximumLatitude"]) / 2.0
-        mid_lon = (m["MinimumLongitude"] + m["MaximumLongitude"]) / 2.0
-        if "CenterLongitude" in cls._required and cls is not ObliqueCylindrical:
-            out.setdefault("CenterLongitude", mid_lon)
-        if "CenterLatitude" in cls._required:
-            if cls is PolarStereographic:
-                out.setdefault("CenterLatitude", 90.0 if mid_lat > 0.0 else -90.0)
-            else:
-                out.setdefault("CenterLatitude", mid_lat)
-    if cls is TransverseMercator:
-        out.setdefault("ScaleFactor", 1.0)
-    return out
+
+def projection_class(name: Any) -> type[MapProjection]:
+    """The class of an ISIS ProjectionName (ISIS's spelling, see ``names``).
+
+    Raises :class:`ProjectionError` naming the projection for one ISIS does not know,
+    and for ISIS's ring-plane projections, which cam2map does not take.
+    """
+    cls = _CLASSES.get(name)
+    if cls is not None:
+        return cls
+    if name in RING_PROJECTIONS:
+        raise ProjectionError(f"ProjectionName {name} is one of ISIS's ring-plane projections "
+                              "(ringscam2map, not cam2map); csm2map maps body surfaces: use "
+                              "one of " + ", ".join(SUPPORTED_PROJECTIONS))
+    raise ProjectionError(f"ProjectionName {name!r} is not a projection ISIS knows; use one "
+                          "of " + ", ".join(SUPPORTED_PROJECTIONS))
+
+
+def projection_defaults(mapping: Mapping[str, Any]) -> dict[str, float]:
+    """The keywords ISIS's projection constructor fills in (allowDefaults) that the
+    normalised Mapping group lacks: centres from the middle of the range, and so on."""
+    return projection_class(mapping.get("ProjectionName")).isis_defaults(mapping)
 
 
 def projection_from_mapping(mapping: Mapping[str, Any], allow_defaults: bool = False
                             ) -> MapProjection:
     """Build the projection a Mapping group describes.
 
-    ``allow_defaults`` fills centre keywords from the Minimum/Maximum range keywords
-    (and ScaleFactor 1) as ISIS does; otherwise a missing keyword is a
+    ``allow_defaults`` fills in what ISIS's constructor does (:func:`projection_defaults`:
+    centres from the Minimum/Maximum range keywords, ScaleFactor 1, ...); otherwise a
+    missing keyword is a
     :class:`MapFileError` naming it. Unknown projections raise :class:`ProjectionError`.
     """
     m = normalise_mapping(mapping)
     name = m.get("ProjectionName")
     if name is None:
         raise MapFileError("Mapping keyword ProjectionName is missing; add it to the map file")
-    cls = _CLASSES.get(name)
-    if cls is None:
-        raise ProjectionError(f"projection {name!r} is not supported; use one of "
-                              f"{', '.join(SUPPORTED_PROJECTIONS)}")
+    cls = projection_class(name)
     if allow_defaults:
-        m = _fill_defaults(cls, m)
+        m = {**m, **cls.isis_defaults(m)}
     return cls(m)

@@ -1,0 +1,163 @@
+"""Pseudocylindrical ISIS projections on the sphere of the equatorial radius: Robinson and
+Mollweide (see ``base`` for conventions, docs/projections.md for the formulas' sources).
+
+Both use the latitude as given (no planetographic conversion) and do not wrap
+longitudes, as ISIS's classes do.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import DBL_EPSILON, HALFPI, PI, MapProjection
+
+__all__ = [
+    "Robinson",
+    "Mollweide",
+]
+
+
+# Robinson's table every 5 degrees of latitude from -5 to 90 (ISIS's m_pr and m_xlr:
+# the parallel's distance from the equator and its length, as fractions of the
+# pole's and of the equator's).
+_PR = np.array([-.062, 0.0, .062, .124, .186, .248, .310, .372, .434, .4958, .5571, .6176,
+                .6769, .7346, .7903, .8435, .8936, .9394, .9761, 1.0])
+_XLR = np.array([.9986, 1.0, .9986, .9954, .99, .9822, .973, .96, .9427, .9216, .8962, .8679,
+                 .835, .7986, .7597, .7186, .6732, .6213, .5722, .5322])
+_FX = 0.8487
+_FY = 1.3523
+_ROBINSON_EPS = 1.0e-10   # ISIS's EPSILON in Robinson.cpp: where a node's segment ends
+
+
+def _stirling(table: np.ndarray, i: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Stirling's formula to second differences about node i (latitude 5 i), p in [0, 1]."""
+    lo, mid, hi = table[i], table[i + 1], table[i + 2]
+    return mid + p * (hi - lo) / 2.0 + p * p * (hi - 2.0 * mid + lo) / 2.0
+
+
+class Robinson(MapProjection):
+    """Robinson's table interpolated as ISIS does (Stirling, 2nd differences), sphere a.
+
+    Not PROJ's robin, which interpolates the same table with cubic splines of single-
+    precision coefficients: the two differ by up to 0.14 % of the radius between the
+    nodes (docs/projections.md), so the GeoTIFF gets a local CRS.
+    """
+
+    name = "Robinson"
+    _required = ("CenterLongitude",)
+    _defaults = {"CenterLongitude": "lon"}
+    _no_proj = ("PROJ's robin interpolates Robinson's table with cubic splines, ISIS with "
+                "Stirling's formula: up to 0.14 % of the radius apart")
+
+    def _setup(self, m):
+        self._clon = self._center_lon(m)
+
+    def _forward(self, lat, lon):
+        dlon = self._lon_rad(lon) - self._clon
+        # ISIS: fabs(lat * DEG2RAD / 5 / DEG2RAD), truncated just below a node.
+        p2 = np.abs(lat * PI / 180.0 / 5.0 / (PI / 180.0))
+        ip1 = np.trunc(p2 - _ROBINSON_EPS)
+        good = ~(ip1 > 17)
+        i = np.clip(np.nan_to_num(ip1), 0, 17).astype(np.intp)
+        p = p2 - i
+        x = _FX * self._a * _stirling(_XLR, i, p) * dlon
+        y = _FY * self._a * _stirling(_PR, i, p)
+        return x, np.where(lat < 0.0, -y, y), good
+
+    def _inverse(self, x, y):
+        # The exact inverse of the forward (the segment's quadratic solved): ISIS
+        # iterates to |dy| <= 1e-5 m instead (docs/projections.md).
+        yy = np.abs(y / self._a / _FY)
+        good = yy <= 1.0 + 4.0 * DBL_EPSILON
+        yy = np.minimum(yy, 1.0)
+        # segment i holds (node i, node i + 1]; nodes at _PR[1:]
+        i = np.clip(np.searchsorted(_PR[1:], yy, side="left") - 1, 0, 17)
+        lo, mid, hi = _PR[i], _PR[i + 1], _PR[i + 2]
+        c0 = mid - yy
+        c1 = (hi - lo) / 2.0
+        c2 = (hi - 2.0 * mid + lo) / 2.0
+        p = -2.0 * c0 / (c1 + np.sqrt(np.maximum(c1 * c1 - 4.0 * c2 * c0, 0.0)))
+        lat = 5.0 * (i + p)
+        lat = np.where(y < 0.0, -lat, lat)
+        lonr = self._clon + x / self._a / _FX / _stirling(_XLR, i, p)
+        lon = self._finish_lon(lonr, wrap=False)
+        return lat, lon, good & (np.abs(lon) < 1e10)
+
+    def _xy_range(self, r, min_lat, max_lat, min_lon, max_lon):
+        self._corners_and_equator(r, min_lat, max_lat, min_lon, max_lon)
+
+
+_SQRT2 = math.sqrt(2.0)
+# u - sin u = sum_k (-1)^k u^(2k+3) / (2k+3)!, for u < 1 (no cancellation)
+_SERIES = np.array([(-1.0) ** k / math.factorial(2 * k + 3) for k in range(9)])
+
+
+def _u_minus_sin(u: np.ndarray) -> np.ndarray:
+    """u - sin(u) to full relative precision, also where u is small."""
+    u2 = u * u
+    series = np.zeros_like(u)
+    for c in _SERIES[::-1]:
+        series = series * u2 + c
+    return np.where(u < 1.0, series * u2 * u, u - np.sin(u))
+
+
+class Mollweide(MapProjection):
+    """Mollweide's equal-area ellipse on the sphere of the equatorial radius (as ISIS).
+
+    The auxiliary angle theta solves 2 theta + sin 2 theta = pi sin(lat). ISIS iterates
+    with 2 + 2 cos(theta) for the derivative (2 + 2 cos(2 theta)): the same root, found
+    ever more slowly towards the poles, and given up (the point fails) within 0.00095
+    degrees of them after 15 million steps. Here it is solved to full precision
+    everywhere (docs/projections.md).
+    """
+
+    name = "Mollweide"
+    _required = ("CenterLongitude",)
+    _defaults = {"CenterLongitude": "lon"}
+
+    def _setup(self, m):
+        self._clon = self._center_lon(m)
+
+    def _forward(self, lat, lon):
+        phi = lat * PI / 180.0
+        dlon = self._lon_rad(lon) - self._clon
+        # With u = pi - 2|theta|: u - sin u = pi (1 - sin|lat|), exact near the poles too.
+        k = 2.0 * PI * np.sin(PI / 4.0 - np.abs(phi) / 2.0) ** 2
+        u = np.minimum(np.cbrt(6.0 * k), PI)   # from the left of the root (u - sin u <= u^3/6)
+        for _ in range(60):
+            slope = 2.0 * np.sin(u / 2.0) ** 2
+            step = np.where(slope > 0.0, (_u_minus_sin(u) - k) / np.where(slope > 0.0, slope, 1.0),
+                            0.0)
+            u = u - step
+            if not np.any(np.abs(step) > 4.0 * DBL_EPSILON * np.maximum(u, 1e-300)):
+                break
+        x = (2.0 * _SQRT2 / PI) * self._a * dlon * np.sin(u / 2.0)
+        y = _SQRT2 * self._a * np.cos(u / 2.0)
+        good = ~(np.abs(phi) > HALFPI)
+        return x, np.where(phi < 0.0, -y, y), good
+
+    def _inverse(self, x, y):
+        s = y / (self._a * _SQRT2)
+        good = ~(np.abs(s) > 1.0)
+        s = np.clip(s, -1.0, 1.0)
+        # u = pi - 2|theta| from cos(u / 2) = |s|; then the colatitude from
+        # 1 - sin|lat| = (u - sin u) / pi, both without cancellation near the poles.
+        half_u = 2.0 * np.arcsin(np.sqrt((1.0 - np.abs(s)) / 2.0))
+        colat = 2.0 * np.arcsin(np.sqrt(_u_minus_sin(2.0 * half_u) / (2.0 * PI)))
+        lat = (HALFPI - colat) * 180.0 / PI
+        lat = np.where(s < 0.0, -lat, lat)
+        cos_theta = np.sin(half_u)
+        pole = np.sin(colat) <= DBL_EPSILON   # ISIS: cos(lat) <= DBL_EPSILON
+        lonr = np.where(pole, self._clon,
+                        self._clon + PI * x / (2.0 * self._a * _SQRT2
+                                               * np.where(pole, 1.0, cos_theta)))
+        lon = self._finish_lon(lonr, wrap=False)
+        return lat, lon, good & (np.abs(lon) < 1e10)
+
+    def _xy_range(self, r, min_lat, max_lat, min_lon, max_lon):
+        self._corners_and_equator(r, min_lat, max_lat, min_lon, max_lon)
+
+    def _proj4(self, gdal):
+        return f"+proj=moll +lon_0={self._center_lon_east_deg()!r} +R={self._a!r}", self._a, self._a
