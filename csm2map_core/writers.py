@@ -6,7 +6,8 @@ Deflate runs at level 1 with the floating-point predictor by default: on a CTX-s
 float32 product level 6 cost 45 % more CPU for 0.5 % less size, while the predictor saves
 13 % at no cost. GeoTIFF keys hold the CRS as WKT1 (an IAU code is not stored there but
 PROJ identifies it again); the full WKT2, with its IAU identifier, is kept in the
-``CRS_WKT2`` metadata item.
+``CRS_WKT2`` metadata item, and the CRS's remarks in ``CRS_NOTE`` (for an ISIS projection
+PROJ has no equal of, a local CRS whose remark says so).
 The Mapping group goes to a PVL sidecar beside the raster (``out.tif`` -> ``out.pvl``),
 printed by :func:`csm2map_core.projection.mapfile.format_mapping` and closed with ``End`` so that it
 is also a valid ISIS map file.
@@ -241,6 +242,10 @@ class GeoTiffTileWriter:
             tags = {"AREA_OR_POINT": "Area", "TIFFTAG_SOFTWARE": f"csm2map {__version__}"}
             if hasattr(self.crs, "to_wkt"):
                 tags["CRS_WKT2"] = self.crs.to_wkt()
+            if getattr(self.crs, "remarks", None):
+                # GeoTIFF keys drop a CRS's remarks: e.g. why a projection PROJ lacks
+                # has a local CRS only (docs/projections.md)
+                tags["CRS_NOTE"] = self.crs.remarks
             self._ds.update_tags(**tags)
         except (OSError, rasterio.errors.RasterioError) as exc:
             self.abort()

@@ -488,8 +488,10 @@ def test_xy_range_covers_the_range(name):
 
 
 def test_errors_and_defaults():
-    with pytest.raises(ProjectionError, match="Robinson.*Sinusoidal"):
-        projection_from_mapping(_mapping("Robinson", CenterLongitude=0.0))
+    with pytest.raises(ProjectionError, match="'Bonne' is not a projection ISIS knows.*Sinusoidal"):
+        projection_from_mapping(_mapping("Bonne", CenterLongitude=0.0))
+    with pytest.raises(ProjectionError, match="Planar is one of ISIS's ring-plane"):
+        projection_from_mapping(_mapping("planar", CenterRingLongitude=0.0))
     with pytest.raises(MapFileError, match="CenterLongitude"):
         projection_from_mapping(_mapping("Sinusoidal"))
     with pytest.raises(MapFileError, match="PolarRadius"):
@@ -513,7 +515,7 @@ def test_errors_and_defaults():
         sinu._a = 1.0  # immutable
     with pytest.raises(ProjectionError, match="ordered"):
         sinu.xy_range(10.0, 5.0, 0.0, 1.0)
-    assert len(SUPPORTED_PROJECTIONS) == 11
+    assert len(SUPPORTED_PROJECTIONS) == 15
     # The list of names mapfile reads is the registry's classes, in order.
     assert tuple(registry._CLASSES) == SUPPORTED_PROJECTIONS
     with pytest.raises(ProjectionError, match="projection_from_mapping"):

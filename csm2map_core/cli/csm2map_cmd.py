@@ -39,7 +39,23 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_arguments(p)
+    p.add_argument("--list-templates", action=_ListTemplates, nargs=0,
+                   help="list the ISIS map templates csm2map ships (MAP=NAME.map or "
+                   "--projection NAME), their projections and the keywords they need")
     p.set_defaults(run=run)
+
+
+class _ListTemplates(argparse.Action):
+    """``--list-templates``: print them and stop (FROM and TO are not needed)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from ..projection.map_templates import list_templates
+
+        print(f"{'template':<34} {'ProjectionName':<38} {'needs (ISIS has no default)':<47} "
+              "ISIS fills in")
+        for info in list_templates():
+            print(info.line())
+        parser.exit()
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

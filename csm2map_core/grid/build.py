@@ -22,7 +22,12 @@ from affine import Affine
 
 from ..errors import GridError, MapFileError
 from ..projection.mapfile import find_map_file, load_mapping, update_mapping
-from ..projection.registry import MapProjection, projection_from_mapping
+from ..projection.registry import (
+    MapProjection,
+    check_isis_keywords,
+    projection_defaults,
+    projection_from_mapping,
+)
 from ..shape.ground import (
     ground_to_map,
     image_points_to_ground,
@@ -312,24 +317,6 @@ def _ground_in_image(sensor, shape, lat_c, lon_e):
 # --------------------------------------------------------------------------- the grid
 
 
-def _projection_defaults(mapping: dict[str, Any]) -> dict[str, Any]:
-    """What ISIS's projection constructors fill in when the map file leaves it out."""
-    name = mapping["ProjectionName"]
-    fill: dict[str, Any] = {}
-    if "MinimumLongitude" in mapping and "MaximumLongitude" in mapping:
-        mid_lon = (float(mapping["MinimumLongitude"]) + float(mapping["MaximumLongitude"])) / 2
-        if "CenterLongitude" not in mapping:
-            fill["CenterLongitude"] = mid_lon
-    if "MinimumLatitude" in mapping and "MaximumLatitude" in mapping and (
-        "CenterLatitude" not in mapping and name not in ("Sinusoidal", "SimpleCylindrical")
-    ):
-        mid_lat = (float(mapping["MinimumLatitude"]) + float(mapping["MaximumLatitude"])) / 2
-        if name == "PolarStereographic":
-            mid_lat = 90.0 if mid_lat > 0 else -90.0
-        fill["CenterLatitude"] = mid_lat
-    return fill
-
-
 def _snap(min_x: float, max_y: float, res: float) -> tuple[float, float]:
     """ProjectionFactory's floor/ceil of the corner to whole pixels (unless already there)."""
     rem = math.fmod(min_x, res)
@@ -375,8 +362,8 @@ def _minimize_xy(sensor, shape, projection: MapProjection):
 def build_grid(params, sensor, shape: ShapeModel, target_name: str,
                ground_range: GroundRange | None = None) -> MapGrid:
     """The output grid cam2map makes for ``params`` (a Cam2MapParameters)."""
+    from ..projection.map_templates import projection_mapping
     from ..projection.mapfile import default_map_file
-    from ..projection.names import canonical_projection_name
 
     if params.matchmap:
         return _match_map(params.map_file, target_name)
@@ -386,15 +373,16 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
     elif params.isis_style:
         user = load_mapping(default_map_file())
     else:
-        name = canonical_projection_name(params.projection or "Equirectangular")
-        user = {"ProjectionName": name}
+        user = projection_mapping(params.projection or "Equirectangular")
+    source = str(params.map_file or f"--projection {params.projection or 'Equirectangular'}")
     if "ProjectionName" not in user:
-        raise MapFileError(f"{params.map_file}: the Mapping group has no ProjectionName")
+        raise MapFileError(f"{source}: the Mapping group has no ProjectionName")
     if "TargetName" in user and str(user["TargetName"]).strip().upper() != target_name.upper():
         raise MapFileError(
-            f"{params.map_file}: TargetName {user['TargetName']} does not match the cube's "
+            f"{source}: TargetName {user['TargetName']} does not match the cube's "
             f"target {target_name}; use a map file for {target_name}"
         )
+    check_isis_keywords(user, source)
     gr = ground_range or camera_ground_range(sensor, shape)
     probe = {"EquatorialRadius": a, "PolarRadius": c, **user}
     minlat, maxlat, minlon, maxlon = gr.in_conventions(probe)
@@ -458,7 +446,7 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
             f"{params.map_file}: DEFAULTRANGE=MAP needs {', '.join(missing)} in the map file "
             "(or give MINLAT/MAXLAT/MINLON/MAXLON)"
         )
-    user = update_mapping(user, **{k: isis_round(v) for k, v in _projection_defaults(user).items()})
+    user = update_mapping(user, **{k: isis_round(v) for k, v in projection_defaults(user).items()})
     projection = projection_from_mapping(user)
     radius = projection.true_scale_radius
     if "PixelResolution" in user:

@@ -27,6 +27,7 @@ __all__ = [
     "default_map_file",
     "find_map_file",
     "shipped_template",
+    "shipped_templates",
     "format_mapping",
     "format_number",
     "MAPPING_KEY_ORDER",
@@ -69,6 +70,11 @@ _M = {"m", "meters", "meter", "metres", "metre"}
 def default_map_file() -> Path:
     """The shipped copy of ISIS's default cam2map template (``sinusoidal.map``)."""
     return _TEMPLATES / "sinusoidal.map"
+
+
+def shipped_templates() -> list[Path]:
+    """csm2map's copies of ISIS's map templates, in file-name order."""
+    return sorted(_TEMPLATES.glob("*.map"))
 
 
 def shipped_template(name: str) -> Path | None:

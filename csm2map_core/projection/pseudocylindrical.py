@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .base import DBL_EPSILON, HALFPI, PI, MapProjection
+from .base import DBL_EPSILON, PI, MapProjection
 
 __all__ = [
     "Robinson",
@@ -90,6 +90,8 @@ class Robinson(MapProjection):
 
 
 _SQRT2 = math.sqrt(2.0)
+_POLAR_LAT = 60.0   # beyond it, theta in the polar form
+_POLAR_S = 0.7      # |y| / (sqrt(2) a) beyond which the inverse takes the polar form (54 deg)
 # u - sin u = sum_k (-1)^k u^(2k+3) / (2k+3)!, for u < 1 (no cancellation)
 _SERIES = np.array([(-1.0) ** k / math.factorial(2 * k + 3) for k in range(9)])
 
@@ -121,35 +123,51 @@ class Mollweide(MapProjection):
         self._clon = self._center_lon(m)
 
     def _forward(self, lat, lon):
-        phi = lat * PI / 180.0
         dlon = self._lon_rad(lon) - self._clon
-        # With u = pi - 2|theta|: u - sin u = pi (1 - sin|lat|), exact near the poles too.
-        k = 2.0 * PI * np.sin(PI / 4.0 - np.abs(phi) / 2.0) ** 2
-        u = np.minimum(np.cbrt(6.0 * k), PI)   # from the left of the root (u - sin u <= u^3/6)
-        for _ in range(60):
+        alat = np.abs(lat)
+        polar = alat > _POLAR_LAT
+        # Towards the equator: Newton on theta itself (from ISIS's start, with the right
+        # derivative). Towards the poles, in u = pi - 2|theta|: u - sin u = pi (1 - sin|lat|)
+        # = 2 pi sin^2(colat / 2), from the colatitude in degrees, without cancellation.
+        phi = np.where(polar, 0.0, alat) * PI / 180.0
+        theta = np.arcsin(2.0 * phi / PI)
+        target = PI * np.sin(phi)
+        for _ in range(20):
+            step = (2.0 * theta + np.sin(2.0 * theta) - target) / (2.0 + 2.0 * np.cos(2.0 * theta))
+            theta = theta - step
+            if not np.any(np.abs(step) > DBL_EPSILON * theta):
+                break
+        colat = (90.0 - np.where(polar, alat, 90.0)) * PI / 180.0
+        k = 2.0 * PI * np.sin(colat / 2.0) ** 2
+        u = np.cbrt(6.0 * k)   # left of the root (u - sin u <= u^3 / 6): Newton then converges
+        for _ in range(20):
             slope = 2.0 * np.sin(u / 2.0) ** 2
             step = np.where(slope > 0.0, (_u_minus_sin(u) - k) / np.where(slope > 0.0, slope, 1.0),
                             0.0)
             u = u - step
-            if not np.any(np.abs(step) > 4.0 * DBL_EPSILON * np.maximum(u, 1e-300)):
+            if not np.any(np.abs(step) > DBL_EPSILON * u):
                 break
-        x = (2.0 * _SQRT2 / PI) * self._a * dlon * np.sin(u / 2.0)
-        y = _SQRT2 * self._a * np.cos(u / 2.0)
-        good = ~(np.abs(phi) > HALFPI)
-        return x, np.where(phi < 0.0, -y, y), good
+        cos_theta = np.where(polar, np.sin(u / 2.0), np.cos(theta))
+        sin_theta = np.where(polar, np.cos(u / 2.0), np.sin(theta))
+        x = (2.0 * _SQRT2 / PI) * self._a * dlon * cos_theta
+        y = _SQRT2 * self._a * sin_theta
+        return x, np.where(lat < 0.0, -y, y), ~(alat > 90.0)
 
     def _inverse(self, x, y):
         s = y / (self._a * _SQRT2)
         good = ~(np.abs(s) > 1.0)
-        s = np.clip(s, -1.0, 1.0)
-        # u = pi - 2|theta| from cos(u / 2) = |s|; then the colatitude from
-        # 1 - sin|lat| = (u - sin u) / pi, both without cancellation near the poles.
-        half_u = 2.0 * np.arcsin(np.sqrt((1.0 - np.abs(s)) / 2.0))
+        s = np.abs(np.clip(s, -1.0, 1.0))
+        polar = s > _POLAR_S
+        # Towards the equator ISIS's closed form; towards the poles the same in u = pi -
+        # 2|theta| (cos(u / 2) = |s|) and the colatitude, without cancellation.
+        theta = np.arcsin(np.where(polar, 0.0, s))
+        lat = np.arcsin((2.0 * theta + np.sin(2.0 * theta)) / PI) * 180.0 / PI
+        half_u = 2.0 * np.arcsin(np.sqrt((1.0 - np.where(polar, s, 1.0)) / 2.0))
         colat = 2.0 * np.arcsin(np.sqrt(_u_minus_sin(2.0 * half_u) / (2.0 * PI)))
-        lat = (HALFPI - colat) * 180.0 / PI
-        lat = np.where(s < 0.0, -lat, lat)
-        cos_theta = np.sin(half_u)
-        pole = np.sin(colat) <= DBL_EPSILON   # ISIS: cos(lat) <= DBL_EPSILON
+        lat = np.where(polar, 90.0 - colat * 180.0 / PI, lat)
+        lat = np.where(y < 0.0, -lat, lat)
+        cos_theta = np.where(polar, np.sin(half_u), np.sqrt((1.0 - s) * (1.0 + s)))
+        pole = np.cos(lat * PI / 180.0) <= DBL_EPSILON   # ISIS: the centre longitude there
         lonr = np.where(pole, self._clon,
                         self._clon + PI * x / (2.0 * self._a * _SQRT2
                                                * np.where(pole, 1.0, cos_theta)))

@@ -53,6 +53,7 @@ __all__ = [
     "projection_from_mapping",
     "projection_class",
     "projection_defaults",
+    "check_isis_keywords",
     "to_planetographic",
     "to_planetocentric",
     "to_360_domain",
@@ -69,21 +70,42 @@ _CLASSES: dict[str, type[MapProjection]] = {
 }
 
 
-def projection_class(name: Any) -> type[MapProjection]:
+def projection_class(name: Any, source: str | None = None) -> type[MapProjection]:
     """The class of an ISIS ProjectionName (ISIS's spelling, see ``names``).
 
     Raises :class:`ProjectionError` naming the projection for one ISIS does not know,
-    and for ISIS's ring-plane projections, which cam2map does not take.
+    and for ISIS's ring-plane projections, which cam2map does not take; ``source``
+    (the map file) starts the message.
     """
     cls = _CLASSES.get(name)
     if cls is not None:
         return cls
+    where = f"{source}: " if source else ""
     if name in RING_PROJECTIONS:
-        raise ProjectionError(f"ProjectionName {name} is one of ISIS's ring-plane projections "
+        raise ProjectionError(f"{where}ProjectionName {name} is one of ISIS's ring-plane "
+                              "projections "
                               "(ringscam2map, not cam2map); csm2map maps body surfaces: use "
                               "one of " + ", ".join(SUPPORTED_PROJECTIONS))
-    raise ProjectionError(f"ProjectionName {name!r} is not a projection ISIS knows; use one "
-                          "of " + ", ".join(SUPPORTED_PROJECTIONS))
+    raise ProjectionError(f"{where}ProjectionName {name!r} is not a projection ISIS knows; "
+                          "use one of " + ", ".join(SUPPORTED_PROJECTIONS))
+
+
+def check_isis_keywords(mapping: Mapping[str, Any], source: str = "the map file") -> None:
+    """Refuse, as cam2map does, a Mapping group without a keyword its projection needs
+    and ISIS cannot put in by itself (PointPerspective's Distance, ...).
+
+    Raises :class:`MapFileError` naming the keywords, or :class:`ProjectionError` for
+    a projection ISIS does not know.
+    """
+    cls = projection_class(mapping.get("ProjectionName"), source)
+    missing = [k for k in cls.keywords_without_default() if k not in mapping]
+    if missing:
+        one = len(missing) == 1
+        raise MapFileError(
+            f"{source}: Mapping keyword{'' if one else 's'} {', '.join(missing)} "
+            f"{'is' if one else 'are'} missing: {cls.name} needs {'it' if one else 'them'} "
+            "and ISIS has no default (cam2map refuses this map too); add "
+            f"{'it' if one else 'them'} to the map file")
 
 
 def projection_defaults(mapping: Mapping[str, Any]) -> dict[str, float]:
