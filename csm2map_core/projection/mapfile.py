@@ -37,6 +37,7 @@ log = logging.getLogger(__name__)
 
 _TEMPLATES = Path(__file__).resolve().parent / "templates"
 _MAX_MAP_FILE = 1 << 20  # map files are a few hundred bytes
+_RING_TEMPLATES = {"planar.map", "ringcylindrical.map"}   # ISIS's, for ring planes
 
 # The order in which ISIS's TProjection::Mapping() and the projections append keywords.
 MAPPING_KEY_ORDER: tuple[str, ...] = (
@@ -162,6 +163,10 @@ def load_mapping(source: str | os.PathLike[str] | Mapping[str, Any]) -> dict[str
         return normalise_mapping(source, "<mapping>")
     path = Path(source)
     if not path.is_file():
+        if path.name.lower() in _RING_TEMPLATES:
+            raise MapFileError(f"{path}: not found; {path.name} is ISIS's template of a "
+                               "ring-plane projection (for ringscam2map), which csm2map does "
+                               "not ship: it maps body surfaces")
         raise MapFileError(f"{path}: map file not found; check the MAP= path")
     try:
         # Cubes and labels: only the label bytes, up to the top-level End.
