@@ -30,11 +30,12 @@ def tolerance(radius: float, *coordinates) -> np.ndarray:
     A map x of 1e7 m (Mars) is itself only known to 1.9e-9 m (one unit in its last
     place), and a round trip goes through a few dozen roundings: 16 units (3.6e-15 of
     the coordinate). Latitudes and longitudes in degrees are known to a unit in the last
-    place of 360 degrees (1.4e-15 rad): 2 of them on the body's radius, 9.4e-9 m on Mars.
+    place of 360 degrees (9.9e-16 rad), and a longitude goes through the domain's
+    wrapping and back: 4 of them on the body's radius, 1.35e-8 m on Mars.
     """
     size = np.max([np.abs(np.asarray(c, dtype=float)) for c in coordinates], axis=0)
     angle = math.radians(float(np.spacing(360.0)))
-    return np.maximum(max(1e-9, 2.0 * angle * radius), 16.0 * np.spacing(size))
+    return np.maximum(max(1e-9, 4.0 * angle * radius), 16.0 * np.spacing(size))
 
 
 def unit_vectors(lat_deg, lon_deg) -> np.ndarray:
