@@ -57,8 +57,13 @@ def round_trip(p, lat, lon):
             tolerance(p.equatorial_radius, x, y))
 
 
-def dense_range(p, min_lat, max_lat, min_lon, max_lon, n=801):
-    """(min_x, max_x, min_y, max_y) of the lat/lon box sampled n x n, edges included."""
+def range_gaps(p, min_lat, max_lat, min_lon, max_lon, n=801) -> np.ndarray:
+    """How far inside xy_range the box's dense sampling (n x n, edges included) stays, on
+    each side (min x, max x, min y, max y), as fractions of the range's larger span:
+    >= 0 where xy_range covers the box, about 0 where it is the box's extreme."""
+    got = np.array(p.xy_range(min_lat, max_lat, min_lon, max_lon))
     lat, lon = np.meshgrid(np.linspace(min_lat, max_lat, n), np.linspace(min_lon, max_lon, n))
     x, y = p.to_map(lat, lon)
-    return np.nanmin(x), np.nanmax(x), np.nanmin(y), np.nanmax(y)
+    dense = np.array([np.nanmin(x), np.nanmax(x), np.nanmin(y), np.nanmax(y)])
+    span = max(got[1] - got[0], got[3] - got[2])
+    return (dense - got) * np.array([1.0, -1.0, 1.0, -1.0]) / span

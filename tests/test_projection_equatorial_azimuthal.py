@@ -12,8 +12,8 @@ from projection_checks import (
     ITOKAWA,
     MARS,
     MOON,
-    dense_range,
-    make,
+        make,
+    range_gaps,
     round_trip,
 )
 from pyproj import CRS, Transformer
@@ -143,12 +143,8 @@ def test_lunar_xy_range_is_the_dense_extent(box):
     """On the near side (z <= 90) ISIS's corners, equator and meridian 0 are the
     extremes."""
     p = make(LAEA, MOON, MaximumLibration=10.0)
-    got = np.array(p.xy_range(*box))
-    dense = np.array(dense_range(p, *box))
-    span = max(got[1] - got[0], got[3] - got[2])
-    assert np.all(dense[[0, 2]] >= got[[0, 2]] - 1e-9 * span)
-    assert np.all(dense[[1, 3]] <= got[[1, 3]] + 1e-9 * span)
-    assert np.max(np.abs(dense - got)) < 1e-6 * span
+    gaps = range_gaps(p, *box)
+    assert np.all(gaps >= -1e-9) and np.all(gaps < 1e-6)
 
 
 def test_lunar_xy_range_misses_what_isis_misses():
@@ -157,12 +153,7 @@ def test_lunar_xy_range_misses_what_isis_misses():
     (0.42 % of this range's span), so that CAMERA and MAP ranges give cam2map's grids."""
     p = make(LAEA, MOON, MaximumLibration=10.0)
     box = (78.58557228, 87.680627, -45.5501665, 98.50967801)
-    got = np.array(p.xy_range(*box))
-    dense = np.array(dense_range(p, *box))
-    span = max(got[1] - got[0], got[3] - got[2])
-    gap = np.array([dense[0] - got[0], got[1] - dense[1], dense[2] - got[2],
-                    got[3] - dense[3]]) / span
-    assert gap.min() == pytest.approx(-0.0042, abs=0.0002)
+    assert range_gaps(p, *box).min() == pytest.approx(-0.0042, abs=0.0002)
 
 
 def test_lunar_keywords_and_crs():
@@ -336,12 +327,8 @@ def test_upturned_round_trip(conv):
 ], ids=["moon-north", "moon-west", "mars-north", "mars-south", "itokawa-equator"])
 def test_upturned_xy_range_is_the_dense_extent(body, box):
     p = make(UETA, body, CenterLongitude=0.0)
-    got = np.array(p.xy_range(*box))
-    dense = np.array(dense_range(p, *box))
-    span = max(got[1] - got[0], got[3] - got[2])
-    assert np.all(dense[[0, 2]] >= got[[0, 2]] - 1e-9 * span)
-    assert np.all(dense[[1, 3]] <= got[[1, 3]] + 1e-9 * span)
-    assert np.max(np.abs(dense - got)) < 1e-6 * span
+    gaps = range_gaps(p, *box)
+    assert np.all(gaps >= -1e-9) and np.all(gaps < 1e-6)
 
 
 def test_upturned_xy_range_misses_what_isis_misses():
@@ -350,8 +337,6 @@ def test_upturned_xy_range_misses_what_isis_misses():
     reach: reproduced, so that CAMERA and MAP ranges give cam2map's grids."""
     p = make(UETA, ITOKAWA, CenterLongitude=0.0)
     box = (19.31018588, 28.35807641, -83.34450834, -0.34944618)
-    got = np.array(p.xy_range(*box))
-    dense = np.array(dense_range(p, *box))
-    span = max(got[1] - got[0], got[3] - got[2])
-    assert (got[2] - dense[2]) / span == pytest.approx(0.0072, abs=0.0002)
-    np.testing.assert_allclose(dense[[0, 1, 3]], got[[0, 1, 3]], atol=1e-6 * span)
+    gaps = range_gaps(p, *box)
+    assert gaps[2] == pytest.approx(-0.0072, abs=0.0002)      # min y, inside the edge
+    assert np.all(np.abs(gaps[[0, 1, 3]]) < 1e-6)

@@ -11,8 +11,8 @@ from projection_checks import (
     CONVENTIONS,
     EUROPA,
     MARS,
-    dense_range,
-    make,
+        make,
+    range_gaps,
     round_trip,
     tolerance,
 )
@@ -290,12 +290,8 @@ def test_mollweide_round_trip(conv):
 def test_xy_range_is_the_dense_extent(name, box):
     """ISIS's corners and equator are the extremes of these pseudocylindrical maps."""
     p = make(name, MARS, CenterLongitude=30.0)
-    got = np.array(p.xy_range(*box))
-    dense = np.array(dense_range(p, *box))
-    span = max(got[1] - got[0], got[3] - got[2])
-    assert np.all(dense[[0, 2]] >= got[[0, 2]] - 1e-9 * span)
-    assert np.all(dense[[1, 3]] <= got[[1, 3]] + 1e-9 * span)
-    assert np.max(np.abs(dense - got)) < 1e-6 * span
+    gaps = range_gaps(p, *box)
+    assert np.all(gaps >= -1e-9) and np.all(gaps < 1e-6)
 
 
 def test_defaults_and_keywords():
