@@ -171,8 +171,8 @@ def test_truncated_cube(galileo, tmp_path, capsys):
 
 def test_unknown_projection(galileo, tmp_path, capsys):
     _assert_fails_cleanly(["csm2map", str(galileo["cube"]), str(tmp_path / "o.tif"), "-q",
-                           "--projection", "Robinson", *galileo["kernels"]], tmp_path, capsys,
-                          "Robinson")
+                           "--projection", "Bonne", *galileo["kernels"]], tmp_path, capsys,
+                          "Bonne")
 
 
 def test_invalid_map_file(galileo, tmp_path, capsys):

@@ -378,3 +378,23 @@ def test_a_template_from_an_isis_installation_is_used(data_dir, tmp_path, monkey
     assert main(["csm2map", f"from={cube}", f"to={out}", "--shape-model", "ellipsoid",
                  "map=$ISISROOT/appdata/templates/maps/robinson.map", "-q"]) == 0
     assert load_mapping(out.with_suffix(".pvl"))["CenterLongitude"] == 170.0
+
+
+@pytest.mark.parametrize("how", [["map=robinson.map"], ["--projection", "robinson"],
+                                 ["--projection", "Robinson"], ["map=$base/templates/maps/"
+                                                                "robinson.map"]])
+def test_template_by_name_or_projection(how, data_dir, tmp_path, monkeypatch):
+    """map=NAME.map, --projection NAME (a template's or a projection's name) and older
+    ISIS's $base path all give the same product."""
+    for key in ("ISISROOT", "ISISDATA", "ISIS3DATA", "base"):
+        monkeypatch.delenv(key, raising=False)
+    monkeypatch.chdir(tmp_path)
+    cube = need(data_dir / "ctx" / "ctxTestImage.cub")
+    out = tmp_path / "out.tif"
+    args = ["csm2map", str(cube), str(out)] if how[0].startswith("--") else \
+        ["csm2map", f"from={cube}", f"to={out}"]
+    assert main([*args, *how, "--shape-model", "ellipsoid", "-q"]) == 0
+    mapping = load_mapping(out.with_suffix(".pvl"))
+    assert mapping["ProjectionName"] == "Robinson"
+    assert mapping["CenterLongitude"] == isis_round(
+        (mapping["MinimumLongitude"] + mapping["MaximumLongitude"]) / 2)
