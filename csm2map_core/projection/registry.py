@@ -12,9 +12,8 @@ Points ISIS cannot project come back as NaN (ISIS's ``IsGood() == false``).
 
 This module is the entry point (the factory); the base class and helpers are in
 ``base``, the projections in ``cylindrical`` / ``pseudocylindrical`` / ``conformal`` /
-``azimuthal`` / ``equatorial_azimuthal``, ISIS's
-boundary search in ``range_search``, the CRS builder in ``crs`` and the list of names
-(which ``mapfile`` reads too) in ``names``.
+``azimuthal`` / ``equatorial_azimuthal``, ISIS's boundary search in ``range_search``, the
+CRS builder in ``crs`` and the list of names (which ``mapfile`` reads too) in ``names``.
 """
 
 from __future__ import annotations
@@ -83,9 +82,8 @@ def projection_class(name: Any, source: str | None = None) -> type[MapProjection
     where = f"{source}: " if source else ""
     if name in RING_PROJECTIONS:
         raise ProjectionError(f"{where}ProjectionName {name} is one of ISIS's ring-plane "
-                              "projections "
-                              "(ringscam2map, not cam2map); csm2map maps body surfaces: use "
-                              "one of " + ", ".join(SUPPORTED_PROJECTIONS))
+                              "projections (ringscam2map, not cam2map); csm2map maps body "
+                              "surfaces: use one of " + ", ".join(SUPPORTED_PROJECTIONS))
     raise ProjectionError(f"{where}ProjectionName {name!r} is not a projection ISIS knows; "
                           "use one of " + ", ".join(SUPPORTED_PROJECTIONS))
 
@@ -120,8 +118,8 @@ def projection_from_mapping(mapping: Mapping[str, Any], allow_defaults: bool = F
 
     ``allow_defaults`` fills in what ISIS's constructor does (:func:`projection_defaults`:
     centres from the Minimum/Maximum range keywords, ScaleFactor 1, ...); otherwise a
-    missing keyword is a
-    :class:`MapFileError` naming it. Unknown projections raise :class:`ProjectionError`.
+    missing keyword is a :class:`MapFileError` naming it. Unknown projections raise
+    :class:`ProjectionError`.
     """
     m = normalise_mapping(mapping)
     name = m.get("ProjectionName")
