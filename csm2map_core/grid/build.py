@@ -21,7 +21,12 @@ import numpy as np
 
 from ..errors import GridError, MapFileError, ProjectionError
 from ..projection.mapfile import find_map_file, load_mapping, update_mapping
-from ..projection.registry import MapProjection, projection_from_mapping
+from ..projection.registry import (
+    MapProjection,
+    check_isis_keywords,
+    projection_defaults,
+    projection_from_mapping,
+)
 from ..shape.ground import (
     ground_to_map,
     image_points_to_ground,
@@ -250,24 +255,6 @@ def _ground_in_image(sensor: SensorModel, shape: ShapeModel, lat_c: np.ndarray,
 # --------------------------------------------------------------------------- the grid
 
 
-def _projection_defaults(mapping: dict[str, Any]) -> dict[str, Any]:
-    """What ISIS's projection constructors fill in when the map file leaves it out."""
-    name = mapping["ProjectionName"]
-    fill: dict[str, Any] = {}
-    if "MinimumLongitude" in mapping and "MaximumLongitude" in mapping:
-        mid_lon = (float(mapping["MinimumLongitude"]) + float(mapping["MaximumLongitude"])) / 2
-        if "CenterLongitude" not in mapping:
-            fill["CenterLongitude"] = mid_lon
-    if "MinimumLatitude" in mapping and "MaximumLatitude" in mapping and (
-        "CenterLatitude" not in mapping and name not in ("Sinusoidal", "SimpleCylindrical")
-    ):
-        mid_lat = (float(mapping["MinimumLatitude"]) + float(mapping["MaximumLatitude"])) / 2
-        if name == "PolarStereographic":
-            mid_lat = 90.0 if mid_lat > 0 else -90.0
-        fill["CenterLatitude"] = mid_lat
-    return fill
-
-
 def _snap(min_x: float, max_y: float, res: float) -> tuple[float, float]:
     """ProjectionFactory's floor/ceil of the corner to whole pixels (unless already there)."""
     rem = math.fmod(min_x, res)
@@ -325,8 +312,8 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
                summing_scale: tuple[float, float] = (1.0, 1.0)) -> MapGrid:
     """The output grid cam2map makes for ``request``; ``summing_scale`` as
     :func:`camera_ground_range` takes it."""
+    from ..projection.map_templates import projection_mapping
     from ..projection.mapfile import default_map_file
-    from ..projection.names import canonical_projection_name
 
     if request.matchmap:
         return _match_map(request.map_file, target_name)
@@ -336,15 +323,16 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
     elif request.isis_style:
         user = load_mapping(default_map_file())
     else:
-        name = canonical_projection_name(request.projection or "Equirectangular")
-        user = {"ProjectionName": name}
+        user = projection_mapping(request.projection or "Equirectangular")
+    source = str(request.map_file or f"--projection {request.projection or 'Equirectangular'}")
     if "ProjectionName" not in user:
-        raise MapFileError(f"{request.map_file}: the Mapping group has no ProjectionName")
+        raise MapFileError(f"{source}: the Mapping group has no ProjectionName")
     if "TargetName" in user and str(user["TargetName"]).strip().upper() != target_name.upper():
         raise MapFileError(
-            f"{request.map_file}: TargetName {user['TargetName']} does not match the cube's "
+            f"{source}: TargetName {user['TargetName']} does not match the cube's "
             f"target {target_name}; use a map file for {target_name}"
         )
+    check_isis_keywords(user, source)
     gr = ground_range or camera_ground_range(sensor, shape, summing_scale)
     probe = {"EquatorialRadius": a, "PolarRadius": c, **user}
     minlat, maxlat, minlon, maxlon = gr.in_conventions(probe)
@@ -408,7 +396,7 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
             f"{request.map_file}: DEFAULTRANGE=MAP needs {', '.join(missing)} in the map file "
             "(or give MINLAT/MAXLAT/MINLON/MAXLON)"
         )
-    user = update_mapping(user, **{k: isis_round(v) for k, v in _projection_defaults(user).items()})
+    user = update_mapping(user, **{k: isis_round(v) for k, v in projection_defaults(user).items()})
     projection = projection_from_mapping(user)
     radius = projection.true_scale_radius
     if "PixelResolution" in user:
