@@ -63,6 +63,7 @@ KERNEL_MODULES = (
     "csm2map_core.camera.linescan",
     "csm2map_core.camera.pushframe",
     "csm2map_core.camera.isis_distortion",
+    "csm2map_core.camera.isis_reseau",
     "csm2map_core.resample",
     "csm2map_core.warp.isis_rubbersheet",
 )

@@ -1,14 +1,18 @@
-"""Acceptance of our kernel-route ISDs against ale's expected ISDs (issue 10).
+"""Acceptance of our kernel-route ISDs against ale's expected ISDs (issues 10, 22).
 
 For each case: our ISD from the label and the kernels of ``kernels.txt``; the grid metric
 of :mod:`instrument_cases` raw (ale's expected ISD as it is) and after the documented
 ISIS corrections (:mod:`isis_corrections`), the second held to :data:`TOLERANCE_PX`.
-Cases whose reference is unusable are reported, not counted; cases whose sensor model
-we lack are built and wait for it; held-back cases (``"expected": null``) are built and
-checked for self-consistency only (the lead's checker holds them against the hidden
-answers).
+Where a correction takes ephemeris blocks from our ISD, those blocks are checked against
+ale's at ale's own sample times (:mod:`ephemeris_check`), held to :data:`EPHEMERIS_PX`
+(pointing) and :data:`EPHEMERIS_M` (positions). Cases whose reference is unusable are
+reported, not counted (tests/test_isd_instruments.py asserts what is known of each);
+held-back cases (``"expected": null``) are built and checked for self-consistency only
+(the lead's checker holds them against the hidden answers, with the corrections
+registered for them).
 
-``python tests/acceptance.py`` prints the per-case table (markdown) for the README.
+``python tests/acceptance.py`` prints the per-case table (markdown) for the README, then
+the corrections applied to each case.
 """
 
 from __future__ import annotations
@@ -16,27 +20,28 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
-from unittest import mock
-
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ephemeris_check import EphemerisDifference, ephemeris_difference  # noqa: E402
 from instrument_cases import (  # noqa: E402
     Difference,
     case_names,
+    case_tables,
     grid_difference,
     load_case,
     self_consistency,
 )
-from isis_corrections import corrected  # noqa: E402
+from isis_corrections import CORRECTIONS, corrected  # noqa: E402
 
 TOLERANCE_PX = 0.05
+#: Our pointing (IFOV pixels) and positions (m) at ale's sample times, where a correction
+#: takes them from our ISD.
+EPHEMERIS_PX = 1e-3
+EPHEMERIS_M = 0.01
 
 #: Cases whose expected ISD cannot judge ours (MANIFEST and case notes): the reason.
 UNUSABLE = {
@@ -51,55 +56,28 @@ UNUSABLE = {
     "I74199019RDR": "ale never runs its test (decorated @pytest.fixture)",
 }
 
-#: Cases whose ISD needs a sensor model or distortion we do not have yet.
-WAITING = {
-}
-
-
 @dataclass
 class Result:
     """One case's outcome (figures in pixels)."""
 
     case: str
     route: str
-    status: str  # pass | fail | reported | waiting | held | no driver | error
+    status: str  # pass | fail | reported | held | no driver | error
     reason: str = ""
     raw: Difference | None = None
     fixed: Difference | None = None
-    corrections: tuple[str, ...] = ()
+    corrections: tuple[str, ...] = ()  # applied (or registered, for held-back cases)
     seconds: float = math.nan
     self_px: float = math.nan
+    ephemeris: EphemerisDifference | None = None
 
-
-#: ale's tests patch its table reader for label-only files; the patch holds the table.
-_PATCHED_TABLES = {"ale.drivers.mex_drivers.parse_table": "LineScanTimes"}
-
-
-@contextmanager
-def case_tables(case: Any) -> Iterator[None]:
-    """Serve the tables a case's ale test patches in (case.json ``ale_props.patched``:
-    data, e.g. HRSC's LineScanTimes, which its label-only file points past its end)."""
-    from csm2map_core.cube.reader import Cube
-    from csm2map_core.cube.tables import Table
-
-    patched = (case.meta.get("ale_props") or {}).get("patched") or {}
-    tables = {}
-    for target, table_name in _PATCHED_TABLES.items():
-        if target in patched:
-            columns = patched[target]["return_value"]
-            fields = {k: np.asarray(v) for k, v in columns.items()}
-            tables[table_name] = Table(table_name, {}, len(next(iter(fields.values()))),
-                                       fields)
-    if not tables:
-        yield
-        return
-    original = Cube.table
-
-    def table(self: Any, table_name: str) -> Any:
-        return tables[table_name] if table_name in tables else original(self, table_name)
-
-    with mock.patch.object(Cube, "table", table):
-        yield
+    def ephemeris_ok(self) -> bool:
+        """True when there is no ephemeris check or it meets its tolerances."""
+        e = self.ephemeris
+        if e is None:
+            return True
+        metres = [v for k, v in e.per_block.items() if k.endswith("position")]
+        return (not e.pointing_px > EPHEMERIS_PX) and max(metres, default=0.0) <= EPHEMERIS_M
 
 
 @cache
@@ -132,29 +110,31 @@ def evaluate(name: str) -> Result:
     """Build and judge one case (see module docstring)."""
     case = load_case(name)
     ours, error, seconds = our_isd(name)
+    registered = tuple(f.what for f in CORRECTIONS.get(name, []))
+    result = Result(name, "kernels", "pass", seconds=seconds, corrections=registered)
     if ours is None:
-        status = "no driver" if "UnsupportedInstrument" in error else "error"
+        result.status = "no driver" if "UnsupportedInstrument" in error else "error"
+        result.reason = error
         if name in UNUSABLE:  # e.g. the missing CK stops the build itself
-            status, error = "reported", f"{UNUSABLE[name]}; {error}"
-        return Result(name, "kernels", status, error, seconds=seconds)
-    result = Result(name, "kernels", "pass", seconds=seconds)
+            result.status, result.reason = "reported", f"{UNUSABLE[name]}; {error}"
+        return result
     if case.held_back:
         result.status, result.self_px = "held", self_consistency(ours)
         return result
     expected = case.expected()
     raw = _compare(expected, ours)
-    fixed_isd, fixes = corrected(name, expected, ours)
-    fixed = _compare(fixed_isd, ours) if fixes else raw
-    result.corrections = tuple(f.what for f in fixes)
+    fixed_isd, compared, fixes = corrected(name, expected, ours)
+    fixed = _compare(fixed_isd, compared) if fixes else raw
+    replaced = tuple(sorted({block for fix in fixes for block in fix.replaces}))
+    if replaced:
+        result.ephemeris = ephemeris_difference(name, expected, replaced)
     result.raw = raw if isinstance(raw, Difference) else None
     result.fixed = fixed if isinstance(fixed, Difference) else None
     if name in UNUSABLE:
         result.status, result.reason = "reported", UNUSABLE[name]
-    elif name in WAITING:
-        result.status, result.reason = "waiting", WAITING[name]
     elif result.fixed is None:
         result.status, result.reason = "error", str(fixed)
-    elif result.fixed.worst() > TOLERANCE_PX:
+    elif result.fixed.worst() > TOLERANCE_PX or not result.ephemeris_ok():
         result.status = "fail"
     return result
 
@@ -166,19 +146,30 @@ def _px(d: Difference | None) -> str:
         return f"{d.failed_back} pts lost"
     value = d.worst()
     text = f"{value:.2g}" if value >= 0.01 else f"{value:.0e}"
+    if d.unreachable:
+        text += f" ({d.unreachable} pts outside the reference's own map)"
     return text + ("" if d.on_body >= 20 else f" (look, {d.on_body} on body)")
 
 
 def main() -> None:
-    print("| case | route | max px raw | max px after ISIS corrections | status |")
-    print("|---|---|---|---|---|")
-    for name in case_names():
+    names = case_names()
+    print("| case | route | max px raw | max px after ISIS corrections | corrections | "
+          "ephemeris at ale's times | status |")
+    print("|---|---|---|---|---|---|---|")
+    for name in names:
         r = evaluate(name)
         note = f": {r.reason}" if r.reason and r.status != "pass" else ""
         if r.status == "held":
             note = f" (self-consistency {r.self_px:.0e} px)"
-        fixed = _px(r.fixed) if r.corrections else "(no correction)"
-        print(f"| {name} | {r.route} | {_px(r.raw)} | {fixed} | {r.status}{note[:160]} |")
+        fixed = _px(r.fixed) if r.fixed is not None and r.corrections else "-"
+        ephemeris = r.ephemeris.text() if r.ephemeris is not None else "-"
+        print(f"| {name} | {r.route} | {_px(r.raw)} | {fixed} | {len(r.corrections)} | "
+              f"{ephemeris} | {r.status}{note[:160]} |")
+    print("\nCorrections (tests/isis_corrections.py; registered only, for held-back cases):")
+    for name in names:
+        r = evaluate(name)
+        for i, what in enumerate(r.corrections, 1):
+            print(f"- {name} [{i}]: {what}")
 
 
 if __name__ == "__main__":

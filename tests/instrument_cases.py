@@ -5,7 +5,8 @@ relative to the folder), ``case.json`` (how ale's test calls ale) and, unless he
 ale's ``expected_isd.json``. The metric (issue 10): a 15 x 15 grid of image points, edges
 included, through the model of the expected ISD to the ground at height 0, back through
 the model of ours; the largest distance in pixels (push frame: grid lines in the middle
-of their framelets, see :func:`grid_points`).
+of their framelets, see :func:`grid_points`; points the expected model cannot bring back
+itself are left out and counted).
 """
 
 from __future__ import annotations
@@ -14,10 +15,13 @@ import copy
 import json
 import math
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 import numpy as np
 
@@ -109,6 +113,7 @@ class Difference:
     max_px: float  # NaN when no grid point reaches the body
     failed_back: int  # points of the expected model that ours cannot map back
     look_px: float  # largest look-direction difference in pixels (IFOV units)
+    unreachable: int = 0  # on-body points the expected model cannot map back itself
 
     def worst(self) -> float:
         """The figure to hold against the tolerance."""
@@ -134,16 +139,21 @@ def grid_difference(expected: dict[str, Any], ours: dict[str, Any]) -> Differenc
     hit = ~np.isnan(ground).any(axis=1)
     max_px = math.nan
     failed = 0
+    unreachable = 0
     if hit.any():
-        back = model_o.ground_to_image(ground[hit])
-        dist = np.hypot(back[:, 0] - line[hit], back[:, 1] - sample[hit])
+        # where the expected model's own ground -> image fails (ISIS's LO medium map ends
+        # at |x| = 41.85 mm, inside the image), neither model images the point: left out
+        reach = np.isfinite(model_e.ground_to_image(ground[hit])).all(axis=1)
+        unreachable = int((~reach).sum())
+        back = model_o.ground_to_image(ground[hit][reach])
+        dist = np.hypot(back[:, 0] - line[hit][reach], back[:, 1] - sample[hit][reach])
         failed = int(np.isnan(dist).sum())
         max_px = float(np.nanmax(dist)) if failed < dist.size else math.nan
     look_e = model_e.look_vector(line, sample)
     look_o = model_o.look_vector(line, sample)
     chord = np.linalg.norm(look_e - look_o, axis=1)  # unit vectors: exact for small angles
     look_px = float(np.max(2.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))) / _ifov(model_o))
-    return Difference(int(hit.sum()), max_px, failed, look_px)
+    return Difference(int(hit.sum()), max_px, failed, look_px, unreachable)
 
 
 def self_consistency(isd: dict[str, Any]) -> float:
@@ -160,3 +170,34 @@ def self_consistency(isd: dict[str, Any]) -> float:
     back = model.ground_to_image(ground[hit])
     dist = np.hypot(back[:, 0] - line[hit], back[:, 1] - sample[hit])
     return math.inf if np.isnan(dist).any() else float(dist.max())
+
+
+#: ale's tests patch its table reader for label-only files; the patch holds the table.
+_PATCHED_TABLES = {"ale.drivers.mex_drivers.parse_table": "LineScanTimes"}
+
+
+@contextmanager
+def case_tables(case: Any) -> Iterator[None]:
+    """Serve the tables a case's ale test patches in (case.json ``ale_props.patched``:
+    data, e.g. HRSC's LineScanTimes, which its label-only file points past its end)."""
+    from csm2map_core.cube.reader import Cube
+    from csm2map_core.cube.tables import Table
+
+    patched = (case.meta.get("ale_props") or {}).get("patched") or {}
+    tables = {}
+    for target, table_name in _PATCHED_TABLES.items():
+        if target in patched:
+            columns = patched[target]["return_value"]
+            fields = {k: np.asarray(v) for k, v in columns.items()}
+            tables[table_name] = Table(table_name, {}, len(next(iter(fields.values()))),
+                                       fields)
+    if not tables:
+        yield
+        return
+    original = Cube.table
+
+    def table(self: Any, table_name: str) -> Any:
+        return tables[table_name] if table_name in tables else original(self, table_name)
+
+    with mock.patch.object(Cube, "table", table):
+        yield

@@ -2,7 +2,9 @@
 
 cam2map equivalence is the goal, so our drivers follow ISIS's camera classes; where
 ale's expected ISD departs from them, the acceptance test applies the correction
-below to the expected ISD before comparing (and reports the raw difference too).
+below to the expected ISD before comparing (and reports the raw difference too); where
+no ISD can give ale's model ISIS's map, ours is compared with the map removed
+(``on_ours``) and the map is held to ISIS's formula elsewhere.
 Every correction names its evidence: the ISIS file and function that define the
 quantity. Values come from the expected ISD itself (its ``naif_keywords`` hold the
 IK / IAK values ale read), never from our drivers, so a correction cannot hide a bug of
@@ -33,11 +35,14 @@ Isd = dict[str, Any]
 
 @dataclass(frozen=True)
 class Correction:
-    """One documented change to ale's expected ISD."""
+    """One documented change to ale's expected ISD; ``replaces``: the ephemeris blocks it
+    takes from our ISD (tests/ephemeris_check.py then checks ours against ale's there)."""
 
     what: str
     evidence: str  # ISIS file: function
     apply: Callable[[Isd, Isd], None]  # (expected, ours) -> edits expected in place
+    replaces: tuple[str, ...] = ()
+    on_ours: bool = False  # edits (a copy of) our ISD instead: apply(ours, expected)
 
 
 def _keyword(isd: Isd, name: str) -> Any:
@@ -67,38 +72,35 @@ def radial_od_k(ikid: int) -> Correction:
                       "SetDistortion (reads INS<ik>_OD_K)", apply)
 
 
-def ephemeris_from_ours(why: str, evidence: str) -> Correction:
-    """ISIS's exposure time differs from ale's: compare the camera, not the ephemeris."""
-    keys = ("center_ephemeris_time", "instrument_position", "instrument_pointing",
-            "body_rotation", "sun_position")
+_STATES = ("instrument_position", "instrument_pointing", "body_rotation", "sun_position")
 
+
+def _from_ours(keys: tuple[str, ...]) -> Callable[[Isd, Isd], None]:
     def apply(expected: Isd, ours: Isd) -> None:
         for key in keys:
             expected[key] = copy.deepcopy(ours[key])
-    return Correction(f"exposure time: {why} (ephemeris compared as ours)", evidence, apply)
+    return apply
+
+
+def ephemeris_from_ours(why: str, evidence: str) -> Correction:
+    """ISIS's exposure time differs from ale's: compare the camera, not the ephemeris."""
+    keys = ("center_ephemeris_time", *_STATES)
+    return Correction(f"exposure time: {why} (ephemeris compared as ours)", evidence,
+                      _from_ours(keys), _STATES)
 
 
 def states_from_ours(why: str, evidence: str,
-                     keys: tuple[str, ...] = ("instrument_position", "instrument_pointing",
-                                              "body_rotation", "sun_position")) -> Correction:
+                     keys: tuple[str, ...] = _STATES) -> Correction:
     """ale samples the states too coarsely for this image: its timing kept, our states."""
-
-    def apply(expected: Isd, ours: Isd) -> None:
-        for key in keys:
-            expected[key] = copy.deepcopy(ours[key])
-    return Correction(f"ephemeris sampling: {why} (states compared as ours)", evidence, apply)
+    return Correction(f"ephemeris sampling: {why} (states compared as ours)", evidence,
+                      _from_ours(keys), keys)
 
 
 def timing_from_ours(why: str, evidence: str) -> Correction:
     """ISIS times the lines differently: our line times and states, ale's camera."""
-    keys = ("starting_ephemeris_time", "center_ephemeris_time", "line_scan_rate",
-            "instrument_position", "instrument_pointing", "body_rotation", "sun_position")
-
-    def apply(expected: Isd, ours: Isd) -> None:
-        for key in keys:
-            expected[key] = copy.deepcopy(ours[key])
+    keys = ("starting_ephemeris_time", "center_ephemeris_time", "line_scan_rate", *_STATES)
     return Correction(f"line times: {why} (timing and states compared as ours)", evidence,
-                      apply)
+                      _from_ours(keys), _STATES)
 
 
 def radial(coefficients: list[float], what: str, evidence: str) -> Correction:
@@ -106,9 +108,13 @@ def radial(coefficients: list[float], what: str, evidence: str) -> Correction:
         optical_distortion={"radial": {"coefficients": list(coefficients)}}))
 
 
-def _uvvis(expected: Isd, ours: Isd) -> None:
-    k = list(_keyword(expected, "INS-40021_OD_K"))
-    expected["optical_distortion"] = {"radial": {"coefficients": [-v for v in k]}}
+def _isis_block(name: str, **keywords: str) -> Callable[[Isd, Isd], None]:
+    """Set ``optical_distortion`` to our ``name`` block, each field the expected ISD's
+    own naif_keywords value of the IK keyword given for it."""
+    def apply(expected: Isd, ours: Isd) -> None:
+        expected["optical_distortion"] = {name: {
+            field: list(_keyword(expected, key)) for field, key in keywords.items()}}
+    return apply
 
 
 FOCAL_MM = Correction(
@@ -119,11 +125,13 @@ FOCAL_MM = Correction(
         focal_length=e["focal_length_model"]["focal_length"] * 1000.0))
 
 CLEMENTINE = "isis/src/clementine/objs/"
-UVVIS_RADIAL = Correction(
-    "radial distortion -OD_K (ISIS: u = d + d (k0 + k1 r^2 + k2 r^4), PP = 0; the "
-    "decentering terms have no usgscsm form); ale has none",
+UVVIS_DISTORTION = Correction(
+    "distortion: ClementineUvvisDistortionMap, radial INS_OD_K about INS_PP plus "
+    "decentering INS_DECENTER (our clementineuvvis block); ale has none",
     CLEMENTINE + "UvvisCamera/UvvisCamera.cpp: UvvisCamera::UvvisCamera; "
-    "ClementineUvvisDistortionMap.cpp: SetFocalPlane", _uvvis)
+    "ClementineUvvisDistortionMap.cpp: SetFocalPlane, SetUndistortedFocalPlane",
+    _isis_block("clementineuvvis", principal_point="INS-40021_PP",
+                coefficients="INS-40021_OD_K", decentering="INS-40021_DECENTER"))
 NIR_RADIAL = radial([0.0, 0.0006364, 0.0], "radial distortion [0, -K1, 0] with ISIS's K1 = "
                     "-0.0006364; ale has none",
                     CLEMENTINE + "NirCamera/NirCamera.cpp: NirCamera::NirCamera "
@@ -228,9 +236,23 @@ CORRECTIONS: dict[str, list[Correction]] = {
                        starting_detector_line=0.0, starting_detector_sample=0.0,
                        detector_sample_summing=8, detector_line_summing=8,
                        optical_distortion={"radial": {"coefficients": [0.0, 0.0, 0.0]}})),
-        timing_from_ours("ISIS's line rate is LineExposureDuration x DowntrackSumming",
-                         "isis/src/mgs/objs/MocNarrowAngleCamera/MocNarrowAngleCamera.cpp: "
-                         "MocNarrowAngleCamera (lineRate *= dsum); MocLabels.cpp: Compute"),
+        Correction("line rate: LineExposureDuration x DowntrackSumming (label: 8); ale's "
+                   "rate is LineExposureDuration (its start and centre times are ISIS's)",
+                   "isis/src/mgs/objs/MocNarrowAngleCamera/MocNarrowAngleCamera.cpp: "
+                   "MocNarrowAngleCamera (lineRate *= dsum)",
+                   lambda e, o: e.update(line_scan_rate=[
+                       [row[0], row[1], row[2] * 8.0] for row in e["line_scan_rate"]])),
+        states_from_ours(
+            "ale gives the pointing at the CK's own records (type 3, 4 s apart), those "
+            "bracketing the image's time window without the -1.15 s bias: the first 0.75 s "
+            "of lines lie before the first record and usgscsm extrapolates them (0.37 px, "
+            "tests/test_mgs_moc_na.py); ISIS evaluates the CK at every cached line time "
+            "minus 1.15 s, between the records around it",
+            "isis/src/mgs/objs/MocNarrowAngleCamera/MocNarrowAngleCamera.cpp: "
+            "MocNarrowAngleCamera (instrumentRotation()->SetTimeBias(-1.15)); "
+            "isis/src/base/objs/SpiceRotation/SpiceRotation.cpp: LoadCache, "
+            "setEphemerisTimeMemcache (the CK at each cached time + bias, linear between); "
+            "CSPICE ckgp (type 3: linear between records)", keys=("instrument_pointing",)),
     ],
     "I74199019RDR": [Correction(  # held back: written from ISIS, not from the answer
         "band 1 (TDI) focal plane with Kirk's empirical offsets: origin sample 160.5 - 0.021 "
@@ -295,7 +317,7 @@ CORRECTIONS: dict[str, list[Correction]] = {
         "and the CK is interpolated over that; ours samples the crop's own 16 ms",
         "ale/drivers/chandrayaan_drivers.py: Chandrayaan2OHRCIsisLabelNaifSpiceDriver."
         "ephemeris_time (linspace(ephemeris_start_time, ephemeris_stop_time, lines + 1))")],
-    "LUA3107H.161": [HALF_PIXEL, UVVIS_RADIAL],
+    "LUA3107H.161": [HALF_PIXEL, UVVIS_DISTORTION],
     "LHA0775Q.001": [HALF_PIXEL],
     "LNB4653M.093": [HALF_PIXEL, NIR_RADIAL],
     "LLA5391Q.209": [HALF_PIXEL],
@@ -307,7 +329,14 @@ CORRECTIONS: dict[str, list[Correction]] = {
                    lambda e, o: e.update(optical_distortion={"radial": {"coefficients": [
                        0.0, -_keyword(e, "INS-93001_K1"), 0.0]}})),
     ],
-    "hyb2_onc_20151203_084458_w2f_l2a": [HALF_PIXEL],
+    "hyb2_onc_20151203_084458_w2f_l2a": [HALF_PIXEL, Correction(
+        "ours compared without its hyb2onc model: ISIS's Hyb2OncDistortionMap scales image "
+        "-> ground by OD_K and leaves ground -> image the identity, which no ISD can give "
+        "ale's model (tests/test_isis_distortions.py holds the model to ISIS's formula)",
+        "isis/src/hayabusa2/objs/Hyb2OncCamera/Hyb2OncDistortionMap.cpp: SetFocalPlane, "
+        "SetUndistortedFocalPlane (its loop never runs)",
+        lambda o, e: o.update(optical_distortion={"radial": {"coefficients": [0.0] * 3}}),
+        on_ours=True)],
     "st_2458542208_v": [HALF_PIXEL, FOCAL_MM],
     "AS15-M-1450": [Correction(
         "detector origin: the frame's middle, ISIS (ParentSamples / 2, ParentLines / 2), "
@@ -315,7 +344,15 @@ CORRECTIONS: dict[str, list[Correction]] = {
         "isis/src/apollo/objs/ApolloMetricCamera/ApolloMetricCamera.cpp: ApolloMetricCamera "
         "(SetDetectorOrigin(ParentSamples() / 2.0, ParentLines() / 2.0))",
         lambda e, o: e.update(detector_center={"line": e["image_lines"] / 2.0 - 0.5,
-                                               "sample": e["image_samples"] / 2.0 - 0.5}))],
+                                               "sample": e["image_samples"] / 2.0 - 0.5})),
+        Correction("distortion: ApolloMetricDistortionMap, radial INS_OD_K about INS_PP plus "
+                   "decentering INS_DECENTER (j1, j2, t0; our apollometric block); ale has none",
+                   "isis/src/apollo/objs/ApolloMetricCamera/ApolloMetricCamera.cpp: "
+                   "ApolloMetricCamera (new ApolloMetricDistortionMap(PP, OD_K, DECENTER)); "
+                   "ApolloMetricDistortionMap.cpp: SetFocalPlane, SetUndistortedFocalPlane",
+                   _isis_block("apollometric", principal_point="INS-915240_PP",
+                               coefficients="INS-915240_OD_K",
+                               decentering="INS-915240_DECENTER"))],
     "H0010_0023_SR2": [Correction(
         "detector origin: ISIS takes INS<ik>_CCD_CENTER as 0-based and adds 1 (ISIS 513.5, "
         "CSM 513); ale writes CCD_CENTER - 0.5",
@@ -332,12 +369,11 @@ CORRECTIONS: dict[str, list[Correction]] = {
                    lambda e, o: e.update(detector_center={
                        "line": _keyword(e, "INS-98301_CCD_CENTER")[1] + 0.5,
                        "sample": _keyword(e, "INS-98301_CCD_CENTER")[0] + 0.5})),
-        Correction("radial distortion [0, e2, 0] of INS<ik>_OOC_EM (u = d (1 - e2 r^2 - ...); "
-                   "the tilt terms e5, e6 have no usgscsm form); ale has none",
+        Correction("distortion: NewHorizonsLorriDistortionMap, u = d (1 - e2 r^2 - e5 y - "
+                   "e6 x) with INS<ik>_OOC_EM (our nhlorri block); ale has none",
                    "isis/src/newhorizons/objs/NewHorizonsLorriCamera/"
-                   "NewHorizonsLorriDistortionMap.cpp: SetFocalPlane",
-                   lambda e, o: e.update(optical_distortion={"radial": {"coefficients": [
-                       0.0, _keyword(e, "INS-98301_OOC_EM")[0], 0.0]}})),
+                   "NewHorizonsLorriDistortionMap.cpp: SetFocalPlane, SetUndistortedFocalPlane",
+                   _isis_block("nhlorri", coefficients="INS-98301_OOC_EM")),
     ],
     "JNCR_2016240_01M06152_V01": [
         HALF_PIXEL,
@@ -396,7 +432,16 @@ CORRECTIONS: dict[str, list[Correction]] = {
                    lambda e, o: e.update(optical_distortion={"lrowac": {
                        "coefficients": _keyword(e, "INS-85641_OD_K")}})),
     ],
-    "3133_med_res": [HALF_PIXEL],  # LoMediumCamera: SetDetectorOrigin(BoresightSample, ...)
+    "3133_med_res": [  # LoMediumCamera: SetDetectorOrigin(BoresightSample, ...)
+        HALF_PIXEL,
+        Correction("distortion: LoMediumDistortionMap, radial in detector pixels about "
+                   "INS<ik>_POINT_OF_SYMMETRY with INS<ik>_OD_K (our lomedium block); ale has "
+                   "none",
+                   "isis/src/lo/objs/LoMediumCamera/LoMediumCamera.cpp: LoMediumCamera "
+                   "(distortionMap->SetDistortion(naifIkCode())); LoMediumDistortionMap.cpp: "
+                   "SetDistortion, SetFocalPlane, SetUndistortedFocalPlane",
+                   _isis_block("lomedium", point_of_symmetry="INS-533002_POINT_OF_SYMMETRY",
+                               coefficients="INS-533002_OD_K"))],
     "3133_high_res_1": [HALF_PIXEL],  # LoHighCamera: SetDetectorOrigin(0.0, 0.0)
     "FC21A0038582_15170161546F6F": [
         Correction("distortion dawnfc [INS<ik>_RAD_DIST_COEFF]; ale's ISIS-label driver has none",
@@ -425,10 +470,14 @@ CORRECTIONS: dict[str, list[Correction]] = {
 }
 
 
-def corrected(case: str, expected: Isd, ours: Isd) -> tuple[Isd, list[Correction]]:
-    """A copy of ``expected`` with the case's corrections applied, and the corrections."""
+def corrected(case: str, expected: Isd, ours: Isd) -> tuple[Isd, Isd, list[Correction]]:
+    """Copies of ``expected`` and ``ours`` with the case's corrections applied, and the
+    corrections."""
     fixes = CORRECTIONS.get(case, [])
-    out = copy.deepcopy(expected)
+    out, mine = copy.deepcopy(expected), copy.deepcopy(ours)
     for fix in fixes:
-        fix.apply(out, ours)
-    return out, fixes
+        if fix.on_ours:
+            fix.apply(mine, expected)
+        else:
+            fix.apply(out, mine)
+    return out, mine, fixes

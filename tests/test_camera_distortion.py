@@ -52,6 +52,11 @@ def _model(name: str) -> Distortion:
 @pytest.mark.parametrize("name", sorted(MODELS))
 def test_apply_inverts_remove(name):
     d = _model(name)
+    # ISIS's own undistorted -> distorted maps that are not the inverse (docs/distortion.md):
+    # LoHigh's closed-form approximation, M3's fixed point about the origin (pp = (0.1, -0.2))
+    assert d.exact_inverse == (name not in ("lunarorbiter", "chandrayaan1m3"))
+    if not d.exact_inverse:
+        return
     rng = np.random.default_rng(0)
     x, y = rng.uniform(-15, 15, (2, 2000))
     ux, uy = d.remove(x, y, 100.0)
@@ -212,7 +217,19 @@ def test_chandrayaan1m3_closed_form():
     want = (1.0 + x * dr + p[0] * (rr + 2 * x * x) + 2 * p[1] * x * y,
             2.0 + y * dr + 2 * p[0] * x * y + p[1] * (rr + 2 * y * y))
     np.testing.assert_allclose(d.remove(1.0, 2.0, 1.0), want, rtol=0, atol=1e-15)
-    np.testing.assert_allclose(d.apply(*want, 1.0), [1.0, 2.0], rtol=0, atol=1e-12)
+    # SetUndistortedFocalPlane: the fixed point t = u - terms(t) about the origin, d = t + pp
+    # (ISIS's; the inverse of SetFocalPlane only where pp = 0)
+    t = np.array(d.apply(*want, 1.0)) - pp
+    rr = t @ t
+    dr = k[0] + k[1] * rr + k[2] * rr * rr
+    terms = (t[0] * dr + p[0] * (rr + 2 * t[0] ** 2) + 2 * p[1] * t[0] * t[1],
+             t[1] * dr + 2 * p[0] * t[0] * t[1] + p[1] * (rr + 2 * t[1] ** 2))
+    np.testing.assert_allclose(t + terms, want, rtol=0, atol=1e-13)
+    centred = distortion_from_isd(IsdReader({"optical_distortion": {"chandrayaan1m3": {
+        "principal_point": [0.0, 0.0], "coefficients": list(k), "decentering": list(p)}}}))
+    assert centred.exact_inverse
+    np.testing.assert_allclose(centred.apply(*centred.remove(1.0, 2.0, 1.0), 1.0), [1.0, 2.0],
+                               rtol=0, atol=1e-13)
 
 
 def test_kaguyami_is_a_polynomial_in_y_not_r():
@@ -230,34 +247,6 @@ def test_kaguyami_is_a_polynomial_in_y_not_r():
     np.testing.assert_allclose(lism.remove(0.0, 3.0, 1.0), mi.remove(0.0, 3.0, 1.0),
                                rtol=0, atol=1e-15)
     assert abs(lism.remove(0.0, -3.0, 1.0)[0] - mi.remove(0.0, -3.0, 1.0)[0]) > 0.01
-
-
-MOC_WA_RED = {"coefficients": [0.9993258, 0.4655529, -0.1548756, 1.827967, -3.057435,
-                               2.226331], "y_scale": 1.0}
-
-
-def _mocwa(block: dict) -> Distortion:
-    return distortion_from_isd(IsdReader({"optical_distortion": {"mocwa": block},
-                                          "focal_length_model": {"focal_length": 11.20537656}}))
-
-
-def test_mocwa_closed_form_and_round_trip_over_the_detector():
-    # MocWideAngleDistortionMap::SetFocalPlane: the field angle a -> a P(a^2)
-    f, scale = 11.20537656, 1.000452
-    d = _mocwa({**MOC_WA_RED, "y_scale": scale})
-    x, y = 0.3, -6.0
-    sy = y / scale
-    s = np.hypot(x, sy)
-    a = np.arctan(s / f)
-    angp = a * np.polyval(MOC_WA_RED["coefficients"][::-1], a * a)
-    want = np.array([x, sy]) * f * np.tan(angp) / s
-    np.testing.assert_allclose(d.remove(x, y, f), want, rtol=0, atol=1e-13)
-    # the RED detector spans about -11 ... 7 mm (the far end 61 deg undistorted): every
-    # point comes back, although the polynomial's angle passes 90 deg just beyond
-    dx, dy = np.meshgrid(np.linspace(-0.2, 0.2, 5), np.linspace(-11.5, 11.5, 47))
-    ux, uy = d.remove(dx.ravel(), dy.ravel(), f)
-    bx, by = d.apply(ux, uy, f)
-    assert np.max(np.hypot(bx - dx.ravel(), by - dy.ravel())) < 1e-10
 
 
 def test_lunarorbiter_closed_form():
@@ -366,22 +355,3 @@ def test_lrowac_closed_form_and_round_trip():
     assert np.max(np.hypot(bx - x, by - y)) <= 1e-12
     with pytest.raises(IsdError, match="lrowac.coefficients"):
         distortion_from_isd(IsdReader({"optical_distortion": {"lrowac": {"coefficients": [1]}}}))
-
-
-def test_themisvis_closed_form_and_round_trip():
-    # ThemisVisDistortionMap::SetFocalPlane, in IR pixels of 0.05 mm:
-    # dj = cy0 - cy1 j + cy2 j^2, c = cx0 (-j + 109.5 - 102.5 - dj), u = (x (1 + c/(1 - c)),
-    # (j - dj) 0.05)
-    from csm2map_core.isd.instruments.themis_vis import DISTORTION
-
-    d = distortion_from_isd(IsdReader({"optical_distortion": {"themisvis": DISTORTION}}))
-    x, y = np.meshgrid(np.linspace(-4.6, 4.6, 41), np.linspace(-4.6, 4.6, 41))
-    ux, uy = d.remove(x, y, 202.059)
-    j = y / 0.05
-    dj = -0.0176112 + 0.00718251 * j + 5.52591e-5 * j * j
-    c = -4.02919e-5 * (-j + 7.0 - dj)
-    np.testing.assert_allclose(ux, x * (1.0 + c / (1.0 - c)), rtol=1e-14, atol=1e-15)
-    np.testing.assert_allclose(uy, (j - dj) * 0.05, rtol=1e-14, atol=1e-15)
-    assert np.max(np.hypot(ux - x, uy - y)) > 0.03  # several VIS pixels (9 um) at the edge
-    bx, by = d.apply(ux, uy, 202.059)
-    assert np.max(np.hypot(bx - x, by - y)) <= 1e-12

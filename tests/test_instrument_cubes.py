@@ -72,7 +72,8 @@ CUBES = [
     Cube("ch2_tmc_ncf_20231030T1757326391_d_img_d18.cub", "line"),
     # spiceinit wrote no BORESIGHT_SAMPLE / ALONGTRACK_OFFSET (ISIS's MocWideAngleCamera
     # has them as constants); the IAK of ale's test data holds them
-    Cube("mocImage.cub", "line", kernels=("ab102401/kernels/mocAddendum004.ti",)),
+    # MocWideAngleDistortionMap's fitted inverse (p_icoefs) against its forward map
+    Cube("mocImage.cub", "line", closure=0.03, kernels=("ab102401/kernels/mocAddendum004.ti",)),
     Cube("thmIR.cub", "line"),
     Cube("I52634011RDR_crop.cub", "line"),
     *(Cube(f, "frame") for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
@@ -179,8 +180,8 @@ def _moc_wa_isis(expected: dict[str, Any]) -> dict[str, Any]:
     the offset), CrosstrackSumming 4 and DowntrackSumming 4, starting detector
     FirstLineSample 673 (CSM 672, CameraDetectorMap::Compute), 0.4 s per line
     (MocLabels::Compute: LineExposureDuration x DowntrackSumming; ale's rate is 0.1 over
-    a 307.2 s image), and MocWideAngleDistortionMap's field-angle polynomial (red)
-    instead of ale's radial [0, -0.007, 0.007]."""
+    a 307.2 s image), and MocWideAngleDistortionMap's field-angle polynomial (red) with
+    its fitted inverse instead of ale's radial [0, -0.007, 0.007]."""
     start = expected["starting_ephemeris_time"]
     return {
         "detector_center": {"line": 0.0,
@@ -192,7 +193,9 @@ def _moc_wa_isis(expected: dict[str, Any]) -> dict[str, Any]:
         "line_scan_rate": [[0.5, start - expected["center_ephemeris_time"], 0.4]],
         "optical_distortion": {"mocwa": {
             "coefficients": [0.9993258, 0.4655529, -0.1548756, 1.827967, -3.057435, 2.226331],
-            "y_scale": 1.0}},
+            "y_scale": 1.0,
+            "inverse_coefficients": [0.9995458, -0.4237090, 0.2810857, -0.1697522,
+                                     0.068131536, -0.012665644]}},
     }
 
 

@@ -44,9 +44,11 @@ def test_moc_wide_angle_crop_from_tables():
     assert isd["detector_center"] == {"line": 0.0, "sample": pytest.approx(1674.15)}
     assert isd["starting_detector_line"] == pytest.approx(6.7785)
     assert "mocwa" in isd["optical_distortion"]
-    assert self_consistency(isd) < 1e-6
+    # ground -> image is MocWideAngleDistortionMap's fitted inverse (p_icoefs), as in
+    # cam2map: it closes on the forward map to 0.027 px here, 0.037 px over the whole frame
+    assert 0.02 < self_consistency(isd) < 0.03
     full = dict(isd, image_lines=768, image_samples=640)  # the whole frame, same model
-    assert self_consistency(full) < 1e-6
+    assert 0.03 < self_consistency(full) < 0.04
 
 
 def test_themis_ir_crop_from_tables():

@@ -22,8 +22,10 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
 - ``cahvor.coefficients`` [k0, k1, k2, x0, y0]: radial about the offset centre.
 - ``radtan.coefficients`` [k1, k2, p1, p2, k3]: OpenCV form on coordinates / focal length.
 - ``themisir``, ``legendre`` and ``lunarorbiter``, which usgscsm does not define, and
-  ``chandrayaan1m3``, ``kaguyami``, ``mocwa``, ``cassis`` and ``ocams`` (ours, ISIS's M3,
-  MI, MOC WA, CaSSIS and MapCam maps): ISIS's forms, see :mod:`.isis_distortion`.
+  ours for ISIS's other maps (``chandrayaan1m3``, ``clementineuvvis``, ``kaguyami``,
+  ``mocwa``, ``cassis``, ``ocams``, ``lrowac``, ``themisvis``, ``apollometric``,
+  ``nhlorri``, ``lomedium``, ``hyb2onc``, ``reseau``): ISIS's forms, see
+  :mod:`.isis_distortion` and docs/distortion.md.
 """
 
 from __future__ import annotations
@@ -37,15 +39,21 @@ import numpy as np
 from ..jit import ngjit
 from .isd_access import IsdReader
 from .isis_distortion import (
+    exact_inverse,
     isis_model,
+    pack_apollometric,
     pack_cassis,
+    pack_hyb2onc,
     pack_kaguyami,
     pack_legendre,
+    pack_lomedium,
     pack_lrowac,
     pack_lunarorbiter,
     pack_m3,
     pack_mocwa,
+    pack_nhlorri,
     pack_ocams,
+    pack_reseau,
     pack_themisir,
     pack_themisvis,
 )
@@ -73,6 +81,11 @@ __all__ = [
     "OCAMS",
     "LROWAC",
     "THEMISVIS",
+    "APOLLOMETRIC",
+    "NHLORRI",
+    "LOMEDIUM",
+    "HYB2ONC",
+    "RESEAU",
     "KINDS",
 ]
 
@@ -93,6 +106,11 @@ CASSIS = 13
 OCAMS = 14
 LROWAC = 15
 THEMISVIS = 16
+APOLLOMETRIC = 17
+NHLORRI = 18
+LOMEDIUM = 19
+HYB2ONC = 20
+RESEAU = 21
 
 KINDS = {
     "radial": RADIAL,
@@ -112,8 +130,14 @@ KINDS = {
     "ocams": OCAMS,
     "lrowac": LROWAC,
     "themisvis": THEMISVIS,
+    "clementineuvvis": M3,  # ClementineUvvisDistortionMap: Chandrayaan1M3's formula
+    "apollometric": APOLLOMETRIC,
+    "nhlorri": NHLORRI,
+    "lomedium": LOMEDIUM,
+    "hyb2onc": HYB2ONC,
+    "reseau": RESEAU,
 }
-#: Length of every packed coefficient vector (the Legendre model's is the longest).
+#: Length of the packed coefficient vectors (the reseau model's are as long as it needs).
 _NCOEF = 64
 
 _TOL = 1e-13  # mm; well below 1e-8 px for any pixel pitch in use
@@ -141,6 +165,12 @@ class Distortion:
         (measured); an empty tuple costs nothing.
         """
         return (self.kind - THEMISIR,) if self.kind >= THEMISIR else ()
+
+    @property
+    def exact_inverse(self) -> bool:
+        """True when ``apply`` inverts ``remove``; False where ISIS's undistorted ->
+        distorted map is its own fit or approximation (:mod:`.isis_distortion`)."""
+        return not self.isis or exact_inverse(self.isis[0], self.coeffs)
 
     def apply(self, x: Any, y: Any, focal_length: float) -> tuple[np.ndarray, np.ndarray]:
         """Undistorted focal-plane mm -> distorted mm (NaN where it does not converge)."""
@@ -206,8 +236,12 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
         pack = {THEMISIR: pack_themisir, LEGENDRE: pack_legendre,
                 LUNARORBITER: pack_lunarorbiter, M3: pack_m3, KAGUYAMI: pack_kaguyami,
                 MOCWA: pack_mocwa, CASSIS: pack_cassis, OCAMS: pack_ocams,
-                LROWAC: pack_lrowac, THEMISVIS: pack_themisvis}[kind]
+                LROWAC: pack_lrowac, THEMISVIS: pack_themisvis,
+                APOLLOMETRIC: pack_apollometric, NHLORRI: pack_nhlorri,
+                LOMEDIUM: pack_lomedium, HYB2ONC: pack_hyb2onc, RESEAU: pack_reseau}[kind]
         v = pack(reader, base)
+        if v.size > c.size:
+            c = np.zeros(v.size)
         c[: v.size] = v
     c.setflags(write=False)
     return Distortion(str(name).lower(), kind, c)

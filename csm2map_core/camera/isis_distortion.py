@@ -1,82 +1,57 @@
-"""Lens distortion models that ale writes and ISIS defines but usgscsm does not: THEMIS IR
-(``themisir``), New Horizons MVIC (``legendre``) and Lunar Orbiter HRC (``lunarorbiter``);
-and five that ale does not write at all, Chandrayaan-1 M3 (``chandrayaan1m3``), Kaguya MI
-(``kaguyami``), MGS MOC wide angle (``mocwa``), TGO CaSSIS (``cassis``), OSIRIS-REx
-MapCam (``ocams``), LRO WAC (``lrowac``) and THEMIS VIS (``themisvis``).
+"""Lens distortion maps that ISIS's cameras define and usgscsm does not hold.
 
-usgscsm has no ``themisir`` or ``legendre`` model (src/Utilities.cpp getDistortionModel
-knows radial, transverse, kaguyalism, dawnfc, lrolrocnac, cahvor, lunarorbiter, radtan
-and, in forks, kplo_shadowcam and cassis); ``lunarorbiter`` is a name in its enum with no
-coefficients parsed (getDistortionCoeffs) and no case in removeDistortion /
-applyDistortion, i.e. no distortion at all. The forms here are therefore ISIS's camera
-distortion maps (SetFocalPlane = ``remove``, distorted -> undistorted mm):
+Each model is ISIS's map as its source writes it (docs/distortion.md gives the formulas,
+the ISD blocks and the figures): ``remove`` is ISIS's ``SetFocalPlane`` (distorted ->
+undistorted mm, image -> ground), ``apply`` its ``SetUndistortedFocalPlane``
+(undistorted -> distorted, ground -> image, the direction cam2map projects with).
+Where ISIS has a closed form we evaluate it; where ISIS iterates we solve the same
+equation to ~1e-13 mm (Newton's method, or ISIS's own fixed point, tightened) instead
+of its loose stopping rules, NaN where it does not converge; where ISIS fits each
+direction on its own (its undistorted -> distorted is not the inverse of the other
+direction) ``apply`` is ISIS's fit, so that ground_to_image gives cam2map's pixels, and
+``remove`` stays ISIS's forward map.
 
-- ThemisIrDistortionMap: x_u = x / k, y_u = 2 y / (1 + a1 + sqrt((1 + a1)^2 + 4 a2 y)),
-  the root of y = y_u (1 + a1) + a2 y_u^2 (its SetUndistortedFocalPlane = ``apply``).
-- NewHorizonsMvicFrameCameraDistortionMap: x_s = -x / hx, y_s = -y / hy (hx, hy half the
-  image in mm: samples (lines) x pixel pitch / 2), u = -(s + delta(s)) h with delta the
-  20 Legendre products P_i(x_s) P_j(y_s), i + j = 1 ... 5, in ISIS's order; identity
-  off the detector (|x| > hx or |y| > hy). NewHorizonsMvicTdiCameraDistortionMap (the
-  line scanner): y_s = 0, y unchanged, identity only for |x| > hx, plus ISIS's residual
-  column / row polynomials in the detector sample s = hx / pitch + 0.5 - x / pitch.
-- LoHighDistortionMap: p = (x, y) (1 + px x + py y), d = p - (x0, y0), r^2 = |d|^2,
-  u = p - (k0 + k1 r^2) d (u = p where r^2 <= 1e-6 mm^2).
-- Chandrayaan1M3DistortionMap: (x, y) = d - pp, r^2 = x^2 + y^2, dr = k1 + k2 r^2 + k3 r^4,
-  u = d + (x, y) dr + (p1 (r^2 + 2 x^2) + 2 p2 x y, 2 p1 x y + p2 (r^2 + 2 y^2)).
-- KaguyaMiCameraDistortionMap: polynomials in the distorted y only (the detector's long
-  axis), u = d + (bx + P_x(y), by + P_y(y)), P of degree 2 (VIS) or 3 (NIR). usgscsm's
-  ``kaguyalism`` takes them in r = |d| instead, which flips the odd terms where y < 0.
-- LroWideAngleCameraDistortionMap: r^2 = x^2 + y^2 of the distorted point,
-  u = d (1 + k1 r^2 + k2 r^4 + k3 r^6) (the filter's OD_K). ale writes the three as
-  usgscsm ``radial`` [-k1, -k2, -k3], i.e. at r^0, r^2, r^4, which is another model.
-- ThemisVisDistortionMap: in IR pixels (pitch p_ir) j = y / p_ir,
-  dj = cy0 - cy1 j + cy2 j^2, c = cx0 (-j + line_offset - dj) (line_offset: ISIS's IR
-  boresight line 109.5 less band 5's effective line 102.5), u = (x (1 + c / (1 - c)),
-  (j - dj) p_ir).
-- MocWideAngleDistortionMap: y_s = y / scale, s = |(x, y_s)|, a = atan(s / f), a' = a P(a^2)
-  (P of degree 5), u = (x, y_s) f tan(a') / s.
-- TgoCassisDistortionMap: two rational forms of chi = (x^2, xy, y^2, x, y, 1), one per
-  direction, u = (A1_CORR . chi(d), A2_CORR . chi(d)) / A3_CORR . chi(d) and d = the same
-  with A*_DIST at chi(u), each the identity more than 0.2 mm off the detector. ISIS fits
-  the two separately, so ``apply`` is ISIS's own DIST form, not an inverse of ``remove``:
-  they close to ~1e-3 px (0.01 px at the detector's corners), in ISIS as here.
-- OsirisRexDistortionMap (MapCam): d = u + dr (u - c), dr = k0 + k1 r + ... + k4 r^4 with
-  r = |u - c| in undistorted mm (ISIS's SetUndistortedFocalPlane, closed form; ``remove``
-  inverts it, where ISIS iterates the fixed point to 1e-6 mm).
+The models, by ISD block: the ISIS file (under isis/src/) and function, then what
+``remove`` and ``apply`` do.
 
-``apply`` inverts ``remove`` exactly (Newton's method to ~1e-13 mm, forward-difference
-Jacobian) where ISIS iterates loosely (MVIC: at most 50 fixed-point steps, stopping once
-a step is below 1e-6 of the half width, 3e-5 mm = 2.5e-3 px in x) or approximates in
-closed form (LO: the distortion at the undistorted radius and 1 - p for 1 / (1 + p); on
-ale's LO3 HRC ISD up to 5e-5 mm = 0.007 px from the exact inverse). A Legendre
-root off the detector falls back to the identity of ISIS's off-detector branch when the
-undistorted point lies off it too, else NaN (ISIS's map is not one-to-one there).
+- ``themisir``: odyssey/objs/ThemisIrCamera/ThemisIrDistortionMap.cpp; remove the
+  closed-form root, apply closed form.
+- ``legendre``: newhorizons/objs/NewHorizonsMvicFrameCamera/
+  NewHorizonsMvicFrameCameraDistortionMap.cpp and NewHorizonsMvicTdiCamera/
+  NewHorizonsMvicTdiCameraDistortionMap.cpp; remove closed form, apply solved.
+- ``lunarorbiter``: lo/objs/LoHighCamera/LoHighDistortionMap.cpp; remove closed form,
+  apply ISIS's closed-form approximation of the inverse.
+- ``lomedium``: lo/objs/LoMediumCamera/LoMediumDistortionMap.cpp; remove ISIS's fixed
+  point for the undistorted radius, solved; apply closed form.
+- ``chandrayaan1m3`` and ``clementineuvvis`` (one formula):
+  chandrayaan1/objs/Chandrayaan1M3Camera/Chandrayaan1M3DistortionMap.cpp and
+  clementine/objs/UvvisCamera/ClementineUvvisDistortionMap.cpp; remove closed form,
+  apply ISIS's fixed point (about the origin, then shifted by the principal point), solved.
+- ``kaguyami``: kaguya/objs/KaguyaMiCamera/KaguyaMiCameraDistortionMap.cpp; remove closed
+  form, apply solved (ISIS: the polynomial's nearest real root, the same point).
+- ``mocwa``: mgs/objs/MocWideAngleCamera/MocWideAngleDistortionMap.cpp; remove closed form
+  (p_coefs), apply ISIS's fitted inverse (p_icoefs).
+- ``cassis``: tgo/objs/TgoCassisCamera/TgoCassisDistortionMap.cpp; remove the CORR
+  rational form, apply ISIS's fitted DIST form.
+- ``ocams``: osirisrex/objs/OsirisRexOcamsCamera/OsirisRexDistortionMap.cpp; remove solved
+  (ISIS iterates), apply closed form.
+- ``lrowac``: lro/objs/LroWideAngleCamera/LroWideAngleCameraDistortionMap.cpp; remove
+  closed form, apply solved.
+- ``themisvis``: odyssey/objs/ThemisVisCamera/ThemisVisDistortionMap.cpp; remove solved
+  (ISIS iterates), apply closed form.
+- ``apollometric``: apollo/objs/ApolloMetricCamera/ApolloMetricDistortionMap.cpp; remove
+  closed form, apply solved.
+- ``nhlorri``: newhorizons/objs/NewHorizonsLorriCamera/NewHorizonsLorriDistortionMap.cpp;
+  remove closed form, apply solved.
+- ``hyb2onc``: hayabusa2/objs/Hyb2OncCamera/Hyb2OncDistortionMap.cpp; remove closed form
+  (a scale), apply the identity (ISIS's loop never runs).
+- ``reseau``: base/objs/ReseauDistortionMap/ReseauDistortionMap.cpp (:mod:`.isis_reseau`);
+  remove and apply ISIS's two local fits.
 
-ISD layouts (``optical_distortion``) and packed vectors:
-
-- ``themisir``: ``k`` (ISIS's band factor, 0.996005 for band 1 ... 0.9877 for band 10),
-  ``alpha1`` and ``alpha2`` (ISIS: 0.00447623, 0.00107556) -> [k, a1, a2].
-- ``legendre`` (ale): ``x_coefficients``, ``y_coefficients`` (20 each, the IK's
-  INS-98900_DISTORTION_COEF_X/Y); for line scanners optionally
-  ``residual_col_coefficients`` / ``residual_row_coefficients`` (6 each, the IK's
-  RESIDUAL_COL/ROW_DIST_COEF; ale leaves them out) -> [hx, hy, line scanner, pitch,
-  0, x (20), y (20), col (6), row (6)].
-- ``lunarorbiter`` (ale): ``perspective_x``, ``perspective_y``, ``center_point_x``,
-  ``center_point_y``, and ``coefficients`` [k0, k1] -- ale leaves these out, so they are
-  otherwise taken from the ISD's ``naif_keywords`` INS<code>_OD_K of the instrument
-  whose PERSPECTIVE_FACTORS are the block's -> [px, py, x0, y0, k0, k1].
-- ``chandrayaan1m3`` (ours): ``principal_point`` [xp, yp] (INS<ik>_PP), ``coefficients``
-  [k1, k2, k3] (INS<ik>_OD_K), ``decentering`` [p1, p2] (INS<ik>_DECENTER) -> the 7 values.
-- ``kaguyami`` (ours): ``boresight_x``, ``boresight_y`` (INS<ik>_BORESIGHT x, y), ``x``, ``y``
-  (INS<ik>_DISTORTION_COEF_X / _Y, 3 or 4 each) -> [bx, by, x0..x3, y0..y3].
-- ``mocwa`` (ours): ``coefficients`` (6, ISIS's p_coefs of the filter), ``y_scale``
-  (ISIS's p_scale) and the ISD's focal length -> [f, scale, c0..c5]; ``apply`` solves for
-  the field angle (ISIS's own inverse, p_icoefs, is an approximation).
-- ``cassis`` (ours): ``correction`` and ``distortion`` (3 rows of 6: the IK's
-  OD_A1..A3_CORR and _DIST), ``half_width``, ``half_height`` (mm, the region where they
-  hold) -> [CORR (18), DIST (18), half width, half height].
-- ``ocams`` (ours): ``coefficients`` [k0..k4] (the IK's OD_K_<filter>), ``center_x``,
-  ``center_y`` (mm, from OD_CENTER_<filter> as ISIS pairs them) -> [k0..k4, x0, y0].
+Paths are under isis/src/ of the ISIS repository. ``apply`` and ``remove`` therefore
+invert each other to ~1e-13 mm except where ISIS's own pair does not: ``lunarorbiter``,
+``mocwa``, ``cassis``, ``hyb2onc``, ``reseau``, and ``chandrayaan1m3`` /
+``clementineuvvis`` with a principal point off the origin (:data:`FITTED`).
 """
 
 from __future__ import annotations
@@ -89,22 +64,33 @@ import numpy as np
 
 from ..jit import ngjit
 from .isd_access import IsdReader
+from .isis_reseau import pack_reseau, reseau_apply, reseau_remove
 
 __all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "pack_m3", "pack_kaguyami",
            "pack_mocwa", "pack_cassis", "pack_ocams", "pack_lrowac", "pack_themisvis",
-           "isis_model", "THEMISIR", "LEGENDRE", "LUNARORBITER", "M3", "KAGUYAMI", "MOCWA",
-           "CASSIS", "OCAMS", "LROWAC", "THEMISVIS"]
+           "pack_apollometric", "pack_nhlorri", "pack_lomedium", "pack_hyb2onc", "pack_reseau",
+           "isis_model", "exact_inverse", "THEMISIR", "LEGENDRE", "LUNARORBITER", "M3",
+           "KAGUYAMI", "MOCWA", "CASSIS", "OCAMS", "LROWAC", "THEMISVIS", "APOLLOMETRIC",
+           "NHLORRI", "LOMEDIUM", "HYB2ONC", "RESEAU"]
 
 #: The models, numbered as ``isis_model`` takes them.
 THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA, CASSIS, OCAMS = 0, 1, 2, 3, 4, 5, 6, 7
-LROWAC, THEMISVIS = 8, 9
+LROWAC, THEMISVIS, APOLLOMETRIC, NHLORRI, LOMEDIUM, HYB2ONC, RESEAU = 8, 9, 10, 11, 12, 13, 14
+#: Models whose ``apply`` is ISIS's own fit or approximation, not the inverse of ``remove``.
+FITTED = frozenset({LUNARORBITER, MOCWA, CASSIS, HYB2ONC, RESEAU})
+#: _branch's codes for the functions Newton's method inverts besides the ``remove`` maps.
+_LEGENDRE_BRANCH, _M3_CENTRED, _THEMISVIS_APPLY = 100, 101, 102
 
-_TOL = 1e-13  # mm, relative to the point's size past 1 mm
+_TOL = 1e-13  # mm; relative (1e-15 of the point's |x| + |y|) past 100 mm
 _MAXIT = 60
 #: Offsets into the packed Legendre vector.
 _L_HX, _L_HY, _L_LINE, _L_PITCH, _L_X, _L_Y, _L_COL, _L_ROW = 0, 1, 2, 3, 5, 25, 45, 51
 _EDGE = 1e-9  # mm; a root this close to the detector's edge lies on it (rounding)
 _LO_SKIP_R2 = 1.0e-6  # mm^2; ISIS leaves the point of symmetry's neighbourhood alone
+_MOC_SMALL_S2 = 1.0e-6  # mm^2; MOC WA and Hayabusa2 ONC leave the centre alone
+#: LoMediumDistortionMap: its reference radius (pixels) and the focal plane it accepts (mm)
+_LOM_SREF = 5000.0
+_LOM_REMOVE_X, _LOM_APPLY_X, _LOM_Y = 45.79142767, 41.85, 35.09
 
 
 # ------------------------------------------------------------------------- THEMIS IR
@@ -191,7 +177,7 @@ def legendre_remove(dx, dy, c):
 @ngjit
 def legendre_apply(ux, uy, c):
     """Undistorted -> distorted mm: the on-detector root, else the off-detector identity."""
-    x, y = _solve(ux, uy, c, 0)
+    x, y = _solve(ux, uy, c, _LEGENDRE_BRANCH)
     if math.isfinite(x) and _on_legendre_detector(x, y, c, _EDGE):
         hx, hy = c[_L_HX], c[_L_HY]  # onto the detector, where legendre_remove takes it
         if c[_L_LINE] > 0.0:
@@ -220,22 +206,47 @@ def lunarorbiter_remove(dx, dy, c):
 
 @ngjit
 def lunarorbiter_apply(ux, uy, c):
-    """Undistorted -> distorted mm: ``lunarorbiter_remove`` inverted by Newton's method."""
-    return _solve(ux, uy, c, 1)
+    """Undistorted -> distorted mm (LoHighDistortionMap::SetUndistortedFocalPlane): ISIS's
+    closed-form approximation, the radial term at the undistorted point and 1 - p for
+    1 / (1 + p) of the perspective factor (up to 0.007 px from the exact inverse on LO3)."""
+    ex, ey = ux - c[2], uy - c[3]
+    r2 = ex * ex + ey * ey
+    pcx, pcy = ux, uy
+    if r2 > _LO_SKIP_R2:
+        g = c[4] + r2 * c[5]
+        pcx, pcy = ux + ex * g, uy + ey * g
+    factor = 1.0 - c[0] * pcx - c[1] * pcy
+    return pcx * factor, pcy * factor
 
 
 # ---------------------------------------------------------- Chandrayaan-1 M3, Kaguya MI
 
 
 @ngjit
-def m3_remove(dx, dy, c):
-    """Distorted -> undistorted mm (Chandrayaan1M3DistortionMap::SetFocalPlane)."""
-    x, y = dx - c[0], dy - c[1]
+def _m3_terms(x, y, c):
+    """The radial and decentering terms of Chandrayaan1M3DistortionMap at (x, y) taken
+    from the principal point."""
     rr = x * x + y * y
     dr = c[2] + c[3] * rr + c[4] * rr * rr
-    dtx = c[5] * (rr + 2.0 * x * x) + 2.0 * c[6] * x * y
-    dty = 2.0 * c[5] * x * y + c[6] * (rr + 2.0 * y * y)
-    return dx + x * dr + dtx, dy + y * dr + dty
+    return (x * dr + c[5] * (rr + 2.0 * x * x) + 2.0 * c[6] * x * y,
+            y * dr + 2.0 * c[5] * x * y + c[6] * (rr + 2.0 * y * y))
+
+
+@ngjit
+def m3_remove(dx, dy, c):
+    """Distorted -> undistorted mm (Chandrayaan1M3DistortionMap::SetFocalPlane, and
+    ClementineUvvisDistortionMap's): u = d + terms(d - pp)."""
+    tx, ty = _m3_terms(dx - c[0], dy - c[1], c)
+    return dx + tx, dy + ty
+
+
+@ngjit
+def m3_apply(ux, uy, c):
+    """Undistorted -> distorted mm (their SetUndistortedFocalPlane): ISIS's fixed point
+    t = u - terms(t), taken about the origin, then d = t + pp (the inverse of ``remove``
+    only where pp = 0)."""
+    tx, ty = _solve(ux, uy, c, _M3_CENTRED)
+    return tx + c[0], ty + c[1]
 
 
 @ngjit
@@ -247,13 +258,13 @@ def lrowac_remove(dx, dy, c):
 
 
 @ngjit
-def themisvis_remove(dx, dy, c):
-    """Distorted -> undistorted mm (ThemisVisDistortionMap::SetFocalPlane); c = [IR pitch,
-    line offset, cx0, cy0, cy1, cy2]."""
-    j = dy / c[0]
+def themisvis_apply(ux, uy, c):
+    """Undistorted -> distorted mm (ThemisVisDistortionMap::SetUndistortedFocalPlane);
+    c = [IR pitch, line offset, cx0, cy0, cy1, cy2]: in IR pixels j = y / pitch,
+    dj = cy0 - cy1 j + cy2 j^2, d = (x (1 + cx0 (line offset - j)), (j + dj) pitch)."""
+    j = uy / c[0]
     dj = c[3] - c[4] * j + c[5] * j * j
-    cb = c[2] * (-j + c[1] - dj)
-    return dx * (1.0 + cb / (1.0 - cb)), (j - dj) * c[0]
+    return ux * (1.0 + c[2] * (c[1] - j)), (j + dj) * c[0]
 
 
 @ngjit
@@ -275,39 +286,24 @@ def _mocwa_angle(a, c, first):
 
 @ngjit
 def mocwa_apply(ux, uy, c):
-    """Undistorted -> distorted mm: the field angle a of the distorted point solves
-    a P(a^2) = atan(|u| / f) (bisection on [0, pi/2), the angle of the first root; the
-    direction is the undistorted one). ISIS's p_icoefs inverse is approximate."""
-    f = c[0]
-    sp = math.sqrt(ux * ux + uy * uy)
-    if sp == 0.0:
-        return ux, uy
-    target = math.atan(sp / f)
-    lo, hi = 0.0, 0.5 * math.pi - 1e-9
-    if _mocwa_angle(hi, c, 2) < target:
-        return math.nan, math.nan
-    hi = target
-    while _mocwa_angle(hi, c, 2) < target:  # the first bracket from 0 upwards
-        hi = min(hi * 1.25 + 1e-12, 0.5 * math.pi - 1e-9)
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if mid <= lo or mid >= hi:
-            break
-        if _mocwa_angle(mid, c, 2) < target:
-            lo = mid
-        else:
-            hi = mid
-    s = f * math.tan(0.5 * (lo + hi))
+    """Undistorted -> distorted mm (MocWideAngleDistortionMap::SetUndistortedFocalPlane):
+    ISIS's fitted inverse, the field angle a' -> a' Q(a'^2) (p_icoefs)."""
+    sp2 = ux * ux + uy * uy
+    if sp2 <= _MOC_SMALL_S2:
+        return ux, uy * c[1]
+    sp = math.sqrt(sp2)
+    s = c[0] * math.tan(_mocwa_angle(math.atan(sp / c[0]), c, 8))
     return ux * s / sp, uy * s / sp * c[1]
 
 
 @ngjit
 def mocwa_remove(dx, dy, c):
-    """Distorted -> undistorted mm (MocWideAngleDistortionMap::SetFocalPlane)."""
+    """Distorted -> undistorted mm (MocWideAngleDistortionMap::SetFocalPlane, p_coefs)."""
     f, sdy = c[0], dy / c[1]
-    s = math.sqrt(dx * dx + sdy * sdy)
-    if s == 0.0:
+    s2 = dx * dx + sdy * sdy
+    if s2 <= _MOC_SMALL_S2:
         return dx, sdy
+    s = math.sqrt(s2)
     sp = f * math.tan(_mocwa_angle(math.atan(s / f), c, 2))
     return dx * sp / s, sdy * sp / s
 
@@ -363,29 +359,139 @@ def ocams_remove(dx, dy, c):
     return math.nan, math.nan
 
 
+# ------------------------------------------ Apollo Metric, LORRI, LO medium, Hayabusa2
+
+
+@ngjit
+def apollometric_remove(dx, dy, c):
+    """Distorted -> undistorted mm (ApolloMetricDistortionMap::SetFocalPlane); c = [xp, yp,
+    k1, k2, k3, j1, j2, t0]: about the principal point, u = x (1 + k1 r^2 + k2 r^4 +
+    k3 r^6) + (j1 r^2 + j2 r^4) (-sin t0, cos t0). ISIS's undistorted point stays taken
+    from the principal point."""
+    x, y = dx - c[0], dy - c[1]
+    rr = x * x + y * y
+    dr = 1.0 + rr * (c[2] + rr * (c[3] + rr * c[4]))
+    dt = rr * (c[5] + rr * c[6])
+    return dr * x - dt * math.sin(c[7]), dr * y + dt * math.cos(c[7])
+
+
+@ngjit
+def nhlorri_remove(dx, dy, c):
+    """Distorted -> undistorted mm (NewHorizonsLorriDistortionMap::SetFocalPlane);
+    c = [e2, e5, e6]: u = d (1 - e2 r^2 - e5 y - e6 x)."""
+    dr = 1.0 - (dx * dx + dy * dy) * c[0] - dy * c[1] - dx * c[2]
+    return dx * dr, dy * dr
+
+
+@ngjit
+def _lom_pixels(x, y, c):
+    """Detector pixels from the distortion centre: A (p - centre), A the iTrans matrix."""
+    ex, ey = x - c[4], y - c[5]
+    return c[0] * ex + c[1] * ey, c[2] * ex + c[3] * ey
+
+
+@ngjit
+def _lom_ds(s, c):
+    """LoMediumDistortionMap's radial distortion (pixels) at undistorted radius s."""
+    n = s / _LOM_SREF
+    return n * (c[6] + n * n * (c[7] + n * n * c[8]))
+
+
+@ngjit
+def lomedium_remove(dx, dy, c):
+    """Distorted -> undistorted mm (LoMediumDistortionMap::SetFocalPlane); c = [iTrans
+    matrix (4: sample row, line row), centre x, y (mm), k0, k1, k2]. In detector pixels
+    from the point of symmetry, the undistorted radius s solves s + dS(s) = r (ISIS's
+    fixed point s = r - dS(s), run to 1e-12 px here; NaN if it does not settle)."""
+    if abs(dx) > _LOM_REMOVE_X or abs(dy) > _LOM_Y:
+        return math.nan, math.nan
+    ps, pl = _lom_pixels(dx, dy, c)
+    r = math.sqrt(ps * ps + pl * pl)
+    if r <= 1e-6:
+        return dx, dy
+    ds = _lom_ds(r, c)
+    for _ in range(_MAXIT):
+        last = ds
+        ds = _lom_ds(r - ds, c)
+        if abs(ds - last) <= 1e-12 * max(1.0, abs(ds)):
+            ratio = (r - ds) / r
+            return c[4] + (dx - c[4]) * ratio, c[5] + (dy - c[5]) * ratio
+        if not abs(ds) < 1e9:
+            break
+    return math.nan, math.nan
+
+
+@ngjit
+def lomedium_apply(ux, uy, c):
+    """Undistorted -> distorted mm (LoMediumDistortionMap::SetUndistortedFocalPlane):
+    d = centre + (u - centre) (1 + (k0 + k1 r^2 + k2 r^4) / 5000), r = |A (u - centre)|
+    / 5000 (closed form)."""
+    if abs(ux) > _LOM_APPLY_X or abs(uy) > _LOM_Y:
+        return math.nan, math.nan
+    ps, pl = _lom_pixels(ux, uy, c)
+    rp2 = ps * ps + pl * pl
+    if rp2 < 1e-6:
+        return ux, uy
+    rp2 /= _LOM_SREF * _LOM_SREF
+    g = 1.0 + (c[6] + rp2 * (c[7] + rp2 * c[8])) / _LOM_SREF
+    return c[4] + (ux - c[4]) * g, c[5] + (uy - c[5]) * g
+
+
+@ngjit
+def hyb2onc_remove(dx, dy, c):
+    """Distorted -> undistorted mm (Hyb2OncDistortionMap::SetFocalPlane): u = d (k0 +
+    k1 q^2 + k2 q^4) with q = |d|^2 (ISIS's "r"), the identity where q <= 1e-6.
+    Its SetUndistortedFocalPlane returns u unchanged (its loop starts with r equal to
+    rPrevious), so ``apply`` is the identity (``isis_model``)."""
+    q = dx * dx + dy * dy
+    if q <= _MOC_SMALL_S2:
+        return dx, dy
+    q2 = q * q
+    dr = c[0] + c[1] * q2 + c[2] * q2 * q2
+    return dr * dx, dr * dy
+
+
 # --------------------------------------------------------------------------- dispatch
 
 
 @ngjit
 def isis_model(model, apply, x, y, c):
-    """``model`` (THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA, CASSIS, OCAMS) at
-    focal-plane (x, y) mm: ``apply`` (undistorted -> distorted, NaN where it has no
-    solution) or remove."""
+    """``model`` (one of the module's model numbers) at focal-plane (x, y) mm: ``apply``
+    (undistorted -> distorted, NaN where it has no solution) or remove."""
     if model == THEMISIR:
         return themisir_apply(x, y, c) if apply else themisir_remove(x, y, c)
     if model == LEGENDRE:
         return legendre_apply(x, y, c) if apply else legendre_remove(x, y, c)
-    if model == LUNARORBITER:
-        return lunarorbiter_apply(x, y, c) if apply else lunarorbiter_remove(x, y, c)
     if model == CASSIS:
         return cassis_rational(x, y, c, 18 if apply else 0)
     if model == OCAMS:
         return ocams_apply(x, y, c) if apply else ocams_remove(x, y, c)
-    if apply and model == MOCWA:
+    if model == RESEAU:
+        return reseau_apply(x, y, c) if apply else reseau_remove(x, y, c)
+    if model == THEMISVIS:
+        return themisvis_apply(x, y, c) if apply else _solve(x, y, c, _THEMISVIS_APPLY)
+    if not apply:
+        return _branch(x, y, c, model)  # the closed-form remove maps
+    if model == LUNARORBITER:
+        return lunarorbiter_apply(x, y, c)
+    if model == MOCWA:
         return mocwa_apply(x, y, c)
-    if apply:  # M3, KAGUYAMI, LROWAC, THEMISVIS: Newton's method on the closed-form remove
-        return _solve(x, y, c, model)
-    return _branch(x, y, c, model)  # M3, KAGUYAMI, MOCWA, LROWAC, THEMISVIS: closed form
+    if model == M3:
+        return m3_apply(x, y, c)
+    if model == LOMEDIUM:
+        return lomedium_apply(x, y, c)
+    if model == HYB2ONC:
+        return x, y
+    # KAGUYAMI, LROWAC, APOLLOMETRIC, NHLORRI: Newton's method on the closed-form remove
+    return _solve(x, y, c, model)
+
+
+def exact_inverse(model: int, coeffs: np.ndarray) -> bool:
+    """True when ``apply`` inverts ``remove`` (to ~1e-13 mm): not for ISIS's fitted or
+    approximate inverses (:data:`FITTED`), nor for M3 / UVVIS with a principal point."""
+    if model in FITTED:
+        return False
+    return not (model == M3 and (coeffs[0] != 0.0 or coeffs[1] != 0.0))
 
 
 # -------------------------------------------------------------------------- inversion
@@ -393,8 +499,15 @@ def isis_model(model, apply, x, y, c):
 
 @ngjit
 def _branch(x, y, c, which):
-    if which == 0:
+    """The closed-form maps Newton's method inverts (``which``: a model number or one of
+    the _*_BRANCH / _M3_CENTRED / _THEMISVIS_APPLY codes)."""
+    if which == _LEGENDRE_BRANCH:
         return _legendre_branch(x, y, c)
+    if which == _M3_CENTRED:
+        tx, ty = _m3_terms(x, y, c)
+        return x + tx, y + ty
+    if which == _THEMISVIS_APPLY:
+        return themisvis_apply(x, y, c)
     if which == M3:
         return m3_remove(x, y, c)
     if which == KAGUYAMI:
@@ -403,19 +516,25 @@ def _branch(x, y, c, which):
         return mocwa_remove(x, y, c)
     if which == LROWAC:
         return lrowac_remove(x, y, c)
-    if which == THEMISVIS:
-        return themisvis_remove(x, y, c)
+    if which == APOLLOMETRIC:
+        return apollometric_remove(x, y, c)
+    if which == NHLORRI:
+        return nhlorri_remove(x, y, c)
+    if which == LOMEDIUM:
+        return lomedium_remove(x, y, c)
+    if which == HYB2ONC:
+        return hyb2onc_remove(x, y, c)
     return lunarorbiter_remove(x, y, c)
 
 
 @ngjit
-def _solve(ux, uy, c, which):
-    """Solve _branch(d) = u for d by Newton's method from d = u (NaN: no convergence)."""
-    tol = _TOL * max(1.0, abs(ux) + abs(uy))
-    x, y = ux, uy
+def _solve(tx, ty, c, which):
+    """Solve _branch(p) = t for p by Newton's method from p = t (NaN: no convergence)."""
+    tol = _TOL * max(1.0, 0.01 * (abs(tx) + abs(ty)))
+    x, y = tx, ty
     for _ in range(_MAXIT):
         gx, gy = _branch(x, y, c, which)
-        rx, ry = ux - gx, uy - gy
+        rx, ry = tx - gx, ty - gy
         if abs(rx) + abs(ry) <= tol:
             return x, y
         h = 1e-7 * (1.0 + abs(x) + abs(y))
@@ -500,12 +619,13 @@ def pack_kaguyami(reader: IsdReader, base: str) -> np.ndarray:
 
 
 def pack_mocwa(reader: IsdReader, base: str) -> np.ndarray:
-    """[f, scale, c0..c5] of a ``mocwa`` block (f: the ISD's focal length)."""
+    """[f, scale, c0..c5, ic0..ic5] of a ``mocwa`` block (f: the ISD's focal length)."""
     scale = reader.float(base + ".y_scale")
     if scale == 0.0:
         raise reader.error(base + ".y_scale", "is 0", "give ISIS's p_scale (about 1)")
     return np.concatenate([[reader.float("focal_length_model.focal_length"), scale],
-                           reader.array(base + ".coefficients", (6,))])
+                           reader.array(base + ".coefficients", (6,)),
+                           reader.array(base + ".inverse_coefficients", (6,))])
 
 
 def pack_cassis(reader: IsdReader, base: str) -> np.ndarray:
@@ -537,7 +657,41 @@ def pack_themisvis(reader: IsdReader, base: str) -> np.ndarray:
     if pitch == 0.0:
         raise reader.error(base + ".ir_pixel_pitch", "is 0", "give ISIS's 0.05 mm")
     return np.concatenate([[pitch, reader.float(base + ".line_offset")],
-                           reader.array(base + ".x", (1,)), reader.array(base + ".y", (3,))])
+                           reader.array(base + ".cx", (1,)), reader.array(base + ".cy", (3,))])
+
+
+def pack_apollometric(reader: IsdReader, base: str) -> np.ndarray:
+    """[xp, yp, k1, k2, k3, j1, j2, t0] of an ``apollometric`` block (the IK's PP, OD_K and
+    DECENTER: j1, j2 and the angle t0 in radians)."""
+    return np.concatenate([reader.array(base + ".principal_point", (2,)),
+                           reader.array(base + ".coefficients", (3,)),
+                           reader.array(base + ".decentering", (3,))])
+
+
+def pack_nhlorri(reader: IsdReader, base: str) -> np.ndarray:
+    """[e2, e5, e6] of an ``nhlorri`` block (the IK's OOC_EM)."""
+    return reader.array(base + ".coefficients", (3,))
+
+
+def pack_lomedium(reader: IsdReader, base: str) -> np.ndarray:
+    """[iTrans matrix (4), centre x, y (mm), k0, k1, k2] of a ``lomedium`` block: its
+    ``point_of_symmetry`` (the IK's, detector pixels: sample offset subtracted from,
+    line offset added to the boresight's) and ``coefficients`` (OD_K), with the ISD's
+    own iTrans."""
+    its = reader.array("focal2pixel_samples", (3,))
+    itl = reader.array("focal2pixel_lines", (3,))
+    matrix = np.array([[its[1], its[2]], [itl[1], itl[2]]])
+    if np.linalg.det(matrix) == 0.0:
+        raise reader.error("focal2pixel_samples", "and focal2pixel_lines are singular",
+                           "check the iTrans")
+    pos = reader.array(base + ".point_of_symmetry", (2,))
+    centre = np.linalg.solve(matrix, [-pos[0], pos[1]])
+    return np.concatenate([matrix.ravel(), centre, reader.array(base + ".coefficients", (3,))])
+
+
+def pack_hyb2onc(reader: IsdReader, base: str) -> np.ndarray:
+    """[k0, k1, k2] of a ``hyb2onc`` block (the IK's OD_K)."""
+    return reader.array(base + ".coefficients", (3,))
 
 
 def _lo_od_k(reader: IsdReader, base: str, px: float, py: float) -> np.ndarray:

@@ -578,7 +578,11 @@ class LineScanModel(SensorModel):
     def _folds(self) -> bool:
         """True when the distortion's principal inverse misses the detector line somewhere
         on the image (+- 10 %), i.e. the model folds there: ale's MOC WA radial polynomial
-        turns at r = 2.4 mm while its detector spans r = 2.9 ... 7.4 mm."""
+        turns at r = 2.4 mm while its detector spans r = 2.9 ... 7.4 mm. A model whose
+        undistorted -> distorted map is ISIS's own fit (ISIS's MOC WA) is that map, which
+        cam2map projects with: no fold."""
+        if not self.focal.distortion.exact_inverse:
+            return False
         samples = self.image_size[1]
         det = [pixel_to_focal(0.0, s, self._P) for s in np.linspace(-0.1, 1.1, 241) * samples]
         x, y = np.array(det).T

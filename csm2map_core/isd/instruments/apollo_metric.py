@@ -2,9 +2,9 @@
 
 Exposure time: the label's StartTime is the shutter centre. Focal-plane origin: the
 middle of the scanned frame, ISIS pixel (ParentSamples / 2, ParentLines / 2), CSM
-- 0.5; focal length and iTrans from the IK. ISIS's ApolloMetricDistortionMap (radial to
-r^6 about the principal point INS<ik>_PP, plus decentering) has no usgscsm form and is
-left out: none.
+- 0.5; focal length and iTrans from the IK. Distortion: ISIS's ApolloMetricDistortionMap
+(radial to r^6 about the principal point INS<ik>_PP, plus decentering INS<ik>_DECENTER:
+j1, j2 and the angle t0), our ``apollometric`` block (docs/distortion.md).
 """
 
 from __future__ import annotations
@@ -30,8 +30,13 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         assert ctx.source is not None
         return ctx.source.utc_to_et(label_text(ctx, "StartTime"))
 
+    ik, pool = ctx.ikid, ctx.pool
+    distortion = {"apollometric": {
+        "principal_point": pool.require_list(f"INS{ik}_PP", 2),
+        "coefficients": pool.require_list(f"INS{ik}_OD_K", 3),
+        "decentering": pool.require_list(f"INS{ik}_DECENTER", 3)}}
     return frame_isd(ctx, sensor_name="METRIC",
-                     focal_length=ctx.pool.require_float(f"INS{ctx.ikid}_FOCAL_LENGTH"),
-                     summing=1.0, distortion={"radial": {"coefficients": [0.0, 0.0, 0.0]}},
+                     focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"),
+                     summing=1.0, distortion=distortion,
                      center_time=frame_time(ctx, recipe),
                      detector_center=(parent_lines / 2.0 - 0.5, parent_samples / 2.0 - 0.5))

@@ -7,8 +7,8 @@ from the IK, except NIR, whose focal length ISIS takes per filter from a table o
 pixel focal lengths (times the IK's pixel pitch). Distortion:
 
 - UVVIS: ClementineUvvisDistortionMap, u = d + (d - PP) dr + decentering, dr = OD_K[0]
-  + OD_K[1] r^2 + OD_K[2] r^4: with PP = 0 that is usgscsm's ``radial`` with -OD_K.
-  The decentering terms (INS<ik>_DECENTER) have no usgscsm form and are left out;
+  + OD_K[1] r^2 + OD_K[2] r^4, with the decentering terms INS<ik>_DECENTER: our
+  ``clementineuvvis`` block (Chandrayaan1M3DistortionMap's formula, docs/distortion.md);
 - HIRES: none (CameraDistortionMap without coefficients);
 - NIR: RadialDistortionMap(K1 = -0.0006364), u = d (1 + K1 r^2): ``radial`` [0, -K1, 0];
 - LWIR: RadialDistortionMap(0): none.
@@ -16,7 +16,6 @@ pixel focal lengths (times the IK's pixel pitch). Distortion:
 
 from __future__ import annotations
 
-import logging
 from typing import Any
 
 from ...errors import LabelError
@@ -24,8 +23,6 @@ from .base import BuildContext, frame_time, label_float, label_text
 from .frame_isd import frame_isd
 
 __all__ = ["build", "KEYS", "DESCRIPTION", "NIR_FOCAL_PIXELS", "NIR_K1"]
-
-log = logging.getLogger(__name__)
 
 DESCRIPTION = "Clementine UVVIS, HIRES, NIR, LWIR (CLEMENTINE 1)"
 KEYS = [("CLEMENTINE 1", name) for name in ("UVVIS", "HIRES", "NIR", "LWIR")]
@@ -48,13 +45,10 @@ def _filter(ctx: BuildContext) -> str:
 
 def _uvvis_distortion(ctx: BuildContext) -> dict[str, Any]:
     ik, pool = ctx.ikid, ctx.pool
-    pp = pool.require_list(f"INS{ik}_PP", 2) if f"INS{ik}_PP" in pool else [0.0, 0.0]
-    if any(pp):
-        log.warning("%s: INS%d_PP = %s is not zero; usgscsm's radial model has no principal "
-                    "point offset, the distortion is taken about the boresight", ctx.path, ik,
-                    pp)
-    od_k = (pool.require_list(f"INS{ik}_OD_K") + [0.0, 0.0, 0.0])[:3]
-    return {"radial": {"coefficients": [-k for k in od_k]}}
+    return {"clementineuvvis": {
+        "principal_point": pool.require_list(f"INS{ik}_PP", 2),
+        "coefficients": (pool.require_list(f"INS{ik}_OD_K") + [0.0, 0.0, 0.0])[:3],
+        "decentering": pool.require_list(f"INS{ik}_DECENTER", 2)}}
 
 
 def build(ctx: BuildContext) -> dict[str, Any]:

@@ -2,10 +2,10 @@
 
 Exposure centre: the clock count SpacecraftClockStartCount + ExposureDuration (s) / 2;
 focal-plane origin INS<ik>_BORESIGHT_SAMPLE/LINE (CSM - 0.5); summing ``Binning``.
-Distortion: none. ISIS's Hyb2OncDistortionMap scales image -> ground by
-OD_K[0] + OD_K[1] r^4 + OD_K[2] r^8 (OD_K[0] = 1.014 for W2), but its ground -> image
-never iterates (the loop starts with r == rPrevious), so the mapping cam2map uses
-(ground -> image) is the identity; usgscsm has no form for the image -> ground one.
+Distortion: ISIS's Hyb2OncDistortionMap, our ``hyb2onc`` block with INS<ik>_OD_K: it
+scales image -> ground by OD_K[0] + OD_K[1] r^4 + OD_K[2] r^8 (OD_K[0] = 1.014 for W2),
+while its ground -> image never iterates (the loop starts with r == rPrevious) and is
+the identity, the mapping cam2map projects with (docs/distortion.md).
 """
 
 from __future__ import annotations
@@ -29,8 +29,10 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         start = ctx.source.clock_to_et(label_text(ctx, "SpacecraftClockStartCount"))
         return start + label_float(ctx, "ExposureDuration") / 2.0
 
+    ik, pool = ctx.ikid, ctx.pool
     return frame_isd(ctx, sensor_name=label_text(ctx, "InstrumentId"),
-                     focal_length=ctx.pool.require_float(f"INS{ctx.ikid}_FOCAL_LENGTH"),
+                     focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"),
                      summing=label_float(ctx, "Binning", default=1.0),
-                     distortion={"radial": {"coefficients": [0.0, 0.0, 0.0]}},
+                     distortion={"hyb2onc": {
+                         "coefficients": pool.require_list(f"INS{ik}_OD_K", 3)}},
                      center_time=frame_time(ctx, recipe))

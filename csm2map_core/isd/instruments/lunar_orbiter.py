@@ -14,8 +14,8 @@ with BoresightSample/Line use the IK's ITRANS and that boresight (ISIS pixels: C
 Distortion: the high resolution camera's LoHighDistortionMap is ``lunarorbiter``
 (perspective factors, point of symmetry and OD_K [k0, k1] from the IK, as the camera
 stage reads it). The medium camera's LoMediumDistortionMap (a radial polynomial in
-pixels about the point of symmetry, given in the undistorted radius) has no usgscsm
-form: none.
+detector pixels about the point of symmetry, in the undistorted radius) is our
+``lomedium`` block: POINT_OF_SYMMETRY and OD_K of the IK (docs/distortion.md).
 """
 
 from __future__ import annotations
@@ -91,7 +91,9 @@ def build(ctx: BuildContext) -> dict[str, Any]:
             "center_point_x": symmetry[0], "center_point_y": symmetry[1],
             "coefficients": pool.require_list(f"INS{ik}_OD_K")[:2]}}
     else:
-        distortion = {"radial": {"coefficients": [0.0, 0.0, 0.0]}}
+        distortion = {"lomedium": {
+            "point_of_symmetry": pool.require_list(f"INS{ik}_POINT_OF_SYMMETRY", 2),
+            "coefficients": pool.require_list(f"INS{ik}_OD_K", 3)}}
 
     def recipe() -> float:
         assert ctx.source is not None

@@ -4,8 +4,9 @@ Exposure time: the label's StartTime, the shutter centre. ISIS switches aberrati
 correction off for the instrument position (light time NONE) and takes the pointing of
 the spacecraft frame -76000 itself (``instrumentRotation()->SetFrame(-76000)``).
 Focal-plane origin INS<ik>_BORESIGHT_SAMPLE/LINE (ISIS pixels: CSM - 0.5); focal length
-and iTrans from the IK. The ReseauDistortionMap (from each image's reseau marks) has no
-usgscsm form: none.
+and iTrans from the IK. Distortion: ISIS's ReseauDistortionMap from the label's Reseaus
+group and ``$mariner10/reseaus/mar10<a|b>MasterReseaus.pvl`` (:mod:`.reseaus`; without
+it none, with a warning).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import Any
 
 from .base import BuildContext, frame_time, label_text
 from .frame_isd import frame_isd
+from .reseaus import reseau_distortion
 
 __all__ = ["build", "KEYS", "DESCRIPTION", "POINTING_FRAME"]
 
@@ -30,10 +32,16 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         assert ctx.source is not None
         return ctx.source.utc_to_et(label_text(ctx, "StartTime"))
 
-    out = frame_isd(ctx, sensor_name=label_text(ctx, "InstrumentId"),
-                    focal_length=ctx.pool.require_float(f"INS{ctx.ikid}_FOCAL_LENGTH"),
-                    summing=1.0, distortion={"radial": {"coefficients": [0.0, 0.0, 0.0]}},
-                    center_time=frame_time(ctx, recipe))
+    ik, pool = ctx.ikid, ctx.pool
+    instrument = label_text(ctx, "InstrumentId")
+    master = f"$mariner10/reseaus/mar10{instrument[-1].lower()}MasterReseaus.pvl"
+    origin = (pool.require_float(f"INS{ik}_BORESIGHT_SAMPLE"),
+              pool.require_float(f"INS{ik}_BORESIGHT_LINE"))
+    distortion = reseau_distortion(ctx, master, pool.require_float(f"INS{ik}_PIXEL_PITCH"),
+                                   origin)
+    out = frame_isd(ctx, sensor_name=instrument,
+                    focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"),
+                    summing=1.0, distortion=distortion, center_time=frame_time(ctx, recipe))
     out["_abcorr"] = "NONE"
     out["_sensor_frame"] = POINTING_FRAME
     return out

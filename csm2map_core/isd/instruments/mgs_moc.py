@@ -11,8 +11,9 @@ values the camera classes write out: NA 1024.5 and 0, WA red 1674.65 and 6.7785,
 INS<ik>_CK_TIME_BIAS, which the kernel route applies).
 
 Distortion: NA none (a CameraDistortionMap without coefficients); WA
-MocWideAngleDistortionMap, an odd polynomial in the field angle with a y scale, written
-as our ``mocwa`` block (its coefficients are constants of the ISIS class, per filter).
+MocWideAngleDistortionMap, an odd polynomial in the field angle with a y scale and
+ISIS's own fitted inverse polynomial, written as our ``mocwa`` block (the coefficients
+are constants of the ISIS class, per filter; docs/distortion.md).
 The wide angle's variable crosstrack summing modes 13 and 27 (MocLabels' mode tables)
 are not supported.
 """
@@ -30,10 +31,13 @@ __all__ = ["build", "KEYS", "DESCRIPTION", "WA_DISTORTION"]
 DESCRIPTION = "MGS MOC narrow and wide angle (MARS GLOBAL SURVEYOR / MOC-NA, MOC-WA)"
 KEYS = [("MARS GLOBAL SURVEYOR", "MOC-NA"), ("MARS GLOBAL SURVEYOR", "MOC-WA")]
 
-#: MocWideAngleDistortionMap: (p_coefs, p_scale) per filter (no kernel holds them).
+#: MocWideAngleDistortionMap: (p_coefs, p_scale, p_icoefs) per filter (no kernel holds
+#: them).
 WA_DISTORTION = {
-    "RED": ((0.9993258, 0.4655529, -0.1548756, 1.827967, -3.057435, 2.226331), 1.0),
-    "BLUE": ((1.000246, 0.4612695, 0.2352545, 0.3535922, -0.2853861, 0.5574971), 1.000452),
+    "RED": ((0.9993258, 0.4655529, -0.1548756, 1.827967, -3.057435, 2.226331), 1.0,
+            (0.9995458, -0.4237090, 0.2810857, -0.1697522, 0.068131536, -0.012665644)),
+    "BLUE": ((1.000246, 0.4612695, 0.2352545, 0.3535922, -0.2853861, 0.5574971), 1.000452,
+             (0.9994557, -0.4515307, 0.3152195, -0.1993053, 0.081707217, -0.014814299)),
 }
 
 
@@ -47,8 +51,9 @@ def _filter(ctx: BuildContext) -> str:
 
 
 def _wide_angle_distortion(name: str) -> dict[str, Any]:
-    coefficients, scale = WA_DISTORTION[name]
-    return {"mocwa": {"coefficients": list(coefficients), "y_scale": scale}}
+    coefficients, scale, inverse = WA_DISTORTION[name]
+    return {"mocwa": {"coefficients": list(coefficients), "y_scale": scale,
+                      "inverse_coefficients": list(inverse)}}
 
 
 def build(ctx: BuildContext) -> dict[str, Any]:

@@ -6,8 +6,7 @@ INS<ik>_PIXEL_SIZE (um); the 1x1 and 4x4 modes are separate instrument codes, so
 summing is 1; focal-plane origin INS<ik>_CCD_CENTER + 1 (0-based in the IK), CSM
 CCD_CENTER + 0.5; the camera looks along -Z (the frame model takes the sign from the
 geometry). Distortion, NewHorizonsLorriDistortionMap: u = d (1 - e2 r^2 - e5 y - e6 x)
-with (e2, e5, e6) = INS<ik>_OOC_EM: the radial term is usgscsm's ``radial`` [0, e2, 0];
-the two tilt terms (about 0.1 px at the corners) have no usgscsm form and are left out.
+with (e2, e5, e6) = INS<ik>_OOC_EM, our ``nhlorri`` block (docs/distortion.md).
 """
 
 from __future__ import annotations
@@ -32,7 +31,7 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         raise KernelError(f"{ctx.path}: INS{ik}_FOCAL_LENGTH_UNITS = {units!r}; ISIS needs a "
                           "LORRI IK with the focal length in mm (version 200 or later)")
     centre = pool.require_list(f"INS{ik}_CCD_CENTER", 2)
-    e2 = pool.require_list(f"INS{ik}_OOC_EM", 3)[0]
+    coefficients = pool.require_list(f"INS{ik}_OOC_EM", 3)
 
     def recipe() -> float:
         assert ctx.source is not None
@@ -40,6 +39,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
 
     return frame_isd(ctx, sensor_name="LORRI",
                      focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"), summing=1.0,
-                     distortion={"radial": {"coefficients": [0.0, e2, 0.0]}},
+                     distortion={"nhlorri": {"coefficients": coefficients}},
                      center_time=frame_time(ctx, recipe),
                      detector_center=(centre[1] + 0.5, centre[0] + 0.5))

@@ -31,9 +31,10 @@ ORIGIN = 512.5  # SetDetectorOrigin(512.5, 512.5), ISIS pixel
 BAND_FIRST_ROW = (4, 203, 404, 612, 814)  # visBandFirstRow, by time band
 WAVELENGTH_TO_TIME_BAND = (2, 5, 3, 4, 1)  # wavelengthToTimeBand, by reference band
 #: ThemisVisDistortionMap's constants (camera/isis_distortion.py ``themisvis``): IR pixel
-#: pitch 0.05 mm, IR boresight line 109.5 less band 5's effective line (95 + 110) / 2.
+#: pitch 0.05 mm, IR boresight line 109.5 less band 5's effective line (95 + 110) / 2, and
+#: the coefficients of its SetUndistortedFocalPlane (vis_od_cx, vis_od_cy).
 DISTORTION = {"ir_pixel_pitch": 0.05, "line_offset": 109.5 - (95.0 + 110.0) / 2.0,
-              "x": [-4.02919e-5], "y": [-0.0176112, -0.00718251, 5.52591e-5]}
+              "cx": [-4.02919e-5], "cy": [-0.0178649, -0.00727843, 5.65278e-5]}
 
 
 def _time_band(ctx: BuildContext) -> int:

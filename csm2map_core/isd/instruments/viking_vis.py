@@ -6,9 +6,10 @@ origin ISIS pixel (602, 528) (CSM (601.5, 527.5)); iTrans from the IK. Exposure 
 (VikingCamera::ShutterOpenCloseTimes, after NAIF's "Viking Orbiter Time Tag Analysis"):
 the FSC count SpacecraftClockCount on the fictitious clock -27999 / -30999, plus
 7/8 x 4.48 s (exposures up to 0.42 s; else 3/8 x 4.48 s) plus 4.48 / 64 s, plus half the
-ExposureDuration (s), rounded to the millisecond through UTC as ISIS does. The reseau
-distortion (ReseauDistortionMap, from each image's reseau marks) has no usgscsm form:
-none.
+ExposureDuration (s), rounded to the millisecond through UTC as ISIS does. Distortion:
+ISIS's ReseauDistortionMap from the label's Reseaus group and the master file
+``$viking<n>/reseaus/vik<n><a|b>MasterReseaus.pvl`` (:mod:`.reseaus`; without it none,
+with a warning).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 from ...errors import UnsupportedInstrumentError
 from .base import BuildContext, frame_time, label_float, label_text
 from .frame_isd import frame_isd
+from .reseaus import reseau_distortion
 
 __all__ = ["build", "KEYS", "DESCRIPTION", "FOCAL_LENGTHS", "CLOCKS", "DETECTOR_ORIGIN"]
 
@@ -62,8 +64,10 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         return ctx.source.utc_to_et(spiceypy.et2utc(centre, "ISOC", 3))
 
     sample, line = DETECTOR_ORIGIN
+    number = spacecraft[-1]
+    master = f"$viking{number}/reseaus/vik{number}{camera.lower()}MasterReseaus.pvl"
     return frame_isd(ctx, sensor_name=label_text(ctx, "InstrumentId"),
                      focal_length=FOCAL_LENGTHS[key], summing=1.0,
-                     distortion={"radial": {"coefficients": [0.0, 0.0, 0.0]}},
+                     distortion=reseau_distortion(ctx, master, PIXEL_PITCH, DETECTOR_ORIGIN),
                      center_time=frame_time(ctx, recipe), detector_center=(line - 0.5,
                                                                             sample - 0.5))

@@ -4,8 +4,9 @@ Times (VoyagerCamera::ShutterOpenCloseTimes): the label's StartTime is the frame
 readout, 2 s after the shutter closed, so the exposure centre is StartTime - 2 s -
 ExposureDuration (s) / 2. Focal-plane origin: ISIS pixel (500, 500), a constant of the
 camera class (no kernel holds it), CSM (499.5, 499.5). Focal length, pitch and iTrans
-from the IK. ISIS's ReseauDistortionMap (interpolated from the reseau marks of each
-image) has no usgscsm form and is left out: none.
+from the IK. Distortion: ISIS's ReseauDistortionMap from the label's Reseaus group and
+``$voyager<n>/reseaus/vg<n><na|wa>MasterReseaus.pvl`` (:mod:`.reseaus`; without it none,
+with a warning; ISIS's VoyagerCamera then has none either).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import Any
 
 from .base import BuildContext, frame_time, label_float, label_text
 from .frame_isd import frame_isd
+from .reseaus import reseau_distortion
 
 __all__ = ["build", "KEYS", "DESCRIPTION", "DETECTOR_ORIGIN", "READOUT_DELAY"]
 
@@ -37,7 +39,13 @@ def build(ctx: BuildContext) -> dict[str, Any]:
         return close - exposure / 2.0
 
     centre = DETECTOR_ORIGIN - 0.5
-    return frame_isd(ctx, sensor_name=label_text(ctx, "InstrumentId"),
+    spacecraft, instrument = label_text(ctx, "SpacecraftName"), label_text(ctx, "InstrumentId")
+    number, kind = spacecraft[-1], "na" if instrument.upper().startswith("NARROW") else "wa"
+    master = f"$voyager{number}/reseaus/vg{number}{kind}MasterReseaus.pvl"
+    distortion = reseau_distortion(ctx, master,
+                                   ctx.pool.require_float(f"INS{ctx.ikid}_PIXEL_PITCH"),
+                                   (DETECTOR_ORIGIN, DETECTOR_ORIGIN))
+    return frame_isd(ctx, sensor_name=instrument,
                      focal_length=ctx.pool.require_float(f"INS{ctx.ikid}_FOCAL_LENGTH"),
-                     summing=1.0, distortion={"radial": {"coefficients": [0.0, 0.0, 0.0]}},
+                     summing=1.0, distortion=distortion,
                      center_time=frame_time(ctx, recipe), detector_center=(centre, centre))
