@@ -243,11 +243,12 @@ CORRECTIONS: dict[str, list[Correction]] = {
                    lambda e, o: e.update(line_scan_rate=[
                        [row[0], row[1], row[2] * 8.0] for row in e["line_scan_rate"]])),
         states_from_ours(
-            "ale gives the pointing at the CK's own records (type 3, 4 s apart), those "
-            "bracketing the image's time window without the -1.15 s bias: the first 0.75 s "
-            "of lines lie before the first record and usgscsm extrapolates them (0.37 px, "
-            "tests/test_mgs_moc_na.py); ISIS evaluates the CK at every cached line time "
-            "minus 1.15 s, between the records around it",
+            "ale gives the pointing at the CK's own records (type 3, 4 s apart) and "
+            "usgscsm interpolates them with Lagrange polynomials; the records bracketing the "
+            "image's time window taken without the -1.15 s bias (the first 0.75 s after the "
+            "first line, extrapolated before it) give exactly the held-back 0.37 px "
+            "(tests/test_mgs_moc_na.py); ISIS evaluates the CK at every cached line time "
+            "minus 1.15 s, between the records around it, as our samples do",
             "isis/src/mgs/objs/MocNarrowAngleCamera/MocNarrowAngleCamera.cpp: "
             "MocNarrowAngleCamera (instrumentRotation()->SetTimeBias(-1.15)); "
             "isis/src/base/objs/SpiceRotation/SpiceRotation.cpp: LoadCache, "

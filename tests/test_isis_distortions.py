@@ -246,7 +246,7 @@ def test_hyb2onc_is_isis_map_and_its_ground_to_image_is_the_identity():
     # rPrevious = r never runs: the undistorted point is returned
     np.testing.assert_array_equal(d.apply(ux, uy, 10.44), (ux, uy))
     assert not d.exact_inverse
-    assert 10 < _px(ux - dx, uy - dy, 0.013) < 20  # 1.4 % and more: 14 px at the corners
+    assert 11 < _px(ux - dx, uy - dy, 0.013) < 13  # 1.4 % and more: 12 px at the corners
 
 
 # MocWideAngleDistortionMap, RED: p_coefs, p_scale, p_icoefs; focal length of the IAK
