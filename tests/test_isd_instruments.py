@@ -65,6 +65,7 @@ KNOWN = {
 
 
 def test_every_unusable_case_has_its_known_facts():
+    need(instruments_root())
     held = {name for name in UNUSABLE if not load_case(name).meta.get("expected")}
     assert set(KNOWN) == set(UNUSABLE) - held
 

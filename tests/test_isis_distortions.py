@@ -257,23 +257,24 @@ MOC_WA_RED = {"coefficients": [0.9993258, 0.4655529, -0.1548756, 1.827967, -3.05
 MOC_WA_F = 11.20537656
 
 
+def _field_angle_map(x, y, which):
+    """MocWideAngleDistortionMap's form (y scale 1): the field angle a -> a P(a^2)."""
+    s = np.hypot(x, y)
+    a = np.arctan(s / MOC_WA_F)
+    scale = MOC_WA_F * np.tan(a * np.polyval(MOC_WA_RED[which][::-1], a * a)) / s
+    return x * scale, y * scale
+
+
 def test_mocwa_is_isis_map_with_isis_fitted_inverse():
     d = _model({"mocwa": MOC_WA_RED}, focal_length_model={"focal_length": MOC_WA_F})
     assert not d.exact_inverse
     dx, dy = _grid(0.05, 11.5, 40)  # the detector line across y, 7 um pixels (not 0, 0)
     ux, uy = d.remove(dx, dy, MOC_WA_F)
-    s = np.hypot(dx, dy)
-    a = np.arctan(s / MOC_WA_F)
-    angp = a * np.polyval(MOC_WA_RED["coefficients"][::-1], a * a)
-    sp = MOC_WA_F * np.tan(angp)
-    assert _px(ux - dx * sp / s, uy - dy * sp / s, 0.007) < 1e-9
+    assert _px(*np.subtract((ux, uy), _field_angle_map(dx, dy, "coefficients")), 0.007) < 1e-9
     # SetUndistortedFocalPlane: ISIS's own fit, a' -> a' Q(a'^2)
     bx, by = d.apply(ux, uy, MOC_WA_F)
-    spu = np.hypot(ux, uy)
-    angu = np.arctan(spu / MOC_WA_F)
-    ang = angu * np.polyval(MOC_WA_RED["inverse_coefficients"][::-1], angu * angu)
-    s2 = MOC_WA_F * np.tan(ang)
-    assert _px(bx - ux * s2 / spu, by - uy * s2 / spu, 0.007) < 1e-9
+    assert _px(*np.subtract((bx, by), _field_angle_map(ux, uy, "inverse_coefficients")),
+               0.007) < 1e-9
     # the fit is not the inverse: cam2map's pixels differ from the exact inverse's, here by
     # up to 0.28 px (at |y| = 11.5 mm; 0.17 px within 10 mm of the axis)
     gap = _px(bx - dx, by - dy, 0.007)
