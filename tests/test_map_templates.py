@@ -278,15 +278,15 @@ def test_a_job_with_each_template(image, template, jobs, tmp_path, monkeypatch):
         # degrees the range walked through the forward lies 34 km from where the inverse
         # looks, and this 120 m image falls outside the grid, as in cam2map. The
         # planetographic map has no such mismatch.
-        grid = build_grid(params, base.sensor, base.shape, base.target)
+        grid = build_grid(params.grid_request(), base.sensor, base.shape, base.target)
         assert not base.with_grid(grid).project().valid.any()
         filled = {"LatitudeType": "Planetographic"}
     elif filled:
         with pytest.raises(MapFileError, match="|".join(filled)):
-            build_grid(params, base.sensor, base.shape, base.target)
+            build_grid(params.grid_request(), base.sensor, base.shape, base.target)
     if filled:
         params = dataclasses.replace(params, map_file=_filled(template, filled, tmp_path))
-    grid = build_grid(params, base.sensor, base.shape, base.target)
+    grid = build_grid(params.grid_request(), base.sensor, base.shape, base.target)
     m = grid.mapping
     projection = ISIS_TEMPLATES[template]
     cls = projection_class(projection)
@@ -297,8 +297,8 @@ def test_a_job_with_each_template(image, template, jobs, tmp_path, monkeypatch):
     for key, value in cls.isis_defaults(lacking).items():
         assert m[key] == isis_round(value), key
     # PIXRES=CAMERA: the camera's resolution whatever the projection; Scale from it
-    sinusoidal = build_grid(dataclasses.replace(params, map_file=None, isis_style=True),
-                            base.sensor, base.shape, base.target)
+    default = dataclasses.replace(params, map_file=None, isis_style=True)
+    sinusoidal = build_grid(default.grid_request(), base.sensor, base.shape, base.target)
     assert m["PixelResolution"] == sinusoidal.mapping["PixelResolution"]
     scale = 2 * math.pi * grid.projection.true_scale_radius / (360 * grid.resolution)
     assert m["Scale"] == pytest.approx(scale, rel=1e-12)

@@ -23,7 +23,7 @@ def ctx(data_dir):
     params = Cam2MapParameters(input=data_dir / "ctx" / "ctxLineScan.json",
                                map_file=data_dir / "maps" / "bench_ctx_equi.map",
                                defaultrange="map", pixres="map")
-    grid = build_grid(params, sensor, shape, "MARS")
+    grid = build_grid(params.grid_request(), sensor, shape, "MARS")
     return sensor, shape, grid
 
 

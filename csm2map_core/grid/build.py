@@ -71,10 +71,12 @@ class GridRequest:
     The job's parameters (:class:`csm2map_core.job.Cam2MapParameters`, which check
     every value) make one with ``grid_request()``; ``map_file`` None means ISIS's
     sinusoidal template when ``isis_style``, else the generated ``projection`` map
-    (equirectangular by default) centred on the image. ``name`` names the image in
+    (equirectangular by default) centred on the image. ``user_range`` holds MINLAT,
+    MAXLAT, MINLON, MAXLON as given (None where not). ``name`` names the image in
     messages.
     """
 
+    name: str = "the image"
     map_file: Path | None = None
     matchmap: bool = False
     isis_style: bool = False
@@ -82,12 +84,9 @@ class GridRequest:
     pixres: str = "camera"
     resolution: float | None = None
     defaultrange: str = "minimize"
-    minlat: float | None = None
-    maxlat: float | None = None
-    minlon: float | None = None
-    maxlon: float | None = None
     lonseam: str = "auto"
-    name: str = "the image"
+    user_range: tuple[float | None, float | None, float | None, float | None] = (
+        None, None, None, None)
 
 
 # --------------------------------------------------------------------------- camera walk
@@ -357,8 +356,7 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
     else:
         for key in range_keys:
             user.pop(key, None)
-    overrides = {"MinimumLatitude": request.minlat, "MaximumLatitude": request.maxlat,
-                 "MinimumLongitude": request.minlon, "MaximumLongitude": request.maxlon}
+    overrides = dict(zip(range_keys, request.user_range, strict=True))
     user.update({k: v for k, v in overrides.items() if v is not None})
     if request.pixres == "map":
         camera.pop("PixelResolution")

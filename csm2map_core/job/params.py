@@ -172,8 +172,10 @@ class Cam2MapParameters:
         """What the grid stage needs of these parameters."""
         from ..grid.build import GridRequest
 
-        shared = {f.name for f in fields(GridRequest)} - {"name"}
-        return GridRequest(name=str(self.input), **{k: getattr(self, k) for k in shared})
+        shared = {f.name for f in fields(GridRequest)} - {"name", "user_range"}
+        return GridRequest(name=str(self.input),
+                           user_range=(self.minlat, self.maxlat, self.minlon, self.maxlon),
+                           **{k: getattr(self, k) for k in shared})
 
     def map_default(self) -> str | None:
         """Which map a job without MAP= gets, and why (None when a map is given).
