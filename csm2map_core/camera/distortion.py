@@ -22,8 +22,9 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
 - ``cahvor.coefficients`` [k0, k1, k2, x0, y0]: radial about the offset centre.
 - ``radtan.coefficients`` [k1, k2, p1, p2, k3]: OpenCV form on coordinates / focal length.
 - ``themisir``, ``legendre`` and ``lunarorbiter``, which usgscsm does not define, and
-  ``chandrayaan1m3``, ``kaguyami``, ``mocwa``, ``cassis`` and ``ocams`` (ours, ISIS's M3,
-  MI, MOC WA, CaSSIS and MapCam maps): ISIS's forms, see :mod:`.isis_distortion`.
+  ``chandrayaan1m3``, ``kaguyami``, ``mocwa``, ``cassis``, ``ocams`` and ``marci`` (ours,
+  ISIS's M3, MI, MOC WA, CaSSIS, MapCam and MARCI maps): ISIS's forms, see
+  :mod:`.isis_distortion`.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ from .isis_distortion import (
     pack_lrowac,
     pack_lunarorbiter,
     pack_m3,
+    pack_marci,
     pack_mocwa,
     pack_ocams,
     pack_themisir,
@@ -73,6 +75,7 @@ __all__ = [
     "OCAMS",
     "LROWAC",
     "THEMISVIS",
+    "MARCI",
     "KINDS",
 ]
 
@@ -93,6 +96,7 @@ CASSIS = 13
 OCAMS = 14
 LROWAC = 15
 THEMISVIS = 16
+MARCI = THEMISIR + 20  # isis_distortion.MARCI, numbered apart (see there)
 
 KINDS = {
     "radial": RADIAL,
@@ -112,6 +116,7 @@ KINDS = {
     "ocams": OCAMS,
     "lrowac": LROWAC,
     "themisvis": THEMISVIS,
+    "marci": MARCI,
 }
 #: Length of every packed coefficient vector (the Legendre model's is the longest).
 _NCOEF = 64
@@ -206,7 +211,7 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
         pack = {THEMISIR: pack_themisir, LEGENDRE: pack_legendre,
                 LUNARORBITER: pack_lunarorbiter, M3: pack_m3, KAGUYAMI: pack_kaguyami,
                 MOCWA: pack_mocwa, CASSIS: pack_cassis, OCAMS: pack_ocams,
-                LROWAC: pack_lrowac, THEMISVIS: pack_themisvis}[kind]
+                LROWAC: pack_lrowac, THEMISVIS: pack_themisvis, MARCI: pack_marci}[kind]
         v = pack(reader, base)
         c[: v.size] = v
     c.setflags(write=False)

@@ -2,7 +2,8 @@
 (``themisir``), New Horizons MVIC (``legendre``) and Lunar Orbiter HRC (``lunarorbiter``);
 and five that ale does not write at all, Chandrayaan-1 M3 (``chandrayaan1m3``), Kaguya MI
 (``kaguyami``), MGS MOC wide angle (``mocwa``), TGO CaSSIS (``cassis``), OSIRIS-REx
-MapCam (``ocams``), LRO WAC (``lrowac``) and THEMIS VIS (``themisvis``).
+MapCam (``ocams``), LRO WAC (``lrowac``), THEMIS VIS (``themisvis``) and MRO MARCI
+(``marci``).
 
 usgscsm has no ``themisir`` or ``legendre`` model (src/Utilities.cpp getDistortionModel
 knows radial, transverse, kaguyalism, dawnfc, lrolrocnac, cahvor, lunarorbiter, radtan
@@ -40,6 +41,13 @@ distortion maps (SetFocalPlane = ``remove``, distorted -> undistorted mm):
   with A*_DIST at chi(u), each the identity more than 0.2 mm off the detector. ISIS fits
   the two separately, so ``apply`` is ISIS's own DIST form, not an inverse of ``remove``:
   they close to ~1e-3 px (0.01 px at the detector's corners), in ISIS as here.
+- MarciDistortionMap (MRO MARCI, isis/src/mro/objs/MarciCamera/MarciDistortionMap.cpp), in
+  pixels (p = x / pitch): r^2 = |p|^2, u = p (k0 + k1 r^2 + k2 r^4 + k3 r^6), the identity
+  where r^2 <= 1e-3 px^2 (SetFocalPlane). ``apply`` is ISIS's own Newton iteration
+  (SetUndistortedFocalPlane) on f(R) = k0 + k1 R^2 + k2 R^4 + k3 R^6 - R_u / R from ISIS's
+  per-filter first guess (GuessDx: a logarithm of |u_x| fitted per filter, or u_x itself
+  below 1 px; y starts at u_y), stopping once a step is at most 1e-9 px, NaN after 50
+  steps; the identity where R_u <= 1e-6 px.
 - OsirisRexDistortionMap (MapCam): d = u + dr (u - c), dr = k0 + k1 r + ... + k4 r^4 with
   r = |u - c| in undistorted mm (ISIS's SetUndistortedFocalPlane, closed form; ``remove``
   inverts it, where ISIS iterates the fixed point to 1e-6 mm).
@@ -77,6 +85,9 @@ ISD layouts (``optical_distortion``) and packed vectors:
   hold) -> [CORR (18), DIST (18), half width, half height].
 - ``ocams`` (ours): ``coefficients`` [k0..k4] (the IK's OD_K_<filter>), ``center_x``,
   ``center_y`` (mm, from OD_CENTER_<filter> as ISIS pairs them) -> [k0..k4, x0, y0].
+- ``marci`` (ours): ``coefficients`` [k0..k3] (INS<ik>_DISTORTION_COEFFS), ``pixel_pitch``
+  (mm, INS<ik>_PIXEL_SIZE) and ``filter`` (ISIS's filter number, BLUE 0 ... NIR 4, which
+  picks the first guess) -> [pitch, k0..k3, filter].
 """
 
 from __future__ import annotations
@@ -92,12 +103,15 @@ from .isd_access import IsdReader
 
 __all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "pack_m3", "pack_kaguyami",
            "pack_mocwa", "pack_cassis", "pack_ocams", "pack_lrowac", "pack_themisvis",
-           "isis_model", "THEMISIR", "LEGENDRE", "LUNARORBITER", "M3", "KAGUYAMI", "MOCWA",
-           "CASSIS", "OCAMS", "LROWAC", "THEMISVIS"]
+           "pack_marci", "isis_model", "THEMISIR", "LEGENDRE", "LUNARORBITER", "M3",
+           "KAGUYAMI", "MOCWA", "CASSIS", "OCAMS", "LROWAC", "THEMISVIS", "MARCI"]
 
 #: The models, numbered as ``isis_model`` takes them.
 THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA, CASSIS, OCAMS = 0, 1, 2, 3, 4, 5, 6, 7
 LROWAC, THEMISVIS = 8, 9
+#: MRO MARCI (MarciDistortionMap), numbered apart from the others so that models added
+#: beside it elsewhere cannot take its number.
+MARCI = 20
 
 _TOL = 1e-13  # mm, relative to the point's size past 1 mm
 _MAXIT = 60
@@ -363,12 +377,67 @@ def ocams_remove(dx, dy, c):
     return math.nan, math.nan
 
 
+# -------------------------------------------------------------------------- MRO MARCI
+
+
+@ngjit
+def marci_remove(dx, dy, c):
+    """Distorted -> undistorted mm (MarciDistortionMap::SetFocalPlane); c = [pitch, k0..k3,
+    filter]."""
+    px, py = dx / c[0], dy / c[0]
+    r2 = px * px + py * py
+    if r2 <= 1.0e-3:
+        return dx, dy
+    g = c[1] + r2 * (c[2] + r2 * (c[3] + r2 * c[4]))
+    return px * g * c[0], py * g * c[0]
+
+
+@ngjit
+def _marci_guess(ux, band):
+    """MarciDistortionMap::GuessDx: the first guess of the distorted x (px), per filter."""
+    if abs(ux) < 1.0:
+        return ux
+    if band == 0.0 or band == 4.0:  # BLUE, NIR
+        return 1.4101 * math.log(abs(ux))
+    if band == 1.0 or band == 3.0:  # GREEN, RED
+        return 1.1039 * math.log(abs(ux))
+    if band == 2.0:  # ORANGE
+        return 0.8963 * math.log(abs(ux)) + 2.1644
+    return ux
+
+
+@ngjit
+def marci_apply(ux, uy, c):
+    """Undistorted -> distorted mm (MarciDistortionMap::SetUndistortedFocalPlane): ISIS's
+    Newton iteration on the distorted radius, from its per-filter guess."""
+    pitch = c[0]
+    upx, upy = ux / pitch, uy / pitch
+    ru = math.sqrt(upx * upx + upy * upy)
+    if ru <= 1.0e-6:
+        return ux, uy
+    gx = _marci_guess(upx, c[5])
+    rd = math.sqrt(gx * gx + upy * upy)
+    delta = 1.0
+    it = 0
+    while abs(delta) > 1.0e-9:
+        if abs(delta) > 1.0e30 or it > 50 or rd == 0.0:
+            return math.nan, math.nan
+        rd2 = rd * rd
+        f = c[1] + rd2 * (c[2] + rd2 * (c[3] + rd2 * c[4])) - ru / rd
+        df = rd * (2.0 * c[2] + rd2 * (4.0 * c[3] + rd2 * 6.0 * c[4])) + ru / rd2
+        delta = f / df
+        rd -= delta
+        it += 1
+    return upx * rd / ru * pitch, upy * rd / ru * pitch
+
+
 # --------------------------------------------------------------------------- dispatch
 
 
 @ngjit
 def isis_model(model, apply, x, y, c):
-    """``model`` (THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA, CASSIS, OCAMS) at
+    """``model`` (THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA, CASSIS, OCAMS,
+    LROWAC, THEMISVIS, MARCI) at
     focal-plane (x, y) mm: ``apply`` (undistorted -> distorted, NaN where it has no
     solution) or remove."""
     if model == THEMISIR:
@@ -381,6 +450,8 @@ def isis_model(model, apply, x, y, c):
         return cassis_rational(x, y, c, 18 if apply else 0)
     if model == OCAMS:
         return ocams_apply(x, y, c) if apply else ocams_remove(x, y, c)
+    if model == MARCI:
+        return marci_apply(x, y, c) if apply else marci_remove(x, y, c)
     if apply and model == MOCWA:
         return mocwa_apply(x, y, c)
     if apply:  # M3, KAGUYAMI, LROWAC, THEMISVIS: Newton's method on the closed-form remove
@@ -538,6 +609,15 @@ def pack_themisvis(reader: IsdReader, base: str) -> np.ndarray:
         raise reader.error(base + ".ir_pixel_pitch", "is 0", "give ISIS's 0.05 mm")
     return np.concatenate([[pitch, reader.float(base + ".line_offset")],
                            reader.array(base + ".x", (1,)), reader.array(base + ".y", (3,))])
+
+
+def pack_marci(reader: IsdReader, base: str) -> np.ndarray:
+    """[pitch, k0..k3, filter] of a ``marci`` block."""
+    pitch = reader.float(base + ".pixel_pitch")
+    if not pitch > 0.0:
+        raise reader.error(base + ".pixel_pitch", f"is {pitch}", "give INS<ik>_PIXEL_SIZE (mm)")
+    return np.concatenate([[pitch], reader.array(base + ".coefficients", (4,)),
+                           [reader.float(base + ".filter")]])
 
 
 def _lo_od_k(reader: IsdReader, base: str, px: float, py: float) -> np.ndarray:

@@ -1,31 +1,38 @@
 """Native push-frame model, equivalent to usgscsm's UsgsAstroPushFrameSensorModel (LRO WAC,
-THEMIS VIS): a stack of framelets, each a short frame exposed at its own time.
+THEMIS VIS, MRO MARCI): a stack of framelets, each a short frame exposed at its own time.
 
 State as the line scanner's (``linescan.trajectory``): positions resampled to max(n, 25)
 nodes, the sensor -> body rotation SLERP-resampled, both read by Lagrange interpolation.
 
 Framelets: H = (framelet_height - num_lines_overlap) // detector_line_summing image lines
-each (usgscsm's integer arithmetic), N = lines // H of them, lines = (image_lines //
-framelet_height) (framelet_height - num_lines_overlap). Image line l lies in framelet
-f = int(l / H) (reversed: N - 1 - f when ``framelet_order_reversed``), exposed at
-``starting_ephemeris_time + exposure_duration / 2 + f interframe_delay``; its line within
-the framelet is fmod(l, H) (H minus that when ``framelets_flipped``) plus half the
-overlap, which goes through the detector map (summing, starting line, iTrans) as a frame
-camera's line does. Rays, distortion and the ellipsoid are the line scanner's (look
-(-x, -y, -f), the root of smaller magnitude).
+each (usgscsm's integer arithmetic). usgscsm's ISD: N = lines // H of them, lines =
+(image_lines // framelet_height) (framelet_height - num_lines_overlap), the image starting
+on a framelet's first line. Our key ``framelet_line_offset`` o (0 <= o < H, whole lines)
+puts the image's first line o lines into its first framelet, as ISIS's
+PushFrameCameraDetectorMap places a cropped cube in its parent's framelets; then every
+image line is kept, partial framelets included: N = ceil((o + lines) / H). Image line l
+lies in framelet f = int((l + o) / H) (reversed: N - 1 - f when
+``framelet_order_reversed``), exposed at ``starting_ephemeris_time + exposure_duration / 2
++ f interframe_delay``; its line within the framelet is fmod(l + o, H) (H minus that when
+``framelets_flipped``) plus half the overlap, which goes through the detector map
+(summing, starting line, iTrans) as a frame camera's line does. Rays, distortion and the
+ellipsoid are the line scanner's (look (-x, -y, -f), the root of smaller magnitude).
+Our key ``framelet_parity`` (0 or 1) says that only framelets f with f % 2 equal to it
+hold data, the others being Null (ISIS's even / odd cubes: ``Framelets = Even``).
 
-``ground_to_image`` is usgscsm's: at most 20 secant steps over whole framelets on the
-ground point's distance (in lines, undistorted) from the framelet's middle line, from the
-first and last framelets, clipped to 0 ... N; then the point's line and sample in that
-framelet, closed form with the inverse distortion. Two departures from usgscsm, both so
-that the answer is an image point of the ground point: usgscsm adds the framelet's first
-line to the detector line without undoing ``framelets_flipped`` (we undo it), and its
-framelet choice, made on undistorted lines, can leave the distorted point off that
-framelet's lines (seen at the edges of LRO WAC UV, 1 px off; we then take the neighbour
-framelet that holds it, nearer its middle). Framelets overlap on the ground:
-a point seen by two comes back in the framelet whose middle it is nearer (as in usgscsm),
-which for an image point in the outer part of its framelet is another image point of the
-same ground point.
+``ground_to_image``: at most 20 secant steps over whole framelets on the ground point's
+distorted line relative to the framelet's middle line, from the first and last framelets,
+clipped to 0 ... N - 1 (usgscsm's search, which measures undistorted lines: with MARCI's
+fisheye those are several framelets off); then, among that framelet and the two on
+either side, the framelets whose lines hold the point: one with data before one without
+(ISIS's PushFrameCameraGroundMap keeps to the cube's parity), then the one whose middle
+is nearest (usgscsm's and ISIS's criterion). A point that no framelet near holds is NaN,
+except beyond the first or the last framelet, which are extended (a point off the
+image's ends keeps a line outside the image, as a line scanner's does). The answer is
+always an image point of the ground point; usgscsm adds the framelet's first line to the
+detector line without undoing ``framelets_flipped`` (we undo it). Framelets overlap on
+the ground: an image point in the outer part of its framelet may come back in the
+neighbour, another image point of the same ground point.
 """
 
 from __future__ import annotations
@@ -38,7 +45,6 @@ import numpy as np
 
 from ..jit import ngjit
 from .base import SensorModel, frozen_array
-from .distortion import RADIAL
 from .isd_access import IsdReader
 from .linescan import LineScanModel, _detector, _rays_kernel, _sun_table, trajectory
 
@@ -47,19 +53,10 @@ __all__ = ["PushFrameModel"]
 log = logging.getLogger(__name__)
 
 _MAX_FRAMELET_STEPS = 20  # usgscsm's groundToImage
-#: Layout of the framelet geometry vector: H, N, flipped, half the overlap.
-_F_H, _F_N, _F_FLIP, _F_HALF_OVERLAP = 0, 1, 2, 3
-
-
-@ngjit
-def _frame_distance(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, zs, geo, none,
-                    p, q, R):
-    """Lines from the middle of framelet ``f`` to the ground point, undistorted (usgscsm's
-    calcFrameDistance)."""
-    h = geo[_F_H]
-    line, _ = _detector((f + 0.5) * h, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                        P, RADIAL, none, (), zs, p, q, R)
-    return line - geo[_F_HALF_OVERLAP] - 0.5 * h
+#: Layout of the framelet geometry vector: H, N, flipped, half the overlap, the image's
+#: first line within its first framelet, the parity of the framelets holding data (-1: all).
+_F_H, _F_N, _F_FLIP, _F_HALF_OVERLAP, _F_OFFSET, _F_PARITY = 0, 1, 2, 3, 4, 5
+_EDGE = 1e-9  # lines; a point this close to a framelet's edge is on it (rounding)
 
 
 @ngjit
@@ -67,12 +64,22 @@ def _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P
                     disis, zs, geo, p, q, R):
     """(line within framelet ``f``, sample) of the ground point, flip undone."""
     h = geo[_F_H]
-    line, sample = _detector(0.5 + h * f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                             qorder, P, dkind, dcoef, disis, zs, p, q, R)
+    line, sample = _detector((f + 0.5) * h - geo[_F_OFFSET], gx, gy, gz, lsr, pos, t0e, dte,
+                             quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, p, q, R)
     line -= geo[_F_HALF_OVERLAP]
     if geo[_F_FLIP] > 0.0:
         line = h - line
     return line, sample
+
+
+@ngjit
+def _frame_distance(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef,
+                    disis, zs, geo, p, q, R):
+    """Lines from the middle of framelet ``f`` to the ground point (usgscsm's
+    calcFrameDistance, on the distorted line as ISIS's PushFrameCameraGroundMap measures it)."""
+    line, _ = _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                              dkind, dcoef, disis, zs, geo, p, q, R)
+    return line - 0.5 * geo[_F_H]
 
 
 @ngjit
@@ -82,9 +89,14 @@ def _round(x):
 
 
 @ngjit
+def _held(f, geo):
+    """True when framelet ``f`` holds data (every framelet, or those of the cube's parity)."""
+    return geo[_F_PARITY] < 0.0 or f - 2.0 * math.floor(0.5 * f) == geo[_F_PARITY]
+
+
+@ngjit
 def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, geo,
                 out):
-    none = np.zeros(3)  # radial, all zero: _detector then projects without distortion
     p = np.empty(3)
     q = np.empty(12)
     R = np.empty((3, 3))
@@ -92,32 +104,44 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
     for i in range(ground.shape[0]):
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
         f0 = 0.0
-        d0 = _frame_distance(f0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, zs,
-                             geo, none, p, q, R)
+        d0 = _frame_distance(f0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                             dkind, dcoef, disis, zs, geo, p, q, R)
         f1 = n - 1.0
-        d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, zs,
-                             geo, none, p, q, R)
+        d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                             dkind, dcoef, disis, zs, geo, p, q, R)
         for _ in range(_MAX_FRAMELET_STEPS):
-            if f0 == f1 or d0 == d1 or not math.isfinite(d1):
+            if f0 == f1 or d0 == d1 or not math.isfinite(d1) or not math.isfinite(d0):
                 break
             offset = d1 * (f1 - f0) / (d1 - d0)
             f0, d0 = f1, d1
-            f1 = min(max(_round(f1 - offset), 0.0), n)
+            f1 = min(max(_round(f1 - offset), 0.0), n - 1.0)
             d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                                 zs, geo, none, p, q, R)
-        line, sample = _framelet_point(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                                       qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
-        if not 0.0 <= line <= h:  # off this framelet's lines: a neighbour holds the point
-            best = math.inf
-            for f in (f1 - 1.0, f1 + 1.0):
-                if not 0.0 <= f < n:
-                    continue
-                l2, s2 = _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                                         qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
-                if 0.0 <= l2 <= h and abs(l2 - 0.5 * h) < best:
-                    best, f1, line, sample = abs(l2 - 0.5 * h), f, l2, s2
-        out[i, 0] = f1 * h + line
-        out[i, 1] = sample
+                                 dkind, dcoef, disis, zs, geo, p, q, R)
+        # The framelets near the secant's that hold the point: those with data first, then
+        # the one whose middle is nearest (ISIS's PushFrameCameraGroundMap criterion).
+        best_f, best_d, best_held = -1.0, math.inf, False
+        line, sample = math.nan, math.nan
+        for k in range(int(max(f1 - 2.0, 0.0)), int(min(f1 + 2.0, n - 1.0)) + 1):
+            f = float(k)
+            lk, sk = _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
+                                     qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
+            if not -_EDGE <= lk <= h + _EDGE:
+                continue
+            held, d = _held(f, geo), abs(lk - 0.5 * h)
+            if (held and not best_held) or (held == best_held and d < best_d):
+                best_f, best_d, best_held, line, sample = f, d, held, lk, sk
+        if best_f < 0.0 and (f1 == 0.0 or f1 == n - 1.0):
+            # beyond the image's first or last framelet: that framelet, extended
+            lk, sk = _framelet_point(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
+                                     qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
+            if (f1 == 0.0 and lk < 0.0) or (f1 == n - 1.0 and lk > h):
+                best_f, line, sample = f1, lk, sk
+        if best_f < 0.0:
+            out[i, 0] = math.nan
+            out[i, 1] = math.nan
+        else:
+            out[i, 0] = best_f * h + line - geo[_F_OFFSET]
+            out[i, 1] = sample
 
 
 class PushFrameModel(LineScanModel):
@@ -143,8 +167,22 @@ class PushFrameModel(LineScanModel):
         if h < 1:
             raise reader.error("framelet_height", f"gives framelets of {h} image lines",
                                "check framelet_height and detector_line_summing")
-        lines = (self.image_size[0] // height) * (height - overlap)
-        n = lines // h
+        offset, parity = 0.0, -1.0
+        if reader.has("framelet_line_offset"):  # ISIS's lattice: every line, crops too
+            offset = reader.float("framelet_line_offset")
+            if not 0.0 <= offset < h or offset != int(offset):
+                raise reader.error("framelet_line_offset", f"is {offset}", f"a whole number "
+                                   f"of lines from 0 to {h - 1} (the framelet's lines)")
+            lines = self.image_size[0]
+            n = -(-(int(offset) + lines) // h)
+        else:  # usgscsm's: whole framelets only
+            lines = (self.image_size[0] // height) * (height - overlap)
+            n = lines // h
+        if reader.has("framelet_parity"):
+            parity = reader.float("framelet_parity")
+            if parity not in (0.0, 1.0):
+                raise reader.error("framelet_parity", f"is {parity}", "0 (framelets 0, 2, "
+                                   "...) or 1 (framelets 1, 3, ...) hold the data")
         if n < 1:
             raise reader.error("image_lines", f"holds no whole framelet of {height} lines")
         self._set("image_size", (lines, self.image_size[1]))
@@ -154,9 +192,10 @@ class PushFrameModel(LineScanModel):
         start = (reader.float("starting_ephemeris_time")
                  + 0.5 * reader.float("exposure_duration") - center)
         times = start + order * reader.float("interframe_delay")
-        self._set("_lsr", frozen_array(np.column_stack([k * h, times, np.zeros(k.size)])))
+        self._set("_lsr", frozen_array(np.column_stack([k * h - offset, times,
+                                                        np.zeros(k.size)])))
         self._set("_geo", frozen_array([h, n, float(bool(reader.get("framelets_flipped"))),
-                                        overlap // 2]))
+                                        overlap // 2, offset, parity]))
         for name, value in trajectory(reader, center).items():
             self._set(name, value)
         self._set("_P", self.focal.packed())
@@ -169,8 +208,8 @@ class PushFrameModel(LineScanModel):
         log.debug("push frame %s: %d framelets of %d lines", reader.name, n, h)
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        h, _, flipped, half_overlap = self._geo
-        within = np.fmod(line, h)
+        h, _, flipped, half_overlap, offset, _ = self._geo
+        within = np.fmod(line + offset, h)
         if flipped:
             within = h - within
         n = line.size
