@@ -84,19 +84,28 @@ def load_case(name: str) -> Case:
 def grid_points(isd: dict[str, Any], n: int = GRID) -> tuple[np.ndarray, np.ndarray]:
     """CSM (line, sample) of an n x n grid over the whole image, edges included.
 
-    Push frame: each grid line moves to the middle line of its framelet. Framelets overlap
-    on the ground, so a point near a framelet's edge is also seen by the neighbour
-    framelet and can come back there, correctly (usgscsm's ground_to_image picks the
-    framelet whose middle is nearer); from a framelet's middle it can only come back to
-    itself, and the distance measures the models, not the overlap.
+    Push frame: each grid line moves to the middle line of its framelet (framelets start
+    ``framelet_line_offset`` lines above the image; one whose middle lies outside the image
+    gives the image line nearest it), in an even or odd cube (``framelet_parity``) of a
+    framelet with data, the one before where there is one. Framelets overlap on the ground, so a point near a
+    framelet's edge is also seen by the neighbour framelet and can come back there,
+    correctly (usgscsm's ground_to_image picks the framelet whose middle is nearer); from
+    a framelet's middle it can only come back to itself, and the distance measures the
+    models, not the overlap.
     """
     lines, samples = isd["image_lines"], isd["image_samples"]
     grid_lines = np.linspace(0.0, lines, n)
     if isd.get("name_model") == "USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL":
         h = (int(isd["framelet_height"]) - int(isd.get("num_lines_overlap", 0))) // int(
             isd["detector_line_summing"])
-        framelets = lines // h
-        grid_lines = (np.minimum(grid_lines // h, framelets - 1) + 0.5) * h
+        offset = int(isd.get("framelet_line_offset", 0))
+        framelets = -(-(offset + lines) // h) if "framelet_line_offset" in isd else lines // h
+        k = np.minimum((grid_lines + offset) // h, framelets - 1)
+        if "framelet_parity" in isd:  # an even or odd cube: its framelets with data
+            empty = k % 2 != isd["framelet_parity"]
+            k = np.where(empty & (k >= 1), k - 1, np.where(empty, np.minimum(k + 1, framelets - 1),
+                                                           k))
+        grid_lines = np.clip((k + 0.5) * h - offset, 0.0, lines)
     ll, ss = np.meshgrid(grid_lines, np.linspace(0.0, samples, n), indexing="ij")
     return ll.ravel(), ss.ravel()
 

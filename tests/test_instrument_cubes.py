@@ -7,8 +7,8 @@ data. Where ale has an expected ISD for the image, our model is held to it on th
 15 x 15 grid (<= 0.05 px) after the documented ISIS corrections (ale's table-route
 ISDs carry placeholders: see ``ALE_CASES``); where ISIS's own camera tests give
 ground points (OSIRIS-REx TAGCAMS, which ale lacks), to those; where a cube keeps
-ISIS's footprint polygon, to that. Push-frame cameras (LRO WAC, MARCI) are refused with
-the reason.
+ISIS's footprint polygon, to that. The push-frame cubes (LRO WAC, MARCI) go through
+the same tests (the ISIS numbers of their drivers: tests/test_isd_push_frame.py).
 """
 
 from __future__ import annotations
@@ -29,8 +29,8 @@ from conftest import data_root, need
 from csm2map_core.camera import sensor_from_isd
 from csm2map_core.cli import main
 from csm2map_core.cube import NULL, open_cube
-from csm2map_core.errors import PixelDataMissingError, UnsupportedInstrumentError
-from csm2map_core.isd import instrument_support, isd_from_cube
+from csm2map_core.errors import PixelDataMissingError
+from csm2map_core.isd import band_isds, instrument_support, isd_from_cube
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from instrument_cases import grid_difference, self_consistency  # noqa: E402
@@ -78,12 +78,13 @@ CUBES = [
     *(Cube(f, "frame") for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
                                  "F704b51.lev1_slo_crop.cub", "F857a32.lev1_slo_crop.cub")),
     Cube("N1702360370_1_isis3.lbl", "frame"),
-    # M1181493219CE.vis.odd.reduced.cub (LRO WAC) has a push-frame driver: its tests are in
-    # test_isd_push_frame.py. MARCI has none yet.
+    Cube("M1181493219CE.vis.odd.reduced.cub", "push frame"),
     Cube("K14_059003_3475_MA_00N112W_cropped.cub", "push frame"),
     Cube("P12_005901_3391_MA_00N096W_cropped.cub", "push frame"),
 ]
-BUILT = [c for c in CUBES if c.model != "push frame"]
+BUILT = CUBES
+_MODEL = {"frame": "FRAME_SENSOR_MODEL", "line": "LINE_SCANNER_SENSOR_MODEL",
+          "push frame": "PUSH_FRAME_SENSOR_MODEL"}
 
 
 def _path(cube: Cube) -> Path:
@@ -107,8 +108,7 @@ def _isd(cube: Cube) -> dict[str, Any]:
 @pytest.mark.parametrize("cube", BUILT, ids=lambda c: c.file)
 def test_isd_builds_and_its_model_closes(cube):
     isd = _isd(cube)
-    assert isd["name_model"].endswith("FRAME_SENSOR_MODEL" if cube.model == "frame"
-                                      else "LINE_SCANNER_SENSOR_MODEL")
+    assert isd["name_model"] == f"USGS_ASTRO_{_MODEL[cube.model]}"
     model = sensor_from_isd(isd)
     line, sample = np.meshgrid(np.linspace(0, isd["image_lines"], 15),
                                np.linspace(0, isd["image_samples"], 15), indexing="ij")
@@ -121,24 +121,11 @@ def test_isd_builds_and_its_model_closes(cube):
 def test_cube_info_names_route_and_support(cube):
     support = instrument_support(open_cube(_path(cube)))
     assert support["isd_route"] == "tables"
-    if cube.model == "push frame":
-        assert support["instrument_support"].startswith("unsupported: ")
-        assert "push-frame" in support["instrument_support"]
-        assert support["isd"] == "not built"
+    assert not support["instrument_support"].startswith("unsupported")
+    if cube.kernels:  # without the kernel the cube lacks, cube-info says which and how
+        assert support["isd"].startswith("fails: ") and "--kernel" in support["isd"]
     else:
-        assert not support["instrument_support"].startswith("unsupported")
-        if cube.kernels:  # without the kernel the cube lacks, cube-info says which and how
-            assert support["isd"].startswith("fails: ") and "--kernel" in support["isd"]
-        else:
-            assert support["isd"] == ("builds (frame)" if cube.model == "frame"
-                                      else "builds (line scanner)")
-
-
-@pytest.mark.parametrize("cube", [c for c in CUBES if c.model == "push frame"],
-                         ids=lambda c: c.file)
-def test_push_frame_cameras_say_why_they_are_unsupported(cube):
-    with pytest.raises(UnsupportedInstrumentError, match="push-frame camera .* PushFrameCamera"):
-        isd_from_cube(_path(cube))
+        assert support["isd"] == f"builds ({'line scanner' if cube.model == 'line' else cube.model})"
 
 
 # ------------------------------------------------------------------ against ale's ISDs
@@ -402,7 +389,12 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     assert main(call) == 0
     model = sensor_from_isd(isd)
     lines, samples = isd["image_lines"], isd["image_samples"]
-    finest, edge_finest = _resolution_bounds(model, lines, samples)
+    # every band's geometry counts (ISIS's walk goes through the bands of a band-dependent
+    # camera): the finest of them
+    bounds = [_resolution_bounds(sensor_from_isd(b), lines, samples)
+              for b in {id(b): b for b in band_isds(_path(cube), kernels=_kernels(cube) or None)
+                        }.values()]
+    finest, edge_finest = min(b[0] for b in bounds), min(b[1] for b in bounds)
     with rasterio.open(out) as product:
         res = product.transform.a
         valid = product.read(1, masked=True).count()
@@ -415,12 +407,16 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
         # no output pixel centre falls inside a 1 x 1 image (nor does in ISIS's cam2map)
         assert valid == 0 and max(shape) <= 3
         return
-    if (open_cube(_path(cube)).read()[1] == NULL).all():
+    classes = open_cube(_path(cube)).read()[1]
+    if (classes == NULL).all():
         assert valid == 0  # the stitched CaSSIS crop lies outside the framelets: all Null
         return
     assert valid > 0
-    if area is not None and valid > 400:  # the product covers the image's ground outline
-        assert valid * res * res == pytest.approx(area, rel=0.1)
+    if area is not None and valid > 400:
+        # the product covers the image's ground outline where the image has data (an odd
+        # push-frame cube holds every other framelet; the WAC cube, reduced without an
+        # AlphaCube, 3 lines in 7)
+        assert valid * res * res == pytest.approx(area * (classes != NULL).mean(), rel=0.1)
 
 
 # ------------------------------------------------------------ label-only with .tbl tables

@@ -30,6 +30,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="read SPICE table NAME (InstrumentPointing, InstrumentPosition, "
                    "BodyRotation, SunPosition) from an ISIS table file (repeatable); a "
                    "label-only file finds <stem>_<NAME>.tbl beside it by itself")
+    p.add_argument("--band", type=int, metavar="K",
+                   help="the ISD of cube band K (1-based): THEMIS IR and VIS, LRO WAC and MARCI "
+                   "change timing, focal plane or distortion with the band, as ISIS's "
+                   "SetBand does (default: band 1)")
     add_isd_backend(p)
     p.set_defaults(run=run)
 
@@ -57,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     from ..isd.builder import isd_from_cube, save_isd
 
     isd = isd_from_cube(args.cube, kernels=args.kernel or None,
-                        tables=table_files(args.table) or None, backend=args.isd_backend)
+                        tables=table_files(args.table) or None, backend=args.isd_backend,
+                        band=args.band)
     if args.output:
         save_isd(isd, args.output)
     else:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -236,12 +237,25 @@ def _first_hits(sensor, shape, rows: np.ndarray, samples: int, from_left: bool,
     return hit_sample, points
 
 
-def camera_ground_range(sensor, shape: ShapeModel) -> GroundRange:
+def camera_ground_range(sensor, shape: ShapeModel, other_bands: Sequence = ()) -> GroundRange:
     """Walk the pixel edges as ISIS does; ground range and finest/coarsest resolution.
 
     Whole first and last lines, the first good edge from each side on every other line,
-    then the sub-spacecraft point, the poles and the 0/360 and 180 seams.
+    then the sub-spacecraft point, the poles and the 0/360 and 180 seams. ``other_bands``:
+    the sensors of a band-dependent camera's other band geometries; ISIS's
+    GroundRangeResolution walks every band in turn, range and resolutions accumulating
+    (the seam test of a band spans the latitudes found so far).
     """
+    found: GroundRange | None = None
+    for band_sensor in (sensor, *other_bands):
+        found = _walk_band(band_sensor, shape, found)
+    if found is None:
+        raise GridError("the camera misses the target everywhere (or its SPICE is off)")
+    return found
+
+
+def _walk_band(sensor, shape: ShapeModel, before: GroundRange | None) -> GroundRange | None:
+    """One band of :func:`camera_ground_range`, from the range of the bands ``before``."""
     lines, samples = sensor.image_size
     edge = np.arange(samples + 1, dtype=np.float64)
     ll = [np.zeros(samples + 1), np.full(samples + 1, float(lines))]
@@ -261,7 +275,7 @@ def camera_ground_range(sensor, shape: ShapeModel) -> GroundRange:
     points = np.concatenate(pts)
     good = np.isfinite(points[:, 0])
     if not good.any():
-        raise GridError("the camera misses the target everywhere (or its SPICE is off)")
+        return before
     line, sample, points = line[good], sample[good], points[good]
     lat, lon, _ = xyz_to_latlon(points)
     lon180 = np.where(lon > 180.0, lon - 360.0, lon)
@@ -271,6 +285,12 @@ def camera_ground_range(sensor, shape: ShapeModel) -> GroundRange:
     minlat, maxlat = float(lat.min()), float(lat.max())
     minlon, maxlon = float(lon.min()), float(lon.max())
     minlon180, maxlon180 = float(lon180.min()), float(lon180.max())
+    if before is not None:
+        b = before
+        minres, maxres = min(minres, b.minres), max(maxres, b.maxres)
+        minlat, maxlat = min(minlat, b.minlat), max(maxlat, b.maxlat)
+        minlon, maxlon = min(minlon, b.minlon), max(maxlon, b.maxlon)
+        minlon180, maxlon180 = min(minlon180, b.minlon180), max(maxlon180, b.maxlon180)
 
     # The sub-spacecraft point, at the time of the last walked pixel (ISIS's state then).
     spacecraft = sensor.sensor_position(np.array([float(lines)]), np.array([float(samples)]))
@@ -341,8 +361,23 @@ def _snap(min_x: float, max_y: float, res: float) -> tuple[float, float]:
     return min_x, max_y
 
 
-def _minimize_xy(sensor, shape, projection: MapProjection):
-    """CreateForCube(camera): x/y range of the image boundary walked through the map."""
+def _minimize_xy(sensor, shape, projection: MapProjection, other_bands: Sequence = ()):
+    """CreateForCube(camera): x/y range of the image boundary walked through the map, over
+    every band geometry (ISIS walks each band of a band-dependent camera)."""
+    xs, ys = [], []
+    for band_sensor in (sensor, *other_bands):
+        x, y = _boundary_xy(band_sensor, shape, projection)
+        xs.append(x)
+        ys.append(y)
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    good = np.isfinite(x) & np.isfinite(y)
+    if not good.any():
+        raise GridError("no point of the image boundary projects into the map")
+    return float(x[good].min()), float(x[good].max()), float(y[good].min()), float(y[good].max())
+
+
+def _boundary_xy(sensor, shape, projection: MapProjection) -> tuple[np.ndarray, np.ndarray]:
+    """Map x/y of one band's boundary walk (and of a pole it sees), NaN where none."""
     lines, samples = sensor.image_size
     edge = np.arange(samples + 1, dtype=np.float64)
     ll = [np.zeros(samples + 1), np.full(samples + 1, float(lines))]
@@ -366,15 +401,17 @@ def _minimize_xy(sensor, shape, projection: MapProjection):
         if seen is not None:
             px, py = ground_to_map(projection, seen[1])
             x, y = np.concatenate([x, px]), np.concatenate([y, py])
-    good = np.isfinite(x) & np.isfinite(y)
-    if not good.any():
-        raise GridError("no point of the image boundary projects into the map")
-    return float(x[good].min()), float(x[good].max()), float(y[good].min()), float(y[good].max())
+    return x, y
 
 
 def build_grid(params, sensor, shape: ShapeModel, target_name: str,
-               ground_range: GroundRange | None = None) -> MapGrid:
-    """The output grid cam2map makes for ``params`` (a Cam2MapParameters)."""
+               ground_range: GroundRange | None = None, other_bands: Sequence = ()) -> MapGrid:
+    """The output grid cam2map makes for ``params`` (a Cam2MapParameters).
+
+    ``other_bands``: the sensors of the cube's other band geometries (a band-dependent
+    camera: THEMIS, LRO WAC, MARCI), whose ground range and resolution count too, as in
+    ISIS's camera walks; one grid holds every band.
+    """
     from ..projection.mapfile import default_map_file
     from ..projection.names import canonical_projection_name
 
@@ -395,7 +432,7 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
             f"{params.map_file}: TargetName {user['TargetName']} does not match the cube's "
             f"target {target_name}; use a map file for {target_name}"
         )
-    gr = ground_range or camera_ground_range(sensor, shape)
+    gr = ground_range or camera_ground_range(sensor, shape, other_bands)
     probe = {"EquatorialRadius": a, "PolarRadius": c, **user}
     minlat, maxlat, minlon, maxlon = gr.in_conventions(probe)
     camera = {
@@ -473,7 +510,7 @@ def build_grid(params, sensor, shape: ShapeModel, target_name: str,
     if not res > 0:
         raise GridError(f"pixel resolution {res} m is not positive")
     if params.defaultrange == "minimize":
-        min_x, max_x, min_y, max_y = _minimize_xy(sensor, shape, projection)
+        min_x, max_x, min_y, max_y = _minimize_xy(sensor, shape, projection, other_bands)
     else:
         min_x, max_x, min_y, max_y = projection.xy_range(
             float(user["MinimumLatitude"]), float(user["MaximumLatitude"]),

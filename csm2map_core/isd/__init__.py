@@ -32,21 +32,22 @@ Modules: ``spice_tables`` (ISIS's SPICE tables -> states), ``naif_kernels`` (NAI
 kernels and the keyword pool), ``isisdata`` (``$ISISDATA`` paths), ``quaternions``,
 ``ephemeris`` (the source interface, the table source, sampling), ``naif/`` (the kernel
 route: furnishing, pool, frame chains, :class:`NaifSource`), ``instruments/`` (one
-driver per instrument family), ``builder`` (:func:`isd_from_cube`, ISD JSON files),
-``support`` (:func:`instrument_support`: route, driver and whether the ISD builds, for
-``cube-info``).
+driver per instrument family), ``builder`` (:func:`isd_from_cube`, one band's ISD;
+:func:`band_isds`, every band's, shared where ISIS's camera does not change with the
+band; ISD JSON files), ``support`` (:func:`instrument_support`: route, driver, whether
+the ISD builds and which bands share a geometry, for ``cube-info``).
 """
 
 from .._lazy import lazy_exports
 
 _EXPORTS = {
-    "builder": ("isd_from_cube", "isd_route", "load_isd", "save_isd", "parse_isd_json",
+    "builder": ("isd_from_cube", "band_isds", "isd_route", "load_isd", "save_isd", "parse_isd_json",
                 "validate_isd", "REQUIRED_KEYS", "SPICE_TABLES"),
     "ephemeris": ("EphemerisSource", "TableSource", "sample_times"),
     "naif_kernels": ("KernelPool", "build_kernel_pool", "read_text_kernel"),
     "isisdata": ("resolve_isis_path", "isisdata_root"),
     "quaternions": ("quaternion_to_matrix", "matrix_to_quaternion"),
     "spice_tables": ("PositionStates", "RotationStates"),
-    "support": ("instrument_support",),
+    "support": ("instrument_support", "band_geometry"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

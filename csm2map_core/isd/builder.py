@@ -16,8 +16,11 @@ import json
 import logging
 import os
 from collections.abc import Callable, Iterable, Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ..cube.label import require_int
 from ..cube.reader import Cube, open_cube
@@ -42,6 +45,7 @@ __all__ = [
     "SPICE_TABLES",
     "REQUIRED_KEYS",
     "isd_from_cube",
+    "band_isds",
     "isd_route",
     "load_isd",
     "parse_isd_json",
@@ -169,11 +173,16 @@ def isd_from_cube(
     kernels: Iterable[str | os.PathLike[str]] | None = None,
     tables: Mapping[str, str | os.PathLike[str]] | None = None,
     backend: str = "native",
+    band: int | None = None,
 ) -> dict[str, Any]:
     """Build the usgscsm ISD of an ISIS cube or label-only file.
 
-    ``backend="ale"`` asks ale itself (optional: it is not on PyPI) instead of our
-    drivers, for instruments they do not cover.
+    ``band`` (1-based) is the cube band whose geometry the ISD describes, as ISIS's
+    ``Camera::SetBand(band)`` sets it (THEMIS IR and VIS, LRO WAC, MARCI change timing,
+    focal plane or distortion with the band; other cameras are the same for every
+    band); None: the driver's default (band 1; New Horizons MVIC framing: the middle
+    band). ``backend="ale"`` asks ale itself (optional: it is not on PyPI) instead of
+    our drivers, for instruments they do not cover.
 
     The route (:func:`isd_route`): ``kernels`` naming a binary kernel or a meta-kernel
     -> the NAIF kernels, exactly those, in order; else the cube's SPICE tables (then
@@ -181,16 +190,47 @@ def isd_from_cube(
     else the kernels its Kernels group names, found under ``$ISISDATA`` (plus the
     ``kernels`` given, furnished last). Raises NotSpiceinitError (no route),
     UnsupportedInstrumentError, KernelError (a kernel or constant cannot be found, or
-    CSPICE fails), LabelError / TableError (inconsistent label or table). ``tables``
-    maps SPICE table names to ISIS table files that replace the label's (a label-only
-    file finds ``<stem>_<Name>.tbl`` beside it by itself).
+    CSPICE fails), LabelError / TableError (inconsistent label or table), OptionError
+    (no such band). ``tables`` maps SPICE table names to ISIS table files that replace
+    the label's (a label-only file finds ``<stem>_<Name>.tbl`` beside it by itself).
     """
     if backend == "ale":
+        if band is not None:
+            raise OptionError(f"{path}: --band needs the native ISD builder (ale builds one "
+                              "ISD per image)")
         return _isd_from_ale(path, kernels)
     if backend != "native":
         raise OptionError(f"ISD backend {backend!r}: use native or ale")
+    return _build(path, kernels, tables, [band])[0]
+
+
+def band_isds(
+    path: str | os.PathLike[str],
+    kernels: Iterable[str | os.PathLike[str]] | None = None,
+    tables: Mapping[str, str | os.PathLike[str]] | None = None,
+) -> list[dict[str, Any]]:
+    """One ISD per band of the cube, band 1 first (what cam2map projects each band with).
+
+    Bands that share their geometry share one dict (the same object): every band of a
+    camera ISIS declares band independent (its ISD is :func:`isd_from_cube`'s default),
+    and bands of a band-dependent camera whose camera keys are equal (the same filter
+    twice, a ReferenceBand). Arguments and errors as :func:`isd_from_cube`.
+    """
+    return _build(path, kernels, tables, None)
+
+
+def _build(path: str | os.PathLike[str], kernels: Iterable[str | os.PathLike[str]] | None,
+           tables: Mapping[str, str | os.PathLike[str]] | None,
+           bands: list[int | None] | None) -> list[dict[str, Any]]:
+    """The ISDs of ``bands`` (None: every cube band, :func:`band_isds`), one route."""
     cube = open_cube(path, table_files=tables)
     source = str(path)
+    count = cube.shape[0]
+    for band in bands or ():
+        if band is not None and (isinstance(band, bool) or not isinstance(band, int | np.integer)
+                                 or not 1 <= band <= count):
+            raise OptionError(f"{source}: band {band!r}: the cube has {count} band"
+                              f"{'s' if count > 1 else ''} (1 to {count})")
     explicit = [Path(os.fspath(k)) for k in kernels or []]
     route = isd_route(cube, explicit)
     instrument = cube.group("Instrument")
@@ -200,14 +240,14 @@ def isd_from_cube(
             "from the level-1 cube, or pass one with --isd"
         )
     if route == "tables":
-        return _table_isd(cube, instrument, explicit, source)
+        return _table_isd(cube, instrument, explicit, source, bands)
     from .naif.furnish import label_kernels
 
     if route == "kernels (--kernel)":
         paths = explicit
     else:
         paths = label_kernels(cube.group("Kernels") or {}, source) + explicit
-    return _kernel_isd(cube, instrument, paths, source)
+    return _kernel_isd(cube, instrument, paths, source, bands)
 
 
 def _context(cube: Cube, instrument: dict[str, Any], pool: KernelPool, ikid: int,
@@ -240,18 +280,18 @@ def _isd_from_ale(path: str | os.PathLike[str],
 
 
 def _table_isd(cube: Cube, instrument: dict[str, Any], kernels: list[Path],
-               source: str) -> dict[str, Any]:
+               source: str, bands: list[int | None] | None) -> list[dict[str, Any]]:
     kernels_group = cube.group("Kernels") or {}
     pool = build_kernel_pool(cube.naif_keywords(), kernels_group, kernels, cube=source)
     ikid = _int_keyword(kernels_group, ("NaifFrameCode", "NaifIkCode"), source)
     tables = TableSource(cube, pool, ikid, source, kernels)
     ctx = _context(cube, instrument, pool, ikid, source, pointing=tables.pointing,
                    position=tables.position, source=tables)
-    return _assemble(ctx, lambda: body_code(pool, instrument.get("TargetName"), source))
+    return _assemble(ctx, lambda: body_code(pool, instrument.get("TargetName"), source), bands)
 
 
 def _kernel_isd(cube: Cube, instrument: dict[str, Any], paths: list[Path],
-                source: str) -> dict[str, Any]:
+                source: str, bands: list[int | None] | None) -> list[dict[str, Any]]:
     from .naif.furnish import furnished
     from .naif.live_pool import LivePool
     from .naif.naif_source import NaifSource, naif_ids
@@ -264,17 +304,57 @@ def _kernel_isd(cube: Cube, instrument: dict[str, Any], paths: list[Path],
         pool.add_patterns([f"*{ids.target}*"])
         kernels = NaifSource(ids, pool, source)
         ctx = _context(cube, instrument, pool, ikid, source, source=kernels)
-        return _assemble(ctx, lambda: ids.target)
+        return _assemble(ctx, lambda: ids.target, bands)
 
 
-def _assemble(ctx: BuildContext, target_code: Callable[[], int]) -> dict[str, Any]:
-    """The ISD from a driver's camera keys and the states its source gives."""
-    source, cube, instrument, pool = ctx.path, ctx.cube, ctx.instrument, ctx.pool
+def _assemble(ctx: BuildContext, target_code: Callable[[], int],
+              bands: list[int | None] | None) -> list[dict[str, Any]]:
+    """The ISDs of ``bands`` (None: every cube band) from the driver's camera keys, one
+    per distinct camera (equal camera keys share one ISD)."""
+    instrument = ctx.instrument
+    builder = find_builder(instrument.get("SpacecraftName"), instrument.get("InstrumentId"),
+                           ctx, ctx.path)
+    if bands is None:
+        count = ctx.cube.shape[0]
+        bands = list(range(1, count + 1)) if builder.band_dependent else [None] * count
+    cameras: list[dict[str, Any]] = []
+    isds: list[dict[str, Any]] = []
+    done: dict[int | None, int] = {}
+    out = []
+    for band in bands:
+        if band not in done:
+            camera = builder.build(replace(ctx, band=band))
+            same = next((i for i, c in enumerate(cameras) if _equal(c, camera)), None)
+            if same is None:
+                cameras.append(camera)
+                isds.append(_finish(ctx, dict(camera), target_code))
+                same = len(isds) - 1
+            done[band] = same
+        out.append(isds[done[band]])
+    if ctx.cube.shape[0] > 1 and len(bands) > 1:
+        log.info("%s: %d bands, %d geometr%s", ctx.path, len(bands), len(isds),
+                 "y" if len(isds) == 1 else "ies")
+    return out
+
+
+def _equal(a: Any, b: Any) -> bool:
+    """Equal camera keys (numbers exactly, arrays element by element)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        return len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b, strict=True))
+    return bool(a == b)
+
+
+def _finish(ctx: BuildContext, camera: dict[str, Any],
+            target_code: Callable[[], int]) -> dict[str, Any]:
+    """One ISD from a driver's camera keys and the states its source gives."""
+    source, instrument, pool = ctx.path, ctx.instrument, ctx.pool
     ephemeris = ctx.source
     assert ephemeris is not None
     spacecraft = instrument.get("SpacecraftName")
-    builder = find_builder(spacecraft, instrument.get("InstrumentId"), ctx, source)
-    camera = builder.build(ctx)
     sampling = {key: camera.pop(key) for key in SAMPLING_KEYS if key in camera}
     times, body_times = sample_times({**camera, **sampling}, ctx.lines)
     position = ephemeris.instrument_position(times, abcorr=sampling.get("_abcorr"),
@@ -312,9 +392,6 @@ def _assemble(ctx: BuildContext, target_code: Callable[[], int]) -> dict[str, An
     isd.update(camera)
     isd["instrument_position"] = position_isd(position)
     isd["sun_position"] = position_isd(sun)
-    if cube.shape[0] > 1:
-        log.info("%s: %d bands; the ISD describes the geometry common to all", source,
-                 cube.shape[0])
     validate_isd(isd, source)
     return isd
 

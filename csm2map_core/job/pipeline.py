@@ -28,7 +28,7 @@ from ..errors import OptionError, OutputError
 from ..grid.build import MapGrid, build_grid
 from ..grid.footprint import footprint_mask, footprint_to_map
 from ..grid.tiles import BLOCK, blocks, default_workers, map_tiles, prefetched, strips
-from ..isd.builder import isd_from_cube, load_isd
+from ..isd.builder import band_isds, isd_from_cube, load_isd
 from ..resample import interpolate, resample_coarse, source_window
 from ..shape.models import ShapeModel, shape_from_option
 from ..warp.coarse_grid import coordinate_field, expand_field
@@ -92,7 +92,13 @@ class Projected:
 
 @dataclass(frozen=True)
 class Projector:
-    """A cube, its camera, a shape and an output grid: projects any map window."""
+    """A cube, its camera, a shape and an output grid: projects any map window.
+
+    ``sensor`` is band 1's camera; ``band_sensors`` holds one per cube band when the
+    camera's geometry changes with the band (ISIS's ``Camera::SetBand``; bands that share
+    a geometry share the object), empty when every band is ``sensor``'s. Each band is
+    projected with its own, on the one grid (docs/bands.md).
+    """
 
     cube: Cube
     sensor: Any
@@ -104,6 +110,7 @@ class Projector:
     trim_range: tuple[float, float, float, float] | None = None
     input_cache: dict[int, tuple[np.ndarray, np.ndarray]] | None = field(
         default=None, compare=False, repr=False)
+    band_sensors: tuple[Any, ...] = field(default=(), repr=False)
 
     # -- construction ------------------------------------------------------------
 
@@ -113,21 +120,33 @@ class Projector:
         """Everything cam2map sets up before it resamples."""
         cube = open_cube(params.input)
         cube.require_pixels()  # before any ISD work: a label-only file cannot be projected
-        isd = load_isd(params.isd) if params.isd else isd_from_cube(
-            params.input, kernels=list(params.kernels) or None, backend=params.isd_backend)
-        sensor = sensor_from_isd(isd)
-        target = _target_name(cube, isd)
+        kernels = list(params.kernels) or None
+        if params.isd:
+            isds = [load_isd(params.isd)]
+        elif params.isd_backend != "native":
+            isds = [isd_from_cube(params.input, kernels=kernels, backend=params.isd_backend)]
+        else:
+            isds = band_isds(params.input, kernels=kernels)
+        models: dict[int, Any] = {}  # one model per distinct ISD (bands share theirs)
+        sensors = tuple(models.setdefault(id(isd), sensor_from_isd(isd)) for isd in isds)
+        sensor = sensors[0]
+        if len(models) > 1:
+            log.info("%s: %d bands, %d geometries: each band is projected with its own",
+                     params.input, len(sensors), len(models))
+        target = _target_name(cube, isds[0])
         settings = Settings.from_params(params)
         shape = shape_from_option(settings.shape_model, cube.group("Kernels"),
                                   sensor.triaxial_radii)
         if grid is None:
-            grid = build_grid(params, sensor, shape, target)
+            grid = build_grid(params, sensor, shape, target,
+                              other_bands=[m for m in models.values() if m is not sensor])
         trim = None
         if params.trim and params.defaultrange != "minimize":
             m = grid.mapping
             trim = tuple(float(m[k]) for k in ("MinimumLatitude", "MaximumLatitude",
                                                "MinimumLongitude", "MaximumLongitude"))
-        projector = cls(cube, sensor, shape, grid, settings, target, cube.footprint(), trim)
+        projector = cls(cube, sensor, shape, grid, settings, target, cube.footprint(), trim,
+                        band_sensors=sensors if len(models) > 1 else ())
         if settings.clip_to_footprint and projector.footprint_lonlat is None:
             raise OptionError(
                 f"{params.input}: --clip-to-footprint needs a footprint polygon; run "
@@ -182,13 +201,31 @@ class Projector:
 
     # -- projection ----------------------------------------------------------------
 
+    def sensor_for(self, band: int) -> Any:
+        """The camera of cube band ``band`` (1-based)."""
+        return self.band_sensors[band - 1] if self.band_sensors else self.sensor
+
     @cached_property
+    def _isis_warpers(self) -> dict[int, IsisWarper]:
+        return {}
+
+    @property
     def isis_warper(self) -> IsisWarper:
-        """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``)."""
+        """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``),
+        with band 1's camera."""
+        return self.isis_warper_for(1)
+
+    def isis_warper_for(self, band: int) -> IsisWarper:
+        """:attr:`isis_warper` with band ``band``'s camera (one per distinct camera)."""
         from ..warp.isis_rubbersheet import IsisWarper
 
-        return IsisWarper(self.sensor, self.shape, self.grid, tile=self.settings.warp_tile,
-                          trim=self.trim_range, occlusion=self.settings.occlusion)
+        sensor = self.sensor_for(band)
+        warper = self._isis_warpers.get(id(sensor))
+        if warper is None:
+            warper = IsisWarper(sensor, self.shape, self.grid, tile=self.settings.warp_tile,
+                                trim=self.trim_range, occlusion=self.settings.occlusion)
+            self._isis_warpers[id(sensor)] = warper
+        return warper
 
     def project(self, window: MapGrid | None = None, band: int = 1) -> Projected:
         """The csm2map product on ``window`` (default: the whole grid).
@@ -253,7 +290,7 @@ class Projector:
         """Build, before threads use them, what they share: ISIS's warper (one forward
         plan for all) and an input cache's decoded band."""
         if self.settings.warp == "isis":
-            _ = self.isis_warper
+            self.isis_warper_for(band)
         if self.input_cache is not None:
             self._cached_band(band)
 
@@ -266,26 +303,27 @@ class Projector:
         product grid as a product of its own, and its strips with it).
         """
         s = self.settings
+        sensor = self.sensor_for(band)
         t0 = time.perf_counter()
         if s.warp == "isis":
-            warp = self.isis_warper.window(window, within=within)
+            warp = self.isis_warper_for(band).window(window, within=within)
             coords, points, refined = warp.coordinates(), warp.evaluated, 0
             full = (warp.line, warp.sample)
         else:
-            field_ = coordinate_field(self.sensor, self.shape, window, step=s.step,
+            field_ = coordinate_field(sensor, self.shape, window, step=s.step,
                                       dense=s.dense, trim=self.trim_range,
                                       occlusion=s.occlusion)
             coords, points, refined = field_.coordinates(), field_.evaluated, field_.refined_cells
             h, w = window.shape
             full = (field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense else None
         t1 = time.perf_counter()
-        l0, l1, s0, s1 = source_window(self.sensor.image_size, coords)
+        l0, l1, s0, s1 = source_window(sensor.image_size, coords)
         if l1 <= l0 or s1 <= s0:
             values = np.full(window.shape, np.nan, np.float32)
             classes = np.full(window.shape, sp.NULL, np.uint8)
         else:
             image, special = self._read(band, l0, l1, s0, s1)
-            where = {"image_offset": (l0, s0), "image_shape": self.sensor.image_size}
+            where = {"image_offset": (l0, s0), "image_shape": sensor.image_size}
             if full is not None:
                 values, classes = interpolate(image, special, full[0], full[1], s.interp,
                                               **where)
@@ -431,7 +469,8 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     # this beat one block at a time on parallel kernels (CTX job, project+write: 1.8-1.9 s
     # against 2.2-2.6 s), since no pool then waits on a core busy compressing the output.
     workers = params.jobs or default_workers()
-    projector._share(1)
+    for band in range(1, bands + 1):
+        projector._share(band)
 
     def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
         return project_block(projector, *job)

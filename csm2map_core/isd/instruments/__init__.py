@@ -37,6 +37,7 @@ from . import mdis as _mdis
 from . import mex_hrsc as _hrsc
 from . import mex_hrsc_src as _src
 from . import mgs_moc as _moc
+from . import mro_marci as _marci
 from . import near_msi as _msi
 from . import nh_lorri as _lorri
 from . import nh_mvic_frame as _mvic_frame
@@ -55,10 +56,13 @@ __all__ = ["Builder", "BuildContext", "find_builder", "supported_instruments", "
 
 @dataclass(frozen=True)
 class Builder:
-    """One instrument family: its name for messages and its ISD function."""
+    """One instrument family: its name for messages, its ISD function, and whether ISIS's
+    camera changes its geometry with the band (``IsBandIndependent`` false: one ISD per
+    cube band, ``BuildContext.band``)."""
 
     description: str
     build: Callable[[BuildContext], dict[str, Any]]
+    band_dependent: bool = False
 
 
 def _norm(text: Any) -> str:
@@ -79,31 +83,18 @@ FRAME_FAMILIES = (_clementine, _voyager, _msi, _onc, _hayabusa, _dawn, _lo, _apo
                   _src, _lorri, _juno, _mariner10, _viking,
                   _cassini, _mvic_frame)
 #: Push-frame families (usgscsm's push-frame model, camera/pushframe.py).
-PUSH_FRAME_FAMILIES = (_lro_wac, _themis_vis)
+PUSH_FRAME_FAMILIES = (_lro_wac, _themis_vis, _marci)
 for _module in LINE_SCAN_FAMILIES + FRAME_FAMILIES + PUSH_FRAME_FAMILIES:
     for _spacecraft, _instrument in _module.KEYS:
         REGISTRY[(_norm(_spacecraft), _norm(_instrument))] = Builder(
-            _module.DESCRIPTION, _module.build
+            _module.DESCRIPTION, _module.build, getattr(_module, "BAND_DEPENDENT", False)
         )
 
 GENERIC_FRAME = Builder(_frame.DESCRIPTION, _frame.build)
 
-_PUSH_FRAME = ("a push-frame camera (ISIS {isis} is a PushFrameCamera: each framelet is its "
-               "own exposure); csm2map's push-frame sensor model has no driver for its "
-               "framelets yet: project it with ISIS cam2map, or pass a push-frame ISD made "
-               "elsewhere (ale) with --isd")
-
-#: Instruments csm2map knows it cannot model, and why.
-UNSUPPORTED: dict[tuple[str, str], str] = {
-    (_norm("LUNAR RECONNAISSANCE ORBITER"), _norm("WAC-VIS")):
-        "LRO WAC is " + _PUSH_FRAME.format(isis="LroWideAngleCamera"),
-    (_norm("LUNAR RECONNAISSANCE ORBITER"), _norm("WAC-UV")):
-        "LRO WAC is " + _PUSH_FRAME.format(isis="LroWideAngleCamera"),
-    (_norm("MARS RECONNAISSANCE ORBITER"), _norm("MARCI")):
-        "MRO MARCI is " + _PUSH_FRAME.format(isis="MarciCamera"),
-    (_norm("MARS_ODYSSEY"), _norm("THEMIS_VIS")):
-        "THEMIS VIS is " + _PUSH_FRAME.format(isis="ThemisVisCamera"),
-}
+#: Instruments csm2map knows it cannot model, and why (none today: every push-frame camera
+#: ISIS models has a driver).
+UNSUPPORTED: dict[tuple[str, str], str] = {}
 
 
 def unsupported_reason(spacecraft: Any, instrument_id: Any) -> str | None:

@@ -32,6 +32,7 @@ __all__ = [
     "frame_time",
     "label_float",
     "label_text",
+    "bandbin_value",
     "frame_detector",
     "utc_time",
     "cached_time_range",
@@ -79,7 +80,9 @@ class BuildContext:
     :mod:`csm2map_core.isd.ephemeris`): drivers convert label times with it and read
     constants from ``pool``, so one driver serves both routes. ``pointing`` and
     ``position`` are the cube's tables on the table route and None on the kernel route
-    (the builder samples the kernels after the driver has given its times).
+    (the builder samples the kernels after the driver has given its times). ``band`` is
+    the cube band the ISD describes (1-based, ISIS's virtual band of ``Camera::SetBand``);
+    None: the driver's default (band 1, see :func:`bandbin_value`).
     """
 
     path: str
@@ -94,6 +97,7 @@ class BuildContext:
     pointing: RotationStates | None = None
     position: PositionStates | None = None
     source: EphemerisSource | None = None
+    band: int | None = None
 
 
 def label_float(ctx: BuildContext, key: str, default: float | None = None) -> float:
@@ -110,6 +114,22 @@ def label_text(ctx: BuildContext, key: str, default: str | None = None) -> str:
         raise LabelError(f"{ctx.path}: Instrument keyword {key} is missing; the label is "
                          "incomplete")
     return " ".join(str(value).split())
+
+
+def bandbin_value(ctx: BuildContext, key: str) -> Any:
+    """BandBin ``key``'s value for the context's band (band 1 when it is None): the label
+    holds one value per cube band (ISIS's cubeatt keeps the selected bands' values).
+    LabelError when the keyword is missing or has too few values."""
+    value = (ctx.cube.group("BandBin") or {}).get(key)
+    if value is None:
+        raise LabelError(f"{ctx.path}: BandBin keyword {key} is missing; the label is "
+                         "incomplete")
+    values = value if isinstance(value, list | tuple) else [value]
+    band = ctx.band or 1
+    if band > len(values):
+        raise LabelError(f"{ctx.path}: BandBin {key} has {len(values)} values, none for band "
+                         f"{band}")
+    return values[band - 1]
 
 
 def clock_et(ctx: BuildContext, count_key: str, sclk: int | None = None) -> float:

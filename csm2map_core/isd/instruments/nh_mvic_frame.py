@@ -1,9 +1,12 @@
 """New Horizons MVIC in framing mode: ISIS NewHorizonsMvicFrameCamera semantics.
 
 MVIC framing stares: each band of the cube is one frame taken at its own time (BandBin
-UtcTime), which ISIS sets per band (``SetBand``). One ISD describes one band: the middle
-one (band 5 of 9), whose time is the observation's mid time, so that the other bands
-are off by the least; project a single band exactly by extracting it first.
+UtcTime), which ISIS sets per band (``SetBand``). One ISD describes one band:
+``ctx.band`` when it is given (``isd_from_cube(..., band=K)``), else the middle one (band 5
+of 9), whose time is the observation's mid time, so that the other bands are off by the
+least. ISIS's NewHorizonsMvicFrameCamera declares itself band independent, so cam2map
+projects every band with one geometry (band 1's: the band its ground range walk leaves
+set); csm2map projects every band with the middle band's.
 Focal-plane origin ISIS pixel (2500.5, 64.5) (a constant of the camera class), CSM
 (2500, 64); focal length and iTrans from the IK. Distortion: ISIS's
 NewHorizonsMvicFrameCameraDistortionMap, Legendre polynomials with the 20 + 20
@@ -45,7 +48,10 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     def recipe() -> float:
         assert ctx.source is not None
         times = _band_times(ctx)
-        return ctx.source.utc_to_et(times[(len(times) - 1) // 2])
+        if ctx.band is not None and ctx.band > len(times):
+            raise LabelError(f"{ctx.path}: BandBin UtcTime has {len(times)} values, none for "
+                             f"band {ctx.band}")
+        return ctx.source.utc_to_et(times[(ctx.band or (len(times) + 1) // 2) - 1])
 
     sample, line = DETECTOR_ORIGIN
     return frame_isd(ctx, sensor_name="MVIC_FRAMING",

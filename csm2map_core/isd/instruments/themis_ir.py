@@ -1,7 +1,8 @@
 """Mars Odyssey THEMIS IR: ISIS ThemisIrCamera semantics (isis/src/odyssey/objs/ThemisIrCamera).
 
-The ISD describes one band: the cube's ReferenceBand, else its first band
-(BandBin FilterNumber[0]), as ISIS's default band. Line rate 33.2871 ms x SpatialSumming
+The ISD describes one cube band (``ctx.band``, default 1; ISIS ``SetBand``): the
+instrument band is the cube's ReferenceBand when it has one (all bands aligned to it),
+else that cube band's BandBin FilterNumber. Line rate 33.2871 ms x SpatialSumming
 (Duxbury's model); start = the clock count SpacecraftClockCount + SpacecraftClockOffset
 + (detector line of the band - 0.5) x rate / summing, the band's detector line from
 ISIS's TDI / no-TDI tables; focal length 203.9213 mm (ISIS SetFocalLength; the IK's
@@ -16,13 +17,16 @@ from __future__ import annotations
 from typing import Any
 
 from ...errors import LabelError
-from .base import BuildContext, clock_et, label_float, label_text
+from .base import BuildContext, bandbin_value, clock_et, label_float, label_text
 from .line_scan_isd import line_scan_isd
 
-__all__ = ["build", "KEYS", "DESCRIPTION", "band_geometry", "LINE_RATE", "FOCAL_LENGTH"]
+__all__ = ["build", "KEYS", "DESCRIPTION", "BAND_DEPENDENT", "band_geometry", "LINE_RATE",
+           "FOCAL_LENGTH"]
 
 DESCRIPTION = "Mars Odyssey THEMIS IR (MARS_ODYSSEY / THEMIS_IR)"
 KEYS = [("MARS_ODYSSEY", "THEMIS_IR"), ("MARS ODYSSEY", "THEMIS_IR")]
+#: ThemisIrCamera's timing, focal-plane offsets and distortion are the band's (SetBand).
+BAND_DEPENDENT = True
 
 # ThemisIrCamera and ThemisIrDistortionMap constants (no kernel holds them).
 LINE_RATE = 33.2871e-3  # s per line at summing 1
@@ -43,11 +47,7 @@ def _band(ctx: BuildContext) -> int:
     if "ReferenceBand" in ctx.instrument:
         band = int(label_float(ctx, "ReferenceBand"))
     else:
-        numbers = (ctx.cube.group("BandBin") or {}).get("FilterNumber")
-        first = numbers[0] if isinstance(numbers, list) else numbers
-        if first is None:
-            raise LabelError(f"{ctx.path}: BandBin FilterNumber (THEMIS IR band) is missing")
-        band = int(float(first))
+        band = int(float(bandbin_value(ctx, "FilterNumber")))
     if not 1 <= band <= 10:
         raise LabelError(f"{ctx.path}: THEMIS IR band {band}; the camera has bands 1 to 10")
     return band
