@@ -58,7 +58,10 @@ def test_lro_wac_vis_table_cube():
     clock = decode_clock_et(value, str(cube), key)  # ISIS stores it as hex-packed bytes
     assert isd["starting_ephemeris_time"] == pytest.approx(clock, abs=1e-6)
     model = sensor_from_isd(isd)
-    assert model.kind == "pushframe" and model._geo[:2].tolist() == [14, 25]
+    # 357 lines: 25 framelets of 14 and the first 7 lines of a 26th, which ISIS's detector
+    # map projects too; Framelets = Odd: parent framelets 1, 3, ... (0-based 0, 2, ...)
+    assert model.kind == "pushframe" and model._geo[:2].tolist() == [14, 26]
+    assert model.image_size == (357, 22) and isd["framelet_parity"] == 0
     assert _mid_framelet_round_trip(model) <= 1e-6
 
 
