@@ -87,11 +87,11 @@ def grid_points(isd: dict[str, Any], n: int = GRID) -> tuple[np.ndarray, np.ndar
     Push frame: each grid line moves to the middle line of its framelet (framelets start
     ``framelet_line_offset`` lines above the image; one whose middle lies outside the image
     gives the image line nearest it), in an even or odd cube (``framelet_parity``) of a
-    framelet with data, the one before where there is one. Framelets overlap on the ground, so a point near a
-    framelet's edge is also seen by the neighbour framelet and can come back there,
-    correctly (usgscsm's ground_to_image picks the framelet whose middle is nearer); from
-    a framelet's middle it can only come back to itself, and the distance measures the
-    models, not the overlap.
+    framelet with data, the one before where there is one. Framelets overlap on the
+    ground, so a point near a framelet's edge is also seen by the neighbour framelet and
+    can come back there, correctly (usgscsm's ground_to_image picks the framelet whose
+    middle is nearer); from a framelet's middle it can only come back to itself, and the
+    distance measures the models, not the overlap.
     """
     lines, samples = isd["image_lines"], isd["image_samples"]
     grid_lines = np.linspace(0.0, lines, n)

@@ -125,7 +125,8 @@ def test_cube_info_names_route_and_support(cube):
     if cube.kernels:  # without the kernel the cube lacks, cube-info says which and how
         assert support["isd"].startswith("fails: ") and "--kernel" in support["isd"]
     else:
-        assert support["isd"] == f"builds ({'line scanner' if cube.model == 'line' else cube.model})"
+        model = "line scanner" if cube.model == "line" else cube.model
+        assert support["isd"] == f"builds ({model})"
 
 
 # ------------------------------------------------------------------ against ale's ISDs

@@ -18,7 +18,8 @@ lies in framelet f = int((l + o) / H) (reversed: N - 1 - f when
 (summing, starting line, iTrans) as a frame camera's line does. Rays, distortion and the
 ellipsoid are the line scanner's (look (-x, -y, -f), the root of smaller magnitude).
 Our key ``framelet_parity`` (0 or 1) says that only framelets f with f % 2 equal to it
-hold data, the others being Null (ISIS's even / odd cubes: ``Framelets = Even``).
+hold data, the others being Null (ISIS's even / odd cubes: ``Framelets = Even``); see
+docs/push_frame.md.
 
 ``ground_to_image``: at most 20 secant steps over whole framelets on the ground point's
 distorted line relative to the framelet's middle line, from the first and last framelets,

@@ -10,7 +10,7 @@ the ISD's image). :func:`push_frame_isd` writes the start that gives each framel
 time, and places a cropped cube (AlphaCube) in its parent's framelets with our keys
 ``framelet_line_offset`` (the cube's first line within its first framelet) and
 ``framelet_parity`` (which framelets hold data in an even or odd cube: ISIS's
-PushFrameCameraGroundMap looks only at those); see docs/bands.md.
+PushFrameCameraGroundMap looks only at those); see docs/push_frame.md.
 """
 
 from __future__ import annotations
