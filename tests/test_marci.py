@@ -139,3 +139,52 @@ def test_marci_distortion_is_marci_distortion_map(filt):
     assert np.max(np.abs(np.c_[dx, dy] - isis)) / PITCH <= 1e-9
     far = np.hypot(ux, uy) > 0.1 * PITCH  # outside the two identity discs, which differ
     assert np.max(np.hypot(dx - x, dy - y)[far]) / PITCH <= 1e-9
+
+
+def _crop(src, first: int, lines: int, dst):
+    """ISIS's ``crop line=first+1 nlines=lines``: those lines, the AlphaCube composed."""
+    from pvl.collections import PVLGroup
+
+    from csm2map_core.cube.writer import TableSpec, write_cube
+
+    cube = open_cube(src)
+    bands, parent_lines, samples = cube.shape
+    groups = {name: PVLGroup(g) for name, g in cube.label["IsisCube"].items()
+              if isinstance(g, PVLGroup)}
+    alpha = cube.alpha_cube() or {"AlphaSamples": samples, "AlphaLines": parent_lines,
+                                  "AlphaStartingSample": 0.5, "AlphaStartingLine": 0.5,
+                                  "AlphaEndingSample": samples + 0.5}
+    start = alpha["AlphaStartingLine"] + first
+    groups["AlphaCube"] = PVLGroup({**alpha, "AlphaStartingLine": start,
+                                    "AlphaEndingLine": start + lines, "BetaSamples": samples,
+                                    "BetaLines": lines})
+    read = [cube.read(b, lines=(first, first + lines)) for b in range(1, bands + 1)]
+    return write_cube(dst, np.stack([v for v, _ in read]), special=np.stack([c for _, c in read]),
+                      pixel_type=cube.pixel_type, groups=groups,
+                      objects={"NaifKeywords": cube.naif_keywords()},
+                      tables=[TableSpec(t.name, t.fields, t.keywords)
+                              for t in map(cube.table, cube.table_names())])
+
+
+@pytest.mark.parametrize("name, first, lines", [
+    ("K14_059003_3475_MA_00N112W_cropped.cub", 3, 6),  # reversed framelets, summing 2
+    ("M1181493219CE.vis.odd.reduced.cub", 20, 100),  # LRO WAC, time ascending
+    ("M1181493219CE.vis.odd.reduced.cub", 343, 14),  # ... the partial last framelet
+])
+def test_a_crop_is_its_parent_shifted(name, first, lines, tmp_path):
+    """A crop starting inside a framelet (framelet_line_offset) sees what its parent sees
+    at the same parent lines, band by band, both ways."""
+    parent = _cube(name)
+    crop = _crop(parent, first, lines, tmp_path / "crop.cub")
+    for whole, part in zip(band_isds(parent), band_isds(crop), strict=True):
+        a, b = sensor_from_isd(whole), sensor_from_isd(part)
+        assert b.image_size == (lines, a.image_size[1])
+        ll, ss = np.meshgrid(np.linspace(0.0, lines, 13), np.linspace(0, a.image_size[1], 5),
+                             indexing="ij")
+        ll, ss = ll.ravel(), ss.ravel()
+        np.testing.assert_allclose(b.line_time(ll), a.line_time(ll + first), rtol=0, atol=1e-6)
+        ground = a.image_to_ground(ll + first, ss, 0.0)
+        np.testing.assert_allclose(b.image_to_ground(ll, ss, 0.0), ground, rtol=0, atol=1e-4)
+        middle = np.abs(np.fmod(ll + first, a._geo[0]) - a._geo[0] / 2) < a._geo[0] / 4
+        back_a, back_b = a.ground_to_image(ground[middle]), b.ground_to_image(ground[middle])
+        np.testing.assert_allclose(back_b + [first, 0.0], back_a, rtol=0, atol=1e-6)
