@@ -5,10 +5,12 @@ cropped from their parents, DataFlipped, even cubes): each band's ISD against th
 MarciCamera takes from the label and its own tables (typed here from MarciCamera.cpp,
 not from our driver): the filter's first detector line, its framelet offset, the
 detector origin, ISIS's framelet times (PushFrameCameraDetectorMap::SetFramelet) at every
-image line, and which framelets hold data, checked against the cubes' own pixels. The
-distortion against MarciDistortionMap's formulas, the inverse against ISIS's own Newton
-iteration written out here. The cubes' build, closure, cube-info and csm2map end to end
-are in tests/test_instrument_cubes.py.
+image line, and which framelets hold data, checked against the cubes' own pixels; ground
+points come back in those framelets. The distortion against MarciDistortionMap's
+formulas, the inverse against ISIS's own Newton iteration written out here. A crop that
+starts inside a framelet (MARCI, and LRO WAC's table cube) against its parent. The
+cubes' build, closure, cube-info and csm2map end to end are in
+tests/test_instrument_cubes.py.
 """
 
 from __future__ import annotations
@@ -188,3 +190,25 @@ def test_a_crop_is_its_parent_shifted(name, first, lines, tmp_path):
         middle = np.abs(np.fmod(ll + first, a._geo[0]) - a._geo[0] / 2) < a._geo[0] / 4
         back_a, back_b = a.ground_to_image(ground[middle]), b.ground_to_image(ground[middle])
         np.testing.assert_allclose(back_b + [first, 0.0], back_a, rtol=0, atol=1e-6)
+
+
+def test_even_cube_points_come_back_in_framelets_with_data():
+    """ISIS's PushFrameCameraGroundMap looks only at the cube's framelets: a ground point
+    seen by a framelet with data and by a Null one comes back in the one with data."""
+    isd = band_isds(_cube(CUBES[0]))[0]
+    h, offset = 16 // int(isd["detector_line_summing"]), isd["framelet_line_offset"]
+    assert (h, offset, isd["framelet_parity"]) == (8, 3, 0)
+    model = sensor_from_isd(isd)
+    every = sensor_from_isd({k: v for k, v in isd.items() if k != "framelet_parity"})
+    # 3.5 lines into framelet 1, a Null one, near its middle: framelet 0 (data) sees the
+    # same ground 7.3 lines in (the framelets overlap by more than half)
+    line = np.full(5, h - offset + 3.5)
+    sample = np.linspace(0.5, 9.5, 5)
+    ground = model.image_to_ground(line, sample, 0.0)
+    back = model.ground_to_image(ground)
+    assert np.all(back[:, 0] < h - offset)  # framelet 0's lines: data
+    assert np.all(back[:, 0] > h - offset - 1.0)
+    np.testing.assert_allclose(model.image_to_ground(back[:, 0], back[:, 1], 0.0), ground,
+                               rtol=0, atol=1e-4)
+    # with every framelet holding data, the nearer middle wins: framelet 1 itself
+    np.testing.assert_allclose(every.ground_to_image(ground), np.c_[line, sample], atol=1e-6)
