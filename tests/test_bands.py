@@ -235,3 +235,26 @@ def test_one_isd_for_every_band_without_a_driver_band(tmp_path):
     own = Projector.from_cube(cube, shape_model="ellipsoid")
     assert len(own.band_sensors) == 10 and own.sensor_for(1) is own.sensor
     assert own.sensor_for(7).focal.distortion.coeffs[0] == X_SCALE[6]
+
+
+def test_mvic_framing_band_k_is_its_frame():
+    """NewHorizonsMvicFrameCamera::SetBand: band k is the frame taken at BandBin UtcTime[k];
+    ISIS declares the camera band independent, so one ISD serves every band (the middle
+    band's, csm2map's choice)."""
+    from datetime import datetime
+
+    pytest.importorskip("spiceypy")
+    folder = need(data_root() / "instruments" / "mpf_0295610274_0x539_sci")
+    label = folder / "mpf_0295610274_0x539_sci_isis.lbl"
+    kernels = [folder / k for k in (folder / "kernels.txt").read_text().split()]
+    times = [datetime.fromisoformat(str(t)) for t in
+             open_cube(label).group("BandBin")["UtcTime"]]
+    first = isd_from_cube(label, kernels=kernels, band=1)
+    for band in (2, 9):
+        isd = isd_from_cube(label, kernels=kernels, band=band)
+        assert isd["center_ephemeris_time"] - first["center_ephemeris_time"] == pytest.approx(
+            (times[band - 1] - times[0]).total_seconds(), abs=1e-6)
+    isds = band_isds(label, kernels=kernels)
+    assert len(isds) == 9 and all(i is isds[0] for i in isds)
+    assert isds[0]["center_ephemeris_time"] == \
+        isd_from_cube(label, kernels=kernels, band=5)["center_ephemeris_time"]
