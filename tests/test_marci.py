@@ -212,3 +212,29 @@ def test_even_cube_points_come_back_in_framelets_with_data():
                                rtol=0, atol=1e-4)
     # with every framelet holding data, the nearer middle wins: framelet 1 itself
     np.testing.assert_allclose(every.ground_to_image(ground), np.c_[line, sample], atol=1e-6)
+
+
+def test_a_whole_swath_finds_its_framelets():
+    """The K14 crop's parent, a pole-to-pole swath of 1330 framelets (58 min, its tables
+    cover it): every ground point comes back, although the first and last framelets (where
+    usgscsm's framelet search starts) do not see it."""
+    isd = band_isds(_cube(CUBES[0]))[0]
+    first, framelets, total = 12, 2, 1330  # the crop: parent framelets 13 and 14 of 1330
+    swath = {**isd, "image_lines": total * 8, "image_samples": 512,
+             "starting_detector_sample": 0.0, "framelet_line_offset": 0,
+             "framelet_parity": (first + isd["framelet_parity"]) % 2,
+             "starting_ephemeris_time": isd["starting_ephemeris_time"]
+             + (first + framelets - total) * isd["interframe_delay"]}
+    crop, model = sensor_from_isd(isd), sensor_from_isd(swath)
+    assert model._geo[1] == total
+    # the crop's lines are the parent's lines 99 ... 109, samples 99 ... 109
+    np.testing.assert_allclose(model.line_time(np.array([99.5, 104.5])),
+                               crop.line_time(np.array([0.5, 5.5])), rtol=0, atol=1e-6)
+    lines = np.arange(0, total, 19) * 8 + 4.0  # framelet middles, every 19th framelet
+    lines = lines[(lines // 8) % 2 == swath["framelet_parity"]]
+    ll, ss = np.meshgrid(lines, np.linspace(10.0, 502.0, 5), indexing="ij")
+    ground = model.image_to_ground(ll.ravel(), ss.ravel(), 0.0)
+    hit = np.isfinite(ground[:, 0])
+    assert hit.sum() > 60
+    ends = model.ground_to_image(ground[hit])
+    np.testing.assert_allclose(ends, np.c_[ll.ravel(), ss.ravel()][hit], rtol=0, atol=1e-6)

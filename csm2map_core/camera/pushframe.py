@@ -21,17 +21,20 @@ Our key ``framelet_parity`` (0 or 1) says that only framelets f with f % 2 equal
 hold data, the others being Null (ISIS's even / odd cubes: ``Framelets = Even``); see
 docs/push_frame.md.
 
-``ground_to_image``: at most 20 secant steps over whole framelets on the ground point's
-distorted line relative to the framelet's middle line, from the first and last framelets,
-clipped to 0 ... N - 1 (usgscsm's search, which measures undistorted lines: with MARCI's
-fisheye those are several framelets off); then, among that framelet and the two on
-either side, the framelets whose lines hold the point: one with data before one without
-(ISIS's PushFrameCameraGroundMap keeps to the cube's parity), then the one whose middle
-is nearest (usgscsm's and ISIS's criterion). A point that no framelet near holds is NaN,
-except beyond the first or the last framelet, which are extended (a point off the
-image's ends keeps a line outside the image, as a line scanner's does). The answer is
-always an image point of the ground point; usgscsm adds the framelet's first line to the
-detector line without undoing ``framelets_flipped`` (we undo it). Framelets overlap on
+``ground_to_image``: the framelet whose sensor position is nearest the ground point (as
+ISIS's PushFrameCameraGroundMap starts: 17 framelets evenly spaced, then a ternary
+search), then at most 20 secant steps over whole framelets on the ground point's distorted
+line relative to the framelet's middle line, from that framelet and the next, clipped to 0
+... N - 1. usgscsm's search starts from the first and last framelets, which on a long
+image (a MARCI swath, an hour from pole to pole) do not see the point, and it measures
+undistorted lines, several framelets off with MARCI's fisheye. Then, among that framelet
+and the two on either side, the framelets whose lines hold the point: one with data before
+one without (ISIS's PushFrameCameraGroundMap keeps to the cube's parity), then the one
+whose middle is nearest (usgscsm's and ISIS's criterion). A point that no framelet near
+holds is NaN, except beyond the first or the last framelet, which are extended (a point
+off the image's ends keeps a line outside the image, as a line scanner's does). The answer
+is always an image point of the ground point; usgscsm adds the framelet's first line to
+the detector line without undoing ``framelets_flipped`` (we undo it). Framelets overlap on
 the ground: an image point in the outer part of its framelet may come back in the
 neighbour, another image point of the same ground point.
 """
@@ -47,13 +50,22 @@ import numpy as np
 from ..jit import ngjit
 from .base import SensorModel, frozen_array
 from .isd_access import IsdReader
-from .linescan import LineScanModel, _detector, _rays_kernel, _sun_table, trajectory
+from .linescan import (
+    LineScanModel,
+    _detector,
+    _line_time,
+    _rays_kernel,
+    _state,
+    _sun_table,
+    trajectory,
+)
 
 __all__ = ["PushFrameModel"]
 
 log = logging.getLogger(__name__)
 
 _MAX_FRAMELET_STEPS = 20  # usgscsm's groundToImage
+_COARSE_FRAMELETS = 17  # framelets the nearest-framelet search looks at first
 #: Layout of the framelet geometry vector: H, N, flipped, half the overlap, the image's
 #: first line within its first framelet, the parity of the framelets holding data (-1: all).
 _F_H, _F_N, _F_FLIP, _F_HALF_OVERLAP, _F_OFFSET, _F_PARITY = 0, 1, 2, 3, 4, 5
@@ -90,6 +102,49 @@ def _round(x):
 
 
 @ngjit
+def _slant(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo, p, q, R):
+    """Distance (m) from the sensor at framelet ``f``'s time to the ground point."""
+    t = _line_time((f + 0.5) * geo[_F_H] - geo[_F_OFFSET], lsr)
+    _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
+    return math.sqrt((gx - p[0]) ** 2 + (gy - p[1]) ** 2 + (gz - p[2]) ** 2)
+
+
+@ngjit
+def _nearest_framelet(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo, p, q, R):
+    """The framelet whose sensor position is nearest the ground point (ISIS's
+    PushFrameCameraGroundMap starts there): the nearest of at most 17 framelets evenly
+    spaced, then a ternary search between its neighbours among them."""
+    n = int(geo[_F_N])
+    m = min(n, _COARSE_FRAMELETS)
+    best, best_d = 0, math.inf
+    for k in range(m):
+        f = k if m == n else int(_round(k * (n - 1.0) / (m - 1.0)))
+        d = _slant(float(f), gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo, p, q,
+                   R)
+        if d < best_d:
+            best, best_d = f, d
+    if m == n:
+        return float(best)
+    gap = int(math.ceil((n - 1.0) / (m - 1.0)))
+    lo, hi = max(best - gap, 0), min(best + gap, n - 1)
+    while hi - lo > 2:
+        a, b = lo + (hi - lo) // 3, hi - (hi - lo) // 3
+        if _slant(float(a), gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo, p, q,
+                  R) < _slant(float(b), gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
+                              geo, p, q, R):
+            hi = b - 1
+        else:
+            lo = a + 1
+    best, best_d = lo, math.inf
+    for f in range(lo, hi + 1):
+        d = _slant(float(f), gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo, p, q,
+                   R)
+        if d < best_d:
+            best, best_d = f, d
+    return float(best)
+
+
+@ngjit
 def _held(f, geo):
     """True when framelet ``f`` holds data (every framelet, or those of the cube's parity)."""
     return geo[_F_PARITY] < 0.0 or f - 2.0 * math.floor(0.5 * f) == geo[_F_PARITY]
@@ -104,12 +159,15 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
     h, n = geo[_F_H], geo[_F_N]
     for i in range(ground.shape[0]):
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
-        f0 = 0.0
+        f0 = _nearest_framelet(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo,
+                               p, q, R)
         d0 = _frame_distance(f0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
                              dkind, dcoef, disis, zs, geo, p, q, R)
-        f1 = n - 1.0
+        f1 = f0 + 1.0 if f0 < n - 1.0 else max(f0 - 1.0, 0.0)
         d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
                              dkind, dcoef, disis, zs, geo, p, q, R)
+        if not math.isfinite(d1):
+            f1, d1 = f0, d0
         for _ in range(_MAX_FRAMELET_STEPS):
             if f0 == f1 or d0 == d1 or not math.isfinite(d1) or not math.isfinite(d0):
                 break
