@@ -258,3 +258,36 @@ def test_mvic_framing_band_k_is_its_frame():
     assert len(isds) == 9 and all(i is isds[0] for i in isds)
     assert isds[0]["center_ephemeris_time"] == \
         isd_from_cube(label, kernels=kernels, band=5)["center_ephemeris_time"]
+
+
+def test_themis_vis_bands_are_their_time_bands(tmp_path):
+    """ThemisVisCamera::SetBand on a synthetic 3-band cube of the V46475015EDR label: band
+    k starts (FilterNumber - 1) InterframeDelay after the clock count (less the exposure)
+    and begins on the filter's row of visBandFirstRow; the band of the label's own filter
+    is the label's ISD."""
+    pytest.importorskip("spiceypy")
+    folder = need(data_root() / "instruments" / "V46475015EDR")
+    label = next(folder.glob("*_isis3.lbl"))
+    kernels = [folder / k for k in (folder / "kernels.txt").read_text().split()]
+    source = open_cube(label)
+    groups = {name: PVLGroup(g) for name, g in source.label["IsisCube"].items()
+              if isinstance(g, PVLGroup)}
+    # the clock count as the label writes it (a float would lose the tick's trailing 0)
+    groups["Instrument"]["SpacecraftClockCount"] = "1023406812.230"
+    filters = [5, 3, 1]
+    groups["BandBin"] = PVLGroup({"OriginalBand": [1, 2, 3], "Center": [0.86, 0.654, 0.425],
+                                  "Width": [0.05, 0.053, 0.05], "FilterNumber": filters,
+                                  "BandNumber": filters})
+    _, lines, samples = source.shape
+    cube = write_cube(tmp_path / "vis3.cub", np.zeros((3, lines, samples), np.float32),
+                      pixel_type="UnsignedByte", groups=groups)
+    isds = band_isds(cube, kernels=kernels)
+    own = isd_from_cube(label, kernels=kernels)
+    assert {k: v for k, v in isds[1].items() if k != "naif_keywords"} == \
+        {k: v for k, v in own.items() if k != "naif_keywords"}
+    first_row = [4, 203, 404, 612, 814]  # ThemisVisCamera: visBandFirstRow, by time band
+    for isd, f in zip(isds, filters, strict=True):
+        assert isd["starting_detector_line"] == first_row[f - 1]
+        assert isd["starting_ephemeris_time"] - own["starting_ephemeris_time"] == \
+            pytest.approx((f - 3) * 0.9, abs=1e-7)  # ET ~ 4e8 s: doubles hold 6e-8 s
+    assert band_geometry(isds).startswith("3 bands, each its own")
