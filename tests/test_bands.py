@@ -161,7 +161,7 @@ def test_the_same_filter_twice_shares_one_geometry(tmp_path):
     # the grid walks both geometries: its range holds each band's
     shape = shape_from_option("ellipsoid", None, sensor_from_isd(isds[0]).triaxial_radii)
     one, two = sensor_from_isd(isds[0]), sensor_from_isd(isds[1])
-    both = camera_ground_range(one, shape, [two])
+    both = camera_ground_range(one, shape, other_bands=[two])
     alone = [camera_ground_range(s, shape) for s in (one, two)]
     assert both.minlat == min(a.minlat for a in alone)
     assert both.maxlat == max(a.maxlat for a in alone)

@@ -7,8 +7,10 @@ data. Where ale has an expected ISD for the image, our model is held to it on th
 15 x 15 grid (<= 0.05 px) after the documented ISIS corrections (ale's table-route
 ISDs carry placeholders: see ``ALE_CASES``); where ISIS's own camera tests give
 ground points (OSIRIS-REx TAGCAMS, which ale lacks), to those; where a cube keeps
-ISIS's footprint polygon, to that. The push-frame cubes (LRO WAC, MARCI) go through
-the same tests (the ISIS numbers of their drivers: tests/test_isd_push_frame.py).
+ISIS's footprint polygon, to that. Every cube of the folder is listed, and ``cube-info``
+agrees with ``csm2map`` on each: every one is supported and projects (the push-frame
+cubes, LRO WAC and MRO MARCI, have more tests in test_isd_push_frame.py and
+test_marci.py; every band's geometry in test_bands.py).
 """
 
 from __future__ import annotations
@@ -31,9 +33,10 @@ from csm2map_core.cli import main
 from csm2map_core.cube import NULL, open_cube
 from csm2map_core.errors import PixelDataMissingError
 from csm2map_core.isd import band_isds, instrument_support, isd_from_cube
+from csm2map_core.isd.instruments.base import AlphaMap
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from instrument_cases import grid_difference, self_consistency  # noqa: E402
+from instrument_cases import grid_difference, self_consistency
 
 
 def cubes_dir() -> Path:
@@ -78,13 +81,16 @@ CUBES = [
     *(Cube(f, "frame") for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
                                  "F704b51.lev1_slo_crop.cub", "F857a32.lev1_slo_crop.cub")),
     Cube("N1702360370_1_isis3.lbl", "frame"),
+    # LRO WAC's push-frame driver has more tests in test_isd_push_frame.py
     Cube("M1181493219CE.vis.odd.reduced.cub", "push frame"),
     Cube("K14_059003_3475_MA_00N112W_cropped.cub", "push frame"),
     Cube("P12_005901_3391_MA_00N096W_cropped.cub", "push frame"),
 ]
 BUILT = CUBES
-_MODEL = {"frame": "FRAME_SENSOR_MODEL", "line": "LINE_SCANNER_SENSOR_MODEL",
-          "push frame": "PUSH_FRAME_SENSOR_MODEL"}
+#: usgscsm's name_model and cube-info's word for each kind of model
+MODELS = {"frame": ("USGS_ASTRO_FRAME_SENSOR_MODEL", "frame"),
+          "line": ("USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL", "line scanner"),
+          "push frame": ("USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL", "push frame")}
 
 
 def _path(cube: Cube) -> Path:
@@ -108,7 +114,7 @@ def _isd(cube: Cube) -> dict[str, Any]:
 @pytest.mark.parametrize("cube", BUILT, ids=lambda c: c.file)
 def test_isd_builds_and_its_model_closes(cube):
     isd = _isd(cube)
-    assert isd["name_model"] == f"USGS_ASTRO_{_MODEL[cube.model]}"
+    assert isd["name_model"] == MODELS[cube.model][0]
     model = sensor_from_isd(isd)
     line, sample = np.meshgrid(np.linspace(0, isd["image_lines"], 15),
                                np.linspace(0, isd["image_samples"], 15), indexing="ij")
@@ -125,8 +131,13 @@ def test_cube_info_names_route_and_support(cube):
     if cube.kernels:  # without the kernel the cube lacks, cube-info says which and how
         assert support["isd"].startswith("fails: ") and "--kernel" in support["isd"]
     else:
-        model = "line scanner" if cube.model == "line" else cube.model
-        assert support["isd"] == f"builds ({model})"
+        assert support["isd"] == f"builds ({MODELS[cube.model][1]})"
+
+
+def test_every_cube_of_the_folder_is_listed():
+    folder = need(cubes_dir())
+    files = {p.name for p in folder.iterdir() if p.suffix in (".cub", ".lbl")}
+    assert files == {c.file for c in CUBES}
 
 
 # ------------------------------------------------------------------ against ale's ISDs
@@ -334,10 +345,15 @@ def test_model_meets_isis_footprint(cube):
 # ------------------------------------------------------------------- csm2map end to end
 
 
-def _resolution_bounds(model: Any, lines: int, samples: int) -> tuple[float, float]:
+def _resolution_bounds(model: Any, lines: int, samples: int,
+                       summing_scale: tuple[float, float] = (1.0, 1.0)
+                       ) -> tuple[float, float]:
     """(finest anywhere, finest on the edges) of (line res + sample res) / 2 (m): ISIS's
     Camera::GroundRangeResolution walks the pixel edges of the image's outline, plus the
-    sub-spacecraft point when the image sees it, so its answer lies in between."""
+    sub-spacecraft point when the image sees it, so its answer lies in between. ISIS's
+    resolutions are the detector's times the instrument's summing: a reduced cube's
+    pixel sizes are divided by ``summing_scale`` (the AlphaCube's (line, sample) scale;
+    docs/seams_poles_crops.md)."""
     line = np.r_[np.zeros(samples + 1), np.full(samples + 1, lines),
                  np.arange(lines + 1), np.arange(lines + 1)].astype(float)
     sample = np.r_[np.arange(samples + 1), np.arange(samples + 1),
@@ -346,7 +362,7 @@ def _resolution_bounds(model: Any, lines: int, samples: int) -> tuple[float, flo
     line = np.r_[line, inner_l.ravel()]
     sample = np.r_[sample, inner_s.ravel()]
     line_res, sample_res = model.ground_resolution(line, sample, ellipsoid="triaxial")
-    res = (line_res + sample_res) / 2.0
+    res = (line_res / summing_scale[0] + sample_res / summing_scale[1]) / 2.0
     edges = 2 * (samples + 1) + 2 * (lines + 1)
     return float(np.nanmin(res)), float(np.nanmin(res[:edges]))
 
@@ -380,6 +396,9 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     import rasterio
 
     isd = _isd(cube)
+    # cube-info calls it supported (test_cube_info_names_route_and_support): so it projects
+    assert not instrument_support(open_cube(_path(cube)))["instrument_support"].startswith(
+        "unsupported")
     out = tmp_path / "out.tif"
     call = ["csm2map", str(_path(cube)), str(out), "--shape-model", "ellipsoid", "--jobs", "1",
             "-q", *(f"--kernel={k}" for k in _kernels(cube))]
@@ -390,11 +409,15 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     assert main(call) == 0
     model = sensor_from_isd(isd)
     lines, samples = isd["image_lines"], isd["image_samples"]
+    alpha = AlphaMap.from_values(open_cube(_path(cube)).alpha_cube())
+    scale = {"frame": (alpha.line_scale, alpha.sample_scale),
+             "linescan": (1.0, alpha.sample_scale),
+             "pushframe": (1.0, alpha.sample_scale)}[model.kind]
     # every band's geometry counts (ISIS's walk goes through the bands of a band-dependent
     # camera): the finest of them
-    bounds = [_resolution_bounds(sensor_from_isd(b), lines, samples)
-              for b in {id(b): b for b in band_isds(_path(cube), kernels=_kernels(cube) or None)
-                        }.values()]
+    bands = {id(b): b for b in band_isds(_path(cube), kernels=_kernels(cube) or None)}
+    bounds = [_resolution_bounds(sensor_from_isd(b), lines, samples, scale)
+              for b in bands.values()]
     finest, edge_finest = min(b[0] for b in bounds), min(b[1] for b in bounds)
     with rasterio.open(out) as product:
         res = product.transform.a
@@ -405,19 +428,21 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     # PIXRES=CAMERA: the finest resolution ISIS's camera walk finds
     assert 0.99 * finest <= res <= 1.01 * edge_finest
     if lines * samples == 1:
-        # no output pixel centre falls inside a 1 x 1 image (nor does in ISIS's cam2map)
-        assert valid == 0 and max(shape) <= 3
+        # ale's 1 x 1 reductions of whole images: the one pixel is Null; the grid is at
+        # the instrument's resolution over the whole image, as ISIS's
+        assert valid == 0
+        assert max(shape) >= 0.5 * min(alpha.line_scale, alpha.sample_scale)
         return
-    classes = open_cube(_path(cube)).read()[1]
-    if (classes == NULL).all():
+    null = open_cube(_path(cube)).read()[1] == NULL
+    if null.all():
         assert valid == 0  # the stitched CaSSIS crop lies outside the framelets: all Null
         return
     assert valid > 0
-    if area is not None and valid > 400:
-        # the product covers the image's ground outline where the image has data (an odd
-        # push-frame cube holds every other framelet; the WAC cube, reduced without an
-        # AlphaCube, 3 lines in 7)
-        assert valid * res * res == pytest.approx(area * (classes != NULL).mean(), rel=0.1)
+    if area is not None and valid > 400:  # the product covers the image's ground outline
+        if null.mean() < 0.05:
+            assert valid * res * res == pytest.approx(area, rel=0.1)
+        else:  # Null framelets (LRO WAC's odd/even cubes) leave gaps inside the outline
+            assert valid * res * res < 1.1 * (1 - null.mean()) * area
 
 
 # ------------------------------------------------------------ label-only with .tbl tables

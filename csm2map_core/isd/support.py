@@ -17,17 +17,20 @@ from typing import Any
 from ..cube.reader import Cube
 from ..errors import Csm2MapError, NotSpiceinitError, UnsupportedInstrumentError
 from .builder import band_isds, isd_route
-from .instruments import GENERIC_FRAME, REGISTRY, _norm, unsupported_reason
+from .instruments import GENERIC_FRAME, Builder, lookup
+from .instruments.base import FRAME, LINE_SCANNER, PUSH_FRAME
 
-__all__ = ["instrument_support", "band_geometry"]
+__all__ = ["instrument_support", "band_geometry", "MODEL_KINDS"]
+
+#: usgscsm's model names as ``cube-info`` says them.
+MODEL_KINDS = {LINE_SCANNER: "line scanner", FRAME: "frame", PUSH_FRAME: "push frame"}
 
 
 def _driver(spacecraft: Any, instrument_id: Any) -> str | None:
-    reason = unsupported_reason(spacecraft, instrument_id)
-    if reason is not None:
-        return f"unsupported: {reason}"
-    builder = REGISTRY.get((_norm(spacecraft), _norm(instrument_id)))
-    return None if builder is None else builder.description
+    found = lookup(spacecraft, instrument_id)
+    if isinstance(found, Builder):
+        return found.description
+    return None if found is None else f"unsupported: {found}"
 
 
 def band_geometry(isds: Sequence[dict[str, Any]]) -> str:
@@ -69,11 +72,11 @@ def instrument_support(cube: Cube, path: str | os.PathLike[str] | None = None
         return {"isd_route": route, "instrument_support": driver, "isd": "not built",
                 "band_geometry": unknown}
     if route != "tables":
-        builder = REGISTRY.get((_norm(spacecraft), _norm(instrument_id)))
+        found = lookup(spacecraft, instrument_id)
         geometry = unknown
-        if builder is not None and bands > 1:
+        if isinstance(found, Builder) and bands > 1:
             geometry = (f"{bands} bands: ISIS's camera sets the geometry per band (one ISD "
-                        "each)" if builder.band_dependent
+                        "each)" if found.band_dependent
                         else f"all {bands} bands share one geometry")
         return {"isd_route": route,
                 "instrument_support": driver or "no driver by name (the generic frame "
@@ -91,9 +94,7 @@ def instrument_support(cube: Cube, path: str | os.PathLike[str] | None = None
     except Csm2MapError as exc:
         return {"isd_route": route, "instrument_support": driver or GENERIC_FRAME.description,
                 "isd": f"fails: {exc}", "band_geometry": unknown}
-    name = isds[0]["name_model"]
-    model = ("push frame" if name.endswith("PUSH_FRAME_SENSOR_MODEL") else "frame"
-             if name.endswith("FRAME_SENSOR_MODEL") else "line scanner")
+    model = MODEL_KINDS[isds[0]["name_model"]]
     return {"isd_route": route,
             "instrument_support": driver or f"generic {GENERIC_FRAME.description}",
             "isd": f"builds ({model})", "band_geometry": band_geometry(isds)}

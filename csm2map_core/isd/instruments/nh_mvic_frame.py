@@ -46,7 +46,6 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     pool = ctx.pool
 
     def recipe() -> float:
-        assert ctx.source is not None
         times = _band_times(ctx)
         if ctx.band is not None and ctx.band > len(times):
             raise LabelError(f"{ctx.path}: BandBin UtcTime has {len(times)} values, none for "
