@@ -24,7 +24,7 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
 - ``themisir``, ``legendre`` and ``lunarorbiter``, which usgscsm does not define, and
   ours for ISIS's other maps (``chandrayaan1m3``, ``clementineuvvis``, ``kaguyami``,
   ``mocwa``, ``cassis``, ``ocams``, ``lrowac``, ``themisvis``, ``apollometric``,
-  ``nhlorri``, ``lomedium``, ``hyb2onc``, ``reseau``): ISIS's forms, see
+  ``nhlorri``, ``lomedium``, ``hyb2onc``, ``reseau``, ``marci``): ISIS's forms, see
   :mod:`.isis_distortion` and docs/distortion.md.
 """
 
@@ -50,6 +50,7 @@ from .isis_distortion import (
     pack_lrowac,
     pack_lunarorbiter,
     pack_m3,
+    pack_marci,
     pack_mocwa,
     pack_nhlorri,
     pack_ocams,
@@ -86,6 +87,7 @@ __all__ = [
     "LOMEDIUM",
     "HYB2ONC",
     "RESEAU",
+    "MARCI",
     "KINDS",
 ]
 
@@ -111,6 +113,7 @@ NHLORRI = 18
 LOMEDIUM = 19
 HYB2ONC = 20
 RESEAU = 21
+MARCI = 22
 
 KINDS = {
     "radial": RADIAL,
@@ -136,6 +139,7 @@ KINDS = {
     "lomedium": LOMEDIUM,
     "hyb2onc": HYB2ONC,
     "reseau": RESEAU,
+    "marci": MARCI,
 }
 #: Length of the packed coefficient vectors (the reseau model's are as long as it needs).
 _NCOEF = 64
@@ -238,7 +242,8 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
                 MOCWA: pack_mocwa, CASSIS: pack_cassis, OCAMS: pack_ocams,
                 LROWAC: pack_lrowac, THEMISVIS: pack_themisvis,
                 APOLLOMETRIC: pack_apollometric, NHLORRI: pack_nhlorri,
-                LOMEDIUM: pack_lomedium, HYB2ONC: pack_hyb2onc, RESEAU: pack_reseau}[kind]
+                LOMEDIUM: pack_lomedium, HYB2ONC: pack_hyb2onc, RESEAU: pack_reseau,
+                MARCI: pack_marci}[kind]
         v = pack(reader, base)
         if v.size > c.size:
             c = np.zeros(v.size)

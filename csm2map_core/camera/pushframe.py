@@ -1,31 +1,42 @@
 """Native push-frame model, equivalent to usgscsm's UsgsAstroPushFrameSensorModel (LRO WAC,
-THEMIS VIS): a stack of framelets, each a short frame exposed at its own time.
+THEMIS VIS, MRO MARCI): a stack of framelets, each a short frame exposed at its own time.
 
 State as the line scanner's (``linescan.trajectory``): positions resampled to max(n, 25)
 nodes, the sensor -> body rotation SLERP-resampled, both read by Lagrange interpolation.
 
 Framelets: H = (framelet_height - num_lines_overlap) // detector_line_summing image lines
-each (usgscsm's integer arithmetic), N = lines // H of them, lines = (image_lines //
-framelet_height) (framelet_height - num_lines_overlap). Image line l lies in framelet
-f = int(l / H) (reversed: N - 1 - f when ``framelet_order_reversed``), exposed at
-``starting_ephemeris_time + exposure_duration / 2 + f interframe_delay``; its line within
-the framelet is fmod(l, H) (H minus that when ``framelets_flipped``) plus half the
-overlap, which goes through the detector map (summing, starting line, iTrans) as a frame
-camera's line does. Rays, distortion and the ellipsoid are the line scanner's (look
-(-x, -y, -f), the root of smaller magnitude).
+each (usgscsm's integer arithmetic). usgscsm's ISD: N = lines // H of them, lines =
+(image_lines // framelet_height) (framelet_height - num_lines_overlap), the image starting
+on a framelet's first line. Our key ``framelet_line_offset`` o (0 <= o < H, whole lines)
+puts the image's first line o lines into its first framelet, as ISIS's
+PushFrameCameraDetectorMap places a cropped cube in its parent's framelets; then every
+image line is kept, partial framelets included: N = ceil((o + lines) / H). Image line l
+lies in framelet f = int((l + o) / H) (reversed: N - 1 - f when
+``framelet_order_reversed``), exposed at ``starting_ephemeris_time + exposure_duration / 2
++ f interframe_delay``; its line within the framelet is fmod(l + o, H) (H minus that when
+``framelets_flipped``) plus half the overlap, which goes through the detector map
+(summing, starting line, iTrans) as a frame camera's line does. Rays, distortion and the
+ellipsoid are the line scanner's (look (-x, -y, -f), the root of smaller magnitude).
+Our key ``framelet_parity`` (0 or 1) says that only framelets f with f % 2 equal to it
+hold data, the others being Null (ISIS's even / odd cubes: ``Framelets = Even``); see
+docs/push_frame.md.
 
-``ground_to_image`` is usgscsm's: at most 20 secant steps over whole framelets on the
-ground point's distance (in lines, undistorted) from the framelet's middle line, from the
-first and last framelets, clipped to 0 ... N; then the point's line and sample in that
-framelet, closed form with the inverse distortion. Two departures from usgscsm, both so
-that the answer is an image point of the ground point: usgscsm adds the framelet's first
-line to the detector line without undoing ``framelets_flipped`` (we undo it), and its
-framelet choice, made on undistorted lines, can leave the distorted point off that
-framelet's lines (seen at the edges of LRO WAC UV, 1 px off; we then take the neighbour
-framelet that holds it, nearer its middle). Framelets overlap on the ground:
-a point seen by two comes back in the framelet whose middle it is nearer (as in usgscsm),
-which for an image point in the outer part of its framelet is another image point of the
-same ground point.
+``ground_to_image``: the framelet whose sensor position is nearest the ground point (as
+ISIS's PushFrameCameraGroundMap starts: 17 framelets evenly spaced, then a ternary
+search), then at most 20 secant steps over whole framelets on the ground point's distorted
+line relative to the framelet's middle line, from that framelet and the next, clipped to 0
+... N - 1. usgscsm's search starts from the first and last framelets, which on a long
+image (a MARCI swath, an hour from pole to pole) do not see the point, and it measures
+undistorted lines, several framelets off with MARCI's fisheye. Then, among that framelet
+and the two on either side, the framelets whose lines hold the point: one with data before
+one without (ISIS's PushFrameCameraGroundMap keeps to the cube's parity), then the one
+whose middle is nearest (usgscsm's and ISIS's criterion). A point that no framelet near
+holds is NaN, except beyond the first or the last framelet, which are extended (a point
+off the image's ends keeps a line outside the image, as a line scanner's does). The answer
+is always an image point of the ground point; usgscsm adds the framelet's first line to
+the detector line without undoing ``framelets_flipped`` (we undo it). Framelets overlap on
+the ground: an image point in the outer part of its framelet may come back in the
+neighbour, another image point of the same ground point.
 """
 
 from __future__ import annotations
@@ -38,28 +49,27 @@ import numpy as np
 
 from ..jit import ngjit
 from .base import SensorModel, frozen_array
-from .distortion import RADIAL
 from .isd_access import IsdReader
-from .linescan import LineScanModel, _detector, _rays_kernel, _sun_table, trajectory
+from .linescan import (
+    LineScanModel,
+    _detector,
+    _line_time,
+    _rays_kernel,
+    _state,
+    _sun_table,
+    trajectory,
+)
 
 __all__ = ["PushFrameModel"]
 
 log = logging.getLogger(__name__)
 
 _MAX_FRAMELET_STEPS = 20  # usgscsm's groundToImage
-#: Layout of the framelet geometry vector: H, N, flipped, half the overlap.
-_F_H, _F_N, _F_FLIP, _F_HALF_OVERLAP = 0, 1, 2, 3
-
-
-@ngjit
-def _frame_distance(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, zs, geo, none,
-                    p, q, R):
-    """Lines from the middle of framelet ``f`` to the ground point, undistorted (usgscsm's
-    calcFrameDistance)."""
-    h = geo[_F_H]
-    line, _ = _detector((f + 0.5) * h, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                        P, RADIAL, none, (), zs, p, q, R)
-    return line - geo[_F_HALF_OVERLAP] - 0.5 * h
+_COARSE_FRAMELETS = 17  # framelets the nearest-framelet search looks at first
+#: Layout of the framelet geometry vector: H, N, flipped, half the overlap, the image's
+#: first line within its first framelet, the parity of the framelets holding data (-1: all).
+_F_H, _F_N, _F_FLIP, _F_HALF_OVERLAP, _F_OFFSET, _F_PARITY = 0, 1, 2, 3, 4, 5
+_EDGE = 1e-9  # lines; a point this close to a framelet's edge is on it (rounding)
 
 
 @ngjit
@@ -67,12 +77,22 @@ def _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P
                     disis, zs, geo, p, q, R):
     """(line within framelet ``f``, sample) of the ground point, flip undone."""
     h = geo[_F_H]
-    line, sample = _detector(0.5 + h * f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                             qorder, P, dkind, dcoef, disis, zs, p, q, R)
+    line, sample = _detector((f + 0.5) * h - geo[_F_OFFSET], gx, gy, gz, lsr, pos, t0e, dte,
+                             quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, p, q, R)
     line -= geo[_F_HALF_OVERLAP]
     if geo[_F_FLIP] > 0.0:
         line = h - line
     return line, sample
+
+
+@ngjit
+def _frame_distance(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef,
+                    disis, zs, geo, p, q, R):
+    """Lines from the middle of framelet ``f`` to the ground point (usgscsm's
+    calcFrameDistance, on the distorted line as ISIS's PushFrameCameraGroundMap measures it)."""
+    line, _ = _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                              dkind, dcoef, disis, zs, geo, p, q, R)
+    return line - 0.5 * geo[_F_H]
 
 
 @ngjit
@@ -82,42 +102,105 @@ def _round(x):
 
 
 @ngjit
+def _slant(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo, p, q, R):
+    """Distance (m) from the sensor at framelet ``f``'s time to the ground point."""
+    t = _line_time((f + 0.5) * geo[_F_H] - geo[_F_OFFSET], lsr)
+    _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
+    return math.sqrt((gx - p[0]) ** 2 + (gy - p[1]) ** 2 + (gz - p[2]) ** 2)
+
+
+@ngjit
+def _nearest_framelet(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo, p, q, R):
+    """The framelet whose sensor position is nearest the ground point (ISIS's
+    PushFrameCameraGroundMap starts there): the nearest of at most 17 framelets evenly
+    spaced, then a ternary search between its neighbours among them."""
+    n = int(geo[_F_N])
+    m = min(n, _COARSE_FRAMELETS)
+    best, best_d = 0, math.inf
+    for k in range(m):
+        f = k if m == n else int(_round(k * (n - 1.0) / (m - 1.0)))
+        d = _slant(float(f), gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo, p, q,
+                   R)
+        if d < best_d:
+            best, best_d = f, d
+    if m == n:
+        return float(best)
+    gap = int(math.ceil((n - 1.0) / (m - 1.0)))
+    lo, hi = max(best - gap, 0), min(best + gap, n - 1)
+    while hi - lo > 2:
+        a, b = lo + (hi - lo) // 3, hi - (hi - lo) // 3
+        if _slant(float(a), gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo, p, q,
+                  R) < _slant(float(b), gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
+                              geo, p, q, R):
+            hi = b - 1
+        else:
+            lo = a + 1
+    best, best_d = lo, math.inf
+    for f in range(lo, hi + 1):
+        d = _slant(float(f), gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo, p, q,
+                   R)
+        if d < best_d:
+            best, best_d = f, d
+    return float(best)
+
+
+@ngjit
+def _held(f, geo):
+    """True when framelet ``f`` holds data (every framelet, or those of the cube's parity)."""
+    return geo[_F_PARITY] < 0.0 or f - 2.0 * math.floor(0.5 * f) == geo[_F_PARITY]
+
+
+@ngjit
 def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, geo,
                 out):
-    none = np.zeros(3)  # radial, all zero: _detector then projects without distortion
     p = np.empty(3)
     q = np.empty(12)
     R = np.empty((3, 3))
     h, n = geo[_F_H], geo[_F_N]
     for i in range(ground.shape[0]):
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
-        f0 = 0.0
-        d0 = _frame_distance(f0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, zs,
-                             geo, none, p, q, R)
-        f1 = n - 1.0
-        d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, zs,
-                             geo, none, p, q, R)
+        f0 = _nearest_framelet(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo,
+                               p, q, R)
+        d0 = _frame_distance(f0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                             dkind, dcoef, disis, zs, geo, p, q, R)
+        f1 = f0 + 1.0 if f0 < n - 1.0 else max(f0 - 1.0, 0.0)
+        d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
+                             dkind, dcoef, disis, zs, geo, p, q, R)
+        if not math.isfinite(d1):
+            f1, d1 = f0, d0
         for _ in range(_MAX_FRAMELET_STEPS):
-            if f0 == f1 or d0 == d1 or not math.isfinite(d1):
+            if f0 == f1 or d0 == d1 or not math.isfinite(d1) or not math.isfinite(d0):
                 break
             offset = d1 * (f1 - f0) / (d1 - d0)
             f0, d0 = f1, d1
-            f1 = min(max(_round(f1 - offset), 0.0), n)
+            f1 = min(max(_round(f1 - offset), 0.0), n - 1.0)
             d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                                 zs, geo, none, p, q, R)
-        line, sample = _framelet_point(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                                       qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
-        if not 0.0 <= line <= h:  # off this framelet's lines: a neighbour holds the point
-            best = math.inf
-            for f in (f1 - 1.0, f1 + 1.0):
-                if not 0.0 <= f < n:
-                    continue
-                l2, s2 = _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                                         qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
-                if 0.0 <= l2 <= h and abs(l2 - 0.5 * h) < best:
-                    best, f1, line, sample = abs(l2 - 0.5 * h), f, l2, s2
-        out[i, 0] = f1 * h + line
-        out[i, 1] = sample
+                                 dkind, dcoef, disis, zs, geo, p, q, R)
+        # The framelets near the secant's that hold the point: those with data first, then
+        # the one whose middle is nearest (ISIS's PushFrameCameraGroundMap criterion).
+        best_f, best_d, best_held = -1.0, math.inf, False
+        line, sample = math.nan, math.nan
+        for k in range(int(max(f1 - 2.0, 0.0)), int(min(f1 + 2.0, n - 1.0)) + 1):
+            f = float(k)
+            lk, sk = _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
+                                     qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
+            if not -_EDGE <= lk <= h + _EDGE:
+                continue
+            held, d = _held(f, geo), abs(lk - 0.5 * h)
+            if (held and not best_held) or (held == best_held and d < best_d):
+                best_f, best_d, best_held, line, sample = f, d, held, lk, sk
+        if best_f < 0.0 and (f1 == 0.0 or f1 == n - 1.0):
+            # beyond the image's first or last framelet: that framelet, extended
+            lk, sk = _framelet_point(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
+                                     qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
+            if (f1 == 0.0 and lk < 0.0) or (f1 == n - 1.0 and lk > h):
+                best_f, line, sample = f1, lk, sk
+        if best_f < 0.0:
+            out[i, 0] = math.nan
+            out[i, 1] = math.nan
+        else:
+            out[i, 0] = best_f * h + line - geo[_F_OFFSET]
+            out[i, 1] = sample
 
 
 class PushFrameModel(LineScanModel):
@@ -130,7 +213,8 @@ class PushFrameModel(LineScanModel):
 
     kind = "pushframe"
     _root = "smaller"
-    #: framelet lines, framelets, flipped (0/1), half the overlap
+    #: framelet lines, framelets, flipped (0/1), half the overlap, the first line's offset
+    #: in its framelet, the parity of the framelets with data (-1: all)
     _geo: np.ndarray
 
     def __init__(self, reader: IsdReader) -> None:
@@ -145,8 +229,22 @@ class PushFrameModel(LineScanModel):
         if h < 1:
             raise reader.error("framelet_height", f"gives framelets of {h} image lines",
                                "check framelet_height and detector_line_summing")
-        lines = (self.image_size[0] // height) * (height - overlap)
-        n = lines // h
+        offset, parity = 0.0, -1.0
+        if reader.has("framelet_line_offset"):  # ISIS's lattice: every line, crops too
+            offset = reader.float("framelet_line_offset")
+            if not 0.0 <= offset < h or offset != int(offset):
+                raise reader.error("framelet_line_offset", f"is {offset}", f"a whole number "
+                                   f"of lines from 0 to {h - 1} (the framelet's lines)")
+            lines = self.image_size[0]
+            n = -(-(int(offset) + lines) // h)
+        else:  # usgscsm's: whole framelets only
+            lines = (self.image_size[0] // height) * (height - overlap)
+            n = lines // h
+        if reader.has("framelet_parity"):
+            parity = reader.float("framelet_parity")
+            if parity not in (0.0, 1.0):
+                raise reader.error("framelet_parity", f"is {parity}", "0 (framelets 0, 2, "
+                                   "...) or 1 (framelets 1, 3, ...) hold the data")
         if n < 1:
             raise reader.error("image_lines", f"holds no whole framelet of {height} lines")
         self._set("image_size", (lines, self.image_size[1]))
@@ -156,17 +254,18 @@ class PushFrameModel(LineScanModel):
         start = (reader.float("starting_ephemeris_time")
                  + 0.5 * reader.float("exposure_duration") - center)
         times = start + order * reader.float("interframe_delay")
-        self._set("_lsr", frozen_array(np.column_stack([k * h, times, np.zeros(k.size)])))
+        self._set("_lsr", frozen_array(np.column_stack([k * h - offset, times,
+                                                        np.zeros(k.size)])))
         self._set("_geo", frozen_array([h, n, float(bool(reader.get("framelets_flipped"))),
-                                        overlap // 2]))
+                                        overlap // 2, offset, parity]))
         for name, value in trajectory(reader, center).items():
             self._set(name, value)
         self._set_optics(_sun_table(reader))
         log.debug("push frame %s: %d framelets of %d lines", reader.name, n, h)
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        h, _, flipped, half_overlap = self._geo
-        within = np.fmod(line, h)
+        h, _, flipped, half_overlap, offset, _ = self._geo
+        within = np.fmod(line + offset, h)
         if flipped:
             within = h - within
         n = line.size
