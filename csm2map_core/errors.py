@@ -19,6 +19,7 @@ __all__ = [
     "KernelError",
     "IsdError",
     "SensorModelError",
+    "StateError",
     "ProjectionError",
     "MapFileError",
     "ShapeModelError",
@@ -71,6 +72,10 @@ class IsdError(Csm2MapError, ValueError):
 
 class SensorModelError(Csm2MapError, ValueError):
     """A sensor model cannot be built or evaluated."""
+
+
+class StateError(Csm2MapError, ValueError):
+    """A CSM model state is malformed, of a model we do not evaluate, or does not fit."""
 
 
 class ProjectionError(Csm2MapError, ValueError):

@@ -185,14 +185,23 @@ class SensorModel(abc.ABC):
         if lines <= 0 or samples <= 0:
             raise reader.error("image_lines", f"gives an empty image {lines}x{samples}")
         radii = biaxial_radii_from_isd(reader)
-        self._set("name", reader.name)
-        self._set("image_size", (lines, samples))
+        self._init_common(reader.name, (lines, samples), radii,
+                          triaxial_radii_from_isd(reader, radii), focal,
+                          (reader.float("reference_height.minheight", -1000.0),
+                           reader.float("reference_height.maxheight", 1000.0)),
+                          reader.float("center_ephemeris_time"))
+
+    def _init_common(self, name: str, image_size: tuple[int, int], radii: tuple[float, float],
+                     triaxial: tuple[float, float, float], focal: FocalPlane,
+                     reference_height: tuple[float, float], center_time: float) -> None:
+        """What every model holds, whatever it was built from (an ISD or a state)."""
+        self._set("name", name)
+        self._set("image_size", image_size)
         self._set("radii", radii)
-        self._set("triaxial_radii", triaxial_radii_from_isd(reader, radii))
+        self._set("triaxial_radii", triaxial)
         self._set("focal", focal)
-        self._set("reference_height", (reader.float("reference_height.minheight", -1000.0),
-                                       reader.float("reference_height.maxheight", 1000.0)))
-        self._set("center_time", reader.float("center_ephemeris_time"))
+        self._set("reference_height", reference_height)
+        self._set("center_time", center_time)
 
     # -- immutability -----------------------------------------------------------------
     def _set(self, name: str, value: Any) -> None:

@@ -74,6 +74,9 @@ __all__ = [
     "LROWAC",
     "THEMISVIS",
     "KINDS",
+    "USGSCSM_TYPES",
+    "distortion_from_usgscsm",
+    "usgscsm_distortion",
 ]
 
 RADIAL = 0
@@ -211,6 +214,43 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
         c[: v.size] = v
     c.setflags(write=False)
     return Distortion(str(name).lower(), kind, c)
+
+
+#: usgscsm's DistortionType numbers (its Distortion.h enum) of the models we share with
+#: it, and how many coefficients its state holds for each (docs/csm_state.md).
+USGSCSM_TYPES = {RADIAL: 0, TRANSVERSE: 1, KAGUYALISM: 2, DAWNFC: 3, LROLROCNAC: 4, CAHVOR: 5,
+                 RADTAN: 7}
+_USGSCSM_SIZES = {RADIAL: 3, TRANSVERSE: 20, KAGUYALISM: 10, DAWNFC: 1, LROLROCNAC: 1,
+                  CAHVOR: 5, RADTAN: 5}
+_USGSCSM_NAMES = {0: "radial", 1: "transverse", 2: "kaguyalism", 3: "dawnfc", 4: "lrolrocnac",
+                  5: "cahvor", 6: "lunarorbiter", 7: "radtan", 8: "kplo_shadowcam"}
+
+
+def distortion_from_usgscsm(kind: int, coeffs: Any) -> Distortion:
+    """The model of a state's ``m_distortionType`` and ``m_opticalDistCoeffs`` (packed as
+    usgscsm packs them); ValueError for a type we do not evaluate as usgscsm does."""
+    ours = {v: k for k, v in USGSCSM_TYPES.items()}.get(int(kind))
+    if ours is None:
+        name = _USGSCSM_NAMES.get(int(kind), "unknown")
+        raise ValueError(f"m_distortionType {kind} ({name}) is not one csm2map evaluates; "
+                         f"supported: {sorted(USGSCSM_TYPES.values())}")
+    v = np.asarray(coeffs, dtype=np.float64).ravel()
+    if v.size > _NCOEF or not np.all(np.isfinite(v)):
+        raise ValueError(f"m_opticalDistCoeffs holds {v.size} values or non-finite ones")
+    c = np.zeros(_NCOEF)
+    c[: v.size] = v
+    c.setflags(write=False)
+    return Distortion({v: k for k, v in KINDS.items()}[ours], ours, c)
+
+
+def usgscsm_distortion(distortion: Distortion) -> tuple[int, list[float]]:
+    """(m_distortionType, m_opticalDistCoeffs) of a model; ValueError for ISIS's models,
+    which usgscsm's state cannot express."""
+    kind = USGSCSM_TYPES.get(distortion.kind)
+    if kind is None:
+        raise ValueError(f"the {distortion.name} distortion is ISIS's; usgscsm's state has "
+                         "no form for it")
+    return kind, [float(x) for x in distortion.coeffs[: _USGSCSM_SIZES[distortion.kind]]]
 
 
 def no_distortion() -> Distortion:

@@ -105,8 +105,13 @@ class FrameModel(SensorModel):
 
     def __init__(self, reader: IsdReader) -> None:
         super().__init__(reader)
-        focal = self.focal
         time, position, rotation = _exposure_state(reader, self.center_time)
+        self._set_exposure(time, position, rotation, _sun_table(reader))
+
+    def _set_exposure(self, time: float, position: np.ndarray, rotation: np.ndarray,
+                      sun: Any) -> None:
+        """The exposure: body-fixed position (m), sensor -> body rotation, the sun."""
+        focal = self.focal
         self._set("_S", frozen_array(position))
         self._set("exposure_time", time)
         self._set("_R", frozen_array(rotation))
@@ -114,7 +119,7 @@ class FrameModel(SensorModel):
         self._set("_dkind", int(focal.distortion.kind))
         self._set("_dcoef", focal.distortion.coeffs)
         self._set("_disis", focal.distortion.isis)
-        self._set("_sun", _sun_table(reader))
+        self._set("_sun", sun)
         self._set("_zsign", 1.0)
         self._set("_zsign", self._look_sign())
         # usgscsm intersects its ray R (x, y, f) with root (-B - sqrt(D)) / 2A. Where that

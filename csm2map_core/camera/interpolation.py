@@ -21,6 +21,7 @@ from ..jit import ngjit
 __all__ = [
     "lagrange_uniform",
     "hermite_resample",
+    "hermite_velocity",
     "linear_resample",
     "quat_multiply",
     "quat_conjugate",
@@ -131,6 +132,22 @@ def hermite_resample(times: np.ndarray, pos: np.ndarray, vel: np.ndarray,
     h01 = -2 * s3 + 3 * s2
     h11 = s3 - s2
     return h00 * pos[i] + h10 * h * vel[i] + h01 * pos[i + 1] + h11 * h * vel[i + 1]
+
+
+def hermite_velocity(times: np.ndarray, pos: np.ndarray, vel: np.ndarray | None,
+                     t: np.ndarray) -> np.ndarray:
+    """The time derivative of :func:`hermite_resample` (of :func:`linear_resample`
+    without velocities), as ale's States give a resampled state's velocity."""
+    if times.size == 1:
+        return np.repeat((np.zeros(3) if vel is None else vel)[:1], t.size, axis=0)
+    i = _segment(times, t)
+    h = (times[i + 1] - times[i])[:, None]
+    if vel is None:
+        return (pos[i + 1] - pos[i]) / h
+    s = ((t - times[i])[:, None]) / h
+    s2 = s * s
+    return ((6 * s2 - 6 * s) / h * pos[i] + (3 * s2 - 4 * s + 1) * vel[i]
+            + (6 * s - 6 * s2) / h * pos[i + 1] + (3 * s2 - 2 * s) * vel[i + 1])
 
 
 def linear_resample(times: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -48,6 +49,7 @@ from .distortion import RADIAL, apply_one, remove_one
 from .interpolation import (
     _lagrange_eval,
     hermite_resample,
+    hermite_velocity,
     linear_resample,
     make_continuous,
     quat_conjugate,
@@ -56,8 +58,8 @@ from .interpolation import (
 )
 from .isd_access import IsdReader, unit_to_metres
 
-__all__ = ["LineScanModel", "orientation_table", "body_rotation_at", "sensor_to_body_table",
-           "trajectory"]
+__all__ = ["LineScanModel", "Adjustment", "trajectory_velocities", "orientation_table",
+           "body_rotation_at", "sensor_to_body_table", "trajectory"]
 
 log = logging.getLogger(__name__)
 
@@ -148,6 +150,29 @@ def trajectory(r: IsdReader, center: float) -> dict[str, Any]:
     }
 
 
+def trajectory_velocities(r: IsdReader) -> np.ndarray:
+    """Body-fixed sensor velocities (m/s) on :func:`trajectory`'s position nodes, as
+    usgscsm writes a state's m_velocities: ale's resampled velocity (the Hermite
+    derivative, the linear one without velocities) rotated into the body frame, plus the
+    rotation's own term from ``body_rotation.angular_velocities`` where the ISD has them."""
+    pt, pp, pv = _positions(r, "instrument_position")
+    n_nodes = max(pt.size, MIN_POSITION_NODES)
+    t_nodes = (np.full(n_nodes, pt[0]) if pt.size == 1
+               else pt[0] + (pt[-1] - pt[0]) / (n_nodes - 1) * np.arange(n_nodes))
+    p_j2000 = hermite_resample(pt, pp, pv, t_nodes) if pv is not None else linear_resample(
+        pt, pp, t_nodes)
+    v_j2000 = hermite_velocity(pt, pp, pv, t_nodes)
+    body = body_rotation_at(r, t_nodes)
+    out = np.einsum("nij,nj->ni", body, v_j2000)
+    if r.has("body_rotation.angular_velocities"):
+        bt = r.times("body_rotation.ephemeris_times")
+        av = r.array("body_rotation.angular_velocities", (bt.size, 3))
+        w = linear_resample(bt, av, t_nodes)
+        # ale: R (v + S(w) p), S(w) p = p x w (its skew matrix is NAIF's transposed)
+        out = out + np.einsum("nij,nj->ni", body, np.cross(p_j2000, w))
+    return out
+
+
 # ------------------------------------------------------------------------------ kernels
 
 
@@ -187,24 +212,82 @@ def _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p_out, q_out, R):
     R[2, 2] = w * w - x * x - y * y + z * z
 
 
+#: Layout of the adjustment vector of an adjusted camera (``adj = (velocities, a)``):
+#: usgscsm's 16 parameter values (m_currentParameterValue), then the scales it divides
+#: them by. See docs/csm_state.md.
+A_HALF_TIME, A_FLYING_HEIGHT, A_HALF_SWATH, A_SIZE = 16, 17, 18, 19
+
+
+@ngjit
+def _adjust_position(t, vel, a, t0e, dte, p, q):
+    """usgscsm's getAdjSensorPosVel: the in-track, cross-track and radial biases and
+    their rates added to the position ``p`` at time ``t`` (``q``: 12 slots of scratch)."""
+    _lagrange_eval(vel, t0e, dte, t, 8, q, q, 4)
+    vx, vy, vz = q[0], q[1], q[2]
+    px, py, pz = p[0], p[1], p[2]
+    rm = math.sqrt(px * px + py * py + pz * pz)
+    rx, ry, rz = px / rm, py / rm, pz / rm
+    cx, cy, cz = py * vz - pz * vy, pz * vx - px * vz, px * vy - py * vx
+    cm = math.sqrt(cx * cx + cy * cy + cz * cz)
+    cx, cy, cz = cx / cm, cy / cm, cz / cm
+    ix, iy, iz = cy * rz - cz * ry, cz * rx - cx * rz, cx * ry - cy * rx
+    at = t - t0e
+    ht = a[A_HALF_TIME]
+    di = a[0] + a[3] / ht * at
+    dc = a[1] + a[4] / ht * at
+    dr = a[2] + a[5] / ht * at
+    p[0] = px + ix * di + cx * dc + rx * dr
+    p[1] = py + iy * di + cy * dc + ry * dr
+    p[2] = pz + iz * di + cz * dc + rz * dr
+
+
+@ngjit
+def _attitude(t, a, t0q, x, y, z, inverse):
+    """usgscsm's attitude correction (calculateAttitudeCorrection) applied to the camera
+    vector (x, y, z), or its transpose with ``inverse``."""
+    n = (t - t0q) / a[A_HALF_TIME]
+    n2 = n * n
+    h, w = a[A_FLYING_HEIGHT], a[A_HALF_SWATH]
+    e0 = (a[6] + a[9] * n + a[12] * n2) / h
+    e1 = (a[7] + a[10] * n + a[13] * n2) / h
+    e2 = (a[8] + a[11] * n + a[14] * n2) / w
+    ca, sa = math.cos(e0), math.sin(e0)
+    cb, sb = math.cos(e1), math.sin(e1)
+    cc, sc = math.cos(e2), math.sin(e2)
+    m0, m1, m2 = cb * cc, -ca * sc + sa * sb * cc, sa * sc + ca * sb * cc
+    m3, m4, m5 = cb * sc, ca * cc + sa * sb * sc, -sa * cc + ca * sb * sc
+    m6, m7, m8 = -sb, sa * cb, ca * cb
+    if inverse:
+        return (m0 * x + m3 * y + m6 * z, m1 * x + m4 * y + m7 * z,
+                m2 * x + m5 * y + m8 * z)
+    return m0 * x + m1 * y + m2 * z, m3 * x + m4 * y + m5 * z, m6 * x + m7 * y + m8 * z
+
+
 @ngjit
 def _rays_kernel(lines, samples, dlines, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
-                 dcoef, disis, zs, out_pos, out_look):
+                 dcoef, disis, zs, adj, out_pos, out_look):
     """Rays of image (line, sample) seen on detector line ``dlines`` (0: a line scanner)."""
     f = P[P_F]
+    fz = f
+    if len(adj):  # usgscsm's losToEcf scales the camera ray's focal length by the bias
+        fz = f * (1.0 - adj[1][15] / adj[1][18])
     p = np.empty(3)
     q = np.empty(12)
     R = np.empty((3, 3))
     for i in range(lines.size):
         t = _line_time(lines[i], lsr)
         _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
+        if len(adj):
+            _adjust_position(t, adj[0], adj[1], t0e, dte, p, q)
         x, y = pixel_to_focal(dlines[i], samples[i], P)
         ux, uy = remove_one(x, y, dkind, dcoef, disis, f)
-        cx, cy, cz = -ux * zs, -uy * zs, -f * zs
+        cx, cy, cz = -ux * zs, -uy * zs, -fz * zs
         norm = math.sqrt(cx * cx + cy * cy + cz * cz)
         cx /= norm
         cy /= norm
         cz /= norm
+        if len(adj):
+            cx, cy, cz = _attitude(t, adj[1], t0q, cx, cy, cz, False)
         for j in range(3):
             out_pos[i, j] = p[j]
             out_look[i, j] = R[j, 0] * cx + R[j, 1] * cy + R[j, 2] * cz
@@ -212,19 +295,25 @@ def _rays_kernel(lines, samples, dlines, lsr, pos, t0e, dte, quat, t0q, dtq, qor
 
 @ngjit
 def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis,
-              zs, p, q, R):
+              zs, adj, p, q, R):
     """(detector-line residual, image sample) of a ground point seen at image ``line``."""
     t = _line_time(line, lsr)
     _state(t, pos, t0e, dte, quat, t0q, dtq, qorder, p, q, R)
+    if len(adj):
+        _adjust_position(t, adj[0], adj[1], t0e, dte, p, q)
     bx, by, bz = gx - p[0], gy - p[1], gz - p[2]
     cx = R[0, 0] * bx + R[1, 0] * by + R[2, 0] * bz
     cy = R[0, 1] * bx + R[1, 1] * by + R[2, 1] * bz
     cz = R[0, 2] * bx + R[1, 2] * by + R[2, 2] * bz
     f = P[P_F]
-    if cz * f * zs >= 0.0:  # behind the camera (it looks along -zs * z for f > 0)
+    fl = f
+    if len(adj):  # usgscsm's computeDetectorView: inverse attitude, focal length + bias
+        cx, cy, cz = _attitude(t, adj[1], t0q, cx, cy, cz, True)
+        fl = f + adj[1][15]
+    if cz * fl * zs >= 0.0:  # behind the camera (it looks along -zs * z for f > 0)
         return math.nan, math.nan
-    fx = cx * f / cz
-    fy = cy * f / cz
+    fx = cx * fl / cz
+    fy = cy * fl / cz
     dx, dy = apply_one(fx, fy, dkind, dcoef, disis, f)
     return focal_to_pixel(dx, dy, P)
 
@@ -286,7 +375,7 @@ def _same_piece(la, lb, lc, lsr, t0e, dte, t0q, dtq):
 
 @ngjit
 def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
-                      dcoef, disis, zs, out):
+                      dcoef, disis, zs, adj, out):
     """max(|r''| / 2|r'|, |sample''| / 2) per line by central differences of step h,
     NaN where the stencil crosses a node of the state tables."""
     p = np.empty(3)
@@ -299,11 +388,11 @@ def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qord
             continue
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
         ra, sa = _detector(la, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           dkind, dcoef, disis, zs, p, q, R)
+                           dkind, dcoef, disis, zs, adj, p, q, R)
         rb, sb = _detector(lb, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           dkind, dcoef, disis, zs, p, q, R)
+                           dkind, dcoef, disis, zs, adj, p, q, R)
         rc, sc = _detector(lc, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           dkind, dcoef, disis, zs, p, q, R)
+                           dkind, dcoef, disis, zs, adj, p, q, R)
         d1 = abs(rc - ra) / (2 * h)
         d2 = abs(rc - 2 * rb + ra) / (h * h)
         s2 = abs(sc - 2 * sb + sa) / (h * h)
@@ -313,7 +402,7 @@ def _curvature_kernel(lines, ground, h, lsr, pos, t0e, dte, quat, t0q, dtq, qord
 
 @ngjit
 def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs,
-                proj, tol, out):
+                adj, proj, tol, out):
     """Per point: secant iterations on the detector-line residual r(line).
 
     r(l) ~ slope * (l* - l). The first step uses the modelled slope; then secants. A
@@ -331,11 +420,11 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
         out[i, 1] = math.nan
         l0, _, sl = _guess(gx, gy, gz, proj)
         r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                           dkind, dcoef, disis, zs, p, q, R)
+                           dkind, dcoef, disis, zs, adj, p, q, R)
         if not math.isfinite(r0):
             l0 = 0.5 * proj[_G_SIZE]
             r0, s0 = _detector(l0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                               P, dkind, dcoef, disis, zs, p, q, R)
+                               P, dkind, dcoef, disis, zs, adj, p, q, R)
             if not math.isfinite(r0):
                 continue
         if abs(r0 / sl) <= tol:
@@ -345,7 +434,7 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
         l1 = l0 + r0 / sl
         for _ in range(_MAX_SECANT):
             r1, s1 = _detector(l1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                               P, dkind, dcoef, disis, zs, p, q, R)
+                               P, dkind, dcoef, disis, zs, adj, p, q, R)
             if not math.isfinite(r1):
                 break
             if r1 == r0:
@@ -379,13 +468,13 @@ def _undistorted_detector(s, P, dkind, dcoef, disis):
 
 @ngjit
 def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis,
-                  zs, proj, tol, none, p, q, R):
+                  zs, adj, proj, tol, none, p, q, R):
     """(line, sample) of one ground point by _g2i_folded_kernel's method, or NaNs."""
     ln, sm, _ = _guess(gx, gy, gz, proj)
     pl, ps = _detector(ln, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, RADIAL,
-                       none, (), zs, p, q, R)
+                       none, (), zs, adj, p, q, R)
     al, as_ = _detector(ln + 0.01, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                        RADIAL, none, (), zs, p, q, R)
+                        RADIAL, none, (), zs, adj, p, q, R)
     gll, gls = (al - pl) / 0.01, (as_ - ps) / 0.01  # dG / dline
     ul, us = _undistorted_detector(sm, P, dkind, dcoef, disis)
     res = abs(ul - pl) + abs(us - ps)
@@ -408,7 +497,7 @@ def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dki
         for _ in range(30):  # halve the step until |U - G| drops
             l2, s2 = ln + step * dl, sm + step * ds
             ql, qs = _detector(l2, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                               RADIAL, none, (), zs, p, q, R)
+                               RADIAL, none, (), zs, adj, p, q, R)
             vl, vs = _undistorted_detector(s2, P, dkind, dcoef, disis)
             nres = abs(vl - ql) + abs(vs - qs)
             if nres < res:
@@ -426,7 +515,7 @@ def _folded_point(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dki
 
 @ngjit
 def _g2i_folded_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis,
-                       zs, proj, tol, out):
+                       zs, adj, proj, tol, out):
     """ground_to_image where the distortion folds over the detector (see _folds).
 
     There the inverse distortion has several roots and is ill-conditioned near the fold,
@@ -443,12 +532,12 @@ def _g2i_folded_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dk
     for i in range(ground.shape[0]):
         out[i, 0], out[i, 1] = _folded_point(
             ground[i, 0], ground[i, 1], ground[i, 2], lsr, pos, t0e, dte, quat, t0q, dtq,
-            qorder, P, dkind, dcoef, disis, zs, proj, tol, none, p, q, R)
+            qorder, P, dkind, dcoef, disis, zs, adj, proj, tol, none, p, q, R)
 
 
 @ngjit
 def _slopes_kernel(lines, ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind,
-                   dcoef, disis, zs, out):
+                   dcoef, disis, zs, adj, out):
     """Slope -dr/dl of the detector-line residual at (line, ground point) pairs."""
     p = np.empty(3)
     q = np.empty(12)
@@ -456,9 +545,9 @@ def _slopes_kernel(lines, ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
     for i in range(lines.size):
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
         ra, _ = _detector(lines[i] - 0.5, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                          qorder, P, dkind, dcoef, disis, zs, p, q, R)
+                          qorder, P, dkind, dcoef, disis, zs, adj, p, q, R)
         rb, _ = _detector(lines[i] + 0.5, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                          qorder, P, dkind, dcoef, disis, zs, p, q, R)
+                          qorder, P, dkind, dcoef, disis, zs, adj, p, q, R)
         out[i] = ra - rb
 
 
@@ -471,6 +560,30 @@ def _times_kernel(lines, lsr, out):
 # -------------------------------------------------------------------------------- model
 
 
+@dataclass(frozen=True)
+class Adjustment:
+    """usgscsm's adjustable parameters of a line scanner or push frame (a state's
+    ``m_currentParameterValue``) and what the model divides them by.
+
+    ``values``: the 16 parameters (metres; see docs/csm_state.md); ``half_time`` (s),
+    ``flying_height`` and ``half_swath`` (m): the state's m_halfTime, m_flyingHeight,
+    m_halfSwath; ``velocities``: body-fixed sensor velocities (m/s) on the position
+    nodes, which define the in-track and cross-track directions.
+    """
+
+    values: tuple[float, ...]
+    half_time: float
+    flying_height: float
+    half_swath: float
+    velocities: np.ndarray
+
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
+        """(velocities, packed vector) as the kernels take them (``A_*`` indices)."""
+        return (frozen_array(self.velocities),
+                frozen_array([*self.values, self.half_time, self.flying_height,
+                              self.half_swath]))
+
+
 class LineScanModel(SensorModel):
     """usgscsm-compatible pushbroom model built from an ISD (see the module docstring)."""
 
@@ -479,37 +592,46 @@ class LineScanModel(SensorModel):
 
     def __init__(self, reader: IsdReader) -> None:
         super().__init__(reader)
-        focal = self.focal
-        lines, _ = self.image_size
-        center = self.center_time
-
         lsr = reader.array("line_scan_rate", (None, 3))
         if lsr.shape[0] == 0:
             raise reader.error("line_scan_rate", "is empty")
         if lsr.shape[0] > 1 and not np.all(np.diff(lsr[:, 0]) > 0):
             raise reader.error("line_scan_rate", "start lines are not increasing")
         self._set("_lsr", frozen_array(lsr))
+        self._set_state(trajectory(reader, self.center_time), _sun_table(reader), None)
+        self._finish()
 
-        for name, value in trajectory(reader, center).items():
+    def _set_state(self, tables: dict[str, Any], sun: Any, adjustment: Adjustment | None
+                   ) -> None:
+        """The state tables (see :func:`trajectory`), the sun and the adjustments."""
+        focal = self.focal
+        for name, value in tables.items():
             self._set(name, value)
         self._set("_P", focal.packed())
         self._set("_dkind", int(focal.distortion.kind))
         self._set("_dcoef", focal.distortion.coeffs)
         self._set("_disis", focal.distortion.isis)
-        self._set("_sun", _sun_table(reader))
+        self._set("_sun", sun)
+        self._set("adjustment", adjustment)
+        # () prunes every adjustment branch of the kernels: an unadjusted camera runs the
+        # code it ran before adjustments existed (see Distortion.isis for the trick)
+        self._set("_adj", () if adjustment is None else adjustment.kernel_args())
         self._set("_zsign", 1.0)
         self._set("_zsign", self._look_sign())
+
+    def _finish(self) -> None:
         self._set("_proj", self._fit_first_guess())
         if self._proj[_G_FOLDS]:
             log.info("%s: the distortion folds over the detector; ground_to_image solves in "
-                     "the undistorted focal plane", reader.name)
-        log.debug("line scanner %s: %d position nodes, %d quaternion nodes", reader.name,
+                     "the undistorted focal plane", self.name)
+        log.debug("line scanner %s: %d position nodes, %d quaternion nodes", self.name,
                   self._pos.shape[0], self._quat.shape[0])
 
     # -- internals -----------------------------------------------------------------------
     def _kernel_state(self) -> tuple[Any, ...]:
         return (self._lsr, self._pos, self._t0e, self._dte, self._quat, self._t0q, self._dtq,
-                self._qorder, self._P, self._dkind, self._dcoef, self._disis, self._zsign)
+                self._qorder, self._P, self._dkind, self._dcoef, self._disis, self._zsign,
+                self._adj)
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = line.size

@@ -52,23 +52,23 @@ _F_H, _F_N, _F_FLIP, _F_HALF_OVERLAP = 0, 1, 2, 3
 
 
 @ngjit
-def _frame_distance(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, zs, geo, none,
-                    p, q, R):
+def _frame_distance(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, zs, adj, geo,
+                    none, p, q, R):
     """Lines from the middle of framelet ``f`` to the ground point, undistorted (usgscsm's
     calcFrameDistance)."""
     h = geo[_F_H]
     line, _ = _detector((f + 0.5) * h, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder,
-                        P, RADIAL, none, (), zs, p, q, R)
+                        P, RADIAL, none, (), zs, adj, p, q, R)
     return line - geo[_F_HALF_OVERLAP] - 0.5 * h
 
 
 @ngjit
 def _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef,
-                    disis, zs, geo, p, q, R):
+                    disis, zs, adj, geo, p, q, R):
     """(line within framelet ``f``, sample) of the ground point, flip undone."""
     h = geo[_F_H]
     line, sample = _detector(0.5 + h * f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                             qorder, P, dkind, dcoef, disis, zs, p, q, R)
+                             qorder, P, dkind, dcoef, disis, zs, adj, p, q, R)
     line -= geo[_F_HALF_OVERLAP]
     if geo[_F_FLIP] > 0.0:
         line = h - line
@@ -82,8 +82,8 @@ def _round(x):
 
 
 @ngjit
-def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, geo,
-                out):
+def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, adj,
+                geo, out):
     none = np.zeros(3)  # radial, all zero: _detector then projects without distortion
     p = np.empty(3)
     q = np.empty(12)
@@ -93,10 +93,10 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
         gx, gy, gz = ground[i, 0], ground[i, 1], ground[i, 2]
         f0 = 0.0
         d0 = _frame_distance(f0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, zs,
-                             geo, none, p, q, R)
+                             adj, geo, none, p, q, R)
         f1 = n - 1.0
         d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, zs,
-                             geo, none, p, q, R)
+                             adj, geo, none, p, q, R)
         for _ in range(_MAX_FRAMELET_STEPS):
             if f0 == f1 or d0 == d1 or not math.isfinite(d1):
                 break
@@ -104,16 +104,16 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
             f0, d0 = f1, d1
             f1 = min(max(_round(f1 - offset), 0.0), n)
             d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                                 zs, geo, none, p, q, R)
+                                 zs, adj, geo, none, p, q, R)
         line, sample = _framelet_point(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                                       qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
+                                       qorder, P, dkind, dcoef, disis, zs, adj, geo, p, q, R)
         if not 0.0 <= line <= h:  # off this framelet's lines: a neighbour holds the point
             best = math.inf
             for f in (f1 - 1.0, f1 + 1.0):
                 if not 0.0 <= f < n:
                     continue
                 l2, s2 = _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                                         qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
+                                         qorder, P, dkind, dcoef, disis, zs, adj, geo, p, q, R)
                 if 0.0 <= l2 <= h and abs(l2 - 0.5 * h) < best:
                     best, f1, line, sample = abs(l2 - 0.5 * h), f, l2, s2
         out[i, 0] = f1 * h + line
@@ -134,39 +134,38 @@ class PushFrameModel(LineScanModel):
     def __init__(self, reader: IsdReader) -> None:
         SensorModel.__init__(self, reader)  # not the line scanner's: no line_scan_rate
         center = self.center_time
-        height = int(reader.float("framelet_height"))
-        overlap = int(reader.float("num_lines_overlap", 0.0))
+        self._framelets(
+            int(reader.float("framelet_height")), int(reader.float("num_lines_overlap", 0.0)),
+            bool(reader.get("framelet_order_reversed")), bool(reader.get("framelets_flipped")),
+            reader.float("starting_ephemeris_time") + 0.5 * reader.float("exposure_duration")
+            - center, reader.float("interframe_delay"), reader)
+        self._set_state(trajectory(reader, center), _sun_table(reader), None)
+        log.debug("push frame %s: %d framelets of %d lines", reader.name, int(self._geo[_F_N]),
+                  int(self._geo[_F_H]))
+
+    def _framelets(self, height: int, overlap: int, reversed_: bool, flipped: bool,
+                   start: float, delay: float, where: IsdReader) -> None:
+        """Image size, framelet geometry and the framelets' line-rate rows from the
+        framelet keys (``start``: the first framelet's exposure middle, relative to the
+        centre time; ``where`` names the source in errors)."""
         if overlap % 2 or not 0 <= overlap < height:
-            raise reader.error("num_lines_overlap", f"is {overlap}, must be even and below "
-                               f"framelet_height ({height})")
+            raise where.error("num_lines_overlap", f"is {overlap}, must be even and below "
+                              f"framelet_height ({height})")
         h = (height - overlap) // int(self.focal.line_summing)
         if h < 1:
-            raise reader.error("framelet_height", f"gives framelets of {h} image lines",
-                               "check framelet_height and detector_line_summing")
+            raise where.error("framelet_height", f"gives framelets of {h} image lines",
+                              "check framelet_height and detector_line_summing")
         lines = (self.image_size[0] // height) * (height - overlap)
         n = lines // h
         if n < 1:
-            raise reader.error("image_lines", f"holds no whole framelet of {height} lines")
+            raise where.error("image_lines", f"holds no whole framelet of {height} lines")
         self._set("image_size", (lines, self.image_size[1]))
         # framelet k (0 ... N, N for points past the last one) as a line-rate row of rate 0
         k = np.arange(n + 1.0)
-        order = n - 1.0 - k if bool(reader.get("framelet_order_reversed")) else k
-        start = (reader.float("starting_ephemeris_time")
-                 + 0.5 * reader.float("exposure_duration") - center)
-        times = start + order * reader.float("interframe_delay")
+        order = n - 1.0 - k if reversed_ else k
+        times = start + order * delay
         self._set("_lsr", frozen_array(np.column_stack([k * h, times, np.zeros(k.size)])))
-        self._set("_geo", frozen_array([h, n, float(bool(reader.get("framelets_flipped"))),
-                                        overlap // 2]))
-        for name, value in trajectory(reader, center).items():
-            self._set(name, value)
-        self._set("_P", self.focal.packed())
-        self._set("_dkind", int(self.focal.distortion.kind))
-        self._set("_dcoef", self.focal.distortion.coeffs)
-        self._set("_disis", self.focal.distortion.isis)
-        self._set("_sun", _sun_table(reader))
-        self._set("_zsign", 1.0)
-        self._set("_zsign", self._look_sign())
-        log.debug("push frame %s: %d framelets of %d lines", reader.name, n, h)
+        self._set("_geo", frozen_array([h, n, float(flipped), overlap // 2]))
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         h, _, flipped, half_overlap = self._geo
