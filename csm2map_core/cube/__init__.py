@@ -7,7 +7,8 @@ blobs); and back: :func:`write_cube` writes pixels, tables and blobs as ISIS doe
 
 Modules: ``label`` (PVL label text), ``special`` (ISIS special pixels and pixel types),
 ``pixels`` (the compiled tile decoder), ``tables`` (tables, blobs, footprint polygons),
-``reader`` (:func:`open_cube`), ``writer`` (:func:`write_cube`), ``describe``
+``reader`` (:func:`open_cube`), ``writer`` (:func:`write_cube`), ``rewrite``
+(:func:`rewrite_cube`: another label over the same pixels, as csminit edits), ``describe``
 (``cube-info``'s summary).
 """
 
@@ -16,6 +17,7 @@ from .._lazy import lazy_exports
 _EXPORTS = {
     "reader": ("open_cube", "Cube", "Window"),
     "writer": ("write_cube", "TableSpec"),
+    "rewrite": ("rewrite_cube", "BlobSpec"),
     "describe": ("describe_cube",),
     "label": ("read_label", "parse_label", "format_label"),
     "tables": ("Table", "read_table", "read_blob", "parse_footprint"),

@@ -346,15 +346,17 @@ def _to_pvl(mapping: Mapping[str, Any], cls: type) -> Any:
 _END_AGG_RE = re.compile(r"(?m)^([ \t]*)(End_Group|End_Object) = .*$")
 
 
-def format_label(module: Mapping[str, Any]) -> str:
+def format_label(module: Mapping[str, Any], width: int = 80) -> str:
     """PVL text of a label in ISIS's style (``End_Object``, final ``End`` + newline).
 
     Nested plain dicts become groups unless they are :class:`pvl.collections.PVLObject`.
-    Floats are written with ``repr`` so that they read back bit for bit.
+    Floats are written with ``repr`` so that they read back bit for bit. Lines are
+    wrapped at ``width`` (pvl wraps inside quoted text too, which changes its spaces:
+    give a large width for text whose spaces matter).
     """
     mod = _to_pvl(module, PVLModule)
     try:
-        text = pvl.dumps(mod, encoder=pvl.encoder.ISISEncoder())
+        text = pvl.dumps(mod, encoder=pvl.encoder.ISISEncoder(width=width))
     except Exception as exc:
         raise LabelError(f"cannot encode label as PVL ({exc})") from exc
     text = _END_AGG_RE.sub(r"\1\2", text)

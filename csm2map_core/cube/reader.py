@@ -382,6 +382,14 @@ class Cube:
             return None
         return parse_footprint(read_blob(obj, "Polygon", self.path), self.path)
 
+    def csm_state(self) -> tuple[bytes, dict[str, Any]] | None:
+        """The CSMState blob ISIS's csminit attaches (``Object = String``, ``Name =
+        CSMState``): (the state's bytes, the blob's label keywords), or None."""
+        obj = find_object(self.label, "String", "CSMState")
+        if obj is None:
+            return None
+        return read_blob(obj, "String", self.path), plain(obj)
+
     def history(self) -> str | None:
         """The History blob (PVL text of the ISIS commands run), or None."""
         obj = find_object(self.label, "History")
