@@ -34,6 +34,7 @@ from ._version import __version__
 from .errors import OutputError
 
 __all__ = ["GeoTiffTileWriter", "write_geotiff", "sidecar_path", "check_output_path",
+           "provenance_group",
            "temporaries"]
 
 log = logging.getLogger(__name__)
@@ -153,6 +154,7 @@ class GeoTiffTileWriter:
         transform: Any,
         crs: Any,
         mapping: Mapping[str, Any] | None = None,
+        metadata: Mapping[str, str] | None = None,
         tile: int = 512,
         compress: str = "deflate",
         cog: bool = False,
@@ -176,6 +178,7 @@ class GeoTiffTileWriter:
         self.transform = _affine(transform)
         self.crs = crs
         self.mapping = mapping
+        self.metadata = dict(metadata or {})
         self.tile = int(tile)
         self.compress = compress
         self.cog = bool(cog)
@@ -241,7 +244,7 @@ class GeoTiffTileWriter:
             tags = {"AREA_OR_POINT": "Area", "TIFFTAG_SOFTWARE": f"csm2map {__version__}"}
             if hasattr(self.crs, "to_wkt"):
                 tags["CRS_WKT2"] = self.crs.to_wkt()
-            self._ds.update_tags(**tags)
+            self._ds.update_tags(**tags, **self.metadata)
         except (OSError, rasterio.errors.RasterioError) as exc:
             self.abort()
             raise OutputError(f"{self.path}: cannot create the GeoTIFF ({_short(exc)})") from None
@@ -290,7 +293,7 @@ class GeoTiffTileWriter:
                 final = self._tmp_cog
             side = sidecar_path(self.path)
             if self.mapping is not None:
-                self._tmp_side.write_text(_sidecar_text(self.mapping))
+                self._tmp_side.write_text(_sidecar_text(self.mapping, self.metadata))
             os.replace(final, self.path)
             if self.mapping is not None:
                 os.replace(self._tmp_side, side)
@@ -334,10 +337,23 @@ class GeoTiffTileWriter:
         copy(self._tmp, self._tmp_cog, driver="COG", **options)
 
 
-def _sidecar_text(mapping: Mapping[str, Any]) -> str:
+def _sidecar_text(mapping: Mapping[str, Any], metadata: Mapping[str, str]) -> str:
     from .projection.mapfile import format_mapping
 
-    return format_mapping(mapping) + "End\n"
+    text = format_mapping(mapping)
+    if metadata:
+        text += provenance_group(metadata)
+    return text + "End\n"
+
+
+def provenance_group(metadata: Mapping[str, str]) -> str:
+    """PVL text of the sidecar's provenance group (every value quoted text)."""
+    width = max(len(k) for k in metadata)
+    lines = ["Group = Csm2mapProvenance"]
+    for key, value in metadata.items():
+        text = str(value).replace('"', "'")
+        lines.append(f"  {key.ljust(width)} = \"{text}\"")
+    return "\n".join([*lines, "End_Group"]) + "\n"
 
 
 def _short(exc: BaseException) -> str:

@@ -30,6 +30,7 @@ from . import (
     batch_cmd,
     compare_cmd,
     csm2map_cmd,
+    csminit_cmd,
     cube_info,
     demo_cmd,
     isd_cmd,
@@ -41,8 +42,8 @@ from .options import OneLineParser
 
 __all__ = ["main", "run"]
 
-SUBCOMMANDS = (cube_info, isd_cmd, csm2map_cmd, batch_cmd, compare_cmd, view_cmd, demo_cmd,
-               warmup_cmd)
+SUBCOMMANDS = (cube_info, isd_cmd, csminit_cmd, csm2map_cmd, batch_cmd, compare_cmd, view_cmd,
+               demo_cmd, warmup_cmd)
 # Subcommands that take ISIS-style key=value parameters rewrite argv before argparse.
 REWRITERS = {"csm2map": csm2map_cmd.rewrite, "csm2map-batch": batch_cmd.rewrite,
              "csm2map-view": view_cmd.rewrite}

@@ -94,6 +94,9 @@ def add_parameters(p: argparse.ArgumentParser) -> None:
     c.add_argument("--warp-tile", type=int, metavar="N",
                    help="with --warp isis: the start tile size (128 reproduces ISIS 3.1)")
     c.add_argument("--isd", metavar="FILE", help="use this ISD JSON instead of the cube's SPICE")
+    c.add_argument("--state", metavar="FILE",
+                   help="use this CSM model state (usgscsm text or msgpack, ASP's "
+                   ".adjusted_state.json) instead of the cube's camera")
     add_isd_backend(c)
     c.add_argument("--kernel", action="append", default=[], metavar="FILE",
                    help="NAIF kernel (repeatable, furnished in order): binary kernels or a "

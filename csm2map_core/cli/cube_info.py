@@ -30,7 +30,15 @@ def run(args: argparse.Namespace) -> int:
     from ..isd.support import instrument_support
 
     info = describe_cube(args.cube)
-    info.update(instrument_support(open_cube(args.cube)))
+    cube = open_cube(args.cube)
+    camera = _csm_camera(cube)
+    if camera is not None:
+        info["camera"] = camera  # as ISIS: the state is the camera, SPICE is not looked at
+    else:
+        info.update(instrument_support(cube))
+    made_by = cube.group("Csm2mapProvenance")
+    if made_by:
+        info["Csm2mapProvenance"] = made_by
     if args.json:
         print(json.dumps(info, indent=2, default=str))
         return 0
@@ -43,3 +51,20 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(f"{key:<{width}}  {value}")
     return 0
+
+
+def _csm_camera(cube) -> str | None:
+    """``CSM state, model X, adjusted parameters: ...`` for a csminit'd cube, else None."""
+    from ..camera.source import cube_state
+    from ..errors import Csm2MapError
+
+    if cube.csm_state() is None:
+        return None
+    try:
+        state = cube_state(cube)
+    except Csm2MapError as exc:
+        return f"CSM state (unreadable: {exc})"
+    assert state is not None
+    adjusted = ", ".join(f"{k} = {v:.6g}" for k, v in state.adjusted_parameters().items())
+    return (f"CSM state, model {state.model_name}, adjusted parameters: "
+            f"{adjusted or 'none'}")

@@ -30,6 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="read SPICE table NAME (InstrumentPointing, InstrumentPosition, "
                    "BodyRotation, SunPosition) from an ISIS table file (repeatable); a "
                    "label-only file finds <stem>_<NAME>.tbl beside it by itself")
+    p.add_argument("--state-out", metavar="FILE",
+                   help="also write the usgscsm model state of the ISD (usgscsm's text "
+                   "format: what usgscsm, ISIS csminit and ASP load)")
     add_isd_backend(p)
     p.set_defaults(run=run)
 
@@ -58,9 +61,18 @@ def run(args: argparse.Namespace) -> int:
 
     isd = isd_from_cube(args.cube, kernels=args.kernel or None,
                         tables=table_files(args.table) or None, backend=args.isd_backend)
+    state = None
+    if args.state_out:
+        from ..camera.state import state_from_isd
+
+        state = state_from_isd(isd, str(args.cube))  # before any output: it may fail
     if args.output:
         save_isd(isd, args.output)
-    else:
+    elif not args.state_out:
         json.dump(isd, sys.stdout, indent=2)
         print()
+    if state is not None:
+        from ..camera.state import write_state
+
+        write_state(state, args.state_out)
     return 0

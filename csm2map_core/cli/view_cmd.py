@@ -40,6 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--clip-to-footprint", action="store_true")
     p.add_argument("--shape-model", default="auto")
     p.add_argument("--isd")
+    p.add_argument("--state")
     p.add_argument("--kernel", action="append", default=[])
     p.set_defaults(run=run)
 

@@ -30,6 +30,7 @@ from ..cube import special as sp
 from ..grid.build import MapGrid
 from .params import Cam2MapParameters
 from .pipeline import TILE, Projector, project_block
+from .provenance import provenance
 
 if TYPE_CHECKING:
     import xarray
@@ -142,7 +143,7 @@ def project_dataset(cube: str | os.PathLike[str], *, chunks: int | tuple[int, in
 
     ``params`` are csm2map's parameters by cam2map's names or the CLI's (``map=``,
     ``pixres=``, ``resolution=``, ``defaultrange=``, ``interp=``, ``shape_model=``,
-    ``clip_to_footprint=``, ``isd=``, ``kernels=``, ...; see
+    ``clip_to_footprint=``, ``isd=``, ``state=``, ``kernels=``, ...; see
     :meth:`Cam2MapParameters.from_options`). ``chunks``: output block size, an int or
     (lines, samples); the default (the CLI's 2048-pixel blocks) gives the CLI's pixels bit
     for bit, other sizes agree to the coarse grid's precision (0.01 px).
@@ -168,7 +169,8 @@ def project_dataset(cube: str | os.PathLike[str], *, chunks: int | tuple[int, in
         {"values": (dims, arrays["values"], {"long_name": Path(cube).stem, **mapping}),
          "special": (dims, arrays["special"], special_attrs)},
         coords={"band": np.arange(1, bands + 1), "y": y, "x": x},
-        attrs={"source": str(options.input), "history": f"csm2map {__version__}", **mapping},
+        attrs={"source": str(options.input), "history": f"csm2map {__version__}", **mapping,
+               **provenance(options, projector)},
     )
     dataset = dataset.rio.write_crs(grid.crs.to_wkt()).rio.write_transform(grid.transform)
     dataset["values"] = dataset["values"].rio.write_nodata(np.nan, encoded=False)

@@ -29,7 +29,7 @@ _FALSE = {"no", "n", "false", "f", "0", "off"}
 
 #: cam2map's names (and the CLI's option spellings) that differ from the field names.
 _ALIASES = {"from": "input", "to": "output", "map": "map_file", "kernel": "kernels"}
-_PATHS = ("input", "output", "map_file", "isd")
+_PATHS = ("input", "output", "map_file", "isd", "state")
 _FLAGS = ("matchmap", "trim", "occlusion", "dense", "validate", "clip_to_footprint",
           "isis_style")
 _FLOATS = ("resolution", "minlat", "maxlat", "minlon", "maxlon")
@@ -116,6 +116,9 @@ class Cam2MapParameters:
     warp: str = "exact"
     warp_tile: int | None = None
     isd: Path | None = None
+    #: a usgscsm model state file (text, ASP's .adjusted_state.json, msgpack): the
+    #: camera instead of the cube's (docs/csm_state.md)
+    state: Path | None = None
     isd_backend: str = "native"
     kernels: tuple[Path, ...] = field(default_factory=tuple)
     format: str | None = None
@@ -146,6 +149,8 @@ class Cam2MapParameters:
             raise OptionError("--warp-tile N needs --warp isis and N >= 4")
         if self.jobs is not None and self.jobs < 1:
             raise OptionError(f"--jobs {self.jobs}: must be >= 1")
+        if self.isd is not None and self.state is not None:
+            raise OptionError("give --isd or --state, not both")
         if self.matchmap and self.map_file is None:
             raise OptionError("MATCHMAP=yes needs MAP=<a map-projected cube>")
         if self.compress not in COMPRESSIONS:

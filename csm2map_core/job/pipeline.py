@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..camera import sensor_from_isd
+from ..camera.source import CameraSource, camera_for_cube
 from ..cube import special as sp
 from ..cube.reader import Cube, open_cube
 from ..cube.special import saturation_values
@@ -28,11 +28,11 @@ from ..errors import OptionError, OutputError
 from ..grid.build import MapGrid, build_grid
 from ..grid.footprint import footprint_mask, footprint_to_map
 from ..grid.tiles import BLOCK, blocks, default_workers, map_tiles, prefetched, strips
-from ..isd.builder import isd_from_cube, load_isd
 from ..resample import interpolate, resample_coarse, source_window
 from ..shape.models import ShapeModel, shape_from_option
 from ..warp.coarse_grid import coordinate_field, expand_field
 from .params import Cam2MapParameters, normalise_interp
+from .provenance import PROVENANCE_GROUP, provenance
 
 if TYPE_CHECKING:
     from ..warp.isis_rubbersheet import IsisWarper
@@ -104,6 +104,8 @@ class Projector:
     trim_range: tuple[float, float, float, float] | None = None
     input_cache: dict[int, tuple[np.ndarray, np.ndarray]] | None = field(
         default=None, compare=False, repr=False)
+    #: where the camera came from (a product's provenance records it)
+    camera: CameraSource | None = field(default=None, compare=False, repr=False)
 
     # -- construction ------------------------------------------------------------
 
@@ -113,10 +115,12 @@ class Projector:
         """Everything cam2map sets up before it resamples."""
         cube = open_cube(params.input)
         cube.require_pixels()  # before any ISD work: a label-only file cannot be projected
-        isd = load_isd(params.isd) if params.isd else isd_from_cube(
-            params.input, kernels=list(params.kernels) or None, backend=params.isd_backend)
-        sensor = sensor_from_isd(isd)
-        target = _target_name(cube, isd)
+        # a CSMState blob wins over SPICE, as in ISIS; --state / --isd over both
+        camera = camera_for_cube(cube, isd=params.isd, state=params.state,
+                                 kernels=list(params.kernels) or None,
+                                 backend=params.isd_backend)
+        sensor = camera.sensor
+        target = _target_name(cube, camera.isd or {})
         settings = Settings.from_params(params)
         shape = shape_from_option(settings.shape_model, cube.group("Kernels"),
                                   sensor.triaxial_radii)
@@ -127,7 +131,8 @@ class Projector:
             m = grid.mapping
             trim = tuple(float(m[k]) for k in ("MinimumLatitude", "MaximumLatitude",
                                                "MinimumLongitude", "MaximumLongitude"))
-        projector = cls(cube, sensor, shape, grid, settings, target, cube.footprint(), trim)
+        projector = cls(cube, sensor, shape, grid, settings, target, cube.footprint(), trim,
+                        camera=camera)
         if settings.clip_to_footprint and projector.footprint_lonlat is None:
             raise OptionError(
                 f"{params.input}: --clip-to-footprint needs a footprint polygon; run "
@@ -140,7 +145,7 @@ class Projector:
                   ) -> Projector:
         """Convenience: ``Projector.from_cube("x.cub", map_file=..., pixres=...)``."""
         merged = {**asdict(settings or Settings()), **params}
-        for key in ("map_file", "isd"):
+        for key in ("map_file", "isd", "state"):
             if merged.get(key) is not None:
                 merged[key] = Path(merged[key])
         merged["kernels"] = tuple(Path(k) for k in merged.get("kernels") or ())
@@ -432,6 +437,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     # against 2.2-2.6 s), since no pool then waits on a core busy compressing the output.
     workers = params.jobs or default_workers()
     projector._share(1)
+    made_by = provenance(params, projector)
 
     def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
         return project_block(projector, *job)
@@ -451,7 +457,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
             writer = stack.enter_context(GeoTiffTileWriter(
                 params.output, width=grid.samples, height=grid.lines, count=bands,
                 transform=grid.transform, crs=grid.crs, mapping=grid.mapping,
-                cog=(fmt == "cog"), compress=params.compress))
+                metadata=made_by, cog=(fmt == "cog"), compress=params.compress))
         for done, ((band, (r, c, h, w)), p) in enumerate(results, start=1):
             if writer is None:
                 out_v[band - 1, r:r + h, c:c + w] = p.values
@@ -467,7 +473,8 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
 
             write_cube(params.output, out_v, special=out_c, pixel_type=cube.pixel_type,
                        base=cube.base, multiplier=cube.multiplier,
-                       groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube)})
+                       groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube),
+                               PROVENANCE_GROUP: made_by})
     stages["project+write"] = time.perf_counter() - t
     validation = projector.validate() if params.validate else None
     return JobReport(params.output, grid, stages, valid, validation)
