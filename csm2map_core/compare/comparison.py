@@ -40,6 +40,7 @@ from .products import (
     ProductGrid,
     load_product,
     match_grids,
+    read_provenance,
     write_mask_geotiff,
 )
 
@@ -101,10 +102,13 @@ class Comparison:
     grid_report: str = "grids not checked (arrays given)"
     grid: ProductGrid | None = None
     sources: dict[str, str] = field(default_factory=dict)
+    #: how the csm2map product was made (its Csm2mapProvenance keys), when it says
+    provenance: dict[str, str] = field(default_factory=dict)
 
     def to_json(self) -> str:
         """The statistics, the grid report and the inputs as an indented JSON document."""
         doc = {"isis": self.sources.get("isis"), "csm2map": self.sources.get("csm2map"),
+               "csm2map_provenance": self.provenance,
                "grid": self.grid_report, **self.stats}
         return json.dumps(doc, indent=2)
 
@@ -283,6 +287,7 @@ def compare_products(
     result.grid_report = match.report
     result.grid = match.grid
     result.sources = {"isis": str(isis_path), "csm2map": str(csm_path)}
+    result.provenance = read_provenance(csm_path)
     result.stats["grid_identical"] = match.identical
     result.stats["quantized"] = f"as {isis.pixel_type}" if quantize else None
     result.stats["isis_valid_outside_overlap"] = _valid_outside(isis, match.isis_window)
@@ -486,6 +491,10 @@ def _summary_lines(c: Comparison) -> list[str]:
     if c.sources:
         lines.append(f"ISIS    : {c.sources.get('isis')}")
         lines.append(f"csm2map : {c.sources.get('csm2map')}")
+    for key in ("CAMERA_SOURCE", "CAMERA_MODEL_NAME", "CAMERA_FILE", "CAMERA_STATE_SHA256",
+                "CAMERA_ADJUSTED_PARAMETERS", "SHAPE_MODEL", "DEM_FILE", "CSM2MAP_VERSION"):
+        if key in c.provenance:
+            lines.append(f"          {key} = {c.provenance[key]}")
     lines.append(f"grid    : {c.grid_report}")
     if s.get("quantized"):
         lines.append(f"csm2map DNs stored {s['quantized']} before comparing (ISIS rounding)")

@@ -21,7 +21,7 @@ import numpy as np
 from ..cube.special import NULL, saturation_values
 from ..errors import Csm2MapError, CubeError, GridError, OptionError
 
-__all__ = [
+__all__ = ["read_provenance", 
     "Product",
     "ProductGrid",
     "GridMatch",
@@ -138,6 +138,27 @@ class GridMatch:
     grid: ProductGrid
     isis_window: tuple[slice, slice]
     csm_window: tuple[slice, slice]
+
+
+def read_provenance(path: str | PathLike[str]) -> dict[str, str]:
+    """The Csm2mapProvenance keys of a csm2map product (GeoTIFF tags, else its sidecar's
+    group; an ISIS-format product's group), or {} for a product that has none."""
+    from ..job.provenance import PROVENANCE_GROUP
+
+    path = Path(path)
+    with open(path, "rb") as fh:
+        magic = fh.read(4)
+    if magic in _TIFF_MAGIC:
+        import rasterio
+
+        with rasterio.open(path) as ds:
+            tags = ds.tags()
+        return {k: v for k, v in tags.items() if k.startswith(("CSM2MAP_", "CAMERA_", "DEM_",
+                                                                "SHAPE_", "INPUT_IMAGE",
+                                                                "KERNELS", "BUNDLE_"))}
+    from ..cube.reader import open_cube
+
+    return {k: str(v) for k, v in (open_cube(path).group(PROVENANCE_GROUP) or {}).items()}
 
 
 def load_product(path: str | PathLike[str]) -> Product:
