@@ -193,6 +193,18 @@ def _other_line_scanners(line_scan: Path) -> None:
                image_lines=(lines // height) * height)
     push = sensor_from_isd(isd)
     push.ground_to_image(push.image_to_ground(image[:, 0], image[:, 1], 0.0))
+    # the same cameras from states with adjusted parameters: their kernels' other variant
+    from .camera.state import CsmState, sensor_from_state, state_from_isd
+
+    for camera_isd in (json.loads(line_scan.read_text()), isd):
+        state = state_from_isd(camera_isd, "warm-up")
+        data = {**state.data, "m_currentParameterValue": [1.0] * 16}
+        adjusted = sensor_from_state(CsmState(state.model_name, data, "warm-up"))
+        ground = adjusted.image_to_ground(image[:, 0], image[:, 1], 0.0)
+        adjusted.ground_to_image(ground)
+        if not isinstance(adjusted, type(push)):
+            ls._g2i_folded_kernel(np.ascontiguousarray(ground), *adjusted._kernel_state(),
+                                  adjusted._proj, 1e-6, np.empty((ground.shape[0], 2)))
 
 
 def _distortion_arrays() -> None:

@@ -466,6 +466,18 @@ def test_csminit_in_place_and_with_state(tmp_path):
             "adjusted parameters: IT Pos. Bias = 5") in info.stdout
 
 
+def test_isis_warp_of_a_csm_camera_is_the_reverse_driver_from_128(tmp_path):
+    # cam2map gives ISIS's CSMCamera (type Csm) no driver of its own: the reverse
+    # driver with Camera's default tiling hint, SetGeometricTilingHint(128, 8)
+    from csm2map_core.job.pipeline import Projector
+
+    out = _csminit(_ctx_cube(), tmp_path / "ctx.csm.cub")
+    csm = Projector.from_cube(out, warp="isis").isis_warper
+    spice = Projector.from_cube(_ctx_cube(), warp="isis", shape_model="ellipsoid").isis_warper
+    assert (csm.driver, csm.tile) == ("reverse", 128)
+    assert spice.driver == "forward"
+
+
 def test_provenance_in_the_product(tmp_path):
     import rasterio
 

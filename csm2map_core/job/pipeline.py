@@ -189,10 +189,18 @@ class Projector:
 
     @cached_property
     def isis_warper(self) -> IsisWarper:
-        """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``)."""
-        from ..warp.isis_rubbersheet import IsisWarper
+        """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``).
 
-        return IsisWarper(self.sensor, self.shape, self.grid, tile=self.settings.warp_tile,
+        A camera from a CSM state is ISIS's CSMCamera, whose type cam2map does not pick a
+        driver for: the reverse driver from Camera's default tiling hint, 128-pixel tiles
+        (docs/csm_state.md), whatever the sensor.
+        """
+        from ..warp.isis_rubbersheet import ISIS31_TILE, IsisWarper
+
+        tile = self.settings.warp_tile
+        if tile is None and self.camera is not None and self.camera.state is not None:
+            tile = ISIS31_TILE
+        return IsisWarper(self.sensor, self.shape, self.grid, tile=tile,
                           trim=self.trim_range, occlusion=self.settings.occlusion)
 
     def project(self, window: MapGrid | None = None, band: int = 1) -> Projected:
