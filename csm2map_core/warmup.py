@@ -197,6 +197,8 @@ def _other_line_scanners(line_scan: Path) -> None:
     from .camera.state import CsmState, sensor_from_state, state_from_isd
 
     for camera_isd in (json.loads(line_scan.read_text()), isd):
+        # a state holds usgscsm's distortions only, so no adjusted camera has ISIS's
+        camera_isd["optical_distortion"] = {"radial": {"coefficients": [0.0, 0.0, 0.0]}}
         state = state_from_isd(camera_isd, "warm-up")
         data = {**state.data, "m_currentParameterValue": [1.0] * 16}
         adjusted = sensor_from_state(CsmState(state.model_name, data, "warm-up"))

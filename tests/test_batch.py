@@ -82,7 +82,12 @@ def _same_product(path: Path, reference: Path) -> None:
     with rasterio.open(path) as a, rasterio.open(reference) as b:
         np.testing.assert_array_equal(_bits(a.read()), _bits(b.read()))
         assert a.transform == b.transform and a.crs == b.crs
-    assert path.with_suffix(".pvl").read_text() == reference.with_suffix(".pvl").read_text()
+    # the Mapping group; the provenance records each run's own parameters (a batch gives
+    # every line its kernels, even one projected through an ISD)
+    def mapping(p: Path) -> str:
+        return p.with_suffix(".pvl").read_text().split("Group = Csm2mapProvenance")[0]
+
+    assert mapping(path) == mapping(reference)
 
 
 def _leftovers(folder: Path) -> list[str]:

@@ -40,8 +40,10 @@ REPO = Path(__file__).resolve().parents[1]
 
 def _isd_cases() -> list[tuple[str, Path | None]]:
     """(id, source) of every ISD to round-trip: instrument cases with an expected ISD,
-    and the ISDs the usgscsm golden vectors name."""
+    our ISDs of the real spiceinit'd cubes, and the ISDs the usgscsm golden vectors name."""
     out = [(f"case:{n}", None) for n in case_names() if not load_case(n).held_back]
+    cubes = data_root() / "instruments" / "cubes"
+    out += [(f"cube:{p.name}", p) for p in sorted(cubes.glob("*.cub"))]
     if golden_root().exists():
         for ref in sorted(golden_root().glob("*.usgscsm.json")):
             name = json.loads(ref.read_text())["isd"]
@@ -53,6 +55,8 @@ def _isd_cases() -> list[tuple[str, Path | None]]:
 
 
 def _load(ident: str, path: Path | None) -> dict:
+    if ident.startswith("cube:"):
+        return _isd_of_cube(path)
     if path is not None:
         return json.loads(path.read_text())
     return load_case(ident.split(":", 1)[1]).expected()
@@ -122,16 +126,17 @@ def test_isd_state_model_round_trip_on_every_isd_that_builds():
     need(data_root() / "instruments")
     done, refused, failed = [], [], []
     for ident, path in cases:
-        isd = _load(ident, path)
         try:
+            isd = _load(ident, path)
             sensor_from_isd(isd)
         except Csm2MapError:
-            continue  # no camera to compare: not a case of this test
+            continue  # no ISD or no camera to compare: not a case of this test
         outcome = _round_trip(ident, isd)
         (done if not outcome else refused if outcome == "isis distortion" else
          failed).append(f"{ident}: {outcome}" if outcome else ident)
     assert not failed, failed
-    assert len(done) >= 20, (done, refused)
+    kinds = {k.split(":")[0] for k in done}
+    assert len(done) >= 30 and kinds >= {"case", "cube"}, (done, refused)
 
 
 def test_msgpack_state_reads_as_the_text_state(tmp_path):
@@ -476,6 +481,22 @@ def test_isis_warp_of_a_csm_camera_is_the_reverse_driver_from_128(tmp_path):
     spice = Projector.from_cube(_ctx_cube(), warp="isis", shape_model="ellipsoid").isis_warper
     assert (csm.driver, csm.tile) == ("reverse", 128)
     assert spice.driver == "forward"
+
+
+def test_batch_takes_one_state_per_cube(tmp_path):
+    import shutil
+
+    from csm2map_core.cli import build_parser
+    from csm2map_core.cli.batch_cmd import _cube_items
+
+    for stem in ("a", "b"):
+        shutil.copy(_ctx_cube(), tmp_path / f"{stem}.cub")
+    args = build_parser().parse_args(["csm2map-batch", str(tmp_path / "*.cub"), "--out-dir",
+                                      str(tmp_path / "maps"), "--state",
+                                      str(tmp_path / "ba" / "run-{stem}.adjusted_state.json")])
+    items = _cube_items(args)
+    assert [i.params.state.name for i in items] == ["run-a.adjusted_state.json",
+                                                    "run-b.adjusted_state.json"]
 
 
 def test_provenance_in_the_product(tmp_path):

@@ -133,18 +133,25 @@ def _cube_items(args: argparse.Namespace) -> list:
     out_dir.mkdir(parents=True, exist_ok=True)
     items = []
     for index, cube in enumerate(_cubes(args), start=1):
-        try:
-            name = args.output_name.format(stem=cube.stem, name=cube.name,
-                                           parent=cube.parent.name, index=index)
-        except (KeyError, IndexError, ValueError) as exc:
-            raise OptionError(f"--output-name {args.output_name!r}: {exc}; use {{stem}}, "
-                              "{name}, {parent} or {index}") from None
+        names = {"stem": cube.stem, "name": cube.name, "parent": cube.parent.name,
+                 "index": index}
+        name = _pattern("--output-name", args.output_name, names)
         (out_dir / name).parent.mkdir(parents=True, exist_ok=True)  # '{parent}/{stem}.tif'
         namespace = copy.copy(args)
         namespace.input, namespace.output = str(cube), str(out_dir / name)
+        if args.state:  # one state per cube: 'ba/run-{stem}.adjusted_state.json'
+            namespace.state = _pattern("--state", args.state, names)
         params = Cam2MapParameters.from_namespace(namespace).resolved()
         items.append(BatchItem(params, line=str(cube)))
     return items
+
+
+def _pattern(option: str, pattern: str, names: dict) -> str:
+    try:
+        return pattern.format(**names)
+    except (KeyError, IndexError, ValueError) as exc:
+        raise OptionError(f"{option} {pattern!r}: {exc}; use {{stem}}, {{name}}, {{parent}} "
+                          "or {index}") from None
 
 
 def run(args: argparse.Namespace) -> int:

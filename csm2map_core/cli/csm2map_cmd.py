@@ -96,7 +96,8 @@ def add_parameters(p: argparse.ArgumentParser) -> None:
     c.add_argument("--isd", metavar="FILE", help="use this ISD JSON instead of the cube's SPICE")
     c.add_argument("--state", metavar="FILE",
                    help="use this CSM model state (usgscsm text or msgpack, ASP's "
-                   ".adjusted_state.json) instead of the cube's camera")
+                   ".adjusted_state.json) instead of the cube's camera (csm2map-batch: a "
+                   "pattern with {stem}, {name}, {parent}, {index}, one state per cube)")
     add_isd_backend(c)
     c.add_argument("--kernel", action="append", default=[], metavar="FILE",
                    help="NAIF kernel (repeatable, furnished in order): binary kernels or a "

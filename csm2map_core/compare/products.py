@@ -21,7 +21,8 @@ import numpy as np
 from ..cube.special import NULL, saturation_values
 from ..errors import Csm2MapError, CubeError, GridError, OptionError
 
-__all__ = ["read_provenance", 
+__all__ = [
+    "read_provenance",
     "Product",
     "ProductGrid",
     "GridMatch",

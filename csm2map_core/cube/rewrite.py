@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import copy
 import logging
-import os
-import secrets
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from os import PathLike
@@ -26,6 +24,7 @@ from ..errors import OutputError
 from .label import find_key, format_label
 from .reader import Cube
 from .tables import read_blob
+from .writer import committed_file
 
 __all__ = ["BlobSpec", "rewrite_cube"]
 
@@ -99,24 +98,15 @@ def rewrite_cube(cube: Cube, out: str | PathLike[str], *,
                      None))
 
     text, size = _layout(isis, kept, cube.data_bytes)
-    tmp = dest.parent / f".{dest.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
-        with open(tmp, "xb") as f:
-            head = text.encode("utf-8")
-            f.write(head + b"\x00" * (size - len(head)))
-            with open(cube.data_path, "rb") as src:
-                src.seek(cube.data_offset)
-                _copy(src, f, cube.data_bytes)
-            for _key, _obj, data in kept:
-                if data is not None:
-                    f.write(data)
-        os.replace(tmp, dest)
-    except BaseException as exc:
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise OutputError(f"{dest}: cannot write the cube ({exc.strerror or exc}); check "
-                              "free space and permissions") from exc
-        raise
+    with committed_file(dest) as f:
+        head = text.encode("utf-8")
+        f.write(head + b"\x00" * (size - len(head)))
+        with open(cube.data_path, "rb") as src:
+            src.seek(cube.data_offset)
+            _copy(src, f, cube.data_bytes)
+        for _key, _obj, data in kept:
+            if data is not None:
+                f.write(data)
     log.info("rewrote %s -> %s (%d objects)", cube.path, dest, len(kept))
     return dest
 

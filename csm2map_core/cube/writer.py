@@ -10,14 +10,15 @@ tables and pixels.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import secrets
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 from pvl.collections import PVLGroup, PVLModule, PVLObject
@@ -26,7 +27,7 @@ from ..errors import OutputError
 from . import special as sp
 from .label import format_label
 
-__all__ = ["TableSpec", "write_cube", "table_field_type"]
+__all__ = ["TableSpec", "write_cube", "table_field_type", "committed_file"]
 
 log = logging.getLogger(__name__)
 
@@ -198,6 +199,30 @@ def _build_label(core: dict[str, Any], core_start: int, groups: Mapping[str, Any
     return PVLModule(items)
 
 
+@contextlib.contextmanager
+def committed_file(out: Path) -> Iterator[BinaryIO]:
+    """A new file under a temporary name beside ``out``, renamed to ``out`` when the block
+    ends, removed when it raises: a reader never sees half a cube."""
+    # A random sibling name (not mkstemp: its 0600 mode would stick to the cube).
+    tmp = out.parent / f".{out.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        f = open(tmp, "xb")  # noqa: SIM115 - closed by the with below
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot create a file in {out.parent} "
+                          f"({exc.strerror or exc})") from exc
+    try:
+        with f:
+            yield f
+        os.replace(tmp, out)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+            raise OutputError(f"{out}: cannot write the cube ({exc.strerror or exc}); check "
+                              "free space and permissions") from exc
+        raise
+
+
 def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real",
                special: Any = None, base: float = 0.0, multiplier: float = 1.0,
                groups: Mapping[str, Mapping[str, Any]] | None = None,
@@ -260,38 +285,22 @@ def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real"
     if pixel_type == "Real":
         null = np.array(info.codes[sp.NULL], dtype=np.uint32).view(np.float32)
     out_dtype = info.numpy_dtype("Lsb")
-    # A random sibling name (not mkstemp: its 0600 mode would stick to the cube).
-    tmp = out.parent / f".{out.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        f = open(tmp, "xb")  # noqa: SIM115 - closed by the with below
-    except OSError as exc:
-        raise OutputError(f"{out}: cannot create a file in {out.parent} "
-                          f"({exc.strerror or exc})") from exc
-    try:
-        with f:
-            head = text.encode("utf-8")
-            f.write(head + b"\x00" * (label_bytes - len(head)))
-            for b in range(bands):
-                for r in range(rows):  # one row of tiles at a time bounds the memory
-                    l0, l1 = r * tl, min((r + 1) * tl, lines)
-                    strip = np.full((tl, cols * ts), null, dtype=info.dtype)
-                    strip[: l1 - l0, :samples] = sp.encode(
-                        arr[b, l0:l1], pixel_type, None if cls is None else cls[b, l0:l1],
-                        base, multiplier)
-                    tiles = strip.reshape(tl, cols, ts).transpose(1, 0, 2)
-                    f.write(np.ascontiguousarray(tiles, dtype=out_dtype).tobytes())
-            for _spec, payload, _n, _s in table_payloads:
-                f.write(payload)
-            for _k, _n, payload in blob_list:
-                f.write(payload)
-        os.replace(tmp, out)
-    except BaseException as exc:
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise OutputError(f"{out}: cannot write the cube ({exc.strerror or exc}); check "
-                              "free space and permissions") from exc
-        raise
+    with committed_file(out) as f:
+        head = text.encode("utf-8")
+        f.write(head + b"\x00" * (label_bytes - len(head)))
+        for b in range(bands):
+            for r in range(rows):  # one row of tiles at a time bounds the memory
+                l0, l1 = r * tl, min((r + 1) * tl, lines)
+                strip = np.full((tl, cols * ts), null, dtype=info.dtype)
+                strip[: l1 - l0, :samples] = sp.encode(
+                    arr[b, l0:l1], pixel_type, None if cls is None else cls[b, l0:l1],
+                    base, multiplier)
+                tiles = strip.reshape(tl, cols, ts).transpose(1, 0, 2)
+                f.write(np.ascontiguousarray(tiles, dtype=out_dtype).tobytes())
+        for _spec, payload, _n, _s in table_payloads:
+            f.write(payload)
+        for _k, _n, payload in blob_list:
+            f.write(payload)
     log.info("wrote %s: %d x %d x %d %s, %d tables, %d blobs", out, samples, lines, bands,
              pixel_type, len(table_payloads), len(blob_list))
     return out

@@ -63,8 +63,16 @@ def provenance(params: Any, projector: Any) -> dict[str, str]:
     else:
         a, b, c = projector.sensor.triaxial_radii
         out["SHAPE_MODEL"] = f"ellipsoid {a!r} {b!r} {c!r} m"
-    values = {f.name: getattr(params, f.name) for f in fields(params)}
+    # what made the pixels: not the product's own name, nor the threads (never change them)
+    values = {f.name: getattr(params, f.name) for f in fields(params)
+              if f.name not in ("output", "jobs")}
     out["CSM2MAP_PARAMETERS"] = json.dumps(
-        {k: (str(v) if isinstance(v, Path) else [str(x) for x in v] if isinstance(v, tuple)
-             else v) for k, v in values.items() if v is not None}, sort_keys=True)
+        {k: (_absolute(v) if isinstance(v, Path) else [_absolute(x) for x in v]
+             if isinstance(v, tuple) else v) for k, v in values.items() if v is not None},
+        sort_keys=True)
     return out
+
+
+def _absolute(path: Path) -> str:
+    """A file that exists here as an absolute path (a template name as it is)."""
+    return os.path.abspath(path) if Path(path).exists() else str(path)
