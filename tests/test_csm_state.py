@@ -515,6 +515,12 @@ def test_provenance_in_the_product(tmp_path):
     assert tags["INPUT_IMAGE_FILE"] == str(out) and tags["CAMERA_FILE"] == str(out)
     assert tags["SHAPE_MODEL"].startswith("ellipsoid 3396190.0 3396190.0 3376200.0")
     assert json.loads(tags["CSM2MAP_PARAMETERS"])["input"] == str(out)
+    spice_tif = tmp_path / "spice.tif"
+    _product(_ctx_cube(), spice_tif, "--shape-model", "ellipsoid")
+    with rasterio.open(spice_tif) as ds:
+        spice = ds.tags()
+    assert (spice["CAMERA_SOURCE"], spice["CAMERA_MODEL_TYPE"]) == ("tables", "isis")
+    assert spice["CAMERA_FILE"] == str(_ctx_cube())
     side = (tmp_path / "ctx.pvl").read_text()
     assert 'CAMERA_STATE_SHA256  = "' + st.digest + '"' in side
     from csm2map_core.projection.mapfile import load_mapping

@@ -43,6 +43,10 @@ def provenance(params: Any, projector: Any) -> dict[str, str]:
                            "INPUT_IMAGE_FILE": os.path.abspath(params.input),
                            "CAMERA_MODEL_TYPE": "csm", "BUNDLE_ADJUST_PREFIX": "NONE"}
     if cam is not None:
+        # ASP's session types: a cube seen through its SPICE is an "isis" camera, a state
+        # (in the cube or a file) or an ISD file a "csm" one
+        if cam.kind in ("tables", "kernels"):
+            out["CAMERA_MODEL_TYPE"] = "isis"
         out["CAMERA_SOURCE"] = cam.kind
         out["CAMERA_MODEL_NAME"] = cam.model_name
         out["CAMERA_FILE"] = os.path.abspath(cam.path)
