@@ -215,8 +215,25 @@ def _unit(v):
     return v / np.linalg.norm(v)
 
 
-def test_in_track_bias_moves_the_centre_ground_point_along_track():
-    state = _ctx_state()
+def _push_frame_state() -> CsmState:
+    """The state of the first instrument case with a push-frame ISD whose state exists."""
+    for name in case_names():
+        case = load_case(name)
+        if case.held_back:
+            continue
+        isd = case.expected()
+        if isd.get("name_model") == "USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL":
+            try:
+                return state_from_isd(isd, name)
+            except StateError:
+                continue
+    need(data_root() / "instruments" / "a push-frame case")
+    raise AssertionError("unreachable")
+
+
+@pytest.mark.parametrize("which", ["line scanner", "push frame"])
+def test_in_track_bias_moves_the_centre_ground_point_along_track(which):
+    state = _ctx_state() if which == "line scanner" else _push_frame_state()
     base = sensor_from_state(state)
     moved = sensor_from_state(_with_params(state, {"IT Pos. Bias": 100.0}))
     nl, ns = base.image_size
@@ -236,7 +253,7 @@ def test_in_track_bias_moves_the_centre_ground_point_along_track():
     assert 99.0 < np.linalg.norm(shift) < 101.0 * 1.05
     # and the point seen there comes back to the centre pixel through the moved camera
     back = moved.ground_to_image(g1[None, :], tolerance=1e-9)[0]
-    assert np.allclose(back, c, atol=1e-6)
+    assert np.allclose(back, c, atol=1e-6 if which == "line scanner" else 1e-4)
 
 
 def _velocity_at(state: CsmState, model, line: float) -> np.ndarray:
