@@ -183,6 +183,50 @@ def test_isd_state_out_writes_usgscsm_text(tmp_path):
     assert data["m_halfSwath"] == pytest.approx(data["m_gsd"] * data["m_nSamples"] / 2)
 
 
+#: The keys of usgscsm's getModelMap (what its getModelState writes), as read in its
+#: UsgsAstroLsSensorModel.cpp, UsgsAstroPushFrameSensorModel.cpp, UsgsAstroFrameSensorModel.cpp.
+USGSCSM_SCANNER_KEYS = {
+    "m_modelName", "m_startingDetectorSample", "m_startingDetectorLine", "m_imageIdentifier",
+    "m_sensorName", "m_nLines", "m_nSamples", "m_platformFlag", "m_startingEphemerisTime",
+    "m_centerEphemerisTime", "m_detectorSampleSumming", "m_detectorLineSumming", "m_ikCode",
+    "m_focalLength", "m_zDirection", "m_distortionType", "m_opticalDistCoeffs", "m_iTransS",
+    "m_iTransL", "m_detectorSampleOrigin", "m_detectorLineOrigin", "m_majorAxis",
+    "m_minorAxis", "m_platformIdentifier", "m_sensorIdentifier", "m_minElevation",
+    "m_maxElevation", "m_dtEphem", "m_t0Ephem", "m_dtQuat", "m_t0Quat", "m_numPositions",
+    "m_numQuaternions", "m_positions", "m_velocities", "m_quaternions",
+    "m_currentParameterValue", "m_parameterType", "m_gsd", "m_flyingHeight", "m_halfSwath",
+    "m_halfTime", "m_covariance", "m_referencePointXyz", "m_sunPosition", "m_sunVelocity"}
+USGSCSM_KEYS = {
+    "USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL": USGSCSM_SCANNER_KEYS | {
+        "m_intTimeLines", "m_intTimeStartTimes", "m_intTimes"},
+    "USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL": USGSCSM_SCANNER_KEYS | {
+        "m_exposureDuration", "m_interframeDelay", "m_frameletHeight", "m_frameletsFlipped",
+        "m_frameletsOrderReversed", "m_numLinesOverlap", "m_reducedframeletHeight",
+        "m_nReducedLines"},
+    "USGS_ASTRO_FRAME_SENSOR_MODEL": {
+        "m_modelName", "m_sensorName", "m_platformName", "m_focalLength", "m_iTransS",
+        "m_iTransL", "m_boresight", "m_transX", "m_transY", "m_lineJitter", "m_sampleJitter",
+        "m_lineTimes", "m_majorAxis", "m_minorAxis", "m_spacecraftVelocity", "m_sunPosition",
+        "m_startingDetectorSample", "m_startingDetectorLine", "m_detectorSampleSumming",
+        "m_detectorLineSumming", "m_targetName", "m_ifov", "m_instrumentID",
+        "m_focalLengthEpsilon", "m_ccdCenter", "m_minElevation", "m_maxElevation",
+        "m_distortionType", "m_opticalDistCoeffs", "m_originalHalfLines",
+        "m_originalHalfSamples", "m_spacecraftName", "m_pixelPitch", "m_ephemerisTime",
+        "m_nLines", "m_nSamples", "m_currentParameterValue", "m_imageIdentifier",
+        "m_collectionIdentifier", "m_referencePointXyz", "m_currentParameterCovariance"},
+}
+
+
+def test_written_states_hold_the_keys_usgscsm_writes():
+    seen = set()
+    isds = [json.loads(need(data_root() / "ctx" / "ctx_isd.json").read_text()),
+            json.loads(need(data_root() / "isds" / "galileossi_isd.json").read_text())]
+    for state in [state_from_isd(isd, "x") for isd in isds] + [_push_frame_state()]:
+        assert set(state.data) == USGSCSM_KEYS[state.model_name], state.model_name
+        seen.add(state.model_name)
+    assert seen == set(USGSCSM_KEYS)
+
+
 # ------------------------------------------------------------ adjusted parameters
 
 

@@ -285,7 +285,6 @@ def state_from_isd(isd: Mapping[str, Any], name: str = "<isd>") -> CsmState:
         "m_modelName": str(reader.get("name_model")),
         "m_imageIdentifier": str(reader.get("image_identifier", "UNKNOWN")),
         "m_sensorName": str(reader.get("name_sensor", "UNKNOWN")),
-        "m_platformName": str(reader.get("name_platform", "UNKNOWN")),
         "m_focalLength": f.focal_length,
         "m_iTransS": [float(v) for v in f.itrans_s],
         "m_iTransL": [float(v) for v in f.itrans_l],
@@ -301,6 +300,7 @@ def state_from_isd(isd: Mapping[str, Any], name: str = "<isd>") -> CsmState:
         "m_maxElevation": model.reference_height[1],
     }
     if isinstance(model, FrameModel):
+        data["m_platformName"] = str(reader.get("name_platform", "UNKNOWN"))
         data.update(_frame_state(model, reader))
     else:
         data.update(_scanner_state(model, reader))
@@ -395,7 +395,6 @@ def _scanner_state(model: LineScanModel, r: IsdReader) -> dict[str, Any]:
             "m_numLinesOverlap": overlap,
             "m_reducedframeletHeight": height - overlap,
             "m_nReducedLines": model.image_size[0],
-            "m_intTimeLines": [], "m_intTimeStartTimes": [], "m_intTimes": [],
         })
     else:
         lsr = np.asarray(model._lsr)
