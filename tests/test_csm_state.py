@@ -587,6 +587,10 @@ def test_provenance_in_the_product(tmp_path):
     from csm2map_core.projection.mapfile import load_mapping
 
     assert load_mapping(tmp_path / "ctx.pvl")["ProjectionName"] == "Equirectangular"
+    compared = isistools("csm2map-compare", tif, tif)
+    assert compared.returncode == 0, compared.stderr
+    assert "CAMERA_SOURCE = state" in compared.stdout
+    assert f"CAMERA_STATE_SHA256 = {st.digest}" in compared.stdout
 
 
 # -------------------------------------------------------------------- bad input
