@@ -7,8 +7,9 @@ data. Where ale has an expected ISD for the image, our model is held to it on th
 15 x 15 grid (<= 0.05 px) after the documented ISIS corrections (ale's table-route
 ISDs carry placeholders: see ``ALE_CASES``); where ISIS's own camera tests give
 ground points (OSIRIS-REx TAGCAMS, which ale lacks), to those; where a cube keeps
-ISIS's footprint polygon, to that. Push-frame cameras (LRO WAC, MARCI) are refused with
-the reason.
+ISIS's footprint polygon, to that. Every cube of the folder is listed, and ``cube-info``
+agrees with ``csm2map`` on each: a cube it calls supported projects, one it calls
+unsupported (MRO MARCI, no driver yet) is refused with the same reason.
 """
 
 from __future__ import annotations
@@ -31,9 +32,10 @@ from csm2map_core.cli import main
 from csm2map_core.cube import NULL, open_cube
 from csm2map_core.errors import PixelDataMissingError, UnsupportedInstrumentError
 from csm2map_core.isd import instrument_support, isd_from_cube
+from csm2map_core.isd.instruments.base import AlphaMap
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from instrument_cases import grid_difference, self_consistency  # noqa: E402
+from instrument_cases import grid_difference, self_consistency
 
 
 def cubes_dir() -> Path:
@@ -46,6 +48,8 @@ class Cube:
 
     file: str
     model: str  # "frame" | "line" | "push frame"
+    #: False: an instrument csm2map knows and has no driver for
+    supported: bool = True
     #: image -> ground -> image closure (px): ISIS's fitted inverse pairs (CaSSIS DIST vs
     #: CORR, MOC WA's two field-angle polynomials) close only to their fit
     closure: float = 1e-6
@@ -78,12 +82,16 @@ CUBES = [
     *(Cube(f, "frame") for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
                                  "F704b51.lev1_slo_crop.cub", "F857a32.lev1_slo_crop.cub")),
     Cube("N1702360370_1_isis3.lbl", "frame"),
-    # M1181493219CE.vis.odd.reduced.cub (LRO WAC) has a push-frame driver: its tests are in
-    # test_isd_push_frame.py. MARCI has none yet.
-    Cube("K14_059003_3475_MA_00N112W_cropped.cub", "push frame"),
-    Cube("P12_005901_3391_MA_00N096W_cropped.cub", "push frame"),
+    # LRO WAC's push-frame driver has more tests in test_isd_push_frame.py
+    Cube("M1181493219CE.vis.odd.reduced.cub", "push frame"),
+    Cube("K14_059003_3475_MA_00N112W_cropped.cub", "push frame", supported=False),
+    Cube("P12_005901_3391_MA_00N096W_cropped.cub", "push frame", supported=False),
 ]
-BUILT = [c for c in CUBES if c.model != "push frame"]
+BUILT = [c for c in CUBES if c.supported]
+#: usgscsm's name_model and cube-info's word for each kind of model
+MODELS = {"frame": ("USGS_ASTRO_FRAME_SENSOR_MODEL", "frame"),
+          "line": ("USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL", "line scanner"),
+          "push frame": ("USGS_ASTRO_PUSH_FRAME_SENSOR_MODEL", "push frame")}
 
 
 def _path(cube: Cube) -> Path:
@@ -107,8 +115,7 @@ def _isd(cube: Cube) -> dict[str, Any]:
 @pytest.mark.parametrize("cube", BUILT, ids=lambda c: c.file)
 def test_isd_builds_and_its_model_closes(cube):
     isd = _isd(cube)
-    assert isd["name_model"].endswith("FRAME_SENSOR_MODEL" if cube.model == "frame"
-                                      else "LINE_SCANNER_SENSOR_MODEL")
+    assert isd["name_model"] == MODELS[cube.model][0]
     model = sensor_from_isd(isd)
     line, sample = np.meshgrid(np.linspace(0, isd["image_lines"], 15),
                                np.linspace(0, isd["image_samples"], 15), indexing="ij")
@@ -121,7 +128,7 @@ def test_isd_builds_and_its_model_closes(cube):
 def test_cube_info_names_route_and_support(cube):
     support = instrument_support(open_cube(_path(cube)))
     assert support["isd_route"] == "tables"
-    if cube.model == "push frame":
+    if not cube.supported:
         assert support["instrument_support"].startswith("unsupported: ")
         assert "push-frame" in support["instrument_support"]
         assert support["isd"] == "not built"
@@ -130,15 +137,24 @@ def test_cube_info_names_route_and_support(cube):
         if cube.kernels:  # without the kernel the cube lacks, cube-info says which and how
             assert support["isd"].startswith("fails: ") and "--kernel" in support["isd"]
         else:
-            assert support["isd"] == ("builds (frame)" if cube.model == "frame"
-                                      else "builds (line scanner)")
+            assert support["isd"] == f"builds ({MODELS[cube.model][1]})"
 
 
-@pytest.mark.parametrize("cube", [c for c in CUBES if c.model == "push frame"],
-                         ids=lambda c: c.file)
-def test_push_frame_cameras_say_why_they_are_unsupported(cube):
+def test_every_cube_of_the_folder_is_listed():
+    folder = need(cubes_dir())
+    files = {p.name for p in folder.iterdir() if p.suffix in (".cub", ".lbl")}
+    assert files == {c.file for c in CUBES}
+
+
+@pytest.mark.parametrize("cube", [c for c in CUBES if not c.supported], ids=lambda c: c.file)
+def test_unsupported_cameras_are_refused_as_cube_info_says(cube, tmp_path, capsys):
+    reason = instrument_support(open_cube(_path(cube)))["instrument_support"]
     with pytest.raises(UnsupportedInstrumentError, match="push-frame camera .* PushFrameCamera"):
         isd_from_cube(_path(cube))
+    out = tmp_path / "out.tif"
+    assert main(["csm2map", str(_path(cube)), str(out), "-q"]) == 1
+    assert reason.removeprefix("unsupported: ") in capsys.readouterr().err
+    assert not out.exists() and not list(tmp_path.iterdir())
 
 
 # ------------------------------------------------------------------ against ale's ISDs
@@ -346,10 +362,15 @@ def test_model_meets_isis_footprint(cube):
 # ------------------------------------------------------------------- csm2map end to end
 
 
-def _resolution_bounds(model: Any, lines: int, samples: int) -> tuple[float, float]:
+def _resolution_bounds(model: Any, lines: int, samples: int,
+                       summing_scale: tuple[float, float] = (1.0, 1.0)
+                       ) -> tuple[float, float]:
     """(finest anywhere, finest on the edges) of (line res + sample res) / 2 (m): ISIS's
     Camera::GroundRangeResolution walks the pixel edges of the image's outline, plus the
-    sub-spacecraft point when the image sees it, so its answer lies in between."""
+    sub-spacecraft point when the image sees it, so its answer lies in between. ISIS's
+    resolutions are the detector's times the instrument's summing: a reduced cube's
+    pixel sizes are divided by ``summing_scale`` (the AlphaCube's (line, sample) scale;
+    docs/seams_poles_crops.md)."""
     line = np.r_[np.zeros(samples + 1), np.full(samples + 1, lines),
                  np.arange(lines + 1), np.arange(lines + 1)].astype(float)
     sample = np.r_[np.arange(samples + 1), np.arange(samples + 1),
@@ -358,7 +379,7 @@ def _resolution_bounds(model: Any, lines: int, samples: int) -> tuple[float, flo
     line = np.r_[line, inner_l.ravel()]
     sample = np.r_[sample, inner_s.ravel()]
     line_res, sample_res = model.ground_resolution(line, sample, ellipsoid="triaxial")
-    res = (line_res + sample_res) / 2.0
+    res = (line_res / summing_scale[0] + sample_res / summing_scale[1]) / 2.0
     edges = 2 * (samples + 1) + 2 * (lines + 1)
     return float(np.nanmin(res)), float(np.nanmin(res[:edges]))
 
@@ -392,6 +413,9 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     import rasterio
 
     isd = _isd(cube)
+    # cube-info calls it supported (test_cube_info_names_route_and_support): so it projects
+    assert not instrument_support(open_cube(_path(cube)))["instrument_support"].startswith(
+        "unsupported")
     out = tmp_path / "out.tif"
     call = ["csm2map", str(_path(cube)), str(out), "--shape-model", "ellipsoid", "--jobs", "1",
             "-q", *(f"--kernel={k}" for k in _kernels(cube))]
@@ -402,7 +426,10 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     assert main(call) == 0
     model = sensor_from_isd(isd)
     lines, samples = isd["image_lines"], isd["image_samples"]
-    finest, edge_finest = _resolution_bounds(model, lines, samples)
+    alpha = AlphaMap.from_values(open_cube(_path(cube)).alpha_cube())
+    scale = {"frame": (alpha.line_scale, alpha.sample_scale),
+             "linescan": (1.0, alpha.sample_scale)}.get(model.kind, (1.0, 1.0))
+    finest, edge_finest = _resolution_bounds(model, lines, samples, scale)
     with rasterio.open(out) as product:
         res = product.transform.a
         valid = product.read(1, masked=True).count()
@@ -412,15 +439,21 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     # PIXRES=CAMERA: the finest resolution ISIS's camera walk finds
     assert 0.99 * finest <= res <= 1.01 * edge_finest
     if lines * samples == 1:
-        # no output pixel centre falls inside a 1 x 1 image (nor does in ISIS's cam2map)
-        assert valid == 0 and max(shape) <= 3
+        # ale's 1 x 1 reductions of whole images: the one pixel is Null; the grid is at
+        # the instrument's resolution over the whole image, as ISIS's
+        assert valid == 0
+        assert max(shape) >= 0.5 * min(alpha.line_scale, alpha.sample_scale)
         return
-    if (open_cube(_path(cube)).read()[1] == NULL).all():
+    null = open_cube(_path(cube)).read()[1] == NULL
+    if null.all():
         assert valid == 0  # the stitched CaSSIS crop lies outside the framelets: all Null
         return
     assert valid > 0
     if area is not None and valid > 400:  # the product covers the image's ground outline
-        assert valid * res * res == pytest.approx(area, rel=0.1)
+        if null.mean() < 0.05:
+            assert valid * res * res == pytest.approx(area, rel=0.1)
+        else:  # Null framelets (LRO WAC's odd/even cubes) leave gaps inside the outline
+            assert valid * res * res < 1.1 * (1 - null.mean()) * area
 
 
 # ------------------------------------------------------------ label-only with .tbl tables

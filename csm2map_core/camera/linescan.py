@@ -40,7 +40,7 @@ from ..isd.quaternions import matrix_to_quaternion, quaternion_to_matrix
 from ..jit import ngjit
 from .base import (
     P_F,
-    SensorModel,
+    NativeSensorModel,
     focal_to_pixel,
     frozen_array,
     pixel_to_focal,
@@ -584,11 +584,24 @@ class Adjustment:
                               self.half_swath]))
 
 
-class LineScanModel(SensorModel):
+class LineScanModel(NativeSensorModel):
     """usgscsm-compatible pushbroom model built from an ISD (see the module docstring)."""
 
     kind = "linescan"
     _root = "smaller"
+    # The numba kernels' state (see trajectory and _kernel_state), set in __init__:
+    _lsr: np.ndarray
+    _pos: np.ndarray
+    _t0e: float
+    _dte: float
+    _quat: np.ndarray
+    _t0q: float
+    _dtq: float
+    _qorder: int
+    _proj: np.ndarray
+    #: usgscsm's adjustable parameters of a state camera (None: none, or from an ISD)
+    adjustment: Adjustment | None
+    _adj: tuple[Any, ...]
 
     def __init__(self, reader: IsdReader) -> None:
         super().__init__(reader)
@@ -604,20 +617,13 @@ class LineScanModel(SensorModel):
     def _set_state(self, tables: dict[str, Any], sun: Any, adjustment: Adjustment | None
                    ) -> None:
         """The state tables (see :func:`trajectory`), the sun and the adjustments."""
-        focal = self.focal
         for name, value in tables.items():
             self._set(name, value)
-        self._set("_P", focal.packed())
-        self._set("_dkind", int(focal.distortion.kind))
-        self._set("_dcoef", focal.distortion.coeffs)
-        self._set("_disis", focal.distortion.isis)
-        self._set("_sun", sun)
         self._set("adjustment", adjustment)
         # () prunes every adjustment branch of the kernels: an unadjusted camera runs the
         # code it ran before adjustments existed (see Distortion.isis for the trick)
         self._set("_adj", () if adjustment is None else adjustment.kernel_args())
-        self._set("_zsign", 1.0)
-        self._set("_zsign", self._look_sign())
+        self._set_optics(sun)
 
     def _finish(self) -> None:
         self._set("_proj", self._fit_first_guess())
@@ -659,8 +665,9 @@ class LineScanModel(SensorModel):
         proj[_G_KAPPA] = 1.0
         proj[_G_FOLDS] = float(self._folds())
         proj[_G_SIZE:] = lines, samples
-        ll, ss = np.meshgrid(np.linspace(0, lines, 7), np.linspace(0, samples, 7), indexing="ij")
-        ll, ss = ll.ravel(), ss.ravel()
+        grid_l, grid_s = np.meshgrid(np.linspace(0, lines, 7), np.linspace(0, samples, 7),
+                                     indexing="ij")
+        ll, ss = grid_l.ravel(), grid_s.ravel()
         g = np.concatenate([self.image_to_ground(ll, ss, 0.0),
                             self.image_to_ground(ll, ss, max(self.reference_height[1], 100.0))])
         ll, ss = np.concatenate([ll, ll]), np.concatenate([ss, ss])

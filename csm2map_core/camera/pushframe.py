@@ -130,6 +130,8 @@ class PushFrameModel(LineScanModel):
 
     kind = "pushframe"
     _root = "smaller"
+    #: framelet lines, framelets, flipped (0/1), half the overlap
+    _geo: np.ndarray
 
     def __init__(self, reader: IsdReader) -> None:
         SensorModel.__init__(self, reader)  # not the line scanner's: no line_scan_rate

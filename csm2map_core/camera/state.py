@@ -302,8 +302,10 @@ def state_from_isd(isd: Mapping[str, Any], name: str = "<isd>") -> CsmState:
     if isinstance(model, FrameModel):
         data["m_platformName"] = str(reader.get("name_platform", "UNKNOWN"))
         data.update(_frame_state(model, reader))
-    else:
+    elif isinstance(model, LineScanModel):  # and push frames
         data.update(_scanner_state(model, reader))
+    else:  # pragma: no cover - sensor_from_isd builds our three models only
+        raise StateError(f"{name}: {type(model).__name__} has no usgscsm state")
     data["m_nSamples"] = samples
     if not isinstance(model, PushFrameModel):
         data["m_nLines"] = lines
@@ -413,7 +415,8 @@ def _derived(model: LineScanModel, data: Mapping[str, Any]) -> dict[str, Any]:
     nxt = model.image_to_ground(nl / 2.0 + 1.0, ns / 2.0 + 1.0, 0.0, miss="closest")[0]
     gsd = math.sqrt(float(np.sum((nxt - ref) ** 2)) / 2.0)
     if isinstance(model, PushFrameModel):
-        sensor = lagrange_uniform(np.asarray(model._pos), model._t0e, model._dte, [0.0])[0]
+        sensor = lagrange_uniform(np.asarray(model._pos), model._t0e, model._dte,
+                                  np.zeros(1))[0]
         summed = int(data["m_reducedframeletHeight"]) // int(model.focal.line_summing)
         framelets = int(data["m_nReducedLines"]) // summed
         # usgscsm adds the absolute start time here (its halfTime is ~1e8 s for a push
@@ -444,7 +447,8 @@ def _derived(model: LineScanModel, data: Mapping[str, Any]) -> dict[str, Any]:
 class _StateKeys(IsdReader):
     """Checked look-ups in a state (errors name the state key)."""
 
-    def error(self, key: str, what: str, fix: str = "fix or rewrite the state") -> StateError:
+    def error(self, key: str, what: str,  # type: ignore[override]  # a StateError
+              fix: str = "fix or rewrite the state") -> StateError:
         return StateError(f"{self.name}: state key {key!r} {what}; {fix}")
 
 
@@ -452,7 +456,7 @@ def sensor_from_state(state: CsmState) -> SensorModel:
     """The sensor model of a state: usgscsm's semantics, adjustments included."""
     r = _StateKeys(state.data, state.source)
     try:
-        distortion = distortion_from_usgscsm(r.float("m_distortionType"),
+        distortion = distortion_from_usgscsm(int(r.float("m_distortionType")),
                                              r.array("m_opticalDistCoeffs", (None,)))
     except ValueError as exc:
         raise r.error("m_distortionType", str(exc), "use a model csm2map evaluates") from None
@@ -485,9 +489,13 @@ def sensor_from_state(state: CsmState) -> SensorModel:
         raise r.error("m_nLines", f"and m_nSamples give an empty image {lines}x{samples}")
     heights = (r.float("m_minElevation", -1000.0), r.float("m_maxElevation", 1000.0))
     center = r.float("m_ephemerisTime" if state.model_name == FRAME else "m_centerEphemerisTime")
-    cls = {LINE_SCANNER: LineScanModel, FRAME: FrameModel, PUSH_FRAME: PushFrameModel}[
-        state.model_name]
-    model = cls.__new__(cls)
+    model: LineScanModel | FrameModel
+    if state.model_name == FRAME:
+        model = FrameModel.__new__(FrameModel)
+    elif state.model_name == PUSH_FRAME:
+        model = PushFrameModel.__new__(PushFrameModel)
+    else:
+        model = LineScanModel.__new__(LineScanModel)
     # The target is the state's ellipsoid, biaxial (as ISIS's CSMCamera sets its radii)
     model._init_common(state.source, (lines, samples), (a, b), (a, a, b), focal, heights,
                        center)
@@ -558,7 +566,8 @@ def _build_scanner(model: LineScanModel, r: _StateKeys, state: CsmState) -> None
         if min(scales) <= 0 and any(values[3:]):
             raise r.error("m_halfTime", f", m_flyingHeight and m_halfSwath are {scales}; the "
                           "adjustments are scaled by them", "write the state with usgscsm")
-        adjustment = Adjustment(values, *scales, frozen_array(vel.reshape(-1, 3)))
+        adjustment = Adjustment(values, scales[0], scales[1], scales[2],
+                                frozen_array(vel.reshape(-1, 3)))
     if isinstance(model, PushFrameModel):
         center = model.center_time
         model._framelets(

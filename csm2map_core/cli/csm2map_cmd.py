@@ -39,7 +39,23 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_arguments(p)
+    p.add_argument("--list-templates", action=_ListTemplates, nargs=0,
+                   help="list the ISIS map templates csm2map ships (MAP=NAME.map or "
+                   "--projection NAME), their projections and the keywords they need")
     p.set_defaults(run=run)
+
+
+class _ListTemplates(argparse.Action):
+    """``--list-templates``: print them and stop (FROM and TO are not needed)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from ..projection.map_templates import list_templates
+
+        print(f"{'template':<34} {'ProjectionName':<38} {'needs (ISIS has no default)':<47} "
+              "ISIS fills in")
+        for info in list_templates():
+            print(info.line())
+        parser.exit()
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -123,6 +139,9 @@ def run(args: argparse.Namespace) -> int:
     from ..job.pipeline import dry_run, run_csm2map
 
     params = Cam2MapParameters.from_namespace(args)
+    note = params.map_default()
+    if note and not args.quiet:
+        print(f"isistools csm2map: {note}", file=sys.stderr)
     if args.dry_run:
         print(dry_run(params))
         return 0

@@ -82,8 +82,8 @@ def rewrite_cube(cube: Cube, out: str | PathLike[str], *,
     for key, obj in label.items():
         if key in ("IsisCube", "Label"):
             continue
-        name = _name(obj) if isinstance(obj, Mapping) else None
-        if (key.lower(), None) in drop or (key.lower(), (name or "").lower()) in drop:
+        named = _name(obj) if isinstance(obj, Mapping) else None
+        if (key.lower(), None) in drop or (key.lower(), (named or "").lower()) in drop:
             continue
         data = None
         if isinstance(obj, Mapping) and find_key(obj, "StartByte") is not None:

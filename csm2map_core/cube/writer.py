@@ -151,7 +151,7 @@ def _layout_label(core: dict[str, Any], groups: Mapping[str, Any], objects: Mapp
             table_starts.append(pos)
             pos += len(payload)
         blob_starts = []
-        for _k, _n, payload in blobs:
+        for _k, _name, payload in blobs:
             blob_starts.append(pos)
             pos += len(payload)
         text = format_label(_build_label(core, core_start, groups, objects, tables,
@@ -299,7 +299,7 @@ def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real"
                 f.write(np.ascontiguousarray(tiles, dtype=out_dtype).tobytes())
         for _spec, payload, _n, _s in table_payloads:
             f.write(payload)
-        for _k, _n, payload in blob_list:
+        for _k, _name, payload in blob_list:
             f.write(payload)
     log.info("wrote %s: %d x %d x %d %s, %d tables, %d blobs", out, samples, lines, bands,
              pixel_type, len(table_payloads), len(blob_list))

@@ -1,5 +1,6 @@
 """pyproj CRSs for ISIS Mapping groups: the body's radii, its IAU_2015 datum where PROJ
-knows one with the same radii, otherwise a datum named after the target.
+knows one with the same radii, otherwise a datum named after the target; a local metric
+CRS, saying why, for a projection PROJ has no equal of.
 """
 
 from __future__ import annotations
@@ -7,8 +8,11 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import Any
 
+from ..errors import ProjectionError
+
 __all__ = [
     "build_crs",
+    "local_crs",
 ]
 
 
@@ -61,9 +65,11 @@ def build_crs(proj4: str, target: Any, a: float, b: float, projection: str) -> A
         base = CRS.from_authority(*code)
     elif code is not None:
         # Keep the IAU datum (and its identifier) but count longitude eastward.
-        iau = CRS.from_authority("IAU_2015", code[1])
-        base = GeographicCRS(name=f"{iau.datum.name} / Ographic, east",
-                             datum=iau.datum, ellipsoidal_cs=Ellipsoidal2DCS())
+        datum = CRS.from_authority("IAU_2015", code[1]).datum
+        if datum is None:  # every IAU geographic CRS has one
+            raise ProjectionError(f"PROJ's IAU_2015:{code[1]} has no datum; update pyproj")
+        base = GeographicCRS(name=f"{datum.name} / Ographic, east",
+                             datum=datum, ellipsoidal_cs=Ellipsoidal2DCS())
     else:
         ellipsoid = CustomEllipsoid(name=body, semi_major_axis=a, semi_minor_axis=b)
         base = GeographicCRS(name=f"GCS_{body}",
@@ -72,3 +78,23 @@ def build_crs(proj4: str, target: Any, a: float, b: float, projection: str) -> A
     conversion = CRS.from_proj4(proj4 + " +units=m +no_defs +type=crs").coordinate_operation
     return ProjectedCRS(conversion=conversion, geodetic_crs=base,
                         name=f"{body} {projection}")
+
+
+def local_crs(target: Any, projection: str, why: str) -> Any:
+    """A local (engineering) CRS in metres, east and north, for a projection PROJ lacks.
+
+    It tells a GIS the units and axes but not where the pixels are on the body: its
+    remarks say so and why, and name the Mapping group (the sidecar) as the definition.
+    """
+    from pyproj import CRS
+
+    body = str(target).strip().title() if target else "Unknown"
+    remark = (f"ISIS {projection}: no PROJ equivalent ({why}); x/y are ISIS's projection "
+              "metres, defined by the ISIS Mapping group (the .pvl sidecar)")
+    # WKT2 strings are quoted with doubled quotes inside
+    quoted = remark.replace('"', '""')
+    return CRS.from_wkt(
+        f'ENGCRS["{body} {projection} (ISIS)",EDATUM["{body}"],CS[Cartesian,2],'
+        'AXIS["easting (X)",east,ORDER[1],LENGTHUNIT["metre",1]],'
+        'AXIS["northing (Y)",north,ORDER[2],LENGTHUNIT["metre",1]],'
+        f'REMARK["{quoted}"]]')

@@ -7,10 +7,15 @@ body-fixed metres; latitudes here are planetocentric, longitudes positive east.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..projection.registry import MapProjection
 from .models import ShapeModel, latlon_to_xyz, xyz_to_latlon
+
+if TYPE_CHECKING:
+    from ..camera.base import SensorModel
 
 __all__ = [
     "image_points_to_ground",
@@ -25,7 +30,7 @@ __all__ = [
 ]
 
 
-def image_points_to_ground(sensor, shape: ShapeModel, line, sample) -> np.ndarray:
+def image_points_to_ground(sensor: SensorModel, shape: ShapeModel, line, sample) -> np.ndarray:
     """Surface points (N, 3) seen at CSM (line, sample): the shape met by the look rays."""
     line = np.atleast_1d(np.asarray(line, dtype=np.float64))
     sample = np.atleast_1d(np.asarray(sample, dtype=np.float64))
@@ -37,28 +42,34 @@ def surface_points(shape: ShapeModel, lat_c: np.ndarray, lon_e: np.ndarray) -> n
     return latlon_to_xyz(lat_c, lon_e, shape.radius(lat_c, lon_e))
 
 
-def pixel_resolution(sensor, line, sample, points: np.ndarray) -> np.ndarray:
+def pixel_resolution(sensor: SensorModel, line, sample, points: np.ndarray,
+                     summing_scale: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
     """ISIS's PixelResolution (m) at image points whose ground points are ``points``.
 
     ISIS: DetectorResolution = slant distance / (focal length / pixel pitch); the line
-    and sample resolutions scale it by the summing; PixelResolution is their mean.
+    and sample resolutions scale it by the detector summing; PixelResolution is their
+    mean. ISIS's summing is the instrument's, not the cube's: the ISD's summing of a
+    reduced or enlarged cube holds the AlphaCube's scale too, and ``summing_scale``
+    (line, sample) divides it out (docs/seams_poles_crops.md).
     """
     position = sensor.sensor_position(line, sample)
     distance = np.linalg.norm(position - points, axis=1)
     focal = sensor.focal
     pitch_line, pitch_sample = focal.pixel_pitch
-    per_metre = (pitch_line * focal.line_summing + pitch_sample * focal.sample_summing) / 2
+    per_metre = (pitch_line * focal.line_summing / summing_scale[0]
+                 + pitch_sample * focal.sample_summing / summing_scale[1]) / 2
     return distance * per_metre / abs(focal.focal_length)
 
 
-def inside_image(sensor, image: np.ndarray) -> np.ndarray:
+def inside_image(sensor: SensorModel, image: np.ndarray) -> np.ndarray:
     """ISIS's test: the point lies in [0.5, N + 0.5] (ISIS), i.e. [0, N] in CSM."""
     lines, samples = sensor.image_size
     li, sa = image[..., 0], image[..., 1]
     return (li >= 0) & (sa >= 0) & (li <= lines) & (sa <= samples)
 
 
-def visible(sensor, shape: ShapeModel, image: np.ndarray, ground: np.ndarray) -> np.ndarray:
+def visible(sensor: SensorModel, shape: ShapeModel, image: np.ndarray, ground: np.ndarray
+            ) -> np.ndarray:
     """ISIS's back check: the ground point faces the sensor (emission below 90 degrees).
 
     Judged on the ellipsoid normal, as ISIS's Sensor::SetGround does for ellipsoids.
@@ -81,7 +92,7 @@ def ground_to_map(projection: MapProjection, ground: np.ndarray):
 OCCLUSION_DEGREES = 1e-5
 
 
-def occluded(sensor, shape: ShapeModel, image: np.ndarray, lat_c: np.ndarray,
+def occluded(sensor: SensorModel, shape: ShapeModel, image: np.ndarray, lat_c: np.ndarray,
              lon_e: np.ndarray) -> np.ndarray:
     """True where the surface hides the ground point (lat_c, lon_e) seen at ``image``.
 
@@ -95,7 +106,8 @@ def occluded(sensor, shape: ShapeModel, image: np.ndarray, lat_c: np.ndarray,
         return ~((np.abs(lat2 - lat_c) <= OCCLUSION_DEGREES) & (dlon <= OCCLUSION_DEGREES))
 
 
-def map_to_image(sensor, shape: ShapeModel, projection: MapProjection, x, y, *,
+def map_to_image(sensor: SensorModel, shape: ShapeModel, projection: MapProjection, x, y,
+                 *,
                  trim: tuple[float, float, float, float] | None = None,
                  occlusion: bool = False,
                  tolerance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:

@@ -24,13 +24,17 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..grid.build import MapGrid
+from ..grid.map_grid import MapGrid
 from ..resample import cell_extent, dense_layout
 from ..shape.ground import map_to_image
 from ..shape.models import ShapeModel
+
+if TYPE_CHECKING:
+    from ..camera.base import SensorModel
 
 __all__ = ["CoordinateField", "coordinate_field", "expand_field", "DEFAULT_REFINE_TOLERANCE"]
 
@@ -88,16 +92,26 @@ def _second_difference_error(nodes: np.ndarray) -> np.ndarray:
 
 
 def _input_pixels_per_output_pixel(node_line: np.ndarray, node_sample: np.ndarray,
-                                   step: int) -> float:
-    """Median input-pixel length of one output pixel along rows (at least 1)."""
+                                   step: int) -> np.ndarray:
+    """Per cell, the input-pixel size of one output pixel (at least 1): the shorter of
+    its two sides, each the mean over the cell's two node edges along that axis.
+
+    Local, and the shorter side: near a pole an equirectangular pixel is stretched
+    along the parallel only (two input pixels wide, one tall), and a tolerance relaxed
+    by the stretch (or by the window's median) would let the coarse grid be off by
+    more than 0.01 of the pixel's real size (docs/seams_poles_crops.md).
+    """
     with np.errstate(invalid="ignore"):
-        d = np.hypot(np.diff(node_line, axis=1), np.diff(node_sample, axis=1)) / step
-    d = d[np.isfinite(d)]
-    return max(1.0, float(np.median(d))) if d.size else 1.0
+        along_x = np.hypot(np.diff(node_line, axis=1), np.diff(node_sample, axis=1)) / step
+        along_y = np.hypot(np.diff(node_line, axis=0), np.diff(node_sample, axis=0)) / step
+        sx = (along_x[:-1] + along_x[1:]) / 2.0
+        sy = (along_y[:, :-1] + along_y[:, 1:]) / 2.0
+        side = np.fmin(sx, sy)
+    return np.maximum(1.0, np.nan_to_num(side, nan=1.0))
 
 
 def _near_boundary(node_line: np.ndarray, node_sample: np.ndarray,
-                   image_size: tuple[int, int], margin: float) -> np.ndarray:
+                   image_size: tuple[int, int], margin: np.ndarray) -> np.ndarray:
     """Cells whose node box, widened by ``margin`` px, reaches an edge of the image."""
     def box(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         corners = [nodes[:-1, :-1], nodes[1:, :-1], nodes[:-1, 1:], nodes[1:, 1:]]
@@ -139,7 +153,8 @@ def _bilinear_into(out_line, out_sample, node_line, node_sample, py, px, step, c
                   + fy * ((1 - fx) * nodes[cj + 1, ci] + fx * nodes[cj + 1, ci + 1]))
 
 
-def _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor, shape, grid, trim,
+def _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor: SensorModel,
+                   shape: ShapeModel, grid: MapGrid, trim,
                    occlusion, tolerance) -> int:
     """Replace the ``fine`` pixels' coordinates by bilinear ones from a ``sub``-px grid.
 
@@ -150,7 +165,7 @@ def _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor, shape, g
     keys = np.concatenate([(fy + a) * width + (fx + b) for a in (0, 1) for b in (0, 1)])
     nodes, index = np.unique(keys, return_inverse=True)
     node_y, node_x = np.divmod(nodes, width)
-    nl, ns = map_to_image(sensor, shape, grid.projection,
+    nl, ns = map_to_image(sensor, shape, grid.require_projection(),
                           grid.ulx + (node_x * sub + 0.5) * grid.resolution,
                           grid.uly - (node_y * sub + 0.5) * grid.resolution,
                           trim=trim, occlusion=occlusion, tolerance=tolerance)
@@ -184,7 +199,7 @@ def _dense_pixels(need: np.ndarray, step: int, out_shape: tuple[int, int],
 
 
 def coordinate_field(
-    sensor,
+    sensor: SensorModel,
     shape: ShapeModel,
     grid: MapGrid,
     *,
@@ -205,7 +220,7 @@ def coordinate_field(
     x = grid.ulx + (cols + 0.5) * grid.resolution
     y = grid.uly - (rows + 0.5) * grid.resolution
     xx, yy = np.meshgrid(x, y)
-    line, sample = map_to_image(sensor, shape, grid.projection, xx, yy, trim=trim,
+    line, sample = map_to_image(sensor, shape, grid.require_projection(), xx, yy, trim=trim,
                                 occlusion=occlusion, tolerance=tolerance)
     node_line, node_sample = line.reshape(ny, nx), sample.reshape(ny, nx)
     evaluated = ny * nx
@@ -223,7 +238,8 @@ def coordinate_field(
     # The tolerance is in output pixels: when an output pixel covers several input
     # pixels (a zoomed-out viewer window), it is that many input pixels.
     base_tolerance = refine_tolerance
-    refine_tolerance *= _input_pixels_per_output_pixel(node_line, node_sample, step)
+    refine_tolerance = refine_tolerance * _input_pixels_per_output_pixel(
+        node_line, node_sample, step)
     # A sub-grid SUBDIVIDE times finer cuts the bilinear error SUBDIVIDE^2 times; cells
     # curved beyond even that, or with failed nodes, are evaluated at every pixel.
     sub = max(1, step // SUBDIVIDE)
@@ -252,13 +268,14 @@ def coordinate_field(
             evaluated += _from_sub_grid(dense_line, dense_sample, fine, py, px, sub, sensor,
                                         shape, grid, trim, occlusion, tolerance)
         lines, samples = sensor.image_size
+        near = margin[cj, ci]
         with np.errstate(invalid="ignore"):
-            close = ((np.abs(dense_line) <= margin) | (np.abs(dense_line - lines) <= margin)
-                     | (np.abs(dense_sample) <= margin)
-                     | (np.abs(dense_sample - samples) <= margin))
+            close = ((np.abs(dense_line) <= near) | (np.abs(dense_line - lines) <= near)
+                     | (np.abs(dense_sample) <= near)
+                     | (np.abs(dense_sample - samples) <= near))
         redo = exact[cj, ci] | close | ~np.isfinite(dense_line)
         if redo.any():
-            dl, ds = map_to_image(sensor, shape, grid.projection,
+            dl, ds = map_to_image(sensor, shape, grid.require_projection(),
                                   grid.ulx + (px[redo] + 0.5) * grid.resolution,
                                   grid.uly - (py[redo] + 0.5) * grid.resolution,
                                   trim=trim, occlusion=occlusion, tolerance=tolerance)
