@@ -36,6 +36,7 @@ from ._version import __version__
 from .errors import OutputError
 
 __all__ = ["GeoTiffBlockWriter", "write_geotiff", "sidecar_path", "check_output_path",
+           "provenance_group",
            "temporaries"]
 
 log = logging.getLogger(__name__)
@@ -129,6 +130,9 @@ class GeoTiffBlockWriter:
     notes
         One-line notes for the sidecar, written as PVL comments above the group (e.g.
         which default map a job used and why).
+    metadata
+        Provenance items (job.provenance): GeoTIFF metadata, and the sidecar's
+        ``Csm2mapProvenance`` group.
     tile
         GeoTIFF tile size in pixels (a multiple of 16).
     compress
@@ -158,6 +162,7 @@ class GeoTiffBlockWriter:
         transform: Any,
         crs: Any,
         mapping: Mapping[str, Any] | None = None,
+        metadata: Mapping[str, str] | None = None,
         tile: int = 512,
         compress: str = "deflate",
         cog: bool = False,
@@ -182,6 +187,7 @@ class GeoTiffBlockWriter:
         self.transform = _affine(transform)
         self.crs = crs
         self.mapping = mapping
+        self.metadata = dict(metadata or {})
         self.notes = tuple(notes)
         self.tile = int(tile)
         self.compress = compress
@@ -252,7 +258,7 @@ class GeoTiffBlockWriter:
                 # GeoTIFF keys drop a CRS's remarks: e.g. why a projection PROJ lacks
                 # has a local CRS only (docs/projections.md)
                 tags["CRS_NOTE"] = self.crs.remarks
-            self._ds.update_tags(**tags)
+            self._ds.update_tags(**tags, **self.metadata)
         except (OSError, rasterio.errors.RasterioError) as exc:
             self.abort()
             raise OutputError(f"{self.path}: cannot create the GeoTIFF ({_short(exc)})") from None
@@ -301,7 +307,8 @@ class GeoTiffBlockWriter:
                 final = self._tmp_cog
             side = sidecar_path(self.path)
             if self.mapping is not None:
-                self._tmp_side.write_text(_sidecar_text(self.mapping, self.notes))
+                self._tmp_side.write_text(_sidecar_text(self.mapping, self.notes,
+                                                        self.metadata))
             os.replace(final, self.path)
             if self.mapping is not None:
                 os.replace(self._tmp_side, side)
@@ -345,12 +352,26 @@ class GeoTiffBlockWriter:
         copy(self._tmp, self._tmp_cog, driver="COG", **options)
 
 
-def _sidecar_text(mapping: Mapping[str, Any], notes: Sequence[str] = ()) -> str:
+def _sidecar_text(mapping: Mapping[str, Any], notes: Sequence[str] = (),
+                  metadata: Mapping[str, str] | None = None) -> str:
     from .projection.mapfile import format_mapping
 
     comments = "".join(f"/* {' '.join(note.replace('*/', '* /').split())} */\n"
                        for note in notes)
-    return comments + format_mapping(mapping) + "End\n"
+    text = comments + format_mapping(mapping)
+    if metadata:
+        text += provenance_group(metadata)
+    return text + "End\n"
+
+
+def provenance_group(metadata: Mapping[str, str]) -> str:
+    """PVL text of the sidecar's provenance group (every value quoted text)."""
+    width = max(len(k) for k in metadata)
+    lines = ["Group = Csm2mapProvenance"]
+    for key, value in metadata.items():
+        text = str(value).replace('"', "'")
+        lines.append(f"  {key.ljust(width)} = \"{text}\"")
+    return "\n".join([*lines, "End_Group"]) + "\n"
 
 
 def _short(exc: BaseException) -> str:

@@ -111,10 +111,15 @@ class FrameModel(NativeSensorModel):
     def __init__(self, reader: IsdReader) -> None:
         super().__init__(reader)
         time, position, rotation = _exposure_state(reader, self.center_time)
+        self._set_exposure(time, position, rotation, _sun_table(reader))
+
+    def _set_exposure(self, time: float, position: np.ndarray, rotation: np.ndarray,
+                      sun: Any) -> None:
+        """The exposure: body-fixed position (m), sensor -> body rotation, the sun."""
         self._set("_S", frozen_array(position))
         self._set("exposure_time", time)
         self._set("_R", frozen_array(rotation))
-        self._set_optics(_sun_table(reader))
+        self._set_optics(sun)
         # usgscsm intersects its ray R (x, y, f) with root (-B - sqrt(D)) / 2A. Where that
         # ray points away from the body (an ISD whose camera axis is reversed, e.g. ale's
         # New Horizons LORRI test ISD) that is the far-side crossing of our body-pointing

@@ -74,11 +74,11 @@ _EDGE = 1e-9  # lines; a point this close to a framelet's edge is on it (roundin
 
 @ngjit
 def _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef,
-                    disis, zs, geo, p, q, R):
+                    disis, zs, adj, geo, p, q, R):
     """(line within framelet ``f``, sample) of the ground point, flip undone."""
     h = geo[_F_H]
     line, sample = _detector((f + 0.5) * h - geo[_F_OFFSET], gx, gy, gz, lsr, pos, t0e, dte,
-                             quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, p, q, R)
+                             quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, adj, p, q, R)
     line -= geo[_F_HALF_OVERLAP]
     if geo[_F_FLIP] > 0.0:
         line = h - line
@@ -87,11 +87,11 @@ def _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P
 
 @ngjit
 def _frame_distance(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef,
-                    disis, zs, geo, p, q, R):
+                    disis, zs, adj, geo, p, q, R):
     """Lines from the middle of framelet ``f`` to the ground point (usgscsm's
     calcFrameDistance, on the distorted line as ISIS's PushFrameCameraGroundMap measures it)."""
     line, _ = _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                              dkind, dcoef, disis, zs, geo, p, q, R)
+                              dkind, dcoef, disis, zs, adj, geo, p, q, R)
     return line - 0.5 * geo[_F_H]
 
 
@@ -151,8 +151,8 @@ def _held(f, geo):
 
 
 @ngjit
-def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, geo,
-                out):
+def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis, zs, adj,
+                geo, out):
     p = np.empty(3)
     q = np.empty(12)
     R = np.empty((3, 3))
@@ -162,10 +162,10 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
         f0 = _nearest_framelet(gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, geo,
                                p, q, R)
         d0 = _frame_distance(f0, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                             dkind, dcoef, disis, zs, geo, p, q, R)
+                             dkind, dcoef, disis, zs, adj, geo, p, q, R)
         f1 = f0 + 1.0 if f0 < n - 1.0 else max(f0 - 1.0, 0.0)
         d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                             dkind, dcoef, disis, zs, geo, p, q, R)
+                             dkind, dcoef, disis, zs, adj, geo, p, q, R)
         if not math.isfinite(d1):
             f1, d1 = f0, d0
         for _ in range(_MAX_FRAMELET_STEPS):
@@ -175,7 +175,7 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
             f0, d0 = f1, d1
             f1 = min(max(_round(f1 - offset), 0.0), n - 1.0)
             d1 = _frame_distance(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P,
-                                 dkind, dcoef, disis, zs, geo, p, q, R)
+                                 dkind, dcoef, disis, zs, adj, geo, p, q, R)
         # The framelets near the secant's that hold the point: those with data first, then
         # the one whose middle is nearest (ISIS's PushFrameCameraGroundMap criterion).
         best_f, best_d, best_held = -1.0, math.inf, False
@@ -183,7 +183,7 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
         for k in range(int(max(f1 - 2.0, 0.0)), int(min(f1 + 2.0, n - 1.0)) + 1):
             f = float(k)
             lk, sk = _framelet_point(f, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                                     qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
+                                     qorder, P, dkind, dcoef, disis, zs, adj, geo, p, q, R)
             if not -_EDGE <= lk <= h + _EDGE:
                 continue
             held, d = _held(f, geo), abs(lk - 0.5 * h)
@@ -192,7 +192,7 @@ def _g2i_kernel(ground, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dc
         if best_f < 0.0 and (f1 == 0.0 or f1 == n - 1.0):
             # beyond the image's first or last framelet: that framelet, extended
             lk, sk = _framelet_point(f1, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq,
-                                     qorder, P, dkind, dcoef, disis, zs, geo, p, q, R)
+                                     qorder, P, dkind, dcoef, disis, zs, adj, geo, p, q, R)
             if (f1 == 0.0 and lk < 0.0) or (f1 == n - 1.0 and lk > h):
                 best_f, line, sample = f1, lk, sk
         if best_f < 0.0:
@@ -220,48 +220,58 @@ class PushFrameModel(LineScanModel):
     def __init__(self, reader: IsdReader) -> None:
         SensorModel.__init__(self, reader)  # not the line scanner's: no line_scan_rate
         center = self.center_time
-        height = int(reader.float("framelet_height"))
-        overlap = int(reader.float("num_lines_overlap", 0.0))
-        if overlap % 2 or not 0 <= overlap < height:
-            raise reader.error("num_lines_overlap", f"is {overlap}, must be even and below "
-                               f"framelet_height ({height})")
-        h = (height - overlap) // int(self.focal.line_summing)
-        if h < 1:
-            raise reader.error("framelet_height", f"gives framelets of {h} image lines",
-                               "check framelet_height and detector_line_summing")
-        offset, parity = 0.0, -1.0
+        offset, parity = None, -1.0
         if reader.has("framelet_line_offset"):  # ISIS's lattice: every line, crops too
             offset = reader.float("framelet_line_offset")
-            if not 0.0 <= offset < h or offset != int(offset):
-                raise reader.error("framelet_line_offset", f"is {offset}", f"a whole number "
-                                   f"of lines from 0 to {h - 1} (the framelet's lines)")
-            lines = self.image_size[0]
-            n = -(-(int(offset) + lines) // h)
-        else:  # usgscsm's: whole framelets only
-            lines = (self.image_size[0] // height) * (height - overlap)
-            n = lines // h
         if reader.has("framelet_parity"):
             parity = reader.float("framelet_parity")
             if parity not in (0.0, 1.0):
                 raise reader.error("framelet_parity", f"is {parity}", "0 (framelets 0, 2, "
                                    "...) or 1 (framelets 1, 3, ...) hold the data")
+        self._framelets(
+            int(reader.float("framelet_height")), int(reader.float("num_lines_overlap", 0.0)),
+            bool(reader.get("framelet_order_reversed")), bool(reader.get("framelets_flipped")),
+            reader.float("starting_ephemeris_time") + 0.5 * reader.float("exposure_duration")
+            - center, reader.float("interframe_delay"), reader, offset=offset, parity=parity)
+        self._set_state(trajectory(reader, center), _sun_table(reader), None)
+        log.debug("push frame %s: %d framelets of %d lines", reader.name, int(self._geo[_F_N]),
+                  int(self._geo[_F_H]))
+
+    def _framelets(self, height: int, overlap: int, reversed_: bool, flipped: bool,
+                   start: float, delay: float, where: IsdReader, *,
+                   offset: float | None = None, parity: float = -1.0) -> None:
+        """Image size, framelet geometry and the framelets' line-rate rows from the
+        framelet keys (``start``: the first framelet's exposure middle, relative to the
+        centre time; ``where`` names the source in errors). ``offset`` None is usgscsm's
+        layout (whole framelets only), else ISIS's (module docstring); ``parity`` -1: every
+        framelet holds data."""
+        if overlap % 2 or not 0 <= overlap < height:
+            raise where.error("num_lines_overlap", f"is {overlap}, must be even and below "
+                              f"framelet_height ({height})")
+        h = (height - overlap) // int(self.focal.line_summing)
+        if h < 1:
+            raise where.error("framelet_height", f"gives framelets of {h} image lines",
+                              "check framelet_height and detector_line_summing")
+        if offset is not None:
+            if not 0.0 <= offset < h or offset != int(offset):
+                raise where.error("framelet_line_offset", f"is {offset}", f"a whole number "
+                                  f"of lines from 0 to {h - 1} (the framelet's lines)")
+            lines = self.image_size[0]
+            n = -(-(int(offset) + lines) // h)
+        else:
+            offset = 0.0
+            lines = (self.image_size[0] // height) * (height - overlap)
+            n = lines // h
         if n < 1:
-            raise reader.error("image_lines", f"holds no whole framelet of {height} lines")
+            raise where.error("image_lines", f"holds no whole framelet of {height} lines")
         self._set("image_size", (lines, self.image_size[1]))
         # framelet k (0 ... N, N for points past the last one) as a line-rate row of rate 0
         k = np.arange(n + 1.0)
-        order = n - 1.0 - k if bool(reader.get("framelet_order_reversed")) else k
-        start = (reader.float("starting_ephemeris_time")
-                 + 0.5 * reader.float("exposure_duration") - center)
-        times = start + order * reader.float("interframe_delay")
+        order = n - 1.0 - k if reversed_ else k
+        times = start + order * delay
         self._set("_lsr", frozen_array(np.column_stack([k * h - offset, times,
                                                         np.zeros(k.size)])))
-        self._set("_geo", frozen_array([h, n, float(bool(reader.get("framelets_flipped"))),
-                                        overlap // 2, offset, parity]))
-        for name, value in trajectory(reader, center).items():
-            self._set(name, value)
-        self._set_optics(_sun_table(reader))
-        log.debug("push frame %s: %d framelets of %d lines", reader.name, n, h)
+        self._set("_geo", frozen_array([h, n, float(flipped), overlap // 2, offset, parity]))
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         h, _, flipped, half_overlap, offset, _ = self._geo

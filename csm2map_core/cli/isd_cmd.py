@@ -34,6 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the ISD of cube band K (1-based): THEMIS IR and VIS, LRO WAC and MARCI "
                    "change timing, focal plane or distortion with the band, as ISIS's "
                    "SetBand does (default: band 1)")
+    p.add_argument("--state-out", metavar="FILE",
+                   help="also write the usgscsm model state of the ISD (usgscsm's text "
+                   "format: what usgscsm, ISIS csminit and ASP load)")
     add_isd_backend(p)
     p.set_defaults(run=run)
 
@@ -63,9 +66,18 @@ def run(args: argparse.Namespace) -> int:
     isd = isd_from_cube(args.cube, kernels=args.kernel or None,
                         tables=table_files(args.table) or None, backend=args.isd_backend,
                         band=args.band)
+    state = None
+    if args.state_out:
+        from ..camera.state import state_from_isd
+
+        state = state_from_isd(isd, str(args.cube))  # before any output: it may fail
     if args.output:
         save_isd(isd, args.output)
-    else:
+    elif not args.state_out:
         json.dump(isd, sys.stdout, indent=2)
         print()
+    if state is not None:
+        from ..camera.state import write_state
+
+        write_state(state, args.state_out)
     return 0

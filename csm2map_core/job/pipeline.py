@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..camera import sensor_from_isd
+from ..camera.source import CameraSource, camera_for_cube
 from ..cube import special as sp
 from ..cube.reader import Cube, open_cube
 from ..cube.special import saturation_values
@@ -29,11 +29,11 @@ from ..grid.build import build_grid
 from ..grid.footprint import footprint_mask, footprint_to_map
 from ..grid.map_grid import MapGrid
 from ..grid.parallel import blocks, default_workers, prefetched, strips, thread_map
-from ..isd.builder import band_isds, isd_from_cube, load_isd
 from ..resample import interpolate, resample_coarse, source_window
 from ..shape.models import ShapeModel, shape_from_option
 from ..warp.coarse_grid import coordinate_field, expand_field
 from .params import Cam2MapParameters
+from .provenance import PROVENANCE_GROUP, provenance
 
 if TYPE_CHECKING:
     from shapely.geometry.base import BaseGeometry
@@ -85,6 +85,8 @@ class Projector:
     input_cache: dict[int, tuple[np.ndarray, np.ndarray]] | None = field(
         default=None, compare=False, repr=False)
     band_sensors: tuple[SensorModel, ...] = field(default=(), repr=False)
+    #: where the camera came from (a product's provenance records it)
+    camera: CameraSource | None = field(default=None, compare=False, repr=False)
 
     # -- construction ------------------------------------------------------------
 
@@ -94,28 +96,23 @@ class Projector:
         """Everything cam2map sets up before it resamples."""
         cube = open_cube(params.input)
         cube.require_pixels()  # before any ISD work: a label-only file cannot be projected
-        kernels = list(params.kernels) or None
-        if params.isd:
-            isds = [load_isd(params.isd)]
-        elif params.isd_backend != "native":
-            isds = [isd_from_cube(params.input, kernels=kernels, backend=params.isd_backend)]
-        else:
-            isds = band_isds(params.input, kernels=kernels)
-        models: dict[int, SensorModel] = {}  # one model per distinct ISD (bands share theirs)
-        sensors = tuple(models.setdefault(id(isd), sensor_from_isd(isd)) for isd in isds)
-        sensor = sensors[0]
-        if len(models) > 1:
-            log.info("%s: %d bands, %d geometries: each band is projected with its own",
-                     params.input, len(sensors), len(models))
-        target = _target_name(cube, isds[0])
+        # a CSMState blob wins over SPICE, as in ISIS; --state / --isd over both
+        camera = camera_for_cube(cube, isd=params.isd, state=params.state,
+                                 kernels=list(params.kernels) or None,
+                                 backend=params.isd_backend)
+        sensor = camera.sensor
+        target = _target_name(cube, camera.isd or {})
         shape = shape_from_option(params.shape_model, cube.group("Kernels"),
                                   sensor.triaxial_radii)
         if grid is None:
-            scale = _summing_scale(cube, sensor) if params.isd is None else (1.0, 1.0)
+            # a given ISD or a state is the camera as it stands (no summing of ours)
+            scale = (_summing_scale(cube, sensor) if camera.kind in ("tables", "kernels")
+                     else (1.0, 1.0))
+            others = {id(m): m for m in camera.band_sensors if m is not sensor}
             grid = build_grid(params.grid_request(), sensor, shape, target, summing_scale=scale,
-                              other_bands=[m for m in models.values() if m is not sensor])
+                              other_bands=list(others.values()))
         projector = cls(cube, sensor, shape, grid, params, target, cube.footprint(),
-                        band_sensors=sensors if len(models) > 1 else ())
+                        band_sensors=camera.band_sensors, camera=camera)
         projector._check_footprint()
         return projector
 
@@ -197,13 +194,21 @@ class Projector:
         return self.isis_warper_for(1)
 
     def isis_warper_for(self, band: int) -> IsisWarper:
-        """:attr:`isis_warper` with band ``band``'s camera (one per distinct camera)."""
-        from ..warp.isis_rubbersheet import IsisWarper
+        """:attr:`isis_warper` with band ``band``'s camera (one per distinct camera).
+
+        A camera from a CSM state is ISIS's CSMCamera, whose type cam2map does not pick a
+        driver for: the reverse driver from Camera's default tiling hint, 128-pixel tiles
+        (docs/csm_state.md), whatever the sensor.
+        """
+        from ..warp.isis_rubbersheet import ISIS31_TILE, IsisWarper
 
         sensor = self.sensor_for(band)
         warper = self._isis_warpers.get(id(sensor))
         if warper is None:
-            warper = IsisWarper(sensor, self.shape, self.grid, tile=self.params.warp_tile,
+            tile = self.params.warp_tile
+            if tile is None and self.camera is not None and self.camera.state is not None:
+                tile = ISIS31_TILE
+            warper = IsisWarper(sensor, self.shape, self.grid, tile=tile,
                                 trim=self.trim_range, occlusion=self.params.occlusion)
             self._isis_warpers[id(sensor)] = warper
         return warper
@@ -467,6 +472,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     workers = params.jobs or default_workers()
     for band in range(1, bands + 1):
         projector._share(band)
+    made_by = provenance(params, projector)
 
     def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
         return project_block(projector, *job)
@@ -487,7 +493,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
             writer = stack.enter_context(GeoTiffBlockWriter(
                 output, width=grid.samples, height=grid.lines, count=bands,
                 transform=grid.transform, crs=grid.crs, mapping=grid.mapping,
-                cog=(fmt == "cog"), compress=params.compress,
+                metadata=made_by, cog=(fmt == "cog"), compress=params.compress,
                 notes=[note] if note else ()))
         for done, ((band, (r, c, h, w)), p) in enumerate(results, start=1):
             if writer is None:
@@ -504,7 +510,8 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
 
             write_cube(output, out_v, special=out_c, pixel_type=cube.pixel_type,
                        base=cube.base, multiplier=cube.multiplier,
-                       groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube)})
+                       groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube),
+                               PROVENANCE_GROUP: made_by})
     stages["project+write"] = time.perf_counter() - t
     validation = projector.validate() if params.validate else None
     return JobReport(output, grid, stages, valid, validation)
