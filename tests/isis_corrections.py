@@ -20,6 +20,12 @@ the same fix):
   first pixel centre at 0.5: ale copies BORESIGHT_SAMPLE/LINE without the -0.5.
 - ``RADIAL_OD_K``: ISIS's CameraDistortionMap (``SetDistortion``) reads INS<ik>_OD_K;
   ale's driver for the instrument drops it (``radial [0, 0, 0]`` or none).
+- ``minus_z``: ISIS's distortion map of the camera has zDirection -1, so ISIS's ray for
+  the undistorted focal-plane point (x, y) is R (x, y, -f); usgscsm's is R (x, y, f) with
+  the ISD's focal length f, so ISIS's camera is the ISD with focal length -f. ale writes
+  +f: its ray points away from the body, and the line through it meets the body along
+  R (-x, -y, -f), the image turned 180 degrees about the boresight (docs/conventions.md,
+  "Look direction"; tests/test_look_direction.py checks our rays against ISIS's chain).
 """
 
 from __future__ import annotations
@@ -124,6 +130,23 @@ FOCAL_MM = Correction(
     "HayabusaNirsCamera.cpp: SetFocalLength(FocalLength() * 1000.0)",
     lambda e, o: e["focal_length_model"].update(
         focal_length=e["focal_length_model"]["focal_length"] * 1000.0))
+
+ZDIRECTION = ("isis/src/base/objs/CameraDistortionMap/CameraDistortionMap.cpp: "
+              "UndistortedFocalPlaneZ (zDirection x FocalLength); "
+              "isis/src/base/objs/CameraGroundMap/CameraGroundMap.cpp: SetFocalPlane "
+              "(look (ux, uy, UndistortedFocalPlaneZ)), GetXY, LookCtoFocalPlaneXY; ")
+
+
+def minus_z(camera: str) -> Correction:
+    """The camera looks along -Z in ISIS (``camera``: the file and function that build
+    its distortion map with zDirection -1): focal length -|f| (module docstring)."""
+    return Correction(
+        "look direction: ISIS's ray is R (x, y, -f) (zDirection -1), usgscsm's R (x, y, f): "
+        "focal length -f; ale writes +f, whose ray points away from the body (the image "
+        "turned 180 degrees about the boresight)", ZDIRECTION + camera,
+        lambda e, o: e["focal_length_model"].update(
+            focal_length=-abs(e["focal_length_model"]["focal_length"])))
+
 
 CLEMENTINE = "isis/src/clementine/objs/"
 UVVIS_DISTORTION = Correction(
@@ -340,7 +363,9 @@ CORRECTIONS: dict[str, list[Correction]] = {
         lambda o, e: o.update(optical_distortion={"radial": {"coefficients": [0.0] * 3}}),
         on_ours=True)],
     "st_2458542208_v": [HALF_PIXEL, FOCAL_MM],
-    "AS15-M-1450": [Correction(
+    "AS15-M-1450": [minus_z("isis/src/apollo/objs/ApolloMetricCamera/"
+                            "ApolloMetricDistortionMap.cpp: ApolloMetricDistortionMap "
+                            "(CameraDistortionMap(parent, -1.0))"), Correction(
         "detector origin: the frame's middle, ISIS (ParentSamples / 2, ParentLines / 2), "
         "CSM - 0.5; ale writes 0, 0",
         "isis/src/apollo/objs/ApolloMetricCamera/ApolloMetricCamera.cpp: ApolloMetricCamera "
@@ -364,6 +389,8 @@ CORRECTIONS: dict[str, list[Correction]] = {
             "line": _keyword(e, "INS-41220_CCD_CENTER")[1] + 0.5,
             "sample": _keyword(e, "INS-41220_CCD_CENTER")[0] + 0.5}))],
     "lor_0034974380_0x630_sci_1": [
+        minus_z("isis/src/newhorizons/objs/NewHorizonsLorriCamera/NewHorizonsLorriCamera.cpp: "
+                "NewHorizonsLorriCamera (new NewHorizonsLorriDistortionMap(..., -1))"),
         Correction("detector origin INS<ik>_CCD_CENTER + 1 (0-based in the IK), CSM + 0.5; "
                    "ale writes the BORESIGHT vector's x, y (0, 0)",
                    "isis/src/newhorizons/objs/NewHorizonsLorriCamera/NewHorizonsLorriCamera.cpp: "
@@ -436,6 +463,8 @@ CORRECTIONS: dict[str, list[Correction]] = {
     ],
     "3133_med_res": [  # LoMediumCamera: SetDetectorOrigin(BoresightSample, ...)
         HALF_PIXEL,
+        minus_z("isis/src/lo/objs/LoMediumCamera/LoMediumDistortionMap.cpp: "
+                "LoMediumDistortionMap (CameraDistortionMap(parent, -1))"),
         Correction("distortion: LoMediumDistortionMap, radial in detector pixels about "
                    "INS<ik>_POINT_OF_SYMMETRY with INS<ik>_OD_K (our lomedium block); ale has "
                    "none",
@@ -444,7 +473,10 @@ CORRECTIONS: dict[str, list[Correction]] = {
                    "SetDistortion, SetFocalPlane, SetUndistortedFocalPlane",
                    _isis_block("lomedium", point_of_symmetry="INS-533002_POINT_OF_SYMMETRY",
                                coefficients="INS-533002_OD_K"))],
-    "3133_high_res_1": [HALF_PIXEL],  # LoHighCamera: SetDetectorOrigin(0.0, 0.0)
+    "3133_high_res_1": [  # LoHighCamera: SetDetectorOrigin(0.0, 0.0)
+        HALF_PIXEL,
+        minus_z("isis/src/lo/objs/LoHighCamera/LoHighDistortionMap.cpp: LoHighDistortionMap "
+                "(CameraDistortionMap(parent, -1))")],
     "FC21A0038582_15170161546F6F": [
         Correction("distortion dawnfc [INS<ik>_RAD_DIST_COEFF]; ale's ISIS-label driver has none",
                    "isis/src/dawn/objs/DawnFcCamera/DawnFcCamera.cpp: DawnFcCamera "

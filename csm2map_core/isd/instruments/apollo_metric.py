@@ -4,7 +4,10 @@ Exposure time: the label's StartTime is the shutter centre. Focal-plane origin: 
 middle of the scanned frame, ISIS pixel (ParentSamples / 2, ParentLines / 2), CSM
 - 0.5; focal length and iTrans from the IK. Distortion: ISIS's ApolloMetricDistortionMap
 (radial to r^6 about the principal point INS<ik>_PP, plus decentering INS<ik>_DECENTER:
-j1, j2 and the angle t0), our ``apollometric`` block (docs/distortion.md).
+j1, j2 and the angle t0), our ``apollometric`` block (docs/distortion.md). Look
+direction: that map is built with zDirection -1 (the camera looks along -Z of
+A15_METRIC etc.), so the ISD's focal length is -INS<ik>_FOCAL_LENGTH
+(docs/conventions.md, "Look direction").
 """
 
 from __future__ import annotations
@@ -38,4 +41,5 @@ def build(ctx: BuildContext) -> dict[str, Any]:
                      focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"),
                      summing=1.0, distortion=distortion,
                      center_time=frame_time(ctx, recipe),
-                     detector_center=(parent_lines / 2.0 - 0.5, parent_samples / 2.0 - 0.5))
+                     detector_center=(parent_lines / 2.0 - 0.5, parent_samples / 2.0 - 0.5),
+                     z_direction=-1.0)  # ApolloMetricDistortionMap: CameraDistortionMap(-1)

@@ -45,14 +45,19 @@ def frame_isd(ctx: BuildContext, *, sensor_name: str, focal_length: float, summi
               distortion: dict[str, Any], center_time: float | None = None,
               detector_center: Sequence[float] | None = None,
               focal2pixel: tuple[Sequence[float], Sequence[float]] | None = None,
-              first_sample: float = 0.0, first_line: float = 0.0) -> dict[str, Any]:
+              first_sample: float = 0.0, first_line: float = 0.0,
+              z_direction: float = 1.0) -> dict[str, Any]:
     """Camera keys of a frame ISD (times in s, focal length in mm).
 
     ``center_time``: the exposure time (default: the one spiceinit cached, table route
     only); ``detector_center``: CSM (line, sample) of the boresight (default
     INS<ik>_BORESIGHT_LINE/SAMPLE - 0.5, ISIS's focal-plane origin); ``focal2pixel``:
     (lines, samples) coefficients (default INS<ik>_ITRANSL / _ITRANSS); ``first_sample``
-    / ``first_line``: CSM detector pixel of the image's first pixel edge (subframes).
+    / ``first_line``: CSM detector pixel of the image's first pixel edge (subframes);
+    ``z_direction``: the zDirection ISIS's distortion map gives the camera (-1 where it
+    looks along -Z): the ISD's focal length is ``z_direction * focal_length``, ISIS's
+    UndistortedFocalPlaneZ, so that usgscsm's ray R (x, y, f) is ISIS's
+    (docs/conventions.md, "Look direction").
     """
     ik, pool = ctx.ikid, ctx.pool
     if center_time is None:
@@ -68,7 +73,8 @@ def frame_isd(ctx: BuildContext, *, sensor_name: str, focal_length: float, summi
         "name_sensor": sensor_name,
         "center_ephemeris_time": float(center_time),
     }
-    out.update(focal_plane_keys(focal_length, detector_center, focal2pixel, distortion))
+    out.update(focal_plane_keys(z_direction * focal_length, detector_center, focal2pixel,
+                                 distortion))
     out.update(frame_detector(ctx, summing, first_sample, first_line))
     return out
 

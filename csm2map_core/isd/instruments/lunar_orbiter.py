@@ -16,6 +16,10 @@ Distortion: the high resolution camera's LoHighDistortionMap is ``lunarorbiter``
 stage reads it). The medium camera's LoMediumDistortionMap (a radial polynomial in
 detector pixels about the point of symmetry, in the undistorted radius) is our
 ``lomedium`` block: POINT_OF_SYMMETRY and OD_K of the IK (docs/distortion.md).
+
+Look direction: both distortion maps are built with zDirection -1 (the cameras look
+along -Z of their NAIF frames), so the ISD's focal length is -INS<ik>_FOCAL_LENGTH
+(docs/conventions.md, "Look direction").
 """
 
 from __future__ import annotations
@@ -103,6 +107,7 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     out = frame_isd(ctx, sensor_name=label_text(ctx, "InstrumentId"),
                     focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"), summing=1.0,
                     distortion=distortion, center_time=frame_time(ctx, recipe),
-                    detector_center=centre, focal2pixel=focal2pixel)
+                    detector_center=centre, focal2pixel=focal2pixel,
+                    z_direction=-1.0)  # LoHigh/LoMediumDistortionMap: CameraDistortionMap(-1)
     out["_abcorr"] = "NONE"
     return out

@@ -4,9 +4,10 @@ Exposure time: the clock count SpacecraftClockStartCount, the centre of the expo
 Focal length INS<ik>_FOCAL_LENGTH (ISIS insists on FOCAL_LENGTH_UNITS = mm), pitch
 INS<ik>_PIXEL_SIZE (um); the 1x1 and 4x4 modes are separate instrument codes, so the
 summing is 1; focal-plane origin INS<ik>_CCD_CENTER + 1 (0-based in the IK), CSM
-CCD_CENTER + 0.5; the camera looks along -Z (the frame model takes the sign from the
-geometry). Distortion, NewHorizonsLorriDistortionMap: u = d (1 - e2 r^2 - e5 y - e6 x)
-with (e2, e5, e6) = INS<ik>_OOC_EM, our ``nhlorri`` block (docs/distortion.md).
+CCD_CENTER + 0.5. Distortion, NewHorizonsLorriDistortionMap: u = d (1 - e2 r^2 - e5 y
+- e6 x) with (e2, e5, e6) = INS<ik>_OOC_EM, our ``nhlorri`` block (docs/distortion.md).
+ISIS builds that map with zDirection -1 (LORRI looks along -Z of NH_LORRI_1X1 / 4X4), so
+the ISD's focal length is -INS<ik>_FOCAL_LENGTH (docs/conventions.md, "Look direction").
 """
 
 from __future__ import annotations
@@ -40,4 +41,5 @@ def build(ctx: BuildContext) -> dict[str, Any]:
                      focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"), summing=1.0,
                      distortion={"nhlorri": {"coefficients": coefficients}},
                      center_time=frame_time(ctx, recipe),
-                     detector_center=(centre[1] + 0.5, centre[0] + 0.5))
+                     detector_center=(centre[1] + 0.5, centre[0] + 0.5),
+                     z_direction=-1.0)  # NewHorizonsLorriCamera: the map's zDirection -1
