@@ -7,7 +7,9 @@ several records (beyond usgscsm) is interpolated at ``center_ephemeris_time`` as
 scanner interpolates (see ``_exposure_state``). A pixel (line,
 sample) becomes detector coordinates ``line * summing + starting_line`` (likewise for
 samples), focal-plane mm through the inverse iTrans about ``detector_center``, is
-undistorted, and looks along (x, y, f) in the camera frame (usgscsm's frame convention).
+undistorted, and looks along (x, y, f) in the camera frame (usgscsm's frame convention),
+f the ISD's focal length with its sign: negative for a camera that looks along -Z, as
+ISIS's zDirection -1 cameras do (docs/conventions.md, "Look direction").
 ``ground_to_image`` is the exact collinearity inverse plus the distortion model.
 """
 
@@ -116,10 +118,17 @@ class FrameModel(NativeSensorModel):
         self._set("_R", frozen_array(rotation))
         self._set_optics(_sun_table(reader))
         # usgscsm intersects its ray R (x, y, f) with root (-B - sqrt(D)) / 2A. Where that
-        # ray points away from the body (an ISD whose camera axis is reversed, e.g. ale's
-        # New Horizons LORRI test ISD) that is the far-side crossing of our body-pointing
-        # ray; we keep usgscsm's answer. ellipsoid="triaxial" takes the near side (ISIS).
+        # ray points away from the body (an ISD whose camera axis is reversed: ale's ISDs
+        # of the cameras ISIS builds looking along -Z) that is the far-side crossing of our
+        # body-pointing ray; we keep usgscsm's answer. ellipsoid="triaxial" takes the near
+        # side (ISIS).
         self._set("_root", "minus" if self._zsign > 0 else "plus")
+        if self._zsign < 0:
+            log.warning("%s: the rays R (x, y, f) point away from the body and are followed "
+                        "back to it; where ISIS's camera looks along -Z (Apollo Metric, "
+                        "Lunar Orbiter, LORRI) its ray is R (x, y, -f) and this image comes "
+                        "out turned 180 degrees against cam2map's: give the ISD the focal "
+                        "length -f (docs/conventions.md, \"Look direction\")", reader.name)
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         look = np.empty((line.size, 3))
