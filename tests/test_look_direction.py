@@ -40,7 +40,9 @@ MINUS_Z = {
 }
 #: Frames ISIS rotates into where the label keeps no InstrumentPointing table.
 FRAME = {"JNCR_2016240_01M06152_V01": -61500}  # JunoCamera: SetFrame(CkFrameId())
-#: Our rays against ISIS's (IFOV pixels; our states are the kernels' at ISIS's time).
+#: Our rays and ground points against ISIS's, pixels: 3e-8 px and less, but Lunar
+#: Orbiter medium's 6e-4 px (ISIS's image -> ground takes TRANSX -0.006944444, 1/144 to
+#: nine digits; its ground -> image, and our focal2pixel, ITRANSS -144).
 RAY_PX = 1e-3
 #: ISIS's ground point of a pixel back through our ground_to_image, pixels (LO high's
 #: ground -> image is ISIS's approximate inverse, 7e-3 px off the exact one).
@@ -86,8 +88,9 @@ def _ikid(label: Any) -> int:
 
 def _trans(naif: dict[str, Any], code: int) -> np.ndarray:
     """ISIS's detector -> focal plane (CameraFocalPlaneMap::SetDetector): rows x, y of
-    [c, per centred sample, per centred line], as its camera read them (NaifKeywords),
-    else from the furnished kernels."""
+    [c, per centred sample, per centred line], as its camera read them (NaifKeywords;
+    Lunar Orbiter high: LoCameraFiducialMap's fit, which ISIS puts in the pool), else
+    from the furnished kernels."""
     import spiceypy
 
     rows = []
