@@ -69,13 +69,15 @@ from .isis_reseau import pack_reseau, reseau_apply, reseau_remove
 __all__ = ["pack_themisir", "pack_legendre", "pack_lunarorbiter", "pack_m3", "pack_kaguyami",
            "pack_mocwa", "pack_cassis", "pack_ocams", "pack_lrowac", "pack_themisvis",
            "pack_apollometric", "pack_nhlorri", "pack_lomedium", "pack_hyb2onc", "pack_reseau",
+           "pack_marci",
            "isis_model", "exact_inverse", "THEMISIR", "LEGENDRE", "LUNARORBITER", "M3",
            "KAGUYAMI", "MOCWA", "CASSIS", "OCAMS", "LROWAC", "THEMISVIS", "APOLLOMETRIC",
-           "NHLORRI", "LOMEDIUM", "HYB2ONC", "RESEAU"]
+           "NHLORRI", "LOMEDIUM", "HYB2ONC", "RESEAU", "MARCI"]
 
 #: The models, numbered as ``isis_model`` takes them.
 THEMISIR, LEGENDRE, LUNARORBITER, M3, KAGUYAMI, MOCWA, CASSIS, OCAMS = 0, 1, 2, 3, 4, 5, 6, 7
 LROWAC, THEMISVIS, APOLLOMETRIC, NHLORRI, LOMEDIUM, HYB2ONC, RESEAU = 8, 9, 10, 11, 12, 13, 14
+MARCI = 15
 #: Models whose ``apply`` is ISIS's own fit or approximation, not the inverse of ``remove``.
 FITTED = frozenset({LUNARORBITER, MOCWA, CASSIS, HYB2ONC, RESEAU})
 #: _branch's codes for the functions Newton's method inverts besides the ``remove`` maps.
@@ -451,6 +453,60 @@ def hyb2onc_remove(dx, dy, c):
     return dr * dx, dr * dy
 
 
+# -------------------------------------------------------------------------- MRO MARCI
+
+
+@ngjit
+def marci_remove(dx, dy, c):
+    """Distorted -> undistorted mm (MarciDistortionMap::SetFocalPlane); c = [pitch, k0..k3,
+    filter]."""
+    px, py = dx / c[0], dy / c[0]
+    r2 = px * px + py * py
+    if r2 <= 1.0e-3:
+        return dx, dy
+    g = c[1] + r2 * (c[2] + r2 * (c[3] + r2 * c[4]))
+    return px * g * c[0], py * g * c[0]
+
+
+@ngjit
+def _marci_guess(ux, band):
+    """MarciDistortionMap::GuessDx: the first guess of the distorted x (px), per filter."""
+    if abs(ux) < 1.0:
+        return ux
+    if band == 0.0 or band == 4.0:  # BLUE, NIR
+        return 1.4101 * math.log(abs(ux))
+    if band == 1.0 or band == 3.0:  # GREEN, RED
+        return 1.1039 * math.log(abs(ux))
+    if band == 2.0:  # ORANGE
+        return 0.8963 * math.log(abs(ux)) + 2.1644
+    return ux
+
+
+@ngjit
+def marci_apply(ux, uy, c):
+    """Undistorted -> distorted mm (MarciDistortionMap::SetUndistortedFocalPlane): ISIS's
+    Newton iteration on the distorted radius, from its per-filter guess."""
+    pitch = c[0]
+    upx, upy = ux / pitch, uy / pitch
+    ru = math.sqrt(upx * upx + upy * upy)
+    if ru <= 1.0e-6:
+        return ux, uy
+    gx = _marci_guess(upx, c[5])
+    rd = math.sqrt(gx * gx + upy * upy)
+    delta = 1.0
+    it = 0
+    while abs(delta) > 1.0e-9:
+        if abs(delta) > 1.0e30 or it > 50 or rd == 0.0:
+            return math.nan, math.nan
+        rd2 = rd * rd
+        f = c[1] + rd2 * (c[2] + rd2 * (c[3] + rd2 * c[4])) - ru / rd
+        df = rd * (2.0 * c[2] + rd2 * (4.0 * c[3] + rd2 * 6.0 * c[4])) + ru / rd2
+        delta = f / df
+        rd -= delta
+        it += 1
+    return upx * rd / ru * pitch, upy * rd / ru * pitch
+
+
 # --------------------------------------------------------------------------- dispatch
 
 
@@ -470,6 +526,8 @@ def isis_model(model, apply, x, y, c):
         return reseau_apply(x, y, c) if apply else reseau_remove(x, y, c)
     if model == THEMISVIS:
         return themisvis_apply(x, y, c) if apply else _solve(x, y, c, _THEMISVIS_APPLY)
+    if model == MARCI:
+        return marci_apply(x, y, c) if apply else marci_remove(x, y, c)
     if not apply:
         return _branch(x, y, c, model)  # the closed-form remove maps
     if model == LUNARORBITER:
@@ -692,6 +750,15 @@ def pack_lomedium(reader: IsdReader, base: str) -> np.ndarray:
 def pack_hyb2onc(reader: IsdReader, base: str) -> np.ndarray:
     """[k0, k1, k2] of a ``hyb2onc`` block (the IK's OD_K)."""
     return reader.array(base + ".coefficients", (3,))
+
+
+def pack_marci(reader: IsdReader, base: str) -> np.ndarray:
+    """[pitch, k0..k3, filter] of a ``marci`` block."""
+    pitch = reader.float(base + ".pixel_pitch")
+    if not pitch > 0.0:
+        raise reader.error(base + ".pixel_pitch", f"is {pitch}", "give INS<ik>_PIXEL_SIZE (mm)")
+    return np.concatenate([[pitch], reader.array(base + ".coefficients", (4,)),
+                           [reader.float(base + ".filter")]])
 
 
 def _lo_od_k(reader: IsdReader, base: str, px: float, py: float) -> np.ndarray:
