@@ -133,7 +133,7 @@ class FrameModel(NativeSensorModel):
                         "back to it; where ISIS's camera looks along -Z (Apollo Metric, "
                         "Lunar Orbiter, LORRI) its ray is R (x, y, -f) and this image comes "
                         "out turned 180 degrees against cam2map's: give the ISD the focal "
-                        "length -f (docs/conventions.md, \"Look direction\")", reader.name)
+                        "length -f (docs/conventions.md, \"Look direction\")", self.name)
 
     def _rays(self, line: np.ndarray, sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         look = np.empty((line.size, 3))
