@@ -23,6 +23,7 @@ __all__ = [
     "MapFileError",
     "ShapeModelError",
     "GridError",
+    "FootprintError",
     "OptionError",
     "OutputError",
     "BackendUnavailableError",
@@ -87,6 +88,10 @@ class ShapeModelError(Csm2MapError, OSError):
 
 class GridError(Csm2MapError, ValueError):
     """An output grid cannot be built (empty range, no overlap, ...)."""
+
+
+class FootprintError(Csm2MapError, ValueError):
+    """An image footprint cannot be computed (no pixel sees the target, the walk fails)."""
 
 
 class OptionError(Csm2MapError, ValueError):

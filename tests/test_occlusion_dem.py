@@ -7,7 +7,6 @@ import pytest
 
 from csm2map_core.cube.writer import write_cube
 from csm2map_core.demo import demo_cube
-from csm2map_core.errors import OptionError
 from csm2map_core.job.pipeline import Projector
 
 RIDGE_LON = 83.45  # the demo image's centre longitude; the camera looks east at it
@@ -56,14 +55,11 @@ def test_dem_changes_the_geometry_and_occlusion_hides_the_far_side_of_the_ridge(
     assert (ell.valid == valid_a).all()
 
 
-def test_clip_to_footprint_needs_a_polygon_and_clips(data_dir):
+def test_clip_to_footprint_clips(data_dir):
+    """The demo's own Polygon blob clips (a cube without one: tests/test_footprint.py)."""
     demo = Projector.from_cube(demo_cube())
+    assert demo.footprint_source == "read"
     clipped = demo.with_params(clip_to_footprint=True)
     full, clip = demo.project(), clipped.project()
     assert clip.valid.sum() <= full.valid.sum()
     assert (clip.valid & ~full.valid).sum() == 0
-    g = data_dir / "galileo"
-    with pytest.raises(OptionError, match="footprint"):
-        Projector.from_cube(g / "5165r.cub",
-                            kernels=[g / "ssiAddendum005.ti", g / "pck00008_europa.tpc"],
-                            clip_to_footprint=True)

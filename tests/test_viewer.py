@@ -922,7 +922,8 @@ def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprin
 
 def test_footprint_overlay_in_map_and_image_space(galileo):
     """With a footprint polygon (here: a box inside the product) both overlays draw it,
-    the image one through the sensor model; without one the overlay is off."""
+    the image one through the sensor model. A cube without a Polygon blob gets the
+    footprint computed as footprintinit would, and the page says so."""
     from dataclasses import replace
 
     from shapely.geometry import box
@@ -930,8 +931,9 @@ def test_footprint_overlay_in_map_and_image_space(galileo):
     from viewer.app import Csm2MapViewer
     from viewer.data import _image_footprint
 
-    assert not galileo.has_footprint
-    assert any("no footprint polygon" in m for m in galileo.messages)
+    assert galileo.has_footprint and galileo.footprint_source == "computed"
+    assert any(n.startswith("Footprint: computed") for n in galileo.notes)
+    assert not any("Footprint overlay off" in m for m in galileo.messages)
     g = galileo.grid
     fp = box(g.ulx + 400 * g.resolution, g.uly - 600 * g.resolution,
              g.ulx + 800 * g.resolution, g.uly - 300 * g.resolution)

@@ -204,6 +204,8 @@ class ViewerData:
     title: str = "csm2map viewer"
     demo: bool = False
     notes: list[str] = field(default_factory=list)
+    #: "read" (the cube's Polygon blob), "computed" (as footprintinit would) or None
+    footprint_source: str | None = None
     #: Whole products by settings, the latest last (see :meth:`product_job`).
     products: OrderedDict = field(default_factory=OrderedDict, repr=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
@@ -211,7 +213,7 @@ class ViewerData:
 
     @property
     def has_footprint(self) -> bool:
-        """True when the cube carries a footprint polygon to draw."""
+        """True when there is a footprint polygon (read or computed) to draw."""
         return self.footprint is not None and not self.footprint.is_empty
 
     @property
@@ -331,12 +333,13 @@ class ViewerData:
             messages.append("No ISIS product given (--isis ISIS.cub): the ISIS, difference, "
                             "mask and A/B panes are left out; the rest works.")
 
-        footprint = image_footprint = None
+        footprint = image_footprint = footprint_source = None
         if projector is not None:
-            footprint, image_footprint = _footprints(projector, messages)
+            footprint, image_footprint, footprint_source = _footprints(projector, messages,
+                                                                       notes)
         title = f"csm2map viewer: {cube_path.name}" if cube_path else "csm2map viewer"
         return cls(cube_path, projector, grid, ref, raw, footprint, image_footprint,
-                   messages, title, notes=notes)
+                   messages, title, notes=notes, footprint_source=footprint_source)
 
 
 def _read_raw(projector: Projector | None, cube_path: Path | None,
@@ -396,19 +399,26 @@ def _dense_exact(projector: Projector, messages: list[str]) -> Reference | None:
                      special=None)
 
 
-def _footprints(projector: Projector, messages: list[str]) -> tuple[Any, Any]:
+def _footprints(projector: Projector, messages: list[str], notes: list[str]
+                ) -> tuple[Any, Any, str | None]:
     """The footprint polygon in map x/y and, through the sensor model, in the raw image
-    (shapely geometry in CSM (sample, line)); (None, None) when the cube has none."""
+    (shapely geometry in CSM (sample, line)), and where it comes from ("read" from the
+    cube's Polygon blob or "computed" as footprintinit would); (None, None, None) when
+    there is none."""
     try:
         fp = projector.footprint_map()
+        source = projector.footprint_source
     except Exception as exc:  # noqa: BLE001 - the page opens whatever fails, and says it
-        messages.append(f"Footprint overlay off: the footprint cannot be read ({exc}).")
-        return None, None
-    if fp is None or fp.is_empty:
-        messages.append("Footprint overlay off: the cube has no footprint polygon "
-                        "(run ISIS footprintinit on it to add one).")
-        return None, None
-    return fp, _image_footprint(projector, fp)
+        messages.append(f"Footprint overlay off: the footprint cannot be read or "
+                        f"computed ({exc}).")
+        return None, None, None
+    if fp.is_empty:
+        messages.append("Footprint overlay off: the footprint polygon is empty.")
+        return None, None, None
+    if source == "computed":
+        notes.append("Footprint: computed by csm2map as ISIS footprintinit would (SINC = "
+                     "LINC = 100); the cube has no Polygon blob, so it is not read from it.")
+    return fp, _image_footprint(projector, fp), source
 
 
 def _image_footprint(projector: Projector, fp: Any) -> list[np.ndarray]:

@@ -32,6 +32,7 @@ from . import (
     csm2map_cmd,
     cube_info,
     demo_cmd,
+    footprintinit_cmd,
     isd_cmd,
     view_cmd,
     warmup_cmd,
@@ -41,11 +42,11 @@ from .options import OneLineParser
 
 __all__ = ["main", "run"]
 
-SUBCOMMANDS = (cube_info, isd_cmd, csm2map_cmd, batch_cmd, compare_cmd, view_cmd, demo_cmd,
-               warmup_cmd)
+SUBCOMMANDS = (cube_info, isd_cmd, csm2map_cmd, batch_cmd, compare_cmd, view_cmd,
+               footprintinit_cmd, demo_cmd, warmup_cmd)
 # Subcommands that take ISIS-style key=value parameters rewrite argv before argparse.
 REWRITERS = {"csm2map": csm2map_cmd.rewrite, "csm2map-batch": batch_cmd.rewrite,
-             "csm2map-view": view_cmd.rewrite}
+             "csm2map-view": view_cmd.rewrite, "footprintinit": footprintinit_cmd.rewrite}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -7,8 +7,9 @@ blobs); and back: :func:`write_cube` writes pixels, tables and blobs as ISIS doe
 
 Modules: ``label`` (PVL label text), ``special`` (ISIS special pixels and pixel types),
 ``pixels`` (the compiled tile decoder), ``tables`` (tables, blobs, footprint polygons),
-``reader`` (:func:`open_cube`), ``writer`` (:func:`write_cube`), ``describe``
-(``cube-info``'s summary).
+``reader`` (:func:`open_cube`), ``writer`` (:func:`write_cube`), ``update``
+(:func:`write_footprint`: a blob into an existing cube, in place and atomically),
+``describe`` (``cube-info``'s summary).
 """
 
 from .._lazy import lazy_exports
@@ -16,9 +17,10 @@ from .._lazy import lazy_exports
 _EXPORTS = {
     "reader": ("open_cube", "Cube", "Window"),
     "writer": ("write_cube", "TableSpec"),
+    "update": ("write_blob", "write_footprint"),
     "describe": ("describe_cube",),
     "label": ("read_label", "parse_label", "format_label"),
-    "tables": ("Table", "read_table", "read_blob", "parse_footprint"),
+    "tables": ("Table", "read_table", "read_blob", "parse_footprint", "footprint_wkt"),
     "special": ("VALID", "NULL", "LRS", "LIS", "HIS", "HRS", "CLASS_NAMES", "PIXEL_TYPES",
                 "decode", "encode"),
 }

@@ -376,8 +376,12 @@ class Cube:
         return None
 
     def footprint(self) -> Any:
-        """The footprintinit Polygon as a shapely MultiPolygon (lon 0-360 E), or None."""
-        obj = find_object(self.label, "Polygon")
+        """The footprintinit Polygon as a shapely MultiPolygon (lon 0-360 E), or None.
+
+        The one named Footprint, as ISIS reads it, else (older cubes name it by their
+        serial number) the first Polygon object."""
+        obj = find_object(self.label, "Polygon", "Footprint") or find_object(self.label,
+                                                                             "Polygon")
         if obj is None:
             return None
         return parse_footprint(read_blob(obj, "Polygon", self.path), self.path)

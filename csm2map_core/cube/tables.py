@@ -38,6 +38,7 @@ __all__ = [
     "read_table",
     "read_table_file",
     "parse_footprint",
+    "footprint_wkt",
     "decode_text",
     "alpha_cube_values",
 ]
@@ -276,6 +277,19 @@ def parse_footprint(data: bytes, source: Any) -> Any:
             log.warning("%s: footprint longitudes %.6g..%.6g outside 0..360", source,
                         minx, maxx)
     return geom
+
+
+def footprint_wkt(polygon: Any) -> bytes:
+    """A lon/lat (Multi)Polygon as the WKT footprintinit writes: MULTIPOLYGON, every
+    coordinate with 16 decimals (GEOS's WKTWriter as ISIS calls it)."""
+    import shapely
+    from shapely.geometry import MultiPolygon, Polygon
+
+    if isinstance(polygon, Polygon):
+        polygon = MultiPolygon([polygon])
+    if not isinstance(polygon, MultiPolygon):
+        raise TableError(f"a footprint is a (Multi)Polygon, not a {polygon.geom_type}")
+    return shapely.to_wkt(polygon, rounding_precision=16, trim=False).encode("ascii")
 
 
 _ALPHA_KEYS = ("AlphaSamples", "AlphaLines", "AlphaStartingSample", "AlphaStartingLine",

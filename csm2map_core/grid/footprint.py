@@ -35,7 +35,14 @@ def footprint_to_map(polygon: BaseGeometry, projection: MapProjection) -> BaseGe
         return np.column_stack([x, y])
 
     mapped = shapely.transform(dense, project)
-    return shapely.make_valid(mapped) if not mapped.is_valid else mapped
+    if mapped.is_valid:
+        return mapped
+    # Parts cut at the 0/360 meridian meet again in a map that spans it: make_valid
+    # joins them, and may leave the shared edge as a line, which is no area.
+    fixed = shapely.make_valid(mapped)
+    polygons = [g for g in shapely.get_parts(fixed) if g.geom_type in ("Polygon",
+                                                                       "MultiPolygon")]
+    return shapely.union_all(polygons)
 
 
 def footprint_mask(polygon_map: BaseGeometry | None, grid: MapGrid) -> np.ndarray:

@@ -24,9 +24,10 @@ from ..camera import sensor_from_isd
 from ..cube import special as sp
 from ..cube.reader import Cube, open_cube
 from ..cube.special import saturation_values
-from ..errors import OptionError, OutputError
+from ..errors import Csm2MapError, FootprintError, OptionError, OutputError
 from ..grid.build import build_grid
 from ..grid.footprint import footprint_mask, footprint_to_map
+from ..grid.image_footprint import image_footprint
 from ..grid.map_grid import MapGrid
 from ..grid.parallel import blocks, default_workers, prefetched, strips, thread_map
 from ..isd.builder import isd_from_cube, load_isd
@@ -41,7 +42,8 @@ if TYPE_CHECKING:
     from ..camera.base import SensorModel
     from ..warp.isis_rubbersheet import IsisWarper
 
-__all__ = ["Projector", "Projected", "JobReport", "run_csm2map", "dry_run", "project_block"]
+__all__ = ["Projector", "Projected", "JobReport", "run_csm2map", "dry_run", "project_block",
+           "open_camera"]
 
 log = logging.getLogger(__name__)
 
@@ -77,9 +79,12 @@ class Projector:
     grid: MapGrid
     params: Cam2MapParameters
     target: str
-    footprint_lonlat: BaseGeometry | None = None
     input_cache: dict[int, tuple[np.ndarray, np.ndarray]] | None = field(
         default=None, compare=False, repr=False)
+    #: footprints by shape (the cube's own, read once, under None), shared by the
+    #: projectors made from this one
+    footprints: dict[Any, tuple[BaseGeometry, str] | None] = field(
+        default_factory=dict, compare=False, repr=False)
 
     # -- construction ------------------------------------------------------------
 
@@ -87,17 +92,11 @@ class Projector:
     def from_params(cls, params: Cam2MapParameters, *, grid: MapGrid | None = None
                     ) -> Projector:
         """Everything cam2map sets up before it resamples."""
-        cube = open_cube(params.input)
-        cube.require_pixels()  # before any ISD work: a label-only file cannot be projected
-        isd = load_isd(params.isd) if params.isd else isd_from_cube(
-            params.input, kernels=list(params.kernels) or None, backend=params.isd_backend)
-        sensor = sensor_from_isd(isd)
+        cube, isd, sensor, shape = open_camera(params)
         target = _target_name(cube, isd)
-        shape = shape_from_option(params.shape_model, cube.group("Kernels"),
-                                  sensor.triaxial_radii)
         if grid is None:
             grid = build_grid(params.grid_request(), sensor, shape, target)
-        projector = cls(cube, sensor, shape, grid, params, target, cube.footprint())
+        projector = cls(cube, sensor, shape, grid, params, target)
         projector._check_footprint()
         return projector
 
@@ -120,11 +119,50 @@ class Projector:
         return projector
 
     def _check_footprint(self) -> None:
-        if self.params.clip_to_footprint and self.footprint_lonlat is None:
+        if not self.params.clip_to_footprint:
+            return
+        try:
+            _ = self.footprint_lonlat
+        except FootprintError as exc:
             raise OptionError(
-                f"{self.cube.path}: --clip-to-footprint needs a footprint polygon; run "
-                "ISIS footprintinit on the cube first"
-            )
+                f"{self.cube.path}: --clip-to-footprint needs a footprint: the cube has no "
+                f"Polygon blob and none can be computed ({exc})") from None
+
+    def _footprint(self) -> tuple[BaseGeometry, str]:
+        """(polygon, "read" | "computed"): the cube's Polygon blob, else the outline
+        footprintinit would write for this camera and shape (docs/footprint.md)."""
+        cache = self.footprints
+        if None not in cache:
+            read = self.cube.footprint()
+            cache[None] = None if read is None else (read, "read")
+        found = cache[None] or cache.get(self.shape)
+        if found is None:
+            try:
+                # ISIS's defaults; a walk that fails is retried finer (INCREASEPRECISION)
+                # rather than leaving the job without a footprint.
+                fp = image_footprint(self.sensor, self.shape, increase_precision=True)
+            except FootprintError:
+                raise
+            except Csm2MapError as exc:
+                raise FootprintError(str(exc)) from exc
+            log.info("%s: no Polygon blob; footprint computed as footprintinit does "
+                     "(SINC %d, LINC %d)", self.cube.path, fp.sinc, fp.linc)
+            found = cache[self.shape] = (fp.polygon, "computed")
+        return found
+
+    @property
+    def footprint_lonlat(self) -> BaseGeometry:
+        """The footprint, a MULTIPOLYGON in 0-360 east longitude and planetocentric
+        latitude: read from the cube's Polygon blob, or computed when it has none
+        (:attr:`footprint_source` says which). Raises FootprintError when the cube has
+        none and none can be computed, TableError when its blob cannot be read."""
+        return self._footprint()[0]
+
+    @property
+    def footprint_source(self) -> str:
+        """``"read"`` (the cube's Polygon blob) or ``"computed"`` (by csm2map, as
+        footprintinit would); computes the footprint when it is not known yet."""
+        return self._footprint()[1]
 
     @cached_property
     def trim_range(self) -> tuple[float, float, float, float] | None:
@@ -299,10 +337,8 @@ class Projector:
         values[(classes == sp.HRS) | (classes == sp.HIS)] = ends[1]
         return values
 
-    def footprint_map(self):
-        """The footprintinit polygon in this grid's map x/y (metres), or None."""
-        if self.footprint_lonlat is None:
-            return None
+    def footprint_map(self) -> BaseGeometry:
+        """The footprint (:attr:`footprint_lonlat`) in this grid's map x/y (metres)."""
         return footprint_to_map(self.footprint_lonlat, self.grid.require_projection())
 
     def map_to_image(self, x, y) -> tuple[np.ndarray, np.ndarray]:
@@ -338,6 +374,19 @@ class Projector:
                 count += err.size
         return {"max_px": worst, "mean_px": total / count if count else float("nan"),
                 "pixels": count}
+
+
+def open_camera(params: Cam2MapParameters) -> tuple[Cube, dict, SensorModel, ShapeModel]:
+    """The cube, its ISD, sensor model and shape model, as cam2map sets them up from
+    ``params`` (input, isd, kernels, isd_backend, shape_model)."""
+    cube = open_cube(params.input)
+    cube.require_pixels()  # before any ISD work: a label-only file cannot be projected
+    isd = load_isd(params.isd) if params.isd else isd_from_cube(
+        params.input, kernels=list(params.kernels) or None, backend=params.isd_backend)
+    sensor = sensor_from_isd(isd)
+    shape = shape_from_option(params.shape_model, cube.group("Kernels"),
+                              sensor.triaxial_radii)
+    return cube, isd, sensor, shape
 
 
 def _target_name(cube: Cube, isd: dict) -> str:
