@@ -11,7 +11,8 @@ blocks), and :func:`run_batch`, many jobs on dask.distributed (one task per cube
 Modules: ``params`` (the parameters and their defaults), ``pipeline`` (the projector
 and the block-by-block job), ``blocks`` (the job's blocks in memory, one by one),
 ``lazy_array`` (the lazy xarray product), ``batch`` (the batch engine),
-``completion`` (when a batch may skip a product).
+``completion`` (when a batch may skip a product), ``footprintinit`` (``isistools
+footprintinit``: a cube's footprint computed and written into it).
 """
 
 from .._lazy import lazy_exports
@@ -23,5 +24,6 @@ _EXPORTS = {
     "batch": ("BatchItem", "BatchReport", "run_batch", "batch_client"),
     "completion": ("is_complete",),
     "blocks": ("iter_blocks", "block_count"),
+    "footprintinit": ("footprintinit", "FootprintReport"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
