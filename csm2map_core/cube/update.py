@@ -13,7 +13,6 @@ from __future__ import annotations
 import logging
 import os
 import re
-import secrets
 import shutil
 from os import PathLike
 from pathlib import Path
@@ -23,6 +22,7 @@ from ..errors import CubeError, OutputError
 from .label import find_key, get_object, require_int
 from .reader import open_cube
 from .tables import find_object, footprint_wkt
+from .writer import atomic_replace
 
 __all__ = ["write_blob", "write_footprint"]
 
@@ -104,8 +104,7 @@ def write_blob(path: str | PathLike[str], kind: str, name: str, data: bytes) -> 
     if len(head) >= label_bytes:
         raise OutputError(f"{given}: the label area ({label_bytes} bytes) has no room for "
                           f"the {kind} object (as ISIS: 'Label space is full')")
-    tmp = target.parent / f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
+    with atomic_replace(target, f"the {kind}") as tmp:
         shutil.copyfile(target, tmp)
         shutil.copymode(target, tmp)
         with open(tmp, "r+b") as f:
@@ -114,13 +113,6 @@ def write_blob(path: str | PathLike[str], kind: str, name: str, data: bytes) -> 
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, target)
-    except BaseException as exc:
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise OutputError(f"{given}: cannot write the {kind} ({exc.strerror or exc}); "
-                              "check free space and permissions") from exc
-        raise
     log.info("%s: %s %s written (%d bytes at byte %d)", given, kind, name, len(data), start)
     return given
 

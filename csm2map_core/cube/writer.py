@@ -13,7 +13,8 @@ from __future__ import annotations
 import logging
 import os
 import secrets
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -26,7 +27,7 @@ from ..errors import OutputError
 from . import special as sp
 from .label import format_label
 
-__all__ = ["TableSpec", "write_cube", "table_field_type"]
+__all__ = ["TableSpec", "write_cube", "table_field_type", "atomic_replace"]
 
 log = logging.getLogger(__name__)
 
@@ -198,6 +199,23 @@ def _build_label(core: dict[str, Any], core_start: int, groups: Mapping[str, Any
     return PVLModule(items)
 
 
+@contextmanager
+def atomic_replace(target: Path, what: str) -> Iterator[Path]:
+    """A temporary sibling of ``target`` to write; renamed over ``target`` when the block
+    ends, removed on any error (an OSError becomes an OutputError saying ``what`` could
+    not be written). A random name, not mkstemp: its 0600 mode would stick to the file."""
+    tmp = target.parent / f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise OutputError(f"{target}: cannot write {what} ({exc.strerror or exc}); "
+                              "check free space and permissions") from exc
+        raise
+
+
 def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real",
                special: Any = None, base: float = 0.0, multiplier: float = 1.0,
                groups: Mapping[str, Mapping[str, Any]] | None = None,
@@ -260,16 +278,9 @@ def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real"
     if pixel_type == "Real":
         null = np.array(info.codes[sp.NULL], dtype=np.uint32).view(np.float32)
     out_dtype = info.numpy_dtype("Lsb")
-    # A random sibling name (not mkstemp: its 0600 mode would stick to the cube).
-    tmp = out.parent / f".{out.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
+    with atomic_replace(out, "the cube") as tmp:
         out.parent.mkdir(parents=True, exist_ok=True)
-        f = open(tmp, "xb")  # noqa: SIM115 - closed by the with below
-    except OSError as exc:
-        raise OutputError(f"{out}: cannot create a file in {out.parent} "
-                          f"({exc.strerror or exc})") from exc
-    try:
-        with f:
+        with open(tmp, "xb") as f:
             head = text.encode("utf-8")
             f.write(head + b"\x00" * (label_bytes - len(head)))
             for b in range(bands):
@@ -285,13 +296,6 @@ def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real"
                 f.write(payload)
             for _k, _name, payload in blob_list:
                 f.write(payload)
-        os.replace(tmp, out)
-    except BaseException as exc:
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise OutputError(f"{out}: cannot write the cube ({exc.strerror or exc}); check "
-                              "free space and permissions") from exc
-        raise
     log.info("wrote %s: %d x %d x %d %s, %d tables, %d blobs", out, samples, lines, bands,
              pixel_type, len(table_payloads), len(blob_list))
     return out
