@@ -416,8 +416,8 @@ def _footprints(projector: Projector, messages: list[str], notes: list[str]
         messages.append("Footprint overlay off: the footprint polygon is empty.")
         return None, None, None
     if source == "computed":
-        notes.append("Footprint: computed by csm2map as ISIS footprintinit would (SINC = "
-                     "LINC = 100); the cube has no Polygon blob, so it is not read from it.")
+        notes.append("Footprint: computed by csm2map as ISIS footprintinit would, not read "
+                     "(the cube has no Polygon blob; isistools footprintinit writes one).")
     return fp, _image_footprint(projector, fp), source
 
 

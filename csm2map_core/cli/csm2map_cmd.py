@@ -86,7 +86,8 @@ def add_parameters(p: argparse.ArgumentParser) -> None:
     c.add_argument("--validate", action="store_true",
                    help="report the coarse-grid error against the exact model on a sample")
     c.add_argument("--clip-to-footprint", action="store_true",
-                   help="also null pixels outside the cube's footprintinit polygon")
+                   help="also null pixels outside the image footprint: the cube's Polygon "
+                   "blob, or computed as footprintinit does when it has none")
     c.add_argument("--shape-model", default="auto", metavar="auto|ellipsoid|PATH",
                    help="auto (the label's ShapeModel via $ISISDATA), ellipsoid, or a DEM cube")
     c.add_argument("--warp", choices=["exact", "isis"], default="exact",
