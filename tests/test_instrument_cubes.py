@@ -8,8 +8,9 @@ data. Where ale has an expected ISD for the image, our model is held to it on th
 ISDs carry placeholders: see ``ALE_CASES``); where ISIS's own camera tests give
 ground points (OSIRIS-REx TAGCAMS, which ale lacks), to those; where a cube keeps
 ISIS's footprint polygon, to that. Every cube of the folder is listed, and ``cube-info``
-agrees with ``csm2map`` on each: a cube it calls supported projects, one it calls
-unsupported (MRO MARCI, no driver yet) is refused with the same reason.
+agrees with ``csm2map`` on each: every one is supported and projects (the push-frame
+cubes, LRO WAC and MRO MARCI, have more tests in test_isd_push_frame.py and
+test_marci.py; every band's geometry in test_bands.py).
 """
 
 from __future__ import annotations
@@ -30,8 +31,9 @@ from conftest import data_root, need
 from csm2map_core.camera import sensor_from_isd
 from csm2map_core.cli import main
 from csm2map_core.cube import NULL, open_cube
-from csm2map_core.errors import PixelDataMissingError, UnsupportedInstrumentError
-from csm2map_core.isd import instrument_support, isd_from_cube
+from csm2map_core.errors import PixelDataMissingError
+from csm2map_core.isd import band_isds, instrument_support, isd_from_cube
+from csm2map_core.isd.instruments.base import AlphaMap
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from instrument_cases import grid_difference, self_consistency
@@ -47,8 +49,6 @@ class Cube:
 
     file: str
     model: str  # "frame" | "line" | "push frame"
-    #: False: an instrument csm2map knows and has no driver for
-    supported: bool = True
     #: image -> ground -> image closure (px): ISIS's fitted inverse pairs (CaSSIS DIST vs
     #: CORR, MOC WA's two field-angle polynomials) close only to their fit
     closure: float = 1e-6
@@ -75,7 +75,8 @@ CUBES = [
     Cube("ch2_tmc_ncf_20231030T1757326391_d_img_d18.cub", "line"),
     # spiceinit wrote no BORESIGHT_SAMPLE / ALONGTRACK_OFFSET (ISIS's MocWideAngleCamera
     # has them as constants); the IAK of ale's test data holds them
-    Cube("mocImage.cub", "line", kernels=("ab102401/kernels/mocAddendum004.ti",)),
+    # MocWideAngleDistortionMap's fitted inverse (p_icoefs) against its forward map
+    Cube("mocImage.cub", "line", closure=0.03, kernels=("ab102401/kernels/mocAddendum004.ti",)),
     Cube("thmIR.cub", "line"),
     Cube("I52634011RDR_crop.cub", "line"),
     *(Cube(f, "frame") for f in ("f004a47.cub", "f004b65.cub", "f704b28.cub", "f735a00.cub",
@@ -83,10 +84,10 @@ CUBES = [
     Cube("N1702360370_1_isis3.lbl", "frame"),
     # LRO WAC's push-frame driver has more tests in test_isd_push_frame.py
     Cube("M1181493219CE.vis.odd.reduced.cub", "push frame"),
-    Cube("K14_059003_3475_MA_00N112W_cropped.cub", "push frame", supported=False),
-    Cube("P12_005901_3391_MA_00N096W_cropped.cub", "push frame", supported=False),
+    Cube("K14_059003_3475_MA_00N112W_cropped.cub", "push frame"),
+    Cube("P12_005901_3391_MA_00N096W_cropped.cub", "push frame"),
 ]
-BUILT = [c for c in CUBES if c.supported]
+BUILT = CUBES
 #: usgscsm's name_model and cube-info's word for each kind of model
 MODELS = {"frame": ("USGS_ASTRO_FRAME_SENSOR_MODEL", "frame"),
           "line": ("USGS_ASTRO_LINE_SCANNER_SENSOR_MODEL", "line scanner"),
@@ -127,33 +128,17 @@ def test_isd_builds_and_its_model_closes(cube):
 def test_cube_info_names_route_and_support(cube):
     support = instrument_support(open_cube(_path(cube)))
     assert support["isd_route"] == "tables"
-    if not cube.supported:
-        assert support["instrument_support"].startswith("unsupported: ")
-        assert "push-frame" in support["instrument_support"]
-        assert support["isd"] == "not built"
+    assert not support["instrument_support"].startswith("unsupported")
+    if cube.kernels:  # without the kernel the cube lacks, cube-info says which and how
+        assert support["isd"].startswith("fails: ") and "--kernel" in support["isd"]
     else:
-        assert not support["instrument_support"].startswith("unsupported")
-        if cube.kernels:  # without the kernel the cube lacks, cube-info says which and how
-            assert support["isd"].startswith("fails: ") and "--kernel" in support["isd"]
-        else:
-            assert support["isd"] == f"builds ({MODELS[cube.model][1]})"
+        assert support["isd"] == f"builds ({MODELS[cube.model][1]})"
 
 
 def test_every_cube_of_the_folder_is_listed():
     folder = need(cubes_dir())
     files = {p.name for p in folder.iterdir() if p.suffix in (".cub", ".lbl")}
     assert files == {c.file for c in CUBES}
-
-
-@pytest.mark.parametrize("cube", [c for c in CUBES if not c.supported], ids=lambda c: c.file)
-def test_unsupported_cameras_are_refused_as_cube_info_says(cube, tmp_path, capsys):
-    reason = instrument_support(open_cube(_path(cube)))["instrument_support"]
-    with pytest.raises(UnsupportedInstrumentError, match="push-frame camera .* PushFrameCamera"):
-        isd_from_cube(_path(cube))
-    out = tmp_path / "out.tif"
-    assert main(["csm2map", str(_path(cube)), str(out), "-q"]) == 1
-    assert reason.removeprefix("unsupported: ") in capsys.readouterr().err
-    assert not out.exists() and not list(tmp_path.iterdir())
 
 
 # ------------------------------------------------------------------ against ale's ISDs
@@ -194,8 +179,8 @@ def _moc_wa_isis(expected: dict[str, Any]) -> dict[str, Any]:
     the offset), CrosstrackSumming 4 and DowntrackSumming 4, starting detector
     FirstLineSample 673 (CSM 672, CameraDetectorMap::Compute), 0.4 s per line
     (MocLabels::Compute: LineExposureDuration x DowntrackSumming; ale's rate is 0.1 over
-    a 307.2 s image), and MocWideAngleDistortionMap's field-angle polynomial (red)
-    instead of ale's radial [0, -0.007, 0.007]."""
+    a 307.2 s image), and MocWideAngleDistortionMap's field-angle polynomial (red) with
+    its fitted inverse instead of ale's radial [0, -0.007, 0.007]."""
     start = expected["starting_ephemeris_time"]
     return {
         "detector_center": {"line": 0.0,
@@ -207,7 +192,9 @@ def _moc_wa_isis(expected: dict[str, Any]) -> dict[str, Any]:
         "line_scan_rate": [[0.5, start - expected["center_ephemeris_time"], 0.4]],
         "optical_distortion": {"mocwa": {
             "coefficients": [0.9993258, 0.4655529, -0.1548756, 1.827967, -3.057435, 2.226331],
-            "y_scale": 1.0}},
+            "y_scale": 1.0,
+            "inverse_coefficients": [0.9995458, -0.4237090, 0.2810857, -0.1697522,
+                                     0.068131536, -0.012665644]}},
     }
 
 
@@ -361,10 +348,15 @@ def test_model_meets_isis_footprint(cube):
 # ------------------------------------------------------------------- csm2map end to end
 
 
-def _resolution_bounds(model: Any, lines: int, samples: int) -> tuple[float, float]:
+def _resolution_bounds(model: Any, lines: int, samples: int,
+                       summing_scale: tuple[float, float] = (1.0, 1.0)
+                       ) -> tuple[float, float]:
     """(finest anywhere, finest on the edges) of (line res + sample res) / 2 (m): ISIS's
     Camera::GroundRangeResolution walks the pixel edges of the image's outline, plus the
-    sub-spacecraft point when the image sees it, so its answer lies in between."""
+    sub-spacecraft point when the image sees it, so its answer lies in between. ISIS's
+    resolutions are the detector's times the instrument's summing: a reduced cube's
+    pixel sizes are divided by ``summing_scale`` (the AlphaCube's (line, sample) scale;
+    docs/seams_poles_crops.md)."""
     line = np.r_[np.zeros(samples + 1), np.full(samples + 1, lines),
                  np.arange(lines + 1), np.arange(lines + 1)].astype(float)
     sample = np.r_[np.arange(samples + 1), np.arange(samples + 1),
@@ -373,7 +365,7 @@ def _resolution_bounds(model: Any, lines: int, samples: int) -> tuple[float, flo
     line = np.r_[line, inner_l.ravel()]
     sample = np.r_[sample, inner_s.ravel()]
     line_res, sample_res = model.ground_resolution(line, sample, ellipsoid="triaxial")
-    res = (line_res + sample_res) / 2.0
+    res = (line_res / summing_scale[0] + sample_res / summing_scale[1]) / 2.0
     edges = 2 * (samples + 1) + 2 * (lines + 1)
     return float(np.nanmin(res)), float(np.nanmin(res[:edges]))
 
@@ -420,7 +412,16 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     assert main(call) == 0
     model = sensor_from_isd(isd)
     lines, samples = isd["image_lines"], isd["image_samples"]
-    finest, edge_finest = _resolution_bounds(model, lines, samples)
+    alpha = AlphaMap.from_values(open_cube(_path(cube)).alpha_cube())
+    scale = {"frame": (alpha.line_scale, alpha.sample_scale),
+             "linescan": (1.0, alpha.sample_scale),
+             "pushframe": (1.0, alpha.sample_scale)}[model.kind]
+    # every band's geometry counts (ISIS's walk goes through the bands of a band-dependent
+    # camera): the finest of them
+    bands = {id(b): b for b in band_isds(_path(cube), kernels=_kernels(cube) or None)}
+    bounds = [_resolution_bounds(sensor_from_isd(b), lines, samples, scale)
+              for b in bands.values()]
+    finest, edge_finest = min(b[0] for b in bounds), min(b[1] for b in bounds)
     with rasterio.open(out) as product:
         res = product.transform.a
         valid = product.read(1, masked=True).count()
@@ -430,8 +431,10 @@ def test_csm2map_end_to_end(cube, tmp_path, capsys):
     # PIXRES=CAMERA: the finest resolution ISIS's camera walk finds
     assert 0.99 * finest <= res <= 1.01 * edge_finest
     if lines * samples == 1:
-        # no output pixel centre falls inside a 1 x 1 image (nor does in ISIS's cam2map)
-        assert valid == 0 and max(shape) <= 3
+        # ale's 1 x 1 reductions of whole images: the one pixel is Null; the grid is at
+        # the instrument's resolution over the whole image, as ISIS's
+        assert valid == 0
+        assert max(shape) >= 0.5 * min(alpha.line_scale, alpha.sample_scale)
         return
     null = open_cube(_path(cube)).read()[1] == NULL
     if null.all():

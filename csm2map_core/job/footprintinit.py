@@ -55,8 +55,8 @@ def footprintinit(params: Cam2MapParameters, *, sinc: int = SINC, linc: int = LI
     if cube.mapping() is not None:
         raise CubeError(f"{params.input}: a map-projected (level-2) cube; footprintinit here "
                         "walks the camera: give the level-1 cube it was projected from")
-    _, _, sensor, shape = open_camera(params)
-    found = image_footprint(sensor, shape, sinc=sinc, linc=linc,
+    _, _, sensors, shape = open_camera(params)  # band 1's camera, as footprintinit's
+    found = image_footprint(sensors[0], shape, sinc=sinc, linc=linc,
                             increase_precision=increase_precision, limb_test=limb_test)
     if write:
         write_footprint(params.input, found.polygon)

@@ -30,7 +30,7 @@ from ..grid.footprint import footprint_mask, footprint_to_map
 from ..grid.image_footprint import image_footprint
 from ..grid.map_grid import MapGrid
 from ..grid.parallel import blocks, default_workers, prefetched, strips, thread_map
-from ..isd.builder import isd_from_cube, load_isd
+from ..isd.builder import band_isds, isd_from_cube, load_isd
 from ..resample import interpolate, resample_coarse, source_window
 from ..shape.models import ShapeModel, shape_from_option
 from ..warp.coarse_grid import coordinate_field, expand_field
@@ -70,7 +70,11 @@ class Projector:
 
     ``params`` are the job's parameters; :meth:`with_params` changes how windows are
     projected (interpolation, coarse grid, warp, shape, clip: the viewer's live
-    settings) while cube, camera and grid stay.
+    settings) while cube, camera and grid stay. ``sensor`` is band 1's camera;
+    ``band_sensors`` holds one per cube band when the camera's geometry changes with the
+    band (ISIS's ``Camera::SetBand``; bands that share a geometry share the object), empty
+    when every band is ``sensor``'s. Each band is projected with its own, on the one grid
+    (docs/bands.md).
     """
 
     cube: Cube
@@ -85,6 +89,7 @@ class Projector:
     #: projectors made from this one
     footprints: dict[Any, tuple[BaseGeometry, str] | None] = field(
         default_factory=dict, compare=False, repr=False)
+    band_sensors: tuple[SensorModel, ...] = field(default=(), repr=False)
 
     # -- construction ------------------------------------------------------------
 
@@ -92,11 +97,19 @@ class Projector:
     def from_params(cls, params: Cam2MapParameters, *, grid: MapGrid | None = None
                     ) -> Projector:
         """Everything cam2map sets up before it resamples."""
-        cube, isd, sensor, shape = open_camera(params)
-        target = _target_name(cube, isd)
+        cube, isds, sensors, shape = open_camera(params)
+        sensor = sensors[0]
+        distinct = list({id(s): s for s in sensors}.values())  # bands share their ISD's
+        if len(distinct) > 1:
+            log.info("%s: %d bands, %d geometries: each band is projected with its own",
+                     params.input, len(sensors), len(distinct))
+        target = _target_name(cube, isds[0])
         if grid is None:
-            grid = build_grid(params.grid_request(), sensor, shape, target)
-        projector = cls(cube, sensor, shape, grid, params, target)
+            scale = _summing_scale(cube, sensor) if params.isd is None else (1.0, 1.0)
+            grid = build_grid(params.grid_request(), sensor, shape, target, summing_scale=scale,
+                              other_bands=[m for m in distinct if m is not sensor])
+        projector = cls(cube, sensor, shape, grid, params, target,
+                        band_sensors=sensors if len(distinct) > 1 else ())
         projector._check_footprint()
         return projector
 
@@ -202,13 +215,31 @@ class Projector:
 
     # -- projection ----------------------------------------------------------------
 
+    def sensor_for(self, band: int) -> SensorModel:
+        """The camera of cube band ``band`` (1-based)."""
+        return self.band_sensors[band - 1] if self.band_sensors else self.sensor
+
     @cached_property
+    def _isis_warpers(self) -> dict[int, IsisWarper]:
+        return {}
+
+    @property
     def isis_warper(self) -> IsisWarper:
-        """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``)."""
+        """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``),
+        with band 1's camera."""
+        return self.isis_warper_for(1)
+
+    def isis_warper_for(self, band: int) -> IsisWarper:
+        """:attr:`isis_warper` with band ``band``'s camera (one per distinct camera)."""
         from ..warp.isis_rubbersheet import IsisWarper
 
-        return IsisWarper(self.sensor, self.shape, self.grid, tile=self.params.warp_tile,
-                          trim=self.trim_range, occlusion=self.params.occlusion)
+        sensor = self.sensor_for(band)
+        warper = self._isis_warpers.get(id(sensor))
+        if warper is None:
+            warper = IsisWarper(sensor, self.shape, self.grid, tile=self.params.warp_tile,
+                                trim=self.trim_range, occlusion=self.params.occlusion)
+            self._isis_warpers[id(sensor)] = warper
+        return warper
 
     def project(self, window: MapGrid | None = None, band: int = 1) -> Projected:
         """The csm2map product on ``window`` (default: the whole grid).
@@ -273,7 +304,7 @@ class Projector:
         """Build, before threads use them, what they share: ISIS's warper (one forward
         plan for all) and an input cache's decoded band."""
         if self.params.warp == "isis":
-            _ = self.isis_warper
+            self.isis_warper_for(band)
         if self.input_cache is not None:
             self._cached_band(band)
 
@@ -286,27 +317,28 @@ class Projector:
         product grid as a product of its own, and its strips with it).
         """
         s = self.params
+        sensor = self.sensor_for(band)
         t0 = time.perf_counter()
         full: tuple[np.ndarray, np.ndarray] | None
         if s.warp == "isis":
-            warp = self.isis_warper.window(window, within=within)
+            warp = self.isis_warper_for(band).window(window, within=within)
             coords, points, refined = warp.coordinates(), warp.evaluated, 0
             full = (warp.line, warp.sample)
         else:
-            field_ = coordinate_field(self.sensor, self.shape, window, step=s.step,
+            field_ = coordinate_field(sensor, self.shape, window, step=s.step,
                                       dense=s.dense, trim=self.trim_range,
                                       occlusion=s.occlusion)
             coords, points, refined = field_.coordinates(), field_.evaluated, field_.refined_cells
             h, w = window.shape
             full = (field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense else None
         t1 = time.perf_counter()
-        l0, l1, s0, s1 = source_window(self.sensor.image_size, coords)
+        l0, l1, s0, s1 = source_window(sensor.image_size, coords)
         if l1 <= l0 or s1 <= s0:
             values = np.full(window.shape, np.nan, np.float32)
             classes = np.full(window.shape, sp.NULL, np.uint8)
         else:
             image, special = self._read(band, l0, l1, s0, s1)
-            where = {"image_offset": (l0, s0), "image_shape": self.sensor.image_size}
+            where = {"image_offset": (l0, s0), "image_shape": sensor.image_size}
             if full is not None:
                 values, classes = interpolate(image, special, full[0], full[1], s.interp,
                                               **where)
@@ -376,17 +408,38 @@ class Projector:
                 "pixels": count}
 
 
-def open_camera(params: Cam2MapParameters) -> tuple[Cube, dict, SensorModel, ShapeModel]:
-    """The cube, its ISD, sensor model and shape model, as cam2map sets them up from
-    ``params`` (input, isd, kernels, isd_backend, shape_model)."""
+def open_camera(params: Cam2MapParameters
+                ) -> tuple[Cube, list[dict], tuple[SensorModel, ...], ShapeModel]:
+    """The cube, its ISDs and sensor models (one per band; bands of one geometry share
+    one model) and the shape model, as cam2map sets them up from ``params`` (input, isd,
+    kernels, isd_backend, shape_model)."""
     cube = open_cube(params.input)
     cube.require_pixels()  # before any ISD work: a label-only file cannot be projected
-    isd = load_isd(params.isd) if params.isd else isd_from_cube(
-        params.input, kernels=list(params.kernels) or None, backend=params.isd_backend)
-    sensor = sensor_from_isd(isd)
+    kernels = list(params.kernels) or None
+    if params.isd:
+        isds = [load_isd(params.isd)]
+    elif params.isd_backend != "native":
+        isds = [isd_from_cube(params.input, kernels=kernels, backend=params.isd_backend)]
+    else:
+        isds = band_isds(params.input, kernels=kernels)
+    models: dict[int, SensorModel] = {}  # one model per distinct ISD (bands share theirs)
+    sensors = tuple(models.setdefault(id(isd), sensor_from_isd(isd)) for isd in isds)
     shape = shape_from_option(params.shape_model, cube.group("Kernels"),
-                              sensor.triaxial_radii)
-    return cube, isd, sensor, shape
+                              sensors[0].triaxial_radii)
+    return cube, isds, sensors, shape
+
+
+def _summing_scale(cube: Cube, sensor: SensorModel) -> tuple[float, float]:
+    """What our ISD's (line, sample) summing holds beyond the instrument's: the AlphaCube's
+    scale of a reduced or enlarged cube, along both axes of a frame camera and across a
+    line scanner's or a push frame's lines (a line scanner's lines are times, their
+    summing the instrument's; a push frame's cannot be reduced: instruments/push_frame_isd.py
+    refuses it)."""
+    from ..isd.instruments.base import AlphaMap
+
+    alpha = AlphaMap.from_values(cube.alpha_cube())
+    return (1.0 if sensor.kind in ("linescan", "pushframe") else alpha.line_scale,
+            alpha.sample_scale)
 
 
 def _target_name(cube: Cube, isd: dict) -> str:
@@ -464,7 +517,8 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     # this beat one block at a time on parallel kernels (CTX job, project+write: 1.8-1.9 s
     # against 2.2-2.6 s), since no pool then waits on a core busy compressing the output.
     workers = params.jobs or default_workers()
-    projector._share(1)
+    for band in range(1, bands + 1):
+        projector._share(band)
 
     def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
         return project_block(projector, *job)
@@ -528,7 +582,11 @@ def _scratch_array(beside: Path, tag: str, shape: tuple[int, ...], dtype):
 
 
 def _alpha_cube(cube: Cube) -> dict[str, Any]:
-    """cam2map's AlphaCube group: the output's parent is the whole input image."""
+    """cam2map's AlphaCube group: the input's own (ISIS carries the input's groups over
+    and adds its own only when there is none), else the whole input image."""
+    own = cube.alpha_cube()
+    if own:
+        return dict(own)
     _, lines, samples = cube.shape
     return {"AlphaSamples": samples, "AlphaLines": lines, "AlphaStartingSample": 0.5,
             "AlphaStartingLine": 0.5, "AlphaEndingSample": samples + 0.5,

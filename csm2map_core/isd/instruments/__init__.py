@@ -38,6 +38,7 @@ from . import mdis as _mdis
 from . import mex_hrsc as _hrsc
 from . import mex_hrsc_src as _src
 from . import mgs_moc as _moc
+from . import mro_marci as _marci
 from . import near_msi as _msi
 from . import nh_lorri as _lorri
 from . import nh_mvic_frame as _mvic_frame
@@ -72,10 +73,13 @@ class Driver(Protocol):
 
 @dataclass(frozen=True)
 class Builder:
-    """One instrument family: its name for messages and its ISD function."""
+    """One instrument family: its name for messages, its ISD function, and whether ISIS's
+    camera changes its geometry with the band (``IsBandIndependent`` false: one ISD per
+    cube band, ``BuildContext.band``)."""
 
     description: str
     build: Callable[[BuildContext], dict[str, Any]]
+    band_dependent: bool = False
 
 
 def _norm(text: Any) -> str:
@@ -92,24 +96,20 @@ FRAME_FAMILIES: tuple[Driver, ...] = (_clementine, _voyager, _msi, _onc, _hayabu
                                       _lo, _apollo, _src, _lorri, _juno, _mariner10,
                                       _viking, _cassini, _mvic_frame)
 #: Push-frame families (usgscsm's push-frame model, camera/pushframe.py).
-PUSH_FRAME_FAMILIES: tuple[Driver, ...] = (_lro_wac, _themis_vis)
+PUSH_FRAME_FAMILIES: tuple[Driver, ...] = (_lro_wac, _themis_vis, _marci)
 
 REGISTRY: dict[tuple[str, str], Builder] = {
-    (_norm(spacecraft), _norm(instrument)): Builder(module.DESCRIPTION, module.build)
+    (_norm(spacecraft), _norm(instrument)): Builder(
+        module.DESCRIPTION, module.build, getattr(module, "BAND_DEPENDENT", False))
     for module in TABLE_FAMILIES + LINE_SCAN_FAMILIES + FRAME_FAMILIES + PUSH_FRAME_FAMILIES
     for spacecraft, instrument in module.KEYS
 }
 
 GENERIC_FRAME = Builder(_frame.DESCRIPTION, _frame.build)
 
-#: Instruments csm2map knows and has no driver for, and why (none is also in REGISTRY).
-UNSUPPORTED: dict[tuple[str, str], str] = {
-    (_norm("MARS RECONNAISSANCE ORBITER"), _norm("MARCI")):
-        "MRO MARCI is a push-frame camera (ISIS MarciCamera is a PushFrameCamera: each "
-        "framelet is its own exposure); csm2map has no driver for its framelets yet: "
-        "project it with ISIS cam2map, or pass a push-frame ISD made elsewhere (ale) "
-        "with --isd",
-}
+#: Instruments csm2map knows and has no driver for, and why (none is also in REGISTRY;
+#: none today: every push-frame camera ISIS models has a driver).
+UNSUPPORTED: dict[tuple[str, str], str] = {}
 
 
 def lookup(spacecraft: Any, instrument_id: Any) -> Builder | str | None:
