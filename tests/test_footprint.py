@@ -11,11 +11,12 @@ scaling, so its camera walks the parent's outline when given the parent's size.
 
 Tolerances are the cameras' known differences from ISIS's: THEMIS IR was walked by
 ISIS on MOLA's 463 m DEM; we walk it on the 21 x 11 global MOLA of ``dem/``: one ground
-pixel (measured 0.65 px at most, 0.13 px median). Viking: ISIS's VikingCamera warps the
-focal plane by the reseau marks measured on each image (ReseauDistortionMap), which no
-usgscsm ISD holds and our camera does not have; on these two images ISIS's outline lies
-2.6-3.3 % further from the image centre than ours (17-21 px median, 24-31 px at most,
-radially outwards), so ours lies inside ISIS's within 35 px.
+pixel (measured 0.62 px at most, 0.13 px median). Viking: ISIS's VikingCamera warps the
+focal plane by the reseau marks measured on each image (ReseauDistortionMap); our camera
+does too, but only with ISIS's master reseau file from $ISISDATA, which the test data
+lacks, so here it has no warp; on these two images ISIS's outline lies 2.6-3.3 % further
+from the image centre than ours (17-22 px median, 24-31 px at most, radially
+outwards), so ours lies inside ISIS's within 35 px.
 """
 
 from __future__ import annotations
