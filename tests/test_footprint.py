@@ -388,10 +388,25 @@ class _FlatDem:
         return self._raised().intersect(origin, direction)
 
 
+def test_increase_precision_retries_at_two_thirds(data_dir):
+    """A limb image walked at 300 pixels has no closed outline: footprintinit fails
+    (one line, naming INCREASEPRECISION), and with it retries at 300 * 2 / 3 = 200;
+    at 400 no pixel has a lattice step to another: 400 -> 266 -> 177."""
+    isd = json.loads(need(data_dir / "isds" / "galileossi_isd.json").read_text())
+    sensor = sensor_from_isd(isd)
+    shape = EllipsoidShape(sensor.triaxial_radii)
+    for inc, used in ((300, 200), (400, 177)):
+        with pytest.raises(FootprintError, match="increaseprecision") as err:
+            image_footprint(sensor, shape, sinc=inc, linc=inc)
+        assert "\n" not in str(err.value)
+        found = image_footprint(sensor, shape, sinc=inc, linc=inc, increase_precision=True)
+        assert (found.sinc, found.linc) == (used, used) and found.polygon.is_valid
+
+
 def test_no_pixel_seeing_the_target_is_one_line(data_dir):
     """A camera whose pixel centres all miss the body: a one-line FootprintError."""
     isd = json.loads(need(data_dir / "isds" / "orbitalFramer.json").read_text())
-    isd["focal_length_model"]["focal_length"] *= 0.002  # so wide that every pixel misses
+    isd["focal_length_model"]["focal_length"] *= 0.0003  # so wide that every pixel misses
     sensor = sensor_from_isd(isd)
     with pytest.raises(FootprintError, match="no pixel") as err:
         image_footprint(sensor, EllipsoidShape(sensor.triaxial_radii))
@@ -554,10 +569,11 @@ def test_clip_to_footprint_works_on_a_cube_without_polygon(data_dir):
 
 
 def test_clip_message_only_when_computing_fails(data_dir, tmp_path):
-    """A camera whose pixel edges see the body (the grid builds) but whose pixel
-    centres do not (footprintinit finds no outline): only then the clip is refused."""
+    """A camera that sees the body in 4 pixel centres (and 9 pixel corners: the grid
+    builds): no outline of more than 3 points at any increment, as in ISIS: only then
+    the clip is refused."""
     isd = json.loads(need(data_dir / "isds" / "orbitalFramer.json").read_text())
-    isd["focal_length_model"]["focal_length"] *= 0.002
+    isd["focal_length_model"]["focal_length"] *= 0.001
     (tmp_path / "wide.json").write_text(json.dumps(isd))
     cube = write_cube(tmp_path / "wide.cub", np.ones((16, 16), np.float32),
                       groups={"Instrument": {"TargetName": "Test"}})
@@ -565,7 +581,8 @@ def test_clip_message_only_when_computing_fails(data_dir, tmp_path):
                                           shape_model="ellipsoid")
     with pytest.raises(FootprintError):
         _ = plain_projector.footprint_source
-    with pytest.raises(OptionError, match="none can be computed .*no pixel") as err:
+    with pytest.raises(OptionError, match="none can be computed .*precision cannot be "
+                       "increased further") as err:
         plain_projector.with_params(clip_to_footprint=True)
     assert "\n" not in str(err.value)
 

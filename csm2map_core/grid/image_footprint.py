@@ -195,18 +195,22 @@ class _Walk:
         """The first pixel (sample by sample, line by line) that sees the body and is
         not cut off from the rest of it (ImagePolygon::FindFirstPoint)."""
         nl = self.image.lines
+        any_seen = False
         for s in range(1, self.image.samples + 1):
             # Almost always the first pixel sees the body: try short runs of lines first.
             start, run = 1, 1
             while start <= nl:
                 lines = np.arange(start, min(start + run, nl + 1), dtype=np.float64)
                 seen = self.image.sees(np.full(lines.size, float(s)), lines)
+                any_seen |= bool(seen.any())
                 for ln in lines[seen]:
                     point = (float(s), float(ln))
                     if self.next_point(point, point) != point:
                         return point
                 start, run = start + run, run * 64
-        raise FootprintError("no pixel of the image sees the target")
+        if not any_seen:  # no increment helps: fail now rather than retry
+            raise FootprintError("no pixel of the image sees the target")
+        raise _WalkFailed("no pixel that sees the target has a lattice step to another")
 
     def outline(self) -> list[Point]:
         """The closed outline on the lattice (first point repeated at the end)."""
