@@ -243,7 +243,6 @@ def test_mvic_framing_band_k_is_its_frame():
     band's, csm2map's choice)."""
     from datetime import datetime
 
-    pytest.importorskip("spiceypy")
     folder = need(data_root() / "instruments" / "mpf_0295610274_0x539_sci")
     label = folder / "mpf_0295610274_0x539_sci_isis.lbl"
     kernels = [folder / k for k in (folder / "kernels.txt").read_text().split()]
@@ -265,7 +264,6 @@ def test_themis_vis_bands_are_their_time_bands(tmp_path):
     k starts (FilterNumber - 1) InterframeDelay after the clock count (less the exposure)
     and begins on the filter's row of visBandFirstRow; the band of the label's own filter
     is the label's ISD."""
-    pytest.importorskip("spiceypy")
     folder = need(data_root() / "instruments" / "V46475015EDR")
     label = next(folder.glob("*_isis3.lbl"))
     kernels = [folder / k for k in (folder / "kernels.txt").read_text().split()]

@@ -50,13 +50,13 @@ from csm2map_core.cube.tables import (
     parse_footprint,
     read_blob,
 )
-from csm2map_core.cube.update import write_footprint
 from csm2map_core.cube.writer import write_cube
-from csm2map_core.errors import FootprintError, OptionError, OutputError
+from csm2map_core.errors import FootprintError, OptionError
 from csm2map_core.grid import image_footprint as walk
 from csm2map_core.grid.footprint import footprint_mask, footprint_to_map
 from csm2map_core.grid.image_footprint import image_footprint, split_at_seam
 from csm2map_core.isd.builder import isd_from_cube
+from csm2map_core.job.footprintinit import write_footprint
 from csm2map_core.job.pipeline import Projector
 from csm2map_core.shape.ground import image_points_to_ground
 from csm2map_core.shape.models import DemShape, EllipsoidShape, xyz_to_latlon
@@ -427,49 +427,34 @@ def test_footprint_wkt_is_isis_text(data_dir):
 
 
 def test_write_read_round_trip_keeps_the_wkt(data_dir, tmp_path):
-    """Written into a copy of a cube and read back: the same WKT bytes and polygon;
-    a smaller one goes where the old one was, a larger one at the end as ISIS puts it;
-    nothing else in the file changes."""
+    """Written into a copy of a cube and read back: the same WKT bytes and polygon,
+    one Polygon object however often it is written, and the pixels, tables, other
+    blobs and groups as they were."""
     src = need(data_dir / "galileo" / "5165r.cub")
     cube_path = tmp_path / "5165r.cub"
     shutil.copyfile(src, cube_path)
-    before = cube_path.read_bytes()
+    cube_path.chmod(0o640)
     poly = MultiPolygon([Polygon([(10.25, -5.5), (20.125, -5.5), (20.125, 5.0), (10.25, -5.5)]),
                          Polygon([(350.0, 0.1), (360.0, 0.1), (360.0, 1.0), (350.0, 0.1)])])
-    write_footprint(cube_path, poly)
-    cube = open_cube(cube_path)
-    obj = find_object(cube.label, "Polygon", "Footprint")
-    assert int(obj["StartByte"]) == len(before) + 1
-    assert read_blob(obj, "Polygon", cube.path) == footprint_wkt(poly)
-    assert cube.footprint().equals_exact(poly, 1e-12)
-    after = cube_path.read_bytes()
-    label_bytes = int(get_object(cube.label, "Label")["Bytes"])
-    assert after[label_bytes:len(before)] == before[label_bytes:]  # pixels, tables, blobs
-    assert cube.label_text.replace("\n\nObject = Polygon\n  Name      = Footprint\n"
-                                   f"  StartByte = {len(before) + 1}\n  Bytes     = "
-                                   f"{len(footprint_wkt(poly))}\nEnd_Object\n", "") \
-        == open_cube(src).label_text
-    assert cube.read(1)[0].tobytes() == open_cube(src).read(1)[0].tobytes()
-
-    def start_and_size(polygon) -> tuple[int, int]:
+    original = open_cube(src)
+    for polygon in (poly, MultiPolygon([poly.geoms[0]]), shapely.segmentize(poly, 0.5)):
         write_footprint(cube_path, polygon)
         cube = open_cube(cube_path)
         obj = find_object(cube.label, "Polygon", "Footprint")
+        assert list(obj.keys()) == ["Name", "StartByte", "Bytes"]  # ISIS's Blob label
         assert read_blob(obj, "Polygon", cube.path) == footprint_wkt(polygon)
         assert cube.footprint().equals_exact(polygon, 1e-12)
         assert len(list_objects(cube.label, "Polygon")) == 1
-        return int(obj["StartByte"]), cube_path.stat().st_size
-
-    first = len(before) + 1
-    big = shapely.segmentize(poly, 0.5)
-    # larger, and the old one ends the file: extended where it was
-    assert start_and_size(big) == (first, len(before) + len(footprint_wkt(big)))
-    # smaller: where it was, the file keeps its size
-    small = MultiPolygon([poly.geoms[0]])
-    assert start_and_size(small) == (first, len(before) + len(footprint_wkt(big)))
-    # larger again, the old space no longer the file's end: after the end of the file
-    end = len(before) + len(footprint_wkt(big))
-    assert start_and_size(poly) == (end + 1, end + len(footprint_wkt(poly)))
+    assert cube.read(1)[0].tobytes() == original.read(1)[0].tobytes()
+    assert cube.table_names() == original.table_names()
+    for name in original.table_names():
+        for field_name in original.table(name).fields:
+            np.testing.assert_array_equal(cube.table(name)[field_name],
+                                          original.table(name)[field_name])
+    assert cube.history() == original.history()
+    for group in ("Instrument", "Kernels", "BandBin", "Archive"):
+        assert cube.group(group) == original.group(group)
+    assert cube_path.stat().st_mode & 0o777 == 0o640
     assert not list(tmp_path.glob(".*.tmp"))
 
 
@@ -498,17 +483,17 @@ def test_isistools_footprintinit_writes_what_projector_reads(data_dir, tmp_path,
 
 
 def test_bad_input_is_one_line_and_leaves_the_cube_untouched(data_dir, tmp_path, capsys):
-    """Not a level-1 cube, no SPICE, not a cube at all, a full label area: exit 1, one
+    """Not a level-1 cube, no SPICE, not a cube at all, a detached label: exit 1, one
     line on stderr, the file byte for byte as it was, no temporary left."""
     cases = {"projected.cub": need(data_dir / "formats" / "isis3_unit_test.cub"),
              "nospice.cub": need(data_dir / "formats" /
                                  "FC21B0037339_15142232818F1C_3bands_truncated.cub")}
     text = tmp_path / "notes.cub"
     text.write_text("not a cube\n")
-    full = _full_label_cube(tmp_path / "full.cub")
     for name, src in cases.items():
         shutil.copyfile(src, tmp_path / name)
-    for path in [*(tmp_path / n for n in cases), text, full]:
+    detached = _detached_copy(data_dir, tmp_path)
+    for path in [*(tmp_path / n for n in cases), text, detached]:
         sha = _sha(path)
         code = main(["footprintinit", str(path), "--shape-model", "ellipsoid"])
         err = capsys.readouterr().err
@@ -518,35 +503,19 @@ def test_bad_input_is_one_line_and_leaves_the_cube_untouched(data_dir, tmp_path,
     assert not list(tmp_path.glob(".*.tmp"))
 
 
-def _full_label_cube(path: Path) -> Path:
-    """The demo cube's camera in a cube whose label area is all but full (footprintinit
-    would find no room for the Polygon object, as ISIS: 'Label space is full')."""
-    demo = open_cube(REPO / "assets" / "demo_frame.cub")
-    groups = {g: demo.group(g) for g in ("Instrument", "Kernels")}
-    tables = [demo.table(n) for n in demo.table_names()]
-    from csm2map_core.cube.writer import TableSpec
-
-    specs = [TableSpec(t.name, t.fields, t.keywords) for t in tables]
-    values, special = demo.read(1)
-
-    def write(padding: int) -> int:
-        groups["Pad"] = {"Text": "x" * padding}
-        write_cube(path, values, special=special, pixel_type="UnsignedByte", groups=groups,
-                   objects={"NaifKeywords": demo.naif_keywords()}, tables=specs)
-        return len(open_cube(path).label_text.encode())
-
-    used = write(10)
-    write(10 + 65536 - used - 40)  # 40 bytes short of full: no room for the object
-    assert 65536 - 60 < len(open_cube(path).label_text.encode()) < 65536
-    return path
-
-
-def test_write_refuses_a_full_label_area(tmp_path):
-    cube = _full_label_cube(tmp_path / "full.cub")
-    sha = _sha(cube)
-    with pytest.raises(OutputError, match="Label space is full"):
-        write_footprint(cube, MultiPolygon([Polygon([(1, 1), (2, 1), (2, 2)])]))
-    assert _sha(cube) == sha
+def _detached_copy(data_dir: Path, tmp_path: Path) -> Path:
+    """The demo cube's label detached from its pixels (a label and a data file)."""
+    demo = REPO / "assets" / "demo_frame.cub"
+    cube = open_cube(demo)
+    data = tmp_path / "demo.data"
+    shutil.copyfile(demo, data)
+    text = cube.label_text.replace("    StartByte   = 65537\n",
+                                   f"    ^Core       = {data.name}\n    StartByte   = 65537\n", 1)
+    assert text != cube.label_text
+    label = tmp_path / "demo.lbl"
+    label.write_text(text)
+    assert open_cube(label).data_path == data
+    return label
 
 
 # ------------------------------------------------------------- the projector and the CLI

@@ -29,9 +29,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the cube (Polygon blob)",
         description=__doc__ + "\nThe image outline is walked through the camera every "
         "SINC samples and LINC lines, split at the 0/360 meridian into a MULTIPOLYGON "
-        "(positive east longitudes, planetocentric latitudes) and written in place as "
-        "Object = Polygon, Name = Footprint (the cube is replaced atomically; on any error "
-        "it is left as it was).",
+        "(positive east longitudes, planetocentric latitudes) and written into the cube as "
+        "Object = Polygon, Name = Footprint (a new file renamed over the cube; on any "
+        "error the cube is left as it was).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("input", metavar="FROM", help="level-1 spiceinit'd ISIS cube (from=)")
@@ -49,6 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--shape-model", default="auto", metavar="auto|ellipsoid|DEM.cub",
                    help="the surface: auto (the cube's ShapeModel, as ISIS), ellipsoid, "
                    "or an ISIS DEM cube")
+    p.add_argument("--state", metavar="FILE",
+                   help="use this CSM model state instead of the cube's camera")
     p.add_argument("--isd", metavar="ISD.json", help="use this ISD instead of building one")
     p.add_argument("--kernel", action="append", default=[], metavar="FILE",
                    help="NAIF kernel for the ISD (repeatable), as for csm2map")
@@ -70,8 +72,8 @@ def run(args: argparse.Namespace) -> int:
     from ..job.footprintinit import footprintinit
     from ..job.params import Cam2MapParameters
 
-    params = Cam2MapParameters.from_options(args.input, isd=args.isd, kernels=args.kernel,
-                                            isd_backend=args.isd_backend,
+    params = Cam2MapParameters.from_options(args.input, isd=args.isd, state=args.state,
+                                            kernels=args.kernel, isd_backend=args.isd_backend,
                                             shape_model=args.shape_model)
     with compile_notice(args.quiet):
         report = footprintinit(params, sinc=args.sinc, linc=args.linc,

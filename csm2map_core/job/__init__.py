@@ -24,6 +24,6 @@ _EXPORTS = {
     "batch": ("BatchItem", "BatchReport", "run_batch", "batch_client"),
     "completion": ("is_complete",),
     "blocks": ("iter_blocks", "block_count"),
-    "footprintinit": ("footprintinit", "FootprintReport"),
+    "footprintinit": ("footprintinit", "FootprintReport", "write_footprint"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

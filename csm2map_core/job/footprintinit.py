@@ -1,25 +1,28 @@
 """``isistools footprintinit``: ISIS's footprintinit, computed through our camera.
 
-The cube's camera (its ISD, or one given) and shape model walk the image outline
-(:func:`csm2map_core.grid.image_footprint`), and the MULTIPOLYGON goes into the cube as
-ISIS's Polygon blob (``Object = Polygon``, ``Name = Footprint``, WKT), in place and
-atomically (:func:`csm2map_core.cube.write_footprint`), so that ISIS's tools and ours
-read it. docs/footprint.md says where this follows ISIS and where it departs.
+The cube's camera (its CSMState blob or SPICE, or a state or ISD given) and shape model
+walk the image outline (:func:`csm2map_core.grid.image_footprint`), and the
+MULTIPOLYGON goes into the cube as ISIS's Polygon blob (``Object = Polygon``, ``Name =
+Footprint``, WKT), replacing one there, through :func:`csm2map_core.cube.rewrite_cube`
+(a new file renamed over the cube), so that ISIS's tools and ours read it.
+docs/footprint.md says where this follows ISIS and where it departs.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..cube.update import write_footprint
-from ..errors import CubeError
+from ..cube.rewrite import BlobSpec, rewrite_cube
+from ..cube.tables import footprint_wkt
+from ..errors import CubeError, OutputError
 from ..grid.image_footprint import LINC, SINC, image_footprint
 from .params import Cam2MapParameters
 from .pipeline import open_camera
 
-__all__ = ["FootprintReport", "footprintinit"]
+__all__ = ["FootprintReport", "footprintinit", "write_footprint"]
 
 
 @dataclass(frozen=True)
@@ -42,22 +45,52 @@ class FootprintReport:
 def footprintinit(params: Cam2MapParameters, *, sinc: int = SINC, linc: int = LINC,
                   increase_precision: bool = False, limb_test: str = "ellipsoid",
                   write: bool = True) -> FootprintReport:
-    """Compute the footprint of ``params.input`` (a level-1, spiceinit'd cube; ``isd``,
-    ``kernels``, ``isd_backend`` and ``shape_model`` of ``params`` as for csm2map) as
-    footprintinit does, and write it into the cube unless ``write`` is False.
+    """Compute the footprint of ``params.input`` (a level-1 cube with a camera; its
+    ``state``, ``isd``, ``kernels``, ``isd_backend`` and ``shape_model`` as for csm2map)
+    as footprintinit does, and write it into the cube unless ``write`` is False.
 
     Raises the library's one-line errors (CubeError for a map-projected cube,
     NotSpiceinitError, FootprintError, OutputError ...); the cube is then untouched.
     """
     from ..cube.reader import open_cube
 
-    cube = open_cube(params.input)
-    if cube.mapping() is not None:
-        raise CubeError(f"{params.input}: a map-projected (level-2) cube; footprintinit here "
-                        "walks the camera: give the level-1 cube it was projected from")
-    _, _, sensors, shape = open_camera(params)  # band 1's camera, as footprintinit's
-    found = image_footprint(sensors[0], shape, sinc=sinc, linc=linc,
+    given = Path(params.input)
+    probe = open_cube(given)
+    if probe.mapping() is not None:
+        raise CubeError(f"{given}: a map-projected (level-2) cube; footprintinit here walks "
+                        "the camera: give the level-1 cube it was projected from")
+    if write:
+        _check_writable(probe, given)
+    cube, camera, shape = open_camera(params)
+    # band 1's camera, as footprintinit's
+    found = image_footprint(camera.sensor, shape, sinc=sinc, linc=linc,
                             increase_precision=increase_precision, limb_test=limb_test)
     if write:
-        write_footprint(params.input, found.polygon)
-    return FootprintReport(Path(params.input), found.polygon, found.sinc, found.linc)
+        write_footprint(given, found.polygon)
+    return FootprintReport(given, found.polygon, found.sinc, found.linc)
+
+
+def _check_writable(cube: Any, given: Path) -> Path:
+    target = given.resolve()  # through a symbolic link: update the file it names
+    if cube.data_path.resolve() != target:
+        raise OutputError(f"{given}: a detached label; footprintinit writes into the cube "
+                          "file (attach it with ISIS cubeatt first)")
+    if not os.access(target, os.W_OK):
+        raise OutputError(f"{given}: not writable; check its permissions")
+    return target
+
+
+def write_footprint(path: str | os.PathLike[str], polygon: Any) -> Path:
+    """Write a lon/lat MULTIPOLYGON into the cube at ``path`` as ISIS's Polygon blob named
+    Footprint (replacing one), through a new file renamed over the cube; its mode is
+    kept. Returns ``path``."""
+    from ..cube.reader import open_cube
+
+    given = Path(path)
+    cube = open_cube(given)
+    target = _check_writable(cube, given)
+    mode = target.stat().st_mode
+    rewrite_cube(cube, target, remove=[("Polygon", "Footprint")],
+                 blobs=[BlobSpec("Polygon", "Footprint", footprint_wkt(polygon))])
+    os.chmod(target, mode)
+    return given
