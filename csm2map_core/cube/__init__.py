@@ -20,7 +20,7 @@ _EXPORTS = {
     "rewrite": ("rewrite_cube", "BlobSpec"),
     "describe": ("describe_cube",),
     "label": ("read_label", "parse_label", "format_label"),
-    "tables": ("Table", "read_table", "read_blob", "parse_footprint"),
+    "tables": ("Table", "read_table", "read_blob", "parse_footprint", "footprint_wkt"),
     "special": ("VALID", "NULL", "LRS", "LIS", "HIS", "HRS", "CLASS_NAMES", "PIXEL_TYPES",
                 "decode", "encode"),
 }
