@@ -33,6 +33,7 @@ import numpy as np
 
 from ._version import __version__
 from .errors import OutputError
+from .timing import stage
 
 __all__ = ["GeoTiffBlockWriter", "write_geotiff", "sidecar_path", "check_output_path",
            "temporaries"]
@@ -239,6 +240,10 @@ class GeoTiffBlockWriter:
 
     def open(self) -> None:
         """Create the temporary file (done by ``with``)."""
+        with stage("write"):
+            self._open()
+
+    def _open(self) -> None:
         import rasterio
 
         check_output_path(self.path)
@@ -278,13 +283,18 @@ class GeoTiffBlockWriter:
             raise OutputError(f"{self.path}: tile {rows}x{cols} at ({row0}, {col0}) exceeds "
                               f"the {self.height}x{self.width} raster")
         try:
-            self._ds.write(values.astype(self.dtype, copy=False), bands,
-                           window=Window(col0, row0, cols, rows))
+            with stage("write"):
+                self._ds.write(values.astype(self.dtype, copy=False), bands,
+                               window=Window(col0, row0, cols, rows))
         except (OSError, rasterio.errors.RasterioError) as exc:
             raise OutputError(f"{self.path}: writing failed ({_short(exc)})") from None
 
     def commit(self) -> Path:
         """Finish the file, write the sidecar and rename both into place."""
+        with stage("write"):
+            return self._commit()
+
+    def _commit(self) -> Path:
         import rasterio
 
         try:

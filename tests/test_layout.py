@@ -20,7 +20,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "csm2map_core"
 #: The stages in the order data flows (and the only order imports may go: a module may
 #: import its own stage or a lower one). ``resample`` sits below ``shape`` because DEM
 #: shapes sample their DEM with ISIS's interpolators.
-LAYERS = ["_lazy", "_version", "errors", "jit", "cube", "isd", "camera", "projection",
+LAYERS = ["_lazy", "_version", "errors", "jit", "timing", "cube", "isd", "camera", "projection",
           "resample", "shape", "grid", "warp", "writers", "job", "compare", "demo", "warmup",
           "cli", "__main__"]
 #: Sub-packages: each has a door (``__init__``) with a docstring and ``__all__``.

@@ -14,8 +14,12 @@ Two ways to call it, both complete:
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import time
+from pathlib import Path
 
+from ..errors import OutputError
 from ..job.params import INTERP_ALIASES, Cam2MapParameters
 from .isd_cmd import add_isd_backend
 from .options import isis_style_to_flags, parse_bool
@@ -39,6 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_arguments(p)
+    p.add_argument("--report", metavar="FILE",
+                   help="also write the job's report as JSON: wall time per stage, CPU "
+                   "seconds per stage and thread (start-up, setup, camera, warp, decode, "
+                   "resample, write, compress), idle time")
     p.set_defaults(run=run)
 
 
@@ -118,6 +126,7 @@ def rewrite(argv: list[str]) -> tuple[list[str], bool]:
 def run(args: argparse.Namespace) -> int:
     from ..job.pipeline import dry_run, run_csm2map
 
+    startup = startup_cost()
     params = Cam2MapParameters.from_namespace(args)
     note = params.map_default()
     if note and not args.quiet:
@@ -129,4 +138,24 @@ def run(args: argparse.Namespace) -> int:
         report = run_csm2map(params, progress=progress)
     if not args.quiet:
         print(report.summary(), file=sys.stderr)
+    if args.report:
+        write_report(args.report, report, startup)
     return 0
+
+
+def startup_cost() -> dict[str, float | None]:
+    """CPU and wall seconds of this process so far (interpreter and imports)."""
+    from ..timing import process_age
+
+    return {"cpu_s": time.process_time(), "wall_s": process_age()}
+
+
+def write_report(path: str, report, startup: dict[str, float | None]) -> None:
+    """``--report``: the job's report with the process's start-up, as JSON."""
+    data = report.as_dict()
+    data["startup"] = {k: None if v is None else round(v, 4) for k, v in startup.items()}
+    data["cpu_s"] = {"startup": data["startup"]["cpu_s"], **data["cpu_s"]}
+    try:
+        Path(path).write_text(json.dumps(data, indent=1) + "\n")
+    except OSError as exc:
+        raise OutputError(f"--report {path}: cannot write ({exc.strerror or exc})") from None

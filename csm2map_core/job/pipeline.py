@@ -32,6 +32,7 @@ from ..grid.parallel import blocks, default_workers, prefetched, strips, thread_
 from ..isd.builder import isd_from_cube, load_isd
 from ..resample import interpolate, resample_coarse, source_window
 from ..shape.models import ShapeModel, shape_from_option
+from ..timing import JobClock, ThreadReport, stage
 from ..warp.coarse_grid import coordinate_field, expand_field
 from .params import Cam2MapParameters
 
@@ -250,33 +251,38 @@ class Projector:
         s = self.params
         t0 = time.perf_counter()
         full: tuple[np.ndarray, np.ndarray] | None
-        if s.warp == "isis":
-            warp = self.isis_warper.window(window, within=within)
-            coords, points, refined = warp.coordinates(), warp.evaluated, 0
-            full = (warp.line, warp.sample)
-        else:
-            field_ = coordinate_field(self.sensor, self.shape, window, step=s.step,
-                                      dense=s.dense, trim=self.trim_range,
-                                      occlusion=s.occlusion)
-            coords, points, refined = field_.coordinates(), field_.evaluated, field_.refined_cells
-            h, w = window.shape
-            full = (field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense else None
+        with stage("warp"):
+            if s.warp == "isis":
+                warp = self.isis_warper.window(window, within=within)
+                coords, points, refined = warp.coordinates(), warp.evaluated, 0
+                full = (warp.line, warp.sample)
+            else:
+                field_ = coordinate_field(self.sensor, self.shape, window, step=s.step,
+                                          dense=s.dense, trim=self.trim_range,
+                                          occlusion=s.occlusion)
+                coords, points = field_.coordinates(), field_.evaluated
+                refined = field_.refined_cells
+                h, w = window.shape
+                full = ((field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense
+                        else None)
         t1 = time.perf_counter()
         l0, l1, s0, s1 = source_window(self.sensor.image_size, coords)
         if l1 <= l0 or s1 <= s0:
             values = np.full(window.shape, np.nan, np.float32)
             classes = np.full(window.shape, sp.NULL, np.uint8)
         else:
-            image, special = self._read(band, l0, l1, s0, s1)
+            with stage("decode"):
+                image, special = self._read(band, l0, l1, s0, s1)
             where = {"image_offset": (l0, s0), "image_shape": self.sensor.image_size}
-            if full is not None:
-                values, classes = interpolate(image, special, full[0], full[1], s.interp,
-                                              **where)
-            else:
-                values, classes = resample_coarse(
-                    image, special, field_.node_line, field_.node_sample, field_.step,
-                    window.shape, s.interp, field_.cell_dense, field_.dense_line,
-                    field_.dense_sample, **where)
+            with stage("resample"):
+                if full is not None:
+                    values, classes = interpolate(image, special, full[0], full[1], s.interp,
+                                                  **where)
+                else:
+                    values, classes = resample_coarse(
+                        image, special, field_.node_line, field_.node_sample, field_.step,
+                        window.shape, s.interp, field_.cell_dense, field_.dense_line,
+                        field_.dense_sample, **where)
         t2 = time.perf_counter()
         if s.clip_to_footprint:
             outside = ~footprint_mask(self.footprint_map(), window)
@@ -354,13 +360,36 @@ def _target_name(cube: Cube, isd: dict) -> str:
 
 @dataclass
 class JobReport:
-    """What a csm2map run did, with wall time per stage (seconds)."""
+    """What a csm2map run did: wall time per stage (seconds) and where the CPU went
+    (``threads``: each thread's CPU seconds per stage of :data:`csm2map_core.timing.STAGES`,
+    its span and idle time)."""
 
     output: Path
     grid: MapGrid
     stages: dict[str, float]
     valid_pixels: int
     validation: dict[str, float] | None = None
+    threads: list[ThreadReport] = field(default_factory=list)
+
+    def cpu(self) -> dict[str, float]:
+        """CPU seconds per stage, summed over the job's threads."""
+        out: dict[str, float] = {}
+        for thread in self.threads:
+            for key, seconds in thread.cpu.items():
+                out[key] = out.get(key, 0.0) + seconds
+        return out
+
+    def as_dict(self) -> dict[str, Any]:
+        """The report as JSON-ready values (``isistools csm2map --report``)."""
+        g = self.grid
+        return {"output": str(self.output),
+                "grid": {"samples": g.samples, "lines": g.lines, "resolution": g.resolution,
+                         "projection": g.require_projection().name},
+                "valid_pixels": self.valid_pixels,
+                "wall_s": {k: round(v, 4) for k, v in self.stages.items()},
+                "cpu_s": {k: round(v, 4) for k, v in self.cpu().items()},
+                "threads": [t.as_dict() for t in self.threads],
+                "validation": self.validation}
 
     def summary(self) -> str:
         g = self.grid
@@ -400,8 +429,10 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     params.check_output()
     output = params.output_path
     stages: dict[str, float] = {}
+    clock = JobClock()
     t = time.perf_counter()
-    projector = Projector.from_params(params)
+    with stage("setup"):
+        projector = Projector.from_params(params)
     stages["setup"] = time.perf_counter() - t
     grid = projector.grid
     cube = projector.cube
@@ -456,7 +487,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
                        groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube)})
     stages["project+write"] = time.perf_counter() - t
     validation = projector.validate() if params.validate else None
-    return JobReport(output, grid, stages, valid, validation)
+    return JobReport(output, grid, stages, valid, validation, clock.report())
 
 
 @contextlib.contextmanager

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..projection.registry import MapProjection
+from ..timing import stage
 from .models import ShapeModel, latlon_to_xyz, xyz_to_latlon
 
 if TYPE_CHECKING:
@@ -127,19 +128,21 @@ def map_to_image(sensor: SensorModel, shape: ShapeModel, projection: MapProjecti
     if not ok.any():
         return line, sample
     lat_c, lon_e = projection.to_ocentric_east(lat[ok], lon[ok])
-    ground = surface_points(shape, lat_c, lon_e)
+    with stage("shape"):
+        ground = surface_points(shape, lat_c, lon_e)
     good = np.isfinite(ground[:, 0])
     image = np.full((len(ground), 2), np.nan)
     if good.any():
-        image[good] = sensor.ground_to_image(ground[good], tolerance=tolerance)
-        solved = good & np.isfinite(image[:, 0])
-        if solved.any():
-            seen = visible(sensor, shape, image[solved], ground[solved])
-            if occlusion:
-                seen[seen] = ~occluded(sensor, shape, image[solved][seen],
-                                       lat_c[solved][seen], lon_e[solved][seen])
-            idx = np.flatnonzero(solved)[~seen]
-            image[idx] = np.nan
+        with stage("camera"):
+            image[good] = sensor.ground_to_image(ground[good], tolerance=tolerance)
+            solved = good & np.isfinite(image[:, 0])
+            if solved.any():
+                seen = visible(sensor, shape, image[solved], ground[solved])
+                if occlusion:
+                    seen[seen] = ~occluded(sensor, shape, image[solved][seen],
+                                           lat_c[solved][seen], lon_e[solved][seen])
+                idx = np.flatnonzero(solved)[~seen]
+                image[idx] = np.nan
     line[ok] = image[:, 0]
     sample[ok] = image[:, 1]
     return line, sample
