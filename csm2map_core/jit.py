@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numba
+from numba.core.caching import FunctionCache
 
 
 def _load_array_math_without_blas_probe() -> None:
@@ -71,15 +72,16 @@ _CONSTANT_MODULES = ("csm2map_core.cube.special",)
 
 _KERNELS: list[Any] = []
 
-_ngjit = numba.jit(nopython=True, nogil=True, cache=True)
+# Caching is switched on by _record, with our cache class (_KernelCache).
+_ngjit = numba.jit(nopython=True, nogil=True)
 
 #: Float freedoms for the per-pixel kernels: fused multiply-add, reciprocals and fast
 #: library calls. Never 'nnan'/'ninf' (NaN marks special pixels and failed points) nor
 #: 'reassoc' (ISIS's order of summation is kept). Measured on the cubic kernel here:
 #: 1.3x faster.
 KERNEL_FLAGS = frozenset({"contract", "arcp", "afn"})
-_ngjit_kernel = numba.jit(nopython=True, nogil=True, cache=True, fastmath=set(KERNEL_FLAGS))
-_ngjit_inline = numba.jit(nopython=True, nogil=True, cache=True, fastmath=set(KERNEL_FLAGS),
+_ngjit_kernel = numba.jit(nopython=True, nogil=True, fastmath=set(KERNEL_FLAGS))
+_ngjit_inline = numba.jit(nopython=True, nogil=True, fastmath=set(KERNEL_FLAGS),
                           inline="always")
 
 
@@ -97,7 +99,27 @@ def _sources_stamp() -> str:
     return digest.hexdigest()
 
 
+class _KernelCache(FunctionCache):
+    """Numba's on-disk cache of a kernel, loading without numba's context refresh.
+
+    Before loading a cached kernel numba refreshes its whole typing and lowering
+    context (it imports and registers every numba extension: 0.2-0.4 s of every process,
+    measured, more than loading all our kernels), which only a compilation uses. The
+    machine code needs only numba's runtime (NRT) linked in, which this initialises; a
+    cache miss compiles as usual, and numba's compiler refreshes the context itself.
+    """
+
+    def load_overload(self, sig: Any, target_context: Any) -> Any:
+        from numba.core.runtime import rtsys
+
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+
 def _record(dispatcher: Any) -> Any:
+    if hasattr(dispatcher, "_cache"):  # not with NUMBA_DISABLE_JIT (a plain function)
+        dispatcher._cache = _KernelCache(dispatcher.py_func)
     # Numba stamps a kernel's cache with the kernel's own file only, but the cached code
     # holds its callees from other modules, compiled in: an edit there (a git pull on
     # an editable install) would leave stale machine code. Every kernel's stamp gets

@@ -62,6 +62,8 @@ log = logging.getLogger(__name__)
 # module-level constants, as numba freezes globals at compile time
 _VALID = VALID
 _NULL = NULL
+#: A kernel's mark for a pixel its fast path left to :func:`_sample_point` (no class).
+_TODO = 255
 
 NEAREST, BILINEAR, CUBIC = 0, 1, 2
 
@@ -252,14 +254,26 @@ def _fast_point(img, line, sample, lines, samples, ol, os_, method):
     return _bilinear_taps(img, li, lj, x - fx, y - fy)
 
 
+@ngjit_inline
+def _fast_class(v, line, sample, lines, samples):
+    """The class of a :func:`_fast_point` result: valid, Null outside the image (as
+    :func:`_sample_point` says too), or :data:`_TODO` (:func:`_sample_point` decides)."""
+    if v == v:
+        return _VALID
+    if line >= 0.0 and line <= lines and sample >= 0.0 and sample <= samples:
+        return _TODO
+    return _NULL
+
+
 @ngjit_kernel
 def _points_kernel(img, cls, line, sample, lines, samples, ol, os_, method, out_v, out_c):
     misses = 0
     for p in range(line.shape[0]):
         v = _fast_point(img, line[p], sample[p], lines, samples, ol, os_, method)
-        if v == v:
+        c = _fast_class(v, line[p], sample[p], lines, samples)
+        if c != _TODO:
             out_v[p] = v
-            out_c[p] = _VALID
+            out_c[p] = c
             continue
         v, c, m = _sample_point(img, cls, line[p], sample[p], lines, samples, ol, os_, method)
         out_v[p] = v
@@ -273,19 +287,16 @@ def _points_kernel(img, cls, line, sample, lines, samples, ol, os_, method, out_
 def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, dense_line,
                    dense_sample, lines, samples, ol, os_, method, out_v, out_c):
     ny, nx = node_line.shape
-    # per-column cell index, fraction and cell width, computed once
-    col_cell = np.empty(w, np.int64)
+    # per-column fraction within its cell, computed once
     col_frac = np.empty(w, np.float64)
     for c in range(w):
         jc = min(c // step, nx - 2)
-        col_cell[c] = jc
         col_frac[c] = (c - jc * step) / step
-    cell_w = np.empty(nx - 1, np.int64)
-    for jc in range(nx - 1):
-        stop = w if jc == nx - 2 else min((jc + 1) * step, w)
-        cell_w[jc] = max(0, stop - jc * step)
     row_line = np.empty(nx, np.float64)
     row_sample = np.empty(nx, np.float64)
+    # the coordinates of the pixels left to the second pass, as the first pass had them
+    todo_line = np.empty(w, np.float64)
+    todo_sample = np.empty(w, np.float64)
     misses = 0
     for r in range(h):
         jr = min(r // step, ny - 2)
@@ -296,28 +307,44 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
             row_line[k] = u * node_line[jr, k] + t * node_line[jr + 1, k]
             row_sample[k] = u * node_sample[jr, k] + t * node_sample[jr + 1, k]
         dr = r - jr * step
+        ov = out_v[r]
+        oc = out_c[r]
+        offsets = cell_dense[jr]
+        todo = 0
+        # Cell by cell, the common case only: the rest of the row waits for the second
+        # pass, so that this loop keeps its registers (no call, no special classes).
+        for jc in range(nx - 1):
+            c0 = jc * step
+            c1 = w if jc == nx - 2 else min(c0 + step, w)
+            off = offsets[jc]
+            for c in range(c0, c1):
+                if off >= 0:
+                    idx = off + dr * (c1 - c0) + (c - c0)
+                    ln = dense_line[idx]
+                    sm = dense_sample[idx]
+                else:
+                    s = col_frac[c]
+                    q = 1.0 - s
+                    ln = q * row_line[jc] + s * row_line[jc + 1]
+                    sm = q * row_sample[jc] + s * row_sample[jc + 1]
+                v = _fast_point(img, ln, sm, lines, samples, ol, os_, method)
+                cc = _fast_class(v, ln, sm, lines, samples)
+                ov[c] = v
+                oc[c] = cc
+                todo_line[c] = ln
+                todo_sample[c] = sm
+                if cc == _TODO:
+                    todo += 1
+        if todo == 0:
+            continue
         for c in range(w):
-            jc = col_cell[c]
-            off = cell_dense[jr, jc]
-            if off >= 0:
-                idx = off + dr * cell_w[jc] + (c - jc * step)
-                ln = dense_line[idx]
-                sm = dense_sample[idx]
-            else:
-                s = col_frac[c]
-                q = 1.0 - s
-                ln = q * row_line[jc] + s * row_line[jc + 1]
-                sm = q * row_sample[jc] + s * row_sample[jc + 1]
-            v = _fast_point(img, ln, sm, lines, samples, ol, os_, method)
-            if v == v:
-                out_v[r, c] = v
-                out_c[r, c] = _VALID
-                continue
-            v, cc, m = _sample_point(img, cls, ln, sm, lines, samples, ol, os_, method)
-            out_v[r, c] = v
-            out_c[r, c] = cc
-            if m:
-                misses += 1
+            if oc[c] == _TODO:
+                v, cc, m = _sample_point(img, cls, todo_line[c], todo_sample[c], lines,
+                                         samples, ol, os_, method)
+                ov[c] = v
+                oc[c] = cc
+                if m:
+                    misses += 1
     return misses
 
 

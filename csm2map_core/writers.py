@@ -271,14 +271,15 @@ class GeoTiffBlockWriter:
             raise OutputError(f"{self.path}: write() outside the writer's with-block")
         values = np.asarray(values)
         if values.ndim == 2:
-            bands: int | Sequence[int] = 1 if band is None else int(band)
-            rows, cols = values.shape
+            # as (1, rows, cols): given one band and a 2-D array, rasterio stacks a copy
+            values = values[None]
+            bands = [1 if band is None else int(band)]
         elif values.ndim == 3 and band is None and values.shape[0] == self.count:
             bands = list(range(1, self.count + 1))
-            rows, cols = values.shape[1:]
         else:
             raise OutputError(f"{self.path}: tile of shape {values.shape} does not fit "
                               f"{self.count} band(s)")
+        rows, cols = values.shape[1:]
         if (row0 < 0 or col0 < 0 or row0 + rows > self.height or col0 + cols > self.width):
             raise OutputError(f"{self.path}: tile {rows}x{cols} at ({row0}, {col0}) exceeds "
                               f"the {self.height}x{self.width} raster")

@@ -299,8 +299,13 @@ class SensorModel(abc.ABC):
     def sensor_position(self, line: Any, sample: Any) -> np.ndarray:
         """Body-fixed sensor position (N, 3) metres when CSM (line, sample) was exposed."""
         shape, (ln, sm) = self._pixels(line, sample)
-        pos, _ = self._rays(ln, sm)
+        pos = self._positions(ln, sm)
         return pos.reshape((*shape, 3)) if shape else pos.reshape(1, 3)
+
+    def _positions(self, line: np.ndarray, sample: np.ndarray) -> np.ndarray:
+        """Sensor positions (N, 3) m, as :meth:`_rays` gives them (a model may skip the
+        look vectors)."""
+        return self._rays(line, sample)[0]
 
     def ground_resolution(self, line: Any, sample: Any, height: Any = 0.0,
                           ellipsoid: str = "biaxial") -> tuple[np.ndarray, np.ndarray]:

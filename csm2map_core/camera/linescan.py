@@ -211,6 +211,14 @@ def _rays_kernel(lines, samples, dlines, lsr, pos, t0e, dte, quat, t0q, dtq, qor
 
 
 @ngjit
+def _positions_kernel(lines, lsr, pos, t0e, dte, out_pos):
+    """The positions of :func:`_rays_kernel` alone (the same interpolation, no attitude)."""
+    w = np.empty(12)
+    for i in range(lines.size):
+        _lagrange_eval(pos, t0e, dte, _line_time(lines[i], lsr), 8, out_pos[i], w, 4)
+
+
+@ngjit
 def _detector(line, gx, gy, gz, lsr, pos, t0e, dte, quat, t0q, dtq, qorder, P, dkind, dcoef, disis,
               zs, p, q, R):
     """(detector-line residual, image sample) of a ground point seen at image ``line``."""
@@ -521,6 +529,12 @@ class LineScanModel(NativeSensorModel):
         _rays_kernel(np.ascontiguousarray(line), np.ascontiguousarray(sample), np.zeros(n),
                      *self._kernel_state(), pos, look)
         return pos, look
+
+    def _positions(self, line: np.ndarray, sample: np.ndarray) -> np.ndarray:
+        out = np.empty((line.size, 3))
+        _positions_kernel(np.ascontiguousarray(line), self._lsr, self._pos, self._t0e,
+                          self._dte, out)
+        return out
 
     def _fit_first_guess(self) -> np.ndarray:
         """First guesses for ground_to_image (only the start of the iteration, never the
