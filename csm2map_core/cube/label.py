@@ -155,10 +155,191 @@ def _check_statements(text: str, source: Any) -> str:
     return "\n".join(out) + "\n"
 
 
+# ------------------------------------------------------------------ the fast parser
+#
+# pvl's lexer and parser work character by character in Python: 0.1 s for a 300-line
+# label (Galileo 5165r), most of a small job's set-up. ISIS labels use a small part of
+# PVL, which one regular expression tokenises; whatever falls outside it (comments
+# between values, reserved characters, dashes at line ends, sets of sequences ...) is
+# left to pvl, so the result is always pvl's own (tests/test_label_parser.py compares
+# the two on every label of the test data).
+
+_TOKEN_RE = re.compile(r"""
+    (?P<space>\s+)
+  | "(?P<dq>[^"]*)"
+  | '(?P<sq>[^']*)'
+  | <(?P<units>[^<>"']*)>
+  | (?P<punct>[=(){},])
+  | (?P<word>[^\s=(){},<>"']+)
+""", re.VERBOSE)
+#: Characters pvl's grammar reserves that the fast parser does not handle itself.
+_PVL_RESERVED = frozenset("&[]!#%;~|\x00")
+_RADIX_RE = re.compile(r"(?P<sign>[+-]?)(?:(?P<b>2)#(?P<bd>[01]+)|(?P<o>8)#(?P<od>[0-7]+)"
+                       r"|(?P<h>16)#(?P<hd>[0-9A-Fa-f]+))#")
+_AGGREGATIONS = {"object": PVLObject, "begin_object": PVLObject, "group": PVLGroup,
+                 "begin_group": PVLGroup}
+_ENDS = {"end_object": PVLObject, "end_group": PVLGroup}
+_KEYWORDS = frozenset([*_AGGREGATIONS, *_ENDS, "end"])
+_WHITESPACE_RE = re.compile(r"[ \t\n\r\v\f]+")
+_DASH_RE = re.compile(r"-[\n\r\v\f][ \t\n\r\v\f]*")
+
+
+class _Unsupported(Exception):
+    """The label uses PVL the fast parser leaves to pvl."""
+
+
+def _quoted(text: str) -> str:
+    # pvl's Omni decoding of a quoted string: a dash at a line end joins the lines, and
+    # every run of whitespace becomes one space, none at the ends
+    if "-" in text:
+        text = _DASH_RE.sub("", text)
+    return _WHITESPACE_RE.sub(" ", text.strip(" \t\n\r\v\f"))
+
+
+def _simple(word: str) -> Any:
+    """A bare value as pvl decodes it (dates and times stay text)."""
+    folded = word.casefold()
+    if folded == "null":
+        return None
+    if folded == "true":
+        return True
+    if folded == "false":
+        return False
+    if "#" in word:
+        m = _RADIX_RE.fullmatch(word)
+        if m is None:
+            raise _Unsupported(word)
+        radix = m["b"] or m["o"] or m["h"]
+        return int(m["sign"] + (m["bd"] or m["od"] or m["hd"]), int(radix))
+    try:
+        return int(word, 10)
+    except ValueError:
+        pass
+    try:
+        return float(word)
+    except ValueError:
+        pass
+    if (folded in _KEYWORDS or word.endswith("-") or "/*" in word or "*/" in word
+            or not _PVL_RESERVED.isdisjoint(word)):
+        raise _Unsupported(word)
+    return word
+
+
+class _Tokens:
+    """The label's tokens (kind, text), whitespace dropped."""
+
+    def __init__(self, text: str) -> None:
+        self.items: list[tuple[str | None, str]] = []
+        end = 0
+        joining = False  # the last word ended with a dash at the end of its line
+        for m in _TOKEN_RE.finditer(text):
+            if m.start() != end:  # a character no token takes (a lone quote or '<')
+                raise _Unsupported(text[end:m.start()])
+            end = m.end()
+            kind = m.lastgroup
+            if kind == "space":
+                last = self.items[-1] if self.items else (None, "")
+                joining = (last[0] == "word" and last[1].endswith("-")
+                           and m.group()[0] in "\n\r\v\f")
+                continue
+            if joining:
+                # pvl's line continuation: the dash, the line end and the next line's
+                # indent go, and a word there continues the word before
+                joining = False
+                word = self.items.pop()[1][:-1]
+                if kind == "word":
+                    self.items.append((kind, word + m.group(kind)))
+                    continue
+                self.items.append(("word", word))
+            self.items.append((kind, m.group(kind)))
+        if end != len(text):
+            raise _Unsupported(text[end:end + 20])
+        self.pos = 0
+
+    def peek(self) -> tuple[str | None, str]:
+        return self.items[self.pos] if self.pos < len(self.items) else (None, "")
+
+    def take(self) -> tuple[str | None, str]:
+        item = self.peek()
+        self.pos += 1
+        return item
+
+
+def _value(tokens: _Tokens) -> Any:
+    kind, text = tokens.take()
+    if kind == "dq" or kind == "sq":
+        value: Any = _quoted(text)
+    elif kind == "word":
+        value = _simple(text)
+    elif kind == "punct" and text in "({":
+        close = ")" if text == "(" else "}"
+        items = []
+        if tokens.peek() == ("punct", close):
+            tokens.take()
+        else:
+            while True:
+                items.append(_value(tokens))
+                kind, sep = tokens.take()
+                if kind != "punct" or sep not in ("," + close):
+                    raise _Unsupported("sequence")
+                if sep == close:
+                    break
+        value = items if close == ")" else frozenset(items)
+    else:
+        raise _Unsupported(text)
+    if tokens.peek()[0] == "units":
+        value = Quantity(value, tokens.take()[1].strip(" \t\n\r\v\f"))
+    return value
+
+
+def _fast_parse(text: str) -> PVLModule:
+    """The label as pvl would parse it, or :class:`_Unsupported`."""
+    tokens = _Tokens(text)
+    module = PVLModule()
+    open_blocks: list[tuple[Any, str]] = [(module, "")]  # (container, its name)
+    while True:
+        kind, key = tokens.take()
+        if kind != "word":
+            raise _Unsupported(key or "no End")
+        folded = key.casefold()
+        if folded == "end":
+            if len(open_blocks) != 1 or tokens.peek()[0] is not None:
+                raise _Unsupported("End inside an aggregation or text after it")
+            return module
+        if folded in _ENDS:
+            block, name = open_blocks.pop()
+            if not isinstance(block, _ENDS[folded]):
+                raise _Unsupported(key)
+            if tokens.peek() == ("punct", "="):
+                tokens.take()
+                if tokens.take() != ("word", name):
+                    raise _Unsupported(f"{key} of {name}")
+            continue
+        if tokens.take() != ("punct", "="):
+            raise _Unsupported(f"{key} without =")
+        if folded in _AGGREGATIONS:
+            kind, name = tokens.take()
+            if kind != "word" or name.casefold() in _KEYWORDS:
+                raise _Unsupported(name)
+            block = _AGGREGATIONS[folded]()
+            open_blocks[-1][0].append(name, block)
+            open_blocks.append((block, name))
+            continue
+        open_blocks[-1][0].append(key, _value(tokens))
+
+
 def parse_label(text: str, source: str | PathLike[str] = "<label>") -> PVLModule:
-    """Parse ISIS label text with pvl; :class:`LabelError` naming ``source`` if not PVL."""
+    """Parse ISIS label text as pvl does; :class:`LabelError` naming ``source`` if not PVL."""
     text = _C_COMMENT_RE.sub(lambda m: "\n" * m.group().count("\n"), text)
     cleaned = _check_statements(_COMMENT_RE.sub("", text), source)
+    try:
+        return _fast_parse(cleaned)
+    except (_Unsupported, ValueError, OverflowError):
+        log.debug("%s: label parsed by pvl", source)
+    return _pvl_parse(cleaned, source)
+
+
+def _pvl_parse(cleaned: str, source: str | PathLike[str]) -> PVLModule:
     try:
         module = pvl.loads(cleaned, parser=_Parser(grammar=_GRAMMAR,
                                                     decoder=_Decoder(grammar=_GRAMMAR)))
