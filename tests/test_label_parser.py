@@ -8,9 +8,9 @@ import math
 
 import pytest
 from conftest import data_root
-from pvl.collections import PVLGroup, PVLModule, PVLObject, Quantity
 
 from csm2map_core.cube import label as L
+from csm2map_core.cube.label_values import Aggregation, Quantity
 from csm2map_core.errors import LabelError
 
 LABEL_SUFFIXES = {".cub", ".lbl", ".pvl", ".map", ".isd"}
@@ -74,7 +74,7 @@ def _same(a, b) -> bool:
                                                       == math.copysign(1, b))
     if isinstance(a, Quantity) or isinstance(b, Quantity):
         return type(a) is type(b) and _same(a.value, b.value) and a.units == b.units
-    if isinstance(a, PVLModule | PVLObject | PVLGroup):
+    if isinstance(a, Aggregation):
         return (type(a) is type(b) and len(a) == len(b)
                 and all(ka == kb and _same(va, vb)
                         for (ka, va), (kb, vb) in zip(a.items(), b.items(), strict=True)))
@@ -89,6 +89,11 @@ def test_isis_pvl_parses_fast_as_pvl_parses_it(name):
     cleaned = _cleaned(_wrap(SNIPPETS[name]))
     fast = L._fast_parse(cleaned)
     assert _same(fast, L._pvl_parse(cleaned, "<test>"))
+
+
+def test_a_label_may_end_without_end_as_map_files_do():
+    cleaned = _cleaned("Group = Mapping\n  ProjectionName = Sinusoidal\nEnd_Group\n")
+    assert L._fast_parse(cleaned) == L._pvl_parse(cleaned, "<test>")
 
 
 def test_values_the_fast_parser_decodes():

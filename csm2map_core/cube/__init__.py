@@ -5,10 +5,10 @@ pixel type and byte order). Out: a :class:`Cube` (the label as a dict, memory-ma
 pixel windows as float32 with NaN at special pixels plus a uint8 class array, tables,
 blobs); and back: :func:`write_cube` writes pixels, tables and blobs as ISIS does.
 
-Modules: ``label`` (PVL label text), ``special`` (ISIS special pixels and pixel types),
-``pixels`` (the compiled tile decoder), ``tables`` (tables, blobs, footprint polygons),
-``reader`` (:func:`open_cube`), ``writer`` (:func:`write_cube`), ``describe``
-(``cube-info``'s summary).
+Modules: ``label`` (PVL label text), ``label_values`` (what a parsed label holds),
+``special`` (ISIS special pixels and pixel types), ``pixels`` (the compiled tile
+decoder), ``tables`` (tables, blobs, footprint polygons), ``reader`` (:func:`open_cube`),
+``writer`` (:func:`write_cube`), ``describe`` (``cube-info``'s summary).
 """
 
 from .._lazy import lazy_exports
@@ -18,6 +18,7 @@ _EXPORTS = {
     "writer": ("write_cube", "TableSpec"),
     "describe": ("describe_cube",),
     "label": ("read_label", "parse_label", "format_label"),
+    "label_values": ("LabelModule", "LabelObject", "LabelGroup", "Quantity"),
     "tables": ("Table", "read_table", "read_blob", "parse_footprint"),
     "special": ("VALID", "NULL", "LRS", "LIS", "HIS", "HRS", "CLASS_NAMES", "PIXEL_TYPES",
                 "decode", "encode"),

@@ -1,4 +1,4 @@
-"""ISIS labels: read only the label bytes, parse them with pvl, write them back.
+"""ISIS labels: read only the label bytes, parse them, write them back (with pvl).
 
 An attached ISIS label is PVL text at the start of the cube, ending with a top-level
 ``End`` line; pixels and blobs follow at the byte offsets the label names (1-based
@@ -17,18 +17,21 @@ import logging
 import math
 import re
 from collections.abc import Mapping
+from functools import cache
 from os import PathLike
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pvl
-from pvl.collections import PVLGroup, PVLModule, PVLObject, Quantity
-from pvl.decoder import OmniDecoder
-from pvl.grammar import OmniGrammar
-from pvl.parser import OmniParser
 
 from ..errors import LabelError
+from .label_values import (
+    LabelGroup,
+    LabelModule,
+    LabelObject,
+    Quantity,
+    from_pvl,
+)
 
 __all__ = [
     "read_label",
@@ -41,6 +44,7 @@ __all__ = [
     "require_str",
     "data_location",
     "format_label",
+    "is_object",
     "MAX_LABEL_BYTES",
 ]
 
@@ -54,28 +58,33 @@ _END_RE = re.compile(rb"(?mi)^[ \t]*END(?=[ \t]*(?:\r?\n|\r|\x00|$))")
 _COMMENT_RE = re.compile(r"(?m)^[ \t]*#.*$")
 # Whole-line C comments (PDS-style labels ISIS imports keep them, e.g. JunoCam's).
 _C_COMMENT_RE = re.compile(r"(?ms)^[ \t]*/\*.*?\*/[ \t\r]*$")
-# ISIS's own grammar: without it pvl's decoder takes ODL's, where '+' is reserved and
-# ISIS's unquoted ``INS-236820_LIGHTTIME_CORRECTION = LT+S`` does not parse.
-_GRAMMAR = OmniGrammar()
 
 
-class _Decoder(OmniDecoder):
-    """pvl's lenient decoder, minus date/time conversion (values stay ISIS text)."""
+@cache
+def _pvl_parser() -> Any:
+    """pvl's lenient (Omni) parser as ISIS labels need it, made on first use.
 
-    def decode_datetime(self, value: str) -> Any:
-        raise ValueError(value)
-
-
-class _Parser(OmniParser):
-    """pvl's lenient parser without its error recovery.
-
-    The recovery (meant for blank values) turns the previous value into a token and
-    re-parses; on damaged labels it ran for minutes. Blank values are filled with
-    ``""`` before parsing instead (:func:`_check_statements`).
+    ISIS's own grammar: without it pvl's decoder takes ODL's, where '+' is reserved and
+    ISIS's unquoted ``INS-236820_LIGHTTIME_CORRECTION = LT+S`` does not parse. Dates and
+    times stay strings (ISIS keeps them as text). pvl's error recovery (meant for blank
+    values) turns the previous value into a token and re-parses; on damaged labels it
+    ran for minutes, so it is off: blank values are filled with ``""`` before parsing
+    instead (:func:`_check_statements`).
     """
+    from pvl.decoder import OmniDecoder
+    from pvl.grammar import OmniGrammar
+    from pvl.parser import OmniParser
 
-    def parse_module_post_hook(self, module: Any, tokens: Any) -> Any:
-        raise ValueError("no recovery")
+    class Decoder(OmniDecoder):
+        def decode_datetime(self, value: str) -> Any:
+            raise ValueError(value)
+
+    class Parser(OmniParser):
+        def parse_module_post_hook(self, module: Any, tokens: Any) -> Any:
+            raise ValueError("no recovery")
+
+    grammar = OmniGrammar()
+    return Parser(grammar=grammar, decoder=Decoder(grammar=grammar))
 
 
 def _read_label_bytes(path: Path) -> bytes:
@@ -176,9 +185,9 @@ _TOKEN_RE = re.compile(r"""
 _PVL_RESERVED = frozenset("&[]!#%;~|\x00")
 _RADIX_RE = re.compile(r"(?P<sign>[+-]?)(?:(?P<b>2)#(?P<bd>[01]+)|(?P<o>8)#(?P<od>[0-7]+)"
                        r"|(?P<h>16)#(?P<hd>[0-9A-Fa-f]+))#")
-_AGGREGATIONS = {"object": PVLObject, "begin_object": PVLObject, "group": PVLGroup,
-                 "begin_group": PVLGroup}
-_ENDS = {"end_object": PVLObject, "end_group": PVLGroup}
+_AGGREGATIONS = {"object": LabelObject, "begin_object": LabelObject, "group": LabelGroup,
+                 "begin_group": LabelGroup}
+_ENDS = {"end_object": LabelObject, "end_group": LabelGroup}
 _KEYWORDS = frozenset([*_AGGREGATIONS, *_ENDS, "end"])
 _WHITESPACE_RE = re.compile(r"[ \t\n\r\v\f]+")
 _DASH_RE = re.compile(r"-[\n\r\v\f][ \t\n\r\v\f]*")
@@ -236,7 +245,7 @@ class _Tokens:
             if m.start() != end:  # a character no token takes (a lone quote or '<')
                 raise _Unsupported(text[end:m.start()])
             end = m.end()
-            kind = m.lastgroup
+            kind = m.lastgroup or "space"
             if kind == "space":
                 last = self.items[-1] if self.items else (None, "")
                 joining = (last[0] == "word" and last[1].endswith("-")
@@ -292,15 +301,17 @@ def _value(tokens: _Tokens) -> Any:
     return value
 
 
-def _fast_parse(text: str) -> PVLModule:
+def _fast_parse(text: str) -> LabelModule:
     """The label as pvl would parse it, or :class:`_Unsupported`."""
     tokens = _Tokens(text)
-    module = PVLModule()
+    module = LabelModule()
     open_blocks: list[tuple[Any, str]] = [(module, "")]  # (container, its name)
     while True:
         kind, key = tokens.take()
+        if kind is None and len(open_blocks) == 1:
+            return module  # no top-level End (map files): pvl ends at the text's end
         if kind != "word":
-            raise _Unsupported(key or "no End")
+            raise _Unsupported(key or "an aggregation left open")
         folded = key.casefold()
         if folded == "end":
             if len(open_blocks) != 1 or tokens.peek()[0] is not None:
@@ -328,7 +339,7 @@ def _fast_parse(text: str) -> PVLModule:
         open_blocks[-1][0].append(key, _value(tokens))
 
 
-def parse_label(text: str, source: str | PathLike[str] = "<label>") -> PVLModule:
+def parse_label(text: str, source: str | PathLike[str] = "<label>") -> LabelModule:
     """Parse ISIS label text as pvl does; :class:`LabelError` naming ``source`` if not PVL."""
     text = _C_COMMENT_RE.sub(lambda m: "\n" * m.group().count("\n"), text)
     cleaned = _check_statements(_COMMENT_RE.sub("", text), source)
@@ -339,20 +350,21 @@ def parse_label(text: str, source: str | PathLike[str] = "<label>") -> PVLModule
     return _pvl_parse(cleaned, source)
 
 
-def _pvl_parse(cleaned: str, source: str | PathLike[str]) -> PVLModule:
+def _pvl_parse(cleaned: str, source: str | PathLike[str]) -> LabelModule:
+    import pvl
+
     try:
-        module = pvl.loads(cleaned, parser=_Parser(grammar=_GRAMMAR,
-                                                    decoder=_Decoder(grammar=_GRAMMAR)))
+        module = pvl.loads(cleaned, parser=_pvl_parser())
     except Exception as exc:  # pvl raises many kinds on bad input; all mean "not PVL"
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise LabelError(f"{source}: label is not valid PVL ({msg[:200]}); "
                          "the file is not an ISIS cube or its label is damaged") from exc
     if not isinstance(module, Mapping):
         raise LabelError(f"{source}: label did not parse to a PVL module")
-    return module
+    return from_pvl(module)
 
 
-def read_label(path: str | PathLike[str]) -> tuple[PVLModule, str]:
+def read_label(path: str | PathLike[str]) -> tuple[LabelModule, str]:
     """Read and parse the label of an ISIS cube or detached label file.
 
     Returns ``(module, text)``: the parsed pvl module and the label text (up to the
@@ -500,9 +512,11 @@ def data_location(obj: Mapping[str, Any], name: str, label_path: Path,
 
 
 def _py(value: Any) -> Any:
-    """Values ready for pvl's encoder: numpy -> Python, empty text quoted."""
-    if isinstance(value, Quantity):
-        return Quantity(_py(value.value), value.units)
+    """Values ready for pvl's encoder: numpy -> Python, quantities as pvl's."""
+    from pvl.collections import Quantity as PvlQuantity
+
+    if isinstance(value, (Quantity, PvlQuantity)):
+        return PvlQuantity(_py(value.value), value.units)
     if isinstance(value, np.ndarray):
         return [_py(v) for v in value.tolist()]
     if isinstance(value, np.generic):
@@ -512,13 +526,24 @@ def _py(value: Any) -> Any:
     return value
 
 
+def is_object(value: Any) -> bool:
+    """True for an ``Object`` aggregation (ours or pvl's); other mappings are groups."""
+    if isinstance(value, LabelObject):
+        return True
+    if isinstance(value, LabelGroup) or not isinstance(value, Mapping):
+        return False
+    from pvl.collections import PVLObject
+
+    return isinstance(value, PVLObject)
+
+
 def _to_pvl(mapping: Mapping[str, Any], cls: type) -> Any:
+    from pvl.collections import PVLGroup, PVLObject
+
     items = []
     for k, v in mapping.items():
-        if isinstance(v, (PVLGroup, PVLObject)):
-            items.append((k, _to_pvl(v, type(v))))
-        elif isinstance(v, Mapping):
-            items.append((k, _to_pvl(v, PVLGroup)))
+        if isinstance(v, Mapping):
+            items.append((k, _to_pvl(v, PVLObject if is_object(v) else PVLGroup)))
         else:
             items.append((k, _py(v)))
     return cls(items)
@@ -530,10 +555,13 @@ _END_AGG_RE = re.compile(r"(?m)^([ \t]*)(End_Group|End_Object) = .*$")
 def format_label(module: Mapping[str, Any]) -> str:
     """PVL text of a label in ISIS's style (``End_Object``, final ``End`` + newline).
 
-    Nested plain dicts become groups unless they are :class:`pvl.collections.PVLObject`.
+    Nested plain dicts become groups unless they are objects (:func:`is_object`).
     Floats are written with ``repr`` so that they read back bit for bit.
     """
-    mod = _to_pvl(module, PVLModule)
+    import pvl
+    import pvl.encoder
+
+    mod = _to_pvl(module, pvl.PVLModule)
     try:
         text = pvl.dumps(mod, encoder=pvl.encoder.ISISEncoder())
     except Exception as exc:

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pvl.collections import PVLModule
 
 from ..errors import (
     CubeError,
@@ -39,6 +38,7 @@ from .label import (
     require_int,
     require_str,
 )
+from .label_values import LabelModule
 from .tables import (
     Table,
     alpha_cube_values,
@@ -62,14 +62,15 @@ class Cube:
     """An open ISIS cube (use :func:`open_cube`).
 
     Attributes: ``path`` (the label file), ``data_path`` (the pixel file; the same for
-    attached labels), ``label`` (the whole pvl label), ``shape`` = (bands, lines,
-    samples), ``pixel_type``, ``byte_order`` ('Lsb'|'Msb'), ``base``, ``multiplier``,
+    attached labels), ``label`` (the whole parsed label, cube.label_values),
+    ``shape`` = (bands, lines, samples), ``pixel_type``, ``byte_order`` ('Lsb'|'Msb'),
+    ``base``, ``multiplier``,
     ``format`` ('Tile'|'BandSequential'), ``tile_shape`` = (tile lines, tile samples)
     for Tile cubes (None for BandSequential), ``data_offset`` (0-based byte offset of
     the pixels in ``data_path``).
     """
 
-    def __init__(self, path: Path, label: PVLModule, label_text: str,
+    def __init__(self, path: Path, label: LabelModule, label_text: str,
                  table_files: Mapping[str, str | PathLike[str]] | None = None) -> None:
         self.path = path
         self.label = label
@@ -120,7 +121,7 @@ class Cube:
 
     @property
     def label_text(self) -> str:
-        """The label as written (pvl turns ``1023406812.230`` into a float; clock counts
+        """The label as written (parsing turns ``1023406812.230`` into a float; clock counts
         need the digits as written)."""
         return self._label_text
 
@@ -304,7 +305,7 @@ class Cube:
         """The NaifKeywords object as plain Python values, or None (older cubes).
 
         ``*_COMPUTED`` values (e.g. CLOCK_ET_..., 16 hex digits of a double) are kept
-        as the exact label text, since pvl may read all-digit hex as a number.
+        as the exact label text, since a parser may read all-digit hex as a number.
         """
         obj = get_object(self.label, "NaifKeywords")
         if obj is None:

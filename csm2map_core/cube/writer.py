@@ -20,11 +20,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pvl.collections import PVLGroup, PVLModule, PVLObject
 
 from ..errors import OutputError
 from . import special as sp
-from .label import format_label
+from .label import format_label, is_object
+from .label_values import LabelGroup, LabelModule, LabelObject
 
 __all__ = ["TableSpec", "write_cube", "table_field_type"]
 
@@ -164,38 +164,36 @@ def _layout_label(core: dict[str, Any], groups: Mapping[str, Any], objects: Mapp
 
 def _build_label(core: dict[str, Any], core_start: int, groups: Mapping[str, Any],
                  objects: Mapping[str, Any], tables: list, table_starts: list[int],
-                 blobs: list, blob_starts: list[int], label_bytes: int) -> PVLModule:
-    core_obj = PVLObject([
+                 blobs: list, blob_starts: list[int], label_bytes: int) -> LabelModule:
+    core_obj = LabelObject([
         ("StartByte", core_start),
         ("Format", "Tile"),
         ("TileSamples", core["tile_samples"]),
         ("TileLines", core["tile_lines"]),
-        ("Dimensions", PVLGroup([("Samples", core["samples"]), ("Lines", core["lines"]),
+        ("Dimensions", LabelGroup([("Samples", core["samples"]), ("Lines", core["lines"]),
                                  ("Bands", core["bands"])])),
-        ("Pixels", PVLGroup([("Type", core["type"]), ("ByteOrder", "Lsb"),
+        ("Pixels", LabelGroup([("Type", core["type"]), ("ByteOrder", "Lsb"),
                              ("Base", float(core["base"])),
                              ("Multiplier", float(core["multiplier"]))])),
     ])
     isis_items: list[tuple[str, Any]] = [("Core", core_obj)]
     for name, g in groups.items():
-        isis_items.append((name, g if isinstance(g, (PVLGroup, PVLObject)) else PVLGroup(
-            list(g.items()))))
-    items: list[tuple[str, Any]] = [("IsisCube", PVLObject(isis_items)),
-                                    ("Label", PVLObject([("Bytes", label_bytes)]))]
+        isis_items.append((name, g if is_object(g) else LabelGroup(list(g.items()))))
+    items: list[tuple[str, Any]] = [("IsisCube", LabelObject(isis_items)),
+                                    ("Label", LabelObject([("Bytes", label_bytes)]))]
     for (spec, payload, records, specs), start in zip(tables, table_starts, strict=True):
         t = [("Name", spec.name), ("StartByte", start), ("Bytes", len(payload)),
              ("Records", records), ("ByteOrder", "Lsb")]
         t += list(spec.keywords.items())
-        t += [("Field", PVLGroup([("Name", n), ("Type", ty), ("Size", s)]))
+        t += [("Field", LabelGroup([("Name", n), ("Type", ty), ("Size", s)]))
               for n, ty, s in specs]
-        items.append(("Table", PVLObject(t)))
+        items.append(("Table", LabelObject(t)))
     for name, obj in objects.items():
-        items.append((name, obj if isinstance(obj, PVLObject) else PVLObject(
-            list(obj.items()))))
+        items.append((name, obj if is_object(obj) else LabelObject(list(obj.items()))))
     for (kind, bname, payload), start in zip(blobs, blob_starts, strict=True):
-        items.append((kind, PVLObject([("Name", bname), ("StartByte", start),
+        items.append((kind, LabelObject([("Name", bname), ("StartByte", start),
                                        ("Bytes", len(payload))])))
-    return PVLModule(items)
+    return LabelModule(items)
 
 
 def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real",
@@ -215,7 +213,7 @@ def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real"
     valid range -> Lrs, above -> Hrs; UnsignedByte: < 0.5 -> 0, > 254.5 -> 255).
     Real needs base 0 and multiplier 1 (ISIS reads Real unscaled).
     ``groups``: IsisCube groups by name (Instrument, Kernels, Mapping, AlphaCube, ...),
-    values plain Python, numpy or pvl Quantity (for units). ``objects``: extra
+    values plain Python, numpy or a Quantity (label_values' or pvl's, for units). ``objects``: extra
     top-level objects (e.g. NaifKeywords). ``tables``: :class:`TableSpec` list.
     ``blobs``: object name -> str/bytes/shapely geometry (e.g. 'Polygon' -> WKT,
     'History' -> text); Name is Footprint for Polygon, IsisCube for History and

@@ -23,9 +23,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
 
-import spiceypy
-from spiceypy.utils.exceptions import SpiceyError
-
 from ...errors import KernelError
 from ..isisdata import isisdata_root
 from ..naif_kernels import resolve_kernel_path
@@ -73,6 +70,8 @@ def kernel_format(path: str | os.PathLike[str]) -> str:
 def spice_call(what: str, func: Callable[..., T], *args: Any) -> T:
     """``func(*args)`` with a CSPICE failure turned into one-line :class:`KernelError`
     (``what`` says what was asked, e.g. ``"position of -74 at ET 3.1e8"``)."""
+    from spiceypy.utils.exceptions import SpiceyError
+
     try:
         return func(*args)
     except SpiceyError as exc:
@@ -85,6 +84,10 @@ def spice_call(what: str, func: Callable[..., T], *args: Any) -> T:
 @contextmanager
 def furnished(paths: Sequence[str | os.PathLike[str]], source: str = "") -> Iterator[None]:
     """Load ``paths`` in order into an empty pool for the duration of the block."""
+    # spiceypy takes 0.1-0.2 s to import: only jobs that furnish kernels pay it (this
+    # module also answers which kernels a label names and what kind a file is)
+    import spiceypy
+
     missing = [str(p) for p in paths if not Path(p).is_file()]
     if missing:
         raise KernelError(f"{source}: kernel file{'s' if len(missing) > 1 else ''} not found: "
