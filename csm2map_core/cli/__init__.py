@@ -110,6 +110,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if getattr(args, "one_shot", False):
+        # A command that does one thing and exits (not the viewer's server, not a batch
+        # client) makes little cyclic garbage: without collections a warm Galileo job
+        # spent 0.1 s less CPU and a cold one (compiling) 1 s less, for 25 MB (measured).
+        gc.disable()
     try:
         return int(args.run(args) or 0)
     except Csm2MapError as exc:

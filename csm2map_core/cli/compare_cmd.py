@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quantize", action="store_true",
                    help="first store csm2map's float values as the ISIS cube's pixel type "
                    "(ISIS rounding and saturation), as cam2map's own output is stored")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, one_shot=True)
 
 
 def run(args: argparse.Namespace) -> int:

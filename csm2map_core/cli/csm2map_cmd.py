@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also write the job's report as JSON: wall time per stage, CPU "
                    "seconds per stage and thread (start-up, setup, camera, warp, decode, "
                    "resample, write, compress), idle time")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, one_shot=True)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("cube", help="ISIS cube (.cub) or detached label (.lbl)")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, one_shot=True)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -20,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--output-dir", default="csm2map-demo", metavar="DIR",
                    help="where to write the products (default ./csm2map-demo)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, one_shot=True)
 
 
 def run(args: argparse.Namespace) -> int:

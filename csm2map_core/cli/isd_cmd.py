@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "BodyRotation, SunPosition) from an ISIS table file (repeatable); a "
                    "label-only file finds <stem>_<NAME>.tbl beside it by itself")
     add_isd_backend(p)
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, one_shot=True)
 
 
 def add_isd_backend(p: argparse._ActionsContainer) -> None:

@@ -19,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "set-up; a second run only loads the cache.",
     )
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, one_shot=True)
 
 
 def run(args: argparse.Namespace) -> int:

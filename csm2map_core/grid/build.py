@@ -461,8 +461,6 @@ def _outline_meets_box(x: np.ndarray, y: np.ndarray,
                        bounds: tuple[float, float, float, float]) -> bool:
     """True when a point of the outline lies in the box, or one of its segments between
     consecutive projected points crosses it (a strip across a large range)."""
-    import shapely
-
     xmin, xmax, ymin, ymax = bounds
     good = np.isfinite(x) & np.isfinite(y)
     inside = good & (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
@@ -471,6 +469,8 @@ def _outline_meets_box(x: np.ndarray, y: np.ndarray,
     pair = good[:-1] & good[1:]
     if not pair.any():
         return False
+    import shapely  # only here: 0.02-0.03 s of start-up when the outline's points decide
+
     xy = np.stack([x, y], axis=-1)
     segments = shapely.linestrings(np.stack([xy[:-1][pair], xy[1:][pair]], axis=1))
     return bool(shapely.intersects(segments, shapely.box(xmin, ymin, xmax, ymax)).any())

@@ -468,7 +468,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
                 output, width=grid.samples, height=grid.lines, count=bands,
                 transform=grid.transform, crs=grid.crs, mapping=grid.mapping,
                 cog=(fmt == "cog"), compress=params.compress,
-                notes=[note] if note else ()))
+                threads=_compression_threads(workers), notes=[note] if note else ()))
         for done, ((band, (r, c, h, w)), p) in enumerate(results, start=1):
             if writer is None:
                 out_v[band - 1, r:r + h, c:c + w] = p.values
@@ -488,6 +488,16 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     stages["project+write"] = time.perf_counter() - t
     validation = projector.validate() if params.validate else None
     return JobReport(output, grid, stages, valid, validation, clock.report())
+
+
+def _compression_threads(workers: int) -> int:
+    """GDAL's compression threads for a job on ``workers`` threads: one per four.
+
+    Writing and compressing are a quarter of the CTX job's work, so the writing thread
+    alone keeps up with about four workers; on two cores GDAL's thread pool cost
+    0.4-0.5 s more CPU (of 4.2 s) than compressing on the writing thread (measured).
+    """
+    return max(1, workers // 4)
 
 
 @contextlib.contextmanager
