@@ -10,7 +10,8 @@ Base 3396000 m; hills and craters of up to a few hundred metres).
 Every run is a child process, timed whole (wall, CPU of the process, peak RSS). With
 ``--against REV`` the revision is checked out into a temporary git worktree and given
 its own virtual environment (the running environment's third-party packages, so that
-only csm2map's code differs; it is first run once to fill its numba cache), and the two
+only csm2map's code differs; this tree runs from one made the same way; each is first
+run once to fill its numba cache), and the two
 run alternately (AB BA AB ...) on the same job under each numba threading layer of
 ``--layers``: medians per side and the pair-by-pair ratio (this tree / REV) of wall and
 CPU time, so that a change is judged against a fixed baseline in one run, whatever the
@@ -169,7 +170,8 @@ class Tree:
         return [self.python, "-m", "csm2map_core", *argv]
 
     def env(self, layer: str) -> dict[str, str]:
-        env = dict(os.environ, PYTHONPATH=str(self.root))
+        env = dict(os.environ)
+        env.pop("PYTHONPATH", None)  # the tree is on the environment's path
         env.pop("NUMBA_THREADING_LAYER", None)
         env.pop("NUMBA_CACHE_DIR", None)  # each tree's cache beside its own source
         if layer != "default":
@@ -182,25 +184,30 @@ def git(*args: str, cwd: Path = REPO) -> str:
                           text=True).stdout.strip()
 
 
+def tree_environment(tree: Path, venv: Path) -> str:
+    """A virtual environment that runs ``tree``: the tree first on its path (as an
+    editable install would put it), then this environment's packages; its python."""
+    if not (venv / "bin" / "python").exists():
+        subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    site = subprocess.run([str(venv / "bin" / "python"), "-c",
+                           "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          check=True, capture_output=True, text=True).stdout.strip()
+    ours = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    Path(site, "csm2map-bench.pth").write_text("\n".join([str(tree), *sorted(ours)]) + "\n")
+    return str(venv / "bin" / "python")
+
+
 def baseline_tree(rev: str, work: Path, keep: bool) -> tuple[Tree, Path]:
     """REV in a git worktree with a virtual environment of its own (see the docstring)."""
     sha = git("rev-parse", "--verify", f"{rev}^{{commit}}")
     home = work / f"baseline-{sha[:12]}" if keep else Path(tempfile.mkdtemp(
         prefix=f"csm2map-{sha[:8]}-", dir=work))
-    tree, venv = home / "tree", home / "venv"
+    tree = home / "tree"
     if not (tree / "csm2map_core").is_dir():
         shutil.rmtree(home, ignore_errors=True)
         home.mkdir(parents=True)
         git("worktree", "add", "--detach", str(tree), sha)
-        subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
-        site = subprocess.run([str(venv / "bin" / "python"), "-c",
-                               "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                              check=True, capture_output=True, text=True).stdout.strip()
-        ours = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
-        # the tree first (as an editable install), then the packages of this environment
-        Path(site, "csm2map-baseline.pth").write_text("\n".join([str(tree), *sorted(ours)])
-                                                      + "\n")
-    return Tree(f"{rev} ({sha[:12]})", tree, str(venv / "bin" / "python")), home
+    return Tree(f"{rev} ({sha[:12]})", tree, tree_environment(tree, home / "venv")), home
 
 
 def remove_baseline(home: Path) -> None:
@@ -333,7 +340,8 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     layers = args.layers.split(",")
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    current = Tree("this tree", REPO, sys.executable)
+    # this tree runs from an environment made the same way as the baseline's
+    current = Tree("this tree", REPO, tree_environment(REPO, work / "current-venv"))
     sides: list[tuple[str, Tree]] = [("current", current)]
     home = None
     if args.against:

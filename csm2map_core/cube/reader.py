@@ -76,7 +76,7 @@ class Cube:
         self.label = label
         self._label_text = label_text
         self._table_files = {str(k).lower(): Path(v) for k, v in (table_files or {}).items()}
-        self._mm: np.memmap | None = None
+        self._pixels_checked = False
         isis = get_object(label, "IsisCube")
         if isis is None:
             raise LabelError(f"{path}: no 'Object = IsisCube' in the label; not an ISIS3 cube")
@@ -186,18 +186,24 @@ class Cube:
                 "needs the whole cube")
 
     def _memmap(self) -> np.memmap:
-        if self._mm is None:
+        """A map of the pixel area, for one read.
+
+        Made for each read and dropped with it, so that the pages a read touched leave
+        this process's memory when it is done: a map kept for the cube's life held
+        every page the job ever read (225 MB of the CTX benchmark job's peak RSS, which
+        then went over 600 MB; measured). Mapping again costs microseconds.
+        """
+        if not self._pixels_checked:
             self.require_pixels()
-            try:
-                self._mm = np.memmap(self.data_path, dtype=self._info.numpy_dtype(
-                    self.byte_order), mode="r", offset=self.data_offset, shape=self._grid())
-            except (OSError, ValueError) as exc:
-                raise CubeError(f"{self.data_path}: cannot map the pixels ({exc})") from exc
-        return self._mm
+            self._pixels_checked = True
+        try:
+            return np.memmap(self.data_path, dtype=self._info.numpy_dtype(self.byte_order),
+                             mode="r", offset=self.data_offset, shape=self._grid())
+        except (OSError, ValueError) as exc:
+            raise CubeError(f"{self.data_path}: cannot map the pixels ({exc})") from exc
 
     def close(self) -> None:
-        """Drop the memory map (the cube can still be read; it maps again)."""
-        self._mm = None
+        """Release the cube (nothing stays mapped between reads; kept for ``with``)."""
 
     def __enter__(self) -> Cube:
         return self
