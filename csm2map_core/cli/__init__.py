@@ -110,10 +110,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
-    if getattr(args, "one_shot", False):
-        # A command that does one thing and exits (not the viewer's server, not a batch
-        # client) makes little cyclic garbage: without collections a warm Galileo job
-        # spent 0.1 s less CPU and a cold one (compiling) 1 s less, for 25 MB (measured).
+    # A command that does one thing and exits (not the viewer's server, not a batch
+    # client) makes little cyclic garbage: without collections a warm Galileo job spent
+    # 0.1 s less CPU and a cold one (compiling) 1 s less, for 25 MB (measured).
+    pause_gc = getattr(args, "one_shot", False) and gc.isenabled()
+    if pause_gc:
         gc.disable()
     try:
         return int(args.run(args) or 0)
@@ -123,11 +124,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"isistools {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if pause_gc:
+            gc.enable()
 
 
 def run(argv: Sequence[str] | None = None) -> NoReturn:
-    """The ``isistools`` program: :func:`main`, with fewer garbage collections, then exit
-    without interpreter teardown.
+    """The ``isistools`` program: :func:`main`, then exit without interpreter teardown.
 
     Tearing down numba's, LLVM's and GDAL's state took 0.4 s after a CTX-sized csm2map
     job (measured), longer than some jobs. By the time ``main`` returns every product
