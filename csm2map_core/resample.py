@@ -99,7 +99,9 @@ def method_code(method: str | int) -> int:
 # is reported through the ``miss`` flag.
 
 
-@ngjit_inline
+# The slow path's helpers are kernels of their own, called: numba's inlining of them at
+# each of _sample_point's call sites took most of its compile time (1.8 s).
+@ngjit_kernel
 def _read(img, cls, i, j, lines, samples, ol, os_):
     if i < 0 or j < 0 or i >= lines or j >= samples:
         return np.nan, _NULL, False
@@ -144,7 +146,7 @@ def _cubic_taps(img, li, lj, a, b):
     return wy0 * r0 + wy1 * r1 + wy2 * r2 + wy3 * r3
 
 
-@ngjit_inline
+@ngjit_kernel
 def _all_valid(cls, li, lj):
     # the 4 x 4 classes from window index (li, lj)
     for r in range(4):
