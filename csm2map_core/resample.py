@@ -49,6 +49,7 @@ from .jit import ngjit_inline, ngjit_kernel
 
 __all__ = [
     "METHODS",
+    "OUTSIDE_CELL",
     "method_code",
     "interpolate",
     "resample_coarse",
@@ -64,6 +65,8 @@ _VALID = VALID
 _NULL = NULL
 #: A kernel's mark for a pixel its fast path left to :func:`_sample_point` (no class).
 _TODO = 255
+#: ``cell_dense`` of a coarse cell no pixel of which lies inside the image: all Null.
+OUTSIDE_CELL = -2
 
 NEAREST, BILINEAR, CUBIC = 0, 1, 2
 
@@ -285,9 +288,33 @@ def _points_kernel(img, cls, line, sample, lines, samples, ol, os_, method, out_
     return misses
 
 
+@ngjit_inline
+def _height_row(layers, row_terms, offsets, col_frac, step, nx, w, row_t):
+    """``row_t[c]``: for the row's pixels in bilinear cells, their DEM radius less r0
+    (warp.coarse_grid.HeightLayers; ``row_terms``: the node terms at this row)."""
+    dem, dem_cls, r0 = layers[1], layers[2], layers[3]
+    lines, samples = dem.shape
+    for jc in range(nx - 1):
+        if offsets[jc] != -1:  # exact coordinates, or outside the image
+            continue
+        c0 = jc * step
+        c1 = w if jc == nx - 2 else min(c0 + step, w)
+        for c in range(c0, c1):
+            s = col_frac[c]
+            q = 1.0 - s
+            dl = q * row_terms[4, jc] + s * row_terms[4, jc + 1]
+            ds = q * row_terms[5, jc] + s * row_terms[5, jc + 1]
+            r = _fast_point(dem, dl, ds, lines, samples, 0, 0, BILINEAR)
+            if r != r:  # a special DEM pixel or its edge: by all of ISIS's rules
+                r, rc, _ = _sample_point(dem, dem_cls, dl, ds, lines, samples, 0, 0, BILINEAR)
+                if rc != _VALID:
+                    r = np.nan
+            row_t[c] = np.float64(np.float32(r)) - r0  # float32, as the DEM shape gives it
+
+
 @ngjit_kernel
 def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, dense_line,
-                   dense_sample, lines, samples, ol, os_, method, out_v, out_c):
+                   dense_sample, lines, samples, ol, os_, method, layers, out_v, out_c):
     ny, nx = node_line.shape
     # per-column fraction within its cell, computed once
     col_frac = np.empty(w, np.float64)
@@ -299,6 +326,11 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
     # the coordinates of the pixels left to the second pass, as the first pass had them
     todo_line = np.empty(w, np.float64)
     todo_sample = np.empty(w, np.float64)
+    # ``layers``: () or a DEM's height terms; len() is known when numba compiles, so
+    # the plain grid's code has none of this
+    if len(layers):
+        row_terms = np.empty((layers[0].shape[0], nx), np.float64)
+        row_t = np.empty(w, np.float64)
     misses = 0
     for r in range(h):
         jr = min(r // step, ny - 2)
@@ -308,6 +340,12 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
         for k in range(nx):
             row_line[k] = u * node_line[jr, k] + t * node_line[jr + 1, k]
             row_sample[k] = u * node_sample[jr, k] + t * node_sample[jr + 1, k]
+        if len(layers):
+            terms = layers[0]
+            for m in range(terms.shape[0]):
+                for k in range(nx):
+                    row_terms[m, k] = u * terms[m, jr, k] + t * terms[m, jr + 1, k]
+            _height_row(layers, row_terms, cell_dense[jr], col_frac, step, nx, w, row_t)
         dr = r - jr * step
         ov = out_v[r]
         oc = out_c[r]
@@ -319,6 +357,11 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
             c0 = jc * step
             c1 = w if jc == nx - 2 else min(c0 + step, w)
             off = offsets[jc]
+            if off == OUTSIDE_CELL:
+                for c in range(c0, c1):
+                    ov[c] = np.nan
+                    oc[c] = _NULL
+                continue
             for c in range(c0, c1):
                 if off >= 0:
                     idx = off + dr * (c1 - c0) + (c - c0)
@@ -329,6 +372,13 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
                     q = 1.0 - s
                     ln = q * row_line[jc] + s * row_line[jc + 1]
                     sm = q * row_sample[jc] + s * row_sample[jc + 1]
+                    if len(layers):
+                        # the height terms at the pixel's DEM radius
+                        ht = row_t[c]
+                        ln += ht * (q * row_terms[0, jc] + s * row_terms[0, jc + 1]
+                                    + ht * (q * row_terms[1, jc] + s * row_terms[1, jc + 1]))
+                        sm += ht * (q * row_terms[2, jc] + s * row_terms[2, jc + 1]
+                                    + ht * (q * row_terms[3, jc] + s * row_terms[3, jc + 1]))
                 v = _fast_point(img, ln, sm, lines, samples, ol, os_, method)
                 cc = _fast_class(v, ln, sm, lines, samples)
                 ov[c] = v
@@ -461,6 +511,8 @@ def dense_layout(need: np.ndarray, step: int, out_shape: tuple[int, int]) -> tup
     each stores the CSM coordinates of its own output pixels only (rows and columns of
     :func:`cell_extent`, so clipped edge cells are smaller), row-major within the cell:
     pixel (r, c) of cell (j, i) is at ``cell_dense[j, i] + (r - r0) * (c1 - c0) + (c - c0)``.
+    A caller may mark cells that lie wholly outside the image :data:`OUTSIDE_CELL`
+    (:func:`resample_coarse` makes them Null without interpolating).
     """
     need = np.asarray(need, bool)
     if need.ndim != 2:
@@ -486,6 +538,7 @@ def resample_coarse(
     image_offset: tuple[int, int] = (0, 0),
     *,
     image_shape: tuple[int, int] | None = None,
+    layers: tuple = (),
 ) -> tuple[np.ndarray, np.ndarray]:
     """Resample ``image`` onto an output grid given by a coarse coordinate grid.
 
@@ -509,6 +562,9 @@ def resample_coarse(
         ``nearest``, ``bilinear`` or ``cubic`` (see :data:`METHODS`).
     cell_dense, dense_line, dense_sample
         Optional per-cell exact coordinates (layout: :func:`dense_layout`).
+    layers
+        A DEM's height terms for the bilinear cells (``HeightLayers.kernel_arguments``
+        of :mod:`csm2map_core.warp.coarse_grid`), or () when the nodes are the answer.
 
     Returns
     -------
@@ -555,9 +611,12 @@ def resample_coarse(
     out_c = np.empty((h, w), np.uint8)
     if h == 0 or w == 0:
         return out_v, out_c
+    if layers and (layers[0].shape[1:] != node_line.shape or layers[0].ndim != 3):
+        raise GridError(f"resample_coarse: height terms {layers[0].shape} do not match the "
+                        f"nodes {node_line.shape}")
     misses = _coarse_kernel(image, special, node_line, node_sample, step, h, w, cell_dense,
-                            dense_line, dense_sample, lines, samples, ol, os_, code, out_v,
-                            out_c)
+                            dense_line, dense_sample, lines, samples, ol, os_, code,
+                            tuple(layers), out_v, out_c)
     _raise_misses(int(misses), ol, os_, image.shape)
     return out_v, out_c
 

@@ -119,3 +119,82 @@ def test_zoomed_out_windows_refine_in_output_pixels(ctx):
     err = np.hypot(approx[0] - dense[0], approx[1] - dense[1])[both]
     assert err.max() <= 0.03 * ratio
     assert field.evaluated < 0.2 * coarse.lines * coarse.samples
+
+
+@pytest.fixture(scope="module")
+def ctx_dem(ctx, tmp_path_factory):
+    """A radius DEM of the CTX window's area as ISIS's MOLA DEM is made (SimpleCylindrical,
+    463.0836 m/px, SignedWord radii on Base 3396000): hills and a crater 400 m deep."""
+    from csm2map_core.cube.writer import write_cube
+    from csm2map_core.shape.models import DemShape
+
+    sensor, _, grid = ctx
+    m = grid.mapping
+    res, radius = 463.0836, float(m["EquatorialRadius"])
+    per_deg = np.radians(1.0) * radius
+    ulx = np.floor((float(m["MinimumLongitude"]) - 0.3 - 180.0) * per_deg / res) * res
+    uly = np.ceil((float(m["MaximumLatitude"]) + 0.3) * per_deg / res) * res
+    samples = int(np.ceil(((float(m["MaximumLongitude"]) + 0.3 - 180.0) * per_deg - ulx) / res))
+    lines = int(np.ceil((uly - (float(m["MinimumLatitude"]) - 0.3) * per_deg) / res))
+    lat = ((uly - (np.arange(lines) + 0.5) * res) / per_deg)[:, None]
+    lon = (180.0 + (ulx + (np.arange(samples) + 0.5) * res) / per_deg)[None, :]
+    height = 150.0 * np.sin(lat * 21.0) * np.cos(lon * 17.0) - 2500.0
+    r = np.hypot(lat - 17.7, (lon - 77.3) * 0.95) / 0.08
+    height = height + np.where(r < 1.0, -400.0 * (1.0 - r * r), 0.0)
+    mapping = {"ProjectionName": "SimpleCylindrical", "CenterLongitude": 180.0,
+               "TargetName": "Mars", "EquatorialRadius": radius,
+               "PolarRadius": float(m["PolarRadius"]), "LatitudeType": "Planetocentric",
+               "LongitudeDirection": "PositiveEast", "LongitudeDomain": 360,
+               "MinimumLatitude": float(lat.min()), "MaximumLatitude": float(lat.max()),
+               "MinimumLongitude": float(lon.min()), "MaximumLongitude": float(lon.max()),
+               "UpperLeftCornerX": ulx, "UpperLeftCornerY": uly, "PixelResolution": res}
+    path = write_cube(tmp_path_factory.mktemp("dem") / "ctx_dem.cub",
+                      np.round(height) + 3396000.0, pixel_type="SignedWord", base=3396000.0,
+                      groups={"Mapping": mapping})
+    return DemShape(path, sensor.triaxial_radii)
+
+
+def _edge_window(sensor, shape, grid, size):
+    """A window along the row a third down that the image's edge crosses."""
+    lines, samples = sensor.image_size
+    for col in range(grid.samples - size, 0, -size // 2):
+        window = grid.subgrid(grid.lines // 3, col, size, size)
+        line, sample = expand_field(coordinate_field(sensor, shape, window, step=16))
+        with np.errstate(invalid="ignore"):
+            inside = ((line >= 0) & (line <= lines) & (sample >= 0) & (sample <= samples))
+        if 0.05 < inside.mean() < 0.95:
+            return window
+    raise AssertionError("no window on the image's edge")
+
+
+@pytest.mark.parametrize("where", ["centre", "crater", "edge", "bottom"])
+def test_over_a_dem_the_coarse_grid_is_within_a_hundredth_of_a_pixel(ctx, ctx_dem, where):
+    """The height terms (HeightLayers) against every pixel through the DEM, and fewer
+    camera evaluations than nodes through the DEM would need."""
+    sensor, ellipsoid, grid = ctx
+    size = 400
+    crater = grid.projection.to_map(np.array([17.7]), np.array([77.3]))
+    crater_row = int((grid.uly - crater[1][0]) / grid.resolution) - size // 2
+    crater_col = int((crater[0][0] - grid.ulx) / grid.resolution) - size // 2
+    row, col = {"centre": (grid.lines // 2, grid.samples // 2),
+                "crater": (crater_row, crater_col),
+                "edge": (0, 0), "bottom": (grid.lines - size, 1000)}[where]
+    window = (_edge_window(sensor, ctx_dem, grid, size) if where == "edge"
+              else grid.subgrid(row, col, size, size))
+    field = coordinate_field(sensor, ctx_dem, window, step=16)
+    assert field.layers is not None
+    coarse = expand_field(field)
+    dense = expand_field(coordinate_field(sensor, ctx_dem, window, dense=True))
+    lines, samples = sensor.image_size
+
+    def inside(f):
+        with np.errstate(invalid="ignore"):
+            return (f[0] >= 0) & (f[0] <= lines) & (f[1] >= 0) & (f[1] <= samples)
+
+    seen = inside(dense)
+    assert seen.mean() > 0.05
+    assert (inside(coarse) == seen).all()
+    for c, d in zip(coarse, dense, strict=True):
+        assert np.abs(c[seen] - d[seen]).max() <= 0.01
+    plain = coordinate_field(sensor, ellipsoid, window, step=16)
+    assert field.evaluated <= 1.3 * plain.evaluated

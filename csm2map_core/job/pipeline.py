@@ -279,10 +279,11 @@ class Projector:
                     values, classes = interpolate(image, special, full[0], full[1], s.interp,
                                                   **where)
                 else:
+                    layers = field_.layers.kernel_arguments() if field_.layers else ()
                     values, classes = resample_coarse(
                         image, special, field_.node_line, field_.node_sample, field_.step,
                         window.shape, s.interp, field_.cell_dense, field_.dense_line,
-                        field_.dense_sample, **where)
+                        field_.dense_sample, layers=layers, **where)
         t2 = time.perf_counter()
         if s.clip_to_footprint:
             outside = ~footprint_mask(self.footprint_map(), window)

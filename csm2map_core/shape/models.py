@@ -16,6 +16,7 @@ are body-fixed metres.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -30,6 +31,7 @@ from ..isd.isisdata import resolve_isis_path
 __all__ = [
     "ShapeModel",
     "EllipsoidShape",
+    "SphereShape",
     "DemShape",
     "shape_from_option",
     "latlon_to_xyz",
@@ -96,6 +98,24 @@ class EllipsoidShape:
         return intersect_triaxial(origin, direction, self.radii)
 
 
+@dataclass
+class SphereShape:
+    """The sphere of one radius (metres) about the body's centre: a DEM's height layer
+    for the coarse grid (warp/coarse_grid.py). ``radii`` stay the body's, for the
+    back-facing test (which ISIS judges on the ellipsoid)."""
+
+    sphere_radius: float
+    radii: tuple[float, float, float]
+    name: str = "sphere"
+
+    def radius(self, lat_c: np.ndarray, lon_e: np.ndarray) -> np.ndarray:
+        return np.full(np.shape(lat_c), self.sphere_radius)
+
+    def intersect(self, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        r = self.sphere_radius
+        return intersect_triaxial(origin, direction, (r, r, r))
+
+
 class DemShape:
     """An ISIS DEM cube of radii (metres), bilinear like ISIS's DemShape."""
 
@@ -137,9 +157,32 @@ class DemShape:
         x, y = self._projection.to_map(lat, lon)
         return (self._uly - np.asarray(y)) / self._res, (np.asarray(x) - self._ulx) / self._res
 
-    def radius(self, lat_c: np.ndarray, lon_e: np.ndarray) -> np.ndarray:
-        from ..resample import interpolate
+    @property
+    def pixels(self) -> tuple[np.ndarray, np.ndarray]:
+        """The DEM's radii (float32 metres, NaN where special) and pixel classes."""
+        return self._values, self._special
 
+    def radius_range(self, line: np.ndarray, sample: np.ndarray) -> tuple[float, float]:
+        """(lowest, highest) radius the DEM's bilinear surface takes at DEM positions
+        within the bounds of ``line``, ``sample`` (NaN, NaN if none is valid there)."""
+        lines, samples = self._values.shape
+        with np.errstate(invalid="ignore"):
+            lo_l, hi_l = np.nanmin(line), np.nanmax(line)
+            lo_s, hi_s = np.nanmin(sample), np.nanmax(sample)
+        if not (np.isfinite(lo_l) and np.isfinite(lo_s)):
+            return math.nan, math.nan
+        # a position reads the pixels whose centres surround it (CSM: centre at i + 0.5)
+        l0, l1 = max(0, int(math.floor(lo_l - 0.5))), min(lines, int(math.floor(hi_l + 0.5)) + 1)
+        s0, s1 = max(0, int(math.floor(lo_s - 0.5))), min(samples, int(math.floor(hi_s + 0.5)) + 1)
+        window = self._values[l0:l1, s0:s1][self._special[l0:l1, s0:s1] == 0]
+        if window.size == 0:
+            return math.nan, math.nan
+        return float(window.min()), float(window.max())
+
+    def pixel_of(self, lat_c: np.ndarray, lon_e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The DEM position (CSM line, sample) that :meth:`radius` reads at ocentric
+        latitude, east longitude (degrees); across the seam of a global DEM, the
+        equivalent longitude deepest inside it."""
         lat, lon = self._projection.from_ocentric_east(np.asarray(lat_c, np.float64),
                                                        np.asarray(lon_e, np.float64))
         line, sample = self._pixel(lat, lon)
@@ -154,6 +197,12 @@ class DemShape:
                 better = np.nan_to_num(m2, nan=-np.inf) > np.nan_to_num(margin, nan=-np.inf)
                 sample = np.where(better, s2, sample)
                 margin = np.where(better, m2, margin)
+        return line, sample
+
+    def radius(self, lat_c: np.ndarray, lon_e: np.ndarray) -> np.ndarray:
+        from ..resample import interpolate
+
+        line, sample = self.pixel_of(lat_c, lon_e)
         values, special = interpolate(self._values, self._special, line, sample, "bilinear")
         return np.where(special == 0, values, np.nan).astype(np.float64)
 
