@@ -5,7 +5,8 @@ on-disk cache; a fresh environment (a CI runner, a container, each dask worker) 
 a few seconds of compiling on its first job. :func:`warm_up` pays them ahead: it runs
 the engine on the embedded demo frame and on a line scanner made from it (every warp,
 the coarse grid and the dense one), both again with one of ISIS's distortion models
-(the camera kernels compile apart for those), and decodes a cube of every pixel type,
+(the camera kernels compile apart for those), the frame over a DEM (the coarse grid's
+height terms), and decodes a cube of every pixel type,
 so that every kernel's usual specialisations land in the cache. :func:`cold_kernels` tells,
 from the cache's index files alone, whether a run will compile.
 """
@@ -86,6 +87,7 @@ def warm_up() -> WarmupReport:
                                                folder / "line_scan_isis.json")
         for isd in (None, line_scan, isis_frame, isis_line_scan):
             _project(cube, isd)
+        _project(cube, None, shape_model=str(_dem_cube(folder)), warps=({},))
         for isd in (line_scan, isis_line_scan):
             _other_line_scanners(isd)
         _distortion_arrays()
@@ -113,20 +115,47 @@ def _decode_every_pixel_type(folder: Path) -> None:
         open_cube(path).read(1, lines=(5, 30), samples=(20, 38))
 
 
-def _project(cube: Path, isd: Path | None) -> None:
+_WARPS = ({}, {"dense": True}, {"warp": "isis"}, {"warp": "isis", "warp_tile": 16})
+
+
+def _project(cube: Path, isd: Path | None, shape_model: str = "auto",
+             warps: tuple[dict[str, Any], ...] = _WARPS) -> None:
     """A corner of the product with every warp (coarse grid, dense, ISIS's drivers), and
     the sensor's other uses (exposure times)."""
     from .job.params import Cam2MapParameters
     from .job.pipeline import Projector
 
     projector = Projector.from_params(Cam2MapParameters(input=cube, output=None, isd=isd,
-                                                        isis_style=True))
+                                                        isis_style=True,
+                                                        shape_model=shape_model))
     grid = projector.grid
     corner = grid.subgrid(grid.lines // 3, grid.samples // 3, min(64, grid.lines),
                           min(64, grid.samples))
-    for settings in ({}, {"dense": True}, {"warp": "isis"}, {"warp": "isis", "warp_tile": 16}):
+    for settings in warps:
         projector.with_params(**settings).project_piece(corner)
     projector.sensor.line_time(np.array([0.5, grid.lines / 2.0]))
+
+
+def _dem_cube(folder: Path) -> Path:
+    """A radius DEM under the demo's footprint with a gentle hill (the coarse grid's
+    height terms compile the resampler's DEM specialisation)."""
+    from .cube.writer import write_cube
+    from .demo import RADII_KM
+
+    res_deg, radius = 0.01, RADII_KM[0] * 1000.0
+    lat = np.arange(20.0, 16.5, -res_deg) - res_deg / 2
+    lon = np.arange(81.5, 85.5, res_deg) + res_deg / 2
+    hill = 300.0 * np.exp(-((lat[:, None] - 18.3) ** 2 + (lon[None, :] - 83.4) ** 2) / 0.2)
+    per_deg = np.radians(1.0) * radius
+    mapping = {"ProjectionName": "SimpleCylindrical", "CenterLongitude": 0.0,
+               "TargetName": "Mars", "EquatorialRadius": radius, "PolarRadius": radius,
+               "LatitudeType": "Planetocentric", "LongitudeDirection": "PositiveEast",
+               "LongitudeDomain": 360, "MinimumLatitude": 16.5, "MaximumLatitude": 20.0,
+               "MinimumLongitude": 81.5, "MaximumLongitude": 85.5,
+               "UpperLeftCornerX": 81.5 * per_deg, "UpperLeftCornerY": 20.0 * per_deg,
+               "PixelResolution": res_deg * per_deg}
+    return write_cube(folder / "dem.cub", (radius + hill).astype(np.float32),
+                      groups={"Mapping": mapping})
 
 
 def _with_isis_distortion(isd: dict[str, Any], path: Path) -> Path:
