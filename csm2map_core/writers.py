@@ -34,6 +34,7 @@ import numpy as np
 
 from ._version import __version__
 from .errors import OutputError
+from .timing import stage
 
 __all__ = ["GeoTiffBlockWriter", "write_geotiff", "sidecar_path", "check_output_path",
            "provenance_group",
@@ -246,6 +247,10 @@ class GeoTiffBlockWriter:
 
     def open(self) -> None:
         """Create the temporary file (done by ``with``)."""
+        with stage("write"):
+            self._open()
+
+    def _open(self) -> None:
         import rasterio
 
         check_output_path(self.path)
@@ -277,25 +282,31 @@ class GeoTiffBlockWriter:
             raise OutputError(f"{self.path}: write() outside the writer's with-block")
         values = np.asarray(values)
         if values.ndim == 2:
-            bands: int | Sequence[int] = 1 if band is None else int(band)
-            rows, cols = values.shape
+            # as (1, rows, cols): given one band and a 2-D array, rasterio stacks a copy
+            values = values[None]
+            bands = [1 if band is None else int(band)]
         elif values.ndim == 3 and band is None and values.shape[0] == self.count:
             bands = list(range(1, self.count + 1))
-            rows, cols = values.shape[1:]
         else:
             raise OutputError(f"{self.path}: tile of shape {values.shape} does not fit "
                               f"{self.count} band(s)")
+        rows, cols = values.shape[1:]
         if (row0 < 0 or col0 < 0 or row0 + rows > self.height or col0 + cols > self.width):
             raise OutputError(f"{self.path}: tile {rows}x{cols} at ({row0}, {col0}) exceeds "
                               f"the {self.height}x{self.width} raster")
         try:
-            self._ds.write(values.astype(self.dtype, copy=False), bands,
-                           window=Window(col0, row0, cols, rows))
+            with stage("write"):
+                self._ds.write(values.astype(self.dtype, copy=False), bands,
+                               window=Window(col0, row0, cols, rows))
         except (OSError, rasterio.errors.RasterioError) as exc:
             raise OutputError(f"{self.path}: writing failed ({_short(exc)})") from None
 
     def commit(self) -> Path:
         """Finish the file, write the sidecar and rename both into place."""
+        with stage("write"):
+            return self._commit()
+
+    def _commit(self) -> Path:
         import rasterio
 
         try:

@@ -24,6 +24,7 @@ from pvl.collections import PVLGroup
 from csm2map_core.camera import sensor_from_isd
 from csm2map_core.cli import main
 from csm2map_core.cube import open_cube
+from csm2map_core.cube.label_values import LabelGroup
 from csm2map_core.cube.writer import TableSpec, write_cube
 from csm2map_core.errors import OptionError
 from csm2map_core.grid.build import camera_ground_range
@@ -57,9 +58,9 @@ def _rewrite(src: Path, dst: Path, bands: list[int], instrument: dict,
     count = cube.shape[0]
     groups = {}
     for name, group in cube.label["IsisCube"].items():
-        if not isinstance(group, PVLGroup):
+        if not isinstance(group, LabelGroup):
             continue
-        g = PVLGroup(group)
+        g = PVLGroup(group.items())
         if name == "BandBin":
             for key, value in list(g.items()):
                 values = value if isinstance(value, list) else [value]
@@ -268,8 +269,8 @@ def test_themis_vis_bands_are_their_time_bands(tmp_path):
     label = next(folder.glob("*_isis3.lbl"))
     kernels = [folder / k for k in (folder / "kernels.txt").read_text().split()]
     source = open_cube(label)
-    groups = {name: PVLGroup(g) for name, g in source.label["IsisCube"].items()
-              if isinstance(g, PVLGroup)}
+    groups = {name: PVLGroup(g.items()) for name, g in source.label["IsisCube"].items()
+              if isinstance(g, LabelGroup)}
     # the clock count as the label writes it (a float would lose the tick's trailing 0)
     groups["Instrument"]["SpacecraftClockCount"] = "1023406812.230"
     filters = [5, 3, 1]

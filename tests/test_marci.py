@@ -147,12 +147,13 @@ def _crop(src, first: int, lines: int, dst):
     """ISIS's ``crop line=first+1 nlines=lines``: those lines, the AlphaCube composed."""
     from pvl.collections import PVLGroup
 
+    from csm2map_core.cube.label_values import LabelGroup
     from csm2map_core.cube.writer import TableSpec, write_cube
 
     cube = open_cube(src)
     bands, parent_lines, samples = cube.shape
-    groups = {name: PVLGroup(g) for name, g in cube.label["IsisCube"].items()
-              if isinstance(g, PVLGroup)}
+    groups = {name: PVLGroup(g.items()) for name, g in cube.label["IsisCube"].items()
+              if isinstance(g, LabelGroup)}
     alpha = cube.alpha_cube() or {"AlphaSamples": samples, "AlphaLines": parent_lines,
                                   "AlphaStartingSample": 0.5, "AlphaStartingLine": 0.5,
                                   "AlphaEndingSample": samples + 0.5}

@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also write the usgscsm model state of the ISD (usgscsm's text "
                    "format: what usgscsm, ISIS csminit and ASP load)")
     add_isd_backend(p)
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, one_shot=True)
 
 
 def add_isd_backend(p: argparse._ActionsContainer) -> None:

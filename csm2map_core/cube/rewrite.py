@@ -22,6 +22,7 @@ from pvl.collections import PVLGroup, PVLModule, PVLObject
 
 from ..errors import OutputError
 from .label import find_key, format_label
+from .label_values import Aggregation
 from .reader import Cube
 from .tables import read_blob
 from .writer import committed_file
@@ -112,8 +113,9 @@ def rewrite_cube(cube: Cube, out: str | PathLike[str], *,
 
 
 def _copy_pvl(value: Any) -> Any:
-    """A deep copy of pvl collections (copy.deepcopy loses repeated keys: Table, Field)."""
-    if isinstance(value, (PVLModule, PVLObject, PVLGroup)):
+    """A deep copy of label aggregations, ours or pvl's (copy.deepcopy loses repeated keys:
+    Table, Field)."""
+    if isinstance(value, (PVLModule, PVLObject, PVLGroup, Aggregation)):
         return type(value)([(k, _copy_pvl(v)) for k, v in value.items()])
     return copy.copy(value)
 

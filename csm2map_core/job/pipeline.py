@@ -32,6 +32,7 @@ from ..grid.map_grid import MapGrid
 from ..grid.parallel import blocks, default_workers, prefetched, strips, thread_map
 from ..resample import interpolate, resample_coarse, source_window
 from ..shape.models import ShapeModel, shape_from_option
+from ..timing import JobClock, ThreadReport, stage
 from ..warp.coarse_grid import coordinate_field, expand_field
 from .params import Cam2MapParameters
 from .provenance import PROVENANCE_GROUP, provenance
@@ -329,33 +330,39 @@ class Projector:
         sensor = self.sensor_for(band)
         t0 = time.perf_counter()
         full: tuple[np.ndarray, np.ndarray] | None
-        if s.warp == "isis":
-            warp = self.isis_warper_for(band).window(window, within=within)
-            coords, points, refined = warp.coordinates(), warp.evaluated, 0
-            full = (warp.line, warp.sample)
-        else:
-            field_ = coordinate_field(sensor, self.shape, window, step=s.step,
-                                      dense=s.dense, trim=self.trim_range,
-                                      occlusion=s.occlusion)
-            coords, points, refined = field_.coordinates(), field_.evaluated, field_.refined_cells
-            h, w = window.shape
-            full = (field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense else None
+        with stage("warp"):
+            if s.warp == "isis":
+                warp = self.isis_warper_for(band).window(window, within=within)
+                coords, points, refined = warp.coordinates(), warp.evaluated, 0
+                full = (warp.line, warp.sample)
+            else:
+                field_ = coordinate_field(sensor, self.shape, window, step=s.step,
+                                          dense=s.dense, trim=self.trim_range,
+                                          occlusion=s.occlusion)
+                coords, points = field_.coordinates(), field_.evaluated
+                refined = field_.refined_cells
+                h, w = window.shape
+                full = ((field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense
+                        else None)
         t1 = time.perf_counter()
         l0, l1, s0, s1 = source_window(sensor.image_size, coords)
         if l1 <= l0 or s1 <= s0:
             values = np.full(window.shape, np.nan, np.float32)
             classes = np.full(window.shape, sp.NULL, np.uint8)
         else:
-            image, special = self._read(band, l0, l1, s0, s1)
+            with stage("decode"):
+                image, special = self._read(band, l0, l1, s0, s1)
             where = {"image_offset": (l0, s0), "image_shape": sensor.image_size}
-            if full is not None:
-                values, classes = interpolate(image, special, full[0], full[1], s.interp,
-                                              **where)
-            else:
-                values, classes = resample_coarse(
-                    image, special, field_.node_line, field_.node_sample, field_.step,
-                    window.shape, s.interp, field_.cell_dense, field_.dense_line,
-                    field_.dense_sample, **where)
+            with stage("resample"):
+                if full is not None:
+                    values, classes = interpolate(image, special, full[0], full[1], s.interp,
+                                                  **where)
+                else:
+                    layers = field_.layers.kernel_arguments() if field_.layers else ()
+                    values, classes = resample_coarse(
+                        image, special, field_.node_line, field_.node_sample, field_.step,
+                        window.shape, s.interp, field_.cell_dense, field_.dense_line,
+                        field_.dense_sample, layers=layers, **where)
         t2 = time.perf_counter()
         if s.clip_to_footprint:
             outside = ~footprint_mask(self.footprint_map(), window)
@@ -457,13 +464,36 @@ def _target_name(cube: Cube, isd: dict) -> str:
 
 @dataclass
 class JobReport:
-    """What a csm2map run did, with wall time per stage (seconds)."""
+    """What a csm2map run did: wall time per stage (seconds) and where the CPU went
+    (``threads``: each thread's CPU seconds per stage of :data:`csm2map_core.timing.STAGES`,
+    its span and idle time)."""
 
     output: Path
     grid: MapGrid
     stages: dict[str, float]
     valid_pixels: int
     validation: dict[str, float] | None = None
+    threads: list[ThreadReport] = field(default_factory=list)
+
+    def cpu(self) -> dict[str, float]:
+        """CPU seconds per stage, summed over the job's threads."""
+        out: dict[str, float] = {}
+        for thread in self.threads:
+            for key, seconds in thread.cpu.items():
+                out[key] = out.get(key, 0.0) + seconds
+        return out
+
+    def as_dict(self) -> dict[str, Any]:
+        """The report as JSON-ready values (``isistools csm2map --report``)."""
+        g = self.grid
+        return {"output": str(self.output),
+                "grid": {"samples": g.samples, "lines": g.lines, "resolution": g.resolution,
+                         "projection": g.require_projection().name},
+                "valid_pixels": self.valid_pixels,
+                "wall_s": {k: round(v, 4) for k, v in self.stages.items()},
+                "cpu_s": {k: round(v, 4) for k, v in self.cpu().items()},
+                "threads": [t.as_dict() for t in self.threads],
+                "validation": self.validation}
 
     def summary(self) -> str:
         g = self.grid
@@ -503,8 +533,10 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     params.check_output()
     output = params.output_path
     stages: dict[str, float] = {}
+    clock = JobClock()
     t = time.perf_counter()
-    projector = Projector.from_params(params)
+    with stage("setup"):
+        projector = Projector.from_params(params)
     stages["setup"] = time.perf_counter() - t
     grid = projector.grid
     cube = projector.cube
@@ -542,7 +574,7 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
                 output, width=grid.samples, height=grid.lines, count=bands,
                 transform=grid.transform, crs=grid.crs, mapping=grid.mapping,
                 metadata=made_by, cog=(fmt == "cog"), compress=params.compress,
-                notes=[note] if note else ()))
+                threads=_compression_threads(workers), notes=[note] if note else ()))
         for done, ((band, (r, c, h, w)), p) in enumerate(results, start=1):
             if writer is None:
                 out_v[band - 1, r:r + h, c:c + w] = p.values
@@ -562,7 +594,17 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
                                PROVENANCE_GROUP: made_by})
     stages["project+write"] = time.perf_counter() - t
     validation = projector.validate() if params.validate else None
-    return JobReport(output, grid, stages, valid, validation)
+    return JobReport(output, grid, stages, valid, validation, clock.report())
+
+
+def _compression_threads(workers: int) -> int:
+    """GDAL's compression threads for a job on ``workers`` threads: one per four.
+
+    Writing and compressing are a quarter of the CTX job's work, so the writing thread
+    alone keeps up with about four workers; on two cores GDAL's thread pool cost
+    0.4-0.5 s more CPU (of 4.2 s) than compressing on the writing thread (measured).
+    """
+    return max(1, workers // 4)
 
 
 @contextlib.contextmanager
