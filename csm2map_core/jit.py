@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
+import threading
 from collections.abc import Callable
 from functools import cache
 from pathlib import Path
@@ -52,7 +53,8 @@ def _load_array_math_without_blas_probe() -> None:
 _load_array_math_without_blas_probe()
 
 __all__ = ["ngjit", "ngjit_kernel", "ngjit_inline", "KERNEL_FLAGS", "KERNEL_MODULES",
-           "jit_disabled", "kernels", "kernel_name", "cache_index", "uncompiled_kernels"]
+           "jit_disabled", "kernels", "kernel_name", "cache_index", "uncompiled_kernels",
+           "compiled_elsewhere", "await_compiled_elsewhere"]
 
 #: Every module that defines numba kernels (tests/test_warmup.py holds the list whole).
 KERNEL_MODULES = (
@@ -198,3 +200,26 @@ def uncompiled_kernels(candidates: list[Any] | None = None) -> list[str]:
         return []
     return [kernel_name(k) for k in (kernels() if candidates is None else candidates)
             if not _cached(k)]
+
+
+_elsewhere: list[Callable[[], None]] = []
+_elsewhere_lock = threading.Lock()
+
+
+def compiled_elsewhere(wait: Callable[[], None]) -> None:
+    """Note that another process is compiling kernels this one will run into numba's
+    cache (csm2map_core.job.precompile); ``wait`` returns when it is done."""
+    with _elsewhere_lock:
+        _elsewhere.append(wait)
+
+
+def await_compiled_elsewhere() -> None:
+    """Before running such kernels: wait for those processes, so that numba loads their
+    machine code from the cache instead of compiling it a second time. Free when none
+    was started."""
+    if not _elsewhere:
+        return
+    with _elsewhere_lock:  # the other block threads wait here too
+        while _elsewhere:
+            _elsewhere[0]()
+            _elsewhere.pop(0)

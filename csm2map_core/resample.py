@@ -45,7 +45,7 @@ import numpy as np
 
 from .cube.special import NULL, VALID
 from .errors import GridError, OptionError
-from .jit import ngjit_inline, ngjit_kernel
+from .jit import await_compiled_elsewhere, ngjit_inline, ngjit_kernel
 
 __all__ = [
     "METHODS",
@@ -472,6 +472,7 @@ def interpolate(
     flat_s = np.ascontiguousarray(sample).ravel()
     out_v = np.empty(flat_l.size, np.float32)
     out_c = np.empty(flat_l.size, np.uint8)
+    await_compiled_elsewhere()
     misses = _points_kernel(image, special, flat_l, flat_s, lines, samples, ol, os_, code,
                             out_v, out_c)
     _raise_misses(int(misses), ol, os_, image.shape)
@@ -614,6 +615,7 @@ def resample_coarse(
     if layers and (layers[0].shape[1:] != node_line.shape or layers[0].ndim != 3):
         raise GridError(f"resample_coarse: height terms {layers[0].shape} do not match the "
                         f"nodes {node_line.shape}")
+    await_compiled_elsewhere()
     misses = _coarse_kernel(image, special, node_line, node_sample, step, h, w, cell_dense,
                             dense_line, dense_sample, lines, samples, ol, os_, code,
                             tuple(layers), out_v, out_c)

@@ -529,8 +529,11 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
                 ) -> JobReport:
     """The ``isistools csm2map`` job: build, project block by block, write, rename."""
     from ..writers import GeoTiffBlockWriter
+    from .precompile import start as start_precompile
 
     params.check_output()
+    # a cold cache: the resampler compiles in a child process, on the core setup leaves idle
+    start_precompile(params)
     output = params.output_path
     stages: dict[str, float] = {}
     clock = JobClock()
