@@ -417,6 +417,27 @@ def test_crs_iau_codes_and_custom_bodies():
     assert p.crs.ellipsoid.semi_major_metre == 1564130.0
 
 
+def test_iau_crs_list_read_from_proj_db_is_pyprojs(monkeypatch):
+    # crs.py reads PROJ's database itself for speed: the list must be pyproj's own query
+    import sqlite3
+
+    from pyproj.database import query_crs_info
+    from pyproj.enums import PJType
+
+    from csm2map_core.projection import crs
+
+    expect = [(i.code, i.name)
+              for i in query_crs_info(auth_name="IAU_2015", pj_types=PJType.GEOGRAPHIC_2D_CRS)]
+    assert len(expect) > 50
+    assert crs._iau_geographic_crss() == expect
+
+    def unreadable(*args, **kw):
+        raise sqlite3.OperationalError("unable to open database file")
+
+    monkeypatch.setattr(sqlite3, "connect", unreadable)
+    assert crs._iau_geographic_crss() == expect  # pyproj's query then
+
+
 def test_planetographic_conversion_by_hand():
     a, b = MARS_RADII
     lat_c = 45.0

@@ -24,23 +24,51 @@ def _iau_geodetic(target: str, a: float, b: float) -> tuple[str, str] | None:
     CRSs of prograde bodies count longitude westward, which GDAL does not expect.
     """
     from pyproj import CRS
-    from pyproj.database import query_crs_info
-    from pyproj.enums import PJType
 
     prefix = f"{target.strip().lower()} (2015)"
-    for info in query_crs_info(auth_name="IAU_2015", pj_types=PJType.GEOGRAPHIC_2D_CRS):
-        if not info.name.lower().startswith(prefix):
+    for code, name in _iau_geographic_crss():
+        if not name.lower().startswith(prefix):
             continue
-        crs = CRS.from_authority("IAU_2015", info.code)
+        crs = CRS.from_authority("IAU_2015", code)
         ell = crs.ellipsoid
         if ell is None:
             continue
         if (abs(ell.semi_major_metre - a) <= 1e-6 * a
                 and abs(ell.semi_minor_metre - b) <= 1e-6 * a):
             if any(ax.direction == "west" for ax in crs.axis_info):
-                return "datum", info.code
-            return "IAU_2015", info.code
+                return "datum", code
+            return "IAU_2015", code
     return None
+
+
+def _iau_geographic_crss() -> list[tuple[str, str]]:
+    """(code, name) of PROJ's IAU_2015 geographic 2D CRSs, not deprecated, in PROJ's order.
+
+    Read from PROJ's database (proj.db, the table of geodetic CRSs) directly: pyproj's
+    ``query_crs_info`` gives the same list but also works out every entry's area of
+    use, 60-90 ms of every job (measured), for the 115 names and codes needed here. If
+    the database cannot be read so, pyproj's query.
+    """
+    import os
+    import sqlite3
+
+    from pyproj.datadir import get_data_dir
+
+    path = os.path.join(get_data_dir(), "proj.db")
+    try:
+        with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as db:
+            rows = db.execute("SELECT code, name FROM geodetic_crs WHERE auth_name = "
+                              "'IAU_2015' AND type = 'geographic 2D' AND deprecated = 0"
+                              ).fetchall()
+        if rows:
+            return [(str(code), str(name)) for code, name in rows]
+    except sqlite3.Error:
+        pass
+    from pyproj.database import query_crs_info
+    from pyproj.enums import PJType
+
+    return [(info.code, info.name)
+            for info in query_crs_info(auth_name="IAU_2015", pj_types=PJType.GEOGRAPHIC_2D_CRS)]
 
 
 def _reference_meridian() -> Any:
