@@ -127,8 +127,9 @@ def _bilinear_taps(img, li, lj, a, b):
 
 @ngjit_inline
 def _cubic_taps(img, li, lj, a, b):
-    # the 16 pixels from window index (li, lj): Keys a = -1 weights, grouped as ISIS
-    # evaluates them
+    # the 16 pixels from window index (li, lj) >= 0: Keys a = -1 weights, grouped as ISIS
+    # evaluates them. Unsigned indices: numba then adds no negative-index wraparound
+    # to each of the 16 reads.
     aa = a * a
     bb = b * b
     wx0 = -a * (1.0 - a) * (1.0 - a)
@@ -139,13 +140,15 @@ def _cubic_taps(img, li, lj, a, b):
     wy1 = 1.0 - 2.0 * bb + bb * b
     wy2 = b * (1.0 + b - bb)
     wy3 = bb * (b - 1.0)
-    r0 = wx0 * img[li, lj] + wx1 * img[li, lj + 1] + wx2 * img[li, lj + 2] - wx3 * img[li, lj + 3]
-    r1 = (wx0 * img[li + 1, lj] + wx1 * img[li + 1, lj + 1] + wx2 * img[li + 1, lj + 2]
-          - wx3 * img[li + 1, lj + 3])
-    r2 = (wx0 * img[li + 2, lj] + wx1 * img[li + 2, lj + 1] + wx2 * img[li + 2, lj + 2]
-          - wx3 * img[li + 2, lj + 3])
-    r3 = (wx0 * img[li + 3, lj] + wx1 * img[li + 3, lj + 1] + wx2 * img[li + 3, lj + 2]
-          - wx3 * img[li + 3, lj + 3])
+    one = np.uint64(1)
+    i0 = np.uint64(li)
+    i1, i2, i3 = i0 + one, i0 + one + one, i0 + one + one + one
+    j0 = np.uint64(lj)
+    j1, j2, j3 = j0 + one, j0 + one + one, j0 + one + one + one
+    r0 = wx0 * img[i0, j0] + wx1 * img[i0, j1] + wx2 * img[i0, j2] - wx3 * img[i0, j3]
+    r1 = wx0 * img[i1, j0] + wx1 * img[i1, j1] + wx2 * img[i1, j2] - wx3 * img[i1, j3]
+    r2 = wx0 * img[i2, j0] + wx1 * img[i2, j1] + wx2 * img[i2, j2] - wx3 * img[i2, j3]
+    r3 = wx0 * img[i3, j0] + wx1 * img[i3, j1] + wx2 * img[i3, j2] - wx3 * img[i3, j3]
     return wy0 * r0 + wy1 * r1 + wy2 * r2 + wy3 * r3
 
 
@@ -383,9 +386,9 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
                 cc = _fast_class(v, ln, sm, lines, samples)
                 ov[c] = v
                 oc[c] = cc
-                todo_line[c] = ln
-                todo_sample[c] = sm
                 if cc == _TODO:
+                    todo_line[c] = ln
+                    todo_sample[c] = sm
                     todo += 1
         if todo == 0:
             continue
