@@ -28,6 +28,9 @@ class _FakeChild:
         self.argv, self.env, self.waited, self.pid = argv, kw["env"], 0, 1
         _FakeChild.made.append(self)
 
+    def poll(self):
+        return None if self.waited == 0 else 0
+
     def wait(self, timeout=None):
         self.waited += 1
         return 0
@@ -38,6 +41,7 @@ def fake_children(monkeypatch):
     _FakeChild.made = []
     monkeypatch.setattr(precompile.subprocess, "Popen", _FakeChild)
     monkeypatch.setattr(precompile, "jit_disabled", lambda: False)
+    monkeypatch.setattr(precompile, "_running", None)
     yield _FakeChild.made
     jit._elsewhere.clear()
 
@@ -66,6 +70,8 @@ def test_a_cold_cache_starts_one_child_and_the_resampler_waits_for_it(fake_child
     assert child.argv[-5:] == [str(DEMO.resolve()), "bilinear", "0", "1", "0"]
     assert child.env["PYTHONPATH"].split(os.pathsep)[0] == str(REPO)
     assert child.waited == 0
+    precompile.start(_params())  # while it runs, no second child
+    assert len(fake_children) == 1
     jit.await_compiled_elsewhere()
     jit.await_compiled_elsewhere()  # once only
     assert child.waited == 1 and jit._elsewhere == []

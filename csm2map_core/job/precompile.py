@@ -33,6 +33,8 @@ log = logging.getLogger(__name__)
 
 #: How long the job waits for the child before compiling for itself (seconds).
 _PATIENCE_S = 120.0
+#: The child this process started last
+_running: subprocess.Popen | None = None
 
 
 def _needs(params: Cam2MapParameters) -> tuple[bool, bool]:
@@ -50,6 +52,9 @@ def start(params: Cam2MapParameters) -> None:
     from .. import resample
     from ..cube import pixels
 
+    global _running
+    if _running is not None and _running.poll() is None:
+        return  # one child at a time (a batch's jobs start side by side)
     coarse, points = _needs(params)
     wanted = [pixels._decode_tiles, *([resample._coarse_kernel] if coarse else []),
               *([resample._points_kernel] if points else [])]
@@ -68,6 +73,7 @@ def start(params: Cam2MapParameters) -> None:
     except OSError as exc:  # no child: the job compiles for itself, as without this
         log.debug("no background compile: %s", exc)
         return
+    _running = child
     log.debug("compiling the resampler in process %d", child.pid)
 
     def wait() -> None:
