@@ -120,9 +120,15 @@ def _read(img, cls, i, j, lines, samples, ol, os_):
 
 @ngjit_inline
 def _bilinear_taps(img, li, lj, a, b):
-    # the four pixels from window index (li, lj), fractions a (samples) and b (lines)
-    return ((1.0 - a) * (1.0 - b) * img[li, lj] + a * (1.0 - b) * img[li, lj + 1]
-            + (1.0 - a) * b * img[li + 1, lj] + a * b * img[li + 1, lj + 1])
+    # the four pixels from window index (li, lj) >= 0, fractions a (samples) and b
+    # (lines); unsigned indices as in _cubic_taps
+    one = np.uint64(1)
+    i0 = np.uint64(li)
+    j0 = np.uint64(lj)
+    i1 = i0 + one
+    j1 = j0 + one
+    return ((1.0 - a) * (1.0 - b) * img[i0, j0] + a * (1.0 - b) * img[i0, j1]
+            + (1.0 - a) * b * img[i1, j0] + a * b * img[i1, j1])
 
 
 @ngjit_inline
