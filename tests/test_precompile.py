@@ -13,6 +13,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from test_warmup import _COUNT_COMPILES, _env
 
 from csm2map_core import jit
 from csm2map_core.job import precompile
@@ -86,24 +87,14 @@ def test_the_child_runs_the_kernels_it_is_asked_for(tmp_path):
 @needs_jit
 def test_a_cold_job_loads_the_resampler_the_child_compiled(tmp_path):
     cache = tmp_path / "numba"
-    code = textwrap.dedent(f"""
+    code = _COUNT_COMPILES + textwrap.dedent(f"""
         import json
-        from numba.core import event
-        compiled = []
-        class Count(event.Listener):
-            def on_start(self, ev):
-                compiled.append(ev.data["dispatcher"].py_func.__qualname__)
-            def on_end(self, ev):
-                pass
-        event.register("numba:compile", Count())
         from csm2map_core.cli import main
         assert main(["csm2map", {str(DEMO)!r}, {str(tmp_path / "out.tif")!r}, "-q",
                      "-r", "60"]) == 0
         print(json.dumps(compiled))
     """)
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(REPO))
-    env.pop("NUMBA_DISABLE_JIT", None)
-    run = subprocess.run([sys.executable, "-c", code], env=env, cwd=REPO, text=True,
+    run = subprocess.run([sys.executable, "-c", code], env=_env(cache), cwd=REPO, text=True,
                          capture_output=True, timeout=900)
     assert run.returncode == 0, run.stderr[-2000:]
     compiled = json.loads(run.stdout.strip().splitlines()[-1])
