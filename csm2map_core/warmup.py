@@ -115,7 +115,8 @@ def _decode_every_pixel_type(folder: Path) -> None:
         open_cube(path).read(1, lines=(5, 30), samples=(20, 38))
 
 
-_WARPS: tuple[dict[str, Any], ...] = ({}, {"dense": True}, {"warp": "isis"}, {"warp": "isis", "warp_tile": 16})
+_WARPS: tuple[dict[str, Any], ...] = ({}, {"dense": True}, {"warp": "isis"},
+                                      {"warp": "isis", "warp_tile": 16})
 
 
 def _project(cube: Path, isd: Path | None, shape_model: str = "auto",

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from conftest import data_root, golden_root, need
 from instrument_cases import case_names, grid_points, load_case
+from test_history import appended_entry
 
 from csm2map_core.camera import sensor_from_isd
 from csm2map_core.camera.state import (
@@ -450,7 +451,8 @@ def _check_csminit_label(src: Path, out: Path, isd: dict) -> None:
             assert str(got) == str(value) or got == value
     # the pixels are the same bytes
     assert np.array_equal(before.read_raw(), after.read_raw())
-    assert after.history() == before.history()
+    params = appended_entry(before.history(), after.history(), "csminit")
+    assert params["FROM"] == str(src) and params["TO"] == str(out)
 
 
 def read_blob_state(cube: Path) -> CsmState:

@@ -37,6 +37,7 @@ import shapely
 from conftest import need
 from shapely.affinity import translate
 from shapely.geometry import MultiPolygon, Polygon
+from test_history import appended_entry
 from test_thin_images import _position_table, _rotation_table
 
 from csm2map_core.camera import sensor_from_isd
@@ -472,6 +473,10 @@ def test_isistools_footprintinit_writes_what_projector_reads(data_dir, tmp_path,
     assert "footprint written" in err and "33 vertices" in err and "SINC = 100" in err
     cube = open_cube(cube_path)
     assert find_object(cube.label, "Polygon", "Footprint") is not None
+    params = appended_entry(open_cube(g / "5165r.cub").history(), cube.history(),
+                            "footprintinit")
+    assert params == {"FROM": str(cube_path), "SINC": "100", "LINC": "100",
+                      "INCREASEPRECISION": "no"}
     after = Projector.from_cube(cube_path, kernels=kernels)
     assert after.footprint_source == "read"
     assert after.footprint_lonlat.equals_exact(before.footprint_lonlat, 1e-12)

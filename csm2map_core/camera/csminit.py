@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..cube.history import history_update
 from ..cube.reader import open_cube
 from ..cube.rewrite import BlobSpec, rewrite_cube
 from ..errors import OptionError
@@ -47,6 +48,9 @@ REMOVED_BLOBS = (("String", "CSMState"), ("Table", "InstrumentPointing"),
                  ("Table", "InstrumentPosition"), ("Table", "BodyRotation"),
                  ("Table", "SunPosition"), ("Table", "CameraStatistics"),
                  ("Polygon", "Footprint"), ("NaifKeywords", None))
+
+
+CSMINIT_DESCRIPTION = "a CSM model state attached to the cube (csm2map's csminit)"
 
 
 def csm_info_group(state: CsmState, reference: str) -> dict[str, Any]:
@@ -109,8 +113,11 @@ def csminit(source: str | os.PathLike[str], out: str | os.PathLike[str] | None =
     if isinstance(naif, dict) and naif:
         objects.append(("NaifKeywords", {str(k): v for k, v in naif.items()}))
     dest = Path(source) if in_place else Path(out)  # type: ignore[arg-type]
-    rewrite_cube(cube, dest, groups=groups, remove=REMOVED_BLOBS, blobs=[blob],
-                 objects=objects)
+    dropped, history = history_update(cube, "csminit", CSMINIT_DESCRIPTION, {
+        "FROM": source, "TO": None if in_place else out, "STATE": state, "ISD": isd,
+        "SHAPEMODEL": shape_model})
+    rewrite_cube(cube, dest, groups=groups, remove=[*REMOVED_BLOBS, *dropped],
+                 blobs=[blob, history], objects=objects)
     log.info("csminit %s -> %s: %s", source, dest, st.model_name)
     return dest
 

@@ -11,6 +11,7 @@ docs/footprint.md says where this follows ISIS and where it departs.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,9 @@ from .params import Cam2MapParameters
 from .pipeline import open_camera
 
 __all__ = ["FootprintReport", "footprintinit", "write_footprint"]
+
+FOOTPRINTINIT_DESCRIPTION = "the image footprint computed through the camera, written as a " \
+    "Polygon blob (csm2map's footprintinit)"
 
 
 @dataclass(frozen=True)
@@ -66,7 +70,9 @@ def footprintinit(params: Cam2MapParameters, *, sinc: int = SINC, linc: int = LI
     found = image_footprint(camera.sensor, shape, sinc=sinc, linc=linc,
                             increase_precision=increase_precision, limb_test=limb_test)
     if write:
-        write_footprint(given, found.polygon)
+        write_footprint(given, found.polygon, history={
+            "FROM": given, "SINC": found.sinc, "LINC": found.linc,
+            "INCREASEPRECISION": "yes" if increase_precision else "no"})
     return FootprintReport(given, found.polygon, found.sinc, found.linc)
 
 
@@ -80,17 +86,27 @@ def _check_writable(cube: Any, given: Path) -> Path:
     return target
 
 
-def write_footprint(path: str | os.PathLike[str], polygon: Any) -> Path:
+def write_footprint(path: str | os.PathLike[str], polygon: Any,
+                    history: Mapping[str, Any] | None = None) -> Path:
     """Write a lon/lat MULTIPOLYGON into the cube at ``path`` as ISIS's Polygon blob named
     Footprint (replacing one), through a new file renamed over the cube; its mode is
-    kept. Returns ``path``."""
+    kept. With ``history`` (footprintinit's parameters by ISIS's names) the cube's
+    History gets a footprintinit entry, as ISIS's footprintinit adds (docs/history.md).
+    Returns ``path``."""
+    from ..cube.history import history_update
     from ..cube.reader import open_cube
 
     given = Path(path)
     cube = open_cube(given)
     target = _check_writable(cube, given)
     mode = target.stat().st_mode
-    rewrite_cube(cube, target, remove=[("Polygon", "Footprint")],
-                 blobs=[BlobSpec("Polygon", "Footprint", footprint_wkt(polygon))])
+    remove = [("Polygon", "Footprint")]
+    blobs = [BlobSpec("Polygon", "Footprint", footprint_wkt(polygon))]
+    if history is not None:
+        dropped, entry = history_update(cube, "footprintinit", FOOTPRINTINIT_DESCRIPTION,
+                                        history)
+        remove += dropped
+        blobs.append(entry)
+    rewrite_cube(cube, target, remove=remove, blobs=blobs)
     os.chmod(target, mode)
     return given
