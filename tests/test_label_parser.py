@@ -129,3 +129,11 @@ def test_what_the_fast_parser_leaves_to_pvl_parses_as_pvl(body):
 def test_a_damaged_label_is_still_one_line_error():
     with pytest.raises(LabelError, match="not valid PVL|not a PVL statement"):
         L.parse_label("Object = IsisCube\n  A = (1, 2\nEnd_Object\nEnd\n", "bad.cub")
+
+
+def test_a_value_with_units_converts_as_pvls_does():
+    """``int()``/``float()`` of a value with units give the value (pvl's Quantity does:
+    code reading ``NaifFrameCode = -98903 <SPICE ID>`` relies on it)."""
+    m = L._fast_parse(_cleaned(_wrap("  Code = -98903 <SPICE ID>\n  R = 3396.19 <km>\n")))
+    things = m["IsisCube"]["Things"]
+    assert int(things["Code"]) == -98903 and float(things["R"]) == 3396.19

@@ -25,6 +25,12 @@ class Quantity(NamedTuple):
     value: Any
     units: str
 
+    def __int__(self) -> int:
+        return int(self.value)
+
+    def __float__(self) -> float:
+        return float(self.value)
+
 
 class Aggregation(dict):
     """An ordered mapping that may hold a key more than once (pvl's OrderedMultiDict).

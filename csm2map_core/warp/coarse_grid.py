@@ -244,6 +244,9 @@ class HeightLayers:
     at_line: np.ndarray
     at_sample: np.ndarray
     relief: np.ndarray
+    #: per node: seen on the sphere but without usable terms (a global DEM's seam between
+    #: its neighbours, no DEM radius under it): its cells take the camera through the DEM
+    lost: np.ndarray
 
     def kernel_arguments(self) -> tuple:
         """What the resampler takes as ``layers`` (resample.resample_coarse): the node
@@ -334,6 +337,7 @@ def _height_layers(sensor: SensorModel, shape: DemShape, grid: MapGrid, xx: np.n
         jump[1:, :] |= np.abs(np.diff(dem_sample, axis=0)) > 0.5 * dem_width
         jump[:-1, :] |= jump[1:, :].copy()
     unusable = ~np.isfinite(bound) | ~np.isfinite(dem_line) | jump
+    lost = unusable & np.isfinite(line0)
     line0 = np.where(unusable, np.nan, line0)
     sample0 = np.where(unusable, np.nan, sample0)
     values, special = shape.pixels
@@ -357,7 +361,7 @@ def _height_layers(sensor: SensorModel, shape: DemShape, grid: MapGrid, xx: np.n
     layers = HeightLayers(r0, d1_line, d2_line, d1_sample, d2_sample, dem_line, dem_sample,
                           values, special, np.where(unusable, 0.0, bound),
                           np.where(unusable, np.nan, at_line),
-                          np.where(unusable, np.nan, at_sample), np.nan_to_num(relief))
+                          np.where(unusable, np.nan, at_sample), np.nan_to_num(relief), lost)
     return line0, sample0, layers, ny * nx + 2 * len(rows) * len(cols)
 
 
@@ -443,6 +447,7 @@ def coordinate_field(
     exact = ((any_failed & ~all_failed) | (curvature > refine_tolerance * gain)) & ~outside
     if layers is not None:  # a curved sphere: a sub-grid would not know the DEM either
         exact |= (curvature > refine_tolerance) & ~outside
+        exact |= _cell_max(layers.lost)
     curved = (curvature > refine_tolerance) & ~exact & ~outside
     if curved.mean() > WHOLE_SUBGRID_FRACTION and sub < step:
         # Most of the window curves: a finer coarse grid everywhere is cheaper.
