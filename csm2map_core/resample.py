@@ -45,7 +45,7 @@ import numpy as np
 
 from .cube.special import NULL, VALID
 from .errors import GridError, OptionError
-from .jit import ngjit_inline, ngjit_kernel
+from .jit import await_compiled_elsewhere, ngjit_inline, ngjit_kernel
 
 __all__ = [
     "METHODS",
@@ -120,15 +120,22 @@ def _read(img, cls, i, j, lines, samples, ol, os_):
 
 @ngjit_inline
 def _bilinear_taps(img, li, lj, a, b):
-    # the four pixels from window index (li, lj), fractions a (samples) and b (lines)
-    return ((1.0 - a) * (1.0 - b) * img[li, lj] + a * (1.0 - b) * img[li, lj + 1]
-            + (1.0 - a) * b * img[li + 1, lj] + a * b * img[li + 1, lj + 1])
+    # the four pixels from window index (li, lj) >= 0, fractions a (samples) and b
+    # (lines); unsigned indices as in _cubic_taps
+    one = np.uint64(1)
+    i0 = np.uint64(li)
+    j0 = np.uint64(lj)
+    i1 = i0 + one
+    j1 = j0 + one
+    return ((1.0 - a) * (1.0 - b) * img[i0, j0] + a * (1.0 - b) * img[i0, j1]
+            + (1.0 - a) * b * img[i1, j0] + a * b * img[i1, j1])
 
 
 @ngjit_inline
 def _cubic_taps(img, li, lj, a, b):
-    # the 16 pixels from window index (li, lj): Keys a = -1 weights, grouped as ISIS
-    # evaluates them
+    # the 16 pixels from window index (li, lj) >= 0: Keys a = -1 weights, grouped as ISIS
+    # evaluates them. Unsigned indices: numba then adds no negative-index wraparound
+    # to each of the 16 reads.
     aa = a * a
     bb = b * b
     wx0 = -a * (1.0 - a) * (1.0 - a)
@@ -139,13 +146,15 @@ def _cubic_taps(img, li, lj, a, b):
     wy1 = 1.0 - 2.0 * bb + bb * b
     wy2 = b * (1.0 + b - bb)
     wy3 = bb * (b - 1.0)
-    r0 = wx0 * img[li, lj] + wx1 * img[li, lj + 1] + wx2 * img[li, lj + 2] - wx3 * img[li, lj + 3]
-    r1 = (wx0 * img[li + 1, lj] + wx1 * img[li + 1, lj + 1] + wx2 * img[li + 1, lj + 2]
-          - wx3 * img[li + 1, lj + 3])
-    r2 = (wx0 * img[li + 2, lj] + wx1 * img[li + 2, lj + 1] + wx2 * img[li + 2, lj + 2]
-          - wx3 * img[li + 2, lj + 3])
-    r3 = (wx0 * img[li + 3, lj] + wx1 * img[li + 3, lj + 1] + wx2 * img[li + 3, lj + 2]
-          - wx3 * img[li + 3, lj + 3])
+    one = np.uint64(1)
+    i0 = np.uint64(li)
+    i1, i2, i3 = i0 + one, i0 + one + one, i0 + one + one + one
+    j0 = np.uint64(lj)
+    j1, j2, j3 = j0 + one, j0 + one + one, j0 + one + one + one
+    r0 = wx0 * img[i0, j0] + wx1 * img[i0, j1] + wx2 * img[i0, j2] - wx3 * img[i0, j3]
+    r1 = wx0 * img[i1, j0] + wx1 * img[i1, j1] + wx2 * img[i1, j2] - wx3 * img[i1, j3]
+    r2 = wx0 * img[i2, j0] + wx1 * img[i2, j1] + wx2 * img[i2, j2] - wx3 * img[i2, j3]
+    r3 = wx0 * img[i3, j0] + wx1 * img[i3, j1] + wx2 * img[i3, j2] - wx3 * img[i3, j3]
     return wy0 * r0 + wy1 * r1 + wy2 * r2 + wy3 * r3
 
 
@@ -383,9 +392,9 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
                 cc = _fast_class(v, ln, sm, lines, samples)
                 ov[c] = v
                 oc[c] = cc
-                todo_line[c] = ln
-                todo_sample[c] = sm
                 if cc == _TODO:
+                    todo_line[c] = ln
+                    todo_sample[c] = sm
                     todo += 1
         if todo == 0:
             continue
@@ -472,6 +481,7 @@ def interpolate(
     flat_s = np.ascontiguousarray(sample).ravel()
     out_v = np.empty(flat_l.size, np.float32)
     out_c = np.empty(flat_l.size, np.uint8)
+    await_compiled_elsewhere()
     misses = _points_kernel(image, special, flat_l, flat_s, lines, samples, ol, os_, code,
                             out_v, out_c)
     _raise_misses(int(misses), ol, os_, image.shape)
@@ -614,6 +624,7 @@ def resample_coarse(
     if layers and (layers[0].shape[1:] != node_line.shape or layers[0].ndim != 3):
         raise GridError(f"resample_coarse: height terms {layers[0].shape} do not match the "
                         f"nodes {node_line.shape}")
+    await_compiled_elsewhere()
     misses = _coarse_kernel(image, special, node_line, node_sample, step, h, w, cell_dense,
                             dense_line, dense_sample, lines, samples, ol, os_, code,
                             tuple(layers), out_v, out_c)
