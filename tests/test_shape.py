@@ -117,3 +117,80 @@ def test_shape_option_rules(tmp_path, monkeypatch):
     write_cube(bad, np.zeros((2, 2), np.float32))
     with pytest.raises(ShapeModelError, match="not a map-projected"):
         shape_from_option(str(bad), None, MARS)
+
+
+# --------------------------------------------------------------------------- wrong DEMs
+
+EUROPA = (1564130.0, 1564130.0, 1560930.0)
+
+
+def _dem(path, target, radii_m, lat=(-30.0, 0.0), lon=(150.0, 190.0), size=(16, 32)):
+    """A small SimpleCylindrical radius DEM of ``target`` over lat/lon (degrees)."""
+    a = radii_m if np.isscalar(radii_m) else float(np.max(radii_m))
+    res = a * np.radians(lon[1] - lon[0]) / size[1]
+    mapping = {"ProjectionName": "SimpleCylindrical", "CenterLongitude": 180.0,
+               "TargetName": target, "EquatorialRadius": a, "PolarRadius": a,
+               "LatitudeType": "Planetocentric", "LongitudeDirection": "PositiveEast",
+               "LongitudeDomain": 360, "MinimumLatitude": lat[0], "MaximumLatitude": lat[1],
+               "MinimumLongitude": lon[0], "MaximumLongitude": lon[1],
+               "UpperLeftCornerX": a * np.radians(lon[0] - 180.0),
+               "UpperLeftCornerY": a * np.radians(lat[1]), "PixelResolution": res}
+    values = np.broadcast_to(np.asarray(radii_m, np.float32), size).copy()
+    return write_cube(path, values, groups={"Mapping": mapping})
+
+
+def test_a_dem_of_another_target_is_refused(mola):
+    """cam2map refuses a map file of another target; a DEM of another target is refused
+    the same way (ISIS's DemShape would intersect the rays with Mars's radii)."""
+    with pytest.raises(ShapeModelError, match="DEM of MARS but the image is of EUROPA"):
+        shape_from_option(str(mola), None, EUROPA, "Europa")
+    assert isinstance(shape_from_option(str(mola), None, MARS, "MARS"), DemShape)
+
+
+def test_a_dem_of_heights_or_dns_is_refused(tmp_path):
+    heights = _dem(tmp_path / "heights.cub", "Europa", np.linspace(-900, 1200, 32))
+    with pytest.raises(ShapeModelError, match=r"-900\.\.1200, not radii of EUROPA"):
+        DemShape(heights, EUROPA, "EUROPA")
+    radii = _dem(tmp_path / "radii.cub", "Europa", 1561000.0 + np.linspace(-900, 1200, 32))
+    assert DemShape(radii, EUROPA, "EUROPA").name == "DEM radii.cub"
+
+
+def test_a_dem_that_misses_the_image_is_refused_and_one_that_covers_it_is_not(data_dir,
+                                                                              tmp_path):
+    """ISIS's DemShape meets no surface where the DEM has no radius: none anywhere under
+    the image is an error, with the grid given (matchmap) as without."""
+    from conftest import need
+
+    from csm2map_core.job.pipeline import Projector
+    from csm2map_core.shape.ground import require_surface
+
+    folder = data_dir / "galileo"
+    kernels = [str(need(folder / k)) for k in ("ssiAddendum005.ti", "pck00008_europa.tpc")]
+    projector = Projector.from_cube(need(folder / "5165r.cub"), kernels=kernels,
+                                    map_file=folder / "5165r.map.cub", matchmap=True)
+    far = _dem(tmp_path / "far.cub", "Europa", 1561000.0, lat=(50.0, 70.0), lon=(10.0, 40.0))
+    with pytest.raises(ShapeModelError, match="meets no surface of the DEM far.cub"):
+        projector.with_params(shape_model=str(far))
+    with pytest.raises(ShapeModelError, match="meets no surface"):
+        Projector.from_cube(folder / "5165r.cub", kernels=kernels, shape_model=str(far),
+                            map_file=folder / "5165r.map.cub", matchmap=True)
+    near = _dem(tmp_path / "near.cub", "Europa", 1561000.0)
+    require_surface(projector.sensor, DemShape(near, EUROPA, "EUROPA"))
+    assert projector.with_params(shape_model=str(near)).shape.name == "DEM near.cub"
+
+
+def test_the_cli_refuses_a_mars_dem_under_europa(data_dir, mola, tmp_path, capsys):
+    """Before: a product written and exit 0. Now one line, exit 1, no file."""
+    from conftest import need
+
+    from csm2map_core.cli import main
+
+    folder = data_dir / "galileo"
+    out = tmp_path / "europa_on_mars.tif"
+    argv = ["csm2map", str(need(folder / "5165r.cub")), str(out), f"--shape-model={mola}",
+            "-q", *[a for k in ("ssiAddendum005.ti", "pck00008_europa.tpc")
+                    for a in ("--kernel", str(folder / k))]]
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "DEM of MARS but the image is of EUROPA" in err
+    assert not out.exists() and not list(tmp_path.iterdir())

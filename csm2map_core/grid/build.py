@@ -27,6 +27,7 @@ from ..shape.ground import (
     image_points_to_ground,
     inside_image,
     map_to_image,
+    no_surface_error,
     pixel_resolution,
     surface_points,
     visible,
@@ -194,10 +195,7 @@ def camera_ground_range(sensor: SensorModel, shape: ShapeModel,
     good = np.isfinite(points[:, 0])
     if not good.any():
         if isinstance(shape, DemShape):
-            raise GridError(f"the camera meets no surface of the {shape.name}: the DEM has "
-                            "no radius under the image (Null or outside it, e.g. near a "
-                            "pole); use a DEM that covers the image or --shape-model "
-                            "ellipsoid")
+            raise no_surface_error(shape)
         raise GridError("the camera misses the target everywhere (or its SPICE is off)")
     line, sample, points = line[good], sample[good], points[good]
     lat, lon, _ = xyz_to_latlon(points)

@@ -31,6 +31,7 @@ from ..grid.map_grid import MapGrid
 from ..grid.parallel import blocks, default_workers, prefetched, strips, thread_map
 from ..isd.builder import isd_from_cube, load_isd
 from ..resample import interpolate, resample_coarse, source_window
+from ..shape.ground import require_surface
 from ..shape.models import ShapeModel, shape_from_option
 from ..warp.coarse_grid import coordinate_field, expand_field
 from .params import Cam2MapParameters
@@ -94,7 +95,8 @@ class Projector:
         sensor = sensor_from_isd(isd)
         target = _target_name(cube, isd)
         shape = shape_from_option(params.shape_model, cube.group("Kernels"),
-                                  sensor.triaxial_radii)
+                                  sensor.triaxial_radii, target)
+        require_surface(sensor, shape)
         if grid is None:
             scale = _summing_scale(cube, sensor) if params.isd is None else (1.0, 1.0)
             grid = build_grid(params.grid_request(), sensor, shape, target, summing_scale=scale)
@@ -115,7 +117,8 @@ class Projector:
         shape = self.shape
         if params.shape_model != self.params.shape_model:
             shape = shape_from_option(params.shape_model, self.cube.group("Kernels"),
-                                      self.sensor.triaxial_radii)
+                                      self.sensor.triaxial_radii, self.target)
+            require_surface(self.sensor, shape)
         projector = replace(self, params=params, shape=shape)
         projector._check_footprint()
         return projector

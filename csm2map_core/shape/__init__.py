@@ -15,6 +15,6 @@ _EXPORTS = {
     "models": ("ShapeModel", "EllipsoidShape", "DemShape", "shape_from_option", "latlon_to_xyz",
                "xyz_to_latlon"),
     "ground": ("map_to_image", "ground_to_map", "image_points_to_ground", "visible", "occluded",
-               "pixel_resolution"),
+               "pixel_resolution", "require_surface"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -11,8 +11,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import ShapeModelError
 from ..projection.registry import MapProjection
-from .models import ShapeModel, latlon_to_xyz, xyz_to_latlon
+from .models import DemShape, ShapeModel, latlon_to_xyz, xyz_to_latlon
 
 if TYPE_CHECKING:
     from ..camera.base import SensorModel
@@ -27,7 +28,12 @@ __all__ = [
     "ground_to_map",
     "occluded",
     "OCCLUSION_DEGREES",
+    "require_surface",
+    "no_surface_error",
 ]
+
+#: Image points per side of the lattice :func:`require_surface` looks through.
+SURFACE_PROBES = 17
 
 
 def image_points_to_ground(sensor: SensorModel, shape: ShapeModel, line, sample) -> np.ndarray:
@@ -35,6 +41,27 @@ def image_points_to_ground(sensor: SensorModel, shape: ShapeModel, line, sample)
     line = np.atleast_1d(np.asarray(line, dtype=np.float64))
     sample = np.atleast_1d(np.asarray(sample, dtype=np.float64))
     return shape.intersect(*sensor.rays(line, sample))
+
+
+def no_surface_error(shape: DemShape) -> ShapeModelError:
+    """The one-line error for a DEM with no radius anywhere under the image."""
+    return ShapeModelError(
+        f"the camera meets no surface of the {shape.name}: the DEM has no radius under the "
+        "image (Null or outside it, e.g. near a pole); use a DEM that covers the image or "
+        "--shape-model ellipsoid")
+
+
+def require_surface(sensor: SensorModel, shape: ShapeModel) -> None:
+    """Refuse a DEM that has no radius under any point of a lattice over the image
+    (edges included): ISIS's DemShape then meets no surface anywhere, and cam2map fails;
+    a DEM covering part of the image is fine (its other pixels are Null, as in ISIS)."""
+    if not isinstance(shape, DemShape):
+        return
+    lines, samples = sensor.image_size
+    ll, ss = np.meshgrid(np.linspace(0.0, lines, SURFACE_PROBES),
+                         np.linspace(0.0, samples, SURFACE_PROBES), indexing="ij")
+    if not np.isfinite(image_points_to_ground(sensor, shape, ll.ravel(), ss.ravel())).any():
+        raise no_surface_error(shape)
 
 
 def surface_points(shape: ShapeModel, lat_c: np.ndarray, lon_e: np.ndarray) -> np.ndarray:

@@ -9,6 +9,12 @@ Two shapes, as ISIS has them for cam2map:
   Multiplier applied, special pixels unknown), interpolated bilinearly as ISIS's
   DemShape does, with the 0/360 seam of global DEMs wrapped.
 
+A DEM is refused in one line when it cannot be the surface of the image's target
+(docs/shape_models.md): not map-projected (as ISIS refuses it), of another target (as
+cam2map refuses a map file of another target), or holding values that are not radii
+of the target (heights, DNs). A DEM with no radius anywhere under the image is refused
+by :func:`csm2map_core.shape.ground.require_surface`.
+
 Latitudes here are planetocentric degrees and longitudes positive east; ground points
 are body-fixed metres.
 """
@@ -40,6 +46,9 @@ log = logging.getLogger(__name__)
 
 _MAX_DEM_ITERATIONS = 50
 _DEM_TOLERANCE_M = 1e-4
+#: A DEM's radii must reach into [RADIUS_FACTORS[0] x the smallest, RADIUS_FACTORS[1] x
+#: the largest] radius of the target to be a DEM of it (docs/shape_models.md).
+RADIUS_FACTORS = (0.5, 2.0)
 
 
 def latlon_to_xyz(lat_c: np.ndarray, lon_e: np.ndarray, radius: np.ndarray) -> np.ndarray:
@@ -97,9 +106,13 @@ class EllipsoidShape:
 
 
 class DemShape:
-    """An ISIS DEM cube of radii (metres), bilinear like ISIS's DemShape."""
+    """An ISIS DEM cube of radii (metres), bilinear like ISIS's DemShape.
 
-    def __init__(self, path: str | PathLike[str], radii: tuple[float, float, float]) -> None:
+    ``target``: the image's target; a DEM whose Mapping group names another is refused.
+    """
+
+    def __init__(self, path: str | PathLike[str], radii: tuple[float, float, float],
+                 target: str | None = None) -> None:
         from ..cube.reader import open_cube
         from ..projection.registry import projection_from_mapping
 
@@ -114,6 +127,7 @@ class DemShape:
                     f"{self.path}: not a map-projected cube (no Mapping group), so it cannot "
                     "be a DEM; pass an ISIS DEM cube or --shape-model ellipsoid"
                 )
+            _check_target(self.path, mapping, target)
             self._projection = projection_from_mapping(mapping)
             values, special = cube.read(band=1)
         except ShapeModelError:
@@ -129,6 +143,7 @@ class DemShape:
         good = values[special == 0]
         if good.size == 0:
             raise ShapeModelError(f"DEM {self.path} has no valid pixel")
+        _check_radii(self.path, float(good.min()), float(good.max()), radii, target)
         self._radius_range = (float(good.max()) + 1.0, float(good.min()) - 1.0)
         self._special = np.ascontiguousarray(special)
         log.info("DEM %s: %d x %d pixels at %.1f m", self.path, *values.shape[::-1], self._res)
@@ -215,12 +230,39 @@ class DemShape:
         return out
 
 
-def shape_from_option(option: str, kernels_group: dict | None, radii: tuple[float, float, float]):
+def _check_target(path: Path, mapping: dict, target: str | None) -> None:
+    """cam2map's rule for a map file of another target, applied to a DEM (ISIS itself
+    would intersect the image's rays with the other body's radii)."""
+    named = str(mapping.get("TargetName") or "").strip()
+    if target and named and named.upper() != target.strip().upper():
+        raise ShapeModelError(
+            f"DEM {path.name} is a DEM of {named.upper()} but the image is of "
+            f"{target.strip().upper()}; give a DEM of {target.strip().upper()} or "
+            "--shape-model ellipsoid")
+
+
+def _check_radii(path: Path, low: float, high: float, radii: tuple[float, float, float],
+                 target: str | None) -> None:
+    """Refuse a DEM whose valid pixels all lie far from the target's radii: heights
+    above a datum, or a cube of DNs (ISIS's rays would meet no surface)."""
+    lo, hi = RADIUS_FACTORS[0] * min(radii), RADIUS_FACTORS[1] * max(radii)
+    if high < lo or low > hi:
+        body = target.strip().upper() if target else "the target"
+        raise ShapeModelError(
+            f"DEM {path.name} holds {low:.6g}..{high:.6g}, not radii of {body} "
+            f"({min(radii):.6g}..{max(radii):.6g} m): an ISIS DEM holds radii in metres "
+            "(heights need the datum added, e.g. as the cube's Base); give a DEM of radii "
+            "or --shape-model ellipsoid")
+
+
+def shape_from_option(option: str, kernels_group: dict | None, radii: tuple[float, float, float],
+                      target: str | None = None):
     """The shape model for ``--shape-model auto|ellipsoid|PATH``.
 
     ``auto`` follows the cube's Kernels group ShapeModel: Null or Ellipsoid -> the
     triaxial ellipsoid; a DEM named there must be found under ``$ISISDATA``, else a
     :class:`ShapeModelError` says how to fix it (there is no silent fallback).
+    ``target`` (the image's) makes a DEM of another body an error.
     """
     choice = (option or "auto").strip()
     if choice.lower() == "ellipsoid":
@@ -235,10 +277,10 @@ def shape_from_option(option: str, kernels_group: dict | None, radii: tuple[floa
                 f"the cube's ShapeModel {named} was not found (set $ISISDATA to the folder "
                 "holding it, pass --shape-model PATH, or --shape-model ellipsoid)"
             )
-        return DemShape(path, radii)
+        return DemShape(path, radii, target)
     path = Path(choice)
     if not path.exists():
         raise ShapeModelError(
             f"--shape-model {choice}: no such file; give an ISIS DEM cube, 'auto' or 'ellipsoid'"
         )
-    return DemShape(path, radii)
+    return DemShape(path, radii, target)
