@@ -2,186 +2,62 @@
 
 :class:`ViewerData` holds the projector on the comparison grid, the reference product
 (the ISIS cam2map cube, or in the demo the dense exact projection), the raw cube band,
-footprints, the messages about what could not be loaded, and the whole csm2map products
-already built (``viewer.product``), one per settings. Nothing here projects, resamples
-or compares on its own: the engine does (``Projector``, ``iter_blocks``,
-``classify_pixels``, ``compare_arrays``).
+the footprint, the DEMs a page may choose, the messages about what could not be loaded,
+and the store of whole csm2map products (``viewer.store``), shared by sessions. Nothing
+here projects, resamples or compares on its own: the engine does (``Projector``,
+``iter_blocks``, ``classify_pixels``, ``compare_arrays``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-import os
-import threading
-import time
-from collections import OrderedDict
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
-from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from csm2map_core.cube import special as sp
-from csm2map_core.errors import Csm2MapError
+from csm2map_core.errors import Csm2MapError, OptionError
 
-from .aggregate import mean_pyramid
 from .geometry import geometry_rings, split_at_nan
-from .product import SATURATED, STRETCH_SAMPLE, ProductCache, build_product
-from .stretch import Stretch, compute_stretch
+from .paths import AllowedFiles
+from .product import SATURATED, CompareAs, build_product
+from .reference import RawImage, Reference, dn_format
+from .store import ProductJob, ProductStore
 
 if TYPE_CHECKING:
     from csm2map_core.grid.map_grid import MapGrid
     from csm2map_core.job.params import Cam2MapParameters
     from csm2map_core.job.pipeline import Projector
 
-__all__ = ["Reference", "RawImage", "ViewerData", "ProductJob", "same_grid",
-           "PRODUCT_MEMORY", "SYNC_PIXELS"]
+__all__ = ["ViewerData", "same_grid", "PRODUCT_BYTES_PER_PX"]
 
 log = logging.getLogger(__name__)
-
-
-def _physical_memory() -> int:
-    """The machine's memory in bytes (8 GiB where the system does not say)."""
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, OSError, ValueError):  # AttributeError: no sysconf (Windows)
-        return 8 << 30
-
 
 #: Bytes a whole product holds per grid pixel: csm2map's values and classes (5), with a
 #: reference the difference and flags (5 more), and their pyramids (a third on top);
 #: the CTX product (87.6 Mpx, with a reference) measured 1139 MB.
 PRODUCT_BYTES_PER_PX = {False: 7, True: 14}
-#: Memory the whole products of one input may hold together: 4 GiB, or a quarter of
-#: the machine's memory where that is less. A product that does not fit is shown live
-#: only (zoomed-out views then are previews, and say so).
-PRODUCT_MEMORY = min(4 << 30, _physical_memory() // 4)
-#: Products up to this many pixels are built before the first view is shown (a second
-#: or less); larger ones in the background while the first views are computed live.
-SYNC_PIXELS = 4_000_000
-#: Whole products kept per input at most (the current settings and the previous one,
-#: so that toggling back is instant), as far as PRODUCT_MEMORY holds them.
-PRODUCTS_KEPT = 2
-_INTEGER_TYPES = ("UnsignedByte", "SignedWord", "UnsignedWord")
-
-
-def dn_format(pixel_type: str | None, base: float = 0.0, multiplier: float = 1.0) -> str:
-    """Format of stored DNs: integers for unscaled integer cubes, else 3 decimals."""
-    integer = (pixel_type in _INTEGER_TYPES and multiplier == 1.0
-               and float(base).is_integer())
-    return ".0f" if integer else ".3f"
-
-
-@dataclass(frozen=True)
-class Reference:
-    """The product csm2map is compared with, on ``grid`` (lines x samples).
-
-    ``values`` float32 DN with NaN at special pixels; ``special`` the classes of
-    csm2map_core.cube.special (None: NaN means no data); ``saturation`` the DNs that
-    Lrs/Lis and His/Hrs stand for (see csm2map_core.compare); ``name`` how the panes call
-    it; ``dn_format`` how its DNs print (integers for an integer cube).
-    """
-
-    values: np.ndarray
-    grid: MapGrid
-    name: str
-    description: str
-    special: np.ndarray | None = None
-    saturation: tuple[float, float] | None = None
-    dn_format: str = ".3f"
-
-    @cached_property
-    def dn(self) -> np.ndarray:
-        """The values with saturated pixels at their saturation DN (as compared)."""
-        if self.special is None or self.saturation is None:
-            return self.values
-        out = self.values.copy()
-        out[(self.special == sp.LRS) | (self.special == sp.LIS)] = self.saturation[0]
-        out[(self.special == sp.HIS) | (self.special == sp.HRS)] = self.saturation[1]
-        return out
-
-    @cached_property
-    def levels(self) -> list[np.ndarray]:
-        """Mean pyramid of ``dn`` (level 0: the pixels)."""
-        return mean_pyramid(self.dn)
-
-    def valid_sample(self, limit: int = 4_000_000) -> np.ndarray:
-        """Values of non-special pixels (every n-th of a large product)."""
-        step = max(1, -(-self.values.size // limit))
-        v = self.values.reshape(-1)[::step]
-        return v[np.isfinite(v)]
-
-    def class_name(self, row: int, col: int) -> str:
-        """ISIS's name of the pixel's class ("Valid", "Null", "Hrs", ...)."""
-        if self.special is None:
-            return "Valid" if np.isfinite(self.values[row, col]) else "Null"
-        return sp.CLASS_NAMES[int(self.special[row, col])]
-
-
-@dataclass
-class RawImage:
-    """The cube's first band: ``values`` float32 DN (NaN at Null, saturated pixels at
-    the pixel type's extremes), ``special`` the classes, and how its DNs print;
-    ``levels`` its mean pyramid for the raw pane."""
-
-    values: np.ndarray
-    special: np.ndarray | None
-    dn_format: str = ".3f"
-    _stretches: dict[str, Stretch] = field(default_factory=dict, repr=False)
-
-    @cached_property
-    def levels(self) -> list[np.ndarray]:
-        return mean_pyramid(self.values)
-
-    def stretch(self, mode: str) -> Stretch:
-        """The raw pane's stretch of the valid pixels (every n-th of a large cube), once
-        per mode for all sessions."""
-        if mode not in self._stretches:
-            ok = self.values if self.special is None else self.values[self.special == sp.VALID]
-            step = max(1, ok.size // STRETCH_SAMPLE)
-            self._stretches[mode] = compute_stretch(ok.reshape(-1)[::step], mode)
-        return self._stretches[mode]
-
-    def class_name(self, line: int, sample: int) -> str:
-        if self.special is None:
-            return "Valid"
-        return sp.CLASS_NAMES[int(self.special[line, sample])]
-
-
-@dataclass
-class ProductJob:
-    """A whole product being built (or built): ``future`` gives the ProductCache."""
-
-    future: Future
-    started: float = field(default_factory=time.perf_counter)
-    progress: float = 0.0
-
-    def ready(self) -> ProductCache | None:
-        """The product when it is built (None while building or when it failed)."""
-        if not self.future.done() or self.future.exception() is not None:
-            return None
-        return self.future.result()
-
-    def eta_s(self) -> float | None:
-        """Seconds left, from the progress so far."""
-        if self.progress <= 0.02:
-            return None
-        spent = time.perf_counter() - self.started
-        return spent * (1.0 - self.progress) / self.progress
 
 
 def same_grid(a: MapGrid, b: MapGrid) -> bool:
     """True when ``csm2map-compare`` would call the two grids identical."""
+    return grid_report(a, b)[0]
+
+
+def grid_report(reference: MapGrid, csm: MapGrid) -> tuple[bool, str]:
+    """(identical, csm2map-compare's grid line) of csm2map's own grid against the
+    reference's."""
     from csm2map_core.compare.products import match_grids
     from csm2map_core.errors import GridError
 
     try:
-        return match_grids(a, b).identical
-    except GridError:
-        return False
+        match = match_grids(reference, csm)
+    except GridError as exc:
+        return False, str(exc)
+    return match.identical, match.report
 
 
 @dataclass
@@ -191,6 +67,10 @@ class ViewerData:
     ``projector`` is None when the cube cannot be projected (then ``messages`` says why);
     ``grid`` is the comparison grid: the reference product's when there is one.
     ``messages`` are warnings shown on the page; ``notes`` quiet facts (which grid).
+    ``footprint`` is the footprint polygon in map x/y and ``image_footprint`` its rings
+    in the raw image; ``footprint_computed`` says it was computed from the camera rather
+    than read from the cube. ``dems`` are the DEMs a page may offer; ``grid_check`` is
+    csm2map-compare's grid line for csm2map's own grid against the reference's.
     """
 
     cube_path: Path | None
@@ -204,126 +84,89 @@ class ViewerData:
     title: str = "csm2map viewer"
     demo: bool = False
     notes: list[str] = field(default_factory=list)
-    #: Whole products by settings, the latest last (see :meth:`product_job`).
-    products: OrderedDict = field(default_factory=OrderedDict, repr=False)
-    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
-    _builder: ThreadPoolExecutor | None = field(default=None, repr=False)
+    footprint_computed: bool = False
+    dems: AllowedFiles = field(default_factory=AllowedFiles)
+    grid_check: str = ""
+    store: ProductStore | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.store is None:
+            g = self.grid
+            pixels = 0 if g is None else g.samples * g.lines
+            self.store = ProductStore(pixels * PRODUCT_BYTES_PER_PX[self.reference is not None],
+                                      pixels)
 
     @property
     def has_footprint(self) -> bool:
-        """True when the cube carries a footprint polygon to draw."""
+        """True when there is a footprint polygon to draw (and to clip to)."""
         return self.footprint is not None and not self.footprint.is_empty
 
     @property
-    def product_bytes(self) -> int:
-        """Memory one whole product of this grid holds (estimate, bytes)."""
-        g = self.grid
-        if g is None:
-            return 0
-        return g.samples * g.lines * PRODUCT_BYTES_PER_PX[self.reference is not None]
-
-    @property
     def holds_products(self) -> bool:
-        """True when a whole product fits in ``PRODUCT_MEMORY``."""
-        return self.grid is not None and self.product_bytes <= PRODUCT_MEMORY
+        """True when a whole product fits in the store's budget."""
+        return self.grid is not None and self.store.fits_one
 
-    @property
-    def products_kept(self) -> int:
-        """How many whole products are kept: ``PRODUCTS_KEPT`` as far as
-        ``PRODUCT_MEMORY`` holds them, at least the current one."""
-        return max(1, min(PRODUCTS_KEPT, PRODUCT_MEMORY // max(self.product_bytes, 1)))
+    def compare_default(self) -> CompareAs:
+        """Integer reference cubes are compared as stored (like for like), others as
+        float32."""
+        ref = self.reference
+        return CompareAs.stored_like(ref) if ref is not None and ref.integer else CompareAs()
 
-    def product_job(self, projector: Projector) -> ProductJob | None:
-        """The whole product of ``projector``'s settings: built now for a small product,
-        in the background otherwise; None when products are too large to hold."""
+    def lease_product(self, projector: Projector, compare_as: CompareAs) -> ProductJob | None:
+        """The whole product of ``projector``'s settings compared as ``compare_as``,
+        leased from the store (give it back with ``store.release``); None when products
+        are too large to hold."""
         if self.grid is None or not self.holds_products:
             return None
-        key = projector.params
-        with self._lock:
-            job = self.products.get(key)
-            if job is not None:
-                self.products.move_to_end(key)
-                return job
-            sync = self.grid.samples * self.grid.lines <= SYNC_PIXELS
-            job = ProductJob(Future())
-
-            def build() -> None:
-                def progress(f: float) -> None:
-                    job.progress = f
-
-                try:
-                    job.future.set_result(build_product(projector, self.reference, progress))
-                except BaseException as exc:  # noqa: BLE001 - the sessions say it failed
-                    log.warning("whole product failed: %s", exc)
-                    job.future.set_exception(exc)
-
-            self.products[key] = job
-            while len(self.products) > self.products_kept:
-                self.products.popitem(last=False)
-            if not sync:
-                if self._builder is None:
-                    self._builder = ThreadPoolExecutor(1, thread_name_prefix="csm2map-product")
-                self._builder.submit(build)
-        if sync:
-            build()
-        return job
+        key = (projector.params, compare_as)
+        ref = self.reference
+        return self.store.lease(key, lambda progress: build_product(
+            projector, ref, compare_as, key, progress))
 
     @classmethod
     def load(cls, cube: str | Path | Cam2MapParameters | None,
              isis: str | Path | None = None, *, reference: str = "isis",
-             **projector_kwargs: Any) -> ViewerData:
+             dems: AllowedFiles | None = None, **projector_kwargs: Any) -> ViewerData:
         """Load a cube (and an ISIS product) for the viewer; never raises for bad input.
 
         ``cube`` is a path (then ``projector_kwargs`` go to ``Projector.from_cube``:
         map_file, pixres, isd, kernels, settings, ...) or the Cam2MapParameters of a
         csm2map call. Without a map, an ISIS product's grid is used (as cam2map's
         ``matchmap=yes``; ``notes`` says so). ``reference="dense-exact"`` compares with
-        csm2map's own dense exact projection (the demo). Problems end up in
-        ``messages`` (one line each).
+        csm2map's own dense exact projection (the demo). ``dems``: the DEMs the page may
+        offer. Problems end up in ``messages`` (one line each).
         """
         from csm2map_core.job.params import Cam2MapParameters
-        from csm2map_core.job.pipeline import Projector
 
         messages: list[str] = []
         notes: list[str] = []
         params = cube if isinstance(cube, Cam2MapParameters) else None
+        if params is None and cube is not None:
+            try:
+                params = Cam2MapParameters.from_options(cube, **projector_kwargs)
+            except Csm2MapError as exc:
+                messages.append(f"csm2map cannot project {Path(cube).name}: {exc}")
         cube_path = params.input if params else (Path(cube) if cube is not None else None)
         ref = _load_isis(Path(isis), messages) if isis is not None else None
-        if ref is not None and cube_path is not None:
+        if ref is not None and params is not None and params.map_file is None:
             # No map given: the ISIS product's grid, as cam2map's matchmap=yes.
-            if params is not None and params.map_file is None:
-                params = dataclasses.replace(params, map_file=Path(isis), matchmap=True)
-                notes.append(f"Grid: the ISIS product's ({Path(isis).name}; no map= given, "
-                             "so as matchmap=yes).")
-            elif params is None and projector_kwargs.get("map_file") is None:
-                projector_kwargs = {**projector_kwargs, "map_file": Path(isis),
-                                    "matchmap": True}
-                notes.append(f"Grid: the ISIS product's ({Path(isis).name}; no map= given, "
-                             "so as matchmap=yes).")
-        projector = None
-        if cube_path is not None:
-            try:
-                projector = (Projector.from_params(params) if params is not None
-                             else Projector.from_cube(cube_path, **projector_kwargs))
-                # Many windows of one cube: decode each band once, not per view.
-                projector = projector.with_input_cache()
-            except Csm2MapError as exc:
-                messages.append(f"csm2map cannot project {cube_path.name}: {exc}")
-            except Exception as exc:  # unexpected: still show what we can
-                log.exception("Projector.from_cube(%s) failed", cube_path)
-                messages.append(f"csm2map failed on {cube_path.name}: "
-                                f"{type(exc).__name__}: {exc}")
+            params = dataclasses.replace(params, map_file=Path(isis), matchmap=True)
+            notes.append(f"Grid: the ISIS product's ({Path(isis).name}; no map= given, "
+                         "so as matchmap=yes).")
+        projector = _projector(params, messages) if params is not None else None
         raw = _read_raw(projector, cube_path, messages)
         if ref is None and isis is None and reference == "dense-exact" and projector:
             ref = _dense_exact(projector, messages)
 
         grid = projector.grid if projector is not None else None
+        check = ""
         if ref is not None:
-            if grid is not None and not same_grid(ref.grid, grid):
-                messages.append(
-                    f"The {ref.name} product is on another grid ({ref.grid.describe()}) "
-                    f"than csm2map's ({grid.describe()}): comparing csm2map on the "
-                    f"{ref.name} product's grid.")
+            if grid is not None:
+                identical, check = grid_report(ref.grid, grid)
+                if not identical:
+                    messages.append(
+                        f"The {ref.name} product is on another grid than csm2map's ({check}): "
+                        f"comparing csm2map on the {ref.name} product's grid.")
             if projector is not None:
                 projector = projector.with_grid(ref.grid)
             grid = ref.grid
@@ -336,7 +179,33 @@ class ViewerData:
             footprint, image_footprint = _footprints(projector, messages)
         title = f"csm2map viewer: {cube_path.name}" if cube_path else "csm2map viewer"
         return cls(cube_path, projector, grid, ref, raw, footprint, image_footprint,
-                   messages, title, notes=notes)
+                   messages, title, notes=notes, dems=dems or AllowedFiles(),
+                   grid_check=check)
+
+
+def _projector(params: Cam2MapParameters, messages: list[str]) -> Projector | None:
+    """The projector of ``params`` with the input decoded once; a clip to a footprint
+    the cube lacks is dropped (and said), so that the other settings still work."""
+    from csm2map_core.job.pipeline import Projector
+
+    name = params.input.name
+    try:
+        try:
+            projector = Projector.from_params(params)
+        except OptionError as exc:
+            if not params.clip_to_footprint:
+                raise
+            projector = Projector.from_params(dataclasses.replace(params,
+                                                                  clip_to_footprint=False))
+            messages.append(f"Clip to footprint is off: {exc}")
+        # Many windows of one cube: decode each band once, not per view.
+        return projector.with_input_cache()
+    except Csm2MapError as exc:
+        messages.append(f"csm2map cannot project {name}: {exc}")
+    except Exception as exc:  # unexpected: still show what we can
+        log.exception("Projector.from_params(%s) failed", params.input)
+        messages.append(f"csm2map failed on {name}: {type(exc).__name__}: {exc}")
+    return None
 
 
 def _read_raw(projector: Projector | None, cube_path: Path | None,
@@ -368,18 +237,17 @@ def _read_raw(projector: Projector | None, cube_path: Path | None,
 
 def _load_isis(path: Path, messages: list[str]) -> Reference | None:
     from csm2map_core.compare.comparison import load_isis_product
-    from csm2map_core.cube.reader import open_cube
 
     try:
         p = load_isis_product(path)
-        cube = open_cube(path)
     except Exception as exc:  # noqa: BLE001 - the page opens whatever fails, and says it
         messages.append(f"Cannot read the ISIS product {path.name}: {exc}")
         return None
     return Reference(np.asarray(p.values, dtype=np.float32), p.grid, "ISIS",
                      f"ISIS cam2map product {path.name}", special=p.special,
                      saturation=p.saturation,
-                     dn_format=dn_format(cube.pixel_type, cube.base, cube.multiplier))
+                     dn_format=dn_format(p.pixel_type, p.base, p.multiplier),
+                     pixel_type=p.pixel_type, base=p.base, multiplier=p.multiplier)
 
 
 def _dense_exact(projector: Projector, messages: list[str]) -> Reference | None:
@@ -398,7 +266,7 @@ def _dense_exact(projector: Projector, messages: list[str]) -> Reference | None:
 
 def _footprints(projector: Projector, messages: list[str]) -> tuple[Any, Any]:
     """The footprint polygon in map x/y and, through the sensor model, in the raw image
-    (shapely geometry in CSM (sample, line)); (None, None) when the cube has none."""
+    (polylines of CSM (sample, line)); (None, None) when there is none."""
     try:
         fp = projector.footprint_map()
     except Exception as exc:  # noqa: BLE001 - the page opens whatever fails, and says it
@@ -408,10 +276,10 @@ def _footprints(projector: Projector, messages: list[str]) -> tuple[Any, Any]:
         messages.append("Footprint overlay off: the cube has no footprint polygon "
                         "(run ISIS footprintinit on it to add one).")
         return None, None
-    return fp, _image_footprint(projector, fp)
+    return fp, image_footprint(projector, fp)
 
 
-def _image_footprint(projector: Projector, fp: Any) -> list[np.ndarray]:
+def image_footprint(projector: Projector, fp: Any) -> list[np.ndarray]:
     """The map footprint's rings taken into the raw image with ``map_to_image``:
     polylines of CSM (sample, line), broken where a ring point sees no image."""
     pieces: list[np.ndarray] = []

@@ -1,12 +1,19 @@
 """The Bokeh models of the viewer's panes, and the little JavaScript they run.
 
 Every map pane draws one column of one shared ``ColumnDataSource`` (csm2map, reference,
-difference, mask class, swipe), so that every pane's hover reads the same block of the
-same view; the server replaces the source's data once per view. Map figures share one
-pair of ranges (linked pan and zoom) and one crosshair; their frames keep equal metres
-per screen pixel horizontally and vertically (``EQUAL_SCALE_JS``). The page tells the
-server what it shows through small "message" sources (view rectangle and plot size,
-pointer, display latency): setting a source's data is what BokehJS sends back.
+difference, mask class), so that every pane's hover reads the same block of the same
+view; the server replaces the source's data once per view. The A/B pane's swipe is put
+together in the page from the csm2map and reference columns at the divider, which the
+user drags (``SWIPE_JS``): no round trip. Map figures share one pair of ranges (linked
+pan and zoom) and one crosshair; the frame in front (the csm2map pane, or the one
+maximised) keeps equal metres per screen pixel horizontally and vertically
+(``EQUAL_SCALE_JS``) and tells the server what it shows. The page talks to the server
+through small "message" sources (view rectangle and plot size, pointer, display
+latency, keys, taps): setting a source's data is what BokehJS sends back.
+
+Numbers in tooltips are formatted by ``FIX_JS``, the twin of
+``viewer.tracking.fmt``: both round the shortest decimal form of the value half away
+from zero, so that a tooltip and the tracking table print the same digits.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ from bokeh.models import (
     HoverTool,
     Image,
     Label,
+    Line,
     LinearAxis,
     LinearColorMapper,
     MultiLine,
@@ -34,7 +42,6 @@ from bokeh.models import (
     Plot,
     Range1d,
     ResetTool,
-    SaveTool,
     Scatter,
     Span,
     Text,
@@ -45,18 +52,22 @@ from bokeh.models import (
 from .viewport import Viewport
 
 __all__ = ["MapFigures", "make_map_figure", "make_raw_figure", "grey_mapper",
-           "class_mapper", "diff_mapper", "CLASS_COLORS", "KM_JS", "flip",
-           "image_data"]
+           "class_mapper", "diff_mapper", "PALETTES", "KM_JS", "flip", "image_data",
+           "dn_formatter", "js", "style_theme"]
 
-#: Colours of the mask pane's classes 0-5 (no data transparent); SAT_BIT values repeat.
-CLASS_COLORS = ("#00000000", "#c8c8c8", "#d7301f", "#2b8cbe", "#f39c12", "#00c000")
-SATURATED_COLOR = "#00c000"
+#: Mask class colours (0 no data .. 4 ISIS only, 5 saturated): the standard palette and
+#: a colour-blind-safe one (Okabe and Ito's), for every kind of colour vision.
+PALETTES = {
+    "standard": ("#00000000", "#c8c8c8", "#d7301f", "#2b8cbe", "#f39c12", "#00c000"),
+    "colour-blind safe": ("#00000000", "#bbbbbb", "#d55e00", "#0072b2", "#e69f00", "#cc79a7"),
+}
 _TRANSPARENT = "#00000000"
 #: Right border of every map figure: room for the widest colour bar (the mask's class
 #: names), so that all frames have the same width and so the same scale.
-_RIGHT_BORDER = 128
-_LEFT_BORDER = 58
+_RIGHT_BORDER = 92
+_LEFT_BORDER = 50
 _FONT = "10px"
+_CLASS_LABELS = ("no data", "agree", "differs", "csm only", "ISIS only", "saturated")
 
 # Metres -> km with as many decimals as the tick spacing needs (toLocaleString cost a
 # third of the page's paint time during a pan, measured).
@@ -64,6 +75,22 @@ KM_JS = """
 const step = ticks.length > 1 ? Math.abs(ticks[1] - ticks[0]) / 1000 : 1;
 const n = Math.min(6, Math.max(0, -Math.floor(Math.log10(step) + 1e-9)));
 return (tick / 1000).toFixed(n);
+"""
+
+#: The twin of viewer.tracking.fmt: the shortest decimal form of |v| rounded half away
+#: from zero to n decimals, then the sign.
+FIX_JS = """
+function fix(v, n, plus) {
+  if (!Number.isFinite(v)) return null;
+  const a = Math.abs(v);
+  let t;
+  if (a === 0 || (a >= 1e-6 && a < 1e21)) {
+    t = (Math.round(Number(a + 'e' + n)) / Math.pow(10, n)).toFixed(n);
+  } else {
+    t = a.toFixed(n);
+  }
+  return (v < 0 ? '-' : (plus ? '+' : '')) + t;
+}
 """
 
 
@@ -92,30 +119,41 @@ def grey_mapper(lo: float = 0.0, hi: float = 1.0) -> LinearColorMapper:
 
 
 def diff_mapper(span: float = 1.0) -> LinearColorMapper:
-    """The difference's diverging scale, symmetric about 0 DN."""
+    """The difference's diverging scale, symmetric about 0 DN (blue-red, readable with
+    every kind of colour vision)."""
     from bokeh.palettes import RdBu11
 
     palette = list(reversed(RdBu11))
     return LinearColorMapper(palette=palette, low=-span, high=span, nan_color=_TRANSPARENT)
 
 
-def class_mapper() -> LinearColorMapper:
+def class_palette(colors: tuple[str, ...]) -> list[str]:
+    """The mask mapper's palette: classes 0-5 and the same with SAT_BIT (8) set."""
+    return [*colors, _TRANSPARENT, _TRANSPARENT, *colors]
+
+
+def class_mapper(colors: tuple[str, ...] = PALETTES["standard"]) -> LinearColorMapper:
     """Mask classes 0-5 and the same with SAT_BIT (8) set, in the class colours."""
-    palette = [*CLASS_COLORS, _TRANSPARENT, _TRANSPARENT, *CLASS_COLORS]
+    palette = class_palette(colors)
     return LinearColorMapper(palette=palette, low=-0.5, high=len(palette) - 0.5,
                              nan_color=_TRANSPARENT)
 
 
-def saturation_mapper() -> LinearColorMapper:
+def saturation_palette(color: str) -> list[str]:
+    """Mask values with SAT_BIT set -> ``color``, others transparent."""
+    return [_TRANSPARENT] * 8 + [color] * 6
+
+
+def saturation_mapper(color: str = PALETTES["standard"][5]) -> LinearColorMapper:
     """Mask values with SAT_BIT set -> the saturation colour, others transparent."""
-    palette = [_TRANSPARENT] * 8 + [SATURATED_COLOR] * 6
+    palette = saturation_palette(color)
     return LinearColorMapper(palette=palette, low=-0.5, high=len(palette) - 0.5,
                              nan_color=_TRANSPARENT)
 
 
 # The ISIS 1-based pixel (or block range) under the cursor: the twin of
 # viewport.isis_range_label. ``o`` origin, ``r`` pixel size, ``k`` stride, ``n`` size,
-# ``down`` 1 when coordinates grow with the row (raw image), -1 for map y.
+# ``dir`` 1 when coordinates grow with the row (raw image), -1 for map y.
 _PIXEL_JS = """
 const f = Math.floor(((value - o) * dir) / r);
 if (f < 0 || f >= n) return '–';
@@ -139,49 +177,95 @@ return (names[c] ?? String(c)) + ((value & 8) && c != 5 ? ', saturated' : '');
 """)
 
 
+def dn_formatter(decimals: int = 3, plus: bool = False, missing: str = "Null") -> CustomJSHover:
+    """Hover formatter of a DN (or difference): ``FIX_JS``'s digits, ``missing`` for
+    NaN (no data: an ISIS Null, or no difference to take)."""
+    return CustomJSHover(args={"n": decimals, "plus": plus, "missing": missing},
+                         code=FIX_JS + "const t = fix(value, n, plus); return t ?? missing;")
+
+
+# Lat/lon of the pointer, bilinear between the exact values at the nodes of a small
+# lattice over the view (``MapFigures.latlon``; longitudes unwrapped across the seam).
+_LATLON_JS = FIX_JS + """
+const d = ll.data;
+if (!d.nx || !d.nx.length) return '–';
+const nx = d.nx[0], ny = d.ny[0];
+const fi = (special_vars.x - d.x0[0]) / d.dx[0], fj = (special_vars.y - d.y0[0]) / d.dy[0];
+if (!(fi >= 0 && fj >= 0 && fi <= nx - 1 && fj <= ny - 1)) return '–';
+const i = Math.min(Math.floor(fi), nx - 2), j = Math.min(Math.floor(fj), ny - 2);
+const u = fi - i, v = fj - j;
+const arr = d[field][0];
+const a = arr[j * nx + i];
+const near = (b) => (field === 'lon' ? b + 360 * Math.round((a - b) / 360) : b);
+const b = near(arr[j * nx + i + 1]), c = near(arr[(j + 1) * nx + i]);
+const e = near(arr[(j + 1) * nx + i + 1]);
+if (![a, b, c, e].every(Number.isFinite)) return '–';
+let val = (1 - u) * (1 - v) * a + u * (1 - v) * b + (1 - u) * v * c + u * v * e;
+if (field === 'lon') {
+  val = domain == 180 ? ((val + 180) % 360 + 360) % 360 - 180 : (val % 360 + 360) % 360;
+}
+return fix(val, 4, false);
+"""
+
+
 def _colorbar(mapper: LinearColorMapper, title: str, **kw: Any) -> ColorBar:
-    return ColorBar(color_mapper=mapper, title=title, width=10, padding=4,
+    return ColorBar(color_mapper=mapper, title=title, width=10, padding=3,
                     major_label_text_font_size=_FONT, title_text_font_size=_FONT,
                     title_text_font_style="normal", **kw)
 
 
 class MapFigures:
-    """The map panes' shared models: ranges, the view source, crosshair spans,
-    cursor and overlay sources, and the formatters every hover uses."""
+    """The map panes' shared models: ranges, the view source, the A/B swipe source,
+    crosshair spans, cursor and overlay sources, the lead pane, and the formatters
+    every hover uses."""
 
     def __init__(self, bounds: tuple[float, float, float, float], origin: tuple[float, float],
-                 res: float, size: tuple[int, int], class_names: tuple[str, ...]) -> None:
+                 res: float, size: tuple[int, int], class_names: tuple[str, ...],
+                 domain: int = 360) -> None:
+        from .viewport import Lattice
+
         left, bottom, right, top = bounds
         self.x_range = Range1d(left, right)
         self.y_range = Range1d(bottom, top)
-        self.source = ColumnDataSource(image_data(
-            dict.fromkeys(("csm", "ref", "diff", "cls", "ab")),
-            Viewport(0, 0, 1, 1, 1, _dummy_lattice(bounds))))
+        dummy = Viewport(0, 0, 1, 1, 1, Lattice(left, top, max(right - left, 1e-9), 1, 1))
+        self.source = ColumnDataSource(image_data(dict.fromkeys(("csm", "ref", "diff", "cls")),
+                                                  dummy))
+        self.ab_source = ColumnDataSource(image_data({"ab": None}, dummy))
         self.cursor = ColumnDataSource({"x": [], "y": []})
         self.footprint = ColumnDataSource({"xs": [], "ys": []})
         self.graticule = ColumnDataSource({"xs": [], "ys": []})
         self.graticule_labels = ColumnDataSource({"x": [], "y": [], "text": []})
+        self.lattice = ColumnDataSource({"xs": [], "ys": []})  # coarse grid / warp tiles
+        self.measure = ColumnDataSource({"x": [], "y": []})
+        self.latlon = ColumnDataSource({k: [] for k in ("lat", "lon", "nx", "ny", "x0", "y0",
+                                                         "dx", "dy")})
+        self.lead = ColumnDataSource({"name": ["csm2map"]})
         self.spans = (Span(dimension="width", line_color="#ff2d2d", line_alpha=0.6),
                       Span(dimension="height", line_color="#ff2d2d", line_alpha=0.6))
         self.fx = pixel_formatter(origin[0], res, size[0], 1)
         self.fy = pixel_formatter(origin[1], res, size[1], -1)
         self.fcls = class_formatter(class_names)
+        self.fdn = dn_formatter(3)
+        self.fref = dn_formatter(3)
+        self.fdiff = dn_formatter(3, plus=True, missing="–")
+        self.flat = CustomJSHover(args={"ll": self.latlon, "field": "lat", "domain": domain},
+                                  code=_LATLON_JS)
+        self.flon = CustomJSHover(args={"ll": self.latlon, "field": "lon", "domain": domain},
+                                  code=_LATLON_JS)
         self.km = CustomJSTickFormatter(code=KM_JS)  # one per document, like every model
         self.figures: dict[str, Any] = {}
         self.hovers: dict[str, HoverTool] = {}
 
-
-def _dummy_lattice(bounds):
-    from .viewport import Lattice
-
-    left, bottom, right, top = bounds
-    return Lattice(left, top, max(right - left, 1e-9), 1, 1)
+    def formatters(self) -> dict[str, CustomJSHover]:
+        """The hover formatters of the map panes' tooltips (see ``tooltips``)."""
+        return {"$x": self.fx, "$y": self.fy, "$sx": self.flat, "$sy": self.flon,
+                "@csm": self.fdn, "@ref": self.fref, "@diff": self.fdiff, "@cls": self.fcls}
 
 
 def _tools(plot, crosshair: CrosshairTool | None, hover: HoverTool) -> None:
     wheel = WheelZoomTool(zoom_on_axis=False)
     pan = PanTool()
-    tools = [pan, wheel, ResetTool(), SaveTool(), FullscreenTool(), hover]
+    tools = [pan, wheel, ResetTool(), FullscreenTool(), hover]
     if crosshair is not None:
         tools.append(crosshair)
     plot.add_tools(*tools)
@@ -193,14 +277,15 @@ def _tools(plot, crosshair: CrosshairTool | None, hover: HoverTool) -> None:
 
 def _plot(x_range: Range1d, y_range: Range1d, title: str, name: str,
           labels: tuple[str, str], formatter: Any = None) -> Plot:
-    """A bare plot (no grid lines, few models: sessions start faster) with two axes."""
+    """A bare plot (no grid lines, few models: sessions start faster) with two axes and
+    the toolbar inside the frame (no row of its own)."""
     p = Plot(x_range=x_range, y_range=y_range, title=Title(text=title, text_font_size="11px"),
-             sizing_mode="stretch_both", min_width=200, min_height=140,
+             sizing_mode="stretch_both", min_width=160, min_height=120,
              min_border_right=_RIGHT_BORDER, min_border_left=_LEFT_BORDER, min_border_top=4,
-             min_border_bottom=4, toolbar_location="above", name=name)
+             min_border_bottom=4, toolbar_location="above", toolbar_inner=True, name=name)
     for place, label in zip(("below", "left"), labels, strict=True):
         axis = LinearAxis(axis_label=label, axis_label_text_font_size=_FONT,
-                          axis_label_text_font_style="normal",
+                          axis_label_text_font_style="normal", axis_label_standoff=2,
                           major_label_text_font_size=_FONT)
         if formatter is not None:
             axis.formatter = formatter
@@ -211,18 +296,18 @@ def _plot(x_range: Range1d, y_range: Range1d, title: str, name: str,
 def make_map_figure(shared: MapFigures, name: str, title: str, renderers: list[dict],
                     colorbar: tuple[LinearColorMapper, str, dict] | None,
                     tooltips: list[tuple[str, str]], graticule_labels: bool = False) -> Plot:
-    """One map pane: image renderers (``dict(field=..., mapper=..., alpha=...)``) from
-    the shared view source, footprint, graticule (labelled when ``graticule_labels``:
-    every text costs paint time) and cursor overlays, a colour bar, km axes, the linked
-    crosshair and the hover."""
+    """One map pane: image renderers (``dict(field=..., mapper=..., alpha=...,
+    source=...)``) from the shared view source, footprint, graticule (labelled when
+    ``graticule_labels``: every text costs paint time), warp lattice, measure and cursor
+    overlays, a colour bar, km axes, the linked crosshair and the hover."""
     p = _plot(shared.x_range, shared.y_range, title, f"csm2map-{name}",
               ("map x (km)", "map y (km)"), shared.km)
     hovered = []
     for r in renderers:
         glyph = Image(image=r["field"], x="x", y="y", dw="dw", dh="dh",
                       color_mapper=r["mapper"], global_alpha=r.get("alpha", 1.0))
-        renderer = p.add_glyph(shared.source, glyph, name=r.get("name"))
-        if r.get("name") != "saturated":  # an overlay: the pane's own image answers
+        renderer = p.add_glyph(r.get("source", shared.source), glyph, name=r.get("name"))
+        if r.get("name") not in ("saturated", "swipe"):  # overlays: the pane's image answers
             hovered.append(renderer)
     p.add_glyph(shared.graticule, MultiLine(xs="xs", ys="ys", line_color="#e0c000",
                                             line_alpha=0.45, line_width=1), name="graticule")
@@ -232,25 +317,34 @@ def make_map_figure(shared: MapFigures, name: str, title: str, renderers: list[d
                     name="graticule-labels")
     p.add_glyph(shared.footprint, MultiLine(xs="xs", ys="ys", line_color="#00e5ff",
                                             line_width=2), name="footprint")
-    p.add_glyph(shared.cursor, Scatter(x="x", y="y", marker="cross", size=16, line_width=2,
-                                       line_color="#ff2d2d"), name="cursor")
+    p.add_glyph(shared.measure, Line(x="x", y="y", line_color="#ff00ff", line_width=2),
+                name="measure")
+    p.add_glyph(shared.measure, Scatter(x="x", y="y", marker="circle", size=7,
+                                        fill_color="#ff00ff", line_color="#ffffff"),
+                name="measure-points")
+    # Hollow: at 1:1 the marked pixel stays visible inside it.
+    p.add_glyph(shared.cursor, Scatter(x="x", y="y", marker="square", size=22, line_width=2,
+                                       fill_alpha=0.0, line_color="#ff2d2d"), name="cursor")
     if colorbar is not None:
         mapper, ctitle, kw = colorbar
         p.add_layout(_colorbar(mapper, ctitle, **kw), "right")
-    hover = HoverTool(renderers=hovered, tooltips=tooltips,
-                      formatters={"$x": shared.fx, "$y": shared.fy, "@cls": shared.fcls})
+    hover = HoverTool(renderers=hovered, tooltips=tooltips, formatters=shared.formatters())
     _tools(p, CrosshairTool(overlay=list(shared.spans)), hover)
     shared.figures[name] = p
     shared.hovers[name] = hover
     return p
 
 
-def class_colorbar(mapper_names: tuple[str, ...]) -> tuple[LinearColorMapper, str, dict]:
+def add_lattice(fig: Plot, shared: MapFigures) -> None:
+    """The coarse-grid / warp-tile lines (a difference pane's optional overlay)."""
+    fig.add_glyph(shared.lattice, MultiLine(xs="xs", ys="ys", line_color="#6a3d9a",
+                                            line_alpha=0.7, line_width=1), name="lattice")
+
+
+def class_colorbar(colors: tuple[str, ...]) -> tuple[LinearColorMapper, str, dict]:
     """The mask pane's colour bar: one labelled swatch per class (no data left out)."""
-    short = ("no data", "agree", "DN differs", "csm2map only", "ISIS only", "saturated")
-    names = {i: short[i] for i in range(1, len(mapper_names))}
-    mapper = LinearColorMapper(palette=list(CLASS_COLORS[1:]), low=0.5,
-                               high=len(CLASS_COLORS) - 0.5)
+    names = {i: _CLASS_LABELS[i] for i in range(1, len(colors))}
+    mapper = LinearColorMapper(palette=list(colors[1:]), low=0.5, high=len(colors) - 0.5)
     return mapper, "class", {"ticker": FixedTicker(ticks=list(names)),
                              "major_label_overrides": names}
 
@@ -273,15 +367,16 @@ def make_raw_figure(shape: tuple[int, int], source: ColumnDataSource,
                                                  line_width=2))
     p.add_glyph(overlays["outline"], MultiLine(xs="xs", ys="ys", line_color="#ffcc00",
                                                line_width=2, line_dash="dashed"))
-    p.add_glyph(overlays["cursor"], Scatter(x="x", y="y", marker="cross", size=18,
-                                            line_width=2, line_color="#ff2d2d"))
+    p.add_glyph(overlays["cursor"], Scatter(x="x", y="y", marker="square", size=22,
+                                            line_width=2, fill_alpha=0.0,
+                                            line_color="#ff2d2d"))
     p.add_layout(_colorbar(mapper, "DN"), "right")
     fx = pixel_formatter(0.0, 1.0, samples, 1)
     fy = pixel_formatter(0.0, 1.0, lines, 1)
     hover = HoverTool(renderers=[img], tooltips=[("ISIS sample", "$x{custom}"),
                                                  ("ISIS line", "$y{custom}"),
-                                                 ("raw DN", "@raw{0}")],
-                      formatters={"$x": fx, "$y": fy})
+                                                 ("raw DN", "@raw{custom}")],
+                      formatters={"$x": fx, "$y": fy, "@raw": dn_formatter(0)})
     _tools(p, None, hover)
     return p, hover, fx, fy
 
@@ -300,15 +395,49 @@ def blink_label() -> Label:
                  background_fill_alpha=0.65, border_line_alpha=0.0, padding=4)
 
 
+def message_label(text: str) -> Label:
+    """A pane's own message (why it shows nothing)."""
+    return Label(x=10, y=40, x_units="screen", y_units="screen", text=text,
+                 text_font_size="12px", text_color="#555555", name="message")
+
+
+def style_theme(fig: Plot, dark: bool) -> None:
+    """Colours of a pane for the page's theme."""
+    if not dark:
+        return
+    fg, bg = "#d0d0d0", "#1e1e1e"
+    fig.background_fill_color = bg
+    fig.border_fill_color = bg
+    fig.outline_line_color = "#444444"
+    fig.title.text_color = fg
+    for axis in (*fig.below, *fig.left):
+        if isinstance(axis, LinearAxis):
+            for part in ("axis_line_color", "major_tick_line_color", "minor_tick_line_color",
+                         "major_label_text_color", "axis_label_text_color"):
+                setattr(axis, part, fg)
+    for bar in fig.right:
+        if isinstance(bar, ColorBar):
+            bar.background_fill_color = bg
+            bar.major_label_text_color = fg
+            bar.title_text_color = fg
+
+
 # --------------------------------------------------------------------------- JavaScript
 
-#: On a size change (and after Reset) of the csm2map frame: keep the centre, and the
-#: metres per screen pixel that fits the current ranges, equal along x and y.
-EQUAL_SCALE_JS = """
-const p = fig, w = p.inner_width, h = p.inner_height;
+#: The page's state for the map panes, shared by the callbacks below.
+_STATE = "const st = window.__csm2map ??= {events: {}, seq: 0, t: 0, timer: null};\n"
+
+#: The pane in front: the one maximised, else the csm2map pane.
+_LEAD = "const fig = figs[lead.data.name[0]] ?? figs['csm2map'];\n"
+
+#: On a size change of the pane in front (and after Reset, and when the server asks to
+#: go somewhere): keep the centre and the metres per screen pixel that fits the current
+#: ranges, equal along x and y.
+EQUAL_SCALE_JS = _STATE + _LEAD + """
+if (cb_obj && cb_obj.inner_width !== undefined && cb_obj !== fig) return;
+const w = fig.inner_width, h = fig.inner_height;
 if (!(w > 0 && h > 0)) return;
-const xr = p.x_range, yr = p.y_range;
-const st = window.__csm2map ??= {events: {}, seq: 0, t: 0, timer: null};
+const xr = fig.x_range, yr = fig.y_range;
 let cx = (xr.start + xr.end) / 2, cy = (yr.start + yr.end) / 2;
 let m = Math.max(Math.abs(xr.end - xr.start) / w, Math.abs(yr.end - yr.start) / h);
 if (nav && nav.data.m && nav.data.m.length && nav.data.n[0] != st.nav) {
@@ -325,34 +454,31 @@ if (!ok) {
 }
 """
 
-#: Tell the server what the csm2map frame shows, 30 ms after the last range or size
+#: Tell the server what the pane in front shows, 30 ms after the last range or size
 #: change (a zoom's wheel clicks come as one), with the time of that last change.
-VIEW_JS = """
-const st = window.__csm2map ??= {events: {}, seq: 0, t: 0, timer: null};
+VIEW_JS = _STATE + """
 st.t = performance.now();
 if (st.timer) clearTimeout(st.timer);
 if (st.panning) return;  // a drag: one request when it ends, not one per pause
 st.timer = setTimeout(() => {
   st.timer = null;
-  const p = fig, w = p.inner_width, h = p.inner_height;
+""" + _LEAD + """
+  const w = fig.inner_width, h = fig.inner_height;
   if (!(w > 0 && h > 0)) return;
   const seq = ++st.seq;
   st.events[seq] = st.t;
-  msg.data = {x0: [p.x_range.start], x1: [p.x_range.end], y0: [p.y_range.start],
-              y1: [p.y_range.end], w: [w], h: [h], seq: [seq]};
+  msg.data = {x0: [fig.x_range.start], x1: [fig.x_range.end], y0: [fig.y_range.start],
+              y1: [fig.y_range.end], w: [w], h: [h], seq: [seq]};
 }, 30);
 """
 
 #: A drag on any map pane: views are asked for when it ends (``VIEW_JS`` waits), so that
 #: the page does not receive, colour and paint the views it passed through.
-PAN_START_JS = """
-const st = window.__csm2map ??= {events: {}, seq: 0, t: 0, timer: null};
-st.panning = true;
-"""
-PAN_END_JS = """
-const st = window.__csm2map ??= {events: {}, seq: 0, t: 0, timer: null};
+PAN_START_JS = _STATE + "st.panning = true;\n"
+PAN_END_JS = _STATE + """
 st.panning = false;
-report.execute(fig);
+report.execute(cb_obj);
+swipe.execute(cb_obj);
 """
 
 #: The raw pane's view, the same way (no latency bookkeeping).
@@ -381,19 +507,73 @@ const wait = 40 - (performance.now() - st.t);
 if (wait <= 0) send(); else if (!st.timer) st.timer = setTimeout(send, wait);
 """
 
-#: When a view's images arrive: once drawn, report how long after the user's last
-#: range change (the event that asked for it) they are on screen.
-SHOWN_JS = """
-const st = window.__csm2map ??= {events: {}, seq: 0, t: 0, timer: null};
+#: When a view's images arrive: once drawn, report how long after the user's range
+#: change that asked for it they are on screen (views the server pushed on its own,
+#: after a setting, carry seq 0 and are not timed).
+SHOWN_JS = _STATE + """
 const seq = cb_obj.data.seq[0];
 const t0 = st.events[seq];
 st.shown = {seq: seq, t: performance.now()};
-if (t0 === undefined) return;
+if (!(seq > 0) || t0 === undefined) return;
+delete st.events[seq];
 requestAnimationFrame(() => setTimeout(() => {
   const ms = performance.now() - t0;
   st.shown.ms = ms;
   probe.data = {seq: [seq], ms: [ms]};
 }, 0));
+"""
+
+#: The A/B swipe: the reference everywhere, csm2map left of the divider (a fraction of
+#: the frame, kept across pans and zooms; dragged by the user); put together here from
+#: the shared source's columns, when they change, when the divider moves and after a
+#: pan or zoom. The fraction goes to the server (for links) when a drag ends.
+SWIPE_JS = _STATE + """
+const sw = window.__csm2map_swipe ??= {f: null, setting: false};
+if (sw.f === null) sw.f = state.data.f[0];
+if (cb_obj === state) sw.f = state.data.f[0];
+const xr = fig.x_range, span_w = xr.end - xr.start;
+if (cb_obj === span && !sw.setting) {
+  sw.f = Math.min(1, Math.max(0, (span.location - xr.start) / span_w));
+  clearTimeout(sw.timer);
+  sw.timer = setTimeout(() => { msg.data = {f: [sw.f]}; }, 150);
+} else if (st.panning && cb_obj !== src) {
+  return;
+} else {
+  sw.setting = true;
+  span.location = xr.start + sw.f * span_w;
+  sw.setting = false;
+}
+if (!active.data.on[0]) return;
+const d = src.data, csm = d.csm[0], ref = d.ref[0];
+if (!csm || !ref || !csm.shape || !ref.shape || csm.length !== ref.length) return;
+const h = csm.shape[0], w = csm.shape[1];
+const cut = Math.max(0, Math.min(w, Math.round((span.location - d.x[0]) / d.dw[0] * w)));
+const out = new ref.constructor(ref);
+for (let r = 0; r < h; r++) {
+  const o = r * w;
+  for (let c = 0; c < cut; c++) out[o + c] = csm[o + c];
+}
+ab.data = {ab: [out], x: d.x, y: d.y, dw: d.dw, dh: d.dh, seq: [0]};
+"""
+
+#: Keyboard shortcuts: keys typed outside text inputs go to the server (``keys``).
+KEYS_JS = """
+if (window.__csm2map_keys) return;
+window.__csm2map_keys = true;
+document.addEventListener('keydown', (e) => {
+  if (e.ctrlKey || e.metaKey || e.altKey) return;
+  const t = e.composedPath()[0];
+  if (t && (t.isContentEditable || ['INPUT', 'TEXTAREA', 'SELECT'].includes(t.tagName))) return;
+  if (!allowed.includes(e.key)) return;
+  const n = (keys.data.n && keys.data.n.length) ? keys.data.n[0] + 1 : 1;
+  keys.data = {key: [e.key], n: [n]};
+});
+"""
+
+#: A tap on a map pane (the measure tool uses them).
+TAP_JS = """
+const n = (msg.data.n && msg.data.n.length) ? msg.data.n[0] + 1 : 1;
+msg.data = {x: [cb_obj.x], y: [cb_obj.y], n: [n]};
 """
 
 

@@ -27,7 +27,7 @@ log = logging.getLogger(__name__)
 
 #: Slots whose threads yield the CPU to the views: on a shared 2-core machine a 5-s
 #: statistics job otherwise doubled the display time of the next pans (measured).
-BACKGROUND_SLOTS = ("stats", "whole", "qa")
+BACKGROUND_SLOTS = ("stats", "whole", "hist-whole", "hist-view", "hotspots")
 
 
 def _lower_priority() -> None:

@@ -1,74 +1,131 @@
-"""Serve the viewer: what ``isistools csm2map-view`` calls."""
+"""Serve the viewer: what ``isistools csm2map-view`` calls.
+
+The server listens on 127.0.0.1 unless an ``address`` opens it (the command line warns
+then), and accepts the page's websocket only from the origins named. It answers at once:
+while the inputs load (the first run also compiles csm2map's kernels, a minute or so)
+the page says so and reloads itself when the viewer is ready. A session's URL holds the
+view and every setting, so that a link reproduces it; a value in a link that a setting
+refuses is left out and the page says which.
+"""
 
 from __future__ import annotations
 
 import logging
 import socket
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
 import panel as pn
 
+from . import compiling
 from .data import ViewerData
+from .paths import AllowedFiles
 
-__all__ = ["serve_viewer", "load_data", "make_app", "free_port", "warm_up"]
+__all__ = ["serve_viewer", "load_data", "make_app", "free_port", "warm_up", "URL_KEYS",
+           "SESSION_LIFETIME_MS"]
 
 log = logging.getLogger(__name__)
 
+#: A closed page's session (and what it holds) is freed this long after it closes.
+SESSION_LIFETIME_MS = 4000
+_CHECK_SESSIONS_MS = 1000
+
+#: The view state a link carries, part by part: parameter -> URL query key. (Computed
+#: stretch limits and scales are left out, since in a link they would become manual
+#: ones; typed ones travel in "grey", "raw" and "dspan".)
+URL_KEYS: dict[str, dict[str, str]] = {
+    "settings": {"interp": "interp", "step": "step", "dense": "dense", "warp": "warp",
+                 "warp_tile": "tile", "clip_to_footprint": "clip", "shape_model": "shape"},
+    "comparison": {"tolerance": "tol", "compare_as": "compare"},
+    "map_view": {"view_x": "x", "view_y": "y", "view_scale": "zoom", "focus": "focus",
+                 "image_reduction": "reduce"},
+    "stretch": {"mode": "stretch", "scope": "stretch_from", "typed": "grey"},
+    "raw.stretch": {"mode": "raw_stretch", "typed": "raw"},
+    "diff_scale": {"mode": "dscale", "typed": "dspan"},
+    "ab": {"mode": "ab", "position": "swipe", "blink_ms": "blink"},
+    "overlays": {"palette": "palette", "show_lattice": "lattice"},
+}
+
 
 def free_port() -> int:
-    """A TCP port that is free on this machine now."""
+    """A TCP port that is free on this machine's loopback now."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("", 0))
+        s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
 
-def load_data(cube: Any = None, isis: str | Path | None = None,
-              **csm2map_params: Any) -> ViewerData:
+def load_data(cube: Any = None, isis: str | Path | None = None, *,
+              dems: AllowedFiles | None = None, **csm2map_params: Any) -> ViewerData:
     """The viewer's inputs: a cube path or Cam2MapParameters (and an ISIS product), or
     the demo when ``cube`` is None. Bad input becomes messages, never an exception."""
     if cube is None:
         from .demo import demo_data
 
         return demo_data()
-    return ViewerData.load(cube, isis, **csm2map_params)
+    return ViewerData.load(cube, isis, dems=dems, **csm2map_params)
 
 
-#: The view state a link carries: app parameter -> URL query key.
-#: (Computed stretch limits and scales are left out, since in a link they would become
-#: manual ones; typed ones travel in ``limits``.)
-URL_KEYS = {"view_x": "x", "view_y": "y", "view_scale": "zoom", "interp": "interp",
-            "step": "step", "dense": "dense", "clip_to_footprint": "clip",
-            "shape_model": "shape", "tolerance": "tol", "image_reduction": "reduce",
-            "stretch_mode": "stretch", "stretch_scope": "stretch_from",
-            "diff_scale": "dscale", "raw_stretch_mode": "raw_stretch", "limits": "limits",
-            "ab_mode": "ab", "focus": "focus"}
+def _part(app: Any, path: str) -> Any:
+    obj = app
+    for name in path.split("."):
+        obj = getattr(obj, name, None)
+    return obj
+
+
+def _fix_ipv6_host() -> None:
+    """Panel reads the request's Host as NAME:PORT; an IPv6 literal ([::1]:5006) broke
+    it (HTTP 500). The browser's own location replaces the server's copy at once, so a
+    parseable stand-in is enough."""
+    ctx = pn.state.curdoc.session_context if pn.state.curdoc is not None else None
+    request = getattr(getattr(ctx, "request", None), "_request", None)
+    host = getattr(request, "host", "") or ""
+    if host.startswith("["):
+        literal, _, port = host[1:].partition("]")
+        name = "localhost" if literal == "::1" else literal.replace(":", "-")
+        request.host = f"{name}{port}"
 
 
 def make_app(data: ViewerData):
-    """One session's viewer; its worker threads stop when the session ends, and in a
-    served session the URL holds the view (centre, zoom, settings), so that a link
-    reproduces it."""
+    """One session's viewer; its work stops and its product is given back when the
+    session ends, and in a served session the URL holds the view and the settings."""
     from .app import Csm2MapViewer
 
-    app = Csm2MapViewer(data)
     doc = pn.state.curdoc
-    if doc is not None and doc.session_context is not None:
+    served = doc is not None and doc.session_context is not None
+    dark = False
+    if served:
+        _fix_ipv6_host()
+        theme = (pn.state.session_args.get("theme") or [b""])[0]
+        dark = theme in (b"dark", "dark")
+    app = Csm2MapViewer(data, dark=dark)
+    if served:
         pn.state.on_session_destroyed(lambda _ctx: app.close())
         if pn.state.location is not None:
-            def bad_link(values: dict[str, Any]) -> None:
-                # One bad value must not drop the others: apply them one by one.
-                bad = []
-                for name, value in values.items():
-                    try:
-                        app.param.update(**{name: value})
-                    except ValueError:  # param's own check of the value
-                        bad.append(f"{URL_KEYS.get(name, name)}={value}")
-                app.error = f"Ignored in the link: {', '.join(bad)} (not a valid value)."
-
-            pn.state.location.sync(app, URL_KEYS, on_error=bad_link)
+            for path, keys in URL_KEYS.items():
+                part = _part(app, path)
+                if part is not None:
+                    pn.state.location.sync(part, keys, on_error=_bad_link(app, part, keys))
     return app
+
+
+def _bad_link(app: Any, part: Any, keys: dict[str, str]):
+    """What the page says of link values a part refuses: each value is tried alone, so
+    that one bad value does not drop the others."""
+    def bad(values: dict[str, Any]) -> None:
+        refused = []
+        for name, value in values.items():
+            try:
+                part.param.update(**{name: value})
+            except ValueError:  # param's own check of the value (or a part's)
+                why = "not a DEM this viewer was started with (--dem, --dem-dir)" \
+                    if name == "shape_model" else "not a valid value"
+                refused.append(f"{keys.get(name, name)}={value} ({why})")
+        if refused:
+            app.link_error = "Ignored in the link: " + "; ".join(refused) + "."
+
+    return bad
 
 
 def warm_up(data: ViewerData) -> float:
@@ -81,26 +138,93 @@ def warm_up(data: ViewerData) -> float:
     return time.perf_counter() - t0
 
 
+class _Loader:
+    """The inputs, loaded (and warmed up) on a thread while the server already answers."""
+
+    def __init__(self, load, warm: bool) -> None:
+        self.data: ViewerData | None = None
+        self.stage = "loading the inputs"
+        self.failed: str | None = None
+        self._warm = warm
+        self.thread = threading.Thread(target=self._run, args=(load,), daemon=True,
+                                       name="csm2map-load")
+
+    def _run(self, load) -> None:
+        try:
+            data = load()
+            for message in data.messages:
+                log.warning("%s", message)
+            if self._warm:
+                self.stage = "preparing the first view"
+                log.info("viewer warmed up in %.1f s", warm_up(data))
+            self.data = data
+        except Exception as exc:  # said on the loading page and the console
+            log.exception("the viewer's inputs failed to load")
+            self.failed = f"{type(exc).__name__}: {exc}"
+
+    def page(self):
+        """The viewer when ready, else a page that says what runs and reloads itself."""
+        if self.data is not None:
+            return make_app(self.data)
+        return _loading_page(self)
+
+
+def _loading_page(loader: _Loader):
+    from bokeh.models import ColumnDataSource, CustomJS, Div
+
+    text = pn.pane.HTML("", css_classes=["csm2map-loading"], styles={"font-size": "14px"},
+                        margin=20)
+    ready = ColumnDataSource({"ready": [0]})
+    ready.js_on_change("data", CustomJS(code="window.location.reload();"))
+    anchor = Div(text="", tags=[ready])
+
+    def tick() -> None:
+        if loader.failed:
+            text.object = f"<b>csm2map viewer</b>: the inputs failed to load: {loader.failed}"
+            return
+        if loader.data is not None:
+            callback.stop()
+            ready.data = {"ready": [1]}
+            return
+        notice = f" — {compiling.NOTICE} (isistools warmup does it ahead)" \
+            if compiling.active() else ""
+        text.object = f"<b>csm2map viewer</b>: {loader.stage}…{notice}"
+
+    callback = pn.state.add_periodic_callback(tick, period=500)
+    tick()
+    return pn.Column(text, pn.pane.Bokeh(anchor), sizing_mode="stretch_width")
+
+
 def serve_viewer(cube: Any = None, isis: str | Path | None = None, port: int = 0,
                  open_browser: bool = True, *, threaded: bool = False, warm: bool = True,
-                 address: str | None = None, **csm2map_params: Any):
+                 address: str | None = "127.0.0.1", origins: list[str] | tuple[str, ...] = (),
+                 dems: AllowedFiles | None = None, **csm2map_params: Any):
     """Serve the viewer of ``cube`` (a path or the Cam2MapParameters of a csm2map call;
-    None: the demo) against the ISIS product ``isis`` on ``port`` (0: a free one).
+    None: the demo) against the ISIS product ``isis`` on ``port`` (0: a free one), on
+    ``address`` (default: this machine only), accepting the page from ``origins`` as
+    well as localhost; ``dems`` the DEMs the page may offer.
 
     Blocks until stopped unless ``threaded`` (then returns the server thread; stop it
-    with ``pn.state.kill_all_servers()``). ``csm2map_params`` go to
-    ``Projector.from_cube`` when ``cube`` is a path.
+    with ``pn.state.kill_all_servers()``). ``csm2map_params`` go to ``Projector.from_cube``
+    when ``cube`` is a path.
     """
-    data = load_data(cube, isis, **csm2map_params)
-    for message in data.messages:
-        log.warning("%s", message)
-    if warm:
-        log.info("viewer warmed up in %.1f s", warm_up(data))
+    compiling.install()
     port = port or free_port()
-    origins = [f"localhost:{port}", f"127.0.0.1:{port}", f"{socket.gethostname()}:{port}"]
-    if address:
-        origins.append(f"{address}:{port}")
-    log.info("csm2map viewer at http://localhost:%d/", port)
-    return pn.serve({"/": lambda: make_app(data)}, port=port, address=address,
-                    show=open_browser, title=data.title, websocket_origin=origins,
-                    threaded=threaded, start=True)
+    address = address or "127.0.0.1"
+    allowed = [f"localhost:{port}", f"127.0.0.1:{port}", *origins]
+    if address not in ("127.0.0.1", "localhost"):
+        literal = f"[{address}]" if ":" in address else address
+        allowed += [f"{literal}:{port}", f"[::1]:{port}"]
+        if address in ("0.0.0.0", "::"):
+            allowed.append(f"{socket.gethostname()}:{port}")
+    loader = _Loader(lambda: load_data(cube, isis, dems=dems, **csm2map_params), warm)
+    loader.thread.start()
+    name = getattr(cube, "input", cube)
+    title = f"csm2map viewer: {Path(name).name}" if name is not None else "csm2map viewer: demo"
+    host = f"[{address}]" if ":" in address else address
+    log.info("csm2map viewer at http://%s:%d/", "localhost" if address == "127.0.0.1" else host,
+             port)
+    return pn.serve({"/": loader.page}, port=port, address=address, show=open_browser,
+                    title=title, websocket_origin=allowed, threaded=threaded, start=True,
+                    check_unused_sessions=_CHECK_SESSIONS_MS,
+                    unused_session_lifetime=SESSION_LIFETIME_MS)

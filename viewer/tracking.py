@@ -11,7 +11,9 @@ from __future__ import annotations
 import html
 import logging
 import math
+import re
 from dataclasses import dataclass, field
+from decimal import ROUND_HALF_UP, Decimal
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -24,20 +26,30 @@ if TYPE_CHECKING:
     from csm2map_core.grid.map_grid import MapGrid
     from csm2map_core.job.pipeline import Projector
 
-    from .data import ViewerData
     from .product import ProductCache
+    from .reference import RawImage, Reference
     from .views import ViewResult
 
 __all__ = ["Track", "track_point", "product_pixel", "latlon", "fmt", "raw_pixel", "shown_at"]
 
 log = logging.getLogger(__name__)
 
+_FIXED = re.compile(r"(\+?)\.(\d+)f")
 
-def fmt(value: float | None, spec: str) -> str:
-    """A number as the hover prints it ("NaN" for none)."""
+
+def fmt(value: float | None, spec: str, missing: str = "Null") -> str:
+    """A number as the hover prints it (``missing`` for none): ``spec`` ".Nf" or
+    "+.Nf", the shortest decimal form of |value| rounded half away from zero to N
+    decimals, then the sign; the twin of ``viewer.figures.FIX_JS``."""
     if value is None or not math.isfinite(value):
-        return "NaN"
-    return format(value, spec)
+        return missing
+    match = _FIXED.fullmatch(spec)
+    if match is None:
+        return format(value, spec)
+    n = int(match.group(2))
+    digits = Decimal(repr(abs(float(value)))).quantize(Decimal(1).scaleb(-n), ROUND_HALF_UP)
+    sign = "-" if value < 0 else ("+" if match.group(1) else "")
+    return f"{sign}{digits:.{n}f}"
 
 
 @dataclass(frozen=True)
@@ -73,23 +85,24 @@ class Track:
         dn_ref = self.formats.get("ref", ".3f")
         dn_raw = self.formats.get("raw", ".3f")
         pix = "–" if self.row is None else f"{self.col + 1}, {self.row + 1}"
-        ref_txt = "–" if self.ref_class == "Null" and self.ref_dn is None else (
-            fmt(self.ref_dn, dn_ref) + ("" if self.ref_class in ("Valid", "") else
-                                         f" ({self.ref_class}, counted as data)"))
+        ref_txt = fmt(self.ref_dn, dn_ref) + (
+            "" if self.ref_class in ("Valid", "Null", "") else
+            f" ({self.ref_class}, counted as data)")
         raw_pix = "–"
         if self.sample is not None:
             raw_pix = (f"{math.floor(self.sample) + 1}, {math.floor(self.line) + 1} "
                        f"({self.sample + 0.5:.2f}, {self.line + 0.5:.2f})")
-        raw_txt = fmt(self.raw_dn, dn_raw) + ("" if self.raw_class in ("Valid", "") else
-                                              f" ({self.raw_class})")
+        raw_txt = fmt(self.raw_dn, dn_raw) + ("" if self.raw_class in ("Valid", "Null", "")
+                                              else f" ({self.raw_class})")
         rows = [
             ("ISIS sample, line", pix),
-            ("Lat / Lon (°)", f"{fmt(self.lat, '.5f')} / {fmt(self.lon, '.5f')}"),
+            ("Lat / Lon (°)", f"{fmt(self.lat, '.5f', '–')} / {fmt(self.lon, '.5f', '–')}"),
             ("Map x / y (km)", f"{self.x / 1000:,.3f} / {self.y / 1000:,.3f}"),
             ("csm2map DN" + ("" if self.csm_source == "product" else
-                             f" ({self.csm_source})"), fmt(self.csm_dn, ".3f")),
+                             f" ({self.csm_source})"),
+             fmt(self.csm_dn, self.formats.get("csm", ".3f"))),
             (f"{ref_name} DN", ref_txt),
-            ("d = csm2map − " + ref_name, fmt(self.difference, "+.3f")),
+            ("d = csm2map − " + ref_name, fmt(self.difference, "+.3f", "–")),
             ("class", self.mask_class or "–"),
             ("Raw sample, line", raw_pix),
             ("Raw DN", raw_txt if self.sample is not None else "–"),
@@ -156,10 +169,10 @@ def shown_at(result: ViewResult | None, x: float, y: float, formats: dict[str, s
     def val(a: np.ndarray | None) -> float | None:
         return None if a is None else float(a[i, j])
 
-    out["csm2map"] = fmt(val(result.csm), ".3f")
+    out["csm2map"] = fmt(val(result.csm), formats.get("csm_shown", ".3f"))
     out[ref_name] = fmt(val(result.ref), formats.get("ref_shown", ".3f"))
     if result.diff is not None:
-        out["d"] = fmt(val(result.diff), "+.3f")
+        out["d"] = fmt(val(result.diff), "+.3f", "–")
         out["class"] = class_name(int(result.cls[i, j]), class_names)
     return out
 
@@ -169,19 +182,18 @@ def _num(v: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def track_point(x: float, y: float, *, data: ViewerData, projector: Projector | None,
+def track_point(x: float, y: float, *, grid: MapGrid, reference: Reference | None,
+                raw: RawImage | None, projector: Projector | None,
                 product: ProductCache | None, result: ViewResult | None, tolerance: float,
                 formats: dict[str, str], class_names: tuple[str, ...],
-                raw_point: tuple[float, float] | None = None,
-                raw_shown: dict[str, str] | None = None) -> Track:
+                raw_point: tuple[float, float] | None = None) -> Track:
     """Track map point (x, y): lat/lon, the product pixel there (from the whole product
     when it is built, else from a 1:1 live view, else a one-pixel projection), the raw
     cube's pixel (``raw_point`` (line, sample) when the pointer is on the raw pane, else
     through ``projector.map_to_image``) and what the panes show there."""
     from .views import display_classes
 
-    grid = data.grid
-    ref = data.reference
+    ref = reference
     lat, lon = latlon(grid, x, y)
     pix = product_pixel(grid, x, y)
     row = col = csm_dn = ref_dn = d = None
@@ -209,7 +221,7 @@ def track_point(x: float, y: float, *, data: ViewerData, projector: Projector | 
                 source = "1-px window"
                 one = projector.project(grid.subgrid(row, col, 1, 1))
                 csm_dn = _num(projector.as_data(one)[0, 0])
-                if ref is not None and csm_dn is not None and ref.dn is not None:
+                if ref is not None and csm_dn is not None:
                     rv = _num(ref.dn[row, col])
                     d = None if rv is None else csm_dn - rv
         if ref is not None:
@@ -226,13 +238,12 @@ def track_point(x: float, y: float, *, data: ViewerData, projector: Projector | 
         ln, sm = float(np.ravel(ln)[0]), float(np.ravel(sm)[0])
         if math.isfinite(ln) and math.isfinite(sm):
             line, sample = ln, sm
-    if line is not None and data.raw is not None:
-        rp = raw_pixel(line, sample, data.raw.values.shape)
+    if line is not None and raw is not None:
+        rp = raw_pixel(line, sample, raw.values.shape)
         if rp is not None:
-            raw_dn = _num(data.raw.values[rp])
-            raw_class = data.raw.class_name(*rp)
+            raw_dn = _num(raw.values[rp])
+            raw_class = raw.class_name(*rp)
     name = ref.name if ref is not None else "ISIS"
     shown = shown_at(result, x, y, formats, name, class_names)
-    shown.update(raw_shown or {})
     return Track(x, y, lat, lon, row, col, csm_dn, ref_dn, ref_class, d, mask_class, source,
                  line, sample, raw_dn, raw_class, shown, formats)

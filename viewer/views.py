@@ -25,13 +25,14 @@ from csm2map_core.compare.comparison import (
 )
 
 from .aggregate import extreme_pyramid, mean_pyramid
-from .product import SATURATED, ProductCache, classify_block
+from .product import FLOAT32, SATURATED, CompareAs, ProductCache, classify_block
 from .viewport import Lattice, Viewport
 
 if TYPE_CHECKING:
+    from csm2map_core.grid.map_grid import MapGrid
     from csm2map_core.job.pipeline import Projector
 
-    from .data import ViewerData
+    from .reference import Reference
 
 __all__ = ["ViewResult", "compute_view", "view_stats", "display_classes", "CLASS_NAMES",
            "SAT_BIT", "LIVE_PIXELS"]
@@ -77,8 +78,10 @@ class ViewResult:
     params: Any = None
     elapsed_ms: float = 0.0
     request: int = 0
-    #: A live view's full-resolution pixels (index, csm2map values, classes): its stats.
-    live: tuple[tuple[slice, slice], np.ndarray, np.ndarray] | None = None
+    #: A live view's full-resolution pixels: (index, csm2map values as compared, classes,
+    #: difference, flags), the last two None without a reference.
+    live: tuple[tuple[slice, slice], np.ndarray, np.ndarray, Any, Any] | None = None
+    compare_as: CompareAs = FLOAT32
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -124,12 +127,15 @@ def _level_view(levels: list[np.ndarray], full: np.ndarray, vp: Viewport, neares
     return levels[vp.level][vp.level_index]
 
 
-def compute_view(data: ViewerData, projector: Projector | None, product: ProductCache | None,
-                 vp: Viewport, tolerance: float = 1.0, image_reduction: str = "mean",
+def compute_view(grid: MapGrid, reference: Reference | None, projector: Projector | None,
+                 product: ProductCache | None, vp: Viewport, tolerance: float = 1.0,
+                 image_reduction: str = "mean", compare_as: CompareAs = FLOAT32,
                  request: int = 0) -> ViewResult:
-    """The arrays of view ``vp`` (see the module docstring for where they come from)."""
+    """The arrays of view ``vp`` of ``grid`` (see the module docstring for where they
+    come from); a live view compares as ``compare_as`` says (a product as it was
+    built)."""
     t0 = time.perf_counter()
-    ref = data.reference
+    ref = reference
     nearest = image_reduction == "nearest"
     csm = refv = diff = cls = None
     live = None
@@ -140,6 +146,7 @@ def compute_view(data: ViewerData, projector: Projector | None, product: Product
     if projector is None:
         pass
     elif product is not None:
+        compare_as = product.compare_as
         csm = _level_view(product.csm_levels, product.csm, vp, nearest)
         if ref is not None:
             diff = product.diff_levels[vp.level][vp.level_index]
@@ -149,60 +156,65 @@ def compute_view(data: ViewerData, projector: Projector | None, product: Product
         source = "live"
         index = vp.block_index
         rows, cols = index
-        p = projector.project(data.grid.subgrid(rows.start, cols.start,
-                                                rows.stop - rows.start,
-                                                cols.stop - cols.start))
-        full = projector.as_data(p)
-        live = (index, full, p.special)
+        p = projector.project(grid.subgrid(rows.start, cols.start, rows.stop - rows.start,
+                                           cols.stop - cols.start))
+        full, special = projector.as_data(p), p.special
+        d = flags = None
+        if ref is not None:
+            d, flags, full, special = classify_block(ref, index, full, special, compare_as)
+        live = (index, full, special, d, flags)
         # The crop starts on a block corner: its blocks are the product's blocks.
         local = Viewport(0, 0, vp.stride, vp.lines, vp.samples,
                          Lattice(0.0, 0.0, 1.0, full.shape[1], full.shape[0]))
         csm = _level_view(mean_pyramid(full, vp.level), full, local, nearest)
         if ref is not None:
-            d, flags = classify_block(ref, index, full, p.special)
             ds, fs = extreme_pyramid(d, flags, vp.level)
             diff, cls = ds[-1], display_classes(fs[-1], ds[-1], tolerance)
     else:
         reduction, source = "preview", "live"
-        p = projector.project(vp.window(data.grid))
+        p = projector.project(vp.window(grid))
         csm = projector.as_data(p)
         if ref is not None:
             centres = vp.centre_index()  # the product pixels nearest the projected points
             refv = ref.dn[centres]
-            diff, flags = classify_block(ref, centres, csm, p.special)
+            diff, flags, csm, _ = classify_block(ref, centres, csm, p.special, compare_as)
             cls = display_classes(flags, diff, tolerance)
     return ViewResult(vp, reduction, source, image_reduction, csm, refv, diff, cls,
                       tolerance, params=projector.params if projector else None,
-                      elapsed_ms=(time.perf_counter() - t0) * 1e3, request=request, live=live)
+                      elapsed_ms=(time.perf_counter() - t0) * 1e3, request=request, live=live,
+                      compare_as=compare_as)
 
 
-def view_stats(data: ViewerData, product: ProductCache | None, vp: Viewport,
-               tolerance: float, live: tuple | None = None) -> dict[str, Any] | None:
+def view_stats(reference: Reference | None, product: ProductCache | None, vp: Viewport,
+               tolerance: float, live: tuple | None = None,
+               compare_as: CompareAs = FLOAT32) -> dict[str, Any] | None:
     """``compare_arrays`` over every product pixel of view ``vp`` (from the whole
-    product, else from a live view's pixels ``live``; None without either or without a
-    reference), plus ``csm_from_saturated``: csm2map pixels resampled from saturated
-    input (stored as plain extremes in the GeoTIFF, so not counted as saturated there)."""
-    ref = data.reference
-    if ref is None or data.grid is None:
+    product, else from a live view's pixels ``live`` compared as ``compare_as``; None
+    without either or without a reference), plus ``csm_from_saturated``: csm2map pixels
+    resampled from saturated input (compared as float32 they are plain extremes, as in
+    the GeoTIFF, so not counted as saturated there)."""
+    ref = reference
+    if ref is None:
         return None
     if product is not None:
         index = vp.block_index
-        whole = index == (slice(0, data.grid.lines), slice(0, data.grid.samples))
+        whole = index == (slice(0, ref.grid.lines), slice(0, ref.grid.samples))
+        args = (ref, index, product.csm[index], product.special[index], tolerance,
+                product.compare_as)
         if whole:
-            return product._memo(f"stats{tolerance!r}",
-                                 lambda: _stats(ref, index, product.csm[index],
-                                                product.special[index], tolerance))
-        return _stats(ref, index, product.csm[index], product.special[index], tolerance)
+            return product.memo(f"stats{tolerance!r}", lambda: _stats(*args))
+        return _stats(*args)
     if live is None:
         return None
-    index, csm, special = live
-    return _stats(ref, index, csm, special, tolerance)
+    index, csm, special = live[:3]
+    return _stats(ref, index, csm, special, tolerance, compare_as)
 
 
-def _stats(ref, index: tuple[slice, slice], csm: np.ndarray, special: np.ndarray,
-           tolerance: float) -> dict[str, Any]:
+def _stats(ref: Reference, index: tuple[slice, slice], csm: np.ndarray, special: np.ndarray,
+           tolerance: float, compare_as: CompareAs) -> dict[str, Any]:
     c = compare_arrays(ref.values[index], None if ref.special is None else ref.special[index],
-                       csm, tolerance=tolerance, saturation=ref.saturation)
+                       csm, tolerance=tolerance, saturation=ref.saturation,
+                       csm_special=special if compare_as.stored else None)
     stats = dict(c.stats)
     stats["csm_from_saturated"] = int(np.count_nonzero(np.isin(special, SATURATED)))
     return stats

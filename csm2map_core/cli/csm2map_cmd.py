@@ -50,8 +50,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dry-run", action="store_true", help="print the output grid, write nothing")
 
 
-def add_parameters(p: argparse.ArgumentParser) -> None:
-    """csm2map's parameters (all but FROM and TO) and ``--quiet``, on ``p``."""
+def add_parameters(p: argparse.ArgumentParser, *, output: bool = True) -> None:
+    """csm2map's parameters (all but FROM and TO) and ``--quiet``, on ``p``; without
+    ``output`` (the viewer), none of those about the output file."""
     g = p.add_argument_group("cam2map parameters (also as key=value)")
     g.add_argument("--map", metavar="FILE",
                    help="map file (.map PVL) or a map-projected cube whose Mapping group to use")
@@ -83,8 +84,9 @@ def add_parameters(p: argparse.ArgumentParser) -> None:
                    help="coarse-grid spacing in output pixels, a power of two up to 128 "
                    "(default 16)")
     c.add_argument("--dense", action="store_true", help="evaluate the camera at every output pixel")
-    c.add_argument("--validate", action="store_true",
-                   help="report the coarse-grid error against the exact model on a sample")
+    if output:
+        c.add_argument("--validate", action="store_true",
+                       help="report the coarse-grid error against the exact model on a sample")
     c.add_argument("--clip-to-footprint", action="store_true",
                    help="also null pixels outside the cube's footprintinit polygon")
     c.add_argument("--shape-model", default="auto", metavar="auto|ellipsoid|PATH",
@@ -99,14 +101,17 @@ def add_parameters(p: argparse.ArgumentParser) -> None:
                    help="NAIF kernel (repeatable, furnished in order): binary kernels or a "
                    "meta-kernel build the ISD from kernels; text kernels alone replace the "
                    "label's for the cube's tables")
-    c.add_argument("--format", choices=["gtiff", "cog", "isis"], type=str.lower,
-                   help="output format (default from the extension: .cub -> isis, else gtiff)")
-    c.add_argument("--compress", choices=["zstd", "deflate", "lzw", "none"], default="zstd",
-                   type=str.lower, help="GeoTIFF compression (default zstd: fast, no "
-                   "predictor; deflate for readers without ZSTD)")
+    if output:
+        c.add_argument("--format", choices=["gtiff", "cog", "isis"], type=str.lower,
+                       help="output format (default from the extension: .cub -> isis, "
+                       "else gtiff)")
+        c.add_argument("--compress", choices=["zstd", "deflate", "lzw", "none"],
+                       default="zstd", type=str.lower, help="GeoTIFF compression (default "
+                       "zstd: fast, no predictor; deflate for readers without ZSTD)")
     c.add_argument("--jobs", type=int, metavar="N",
                    help="worker threads, each projecting one block at a time (default: all cores)")
-    c.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    c.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress bar, no summary" if output else "no notices on the console")
 
 
 def rewrite(argv: list[str]) -> tuple[list[str], bool]:

@@ -57,15 +57,16 @@ def progress_reporter(quiet: bool = False) -> Iterator[ProgressCallback | None]:
 
 
 @contextmanager
-def compile_notice(quiet: bool = False) -> Iterator[None]:
+def compile_notice(quiet: bool = False, *, always: bool = False) -> Iterator[None]:
     """While active, say once on a terminal when numba starts compiling one of the
     package's kernels (an empty cache: a fresh install, container or worker), so that
     the first run's compile time is not taken for the tool's speed.
 
     Numba's compile events say it exactly, from whichever thread compiles; nothing is
-    said on a warm cache, nor when stderr is not a terminal.
+    said on a warm cache, nor when stderr is not a terminal unless ``always`` (a
+    server's console is its log: the viewer).
     """
-    if quiet or not sys.stderr.isatty():
+    if quiet or not (always or sys.stderr.isatty()):
         yield
         return
     from numba.core import event

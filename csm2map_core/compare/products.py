@@ -74,10 +74,10 @@ class Product:
         if cube.pixel_type is None:
             raise OptionError(f"{cube.path}: not an ISIS cube, so there is no pixel type to "
                               "quantize to; give the ISIS product as a cube or drop --quantize")
-        from ..cube.special import decode, encode
+        from ..cube.special import stored_as
 
-        stored = encode(self.values, cube.pixel_type, self.special, cube.base, cube.multiplier)
-        values, special = decode(stored, cube.pixel_type, cube.base, cube.multiplier)
+        values, special = stored_as(self.values, cube.pixel_type, self.special, cube.base,
+                                    cube.multiplier)
         return replace(self, values=values, special=special, saturation=cube.saturation,
                        pixel_type=cube.pixel_type, base=cube.base,
                        multiplier=cube.multiplier)

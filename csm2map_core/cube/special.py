@@ -41,6 +41,7 @@ __all__ = [
     "classify",
     "decode",
     "encode",
+    "stored_as",
     "saturation_values",
 ]
 
@@ -206,6 +207,14 @@ def encode(values: np.ndarray, pixel_type: str, special: np.ndarray | None = Non
                          dtype=info.dtype)
         out.reshape(-1)[idx] = codes[cls.reshape(-1)[idx]]
     return out
+
+
+def stored_as(values: np.ndarray, pixel_type: str, special: np.ndarray | None = None,
+              base: float = 0.0, multiplier: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """``(values, special)`` as a cube of ``pixel_type`` would store and read back these
+    values: :func:`encode` (ISIS's rounding and saturation) then :func:`decode`."""
+    return decode(encode(values, pixel_type, special, base, multiplier), pixel_type, base,
+                  multiplier)
 
 
 def saturation_values(pixel_type: str, base: float = 0.0,

@@ -905,6 +905,15 @@ class IsisWarper:
         isamp -= 0.5
         return IsisWarp(iline, isamp, self.driver, self.tile, evaluated)
 
+    def patch_lattice(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Where the forward driver's patch corners land on the product grid: output
+        (sample, line), ISIS 1-based, one row per input line of corners (NaN where the
+        camera misses); None for the reverse driver."""
+        if self.driver != "forward":
+            return None
+        plan = self._plan(self.grid)
+        return plan.lat_os, plan.lat_ol
+
     def _plan(self, grid: MapGrid) -> ForwardPlan:
         """The forward plan on ``grid``, computed once by whichever thread asks first.
 
