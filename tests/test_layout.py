@@ -162,3 +162,82 @@ def test_no_two_modules_share_a_name():
             stems.setdefault(path.stem, []).append(module)
     shared = {stem: names for stem, names in stems.items() if len(names) > 1}
     assert not shared, f"one file name in two places: {shared}"
+
+
+# --------------------------------------------------------------------------- viewer/
+
+VIEWER = PACKAGE.parent / "viewer"
+#: The viewer's modules in the order data flows; a module imports only those before it.
+#: Up to "export" they are GUI-free (no Panel, Bokeh or HoloViz import, even a lazy
+#: one): the inputs, the products, the views and what the panes show, computed; from
+#: "figures" on, the Bokeh models and the page's parts, then the page and the app.
+VIEWER_LAYERS = ["aggregate", "viewport", "stretch", "geometry", "paths", "compiling",
+                 "reference", "product", "store", "data", "demo", "views", "tracking",
+                 "panes", "hotspots", "export",
+                 "figures", "jobs", "scales", "settings", "ab", "raw_pane", "mapview",
+                 "overlays", "statistics", "hotspot_list", "measure", "tracker", "downloads",
+                 "shortcuts", "layout", "app", "serve", "panel_app"]
+GUI_FREE = VIEWER_LAYERS[:VIEWER_LAYERS.index("figures")]
+GUI_LIBRARIES = ("panel", "bokeh", "holoviews", "datashader", "param")
+
+
+def _viewer_imports() -> dict[str, set[str]]:
+    """viewer module -> every module it imports (absolute names; lazy and
+    TYPE_CHECKING imports included)."""
+    out: dict[str, set[str]] = {}
+    for path in sorted(VIEWER.glob("*.py")):
+        name = f"viewer.{path.stem}" if path.stem != "__init__" else "viewer"
+        tree = ast.parse(path.read_text(), str(path))
+        targets: set[str] = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                targets |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                base = _resolve(node, name, path.stem == "__init__")
+                targets.add(base)
+                targets |= {f"{base}.{a.name}" for a in node.names}
+        out[name] = targets
+    return out
+
+
+def test_every_viewer_module_has_a_layer():
+    stems = {p.stem for p in VIEWER.glob("*.py")} - {"__init__"}
+    assert stems == set(VIEWER_LAYERS), (stems ^ set(VIEWER_LAYERS))
+
+
+def test_viewer_imports_go_one_way_and_never_in_a_cycle():
+    graph = _viewer_imports()
+    bad = []
+    for module, targets in graph.items():
+        if module == "viewer":
+            continue
+        here = VIEWER_LAYERS.index(module.split(".")[1])
+        for t in targets:
+            parts = t.split(".")
+            if parts[0] == "viewer" and len(parts) > 1 and parts[1] in VIEWER_LAYERS:
+                if VIEWER_LAYERS.index(parts[1]) >= here and parts[1] != module.split(".")[1]:
+                    bad.append(f"{module} -> viewer.{parts[1]}")
+    assert not bad, "viewer imports against the data flow (or in a cycle):\n" + "\n".join(
+        sorted(set(bad)))
+
+
+def test_the_viewer_s_computing_modules_import_no_gui():
+    graph = _viewer_imports()
+    gui = sorted(f"{m} -> {t}" for m, targets in graph.items() if m != "viewer"
+                 and m.split(".")[1] in GUI_FREE for t in targets
+                 if t.split(".")[0] in GUI_LIBRARIES)
+    assert not gui, "GUI imports in GUI-free viewer modules:\n" + "\n".join(gui)
+
+
+def test_the_engine_imports_the_viewer_only_to_serve_it():
+    """csm2map_core never imports viewer/, but for the csm2map-view command's run."""
+    uses = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        tree = ast.parse(path.read_text(), str(path))
+        for node in ast.walk(tree):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level \
+                else []
+            uses += [f"{path.relative_to(PACKAGE)} -> {n}" for n in names
+                     if n.split(".")[0] == "viewer"]
+    assert sorted(uses) == ["cli/view_cmd.py -> viewer.paths", "cli/view_cmd.py -> viewer.serve"]

@@ -5,13 +5,23 @@ what it computed and compare it with what the page holds (BokehJS's models: the 
 image source, titles, tooltips) and where the page puts things (Bokeh's own layout
 boxes, through the shadow DOM). Screenshots go to ``test-artifacts/``. Deselect with
 ``-m "not browser"``.
+
+Issue 21's defects each have a test here (``test_d1_...`` to ``test_d9_...``); the
+command-line ones (``map=`` that does not exist, ``--help``) are in tests/test_cli.py.
 """
 
 from __future__ import annotations
 
+import gc
+import io
 import logging
+import os
 import re
+import sys
 import time
+import urllib.error
+import urllib.request
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +42,18 @@ pytestmark = [
                        reason=f"{CHROMIUM} not installed (run .ci/install-browser)"),
 ]
 
+#: Paths the server opened while ``_OPENS_WATCHED`` is set (an audit hook: every
+#: open() of the process, whichever module asks).
+_OPENED: list[str] = []
+_OPENS_WATCHED: list[bool] = []
+
+
+def _audit(event: str, args: tuple) -> None:
+    if _OPENS_WATCHED and event in ("open", "os.listdir", "os.scandir") and args:
+        _OPENED.append(str(args[0]))
+
+
+sys.addaudithook(_audit)
 
 # The shared image source of the map panes as BokehJS holds it.
 _SOURCE_JS = """() => {
@@ -147,6 +169,83 @@ _PLOT_JS = """(name) => {
 }"""
 
 
+# Boxes (page coordinates) of the elements inside the first element with a CSS class:
+# its own box, its table cells, and its Bokeh canvases' titles.
+_INSIDE_JS = """([cls, sel]) => {
+  const walk = (root) => {
+    for (const el of root.querySelectorAll('*')) {
+      if (el.classList && el.classList.contains(cls)) return el;
+      if (el.shadowRoot) { const t = walk(el.shadowRoot); if (t) return t; }
+    }
+    return null;
+  };
+  const host = walk(document);
+  if (!host) return null;
+  const box = (e) => {
+    const r = e.getBoundingClientRect();
+    return [r.left, r.top, r.right, r.bottom];
+  };
+  const found = [];
+  const collect = (root) => {
+    for (const el of root.querySelectorAll(sel)) {
+      found.push({box: box(el), text: el.innerText || ''});
+    }
+    for (const el of root.querySelectorAll('*')) if (el.shadowRoot) collect(el.shadowRoot);
+  };
+  collect(host.shadowRoot || host);
+  return {box: box(host), items: found};
+}"""
+
+# All the text of the first element with a CSS class (shadow roots included).
+_ALL_TEXT_JS = """(cls) => {
+  const walk = (root) => {
+    for (const el of root.querySelectorAll('*')) {
+      if (el.classList && el.classList.contains(cls)) return (el.shadowRoot || el).textContent;
+      if (el.shadowRoot) { const t = walk(el.shadowRoot); if (t !== null) return t; }
+    }
+    return null;
+  };
+  return walk(document);
+}"""
+
+# A Bokeh model's properties by the model's name.
+_MODEL_JS = """([name, props]) => {
+  for (const doc of Bokeh.documents) for (const m of doc.all_models)
+    if (m.name === name) { const out = {}; for (const p of props) out[p] = m[p]; return out; }
+  return null;
+}"""
+
+# The A/B pane's swipe as the page put it together: is each column csm2map's or the
+# reference's, and where is the divider (screen fraction of the frame).
+_SWIPE_JS = """() => {
+  let src = null, ab = null, span = null, fig = null;
+  for (const doc of Bokeh.documents) for (const m of doc.all_models) {
+    if (m.data && m.data.csm && m.data.seq) src = m;
+    if (m.data && m.data.ab) ab = m;
+    if (m.name === 'swipe-divider') span = m;
+    if (m.name === 'csm2map-ab') fig = m;
+  }
+  const csm = src.data.csm[0], ref = src.data.ref[0], out = ab.data.ab[0];
+  if (!out || !out.shape || out.length !== csm.length) return null;
+  const [h, w] = csm.shape;
+  let cut = -1, bad = 0;
+  for (let c = 0; c < w; c++) {
+    let isCsm = true, isRef = true;
+    for (let r = 0; r < h; r += 7) {
+      const v = out[r * w + c], a = csm[r * w + c], b = ref[r * w + c];
+      const eq = (x, y) => (x === y) || (Number.isNaN(x) && Number.isNaN(y));
+      if (!eq(v, a)) isCsm = false;
+      if (!eq(v, b)) isRef = false;
+    }
+    if (isCsm && !isRef) cut = c + 1;
+    if (!isCsm && !isRef) bad += 1;
+  }
+  const xr = fig.x_range;
+  return {cut: cut, w: w, bad: bad, f: (span.location - xr.start) / (xr.end - xr.start),
+          x: src.data.x[0], dw: src.data.dw[0], loc: span.location};
+}"""
+
+
 class _Records(logging.Handler):
     def __init__(self) -> None:
         super().__init__(logging.WARNING)
@@ -162,10 +261,7 @@ def _stop_servers():
     pn.state.kill_all_servers()
 
 
-@pytest.fixture()
-def galileo(data_dir):
-    # One data set per test: a module-wide one carried the previous tests' background
-    # product builds (one builder thread) into the next test's first view.
+def _galileo(data_dir, **kw):
     from conftest import need
 
     from viewer.data import ViewerData
@@ -173,10 +269,17 @@ def galileo(data_dir):
 
     folder = data_dir / "galileo"
     cube, product = need(folder / "5165r.cub"), need(folder / "5165r.map.cub")
-    data = ViewerData.load(cube, product, kernels=[str(need(folder / k)) for k in GALILEO_KERNELS],
-                           map_file=product, matchmap=True)
+    data = ViewerData.load(cube, product, kernels=[str(need(folder / k))
+                                                   for k in GALILEO_KERNELS], **kw)
     warm_up(data)  # as serve_viewer does: imports and JIT before the first session
     return data
+
+
+@pytest.fixture()
+def galileo(data_dir):
+    # One data set per test: a module-wide one carried the previous tests' background
+    # product builds (one builder thread) into the next test's first view.
+    return _galileo(data_dir)
 
 
 @pytest.fixture(scope="module")
@@ -187,26 +290,42 @@ def browser():
         b.close()
 
 
+class _Server:
+    """A served viewer of ``data`` in this process: its URL, its sessions' apps and
+    the warnings Bokeh and the viewer logged."""
+
+    def __init__(self, data, keep: bool = True, **serve) -> None:
+        from viewer.serve import free_port, make_app
+
+        self.apps: list = []  # ``keep``: the sessions' apps; else weak references to them
+        self.records = _Records()
+        for name in ("bokeh", "viewer", "tornado"):
+            logging.getLogger(name).addHandler(self.records)
+
+        def factory():
+            app = make_app(data)
+            self.apps.append(app if keep else weakref.ref(app))
+            return app
+
+        self.port = free_port()
+        pn.serve({"/": factory}, port=self.port, show=False, threaded=True,
+                 websocket_origin=[f"localhost:{self.port}"], **serve)
+        self.url = f"http://localhost:{self.port}/"
+
+    def close(self) -> None:
+        for name in ("bokeh", "viewer", "tornado"):
+            logging.getLogger(name).removeHandler(self.records)
+        for app in self.apps:
+            app = app() if isinstance(app, weakref.ref) else app
+            if app is not None:
+                app.close()
+
+
 @pytest.fixture()
 def served(galileo):
-    from viewer.serve import free_port, make_app
-
-    apps = []
-    records = _Records()
-    logging.getLogger("bokeh").addHandler(records)
-
-    def factory():
-        app = make_app(galileo)
-        apps.append(app)
-        return app
-
-    port = free_port()
-    pn.serve({"/": factory}, port=port, show=False, threaded=True,
-             websocket_origin=[f"localhost:{port}"])
-    yield f"http://localhost:{port}/", apps, records
-    logging.getLogger("bokeh").removeHandler(records)
-    for app in apps:
-        app.close()
+    server = _Server(galileo)
+    yield server.url, server.apps, server.records
+    server.close()
 
 
 # Generous: a loaded 2-core machine can take tens of seconds for a view (speed is measured
@@ -221,22 +340,26 @@ def _wait(predicate, timeout: float = 90.0, what: str = "condition"):
     raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
 
 
-def _open(browser, url: str, width: int = 1600, height: int = 1000):
-    page = browser.new_page(viewport={"width": width, "height": height})
+def _open(browser, url: str, width: int = 1600, height: int = 1000, **context):
+    page = browser.new_page(viewport={"width": width, "height": height}, **context)
     errors: list[str] = []
     requests: list[str] = []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.on("request", lambda r: requests.append(r.url))
     page.goto(url)
-    page.wait_for_selector("canvas", timeout=60_000)
-    _wait(lambda: "view #" in (page.evaluate(_TEXT_JS, "csm2map-status") or ""), 60,
+    page.wait_for_selector("canvas", timeout=90_000)
+    _wait(lambda: "view #" in (page.evaluate(_TEXT_JS, "csm2map-status") or ""), 90,
           "the status line")
     return page, errors, requests
 
 
 def _status(page) -> str:
     return page.evaluate(_TEXT_JS, "csm2map-status") or ""
+
+
+def _message(page) -> str:
+    return page.evaluate(_TEXT_JS, "csm2map-error") or ""
 
 
 def _shown(page, result) -> bool:
@@ -249,12 +372,43 @@ def _shown(page, result) -> bool:
 
 
 def _settled(app) -> bool:
-    return app.result is not None and app.result.request == app._seq.get("view") and \
-        not app.busy
+    mv = app.map_view
+    return mv.result is not None and mv.result.request == app.jobs.seq.get("view") and \
+        not app.jobs.pending
 
 
 def _canvas_of(page, css: str):
     return page.locator(f".{css} canvas").first.bounding_box()
+
+
+def _boxes(page) -> dict:
+    return {b["name"]: b for b in page.evaluate(_BOXES_JS) if b["name"]}
+
+
+def _stats_cell(page, label: str, column: int = 0) -> str:
+    """The statistics table's cell of row ``label`` (0: whole product, 1: view)."""
+    return page.evaluate("""([label, col]) => {
+  const walk = (root) => {
+    for (const el of root.querySelectorAll('*')) {
+      if (el.classList && el.classList.contains('csm2map-stats')) {
+        for (const tr of (el.shadowRoot || el).querySelectorAll('tr')) {
+          const th = tr.querySelector('th');
+          if (th && th.innerText.trim() === label) return tr.querySelectorAll('td')[col].innerText;
+        }
+      }
+      if (el.shadowRoot) { const t = walk(el.shadowRoot); if (t !== null) return t; }
+    }
+    return null;
+  };
+  return walk(document);
+}""", [label, column]) or ""
+
+
+def _select(page, css: str, value: str) -> None:
+    page.locator(f".{css} select").select_option(value)
+
+
+# --------------------------------------------------------------------------- the page
 
 
 def test_page_loads_toggles_a_setting_zooms_and_says_how_fast(served, browser):
@@ -263,41 +417,45 @@ def test_page_loads_toggles_a_setting_zooms_and_says_how_fast(served, browser):
     page, errors, requests = _open(browser, url)
     try:
         app = apps[0]
-        _wait(lambda: _settled(app) and _shown(page, app.result), what="the first view")
+        mv = app.map_view
+        _wait(lambda: _settled(app) and _shown(page, mv.result), what="the first view")
         page.screenshot(path=str(ARTIFACTS / "viewer_loaded.png"))
-        first = app.result
-
-        # A setting: nearest-neighbour interpolation re-renders the view.
-        page.locator(".csm2map-interp select").select_option("nearest")
-        second = _wait(lambda: app.result if app.result.params.interp == "nearest"
+        first = mv.result
+        _select(page, "csm2map-interp", "nearest")
+        second = _wait(lambda: mv.result if mv.result.params.interp == "nearest"
                        and _settled(app) else None, what="the view with interp=nearest")
-        nearest = app.data.projector.with_params(interp="nearest")
-        engine = nearest.as_data(nearest.project())
         assert not np.array_equal(second.csm, first.csm, equal_nan=True)
         _wait(lambda: _shown(page, second), what="the nearest view on the page")
         _wait(lambda: f"view #{second.request} " in _status(page), what="its status line")
-
-        # Zoom with the mouse wheel over the csm2map pane, into 1:1.
+        # a view the server pushed after a setting is not timed: no stale figure
+        assert "on screen" not in _status(page), _status(page)
+        nearest = app.data.projector.with_params(interp="nearest")
+        engine = nearest.as_data(nearest.project())
         box = _canvas_of(page, "csm2map-csm2map")
         page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.55)
         for _ in range(4):
             page.mouse.wheel(0, -400)
             time.sleep(0.3)
-        _wait(lambda: _settled(app) and app.result.viewport.stride == 1, 30, "a 1:1 view")
-        third = app.result
+        _wait(lambda: _settled(app) and mv.result.viewport.stride == 1, 30, "a 1:1 view")
+        third = mv.result
         rows, cols = third.viewport.block_index
-        assert np.array_equal(third.csm, engine[rows, cols], equal_nan=True)
-        (x0, x1), (y0, y1) = app._view[0], app._view[1]
+        stored = mv.compare_as.apply(engine[rows, cols], nearest.project().special[rows, cols],
+                                     app.data.reference.saturation)[0]
+        assert np.array_equal(third.csm, stored, equal_nan=True)
+        (x0, x1), (y0, y1) = mv.view[0], mv.view[1]
         left, bottom, right, top = third.bounds
         res = app.data.grid.resolution
         assert left <= min(x0, x1) + res and right >= max(x0, x1) - res
         assert bottom <= min(y0, y1) + res and top >= max(y0, y1) - res
         _wait(lambda: _shown(page, third), what="the zoomed view on the page")
-        # The status says how long the page took to show it after the zoom.
-        text = _wait(lambda: _status(page) if "on screen" in _status(page) else None,
-                     what="the on-screen time in the status")
+        try:
+            text = _wait(lambda: _status(page) if "on screen" in _status(page) else None,
+                         what="the on-screen time in the status")
+        except AssertionError:
+            raise AssertionError((_status(page), mv._result_seq, mv._shown_seq,
+                                  mv._client_seq, page.evaluate("() => window.__csm2map.seq")
+                                  )) from None
         assert "ms after your pan/zoom" in text and "1:1" in text
-        # ... for the view last asked for, as the page measured it
         ms = float(re.search(r"on screen (\d+) ms", text).group(1))
         page_shown = page.evaluate("() => [window.__csm2map.shown, window.__csm2map.seq]")
         assert page_shown[0]["seq"] == page_shown[1]
@@ -314,21 +472,23 @@ def test_page_loads_toggles_a_setting_zooms_and_says_how_fast(served, browser):
         page.close()
 
 
-@pytest.mark.parametrize("size", [(1280, 800), (1600, 1000)])
-def test_layout_fits_the_window(served, browser, size):
-    """Every pane and its colour bar on screen, no horizontal scrolling, frames of one
-    size with square pixels; at 1600x1000 tracking and statistics are above the fold;
-    a pane can be maximised."""
+def _shown_tab(page, name: str) -> None:
+    page.locator(".csm2map-tabs .bk-tab", has_text=name).first.click()
+    time.sleep(0.4)
+
+
+@pytest.mark.parametrize("size", [(1280, 800), (1600, 1000), (1920, 1080)])
+def test_d4_layout_works_down_to_1280x800_with_nothing_cut(served, browser, size):
+    """Every pane and colour bar on screen, no scrolling sideways, frames of one size
+    with square pixels and room to see (at 1280 x 800 they were 140 x 178 px); the
+    statistics' columns, the hotspot table's columns and the histogram's title inside
+    their boxes and the window."""
     url, apps, _ = served
     w, h = size
     page, errors, _ = _open(browser, url, w, h)
     try:
         app = apps[0]
-        try:
-            _wait(lambda: _settled(app), what="the first view")
-        except AssertionError:
-            raise AssertionError((app.result and app.result.request, dict(app._seq),
-                                  app.busy, app._jobs.pending, app.status)) from None
+        _wait(lambda: _settled(app) and app.stats.whole is not None, what="the first view")
         time.sleep(0.5)
         boxes = page.evaluate(_BOXES_JS)
         maps = [b for b in boxes if b["name"] and b["name"] != "csm2map-histogram"]
@@ -343,26 +503,37 @@ def test_layout_fits_the_window(served, browser, size):
         widths = {round(b["frame"][2]) for b in frames}
         heights = {round(b["frame"][3]) for b in frames}
         assert max(widths) - min(widths) <= 1 and max(heights) - min(heights) <= 1, boxes
+        assert min(widths) >= 180 and min(heights) >= 180, (widths, heights)
         for b in frames:  # square pixels
             assert abs(b["mx"] - b["my"]) <= 0.01 * b["mx"], b
-        scroll_w = page.evaluate("document.scrollingElement.scrollWidth")
-        assert scroll_w <= w
-        if size == (1600, 1000):
-            for css in ("csm2map-track", "csm2map-stats"):
-                box = page.locator(f".{css}").first.bounding_box()
-                assert box is not None and box["y"] + box["height"] <= h, (css, box)
+        assert page.evaluate("document.scrollingElement.scrollWidth") <= w
         side = page.locator(".csm2map-sidebar").first.bounding_box()
         for el in page.locator(".csm2map-sidebar input, .csm2map-sidebar select").all():
             b = el.bounding_box()
             if b is not None and b["width"] > 0:
                 assert b["x"] + b["width"] <= side["x"] + side["width"] + 0.5, b
+        # the statistics: every cell inside the table's box and the window
+        stats = page.evaluate(_INSIDE_JS, ["csm2map-stats", "td, th"])
+        lower = page.locator(".csm2map-lower").first.bounding_box()
+        right_edge = min(w, lower["x"] + lower["width"]) + 0.5
+        cells = [c for c in stats["items"] if c["text"].strip()]
+        assert cells and all(c["box"][2] <= right_edge for c in cells), \
+            [c for c in cells if c["box"][2] > right_edge][:3]
+        assert any("view" in c["text"] for c in cells)
+        _shown_tab(page, "Hotspots")
+        heads = _wait(lambda: [c for c in page.evaluate(
+            _INSIDE_JS, ["csm2map-lower", ".slick-header-column"])["items"]
+            if c["text"].strip()], 20, "the hotspot table's header")
+        assert len(heads) == 9 and all(c["box"][2] <= right_edge for c in heads), heads
+        _shown_tab(page, "Histogram")
+        hist = _wait(lambda: _boxes(page).get("csm2map-histogram"), 10, "the histogram")
+        title_w = page.evaluate("""() => { for (const v of Object.values(Bokeh.index)) {
+            const walk = (v) => { if (v.model.name === 'csm2map-histogram') return v;
+              for (const c of v.child_views || []) { const r = walk(c); if (r) return r; } };
+            const f = walk(v); if (f) { const t = f.title_view || [...f.renderer_views.values()]
+              .find(r => r.model.type === 'Title'); return t ? t.bbox.right : null; } } }""")
+        assert title_w is not None and title_w <= hist["canvas"][2] - hist["canvas"][0] + 0.5
         page.screenshot(path=str(ARTIFACTS / f"viewer_layout_{w}x{h}.png"))
-        # Maximise the difference pane.
-        page.locator(".csm2map-focus select").select_option("difference")
-        _wait(lambda: (page.locator(".csm2map-difference canvas").first.bounding_box()
-                       or {"width": 0})["width"] >= 0.8 * (w - side["width"] - 20),
-              what="the maximised difference pane")
-        assert page.locator(".csm2map-csm2map canvas").first.is_hidden()
         assert not errors, errors
     finally:
         page.close()
@@ -382,17 +553,36 @@ def test_panes_grow_with_the_window(served, browser):
 
 def test_hover_and_tracking_agree(served, browser):
     """The tooltip and the tracking table name the same pixel (ISIS 1-based) and the
-    same values, on map panes at block and 1:1 zoom and on the raw pane at a sub-pixel
-    position; a negative tolerance typed in is refused, not ignored."""
+    same values, to the last digit (block means of 16 stored DNs end in .0625: the
+    rounding tie the tooltip and the table once broke apart), with lat/lon; on map
+    panes at block and 1:1 zoom and on the raw pane at a sub-pixel position; a
+    negative tolerance typed in is refused, not ignored."""
     url, apps, _ = served
     page, errors, _ = _open(browser, url)
     try:
         app = apps[0]
+        mv = app.map_view
         _wait(lambda: _settled(app), what="the first view")
-        for name, fx, fy in (("difference", 0.47, 0.52), ("mask", 0.61, 0.4),
-                             ("csm2map", 0.55, 0.6)):
-            box = _canvas_of(page, f"csm2map-{name}")
-            px, py = box["x"] + fx * box["width"], box["y"] + fy * box["height"]
+        r = mv.result
+        assert r.viewport.stride == 4
+        ties = np.argwhere(np.isfinite(r.csm) & (np.abs((r.csm * 1000) % 1 - 0.5) < 1e-6))
+        assert len(ties), "no block mean at a rounding tie"
+        fb = _boxes(page)["csm2map-csm2map"]["frame"]
+        xr = page.evaluate(_MODEL_JS, ["csm2map-csm2map", ["x_range", "y_range"]])
+        cases = [("difference", 0.47, 0.52), ("mask", 0.61, 0.4)]
+        i, j = ties[len(ties) // 2]
+        left, bottom, right, top = r.bounds
+        bx = left + (j + 0.5) * (right - left) / r.csm.shape[1]
+        by = top - (i + 0.5) * (top - bottom) / r.csm.shape[0]
+        del xr
+        ranges = page.evaluate("""() => { for (const d of Bokeh.documents) for (const m of
+            d.all_models) if (m.name === 'csm2map-csm2map') return [m.x_range.start,
+            m.x_range.end, m.y_range.start, m.y_range.end]; }""")
+        cases.append(("csm2map", (bx - ranges[0]) / (ranges[1] - ranges[0]),
+                      (ranges[3] - by) / (ranges[3] - ranges[2])))
+        for name, fx, fy in cases:
+            f = _boxes(page)[f"csm2map-{'ab' if name == 'A/B' else name}"]["frame"]
+            px, py = f[0] + fx * f[2], f[1] + fy * f[3]
             page.mouse.move(px - 3, py - 3)
             page.mouse.move(px, py)
             tip = _wait(lambda: page.evaluate(_TOOLTIP_JS), what=f"a tooltip on {name}")[-1]
@@ -400,17 +590,21 @@ def test_hover_and_tracking_agree(served, browser):
             _wait(lambda: (t := page.evaluate(_TRACK_JS)) and t.get("shown: csm2map")
                   == want, 10, f"the table to show the hovered block ({name})")  # noqa: B023
             track = page.evaluate(_TRACK_JS)
-            block = track["shown: block"]
-            assert block == f"{tip['ISIS sample']}, {tip['ISIS line']}", (tip, track)
+            assert track["shown: block"] == f"{tip['ISIS sample']}, {tip['ISIS line']}", \
+                (tip, track)
             assert track["shown: ISIS"] == tip["ISIS"]
             assert track["shown: d"] == tip["d"] and track["shown: class"] == tip["class"]
+            lat, lon = (float(v) for v in tip["lat, lon (°)"].split(","))
+            tlat, tlon = (float(v) for v in track["Lat / Lon (°)"].split("/"))
+            assert abs(lat - tlat) < 2e-4 and abs(lon - tlon) < 2e-4, (tip, track)
+        assert want.endswith("3") or want.endswith("8"), want  # .0625 -> .063, .5625 -> .563
+        del fb
         # The hotspot list's first row (the worst pixel): a click goes there, at 1:1,
         # and there the tooltip names the product pixel itself.
+        _shown_tab(page, "Hotspots")
         page.locator(".slick-cell").nth(1).click()
-        _wait(lambda: _settled(app) and app.result.viewport.stride == 1, what="a 1:1 view")
-        box = _canvas_of(page, "csm2map-reference")
-        fb = next(b for b in page.evaluate(_BOXES_JS)
-                  if b["name"] == "csm2map-reference")["frame"]
+        _wait(lambda: _settled(app) and mv.result.viewport.stride == 1, what="a 1:1 view")
+        fb = _boxes(page)["csm2map-reference"]["frame"]
         page.mouse.move(fb[0] + fb[2] / 2 - 3, fb[1] + fb[3] / 2 - 3)
         page.mouse.move(fb[0] + fb[2] / 2, fb[1] + fb[3] / 2)
         tip = _wait(lambda: page.evaluate(_TOOLTIP_JS), what="a 1:1 tooltip")[-1]
@@ -419,17 +613,16 @@ def test_hover_and_tracking_agree(served, browser):
         track = page.evaluate(_TRACK_JS)
         assert tip["ISIS sample"] == "874" and tip["ISIS line"] == "855", tip
         assert tip["ISIS"] == "255" and track["ISIS DN"].startswith("255 (Hrs")
+        assert tip["csm2map"] == "71" == track["shown: csm2map"]  # stored as 8-bit: integers
         assert tip["d"] == track["d = csm2map − ISIS"] == "-184.000"
         assert tip["class"] == track["class"] == "DN differs, saturated"
-        assert box is not None
         # The raw pane, zoomed to 1 raw pixel per 20+ screen pixels, at CSM sample 334.088.
         page.evaluate("""() => { for (const d of Bokeh.documents) for (const m of d.all_models)
             if (m.name === 'csm2map-raw') { m.x_range.setv({start: 330, end: 340});
                                            m.y_range.setv({start: 210, end: 200}); } }""")
-        _wait(lambda: app._raw_result is not None and app._raw_result[0].stride == 1,
+        _wait(lambda: app.raw.shown is not None and app.raw.shown[0].stride == 1,
               what="the raw pane at 1:1")
-        box = _canvas_of(page, "csm2map-raw")
-        fb = next(b for b in page.evaluate(_BOXES_JS) if b["name"] == "csm2map-raw")["frame"]
+        fb = _boxes(page)["csm2map-raw"]["frame"]
         sx = fb[0] + (334.088 - 330) / 10 * fb[2]
         sy = fb[1] + (205.6 - 200) / 10 * fb[3]
         page.mouse.move(sx - 2, sy)
@@ -441,15 +634,12 @@ def test_hover_and_tracking_agree(served, browser):
         assert tip["ISIS sample"] == "335" and tip["ISIS line"] == "206", tip
         assert tip["raw DN"] == track["Raw DN"] == track["shown: raw DN"]
         assert tip["raw DN"].isdigit()  # an 8-bit cube's DN, as stored
-        assert box is not None
-        # A negative tolerance: refused, with a message, the input back at 1.
         field = page.locator(".csm2map-tolerance input")
         field.fill("-1")
         field.press("Enter")
-        _wait(lambda: "must be a number" in (page.evaluate(_TEXT_JS, "csm2map-error") or ""),
-              what="the tolerance error")
+        _wait(lambda: "must be a number" in _message(page), what="the tolerance error")
         _wait(lambda: field.input_value() in ("1", "1.0"), what="the input reset to 1")
-        assert app.tolerance == 1.0
+        assert app.comparison.tolerance == 1.0
         assert not errors, errors
     finally:
         page.close()
@@ -464,8 +654,7 @@ def test_blink_alternates_on_the_page_and_stops(served, browser):
         app = apps[0]
         _wait(lambda: _settled(app), what="the first view")
         page.locator(".csm2map-ab button", has_text="blink").click()
-        _wait(lambda: app.ab_mode == "blink" and app._blink_cb is not None,
-              what="blink mode on the server")
+        _wait(lambda: app.ab.mode == "blink" and app.ab.blinking, what="blink on the server")
         titles, shown = set(), set()
         t0 = time.time()
         while time.time() - t0 < 20 and not ({"now csm2map", "now ISIS"} <= {
@@ -476,12 +665,11 @@ def test_blink_alternates_on_the_page_and_stops(served, browser):
             time.sleep(0.1)
         assert any("now csm2map" in t for t in titles) and any("now ISIS" in t for t in titles)
         assert {("A",), ("B",)} <= shown <= {("A",), ("B",), ("swipe",)}, shown
-        page.screenshot(path=str(ARTIFACTS / "viewer_blink.png"))
         page.locator(".csm2map-ab button", has_text="swipe").click()
-        _wait(lambda: app._blink_cb is None, what="the blink timer to stop")
-        time.sleep(2 * app.blink_ms / 1000)
+        _wait(lambda: not app.ab.blinking, what="the blink timer to stop")
+        time.sleep(2 * app.ab.blink_ms / 1000)
         still = page.evaluate(_PLOT_JS, "csm2map-ab")
-        time.sleep(3 * app.blink_ms / 1000)
+        time.sleep(3 * app.ab.blink_ms / 1000)
         assert page.evaluate(_PLOT_JS, "csm2map-ab") == still and "swipe" in still["title"]
         assert not errors, f"page errors: {errors}"
     finally:
@@ -496,33 +684,517 @@ def test_a_link_reproduces_the_view(served, browser, galileo):
     page, errors, _ = _open(browser, link)
     try:
         app = apps[-1]
-        _wait(lambda: _settled(app) and app.result.viewport.stride == 1
-              and app.interp == "nearest", what="the linked view")
-        assert (app.interp, app.step, app.tolerance) == ("nearest", 4, 2.0)
-        (x0, x1), (y0, y1) = app._view[0], app._view[1]
+        mv = app.map_view
+        _wait(lambda: _settled(app) and mv.result.viewport.stride == 1
+              and app.settings.interp == "nearest", what="the linked view")
+        assert (app.settings.interp, app.settings.step, app.comparison.tolerance) == (
+            "nearest", 4, 2.0)
+        (x0, x1), (y0, y1) = mv.view[0], mv.view[1]
         assert abs((x0 + x1) / 2 - cx) <= grid.resolution
         assert abs((y0 + y1) / 2 - cy) <= grid.resolution
         box = _canvas_of(page, "csm2map-csm2map")
         page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
         page.mouse.wheel(0, 600)  # zoom out
-        _wait(lambda: _settled(app) and app.result.viewport.stride > 1, what="zoomed out")
+        _wait(lambda: _settled(app) and mv.result.viewport.stride > 1, what="zoomed out")
         search = _wait(lambda: (s := page.evaluate("location.search")) and "zoom=1&" not in s
-                       and f"zoom={app.view_scale}" in s and s, what="the URL to follow")
-        key = app.result.viewport.key()
+                       and f"zoom={mv.view_scale}" in s and s, what="the URL to follow")
+        key = mv.result.viewport.key()
     finally:
         page.close()
     page, errors, _ = _open(browser, url + search)
     try:
-        again = apps[-1]
-        try:
-            _wait(lambda: _settled(again) and again.result.viewport.stride ==
-                  app.result.viewport.stride, what="the same view from the link")
-        except AssertionError:
-            raise AssertionError((search, again.result.viewport, app.result.viewport,
-                                  again._view, app._view, again.error)) from None
+        again = apps[-1].map_view
+        _wait(lambda: _settled(apps[-1]) and again.result.viewport.stride ==
+              mv.result.viewport.stride, what="the same view from the link")
         k2 = again.result.viewport.key()
         s = k2[2]
         assert abs(k2[0] - key[0]) <= s and abs(k2[1] - key[1]) <= s, (key, k2)
+        assert not errors, errors
+    finally:
+        page.close()
+
+
+# --------------------------------------------------------------------------- D1 security
+
+
+def _listening(port: int) -> set[str]:
+    import psutil
+
+    return {c.laddr.ip for c in psutil.net_connections(kind="tcp")
+            if c.status == psutil.CONN_LISTEN and c.laddr.port == port}
+
+
+def _get(url: str) -> int:
+    try:
+        with urllib.request.urlopen(url, timeout=60) as r:
+            return r.status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+def test_d1_the_server_listens_on_this_machine_only(data_dir, browser):
+    """Before: 0.0.0.0 and [::] (the whole app reachable from the network). Now
+    127.0.0.1 unless an address is given."""
+    from viewer.serve import free_port, serve_viewer
+
+    port = free_port()
+    serve_viewer(None, port=port, open_browser=False, threaded=True, warm=False)
+    _wait(lambda: _listening(port), 30, "the server to listen")
+    assert _listening(port) == {"127.0.0.1"}
+    page, errors, _ = _open(browser, f"http://127.0.0.1:{port}/")
+    assert not errors, errors
+    page.close()
+
+
+def test_d1_another_address_is_opened_deliberately_and_ipv6_serves_the_page(data_dir,
+                                                                           browser,
+                                                                           monkeypatch):
+    """``--address ::`` (IPv6, and IPv4 where the system maps it): the page at
+    http://[::1]:PORT/ loads and works (before: HTTP 500 from Panel's Host parsing)."""
+    from viewer.serve import free_port, serve_viewer
+
+    monkeypatch.delenv("BOKEH_ALLOW_WS_ORIGIN", raising=False)  # restored afterwards
+    port = free_port()
+    serve_viewer(None, port=port, open_browser=False, threaded=True, warm=False, address="::")
+    _wait(lambda: _listening(port), 30, "the server to listen")
+    assert "::" in _listening(port)
+    status = _wait(lambda: _get(f"http://[::1]:{port}/"), 120, "an answer on [::1]")
+    assert status == 200
+    page, errors, _ = _open(browser, f"http://[::1]:{port}/")
+    try:
+        _wait(lambda: "view #" in _status(page), 60, "the demo's first view over IPv6")
+        assert not errors, errors
+    finally:
+        page.close()
+
+
+@pytest.fixture()
+def dem_folder(tmp_path, data_dir):
+    """A DEM folder as ``--dem-dir`` names it: a DEM of Europa, a link in it leading out
+    of it (to /etc/passwd), and a cube beside the folder (reachable as ../)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_shape import _dem
+
+    folder = tmp_path / "dems"
+    folder.mkdir()
+    _dem(folder / "europa.cub", "Europa", 1561000.0)
+    (folder / "link.cub").symlink_to("/etc/passwd")
+    _dem(tmp_path / "outside.cub", "Europa", 1561000.0)
+    return folder
+
+
+def test_d1_no_path_from_a_link_or_the_page_is_opened(data_dir, dem_folder, browser):
+    """``?shape=/etc/passwd``, ``../outside.cub``, a link out of the DEM folder: left
+    out of the settings, said on the page, and never opened (an audit hook sees every
+    open of the process); the page offers only the DEMs allowed at start."""
+    import dataclasses
+
+    from viewer.paths import AllowedFiles
+
+    data = dataclasses.replace(_galileo(data_dir), dems=AllowedFiles.for_dems(
+        folder=dem_folder), store=None)
+    server = _Server(data)
+    try:
+        for value in ("/etc/passwd", "../outside.cub", "link.cub", "../../etc/hostname"):
+            _OPENED.clear()
+            _OPENS_WATCHED.append(True)
+            try:
+                page, errors, _ = _open(browser, f"{server.url}?shape={value}")
+                app = server.apps[-1]
+                msg = _wait(lambda: "Ignored in the link" in _message(page)  # noqa: B023
+                            and _message(page), 30, "the refusal on the page")  # noqa: B023
+            finally:
+                _OPENS_WATCHED.clear()
+            assert f"shape={value}" in msg and "not a DEM this viewer was started with" in msg
+            assert app.settings.shape_model == "auto"
+            assert not [p for p in _OPENED if "passwd" in p or "outside" in p
+                        or "hostname" in p or p.endswith("link.cub")], _OPENED
+            options = page.locator(".csm2map-shape select option").all_inner_texts()
+            assert options == ["auto", "ellipsoid", "europa.cub"], options
+            assert page.evaluate("location.search") == "?shape=auto"  # what is in force
+            page.close()
+    finally:
+        server.close()
+
+
+# --------------------------------------------------------------------------- D2 settings
+
+
+def _frames(page) -> dict:
+    return {n: [round(v) for v in b["frame"]] for n, b in _boxes(page).items()
+            if n.startswith("csm2map-") and n != "csm2map-histogram"}
+
+
+@pytest.mark.parametrize("dem", ["mars", "far", "not a dem"])
+def test_d2_a_wrong_dem_keeps_the_product_and_says_why(data_dir, tmp_path, browser, dem):
+    """A Mars DEM under Europa, a DEM that misses the image, a file that is no DEM:
+    refused with the CLI's own one-line reason, kept on the page (not gone after a
+    moment), the product and the panes as they were (no reflow, the grey stretch of
+    the other panes unchanged), the URL back at the setting in force, no errors logged;
+    a good DEM is then taken."""
+    import dataclasses
+
+    from viewer.paths import AllowedFiles
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_shape import _dem
+
+    bad = {"mars": data_dir / "dem" / "mola_compressed_prep.cub",
+           "far": _dem(tmp_path / "far.cub", "Europa", 1561000.0, lat=(50.0, 70.0),
+                       lon=(10.0, 40.0)),
+           "not a dem": tmp_path / "text.cub"}[dem]
+    if dem == "not a dem":
+        bad.write_text("not a cube")
+    good = _dem(tmp_path / "near.cub", "Europa", 1561000.0)
+    why = {"mars": "DEM of MARS but the image is of EUROPA", "far": "meets no surface",
+           "not a dem": "cannot be read"}[dem]
+    data = dataclasses.replace(_galileo(data_dir), dems=AllowedFiles.for_dems([bad, good]),
+                               store=None)
+    server = _Server(data)
+    page, errors, _ = _open(browser, server.url)
+    try:
+        app = server.apps[-1]
+        mv = app.map_view
+        _wait(lambda: _settled(app) and app.stats.whole is not None, what="the first view")
+        time.sleep(0.5)
+        before = page.evaluate(_SOURCE_JS)
+        frames = _frames(page)
+        grey = page.evaluate(_MODEL_JS, ["csm2map-reference", ["renderers"]])
+        del grey
+        product = mv.product
+        low = app.stretch.mapper.low
+        _select(page, "csm2map-shape", bad.name)
+        msg = _wait(lambda: "refused" in _message(page) and _message(page), 60,
+                    "the refusal on the page")
+        assert why in msg, msg
+        time.sleep(3)  # still there
+        assert why in _message(page)
+        assert app.settings.shape_model == "auto" and mv.product is product
+        assert page.locator(".csm2map-shape select").input_value() == "auto"
+        assert "shape=" not in page.evaluate("location.search") or \
+            "shape=auto" in page.evaluate("location.search")
+        assert page.evaluate(_SOURCE_JS) == before  # the product's view, as it was
+        assert _frames(page) == frames  # no reflow: the view stays
+        assert app.stretch.mapper.low == low
+        logged = [r.getMessage() for r in server.records.records if r.levelno >= logging.ERROR]
+        assert not logged and not errors, (logged, errors)
+        _select(page, "csm2map-shape", good.name)
+        _wait(lambda: mv.projector.shape.name == f"DEM {good.name}" and _settled(app)
+              and mv.product is not None, 120, "the good DEM's product")
+        _wait(lambda: why not in _message(page), 10, "the message to go")
+    finally:
+        page.close()
+        server.close()
+
+
+# --------------------------------------------------------------------------- D3 panes
+
+
+def test_d3_maximise_fills_the_grid_and_a_link_keeps_focus_and_view(served, browser,
+                                                                    galileo):
+    """Maximise: the pane takes the grid's whole area with square pixels (before: a
+    1440 x 179 strip stretched 3:1) and the server computes the view for that frame; a
+    link with focus= opens maximised at its view (before: the view was ignored)."""
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url, 1600, 1000)
+    try:
+        app = apps[0]
+        _wait(lambda: _settled(app), what="the first view")
+        grid_box = page.locator(".csm2map-csm2map").first.bounding_box()
+        _select(page, "csm2map-focus", "difference")
+        _wait(lambda: (b := _boxes(page).get("csm2map-difference")) and
+              b["frame"][2] > 700 and b["frame"][3] > 500, 30, "the maximised pane")
+        time.sleep(1.0)
+        b = _boxes(page)["csm2map-difference"]
+        assert abs(b["mx"] - b["my"]) <= 0.01 * b["mx"], b
+        _wait(lambda: _settled(app) and app.map_view.view[2] == round(b["frame"][2]), 30,
+              "the view of the big frame")
+        assert abs(app.map_view.view[3] - b["frame"][3]) <= 1
+        assert page.locator(".csm2map-csm2map canvas").count() == 0
+        assert "focus=difference" in page.evaluate("location.search")
+        del grid_box
+    finally:
+        page.close()
+    g = galileo.grid
+    cx, cy = g.ulx + 600.5 * g.resolution, g.uly - 450.5 * g.resolution
+    page, errors, _ = _open(browser, f"{url}?focus=mask&x={cx}&y={cy}&zoom=0.5", 1600, 1000)
+    try:
+        app = apps[-1]
+        _wait(lambda: _settled(app) and app.map_view.result.viewport.stride == 1, 60,
+              "the linked view")
+        b = _wait(lambda: _boxes(page).get("csm2map-mask"), 10, "the mask pane")
+        assert b["mx"] == pytest.approx(0.5 * g.resolution, rel=0.01)
+        (x0, x1), (y0, y1) = app.map_view.view[:2]
+        assert abs((x0 + x1) / 2 - cx) <= g.resolution and abs((y0 + y1) / 2 - cy) <= g.resolution
+        assert not errors, errors
+    finally:
+        page.close()
+
+
+def test_d3_the_swipe_is_dragged_in_the_pane_and_kept_in_the_link(served, browser):
+    """The divider is dragged in the A/B pane (csm2map left of it, the reference right,
+    no column of neither), the server follows, and the URL keeps the position (before:
+    not in the link), which a new page opens at."""
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url)
+    try:
+        app = apps[0]
+        _wait(lambda: _settled(app), what="the first view")
+        sw = _wait(lambda: page.evaluate(_SWIPE_JS), 10, "the swipe")
+        assert sw["bad"] == 0 and abs(sw["f"] - 0.5) < 0.01
+        f = _boxes(page)["csm2map-ab"]["frame"]
+        x, y = f[0] + f[2] * sw["f"], f[1] + f[3] * 0.5
+        page.mouse.move(x, y)
+        page.mouse.down()
+        page.mouse.move(x + 0.25 * f[2], y, steps=20)
+        page.mouse.up()
+        # Bokeh's drag of the line starts after its first move: the line ends a step
+        # (1/80 of the pane here) short of the pointer.
+        sw = _wait(lambda: (s := page.evaluate(_SWIPE_JS)) and s["f"] > 0.72 and s, 10,
+                   "the line dragged on the page")
+        assert sw["bad"] == 0 and abs(sw["f"] - 0.75) < 0.02
+        _wait(lambda: abs(app.ab.position - sw["f"]) < 0.002, 10, "the position on the server")
+        cut_x = sw["x"] + sw["cut"] / sw["w"] * sw["dw"]
+        assert abs(cut_x - sw["loc"]) <= sw["dw"] / sw["w"]  # csm2map left of the line
+        search = _wait(lambda: "swipe=0.7" in (s := page.evaluate("location.search")) and s,
+                       10, "the position in the URL")
+    finally:
+        page.close()
+    page, errors, _ = _open(browser, url + search)
+    try:
+        _wait(lambda: _settled(apps[-1]), what="the linked view")
+        sw = _wait(lambda: page.evaluate(_SWIPE_JS), 10, "the swipe")
+        assert abs(sw["f"] - apps[-1].ab.position) < 0.01 and apps[-1].ab.position > 0.7
+        assert not errors, errors
+    finally:
+        page.close()
+
+
+def test_d3_statistics_stop_computing_when_nothing_can_be_projected(data_dir, browser):
+    """A cube csm2map cannot project (no SPICE) against the ISIS product: the page says
+    why in the statistics' columns instead of "computing…" for ever."""
+    from conftest import need
+
+    from viewer.data import ViewerData
+
+    cube = need(data_dir / "formats" / "FC21B0037339_15142232818F1C_3bands_truncated.cub")
+    data = ViewerData.load(cube, data_dir / "galileo" / "5165r.map.cub")
+    server = _Server(data)
+    page, errors, _ = _open(browser, server.url)
+    try:
+        time.sleep(2)
+        text = page.evaluate(_ALL_TEXT_JS, "csm2map-stats") or ""
+        assert "computing" not in text and "no csm2map" in text, text
+    finally:
+        page.close()
+        server.close()
+
+
+# --------------------------------------------------------------------------- D5 D6
+
+
+def test_d5_d6_like_for_like_by_default_and_the_warp_setting(served, browser):
+    """The 8-bit ISIS cube is compared with csm2map's values stored as it stores them
+    (77.444 % within 1 DN, said on the page; float32: 66.548 %), and ISIS's own warp
+    from the page gives 99.91 % identical pixels."""
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url)
+    try:
+        _wait(lambda: _stats_cell(page, "|d| ≤ 1 DN") not in ("", "–"), 60, "the statistics")
+        assert _stats_cell(page, "|d| ≤ 1 DN") == "77.444 %"
+        assert "stored as UnsignedByte" in (page.evaluate(_ALL_TEXT_JS, "csm2map-stats") or "")
+        page.locator(".csm2map-compare-as button", has_text="float32").click()
+        _wait(lambda: _stats_cell(page, "|d| ≤ 1 DN") == "66.548 %", 60, "float32's figure")
+        page.locator(".csm2map-compare-as button", has_text="as UnsignedByte").click()
+        page.locator(".csm2map-warp button", has_text="isis").click()
+        _select(page, "csm2map-warp-tile", "128")
+        _wait(lambda: _stats_cell(page, "identical (d = 0)").startswith("99.9"), 180,
+              "ISIS's warp's statistics")
+        assert _stats_cell(page, "|d| ≤ 1 DN") == "100.000 %"
+        assert "warp=isis" in page.evaluate("location.search")
+        assert "tile=128" in page.evaluate("location.search")
+        assert not errors, errors
+    finally:
+        page.close()
+
+
+# --------------------------------------------------------------------------- D7 exports
+
+
+def test_d7_exports_are_the_view_as_shown(served, browser):
+    """The PNG is the panes as on screen (before: 344 x 73 px of untitled thumbnails):
+    each frame at its screen size, titles above; 2x doubles it. The GeoTIFFs of the
+    view are tiled, the classes uint8."""
+    import rasterio
+    from PIL import Image
+
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url, 1600, 1000, accept_downloads=True)
+    try:
+        app = apps[0]
+        _wait(lambda: _settled(app), what="the first view")
+        frame = _boxes(page)["csm2map-csm2map"]["frame"]
+        with page.expect_download() as dl:
+            page.locator(".csm2map-png button").click()
+        png = Image.open(dl.value.path())
+        assert png.width >= 3 * frame[2] and png.height >= 2 * frame[3], (png.size, frame)
+        a = np.asarray(png.convert("L"))
+        assert (a[20:38] < 128).any()  # the first row of titles
+        page.locator(".bk-btn", has_text="2x").first.click()
+        _wait(lambda: app.downloads.scale == "2x", 10, "2x")
+        with page.expect_download() as dl:
+            page.locator(".csm2map-png button").click()
+        assert Image.open(dl.value.path()).width == 2 * png.width
+        for css, count, dtype in (("csm2map-geotiff", 1, "float32"),
+                                  ("csm2map-classes", 2, "uint8")):
+            with page.expect_download() as dl:
+                page.locator(f".{css} button").click()
+            with rasterio.open(dl.value.path()) as ds:
+                assert ds.count == count and set(ds.dtypes) == {dtype}
+                assert ds.profile["tiled"] and ds.profile["blockxsize"] == 256
+                vp = app.map_view.result.viewport
+                rows, cols = vp.block_index
+                assert (ds.height, ds.width) == (rows.stop - rows.start, cols.stop - cols.start)
+        assert not errors, errors
+    finally:
+        page.close()
+
+
+# --------------------------------------------------------------------------- D8 memory
+
+
+def _rss() -> int:
+    import psutil
+
+    gc.collect()
+    return psutil.Process(os.getpid()).memory_info().rss
+
+
+def test_d8_memory_is_given_back_when_pages_close(galileo, browser):
+    """Pages of other settings opened and closed one after the other: once their
+    sessions end, the process holds at most one more product than at the start (before:
+    RSS 266 MB at start, 730-867 MB after every tab was closed)."""
+    from viewer.serve import SESSION_LIFETIME_MS
+
+    server = _Server(galileo, keep=False, check_unused_sessions_milliseconds=500,
+                     unused_session_lifetime_milliseconds=SESSION_LIFETIME_MS)
+    store = galileo.store
+    try:
+        settings = ("interp=nearest", "interp=bilinear", "step=8", "step=4", "step=32",
+                    "interp=nearest&step=8")
+        page, _, _ = _open(browser, server.url)  # imports and first-session costs
+        _wait(lambda: _settled(server.apps[-1]()), what="the first view")
+        page.close()
+        _wait(lambda: all(j.leases == 0 for j in store.jobs), 60, "the first session to end")
+        start = _rss()
+        for query in settings:
+            page, errors, _ = _open(browser, f"{server.url}?{query}")
+            ref = server.apps[-1]
+
+            def ready(ref=ref) -> bool:
+                app = ref()
+                return app is not None and _settled(app) and \
+                    app.map_view.product is not None and app.stats.whole is not None
+
+            _wait(ready, 120, f"the product of {query}")
+            page.close()
+        _wait(lambda: all(j.leases == 0 for j in store.jobs) and
+              not [a for a in server.apps if a() is not None], 60, "every session to end")
+        assert len(store.jobs) <= 1
+        grown = _rss() - start
+        assert grown <= store.product_bytes, (grown / 1e6, store.product_bytes / 1e6)
+    finally:
+        server.close()
+
+
+# --------------------------------------------------------------------------- D9 smaller
+
+
+def test_d9_the_page_says_it_compiles_on_a_first_run(data_dir, browser, monkeypatch):
+    """While the inputs load (a first run compiles csm2map's kernels, a minute or so)
+    the page is already there and says so (before: 60 s of nothing), then becomes the
+    viewer by itself."""
+    import threading
+
+    import viewer.compiling as compiling
+    import viewer.serve as serve
+    from viewer.serve import free_port, serve_viewer
+
+    gate = threading.Event()
+    real = serve.load_data
+
+    def slow_load(*args, **kwargs):
+        gate.wait(60)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(serve, "load_data", slow_load)
+    monkeypatch.setattr(compiling, "active", lambda: not gate.is_set())
+    port = free_port()
+    serve_viewer(None, port=port, open_browser=False, threaded=True, warm=False)
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    try:
+        page.goto(f"http://127.0.0.1:{port}/")
+
+        def text(css: str) -> str:
+            try:
+                return page.evaluate(_ALL_TEXT_JS, css) or ""
+            except sync_api.Error:  # the page reloads itself meanwhile
+                return ""
+
+        _wait(lambda: compiling.NOTICE in text("csm2map-loading"), 60,
+              "the compile notice on the page")
+        gate.set()
+        _wait(lambda: "view #" in text("csm2map-status"), 120, "the viewer after loading")
+    finally:
+        page.close()
+
+
+def test_d9_labels_toggle_checkboxes_hotspots_print_as_stored_and_the_cursor_frames_the_pixel(
+        served, browser):
+    """A click on a checkbox's label toggles it; the hotspot table prints DNs as the
+    panes do (no 16-digit floats, "Null" for a missing side, the saturated pixels that
+    matter first); at 1:1 the cursor frames the hotspot's pixel instead of covering it."""
+    from PIL import Image
+
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url)
+    try:
+        app = apps[0]
+        _wait(lambda: _settled(app) and app.hotspots.shown, what="the hotspots")
+        page.locator(".csm2map-dense").get_by_text("Dense").click()
+        _wait(lambda: app.settings.dense, 10, "dense from a click on its label")
+        page.locator(".csm2map-dense").get_by_text("Dense").click()
+        _wait(lambda: not app.settings.dense and _settled(app), 30, "dense off again")
+        _shown_tab(page, "Hotspots")
+
+        def first_row() -> list[str]:
+            return page.locator(".slick-row").first.locator(".slick-cell").all_inner_texts()
+
+        cells = _wait(first_row, 20, "the hotspot rows")
+        assert cells[:7] == ["worst |d|", "874", "855", "71", "255 (Hrs)", "-184.000",
+                             "DN differs"], cells
+        assert all(len(c) < 12 for c in cells), cells
+        page.locator(".csm2map-lower select").first.select_option("ISIS only")
+        row = _wait(lambda: (r := first_row()) and r[0] == "ISIS only" and r, 20,
+                    "the ISIS-only rows")
+        assert row[3] == "Null" and row[5] == "–", row
+        page.locator(".csm2map-lower select").first.select_option("saturated")
+        _wait(lambda: app.hotspots.kind == "saturated", 10, "the filter")
+        first = app.hotspots.shown[0]
+        assert abs(first.difference) > 1.0  # the one that matters first, not a 0-DN one
+        _wait(lambda: f"{first.difference:+.3f}" in first_row(), 10, "its row")
+        page.locator(".csm2map-lower select").first.select_option("all")
+        _wait(lambda: first_row()[:3] == cells[:3], 20, "all the hotspots again")
+        page.locator(".slick-cell").nth(1).click()
+        _wait(lambda: _settled(app) and app.map_view.result.viewport.stride == 1, 60, "1:1")
+        time.sleep(1.0)
+        fb = _boxes(page)["csm2map-csm2map"]["frame"]
+        shot = np.asarray(Image.open(io.BytesIO(
+            page.screenshot(clip={"x": fb[0] + fb[2] / 2 - 2, "y": fb[1] + fb[3] / 2 - 2,
+                                  "width": 4, "height": 4}))).convert("RGB"))
+        centre = shot[1:3, 1:3].reshape(-1, 3)
+        assert all(abs(int(c[0]) - int(c[1])) < 8 and abs(int(c[1]) - int(c[2])) < 8
+                   for c in centre), centre  # grey image, not the red marker
         assert not errors, errors
     finally:
         page.close()

@@ -59,7 +59,7 @@ def test_the_app_renders_in_a_notebook_kernel(tmp_path):
             f"import sys; sys.path.insert(0, {str(REPO)!r})\n"
             "import panel as pn\npn.extension()\n"
             "from viewer.panel_app import build_app\napp = build_app()\napp"),
-        nbformat.v4.new_code_cell("print(type(app).__name__, app.result.viewport.samples)"),
+        nbformat.v4.new_code_cell("print(type(app).__name__, app.map_view.result.viewport.samples)"),
     ]
     client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})

@@ -59,6 +59,8 @@ class ABCompare(pn.viewable.Viewer):
             r.js_on_change("start", self.swipe_js)
             r.js_on_change("end", self.swipe_js)
         self.msg.on_change("data", self._dragged)
+        if doc is not None:  # the first view came with the page: no change to react to
+            doc.js_on_event("document_ready", self.swipe_js)
         self._show()
 
     def _dragged(self, attr, old, new) -> None:

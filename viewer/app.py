@@ -22,6 +22,7 @@ import numpy as np
 import panel as pn
 import param
 
+from . import figures as F
 from .ab import ABCompare
 from .data import ViewerData
 from .downloads import Downloads
@@ -88,6 +89,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
         self.shortcuts = Shortcuts(mv.keys, self._actions())
         if served:
             self.shortcuts.install(doc)
+            doc.js_on_event("document_ready", F.js(F.LABEL_CLICK_JS))
         for part in (self.settings, self.comparison, mv, self.downloads):
             part.param.watch(self._errors, "error")
         self.param.watch(self._errors, "link_error")
@@ -233,6 +235,9 @@ class Csm2MapViewer(pn.viewable.Viewer):
             self.ab.stop()
         self.map_view.close()
         self.jobs.close()
+        # what the parts still hold of the product and the last view
+        for part in (self.stats, self.histogram, self.hotspots):
+            part.release()
 
 
 def _take(params: dict[str, Any], part: type) -> dict[str, Any]:

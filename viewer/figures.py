@@ -570,6 +570,19 @@ document.addEventListener('keydown', (e) => {
 });
 """
 
+#: A click on a checkbox's label toggles it (Panel draws the label as a div beside the
+#: box, which a click did not reach).
+LABEL_CLICK_JS = """
+if (window.__csm2map_labels) return;
+window.__csm2map_labels = true;
+document.addEventListener('click', (e) => {
+  const t = e.composedPath()[0];
+  if (!t || !t.classList || !t.classList.contains('bk-label')) return;
+  const box = t.previousElementSibling;
+  if (box && box.tagName === 'INPUT' && box.type === 'checkbox' && !box.disabled) box.click();
+});
+"""
+
 #: A tap on a map pane (the measure tool uses them).
 TAP_JS = """
 const n = (msg.data.n && msg.data.n.length) ? msg.data.n[0] + 1 : 1;

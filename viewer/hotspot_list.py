@@ -91,6 +91,10 @@ class HotspotList(pn.viewable.Viewer):
             "lat": [fmt(h.lat, ".4f", "–") for h in rows],
             "lon": [fmt(h.lon, ".4f", "–") for h in rows]}
 
+    def release(self) -> None:
+        """Let go of the product (the session ended)."""
+        self._product = None
+
     def _clicked(self, attr, old, new) -> None:
         if new and new[0] != self.current:
             self.go(new[0])

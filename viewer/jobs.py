@@ -21,7 +21,7 @@ from typing import Any
 
 import panel as pn
 
-__all__ = ["Jobs", "BACKGROUND_SLOTS"]
+__all__ = ["Jobs", "BACKGROUND_SLOTS", "later"]
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +43,16 @@ def _in_doc(doc, fn: Callable, *args: Any) -> None:
 
     with set_curdoc(doc):
         fn(*args)
+
+
+def later(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
+    """Call ``fn`` on the session's next tick (now, outside a served session): after the
+    watchers of the change being handled, the URL's among them, have run."""
+    doc = pn.state.curdoc
+    if doc is None or doc.session_context is None:
+        fn(*args, **kwargs)
+        return
+    doc.add_next_tick_callback(partial(_in_doc, doc, partial(fn, *args, **kwargs)))
 
 
 class Jobs:

@@ -94,7 +94,8 @@ window.location.href = u.toString();
                      ("Hotspots", hotspots),
                      ("Histogram", histogram)]
         tabs += [("Measure", measure)]
-        # dynamic: a tab's models are made when it is first shown (a faster first page).
+        # dynamic: a tab's models are made when it is first shown (a faster first page;
+        # and Bokeh's DataTable fails to render in a tab made hidden).
         self.tabs = pn.Tabs(*tabs, sizing_mode="stretch_both", margin=0, dynamic=True,
                             css_classes=["csm2map-tabs"])
         names = [t[0] for t in tabs]

@@ -477,7 +477,9 @@ class MapView(pn.viewable.Viewer):
             self._busy_timer = None
         self.data.store.release(self.lease)
         self.lease = None
-        self.product = None
+        # Let go of the arrays without telling the page (the session is gone).
+        with param.discard_events(self):
+            self.param.update(product=None, result=None)
 
     def __panel__(self) -> pn.viewable.Viewable:
         return pn.Column(*[pn.pane.Bokeh(f) for f in self.figures.values()])

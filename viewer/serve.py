@@ -11,6 +11,7 @@ refuses is left out and the page says which.
 from __future__ import annotations
 
 import logging
+import os
 import socket
 import threading
 import time
@@ -22,6 +23,7 @@ import panel as pn
 from . import compiling
 from .data import ViewerData
 from .paths import AllowedFiles
+from .store import give_back_memory
 
 __all__ = ["serve_viewer", "load_data", "make_app", "free_port", "warm_up", "URL_KEYS",
            "SESSION_LIFETIME_MS"]
@@ -87,6 +89,17 @@ def _fix_ipv6_host() -> None:
         request.host = f"{name}{port}"
 
 
+def _local_stylesheets(doc) -> None:
+    """Panel learns where its stylesheets are served only when the page's HTML is
+    written, after the session's objects are made; panes updated before (the first
+    view's status, statistics) kept its CDN's address, which an offline browser cannot
+    reach. Say it now (what Panel then sets)."""
+    from panel.io.resources import LOCAL_DIST
+
+    rel = pn.state.rel_path
+    doc._template_variables.setdefault("dist_url", f"{rel}/{LOCAL_DIST}" if rel else LOCAL_DIST)
+
+
 def make_app(data: ViewerData):
     """One session's viewer; its work stops and its product is given back when the
     session ends, and in a served session the URL holds the view and the settings."""
@@ -97,11 +110,19 @@ def make_app(data: ViewerData):
     dark = False
     if served:
         _fix_ipv6_host()
+        _local_stylesheets(doc)
         theme = (pn.state.session_args.get("theme") or [b""])[0]
         dark = theme in (b"dark", "dark")
     app = Csm2MapViewer(data, dark=dark)
     if served:
-        pn.state.on_session_destroyed(lambda _ctx: app.close())
+        def ended(_ctx) -> None:
+            from tornado.ioloop import IOLoop
+
+            app.close()
+            # once the session's own objects are gone too
+            IOLoop.current().call_later(1.0, give_back_memory)
+
+        pn.state.on_session_destroyed(ended)
         if pn.state.location is not None:
             for path, keys in URL_KEYS.items():
                 part = _part(app, path)
@@ -124,16 +145,21 @@ def _bad_link(app: Any, part: Any, keys: dict[str, str]):
                 refused.append(f"{keys.get(name, name)}={value} ({why})")
         if refused:
             app.link_error = "Ignored in the link: " + "; ".join(refused) + "."
+            # and the URL says what is in force instead
+            pn.state.location.update_query(**{keys.get(name, name): str(getattr(part, name))
+                                             for name in values})
 
     return bad
 
 
 def warm_up(data: ViewerData) -> float:
-    """Build one viewer and its Bokeh models once, so that the first browser session
-    does not pay for imports and JIT compilation; returns the seconds it took."""
+    """Build one viewer (its first view, statistics and page objects) once, so that the
+    first browser session does not pay for imports and JIT compilation; returns the
+    seconds it took. (No Bokeh document is made: outside a served session Panel points
+    the page's stylesheets at its CDN, and a session could inherit them.)"""
     t0 = time.perf_counter()
     app = make_app(data)
-    app.__panel__().get_root()
+    app.__panel__()
     app.close()
     return time.perf_counter() - t0
 
@@ -164,6 +190,7 @@ class _Loader:
 
     def page(self):
         """The viewer when ready, else a page that says what runs and reloads itself."""
+        _fix_ipv6_host()
         if self.data is not None:
             return make_app(self.data)
         return _loading_page(self)
@@ -217,6 +244,12 @@ def serve_viewer(cube: Any = None, isis: str | Path | None = None, port: int = 0
         allowed += [f"{literal}:{port}", f"[::1]:{port}"]
         if address in ("0.0.0.0", "::"):
             allowed.append(f"{socket.gethostname()}:{port}")
+    literal = [o for o in allowed if o.startswith("[")]
+    if literal:
+        # Bokeh's origin list takes no IPv6 literal ([::1]:5006); its BOKEH_ALLOW_WS_ORIGIN
+        # setting, read at each connection, does.
+        os.environ["BOKEH_ALLOW_WS_ORIGIN"] = ",".join(allowed)
+        allowed = [o for o in allowed if o not in literal]
     loader = _Loader(lambda: load_data(cube, isis, dems=dems, **csm2map_params), warm)
     loader.thread.start()
     name = getattr(cube, "input", cube)
@@ -226,5 +259,5 @@ def serve_viewer(cube: Any = None, isis: str | Path | None = None, port: int = 0
              port)
     return pn.serve({"/": loader.page}, port=port, address=address, show=open_browser,
                     title=title, websocket_origin=allowed, threaded=threaded, start=True,
-                    check_unused_sessions=_CHECK_SESSIONS_MS,
-                    unused_session_lifetime=SESSION_LIFETIME_MS)
+                    check_unused_sessions_milliseconds=_CHECK_SESSIONS_MS,
+                    unused_session_lifetime_milliseconds=SESSION_LIFETIME_MS)

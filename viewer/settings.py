@@ -22,6 +22,7 @@ import param
 
 from csm2map_core.errors import Csm2MapError
 
+from .jobs import later
 from .product import FLOAT32, CompareAs
 from .scales import FULL, LABEL
 
@@ -119,7 +120,7 @@ class SettingsPanel(pn.viewable.Viewer):
             log.warning("settings refused: %s", exc)
             self.error = (f"Setting refused: {type(exc).__name__}: {exc} — the previous "
                           "settings stay in force.")
-            self.param.update(**self._values(current.params))
+            later(self.param.update, **self._values(current.params))
             return
         self.error = ""
         self.projector = new

@@ -135,6 +135,10 @@ class StatisticsPanel(pn.viewable.Viewer):
                 "no pixels to compare"
         self._render()
 
+    def release(self) -> None:
+        """Let go of the product and the view (the session ended)."""
+        self._product = self._result = None
+
     def _render(self) -> None:
         if self.data.reference is None:
             self.html = "<i>Statistics need a reference product (--isis).</i>"
@@ -228,6 +232,10 @@ class Histogram(pn.viewable.Viewer):
         if out[1] is self._result:
             self.view_counts = out[0]
             self._draw()
+
+    def release(self) -> None:
+        """Let go of the product and the view (the session ended)."""
+        self._product = self._result = None
 
     def _draw(self) -> None:
         edges = self.edges

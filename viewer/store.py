@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from .product import BuildCancelled, ProductCache
 
 __all__ = ["ProductJob", "ProductStore", "PRODUCT_MEMORY", "SYNC_PIXELS", "KEEP_IDLE",
-           "physical_memory"]
+           "physical_memory", "give_back_memory"]
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +46,26 @@ SYNC_PIXELS = 4_000_000
 KEEP_IDLE = 1
 
 Builder = Callable[[Callable[[float], None]], ProductCache]
+
+
+def give_back_memory() -> None:
+    """Return freed memory to the system: a session's arrays were made and freed on
+    worker threads, whose malloc arenas otherwise keep the pages (glibc; elsewhere
+    nothing is done)."""
+    import ctypes
+    import ctypes.util
+    import gc
+
+    gc.collect()
+    name = ctypes.util.find_library("c")
+    if not name:
+        return
+    try:
+        libc = ctypes.CDLL(name)
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return
+    trim(0)
 
 
 @dataclass
