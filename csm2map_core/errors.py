@@ -19,10 +19,12 @@ __all__ = [
     "KernelError",
     "IsdError",
     "SensorModelError",
+    "StateError",
     "ProjectionError",
     "MapFileError",
     "ShapeModelError",
     "GridError",
+    "FootprintError",
     "OptionError",
     "OutputError",
     "BackendUnavailableError",
@@ -73,6 +75,10 @@ class SensorModelError(Csm2MapError, ValueError):
     """A sensor model cannot be built or evaluated."""
 
 
+class StateError(Csm2MapError, ValueError):
+    """A CSM model state is malformed, of a model we do not evaluate, or does not fit."""
+
+
 class ProjectionError(Csm2MapError, ValueError):
     """A map projection is unknown or its parameters are inconsistent."""
 
@@ -87,6 +93,10 @@ class ShapeModelError(Csm2MapError, OSError):
 
 class GridError(Csm2MapError, ValueError):
     """An output grid cannot be built (empty range, no overlap, ...)."""
+
+
+class FootprintError(Csm2MapError, ValueError):
+    """An image footprint cannot be computed (no pixel sees the target, the walk fails)."""
 
 
 class OptionError(Csm2MapError, ValueError):

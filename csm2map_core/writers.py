@@ -7,7 +7,8 @@ Deflate runs at level 1 with the floating-point predictor by default: on a CTX-s
 float32 product level 6 cost 45 % more CPU for 0.5 % less size, while the predictor saves
 13 % at no cost. GeoTIFF keys hold the CRS as WKT1 (an IAU code is not stored there but
 PROJ identifies it again); the full WKT2, with its IAU identifier, is kept in the
-``CRS_WKT2`` metadata item.
+``CRS_WKT2`` metadata item, and the CRS's remarks in ``CRS_NOTE`` (for an ISIS projection
+PROJ has no equal of, a local CRS whose remark says so).
 The Mapping group goes to a PVL sidecar beside the raster (``out.tif`` -> ``out.pvl``),
 printed by :func:`csm2map_core.projection.mapfile.format_mapping` and closed with ``End`` so that it
 is also a valid ISIS map file.
@@ -33,8 +34,10 @@ import numpy as np
 
 from ._version import __version__
 from .errors import OutputError
+from .timing import stage
 
 __all__ = ["GeoTiffBlockWriter", "write_geotiff", "sidecar_path", "check_output_path",
+           "provenance_group",
            "temporaries"]
 
 log = logging.getLogger(__name__)
@@ -128,6 +131,9 @@ class GeoTiffBlockWriter:
     notes
         One-line notes for the sidecar, written as PVL comments above the group (e.g.
         which default map a job used and why).
+    metadata
+        Provenance items (job.provenance): GeoTIFF metadata, and the sidecar's
+        ``Csm2mapProvenance`` group.
     tile
         GeoTIFF tile size in pixels (a multiple of 16).
     compress
@@ -157,6 +163,7 @@ class GeoTiffBlockWriter:
         transform: Any,
         crs: Any,
         mapping: Mapping[str, Any] | None = None,
+        metadata: Mapping[str, str] | None = None,
         tile: int = 512,
         compress: str = "deflate",
         cog: bool = False,
@@ -181,6 +188,7 @@ class GeoTiffBlockWriter:
         self.transform = _affine(transform)
         self.crs = crs
         self.mapping = mapping
+        self.metadata = dict(metadata or {})
         self.notes = tuple(notes)
         self.tile = int(tile)
         self.compress = compress
@@ -239,6 +247,10 @@ class GeoTiffBlockWriter:
 
     def open(self) -> None:
         """Create the temporary file (done by ``with``)."""
+        with stage("write"):
+            self._open()
+
+    def _open(self) -> None:
         import rasterio
 
         check_output_path(self.path)
@@ -247,7 +259,11 @@ class GeoTiffBlockWriter:
             tags = {"AREA_OR_POINT": "Area", "TIFFTAG_SOFTWARE": f"csm2map {__version__}"}
             if hasattr(self.crs, "to_wkt"):
                 tags["CRS_WKT2"] = self.crs.to_wkt()
-            self._ds.update_tags(**tags)
+            if getattr(self.crs, "remarks", None):
+                # GeoTIFF keys drop a CRS's remarks: e.g. why a projection PROJ lacks
+                # has a local CRS only (docs/projections.md)
+                tags["CRS_NOTE"] = self.crs.remarks
+            self._ds.update_tags(**tags, **self.metadata)
         except (OSError, rasterio.errors.RasterioError) as exc:
             self.abort()
             raise OutputError(f"{self.path}: cannot create the GeoTIFF ({_short(exc)})") from None
@@ -266,25 +282,31 @@ class GeoTiffBlockWriter:
             raise OutputError(f"{self.path}: write() outside the writer's with-block")
         values = np.asarray(values)
         if values.ndim == 2:
-            bands: int | Sequence[int] = 1 if band is None else int(band)
-            rows, cols = values.shape
+            # as (1, rows, cols): given one band and a 2-D array, rasterio stacks a copy
+            values = values[None]
+            bands = [1 if band is None else int(band)]
         elif values.ndim == 3 and band is None and values.shape[0] == self.count:
             bands = list(range(1, self.count + 1))
-            rows, cols = values.shape[1:]
         else:
             raise OutputError(f"{self.path}: tile of shape {values.shape} does not fit "
                               f"{self.count} band(s)")
+        rows, cols = values.shape[1:]
         if (row0 < 0 or col0 < 0 or row0 + rows > self.height or col0 + cols > self.width):
             raise OutputError(f"{self.path}: tile {rows}x{cols} at ({row0}, {col0}) exceeds "
                               f"the {self.height}x{self.width} raster")
         try:
-            self._ds.write(values.astype(self.dtype, copy=False), bands,
-                           window=Window(col0, row0, cols, rows))
+            with stage("write"):
+                self._ds.write(values.astype(self.dtype, copy=False), bands,
+                               window=Window(col0, row0, cols, rows))
         except (OSError, rasterio.errors.RasterioError) as exc:
             raise OutputError(f"{self.path}: writing failed ({_short(exc)})") from None
 
     def commit(self) -> Path:
         """Finish the file, write the sidecar and rename both into place."""
+        with stage("write"):
+            return self._commit()
+
+    def _commit(self) -> Path:
         import rasterio
 
         try:
@@ -296,7 +318,8 @@ class GeoTiffBlockWriter:
                 final = self._tmp_cog
             side = sidecar_path(self.path)
             if self.mapping is not None:
-                self._tmp_side.write_text(_sidecar_text(self.mapping, self.notes))
+                self._tmp_side.write_text(_sidecar_text(self.mapping, self.notes,
+                                                        self.metadata))
             os.replace(final, self.path)
             if self.mapping is not None:
                 os.replace(self._tmp_side, side)
@@ -340,12 +363,26 @@ class GeoTiffBlockWriter:
         copy(self._tmp, self._tmp_cog, driver="COG", **options)
 
 
-def _sidecar_text(mapping: Mapping[str, Any], notes: Sequence[str] = ()) -> str:
+def _sidecar_text(mapping: Mapping[str, Any], notes: Sequence[str] = (),
+                  metadata: Mapping[str, str] | None = None) -> str:
     from .projection.mapfile import format_mapping
 
     comments = "".join(f"/* {' '.join(note.replace('*/', '* /').split())} */\n"
                        for note in notes)
-    return comments + format_mapping(mapping) + "End\n"
+    text = comments + format_mapping(mapping)
+    if metadata:
+        text += provenance_group(metadata)
+    return text + "End\n"
+
+
+def provenance_group(metadata: Mapping[str, str]) -> str:
+    """PVL text of the sidecar's provenance group (every value quoted text)."""
+    width = max(len(k) for k in metadata)
+    lines = ["Group = Csm2mapProvenance"]
+    for key, value in metadata.items():
+        text = str(value).replace('"', "'")
+        lines.append(f"  {key.ljust(width)} = \"{text}\"")
+    return "\n".join([*lines, "End_Group"]) + "\n"
 
 
 def _short(exc: BaseException) -> str:

@@ -1121,7 +1121,7 @@ def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprin
     assert any("dense, exact projection" in m for m in data.messages)
     dense = data.projector.with_params(dense=True, warp="exact").project()
     assert _same(data.reference.values, data.projector.as_data(dense))
-    assert data.has_footprint and data.image_footprint and not data.footprint_computed
+    assert data.has_footprint and data.image_footprint and data.footprint_source == "read"
     viewer = Csm2MapViewer(data)
     try:
         assert viewer.overlays.show_footprint
@@ -1143,8 +1143,8 @@ def test_demo_compares_with_the_dense_exact_projection_and_clips_to_the_footprin
 
 def test_footprint_overlay_in_map_and_image_space(galileo):
     """With a footprint polygon (here: a box inside the product) both overlays draw it,
-    the image one through the sensor model; a computed one says so; without one the
-    overlay is off."""
+    the image one through the sensor model. A cube without a Polygon blob gets the
+    footprint computed as footprintinit would, and the page says so."""
     from dataclasses import replace
 
     from shapely.geometry import box
@@ -1152,13 +1152,14 @@ def test_footprint_overlay_in_map_and_image_space(galileo):
     from viewer.app import Csm2MapViewer
     from viewer.data import image_footprint
 
-    assert not galileo.has_footprint
-    assert any("no footprint polygon" in m for m in galileo.messages)
+    assert galileo.has_footprint and galileo.footprint_source == "computed"
+    assert any(n.startswith("Footprint: computed") for n in galileo.notes)
+    assert not any("Footprint overlay off" in m for m in galileo.messages)
     g = galileo.grid
     fp = box(g.ulx + 400 * g.resolution, g.uly - 600 * g.resolution,
              g.ulx + 800 * g.resolution, g.uly - 300 * g.resolution)
     data = replace(galileo, footprint=fp, image_footprint=image_footprint(galileo.projector, fp),
-                   footprint_computed=True, store=None)
+                   footprint_source="computed", store=None)
     viewer = Csm2MapViewer(data)
     try:
         ov = viewer.overlays
@@ -1177,26 +1178,42 @@ def test_footprint_overlay_in_map_and_image_space(galileo):
         viewer.close()
 
 
-def test_a_clip_the_cube_cannot_have_leaves_the_other_settings_working(data_dir, galileo):
-    """``--clip-to-footprint`` on a cube with no footprint: said once, the clip off,
-    every other setting still changes the product (today: the whole sidebar greyed)."""
+def test_a_clip_the_cube_cannot_have_leaves_the_other_settings_working(data_dir,
+                                                                      monkeypatch):
+    """``--clip-to-footprint`` on a cube without a Polygon blob clips to the computed
+    footprint; where none can be computed either (the walk made to fail here), the
+    clip is said to be off once and every other setting still changes the product
+    (before: the whole sidebar greyed, a restart the only way out)."""
     from conftest import need
 
+    from csm2map_core.errors import FootprintError
+    from csm2map_core.job.pipeline import Projector
     from viewer.app import Csm2MapViewer
     from viewer.data import ViewerData
 
     folder = data_dir / "galileo"
-    data = ViewerData.load(need(folder / "5165r.cub"), folder / "5165r.map.cub",
-                           kernels=[str(folder / k) for k in GALILEO_KERNELS],
-                           clip_to_footprint=True)
+    kw = dict(kernels=[str(folder / k) for k in GALILEO_KERNELS], clip_to_footprint=True)
+    cube, isis = need(folder / "5165r.cub"), folder / "5165r.map.cub"
+    data = ViewerData.load(cube, isis, **kw)
+    assert data.projector.params.clip_to_footprint and data.footprint_source == "computed"
+    assert not any("Clip to footprint is off" in m for m in data.messages)
+
+    def no_outline(self):
+        raise FootprintError("no pixel of the image sees the target")
+
+    monkeypatch.setattr(Projector, "_footprint", no_outline)
+    data = ViewerData.load(cube, isis, **kw)
     assert data.projector is not None and not data.projector.params.clip_to_footprint
-    assert any("Clip to footprint is off" in m and "footprintinit" in m for m in data.messages)
+    off = [m for m in data.messages if "Clip to footprint is off" in m]
+    assert len(off) == 1 and "none can be computed" in off[0], data.messages
     app = Csm2MapViewer(data)
     try:
         app.settings.interp = "nearest"
         assert app.map_view.projector.params.interp == "nearest" and not app.error
         app.settings.clip_to_footprint = True  # refused: no polygon
-        assert not app.settings.clip_to_footprint and "footprintinit" in app.error
+        assert not app.settings.clip_to_footprint and "needs a footprint" in app.error
+        app.settings.step = 8  # still taken
+        assert app.map_view.projector.params.step == 8 and not app.error
     finally:
         app.close()
 

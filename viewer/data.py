@@ -68,8 +68,9 @@ class ViewerData:
     ``grid`` is the comparison grid: the reference product's when there is one.
     ``messages`` are warnings shown on the page; ``notes`` quiet facts (which grid).
     ``footprint`` is the footprint polygon in map x/y and ``image_footprint`` its rings
-    in the raw image; ``footprint_computed`` says it was computed from the camera rather
-    than read from the cube. ``dems`` are the DEMs a page may offer; ``grid_check`` is
+    in the raw image; ``footprint_source`` says whether it was read from the cube's
+    Polygon blob ("read") or computed from the camera as footprintinit would
+    ("computed"). ``dems`` are the DEMs a page may offer; ``grid_check`` is
     csm2map-compare's grid line for csm2map's own grid against the reference's.
     """
 
@@ -84,7 +85,8 @@ class ViewerData:
     title: str = "csm2map viewer"
     demo: bool = False
     notes: list[str] = field(default_factory=list)
-    footprint_computed: bool = False
+    #: "read" (the cube's Polygon blob), "computed" (as footprintinit would) or None
+    footprint_source: str | None = None
     dems: AllowedFiles = field(default_factory=AllowedFiles)
     grid_check: str = ""
     store: ProductStore | None = field(default=None, repr=False)
@@ -98,7 +100,7 @@ class ViewerData:
 
     @property
     def has_footprint(self) -> bool:
-        """True when there is a footprint polygon to draw (and to clip to)."""
+        """True when there is a footprint polygon (read or computed) to draw and clip to."""
         return self.footprint is not None and not self.footprint.is_empty
 
     @property
@@ -174,13 +176,14 @@ class ViewerData:
             messages.append("No ISIS product given (--isis ISIS.cub): the ISIS, difference, "
                             "mask and A/B panes are left out; the rest works.")
 
-        footprint = image_footprint = None
+        footprint = image_footprint = footprint_source = None
         if projector is not None:
-            footprint, image_footprint = _footprints(projector, messages)
+            footprint, image_footprint, footprint_source = _footprints(projector, messages,
+                                                                       notes)
         title = f"csm2map viewer: {cube_path.name}" if cube_path else "csm2map viewer"
         return cls(cube_path, projector, grid, ref, raw, footprint, image_footprint,
                    messages, title, notes=notes, dems=dems or AllowedFiles(),
-                   grid_check=check)
+                   grid_check=check, footprint_source=footprint_source)
 
 
 def _projector(params: Cam2MapParameters, messages: list[str]) -> Projector | None:
@@ -264,19 +267,26 @@ def _dense_exact(projector: Projector, messages: list[str]) -> Reference | None:
                      special=None)
 
 
-def _footprints(projector: Projector, messages: list[str]) -> tuple[Any, Any]:
+def _footprints(projector: Projector, messages: list[str], notes: list[str]
+                ) -> tuple[Any, Any, str | None]:
     """The footprint polygon in map x/y and, through the sensor model, in the raw image
-    (polylines of CSM (sample, line)); (None, None) when there is none."""
+    (shapely geometry in CSM (sample, line)), and where it comes from ("read" from the
+    cube's Polygon blob or "computed" as footprintinit would); (None, None, None) when
+    there is none."""
     try:
         fp = projector.footprint_map()
+        source = projector.footprint_source
     except Exception as exc:  # noqa: BLE001 - the page opens whatever fails, and says it
-        messages.append(f"Footprint overlay off: the footprint cannot be read ({exc}).")
-        return None, None
+        messages.append(f"Footprint overlay off: the footprint cannot be read or "
+                        f"computed ({exc}).")
+        return None, None, None
     if fp is None or fp.is_empty:
-        messages.append("Footprint overlay off: the cube has no footprint polygon "
-                        "(run ISIS footprintinit on it to add one).")
-        return None, None
-    return fp, image_footprint(projector, fp)
+        messages.append("Footprint overlay off: the footprint polygon is empty.")
+        return None, None, None
+    if source == "computed":
+        notes.append("Footprint: computed by csm2map as ISIS footprintinit would, not read "
+                     "(the cube has no Polygon blob; isistools footprintinit writes one).")
+    return fp, image_footprint(projector, fp), source
 
 
 def image_footprint(projector: Projector, fp: Any) -> list[np.ndarray]:

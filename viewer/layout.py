@@ -61,10 +61,10 @@ class Page:
         message = pn.pane.HTML(errors, css_classes=["csm2map-error"],
                                styles={**_LINE, "color": "#a40000"}, margin=(0, 6),
                                height=18, sizing_mode="stretch_width")
-        toggle = pn.widgets.Button(name="☰", width=34, height=26, margin=(0, 2),
+        toggle = pn.widgets.Button(label="☰", width=34, height=26, margin=(0, 2),
                                    css_classes=["csm2map-sidebar-toggle"],
                                    description="Show or hide the settings")
-        theme_button = pn.widgets.Button(name="light" if dark else "dark", width=54,
+        theme_button = pn.widgets.Button(label="light" if dark else "dark", width=54,
                                          height=26, margin=(0, 2),
                                          css_classes=["csm2map-theme"],
                                          description="Reload the page in the other theme")

@@ -101,7 +101,7 @@ class MeasureTool(pn.viewable.Viewer):
     def __panel__(self) -> pn.viewable.Viewable:
         toggle = pn.widgets.Toggle.from_param(self.param.active, name="Measure (m)",
                                               css_classes=["csm2map-measure"], width=120)
-        clear = pn.widgets.Button(name="Clear (Esc)", width=90,
+        clear = pn.widgets.Button(label="Clear (Esc)", width=90,
                                   on_click=lambda _e: self.clear())
         return pn.Column(pn.Row(toggle, clear, margin=0),
                          pn.pane.HTML(self.param.text, css_classes=["csm2map-measure-text"],

@@ -80,8 +80,9 @@ class Overlays(pn.viewable.Viewer):
         """Where the footprint comes from, for the page."""
         if not self.data.has_footprint:
             return "no footprint polygon"
-        return ("computed from the camera, not read from the cube" if
-                self.data.footprint_computed else "read from the cube's Polygon blob")
+        if self.data.footprint_source == "computed":
+            return "computed from the camera, not read from the cube"
+        return "read from the cube's Polygon blob"
 
     @param.depends("show_footprint", "show_graticule", watch=True)
     def _draw(self) -> None:
@@ -156,9 +157,9 @@ class Overlays(pn.viewable.Viewer):
     def __panel__(self) -> pn.viewable.Viewable:
         w, p = pn.widgets, self.param
         no_fp = not self.data.has_footprint
-        fp_name = "Footprint overlay" + ("" if no_fp else
-                                          (" (computed)" if self.data.footprint_computed
-                                           else " (from the cube)"))
+        computed = self.data.footprint_source == "computed"
+        fp_name = "Footprint overlay" + ("" if no_fp else " (computed, not read)" if computed
+                                         else " (from the cube)")
         return pn.Column(
             w.Checkbox.from_param(p.mark_saturated, name="Mark saturated pixels"),
             w.Checkbox.from_param(p.show_footprint, name=fp_name, disabled=no_fp,

@@ -22,8 +22,10 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
 - ``cahvor.coefficients`` [k0, k1, k2, x0, y0]: radial about the offset centre.
 - ``radtan.coefficients`` [k1, k2, p1, p2, k3]: OpenCV form on coordinates / focal length.
 - ``themisir``, ``legendre`` and ``lunarorbiter``, which usgscsm does not define, and
-  ``chandrayaan1m3``, ``kaguyami``, ``mocwa``, ``cassis`` and ``ocams`` (ours, ISIS's M3,
-  MI, MOC WA, CaSSIS and MapCam maps): ISIS's forms, see :mod:`.isis_distortion`.
+  ours for ISIS's other maps (``chandrayaan1m3``, ``clementineuvvis``, ``kaguyami``,
+  ``mocwa``, ``cassis``, ``ocams``, ``lrowac``, ``themisvis``, ``apollometric``,
+  ``nhlorri``, ``lomedium``, ``hyb2onc``, ``reseau``, ``marci``): ISIS's forms, see
+  :mod:`.isis_distortion` and docs/distortion.md.
 """
 
 from __future__ import annotations
@@ -37,15 +39,22 @@ import numpy as np
 from ..jit import ngjit
 from .isd_access import IsdReader
 from .isis_distortion import (
+    exact_inverse,
     isis_model,
+    pack_apollometric,
     pack_cassis,
+    pack_hyb2onc,
     pack_kaguyami,
     pack_legendre,
+    pack_lomedium,
     pack_lrowac,
     pack_lunarorbiter,
     pack_m3,
+    pack_marci,
     pack_mocwa,
+    pack_nhlorri,
     pack_ocams,
+    pack_reseau,
     pack_themisir,
     pack_themisvis,
 )
@@ -73,7 +82,16 @@ __all__ = [
     "OCAMS",
     "LROWAC",
     "THEMISVIS",
+    "APOLLOMETRIC",
+    "NHLORRI",
+    "LOMEDIUM",
+    "HYB2ONC",
+    "RESEAU",
+    "MARCI",
     "KINDS",
+    "USGSCSM_TYPES",
+    "distortion_from_usgscsm",
+    "usgscsm_distortion",
 ]
 
 RADIAL = 0
@@ -93,6 +111,12 @@ CASSIS = 13
 OCAMS = 14
 LROWAC = 15
 THEMISVIS = 16
+APOLLOMETRIC = 17
+NHLORRI = 18
+LOMEDIUM = 19
+HYB2ONC = 20
+RESEAU = 21
+MARCI = 22
 
 KINDS = {
     "radial": RADIAL,
@@ -112,8 +136,15 @@ KINDS = {
     "ocams": OCAMS,
     "lrowac": LROWAC,
     "themisvis": THEMISVIS,
+    "clementineuvvis": M3,  # ClementineUvvisDistortionMap: Chandrayaan1M3's formula
+    "apollometric": APOLLOMETRIC,
+    "nhlorri": NHLORRI,
+    "lomedium": LOMEDIUM,
+    "hyb2onc": HYB2ONC,
+    "reseau": RESEAU,
+    "marci": MARCI,
 }
-#: Length of every packed coefficient vector (the Legendre model's is the longest).
+#: Length of the packed coefficient vectors (the reseau model's are as long as it needs).
 _NCOEF = 64
 
 _TOL = 1e-13  # mm; well below 1e-8 px for any pixel pitch in use
@@ -141,6 +172,12 @@ class Distortion:
         (measured); an empty tuple costs nothing.
         """
         return (self.kind - THEMISIR,) if self.kind >= THEMISIR else ()
+
+    @property
+    def exact_inverse(self) -> bool:
+        """True when ``apply`` inverts ``remove``; False where ISIS's undistorted ->
+        distorted map is its own fit or approximation (:mod:`.isis_distortion`)."""
+        return not self.isis or exact_inverse(self.isis[0], self.coeffs)
 
     def apply(self, x: Any, y: Any, focal_length: float) -> tuple[np.ndarray, np.ndarray]:
         """Undistorted focal-plane mm -> distorted mm (NaN where it does not converge)."""
@@ -206,11 +243,53 @@ def distortion_from_isd(reader: IsdReader) -> Distortion:
         pack = {THEMISIR: pack_themisir, LEGENDRE: pack_legendre,
                 LUNARORBITER: pack_lunarorbiter, M3: pack_m3, KAGUYAMI: pack_kaguyami,
                 MOCWA: pack_mocwa, CASSIS: pack_cassis, OCAMS: pack_ocams,
-                LROWAC: pack_lrowac, THEMISVIS: pack_themisvis}[kind]
+                LROWAC: pack_lrowac, THEMISVIS: pack_themisvis,
+                APOLLOMETRIC: pack_apollometric, NHLORRI: pack_nhlorri,
+                LOMEDIUM: pack_lomedium, HYB2ONC: pack_hyb2onc, RESEAU: pack_reseau,
+                MARCI: pack_marci}[kind]
         v = pack(reader, base)
+        if v.size > c.size:
+            c = np.zeros(v.size)
         c[: v.size] = v
     c.setflags(write=False)
     return Distortion(str(name).lower(), kind, c)
+
+
+#: usgscsm's DistortionType numbers (its Distortion.h enum) of the models we share with
+#: it, and how many coefficients its state holds for each (docs/csm_state.md).
+USGSCSM_TYPES = {RADIAL: 0, TRANSVERSE: 1, KAGUYALISM: 2, DAWNFC: 3, LROLROCNAC: 4, CAHVOR: 5,
+                 RADTAN: 7}
+_USGSCSM_SIZES = {RADIAL: 3, TRANSVERSE: 20, KAGUYALISM: 10, DAWNFC: 1, LROLROCNAC: 1,
+                  CAHVOR: 5, RADTAN: 5}
+_USGSCSM_NAMES = {0: "radial", 1: "transverse", 2: "kaguyalism", 3: "dawnfc", 4: "lrolrocnac",
+                  5: "cahvor", 6: "lunarorbiter", 7: "radtan", 8: "kplo_shadowcam"}
+
+
+def distortion_from_usgscsm(kind: int, coeffs: Any) -> Distortion:
+    """The model of a state's ``m_distortionType`` and ``m_opticalDistCoeffs`` (packed as
+    usgscsm packs them); ValueError for a type we do not evaluate as usgscsm does."""
+    ours = {v: k for k, v in USGSCSM_TYPES.items()}.get(int(kind))
+    if ours is None:
+        name = _USGSCSM_NAMES.get(int(kind), "unknown")
+        raise ValueError(f"m_distortionType {kind} ({name}) is not one csm2map evaluates; "
+                         f"supported: {sorted(USGSCSM_TYPES.values())}")
+    v = np.asarray(coeffs, dtype=np.float64).ravel()
+    if v.size > _NCOEF or not np.all(np.isfinite(v)):
+        raise ValueError(f"m_opticalDistCoeffs holds {v.size} values or non-finite ones")
+    c = np.zeros(_NCOEF)
+    c[: v.size] = v
+    c.setflags(write=False)
+    return Distortion({v: k for k, v in KINDS.items()}[ours], ours, c)
+
+
+def usgscsm_distortion(distortion: Distortion) -> tuple[int, list[float]]:
+    """(m_distortionType, m_opticalDistCoeffs) of a model; ValueError for ISIS's models,
+    which usgscsm's state cannot express."""
+    kind = USGSCSM_TYPES.get(distortion.kind)
+    if kind is None:
+        raise ValueError(f"the {distortion.name} distortion is ISIS's; usgscsm's state has "
+                         "no form for it")
+    return kind, [float(x) for x in distortion.coeffs[: _USGSCSM_SIZES[distortion.kind]]]
 
 
 def no_distortion() -> Distortion:

@@ -14,8 +14,12 @@ Two ways to call it, both complete:
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import time
+from pathlib import Path
 
+from ..errors import OutputError
 from ..job.params import INTERP_ALIASES, Cam2MapParameters
 from .isd_cmd import add_isd_backend
 from .options import isis_style_to_flags, parse_bool
@@ -39,7 +43,27 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_arguments(p)
-    p.set_defaults(run=run)
+    p.add_argument("--list-templates", action=_ListTemplates, nargs=0,
+                   help="list the ISIS map templates csm2map ships (MAP=NAME.map or "
+                   "--projection NAME), their projections and the keywords they need")
+    p.add_argument("--report", metavar="FILE",
+                   help="also write the job's report as JSON: wall time per stage, CPU "
+                   "seconds per stage and thread (start-up, setup, camera, warp, decode, "
+                   "resample, write, compress), idle time")
+    p.set_defaults(run=run, one_shot=True)
+
+
+class _ListTemplates(argparse.Action):
+    """``--list-templates``: print them and stop (FROM and TO are not needed)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from ..projection.map_templates import list_templates
+
+        print(f"{'template':<34} {'ProjectionName':<38} {'needs (ISIS has no default)':<47} "
+              "ISIS fills in")
+        for info in list_templates():
+            print(info.line())
+        parser.exit()
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -88,7 +112,8 @@ def add_parameters(p: argparse.ArgumentParser, *, output: bool = True) -> None:
         c.add_argument("--validate", action="store_true",
                        help="report the coarse-grid error against the exact model on a sample")
     c.add_argument("--clip-to-footprint", action="store_true",
-                   help="also null pixels outside the cube's footprintinit polygon")
+                   help="also null pixels outside the image footprint: the cube's Polygon "
+                   "blob, or computed as footprintinit does when it has none")
     c.add_argument("--shape-model", default="auto", metavar="auto|ellipsoid|PATH",
                    help="auto (the label's ShapeModel via $ISISDATA), ellipsoid, or a DEM cube")
     c.add_argument("--warp", choices=["exact", "isis"], default="exact",
@@ -96,6 +121,10 @@ def add_parameters(p: argparse.ArgumentParser, *, output: bool = True) -> None:
     c.add_argument("--warp-tile", type=int, metavar="N",
                    help="with --warp isis: the start tile size (128 reproduces ISIS 3.1)")
     c.add_argument("--isd", metavar="FILE", help="use this ISD JSON instead of the cube's SPICE")
+    c.add_argument("--state", metavar="FILE",
+                   help="use this CSM model state (usgscsm text or msgpack, ASP's "
+                   ".adjusted_state.json) instead of the cube's camera (csm2map-batch: a "
+                   "pattern with {stem}, {name}, {parent}, {index}, one state per cube)")
     add_isd_backend(c)
     c.add_argument("--kernel", action="append", default=[], metavar="FILE",
                    help="NAIF kernel (repeatable, furnished in order): binary kernels or a "
@@ -123,6 +152,7 @@ def rewrite(argv: list[str]) -> tuple[list[str], bool]:
 def run(args: argparse.Namespace) -> int:
     from ..job.pipeline import dry_run, run_csm2map
 
+    startup = startup_cost()
     params = Cam2MapParameters.from_namespace(args)
     note = params.map_default()
     if note and not args.quiet:
@@ -134,4 +164,24 @@ def run(args: argparse.Namespace) -> int:
         report = run_csm2map(params, progress=progress)
     if not args.quiet:
         print(report.summary(), file=sys.stderr)
+    if args.report:
+        write_report(args.report, report, startup)
     return 0
+
+
+def startup_cost() -> dict[str, float | None]:
+    """CPU and wall seconds of this process so far (interpreter and imports)."""
+    from ..timing import process_age
+
+    return {"cpu_s": time.process_time(), "wall_s": process_age()}
+
+
+def write_report(path: str, report, startup: dict[str, float | None]) -> None:
+    """``--report``: the job's report with the process's start-up, as JSON."""
+    data = report.as_dict()
+    data["startup"] = {k: None if v is None else round(v, 4) for k, v in startup.items()}
+    data["cpu_s"] = {"startup": data["startup"]["cpu_s"], **data["cpu_s"]}
+    try:
+        Path(path).write_text(json.dumps(data, indent=1) + "\n")
+    except OSError as exc:
+        raise OutputError(f"--report {path}: cannot write ({exc.strerror or exc})") from None

@@ -67,7 +67,8 @@ def check_paths(args: argparse.Namespace) -> None:
 
     files = [(args.input, "give a spiceinit'd cube (IN.cub)"),
              (args.isis, "give the ISIS cam2map product (--isis ISIS.cub)"),
-             (args.isd, "give an ISD JSON file (--isd)")]
+             (args.isd, "give an ISD JSON file (--isd)"),
+             (args.state, "give a CSM model state file (--state)")]
     files += [(k, "give the NAIF kernels that exist (--kernel)") for k in args.kernel]
     files += [(d, "give DEM cubes that exist (--dem)") for d in args.dem]
     if args.shape_model.lower() not in ("auto", "ellipsoid"):

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pvl.collections import PVLModule
 
 from ..errors import (
     CubeError,
@@ -39,6 +38,7 @@ from .label import (
     require_int,
     require_str,
 )
+from .label_values import LabelModule
 from .tables import (
     Table,
     alpha_cube_values,
@@ -62,20 +62,21 @@ class Cube:
     """An open ISIS cube (use :func:`open_cube`).
 
     Attributes: ``path`` (the label file), ``data_path`` (the pixel file; the same for
-    attached labels), ``label`` (the whole pvl label), ``shape`` = (bands, lines,
-    samples), ``pixel_type``, ``byte_order`` ('Lsb'|'Msb'), ``base``, ``multiplier``,
+    attached labels), ``label`` (the whole parsed label, cube.label_values),
+    ``shape`` = (bands, lines, samples), ``pixel_type``, ``byte_order`` ('Lsb'|'Msb'),
+    ``base``, ``multiplier``,
     ``format`` ('Tile'|'BandSequential'), ``tile_shape`` = (tile lines, tile samples)
     for Tile cubes (None for BandSequential), ``data_offset`` (0-based byte offset of
     the pixels in ``data_path``).
     """
 
-    def __init__(self, path: Path, label: PVLModule, label_text: str,
+    def __init__(self, path: Path, label: LabelModule, label_text: str,
                  table_files: Mapping[str, str | PathLike[str]] | None = None) -> None:
         self.path = path
         self.label = label
         self._label_text = label_text
         self._table_files = {str(k).lower(): Path(v) for k, v in (table_files or {}).items()}
-        self._mm: np.memmap | None = None
+        self._pixels_checked = False
         isis = get_object(label, "IsisCube")
         if isis is None:
             raise LabelError(f"{path}: no 'Object = IsisCube' in the label; not an ISIS3 cube")
@@ -120,7 +121,7 @@ class Cube:
 
     @property
     def label_text(self) -> str:
-        """The label as written (pvl turns ``1023406812.230`` into a float; clock counts
+        """The label as written (parsing turns ``1023406812.230`` into a float; clock counts
         need the digits as written)."""
         return self._label_text
 
@@ -185,18 +186,24 @@ class Cube:
                 "needs the whole cube")
 
     def _memmap(self) -> np.memmap:
-        if self._mm is None:
+        """A map of the pixel area, for one read.
+
+        Made for each read and dropped with it, so that the pages a read touched leave
+        this process's memory when it is done: a map kept for the cube's life held
+        every page the job ever read (225 MB of the CTX benchmark job's peak RSS, which
+        then went over 600 MB; measured). Mapping again costs microseconds.
+        """
+        if not self._pixels_checked:
             self.require_pixels()
-            try:
-                self._mm = np.memmap(self.data_path, dtype=self._info.numpy_dtype(
-                    self.byte_order), mode="r", offset=self.data_offset, shape=self._grid())
-            except (OSError, ValueError) as exc:
-                raise CubeError(f"{self.data_path}: cannot map the pixels ({exc})") from exc
-        return self._mm
+            self._pixels_checked = True
+        try:
+            return np.memmap(self.data_path, dtype=self._info.numpy_dtype(self.byte_order),
+                             mode="r", offset=self.data_offset, shape=self._grid())
+        except (OSError, ValueError) as exc:
+            raise CubeError(f"{self.data_path}: cannot map the pixels ({exc})") from exc
 
     def close(self) -> None:
-        """Drop the memory map (the cube can still be read; it maps again)."""
-        self._mm = None
+        """Release the cube (nothing stays mapped between reads; kept for ``with``)."""
 
     def __enter__(self) -> Cube:
         return self
@@ -304,7 +311,7 @@ class Cube:
         """The NaifKeywords object as plain Python values, or None (older cubes).
 
         ``*_COMPUTED`` values (e.g. CLOCK_ET_..., 16 hex digits of a double) are kept
-        as the exact label text, since pvl may read all-digit hex as a number.
+        as the exact label text, since a parser may read all-digit hex as a number.
         """
         obj = get_object(self.label, "NaifKeywords")
         if obj is None:
@@ -376,11 +383,23 @@ class Cube:
         return None
 
     def footprint(self) -> Any:
-        """The footprintinit Polygon as a shapely MultiPolygon (lon 0-360 E), or None."""
-        obj = find_object(self.label, "Polygon")
+        """The footprintinit Polygon as a shapely MultiPolygon (lon 0-360 E), or None.
+
+        The one named Footprint, as ISIS reads it, else (older cubes name it by their
+        serial number) the first Polygon object."""
+        obj = find_object(self.label, "Polygon", "Footprint") or find_object(self.label,
+                                                                             "Polygon")
         if obj is None:
             return None
         return parse_footprint(read_blob(obj, "Polygon", self.path), self.path)
+
+    def csm_state(self) -> tuple[bytes, dict[str, Any]] | None:
+        """The CSMState blob ISIS's csminit attaches (``Object = String``, ``Name =
+        CSMState``): (the state's bytes, the blob's label keywords), or None."""
+        obj = find_object(self.label, "String", "CSMState")
+        if obj is None:
+            return None
+        return read_blob(obj, "String", self.path), plain(obj)
 
     def history(self) -> str | None:
         """The History blob (PVL text of the ISIS commands run), or None."""

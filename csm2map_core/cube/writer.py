@@ -10,23 +10,24 @@ tables and pixels.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import secrets
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
-from pvl.collections import PVLGroup, PVLModule, PVLObject
 
 from ..errors import OutputError
 from . import special as sp
-from .label import format_label
+from .label import format_label, is_object
+from .label_values import LabelGroup, LabelModule, LabelObject
 
-__all__ = ["TableSpec", "write_cube", "table_field_type"]
+__all__ = ["TableSpec", "write_cube", "table_field_type", "committed_file"]
 
 log = logging.getLogger(__name__)
 
@@ -164,38 +165,60 @@ def _layout_label(core: dict[str, Any], groups: Mapping[str, Any], objects: Mapp
 
 def _build_label(core: dict[str, Any], core_start: int, groups: Mapping[str, Any],
                  objects: Mapping[str, Any], tables: list, table_starts: list[int],
-                 blobs: list, blob_starts: list[int], label_bytes: int) -> PVLModule:
-    core_obj = PVLObject([
+                 blobs: list, blob_starts: list[int], label_bytes: int) -> LabelModule:
+    core_obj = LabelObject([
         ("StartByte", core_start),
         ("Format", "Tile"),
         ("TileSamples", core["tile_samples"]),
         ("TileLines", core["tile_lines"]),
-        ("Dimensions", PVLGroup([("Samples", core["samples"]), ("Lines", core["lines"]),
+        ("Dimensions", LabelGroup([("Samples", core["samples"]), ("Lines", core["lines"]),
                                  ("Bands", core["bands"])])),
-        ("Pixels", PVLGroup([("Type", core["type"]), ("ByteOrder", "Lsb"),
+        ("Pixels", LabelGroup([("Type", core["type"]), ("ByteOrder", "Lsb"),
                              ("Base", float(core["base"])),
                              ("Multiplier", float(core["multiplier"]))])),
     ])
     isis_items: list[tuple[str, Any]] = [("Core", core_obj)]
     for name, g in groups.items():
-        isis_items.append((name, g if isinstance(g, (PVLGroup, PVLObject)) else PVLGroup(
-            list(g.items()))))
-    items: list[tuple[str, Any]] = [("IsisCube", PVLObject(isis_items)),
-                                    ("Label", PVLObject([("Bytes", label_bytes)]))]
+        isis_items.append((name, g if is_object(g) else LabelGroup(list(g.items()))))
+    items: list[tuple[str, Any]] = [("IsisCube", LabelObject(isis_items)),
+                                    ("Label", LabelObject([("Bytes", label_bytes)]))]
     for (spec, payload, records, specs), start in zip(tables, table_starts, strict=True):
         t = [("Name", spec.name), ("StartByte", start), ("Bytes", len(payload)),
              ("Records", records), ("ByteOrder", "Lsb")]
         t += list(spec.keywords.items())
-        t += [("Field", PVLGroup([("Name", n), ("Type", ty), ("Size", s)]))
+        t += [("Field", LabelGroup([("Name", n), ("Type", ty), ("Size", s)]))
               for n, ty, s in specs]
-        items.append(("Table", PVLObject(t)))
+        items.append(("Table", LabelObject(t)))
     for name, obj in objects.items():
-        items.append((name, obj if isinstance(obj, PVLObject) else PVLObject(
-            list(obj.items()))))
+        items.append((name, obj if is_object(obj) else LabelObject(list(obj.items()))))
     for (kind, bname, payload), start in zip(blobs, blob_starts, strict=True):
-        items.append((kind, PVLObject([("Name", bname), ("StartByte", start),
+        items.append((kind, LabelObject([("Name", bname), ("StartByte", start),
                                        ("Bytes", len(payload))])))
-    return PVLModule(items)
+    return LabelModule(items)
+
+
+@contextlib.contextmanager
+def committed_file(out: Path) -> Iterator[BinaryIO]:
+    """A new file under a temporary name beside ``out``, renamed to ``out`` when the block
+    ends, removed when it raises: a reader never sees half a cube."""
+    # A random sibling name (not mkstemp: its 0600 mode would stick to the cube).
+    tmp = out.parent / f".{out.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        f = open(tmp, "xb")  # noqa: SIM115 - closed by the with below
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot create a file in {out.parent} "
+                          f"({exc.strerror or exc})") from exc
+    try:
+        with f:
+            yield f
+        os.replace(tmp, out)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+            raise OutputError(f"{out}: cannot write the cube ({exc.strerror or exc}); check "
+                              "free space and permissions") from exc
+        raise
 
 
 def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real",
@@ -215,7 +238,7 @@ def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real"
     valid range -> Lrs, above -> Hrs; UnsignedByte: < 0.5 -> 0, > 254.5 -> 255).
     Real needs base 0 and multiplier 1 (ISIS reads Real unscaled).
     ``groups``: IsisCube groups by name (Instrument, Kernels, Mapping, AlphaCube, ...),
-    values plain Python, numpy or pvl Quantity (for units). ``objects``: extra
+    values plain Python, numpy or a Quantity (label_values' or pvl's, for units). ``objects``: extra
     top-level objects (e.g. NaifKeywords). ``tables``: :class:`TableSpec` list.
     ``blobs``: object name -> str/bytes/shapely geometry (e.g. 'Polygon' -> WKT,
     'History' -> text); Name is Footprint for Polygon, IsisCube for History and
@@ -260,38 +283,22 @@ def write_cube(path: str | PathLike[str], data: Any, *, pixel_type: str = "Real"
     if pixel_type == "Real":
         null = np.array(info.codes[sp.NULL], dtype=np.uint32).view(np.float32)
     out_dtype = info.numpy_dtype("Lsb")
-    # A random sibling name (not mkstemp: its 0600 mode would stick to the cube).
-    tmp = out.parent / f".{out.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        f = open(tmp, "xb")  # noqa: SIM115 - closed by the with below
-    except OSError as exc:
-        raise OutputError(f"{out}: cannot create a file in {out.parent} "
-                          f"({exc.strerror or exc})") from exc
-    try:
-        with f:
-            head = text.encode("utf-8")
-            f.write(head + b"\x00" * (label_bytes - len(head)))
-            for b in range(bands):
-                for r in range(rows):  # one row of tiles at a time bounds the memory
-                    l0, l1 = r * tl, min((r + 1) * tl, lines)
-                    strip = np.full((tl, cols * ts), null, dtype=info.dtype)
-                    strip[: l1 - l0, :samples] = sp.encode(
-                        arr[b, l0:l1], pixel_type, None if cls is None else cls[b, l0:l1],
-                        base, multiplier)
-                    tiles = strip.reshape(tl, cols, ts).transpose(1, 0, 2)
-                    f.write(np.ascontiguousarray(tiles, dtype=out_dtype).tobytes())
-            for _spec, payload, _n, _s in table_payloads:
-                f.write(payload)
-            for _k, _name, payload in blob_list:
-                f.write(payload)
-        os.replace(tmp, out)
-    except BaseException as exc:
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise OutputError(f"{out}: cannot write the cube ({exc.strerror or exc}); check "
-                              "free space and permissions") from exc
-        raise
+    with committed_file(out) as f:
+        head = text.encode("utf-8")
+        f.write(head + b"\x00" * (label_bytes - len(head)))
+        for b in range(bands):
+            for r in range(rows):  # one row of tiles at a time bounds the memory
+                l0, l1 = r * tl, min((r + 1) * tl, lines)
+                strip = np.full((tl, cols * ts), null, dtype=info.dtype)
+                strip[: l1 - l0, :samples] = sp.encode(
+                    arr[b, l0:l1], pixel_type, None if cls is None else cls[b, l0:l1],
+                    base, multiplier)
+                tiles = strip.reshape(tl, cols, ts).transpose(1, 0, 2)
+                f.write(np.ascontiguousarray(tiles, dtype=out_dtype).tobytes())
+        for _spec, payload, _n, _s in table_payloads:
+            f.write(payload)
+        for _k, _name, payload in blob_list:
+            f.write(payload)
     log.info("wrote %s: %d x %d x %d %s, %d tables, %d blobs", out, samples, lines, bands,
              pixel_type, len(table_payloads), len(blob_list))
     return out

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -21,7 +21,12 @@ import numpy as np
 
 from ..errors import GridError, MapFileError, ProjectionError
 from ..projection.mapfile import find_map_file, load_mapping, update_mapping
-from ..projection.registry import MapProjection, projection_from_mapping
+from ..projection.registry import (
+    MapProjection,
+    check_isis_keywords,
+    projection_defaults,
+    projection_from_mapping,
+)
 from ..shape.ground import (
     ground_to_map,
     image_points_to_ground,
@@ -67,10 +72,12 @@ class GridRequest:
     The job's parameters (:class:`csm2map_core.job.Cam2MapParameters`, which check
     every value) make one with ``grid_request()``; ``map_file`` None means ISIS's
     sinusoidal template when ``isis_style``, else the generated ``projection`` map
-    (equirectangular by default) centred on the image. ``name`` names the image in
+    (equirectangular by default) centred on the image. ``user_range`` holds MINLAT,
+    MAXLAT, MINLON, MAXLON as given (None where not). ``name`` names the image in
     messages.
     """
 
+    name: str = "the image"
     map_file: Path | None = None
     matchmap: bool = False
     isis_style: bool = False
@@ -78,12 +85,9 @@ class GridRequest:
     pixres: str = "camera"
     resolution: float | None = None
     defaultrange: str = "minimize"
-    minlat: float | None = None
-    maxlat: float | None = None
-    minlon: float | None = None
-    maxlon: float | None = None
     lonseam: str = "auto"
-    name: str = "the image"
+    user_range: tuple[float | None, float | None, float | None, float | None] = (
+        None, None, None, None)
 
 
 # --------------------------------------------------------------------------- camera walk
@@ -167,14 +171,32 @@ def _first_hits(sensor: SensorModel, shape: ShapeModel, rows: np.ndarray, sample
 
 
 def camera_ground_range(sensor: SensorModel, shape: ShapeModel,
-                        summing_scale: tuple[float, float] = (1.0, 1.0)) -> GroundRange:
+                        summing_scale: tuple[float, float] = (1.0, 1.0),
+                        other_bands: Sequence[SensorModel] = ()) -> GroundRange:
     """Walk the pixel edges as ISIS does; ground range and finest/coarsest resolution.
 
     Whole first and last lines, the first good edge from each side on every other line,
     then the sub-spacecraft point, the poles and the 0/360 and 180 seams.
     ``summing_scale``: what the ISD's summing holds beyond the instrument's (see
-    :func:`~csm2map_core.shape.ground.pixel_resolution`).
+    :func:`~csm2map_core.shape.ground.pixel_resolution`). ``other_bands``: the sensors of
+    a band-dependent camera's other band geometries; ISIS's GroundRangeResolution walks
+    every band in turn, range and resolutions accumulating (the seam test of a band spans
+    the latitudes found so far; docs/bands.md).
     """
+    found: GroundRange | None = None
+    for band_sensor in (sensor, *other_bands):
+        found = _walk_band(band_sensor, shape, summing_scale, found)
+    if found is not None:
+        return found
+    if isinstance(shape, DemShape):
+        raise no_surface_error(shape)
+    raise GridError("the camera misses the target everywhere (or its SPICE is off)")
+
+
+def _walk_band(sensor: SensorModel, shape: ShapeModel, summing_scale: tuple[float, float],
+               before: GroundRange | None) -> GroundRange | None:
+    """One band of :func:`camera_ground_range`, from the range of the bands ``before``
+    (None when this band sees nothing either)."""
     lines, samples = sensor.image_size
     edge = np.arange(samples + 1, dtype=np.float64)
     ll = [np.zeros(samples + 1), np.full(samples + 1, float(lines))]
@@ -194,9 +216,7 @@ def camera_ground_range(sensor: SensorModel, shape: ShapeModel,
     points = np.concatenate(pts)
     good = np.isfinite(points[:, 0])
     if not good.any():
-        if isinstance(shape, DemShape):
-            raise no_surface_error(shape)
-        raise GridError("the camera misses the target everywhere (or its SPICE is off)")
+        return before
     line, sample, points = line[good], sample[good], points[good]
     lat, lon, _ = xyz_to_latlon(points)
     lon180 = np.where(lon > 180.0, lon - 360.0, lon)
@@ -206,6 +226,12 @@ def camera_ground_range(sensor: SensorModel, shape: ShapeModel,
     minlat, maxlat = float(lat.min()), float(lat.max())
     minlon, maxlon = float(lon.min()), float(lon.max())
     minlon180, maxlon180 = float(lon180.min()), float(lon180.max())
+    if before is not None:
+        b = before
+        minres, maxres = min(minres, b.minres), max(maxres, b.maxres)
+        minlat, maxlat = min(minlat, b.minlat), max(maxlat, b.maxlat)
+        minlon, maxlon = min(minlon, b.minlon), max(maxlon, b.maxlon)
+        minlon180, maxlon180 = min(minlon180, b.minlon180), max(maxlon180, b.maxlon180)
 
     # The sub-spacecraft point, at the time of the last walked pixel (ISIS's state then).
     spacecraft = sensor.sensor_position(np.array([float(lines)]), np.array([float(samples)]))
@@ -248,24 +274,6 @@ def _ground_in_image(sensor: SensorModel, shape: ShapeModel, lat_c: np.ndarray,
 # --------------------------------------------------------------------------- the grid
 
 
-def _projection_defaults(mapping: dict[str, Any]) -> dict[str, Any]:
-    """What ISIS's projection constructors fill in when the map file leaves it out."""
-    name = mapping["ProjectionName"]
-    fill: dict[str, Any] = {}
-    if "MinimumLongitude" in mapping and "MaximumLongitude" in mapping:
-        mid_lon = (float(mapping["MinimumLongitude"]) + float(mapping["MaximumLongitude"])) / 2
-        if "CenterLongitude" not in mapping:
-            fill["CenterLongitude"] = mid_lon
-    if "MinimumLatitude" in mapping and "MaximumLatitude" in mapping and (
-        "CenterLatitude" not in mapping and name not in ("Sinusoidal", "SimpleCylindrical")
-    ):
-        mid_lat = (float(mapping["MinimumLatitude"]) + float(mapping["MaximumLatitude"])) / 2
-        if name == "PolarStereographic":
-            mid_lat = 90.0 if mid_lat > 0 else -90.0
-        fill["CenterLatitude"] = mid_lat
-    return fill
-
-
 def _snap(min_x: float, max_y: float, res: float) -> tuple[float, float]:
     """ProjectionFactory's floor/ceil of the corner to whole pixels (unless already there)."""
     rem = math.fmod(min_x, res)
@@ -277,9 +285,25 @@ def _snap(min_x: float, max_y: float, res: float) -> tuple[float, float]:
     return min_x, max_y
 
 
-def _minimize_xy(sensor: SensorModel, shape: ShapeModel, projection: MapProjection
-                 ) -> tuple[float, float, float, float]:
-    """CreateForCube(camera): x/y range of the image boundary walked through the map."""
+def _minimize_xy(sensor: SensorModel, shape: ShapeModel, projection: MapProjection,
+                 other_bands: Sequence[SensorModel] = ()) -> tuple[float, float, float, float]:
+    """CreateForCube(camera): x/y range of the image boundary walked through the map, over
+    every band geometry (ISIS walks each band of a band-dependent camera)."""
+    xs, ys = [], []
+    for band_sensor in (sensor, *other_bands):
+        x, y = _boundary_xy(band_sensor, shape, projection)
+        xs.append(x)
+        ys.append(y)
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    good = np.isfinite(x) & np.isfinite(y)
+    if not good.any():
+        raise _cannot_reach(projection, "no point of its outline projects into")
+    return float(x[good].min()), float(x[good].max()), float(y[good].min()), float(y[good].max())
+
+
+def _boundary_xy(sensor: SensorModel, shape: ShapeModel, projection: MapProjection
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Map x/y of one band's boundary walk (and of a pole it sees), NaN where none."""
     lines, samples = sensor.image_size
     edge = np.arange(samples + 1, dtype=np.float64)
     ll = [np.zeros(samples + 1), np.full(samples + 1, float(lines))]
@@ -303,10 +327,7 @@ def _minimize_xy(sensor: SensorModel, shape: ShapeModel, projection: MapProjecti
         if seen is not None:
             px, py = ground_to_map(projection, seen[1])
             x, y = np.concatenate([x, px]), np.concatenate([y, py])
-    good = np.isfinite(x) & np.isfinite(y)
-    if not good.any():
-        raise _cannot_reach(projection, "no point of its outline projects into")
-    return float(x[good].min()), float(x[good].max()), float(y[good].min()), float(y[good].max())
+    return x, y
 
 
 def _cannot_reach(projection: MapProjection, why: str) -> GridError:
@@ -320,11 +341,14 @@ def _cannot_reach(projection: MapProjection, why: str) -> GridError:
 
 def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, target_name: str,
                ground_range: GroundRange | None = None,
-               summing_scale: tuple[float, float] = (1.0, 1.0)) -> MapGrid:
+               summing_scale: tuple[float, float] = (1.0, 1.0),
+               other_bands: Sequence[SensorModel] = ()) -> MapGrid:
     """The output grid cam2map makes for ``request``; ``summing_scale`` as
-    :func:`camera_ground_range` takes it."""
+    :func:`camera_ground_range` takes it. ``other_bands``: the sensors of the cube's other
+    band geometries (a band-dependent camera: THEMIS, LRO WAC, MARCI), whose ground range
+    and resolution count too, as in ISIS's camera walks; one grid holds every band."""
+    from ..projection.map_templates import projection_mapping
     from ..projection.mapfile import default_map_file
-    from ..projection.names import canonical_projection_name
 
     if request.matchmap:
         return _match_map(request.map_file, target_name)
@@ -334,16 +358,17 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
     elif request.isis_style:
         user = load_mapping(default_map_file())
     else:
-        name = canonical_projection_name(request.projection or "Equirectangular")
-        user = {"ProjectionName": name}
+        user = projection_mapping(request.projection or "Equirectangular")
+    source = str(request.map_file or f"--projection {request.projection or 'Equirectangular'}")
     if "ProjectionName" not in user:
-        raise MapFileError(f"{request.map_file}: the Mapping group has no ProjectionName")
+        raise MapFileError(f"{source}: the Mapping group has no ProjectionName")
     if "TargetName" in user and str(user["TargetName"]).strip().upper() != target_name.upper():
         raise MapFileError(
-            f"{request.map_file}: TargetName {user['TargetName']} does not match the cube's "
+            f"{source}: TargetName {user['TargetName']} does not match the cube's "
             f"target {target_name}; use a map file for {target_name}"
         )
-    gr = ground_range or camera_ground_range(sensor, shape, summing_scale)
+    check_isis_keywords(user, source)
+    gr = ground_range or camera_ground_range(sensor, shape, summing_scale, other_bands)
     probe = {"EquatorialRadius": a, "PolarRadius": c, **user}
     minlat, maxlat, minlon, maxlon = gr.in_conventions(probe)
     camera = {
@@ -367,8 +392,7 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
     else:
         for key in range_keys:
             user.pop(key, None)
-    overrides = {"MinimumLatitude": request.minlat, "MaximumLatitude": request.maxlat,
-                 "MinimumLongitude": request.minlon, "MaximumLongitude": request.maxlon}
+    overrides = dict(zip(range_keys, request.user_range, strict=True))
     user.update({k: v for k, v in overrides.items() if v is not None})
     if request.pixres == "map":
         camera.pop("PixelResolution")
@@ -406,7 +430,7 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
             f"{request.map_file}: DEFAULTRANGE=MAP needs {', '.join(missing)} in the map file "
             "(or give MINLAT/MAXLAT/MINLON/MAXLON)"
         )
-    user = update_mapping(user, **{k: isis_round(v) for k, v in _projection_defaults(user).items()})
+    user = update_mapping(user, **{k: isis_round(v) for k, v in projection_defaults(user).items()})
     projection = projection_from_mapping(user)
     radius = projection.true_scale_radius
     if "PixelResolution" in user:
@@ -421,7 +445,7 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
     if not res > 0:
         raise GridError(f"pixel resolution {res} m is not positive")
     if request.defaultrange == "minimize":
-        min_x, max_x, min_y, max_y = _minimize_xy(sensor, shape, projection)
+        min_x, max_x, min_y, max_y = _minimize_xy(sensor, shape, projection, other_bands)
     else:
         try:
             min_x, max_x, min_y, max_y = projection.xy_range(
@@ -484,8 +508,6 @@ def _outline_meets_box(x: np.ndarray, y: np.ndarray,
                        bounds: tuple[float, float, float, float]) -> bool:
     """True when a point of the outline lies in the box, or one of its segments between
     consecutive projected points crosses it (a strip across a large range)."""
-    import shapely
-
     xmin, xmax, ymin, ymax = bounds
     good = np.isfinite(x) & np.isfinite(y)
     inside = good & (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
@@ -494,6 +516,8 @@ def _outline_meets_box(x: np.ndarray, y: np.ndarray,
     pair = good[:-1] & good[1:]
     if not pair.any():
         return False
+    import shapely  # only here: 0.02-0.03 s of start-up when the outline's points decide
+
     xy = np.stack([x, y], axis=-1)
     segments = shapely.linestrings(np.stack([xy[:-1][pair], xy[1:][pair]], axis=1))
     return bool(shapely.intersects(segments, shapely.box(xmin, ymin, xmax, ymax)).any())

@@ -20,21 +20,23 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..camera import sensor_from_isd
+from ..camera.source import CameraSource, camera_for_cube
 from ..cube import special as sp
 from ..cube.reader import Cube, open_cube
 from ..cube.special import saturation_values
-from ..errors import OptionError, OutputError
+from ..errors import Csm2MapError, FootprintError, OptionError, OutputError
 from ..grid.build import build_grid
 from ..grid.footprint import footprint_mask, footprint_to_map
+from ..grid.image_footprint import image_footprint
 from ..grid.map_grid import MapGrid
 from ..grid.parallel import blocks, default_workers, prefetched, strips, thread_map
-from ..isd.builder import isd_from_cube, load_isd
 from ..resample import interpolate, resample_coarse, source_window
 from ..shape.ground import require_surface
 from ..shape.models import ShapeModel, shape_from_option
+from ..timing import JobClock, ThreadReport, stage
 from ..warp.coarse_grid import coordinate_field, expand_field
 from .params import Cam2MapParameters
+from .provenance import PROVENANCE_GROUP, provenance
 
 if TYPE_CHECKING:
     from shapely.geometry.base import BaseGeometry
@@ -42,7 +44,8 @@ if TYPE_CHECKING:
     from ..camera.base import SensorModel
     from ..warp.isis_rubbersheet import IsisWarper
 
-__all__ = ["Projector", "Projected", "JobReport", "run_csm2map", "dry_run", "project_block"]
+__all__ = ["Projector", "Projected", "JobReport", "run_csm2map", "dry_run", "project_block",
+           "open_camera"]
 
 log = logging.getLogger(__name__)
 
@@ -69,7 +72,11 @@ class Projector:
 
     ``params`` are the job's parameters; :meth:`with_params` changes how windows are
     projected (interpolation, coarse grid, warp, shape, clip: the viewer's live
-    settings) while cube, camera and grid stay.
+    settings) while cube, camera and grid stay. ``sensor`` is band 1's camera;
+    ``band_sensors`` holds one per cube band when the camera's geometry changes with the
+    band (ISIS's ``Camera::SetBand``; bands that share a geometry share the object), empty
+    when every band is ``sensor``'s. Each band is projected with its own, on the one grid
+    (docs/bands.md).
     """
 
     cube: Cube
@@ -78,9 +85,15 @@ class Projector:
     grid: MapGrid
     params: Cam2MapParameters
     target: str
-    footprint_lonlat: BaseGeometry | None = None
     input_cache: dict[int, tuple[np.ndarray, np.ndarray]] | None = field(
         default=None, compare=False, repr=False)
+    #: footprints by shape (the cube's own, read once, under None), shared by the
+    #: projectors made from this one
+    footprints: dict[Any, tuple[BaseGeometry, str] | None] = field(
+        default_factory=dict, compare=False, repr=False)
+    band_sensors: tuple[SensorModel, ...] = field(default=(), repr=False)
+    #: where the camera came from (a product's provenance records it)
+    camera: CameraSource | None = field(default=None, compare=False, repr=False)
 
     # -- construction ------------------------------------------------------------
 
@@ -88,19 +101,18 @@ class Projector:
     def from_params(cls, params: Cam2MapParameters, *, grid: MapGrid | None = None
                     ) -> Projector:
         """Everything cam2map sets up before it resamples."""
-        cube = open_cube(params.input)
-        cube.require_pixels()  # before any ISD work: a label-only file cannot be projected
-        isd = load_isd(params.isd) if params.isd else isd_from_cube(
-            params.input, kernels=list(params.kernels) or None, backend=params.isd_backend)
-        sensor = sensor_from_isd(isd)
-        target = _target_name(cube, isd)
-        shape = shape_from_option(params.shape_model, cube.group("Kernels"),
-                                  sensor.triaxial_radii, target)
-        require_surface(sensor, shape)
+        cube, camera, shape = open_camera(params)
+        sensor = camera.sensor
+        target = _target_name(cube, camera.isd or {})
         if grid is None:
-            scale = _summing_scale(cube, sensor) if params.isd is None else (1.0, 1.0)
-            grid = build_grid(params.grid_request(), sensor, shape, target, summing_scale=scale)
-        projector = cls(cube, sensor, shape, grid, params, target, cube.footprint())
+            # a given ISD or a state is the camera as it stands (no summing of ours)
+            scale = (_summing_scale(cube, sensor) if camera.kind in ("tables", "kernels")
+                     else (1.0, 1.0))
+            others = {id(m): m for m in camera.band_sensors if m is not sensor}
+            grid = build_grid(params.grid_request(), sensor, shape, target, summing_scale=scale,
+                              other_bands=list(others.values()))
+        projector = cls(cube, sensor, shape, grid, params, target,
+                        band_sensors=camera.band_sensors, camera=camera)
         projector._check_footprint()
         return projector
 
@@ -124,11 +136,50 @@ class Projector:
         return projector
 
     def _check_footprint(self) -> None:
-        if self.params.clip_to_footprint and self.footprint_lonlat is None:
+        if not self.params.clip_to_footprint:
+            return
+        try:
+            _ = self.footprint_lonlat
+        except FootprintError as exc:
             raise OptionError(
-                f"{self.cube.path}: --clip-to-footprint needs a footprint polygon; run "
-                "ISIS footprintinit on the cube first"
-            )
+                f"{self.cube.path}: --clip-to-footprint needs a footprint: the cube has no "
+                f"Polygon blob and none can be computed ({exc})") from None
+
+    def _footprint(self) -> tuple[BaseGeometry, str]:
+        """(polygon, "read" | "computed"): the cube's Polygon blob, else the outline
+        footprintinit would write for this camera and shape (docs/footprint.md)."""
+        cache = self.footprints
+        if None not in cache:
+            read = self.cube.footprint()
+            cache[None] = None if read is None else (read, "read")
+        found = cache[None] or cache.get(self.shape)
+        if found is None:
+            try:
+                # ISIS's defaults; a walk that fails is retried finer (INCREASEPRECISION)
+                # rather than leaving the job without a footprint.
+                fp = image_footprint(self.sensor, self.shape, increase_precision=True)
+            except FootprintError:
+                raise
+            except Csm2MapError as exc:
+                raise FootprintError(str(exc)) from exc
+            log.info("%s: no Polygon blob; footprint computed as footprintinit does "
+                     "(SINC %d, LINC %d)", self.cube.path, fp.sinc, fp.linc)
+            found = cache[self.shape] = (fp.polygon, "computed")
+        return found
+
+    @property
+    def footprint_lonlat(self) -> BaseGeometry:
+        """The footprint, a MULTIPOLYGON in 0-360 east longitude and planetocentric
+        latitude: read from the cube's Polygon blob, or computed when it has none
+        (:attr:`footprint_source` says which). Raises FootprintError when the cube has
+        none and none can be computed, TableError when its blob cannot be read."""
+        return self._footprint()[0]
+
+    @property
+    def footprint_source(self) -> str:
+        """``"read"`` (the cube's Polygon blob) or ``"computed"`` (by csm2map, as
+        footprintinit would); computes the footprint when it is not known yet."""
+        return self._footprint()[1]
 
     @cached_property
     def trim_range(self) -> tuple[float, float, float, float] | None:
@@ -168,13 +219,39 @@ class Projector:
 
     # -- projection ----------------------------------------------------------------
 
-    @cached_property
-    def isis_warper(self) -> IsisWarper:
-        """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``)."""
-        from ..warp.isis_rubbersheet import IsisWarper
+    def sensor_for(self, band: int) -> SensorModel:
+        """The camera of cube band ``band`` (1-based)."""
+        return self.band_sensors[band - 1] if self.band_sensors else self.sensor
 
-        return IsisWarper(self.sensor, self.shape, self.grid, tile=self.params.warp_tile,
-                          trim=self.trim_range, occlusion=self.params.occlusion)
+    @cached_property
+    def _isis_warpers(self) -> dict[int, IsisWarper]:
+        return {}
+
+    @property
+    def isis_warper(self) -> IsisWarper:
+        """ISIS's ProcessRubberSheet emulation on this projector's grid (``--warp isis``),
+        with band 1's camera."""
+        return self.isis_warper_for(1)
+
+    def isis_warper_for(self, band: int) -> IsisWarper:
+        """:attr:`isis_warper` with band ``band``'s camera (one per distinct camera).
+
+        A camera from a CSM state is ISIS's CSMCamera, whose type cam2map does not pick a
+        driver for: the reverse driver from Camera's default tiling hint, 128-pixel tiles
+        (docs/csm_state.md), whatever the sensor.
+        """
+        from ..warp.isis_rubbersheet import ISIS31_TILE, IsisWarper
+
+        sensor = self.sensor_for(band)
+        warper = self._isis_warpers.get(id(sensor))
+        if warper is None:
+            tile = self.params.warp_tile
+            if tile is None and self.camera is not None and self.camera.state is not None:
+                tile = ISIS31_TILE
+            warper = IsisWarper(sensor, self.shape, self.grid, tile=tile,
+                                trim=self.trim_range, occlusion=self.params.occlusion)
+            self._isis_warpers[id(sensor)] = warper
+        return warper
 
     def project(self, window: MapGrid | None = None, band: int = 1) -> Projected:
         """The csm2map product on ``window`` (default: the whole grid).
@@ -239,7 +316,7 @@ class Projector:
         """Build, before threads use them, what they share: ISIS's warper (one forward
         plan for all) and an input cache's decoded band."""
         if self.params.warp == "isis":
-            _ = self.isis_warper
+            self.isis_warper_for(band)
         if self.input_cache is not None:
             self._cached_band(band)
 
@@ -252,35 +329,42 @@ class Projector:
         product grid as a product of its own, and its strips with it).
         """
         s = self.params
+        sensor = self.sensor_for(band)
         t0 = time.perf_counter()
         full: tuple[np.ndarray, np.ndarray] | None
-        if s.warp == "isis":
-            warp = self.isis_warper.window(window, within=within)
-            coords, points, refined = warp.coordinates(), warp.evaluated, 0
-            full = (warp.line, warp.sample)
-        else:
-            field_ = coordinate_field(self.sensor, self.shape, window, step=s.step,
-                                      dense=s.dense, trim=self.trim_range,
-                                      occlusion=s.occlusion)
-            coords, points, refined = field_.coordinates(), field_.evaluated, field_.refined_cells
-            h, w = window.shape
-            full = (field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense else None
+        with stage("warp"):
+            if s.warp == "isis":
+                warp = self.isis_warper_for(band).window(window, within=within)
+                coords, points, refined = warp.coordinates(), warp.evaluated, 0
+                full = (warp.line, warp.sample)
+            else:
+                field_ = coordinate_field(sensor, self.shape, window, step=s.step,
+                                          dense=s.dense, trim=self.trim_range,
+                                          occlusion=s.occlusion)
+                coords, points = field_.coordinates(), field_.evaluated
+                refined = field_.refined_cells
+                h, w = window.shape
+                full = ((field_.node_line[:h, :w], field_.node_sample[:h, :w]) if s.dense
+                        else None)
         t1 = time.perf_counter()
-        l0, l1, s0, s1 = source_window(self.sensor.image_size, coords)
+        l0, l1, s0, s1 = source_window(sensor.image_size, coords)
         if l1 <= l0 or s1 <= s0:
             values = np.full(window.shape, np.nan, np.float32)
             classes = np.full(window.shape, sp.NULL, np.uint8)
         else:
-            image, special = self._read(band, l0, l1, s0, s1)
-            where = {"image_offset": (l0, s0), "image_shape": self.sensor.image_size}
-            if full is not None:
-                values, classes = interpolate(image, special, full[0], full[1], s.interp,
-                                              **where)
-            else:
-                values, classes = resample_coarse(
-                    image, special, field_.node_line, field_.node_sample, field_.step,
-                    window.shape, s.interp, field_.cell_dense, field_.dense_line,
-                    field_.dense_sample, **where)
+            with stage("decode"):
+                image, special = self._read(band, l0, l1, s0, s1)
+            where = {"image_offset": (l0, s0), "image_shape": sensor.image_size}
+            with stage("resample"):
+                if full is not None:
+                    values, classes = interpolate(image, special, full[0], full[1], s.interp,
+                                                  **where)
+                else:
+                    layers = field_.layers.kernel_arguments() if field_.layers else ()
+                    values, classes = resample_coarse(
+                        image, special, field_.node_line, field_.node_sample, field_.step,
+                        window.shape, s.interp, field_.cell_dense, field_.dense_line,
+                        field_.dense_sample, layers=layers, **where)
         t2 = time.perf_counter()
         if s.clip_to_footprint:
             outside = ~footprint_mask(self.footprint_map(), window)
@@ -303,10 +387,8 @@ class Projector:
         values[(classes == sp.HRS) | (classes == sp.HIS)] = ends[1]
         return values
 
-    def footprint_map(self):
-        """The footprintinit polygon in this grid's map x/y (metres), or None."""
-        if self.footprint_lonlat is None:
-            return None
+    def footprint_map(self) -> BaseGeometry:
+        """The footprint (:attr:`footprint_lonlat`) in this grid's map x/y (metres)."""
         return footprint_to_map(self.footprint_lonlat, self.grid.require_projection())
 
     def map_to_image(self, x, y) -> tuple[np.ndarray, np.ndarray]:
@@ -344,17 +426,34 @@ class Projector:
                 "pixels": count}
 
 
+def open_camera(params: Cam2MapParameters) -> tuple[Cube, CameraSource, ShapeModel]:
+    """The cube, its camera and the shape model, as cam2map sets them up from ``params``
+    (input, state, isd, kernels, isd_backend, shape_model)."""
+    cube = open_cube(params.input)
+    cube.require_pixels()  # before any ISD work: a label-only file cannot be projected
+    # a CSMState blob wins over SPICE, as in ISIS; --state / --isd over both
+    camera = camera_for_cube(cube, isd=params.isd, state=params.state,
+                             kernels=list(params.kernels) or None, backend=params.isd_backend)
+    # a DEM of another body, or with no radius under the image, is refused here
+    # (docs/shape_models.md)
+    shape = shape_from_option(params.shape_model, cube.group("Kernels"),
+                              camera.sensor.triaxial_radii,
+                              _target_name(cube, camera.isd or {}))
+    require_surface(camera.sensor, shape)
+    return cube, camera, shape
+
+
 def _summing_scale(cube: Cube, sensor: SensorModel) -> tuple[float, float]:
     """What our ISD's (line, sample) summing holds beyond the instrument's: the AlphaCube's
     scale of a reduced or enlarged cube, along both axes of a frame camera and across a
-    line scanner's lines (its lines are times, their summing the instrument's). Push
-    frames keep the instrument's summing in their ISD (instruments/push_frame_isd.py)."""
+    line scanner's or a push frame's lines (a line scanner's lines are times, their
+    summing the instrument's; a push frame's cannot be reduced: instruments/push_frame_isd.py
+    refuses it)."""
     from ..isd.instruments.base import AlphaMap
 
-    if sensor.kind == "pushframe":
-        return 1.0, 1.0
     alpha = AlphaMap.from_values(cube.alpha_cube())
-    return (1.0 if sensor.kind == "linescan" else alpha.line_scale, alpha.sample_scale)
+    return (1.0 if sensor.kind in ("linescan", "pushframe") else alpha.line_scale,
+            alpha.sample_scale)
 
 
 def _target_name(cube: Cube, isd: dict) -> str:
@@ -371,13 +470,36 @@ def _target_name(cube: Cube, isd: dict) -> str:
 
 @dataclass
 class JobReport:
-    """What a csm2map run did, with wall time per stage (seconds)."""
+    """What a csm2map run did: wall time per stage (seconds) and where the CPU went
+    (``threads``: each thread's CPU seconds per stage of :data:`csm2map_core.timing.STAGES`,
+    its span and idle time)."""
 
     output: Path
     grid: MapGrid
     stages: dict[str, float]
     valid_pixels: int
     validation: dict[str, float] | None = None
+    threads: list[ThreadReport] = field(default_factory=list)
+
+    def cpu(self) -> dict[str, float]:
+        """CPU seconds per stage, summed over the job's threads."""
+        out: dict[str, float] = {}
+        for thread in self.threads:
+            for key, seconds in thread.cpu.items():
+                out[key] = out.get(key, 0.0) + seconds
+        return out
+
+    def as_dict(self) -> dict[str, Any]:
+        """The report as JSON-ready values (``isistools csm2map --report``)."""
+        g = self.grid
+        return {"output": str(self.output),
+                "grid": {"samples": g.samples, "lines": g.lines, "resolution": g.resolution,
+                         "projection": g.require_projection().name},
+                "valid_pixels": self.valid_pixels,
+                "wall_s": {k: round(v, 4) for k, v in self.stages.items()},
+                "cpu_s": {k: round(v, 4) for k, v in self.cpu().items()},
+                "threads": [t.as_dict() for t in self.threads],
+                "validation": self.validation}
 
     def summary(self) -> str:
         g = self.grid
@@ -417,8 +539,10 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     params.check_output()
     output = params.output_path
     stages: dict[str, float] = {}
+    clock = JobClock()
     t = time.perf_counter()
-    projector = Projector.from_params(params)
+    with stage("setup"):
+        projector = Projector.from_params(params)
     stages["setup"] = time.perf_counter() - t
     grid = projector.grid
     cube = projector.cube
@@ -432,7 +556,9 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
     # this beat one block at a time on parallel kernels (CTX job, project+write: 1.8-1.9 s
     # against 2.2-2.6 s), since no pool then waits on a core busy compressing the output.
     workers = params.jobs or default_workers()
-    projector._share(1)
+    for band in range(1, bands + 1):
+        projector._share(band)
+    made_by = provenance(params, projector)
 
     def work(job: tuple[int, tuple[int, int, int, int]]) -> Projected:
         return project_block(projector, *job)
@@ -453,8 +579,8 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
             writer = stack.enter_context(GeoTiffBlockWriter(
                 output, width=grid.samples, height=grid.lines, count=bands,
                 transform=grid.transform, crs=grid.crs, mapping=grid.mapping,
-                cog=(fmt == "cog"), compress=params.compress,
-                notes=[note] if note else ()))
+                metadata=made_by, cog=(fmt == "cog"), compress=params.compress,
+                threads=_compression_threads(workers), notes=[note] if note else ()))
         for done, ((band, (r, c, h, w)), p) in enumerate(results, start=1):
             if writer is None:
                 out_v[band - 1, r:r + h, c:c + w] = p.values
@@ -470,10 +596,21 @@ def run_csm2map(params: Cam2MapParameters, progress: ProgressCallback | None = N
 
             write_cube(output, out_v, special=out_c, pixel_type=cube.pixel_type,
                        base=cube.base, multiplier=cube.multiplier,
-                       groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube)})
+                       groups={"Mapping": grid.mapping, "AlphaCube": _alpha_cube(cube),
+                               PROVENANCE_GROUP: made_by})
     stages["project+write"] = time.perf_counter() - t
     validation = projector.validate() if params.validate else None
-    return JobReport(output, grid, stages, valid, validation)
+    return JobReport(output, grid, stages, valid, validation, clock.report())
+
+
+def _compression_threads(workers: int) -> int:
+    """GDAL's compression threads for a job on ``workers`` threads: one per four.
+
+    Writing and compressing are a quarter of the CTX job's work, so the writing thread
+    alone keeps up with about four workers; on two cores GDAL's thread pool cost
+    0.4-0.5 s more CPU (of 4.2 s) than compressing on the writing thread (measured).
+    """
+    return max(1, workers // 4)
 
 
 @contextlib.contextmanager

@@ -14,8 +14,12 @@ with BoresightSample/Line use the IK's ITRANS and that boresight (ISIS pixels: C
 Distortion: the high resolution camera's LoHighDistortionMap is ``lunarorbiter``
 (perspective factors, point of symmetry and OD_K [k0, k1] from the IK, as the camera
 stage reads it). The medium camera's LoMediumDistortionMap (a radial polynomial in
-pixels about the point of symmetry, given in the undistorted radius) has no usgscsm
-form: none.
+detector pixels about the point of symmetry, in the undistorted radius) is our
+``lomedium`` block: POINT_OF_SYMMETRY and OD_K of the IK (docs/distortion.md).
+
+Look direction: both distortion maps are built with zDirection -1 (the cameras look
+along -Z of their NAIF frames), so the ISD's focal length is -INS<ik>_FOCAL_LENGTH
+(docs/conventions.md, "Look direction").
 """
 
 from __future__ import annotations
@@ -93,7 +97,9 @@ def build(ctx: BuildContext) -> dict[str, Any]:
             "center_point_x": symmetry[0], "center_point_y": symmetry[1],
             "coefficients": pool.require_list(f"INS{ik}_OD_K")[:2]}}
     else:
-        distortion = {"radial": {"coefficients": [0.0, 0.0, 0.0]}}
+        distortion = {"lomedium": {
+            "point_of_symmetry": pool.require_list(f"INS{ik}_POINT_OF_SYMMETRY", 2),
+            "coefficients": pool.require_list(f"INS{ik}_OD_K", 3)}}
 
     def recipe() -> float:
         return ctx.source.utc_to_et(label_text(ctx, "StartTime"))
@@ -101,6 +107,7 @@ def build(ctx: BuildContext) -> dict[str, Any]:
     out = frame_isd(ctx, sensor_name=label_text(ctx, "InstrumentId"),
                     focal_length=pool.require_float(f"INS{ik}_FOCAL_LENGTH"), summing=1.0,
                     distortion=distortion, center_time=frame_time(ctx, recipe),
-                    detector_center=centre, focal2pixel=focal2pixel)
+                    detector_center=centre, focal2pixel=focal2pixel,
+                    z_direction=-1.0)  # LoHigh/LoMediumDistortionMap: CameraDistortionMap(-1)
     out["_abcorr"] = "NONE"
     return out
