@@ -9,6 +9,7 @@ server's timer; the title and an in-image label say which one is shown.
 
 from __future__ import annotations
 
+from contextlib import AbstractContextManager, nullcontext
 from typing import Any
 
 import panel as pn
@@ -80,19 +81,28 @@ class ABCompare(pn.viewable.Viewer):
         else:
             self.stop()
         self.phase = 0
-        self.active.data = {"on": [self.mode == "swipe"]}
-        self._show()
+        with self._together():
+            self.active.data = {"on": [self.mode == "swipe"]}
+            self._show()
 
     @param.depends("blink_ms", watch=True)
     def _period(self) -> None:
         if self._timer is not None:
             self._timer.period = self.blink_ms
-        self._show()
+        with self._together():
+            self._show()
 
     def tick(self) -> None:
         """One blink: the other side."""
         self.phase = 1 - self.phase
-        self._show()
+        with self._together():
+            self._show()
+
+    def _together(self) -> AbstractContextManager:
+        """Hold the document while one change is made, so that the page gets all of its
+        model changes in one message: sent one by one, the page could draw between the
+        old side hidden and the new one shown (a blank A/B pane for a frame)."""
+        return pn.io.hold(self.doc) if self.doc is not None else nullcontext()
 
     def _show(self) -> None:
         """Renderers, divider, title and label for the mode and phase."""
