@@ -19,9 +19,10 @@ planted pixels must show at every zoom):
    child process: seconds to the first page (from the server listening; target <= 3 s),
    until the page says the exact overview is ready, and the page's own event-to-display
    times (from the last range change of a wheel zoom or a drag to the new images
-   painted, median and max of 5 + 5; target <= 300 ms).
+   painted, median and max of 5 + 5; target <= 300 ms), in a 1920 x 1080 window.
 
     python benchmarks/bench_viewer.py [--data DIR] [--workdir DIR] [--repeat N] [--no-page]
+                                      [--window WxH]
 """
 
 from __future__ import annotations
@@ -179,9 +180,11 @@ _STATUS_JS = """() => {
 }"""
 
 
-def page_side(cube: Path, isd: Path, map_file: Path, reference: Path) -> dict:
+def page_side(cube: Path, isd: Path, map_file: Path, reference: Path,
+              window: tuple[int, int] = (1920, 1080)) -> dict:
     """First page, exact overview, and event-to-display times in the browser (the
-    viewer of the CTX cube against ``reference``, an ISIS cube on the product grid)."""
+    viewer of the CTX cube against ``reference``, an ISIS cube on the product grid),
+    in a browser window of ``window`` (width, height) pixels."""
     from playwright.sync_api import sync_playwright
 
     from viewer.serve import free_port
@@ -190,7 +193,7 @@ def page_side(cube: Path, isd: Path, map_file: Path, reference: Path) -> dict:
     with sync_playwright() as p:
         # The browser is up first: a user's browser is already running.
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1600, "height": 1000})
+        page = browser.new_page(viewport={"width": window[0], "height": window[1]})
         t_spawn = time.time()
         proc = subprocess.Popen([sys.executable, "-c", _SERVE, str(cube), str(port), str(isd),
                                  str(map_file), str(reference)], cwd=REPO, stdout=subprocess.PIPE,
@@ -244,7 +247,8 @@ def page_side(cube: Path, isd: Path, map_file: Path, reference: Path) -> dict:
             browser.close()
             proc.terminate()
             proc.wait(timeout=30)
-    return {"first_page": {"from_server_listening_s": round(t_ready - marks["T_LISTEN"], 2),
+    return {"window": f"{window[0]} x {window[1]}",
+            "first_page": {"from_server_listening_s": round(t_ready - marks["T_LISTEN"], 2),
                            "from_process_start_s": round(t_ready - t_spawn, 2),
                            "startup_before_listening_s": round(marks["T_LISTEN"]
                                                                - marks["T_START"], 2)},
@@ -263,6 +267,8 @@ def main() -> None:
     ap.add_argument("--workdir", default=Path(tempfile.gettempdir()) / "csm2map-bench")
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--no-page", action="store_true", help="skip the browser measurement")
+    ap.add_argument("--window", default="1920x1080", metavar="WxH",
+                    help="the browser window for the page measurements")
     args = ap.parse_args()
     data, work = Path(args.data), Path(args.workdir)
     work.mkdir(parents=True, exist_ok=True)
@@ -288,7 +294,9 @@ def main() -> None:
         "targets": {"view_ms": 100, "event_to_page_ms": 300, "first_page_s": 3},
     }
     if not args.no_page and Path(CHROMIUM).exists():
-        result.update(page_side(cube, isd, data / "maps" / "bench_ctx_equi.map", reference))
+        w, h = (int(v) for v in args.window.lower().split("x"))
+        result.update(page_side(cube, isd, data / "maps" / "bench_ctx_equi.map", reference,
+                                (w, h)))
     result["load_avg_1min_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result, indent=2))
 

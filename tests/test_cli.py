@@ -130,23 +130,58 @@ def test_progress_bar_only_on_a_terminal(monkeypatch) -> None:
         assert callback is None
 
 
-def test_viewer_with_a_missing_isis_product_fails_before_serving(tmp_path):
-    """``csm2map-view IN.cub --isis nope.cub``: one line on stderr, exit 1, no server."""
+@pytest.mark.parametrize("args, named", [
+    (["--isis", "{tmp}/nope.cub"], "nope.cub"),
+    (["map={tmp}/nonexistent.map"], "nonexistent.map"),
+    (["--dem", "{tmp}/nodem.cub"], "nodem.cub"),
+    (["--dem-dir", "{tmp}/nofolder"], "nofolder"),
+    (["--state", "{tmp}/nostate.json"], "nostate.json"),
+])
+def test_viewer_with_a_missing_file_fails_before_serving(tmp_path, args, named):
+    """``csm2map-view IN.cub map=/nonexistent.map`` (and any other path that does not
+    exist): one line on stderr naming it, exit 1, no server (before: a page opened)."""
     import subprocess
-    import sys
-    import time
     from pathlib import Path
 
     demo = Path(__file__).resolve().parents[1] / "assets" / "demo_frame.cub"
-    t0 = time.perf_counter()
     res = subprocess.run([sys.executable, "-m", "csm2map_core", "csm2map-view", str(demo),
-                          "--isis", str(tmp_path / "nope.cub"), "--no-browser"],
+                          *[a.format(tmp=tmp_path) for a in args], "--no-browser"],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 1
     lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and "nope.cub" in lines[0] and "not found" in lines[0], res.stderr
-    assert "csm2map-view: error:" in lines[0]
-    assert time.perf_counter() - t0 < 60 and "http://" not in res.stdout
+    assert len(lines) == 1 and named in lines[0], res.stderr
+    assert "csm2map-view: error:" in lines[0] and "http://" not in res.stdout
+
+
+def test_viewer_help_describes_every_option(capsys):
+    """``csm2map-view --help``: every option says what it does (before: most had no
+    description), the address option says who can reach the viewer."""
+    from csm2map_core.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    view = sub.choices["csm2map-view"]
+    bare = [a.option_strings or a.dest for a in view._actions if not a.help]
+    assert not bare, bare
+    with pytest.raises(SystemExit):
+        main(["csm2map-view", "--help"])
+    out = capsys.readouterr().out
+    for flag in ("--address", "--allow-websocket-origin", "--dem", "--dem-dir", "--warp",
+                 "--warp-tile", "--clip-to-footprint", "--state", "--kernel"):
+        assert flag in out
+    assert "127.0.0.1" in out
+
+
+def test_viewer_warns_when_served_beyond_this_machine(monkeypatch, capsys):
+    """``--address 0.0.0.0`` is taken, deliberately, with a warning on stderr."""
+    import viewer.serve
+
+    served = {}
+    monkeypatch.setattr(viewer.serve, "serve_viewer", lambda *a, **kw: served.update(kw))
+    assert main(["csm2map-view", "--address", "0.0.0.0", "--no-browser", "--port", "1"]) == 0
+    assert served["address"] == "0.0.0.0"
+    err = capsys.readouterr().err
+    assert "warning: serving on 0.0.0.0" in err and "whoever reaches" in err
 
 
 def test_one_settings_type_checks_every_change():

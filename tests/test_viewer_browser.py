@@ -155,6 +155,23 @@ _BOXES_JS = """() => {
   return out;
 }"""
 
+# From now on, at every frame the page draws, note which of the A/B pane's renderers are
+# visible (each change of that set, in order): what the user saw, frame by frame.
+_FRAMES_JS = """() => {
+  let fig = null;
+  for (const doc of Bokeh.documents) for (const m of doc.all_models)
+    if (m.name === 'csm2map-ab') fig = m;
+  const seen = window.__csm2map_ab_frames = [];
+  let last = null;
+  const sample = () => {
+    const now = fig.renderers.filter(r => r.visible && ['A', 'B', 'swipe'].includes(r.name))
+      .map(r => r.name).join('+');
+    if (now !== last) { seen.push(now); last = now; }
+    requestAnimationFrame(sample);
+  };
+  requestAnimationFrame(sample);
+}"""
+
 # A model property by the model's name (titles, renderer visibility).
 _PLOT_JS = """(name) => {
   for (const doc of Bokeh.documents) {
@@ -512,14 +529,7 @@ def test_d4_layout_works_down_to_1280x800_with_nothing_cut(served, browser, size
             b = el.bounding_box()
             if b is not None and b["width"] > 0:
                 assert b["x"] + b["width"] <= side["x"] + side["width"] + 0.5, b
-        # the statistics: every cell inside the table's box and the window
-        stats = page.evaluate(_INSIDE_JS, ["csm2map-stats", "td, th"])
-        lower = page.locator(".csm2map-lower").first.bounding_box()
-        right_edge = min(w, lower["x"] + lower["width"]) + 0.5
-        cells = [c for c in stats["items"] if c["text"].strip()]
-        assert cells and all(c["box"][2] <= right_edge for c in cells), \
-            [c for c in cells if c["box"][2] > right_edge][:3]
-        assert any("view" in c["text"] for c in cells)
+        right_edge = _statistics_fit(page, w)
         _shown_tab(page, "Hotspots")
         heads = _wait(lambda: [c for c in page.evaluate(
             _INSIDE_JS, ["csm2map-lower", ".slick-header-column"])["items"]
@@ -534,6 +544,61 @@ def test_d4_layout_works_down_to_1280x800_with_nothing_cut(served, browser, size
               .find(r => r.model.type === 'Title'); return t ? t.bbox.right : null; } } }""")
         assert title_w is not None and title_w <= hist["canvas"][2] - hist["canvas"][0] + 0.5
         page.screenshot(path=str(ARTIFACTS / f"viewer_layout_{w}x{h}.png"))
+        assert not errors, errors
+    finally:
+        page.close()
+
+
+def _statistics_fit(page, w: int) -> float:
+    """Assert every cell of the statistics (the view's column too) lies inside the lower
+    panel and the window; returns that right edge."""
+    stats = page.evaluate(_INSIDE_JS, ["csm2map-stats", "td, th"])
+    lower = page.locator(".csm2map-lower").first.bounding_box()
+    right_edge = min(w, lower["x"] + lower["width"]) + 0.5
+    cells = [c for c in stats["items"] if c["text"].strip()]
+    assert cells and all(c["box"][2] <= right_edge for c in cells), \
+        [c for c in cells if c["box"][2] > right_edge][:3]
+    assert any("view" in c["text"] for c in cells)
+    return right_edge
+
+
+@pytest.mark.parametrize("size", [(1280, 800), (1920, 1080)])
+def test_d4_the_demo_s_statistics_fit(browser, size):
+    """The demo's statistics (its view column was cut even at 1920 x 1080)."""
+    from viewer.demo import demo_data
+
+    server = _Server(demo_data())
+    page, errors, _ = _open(browser, server.url, *size)
+    try:
+        app = server.apps[-1]
+        _wait(lambda: _settled(app) and app.stats.whole is not None, what="the statistics")
+        time.sleep(0.5)
+        _statistics_fit(page, size[0])
+        assert page.evaluate("document.scrollingElement.scrollWidth") <= size[0]
+        assert not errors, errors
+    finally:
+        page.close()
+        server.close()
+
+
+def test_the_dark_theme_and_back(served, browser):
+    """``?theme=dark`` (the header's button) darkens the page and every pane; the button
+    goes back to the light page."""
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url + "?theme=dark")
+    try:
+        app = apps[-1]
+        _wait(lambda: _settled(app), what="the first view")
+        for name in ("csm2map-csm2map", "csm2map-reference", "csm2map-raw"):
+            fill = page.evaluate(_MODEL_JS, [name, ["background_fill_color",
+                                                    "border_fill_color"]])
+            assert fill == {"background_fill_color": "#1e1e1e",
+                            "border_fill_color": "#1e1e1e"}, (name, fill)
+        page.locator(".csm2map-theme button").click()
+        _wait(lambda: "theme=light" in page.evaluate("location.search"), 30, "the light page")
+        _wait(lambda: "view #" in _status(page), 90, "the light page's first view")
+        fill = page.evaluate(_MODEL_JS, ["csm2map-csm2map", ["background_fill_color"]])
+        assert fill["background_fill_color"] != "#1e1e1e", fill
         assert not errors, errors
     finally:
         page.close()
@@ -625,9 +690,14 @@ def test_hover_and_tracking_agree(served, browser):
         fb = _boxes(page)["csm2map-raw"]["frame"]
         sx = fb[0] + (334.088 - 330) / 10 * fb[2]
         sy = fb[1] + (205.6 - 200) / 10 * fb[3]
-        page.mouse.move(sx - 2, sy)
-        page.mouse.move(sx, sy)
-        tip = _wait(lambda: page.evaluate(_TOOLTIP_JS), what="the raw tooltip")[-1]
+
+        def raw_tip():  # hovered again until the page draws the 1:1 image the server sent
+            page.mouse.move(sx - 2, sy)
+            page.mouse.move(sx, sy)
+            tips = page.evaluate(_TOOLTIP_JS)
+            return tips and "raw DN" in tips[-1] and tips[-1]
+
+        tip = _wait(raw_tip, 30, "the raw tooltip at 1:1")
         track = _wait(lambda: (t := page.evaluate(_TRACK_JS)) and
                       t.get("Raw sample, line", "").startswith("335, 206") and t, 10,
                       "the table at the raw point")
@@ -647,12 +717,15 @@ def test_hover_and_tracking_agree(served, browser):
 
 def test_blink_alternates_on_the_page_and_stops(served, browser):
     """One control: A/B mode blink flips the pane between csm2map and the reference on
-    the server's timer, the page's title and label say which is shown; swipe stops it."""
+    the server's timer, the page's title and label say which is shown; swipe stops it.
+    No frame the page draws shows neither side (the changes of one flip reach the page
+    together: sent one by one, a frame could fall between "A hidden" and "B shown")."""
     url, apps, _ = served
     page, errors, _ = _open(browser, url)
     try:
         app = apps[0]
         _wait(lambda: _settled(app), what="the first view")
+        page.evaluate(_FRAMES_JS)
         page.locator(".csm2map-ab button", has_text="blink").click()
         _wait(lambda: app.ab.mode == "blink" and app.ab.blinking, what="blink on the server")
         titles, shown = set(), set()
@@ -665,13 +738,68 @@ def test_blink_alternates_on_the_page_and_stops(served, browser):
             time.sleep(0.1)
         assert any("now csm2map" in t for t in titles) and any("now ISIS" in t for t in titles)
         assert {("A",), ("B",)} <= shown <= {("A",), ("B",), ("swipe",)}, shown
+        _wait(lambda: len(page.evaluate("() => window.__csm2map_ab_frames")) >= 9, 30,
+              "eight flips drawn")
         page.locator(".csm2map-ab button", has_text="swipe").click()
         _wait(lambda: not app.ab.blinking, what="the blink timer to stop")
         time.sleep(2 * app.ab.blink_ms / 1000)
         still = page.evaluate(_PLOT_JS, "csm2map-ab")
         time.sleep(3 * app.ab.blink_ms / 1000)
         assert page.evaluate(_PLOT_JS, "csm2map-ab") == still and "swipe" in still["title"]
+        frames = page.evaluate("() => window.__csm2map_ab_frames")
+        assert frames[0] == "swipe" and frames[-1] == "swipe" and "A" in frames \
+            and "B" in frames, frames
+        assert set(frames) <= {"A", "B", "swipe"}, frames  # one side in every frame
         assert not errors, f"page errors: {errors}"
+    finally:
+        page.close()
+
+
+def test_keys_walk_the_hotspots_and_the_distance_tool_measures_clicks(served, browser):
+    """Keys pressed on the page: n / p walk the hotspot list (the view goes to each at
+    1:1), 3 maximises the difference pane and 0 brings all back, m starts the distance
+    tool, whose clicks on a pane give the length on the body, and Esc clears it; the
+    page lists the keys."""
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url)
+    try:
+        app = apps[0]
+        mv = app.map_view
+        _wait(lambda: _settled(app) and app.hotspots.shown, what="the hotspots")
+        shown = app.hotspots.shown
+
+        def at(h) -> bool:
+            rows, cols = mv.result.viewport.block_index
+            return rows.start <= h.row < rows.stop and cols.start <= h.col < cols.stop
+
+        for key, index in (("n", 0), ("n", 1), ("p", 0)):
+            page.keyboard.press(key)
+            _wait(lambda: app.hotspots.current == index and _settled(app)  # noqa: B023
+                  and mv.result.viewport.stride == 1 and at(shown[index]),  # noqa: B023
+                  60, f"the view at hotspot {index} after {key}")
+            _wait(lambda: _shown(page, mv.result), 30, "that view on the page")
+        page.keyboard.press("3")
+        _wait(lambda: mv.focus == "difference", 10, "the difference pane maximised")
+        page.keyboard.press("0")
+        _wait(lambda: mv.focus == "none", 10, "all panes again")
+        page.keyboard.press("m")
+        _wait(lambda: app.measure.active, 10, "the distance tool on")
+        _wait(lambda: _settled(app), 30, "the panes back")
+        time.sleep(0.5)
+        f = _boxes(page)["csm2map-csm2map"]["frame"]
+        for fx in (0.3, 0.7):
+            page.mouse.click(f[0] + fx * f[2], f[1] + 0.5 * f[3])
+            time.sleep(0.3)
+        _wait(lambda: len(app.measure.xs) == 2, 10, "two measured points")
+        _shown_tab(page, "Measure")
+        text = _wait(lambda: "km on EUROPA" in (t := page.evaluate(
+            _ALL_TEXT_JS, "csm2map-measure-text") or "") and t, 10, "the length on the page")
+        assert "2 points" in text and "km on the map" in text
+        page.keyboard.press("Escape")
+        _wait(lambda: not app.measure.xs, 10, "the points cleared")
+        keys = page.evaluate(_ALL_TEXT_JS, "csm2map-shortcuts") or ""
+        assert "next hotspot" in keys and "measure on / off" in keys, keys
+        assert not errors, errors
     finally:
         page.close()
 
@@ -882,6 +1010,40 @@ def test_d2_a_wrong_dem_keeps_the_product_and_says_why(data_dir, tmp_path, brows
         _wait(lambda: mv.projector.shape.name == f"DEM {good.name}" and _settled(app)
               and mv.product is not None, 120, "the good DEM's product")
         _wait(lambda: why not in _message(page), 10, "the message to go")
+    finally:
+        page.close()
+        server.close()
+
+
+def test_d2_a_clip_with_no_footprint_leaves_the_other_settings_working(data_dir, browser,
+                                                                      monkeypatch):
+    """``--clip-to-footprint`` where no footprint can be read or computed (the walk made
+    to fail): the page says the clip is off, only the clip's box is greyed, and another
+    setting still makes a new product (before: every setting greyed until a restart)."""
+    from csm2map_core.errors import FootprintError
+    from csm2map_core.job.pipeline import Projector
+
+    def no_outline(self):
+        raise FootprintError("no pixel of the image sees the target")
+
+    monkeypatch.setattr(Projector, "_footprint", no_outline)
+    server = _Server(_galileo(data_dir, clip_to_footprint=True))
+    page, errors, _ = _open(browser, server.url)
+    try:
+        app = server.apps[-1]
+        _wait(lambda: _settled(app), what="the first view")
+        alerts = page.evaluate(_ALL_TEXT_JS, "csm2map-alert") or ""
+        assert "Clip to footprint is off" in alerts, alerts
+        assert page.locator(".csm2map-clip input").is_disabled()
+        for css in ("csm2map-interp", "csm2map-step", "csm2map-shape"):
+            assert page.locator(f".{css} select").is_enabled(), css
+        assert page.locator(".csm2map-dense input").is_enabled()
+        _select(page, "csm2map-interp", "nearest")
+        _wait(lambda: app.map_view.projector.params.interp == "nearest" and _settled(app),
+              60, "the nearest-neighbour product")
+        assert not app.map_view.projector.params.clip_to_footprint
+        assert "refused" not in _message(page)
+        assert not errors, errors
     finally:
         page.close()
         server.close()

@@ -87,6 +87,9 @@ class Csm2MapViewer(pn.viewable.Viewer):
                                    self.ab, self.raw, lambda: self.comparison.tolerance,
                                    dark=dark)
         self.shortcuts = Shortcuts(mv.keys, self._actions())
+        for fig in (*mv.figures.values(), self.raw.fig, self.histogram.fig):
+            if fig is not None:
+                F.style_theme(fig, dark)
         if served:
             self.shortcuts.install(doc)
             doc.js_on_event("document_ready", F.js(F.LABEL_CLICK_JS))

@@ -138,8 +138,8 @@ class SettingsPanel(pn.viewable.Viewer):
         w, p = pn.widgets, self.param
         off = self.data.projector is None
         no_fp = not self.data.has_footprint
-        clip_doc = ("no footprint polygon: run ISIS footprintinit on the cube to clip to it"
-                    if no_fp else p.clip_to_footprint.doc)
+        clip_doc = ("no footprint: the cube has no Polygon blob and none can be computed "
+                    "from its camera" if no_fp else p.clip_to_footprint.doc)
         widgets = [
             w.Select.from_param(p.interp, name="Interpolation", disabled=off,
                                 css_classes=["csm2map-interp"], **FULL),
