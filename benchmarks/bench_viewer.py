@@ -77,7 +77,7 @@ def _ms(f, repeat: int) -> dict:
 
 
 def compute_side(projector, repeat: int) -> tuple[dict, np.ndarray]:
-    from viewer.data import Reference, ViewerData
+    from viewer.data import Reference
     from viewer.product import build_product
     from viewer.viewport import viewport_for
     from viewer.views import compute_view, view_stats
@@ -92,7 +92,6 @@ def compute_side(projector, repeat: int) -> tuple[dict, np.ndarray]:
     values.reshape(-1)[picks] -= PLANTED_DN  # csm2map - reference = +50 there
     del plain
     ref = Reference(values, g, "planted", "csm2map product with planted pixels")
-    data = ViewerData(None, projector, g, ref, None)
     t = time.perf_counter()
     product = build_product(projector, ref)
     build_s = time.perf_counter() - t
@@ -101,31 +100,31 @@ def compute_side(projector, repeat: int) -> tuple[dict, np.ndarray]:
     whole = viewport_for(g, (xmin, xmax), (ymin, ymax), 1000, 800)
     one = viewport_for(g, (cx - 500 * res, cx + 500 * res), (cy - 400 * res, cy + 400 * res),
                        1000, 800)
-    r = compute_view(data, projector, product, whole)
+    r = compute_view(g, ref, projector, product, whole)
     rows, cols = np.unravel_index(picks, g.shape)
     found = sum(r.diff[(rr - whole.row0) // whole.stride, (cc - whole.col0) // whole.stride]
                 == PLANTED_DN for rr, cc in zip(rows, cols, strict=True))
     t = time.perf_counter()
-    whole_stats = view_stats(data, product, whole, 1.0)
+    whole_stats = view_stats(ref, product, whole, 1.0)
     whole_stats_s = time.perf_counter() - t
-    live_one = compute_view(data, projector, None, one)
+    live_one = compute_view(g, ref, projector, None, one)
     out = {
         "product_build_s": round(build_s, 2),
         "product_build_without_reference_s": round(plain_s, 2),
         "product_mb": round(product.nbytes / 1e6),
         "view_1000x800_whole_product_from_product": {
             "blocks_px": whole.stride, "window": f"{whole.samples} x {whole.lines}",
-            **_ms(lambda: compute_view(data, projector, product, whole), repeat)},
+            **_ms(lambda: compute_view(g, ref, projector, product, whole), repeat)},
         "view_1000x800_1to1_from_product": _ms(
-            lambda: compute_view(data, projector, product, one), repeat),
-        "view_1000x800_1to1_live": _ms(lambda: compute_view(data, projector, None, one),
+            lambda: compute_view(g, ref, projector, product, one), repeat),
+        "view_1000x800_1to1_live": _ms(lambda: compute_view(g, ref, projector, None, one),
                                         max(3, repeat // 3)),
         "view_1000x800_whole_product_live_preview": _ms(
-            lambda: compute_view(data, projector, None, whole), max(3, repeat // 3)),
+            lambda: compute_view(g, ref, projector, None, whole), max(3, repeat // 3)),
         "planted_found": f"{found}/{PLANTED}",
         "planted_max_abs_whole_stats": whole_stats["max_abs"],
         "stats_whole_product_s": round(whole_stats_s, 2),
-        "stats_1to1_view_ms": _ms(lambda: view_stats(data, None, one, 1.0, live_one.live), 3),
+        "stats_1to1_view_ms": _ms(lambda: view_stats(ref, None, one, 1.0, live_one.live), 3),
     }
     if found != PLANTED:
         raise SystemExit(f"planted pixels lost in the whole view: {out}")

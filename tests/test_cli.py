@@ -247,3 +247,28 @@ def test_project_says_its_default_map():
     assert da.attrs["ProjectionName"] == "Equirectangular"
     assert da.attrs["map_default"].startswith("no map file given: Equirectangular")
     assert "map_default" not in project(demo_cube(), map="sinusoidal.map").attrs
+
+
+def test_the_console_says_once_that_kernels_compile_on_a_first_run(capsys):
+    """A first run compiles csm2map's kernels for a minute: the console says so, once
+    (the viewer's console too: ``always``, as its stderr is a log); other code's
+    compilations say nothing."""
+    import numba
+
+    from csm2map_core.cli.progress import COMPILING, compile_notice
+
+    def ours(x):
+        return x + 1
+
+    def theirs(x):
+        return x - 1
+
+    ours.__module__ = "csm2map_core.fresh_kernel"  # a kernel of ours, never compiled yet
+    theirs.__module__ = "elsewhere"
+    with compile_notice(always=True):
+        numba.njit(theirs)(1)
+        assert capsys.readouterr().err == ""
+        kernel = numba.njit(ours)
+        assert kernel(1) == 2 and kernel(2.5) == 3.5  # two compilations
+    err = capsys.readouterr().err
+    assert err.count(COMPILING) == 1 and "first run only" in err, err

@@ -465,13 +465,8 @@ def test_page_loads_toggles_a_setting_zooms_and_says_how_fast(served, browser):
         assert left <= min(x0, x1) + res and right >= max(x0, x1) - res
         assert bottom <= min(y0, y1) + res and top >= max(y0, y1) - res
         _wait(lambda: _shown(page, third), what="the zoomed view on the page")
-        try:
-            text = _wait(lambda: _status(page) if "on screen" in _status(page) else None,
-                         what="the on-screen time in the status")
-        except AssertionError:
-            raise AssertionError((_status(page), mv._result_seq, mv._shown_seq,
-                                  mv._client_seq, page.evaluate("() => window.__csm2map.seq")
-                                  )) from None
+        text = _wait(lambda: _status(page) if "on screen" in _status(page) else None,
+                     what="the on-screen time in the status")
         assert "ms after your pan/zoom" in text and "1:1" in text
         ms = float(re.search(r"on screen (\d+) ms", text).group(1))
         page_shown = page.evaluate("() => [window.__csm2map.shown, window.__csm2map.seq]")
