@@ -19,9 +19,10 @@ planted pixels must show at every zoom):
    child process: seconds to the first page (from the server listening; target <= 3 s),
    until the page says the exact overview is ready, and the page's own event-to-display
    times (from the last range change of a wheel zoom or a drag to the new images
-   painted, median and max of 5 + 5; target <= 300 ms).
+   painted, median and max of 5 + 5; target <= 300 ms), in a 1920 x 1080 window.
 
     python benchmarks/bench_viewer.py [--data DIR] [--workdir DIR] [--repeat N] [--no-page]
+                                      [--window WxH]
 """
 
 from __future__ import annotations
@@ -76,7 +77,7 @@ def _ms(f, repeat: int) -> dict:
 
 
 def compute_side(projector, repeat: int) -> tuple[dict, np.ndarray]:
-    from viewer.data import Reference, ViewerData
+    from viewer.data import Reference
     from viewer.product import build_product
     from viewer.viewport import viewport_for
     from viewer.views import compute_view, view_stats
@@ -91,7 +92,6 @@ def compute_side(projector, repeat: int) -> tuple[dict, np.ndarray]:
     values.reshape(-1)[picks] -= PLANTED_DN  # csm2map - reference = +50 there
     del plain
     ref = Reference(values, g, "planted", "csm2map product with planted pixels")
-    data = ViewerData(None, projector, g, ref, None)
     t = time.perf_counter()
     product = build_product(projector, ref)
     build_s = time.perf_counter() - t
@@ -100,31 +100,31 @@ def compute_side(projector, repeat: int) -> tuple[dict, np.ndarray]:
     whole = viewport_for(g, (xmin, xmax), (ymin, ymax), 1000, 800)
     one = viewport_for(g, (cx - 500 * res, cx + 500 * res), (cy - 400 * res, cy + 400 * res),
                        1000, 800)
-    r = compute_view(data, projector, product, whole)
+    r = compute_view(g, ref, projector, product, whole)
     rows, cols = np.unravel_index(picks, g.shape)
     found = sum(r.diff[(rr - whole.row0) // whole.stride, (cc - whole.col0) // whole.stride]
                 == PLANTED_DN for rr, cc in zip(rows, cols, strict=True))
     t = time.perf_counter()
-    whole_stats = view_stats(data, product, whole, 1.0)
+    whole_stats = view_stats(ref, product, whole, 1.0)
     whole_stats_s = time.perf_counter() - t
-    live_one = compute_view(data, projector, None, one)
+    live_one = compute_view(g, ref, projector, None, one)
     out = {
         "product_build_s": round(build_s, 2),
         "product_build_without_reference_s": round(plain_s, 2),
         "product_mb": round(product.nbytes / 1e6),
         "view_1000x800_whole_product_from_product": {
             "blocks_px": whole.stride, "window": f"{whole.samples} x {whole.lines}",
-            **_ms(lambda: compute_view(data, projector, product, whole), repeat)},
+            **_ms(lambda: compute_view(g, ref, projector, product, whole), repeat)},
         "view_1000x800_1to1_from_product": _ms(
-            lambda: compute_view(data, projector, product, one), repeat),
-        "view_1000x800_1to1_live": _ms(lambda: compute_view(data, projector, None, one),
+            lambda: compute_view(g, ref, projector, product, one), repeat),
+        "view_1000x800_1to1_live": _ms(lambda: compute_view(g, ref, projector, None, one),
                                         max(3, repeat // 3)),
         "view_1000x800_whole_product_live_preview": _ms(
-            lambda: compute_view(data, projector, None, whole), max(3, repeat // 3)),
+            lambda: compute_view(g, ref, projector, None, whole), max(3, repeat // 3)),
         "planted_found": f"{found}/{PLANTED}",
         "planted_max_abs_whole_stats": whole_stats["max_abs"],
         "stats_whole_product_s": round(whole_stats_s, 2),
-        "stats_1to1_view_ms": _ms(lambda: view_stats(data, None, one, 1.0, live_one.live), 3),
+        "stats_1to1_view_ms": _ms(lambda: view_stats(ref, None, one, 1.0, live_one.live), 3),
     }
     if found != PLANTED:
         raise SystemExit(f"planted pixels lost in the whole view: {out}")
@@ -179,9 +179,11 @@ _STATUS_JS = """() => {
 }"""
 
 
-def page_side(cube: Path, isd: Path, map_file: Path, reference: Path) -> dict:
+def page_side(cube: Path, isd: Path, map_file: Path, reference: Path,
+              window: tuple[int, int] = (1920, 1080)) -> dict:
     """First page, exact overview, and event-to-display times in the browser (the
-    viewer of the CTX cube against ``reference``, an ISIS cube on the product grid)."""
+    viewer of the CTX cube against ``reference``, an ISIS cube on the product grid),
+    in a browser window of ``window`` (width, height) pixels."""
     from playwright.sync_api import sync_playwright
 
     from viewer.serve import free_port
@@ -190,7 +192,7 @@ def page_side(cube: Path, isd: Path, map_file: Path, reference: Path) -> dict:
     with sync_playwright() as p:
         # The browser is up first: a user's browser is already running.
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1600, "height": 1000})
+        page = browser.new_page(viewport={"width": window[0], "height": window[1]})
         t_spawn = time.time()
         proc = subprocess.Popen([sys.executable, "-c", _SERVE, str(cube), str(port), str(isd),
                                  str(map_file), str(reference)], cwd=REPO, stdout=subprocess.PIPE,
@@ -244,7 +246,8 @@ def page_side(cube: Path, isd: Path, map_file: Path, reference: Path) -> dict:
             browser.close()
             proc.terminate()
             proc.wait(timeout=30)
-    return {"first_page": {"from_server_listening_s": round(t_ready - marks["T_LISTEN"], 2),
+    return {"window": f"{window[0]} x {window[1]}",
+            "first_page": {"from_server_listening_s": round(t_ready - marks["T_LISTEN"], 2),
                            "from_process_start_s": round(t_ready - t_spawn, 2),
                            "startup_before_listening_s": round(marks["T_LISTEN"]
                                                                - marks["T_START"], 2)},
@@ -263,6 +266,8 @@ def main() -> None:
     ap.add_argument("--workdir", default=Path(tempfile.gettempdir()) / "csm2map-bench")
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--no-page", action="store_true", help="skip the browser measurement")
+    ap.add_argument("--window", default="1920x1080", metavar="WxH",
+                    help="the browser window for the page measurements")
     args = ap.parse_args()
     data, work = Path(args.data), Path(args.workdir)
     work.mkdir(parents=True, exist_ok=True)
@@ -288,7 +293,9 @@ def main() -> None:
         "targets": {"view_ms": 100, "event_to_page_ms": 300, "first_page_s": 3},
     }
     if not args.no_page and Path(CHROMIUM).exists():
-        result.update(page_side(cube, isd, data / "maps" / "bench_ctx_equi.map", reference))
+        w, h = (int(v) for v in args.window.lower().split("x"))
+        result.update(page_side(cube, isd, data / "maps" / "bench_ctx_equi.map", reference,
+                                (w, h)))
     result["load_avg_1min_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result, indent=2))
 

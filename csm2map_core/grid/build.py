@@ -32,6 +32,7 @@ from ..shape.ground import (
     image_points_to_ground,
     inside_image,
     map_to_image,
+    no_surface_error,
     pixel_resolution,
     surface_points,
     visible,
@@ -188,10 +189,7 @@ def camera_ground_range(sensor: SensorModel, shape: ShapeModel,
     if found is not None:
         return found
     if isinstance(shape, DemShape):
-        raise GridError(f"the camera meets no surface of the {shape.name}: the DEM has "
-                        "no radius under the image (Null or outside it, e.g. near a "
-                        "pole); use a DEM that covers the image or --shape-model "
-                        "ellipsoid")
+        raise no_surface_error(shape)
     raise GridError("the camera misses the target everywhere (or its SPICE is off)")
 
 

@@ -31,6 +31,7 @@ from ..grid.image_footprint import image_footprint
 from ..grid.map_grid import MapGrid
 from ..grid.parallel import blocks, default_workers, prefetched, strips, thread_map
 from ..resample import interpolate, resample_coarse, source_window
+from ..shape.ground import require_surface
 from ..shape.models import ShapeModel, shape_from_option
 from ..timing import JobClock, ThreadReport, stage
 from ..warp.coarse_grid import coordinate_field, expand_field
@@ -128,7 +129,8 @@ class Projector:
         shape = self.shape
         if params.shape_model != self.params.shape_model:
             shape = shape_from_option(params.shape_model, self.cube.group("Kernels"),
-                                      self.sensor.triaxial_radii)
+                                      self.sensor.triaxial_radii, self.target)
+            require_surface(self.sensor, shape)
         projector = replace(self, params=params, shape=shape)
         projector._check_footprint()
         return projector
@@ -432,8 +434,12 @@ def open_camera(params: Cam2MapParameters) -> tuple[Cube, CameraSource, ShapeMod
     # a CSMState blob wins over SPICE, as in ISIS; --state / --isd over both
     camera = camera_for_cube(cube, isd=params.isd, state=params.state,
                              kernels=list(params.kernels) or None, backend=params.isd_backend)
+    # a DEM of another body, or with no radius under the image, is refused here
+    # (docs/shape_models.md)
     shape = shape_from_option(params.shape_model, cube.group("Kernels"),
-                              camera.sensor.triaxial_radii)
+                              camera.sensor.triaxial_radii,
+                              _target_name(cube, camera.isd or {}))
+    require_surface(camera.sensor, shape)
     return cube, camera, shape
 
 
