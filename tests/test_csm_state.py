@@ -618,9 +618,12 @@ def _fails(tmp_path, *args) -> str:
 
 def test_truncated_blob_is_one_line(tmp_path):
     out = _csminit(_ctx_cube(), tmp_path / "ctx.csm.cub")
-    data = out.read_bytes()
+    from csm2map_core.cube.tables import find_object
+
+    blob = find_object(open_cube(out).label, "String", "CSMState")
+    end = int(blob["StartByte"]) - 1 + int(blob["Bytes"])
     cut = tmp_path / "cut.cub"
-    cut.write_bytes(data[:-500])  # the blob is last
+    cut.write_bytes(out.read_bytes()[:end - 500])  # into the state's blob
     err = _fails(tmp_path, cut)
     assert "CSMState" in err and "truncated" in err
 
