@@ -18,6 +18,7 @@ from __future__ import annotations
 import logging
 import os
 import tempfile
+from collections.abc import Callable
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -31,7 +32,7 @@ from .isd.quaternions import matrix_to_quaternion
 if TYPE_CHECKING:
     from .camera.base import SensorModel
 
-__all__ = ["make_demo_cube", "demo_cube", "DEMO_NAME"]
+__all__ = ["make_demo_cube", "demo_cube", "write_demo_dem", "DEMO_NAME"]
 
 log = logging.getLogger(__name__)
 
@@ -172,6 +173,29 @@ def _footprint(sensor: SensorModel) -> MultiPolygon:
     lat = np.degrees(np.arctan2(g[:, 2], np.hypot(g[:, 0], g[:, 1])))
     lon = np.mod(np.degrees(np.arctan2(g[:, 1], g[:, 0])), 360.0)
     return MultiPolygon([Polygon(np.column_stack([lon, lat]))])
+
+
+def write_demo_dem(path: str | PathLike[str], relief: Callable[[np.ndarray, np.ndarray],
+                   np.ndarray], *, lat_range: tuple[float, float] = (16.5, 20.0),
+                   lon_range: tuple[float, float] = (81.5, 85.5), res_deg: float = 0.01
+                   ) -> Path:
+    """A Mars radius DEM (SimpleCylindrical, planetocentric, 0-360 east, metres) under the
+    demo's footprint: the sphere of the demo's equatorial radius plus ``relief(lat, lon)``
+    (metres, given the pixel centres' latitude column and longitude row)."""
+    radius = RADII_KM[0] * 1000.0
+    (lat0, lat1), (lon0, lon1) = lat_range, lon_range
+    lat = np.arange(lat1, lat0, -res_deg) - res_deg / 2
+    lon = np.arange(lon0, lon1, res_deg) + res_deg / 2
+    heights = np.broadcast_to(relief(lat[:, None], lon[None, :]), (lat.size, lon.size))
+    per_deg = np.radians(1.0) * radius
+    mapping = {"ProjectionName": "SimpleCylindrical", "CenterLongitude": 0.0,
+               "TargetName": "Mars", "EquatorialRadius": radius, "PolarRadius": radius,
+               "LatitudeType": "Planetocentric", "LongitudeDirection": "PositiveEast",
+               "LongitudeDomain": 360, "MinimumLatitude": lat0, "MaximumLatitude": lat1,
+               "MinimumLongitude": lon0, "MaximumLongitude": lon1,
+               "UpperLeftCornerX": lon0 * per_deg, "UpperLeftCornerY": lat1 * per_deg,
+               "PixelResolution": res_deg * per_deg}
+    return write_cube(path, (radius + heights).astype(np.float32), groups={"Mapping": mapping})
 
 
 def demo_cube() -> Path:

@@ -140,23 +140,10 @@ def _project(cube: Path, isd: Path | None, shape_model: str = "auto",
 def _dem_cube(folder: Path) -> Path:
     """A radius DEM under the demo's footprint with a gentle hill (the coarse grid's
     height terms compile the resampler's DEM specialisation)."""
-    from .cube.writer import write_cube
-    from .demo import RADII_KM
+    from .demo import write_demo_dem
 
-    res_deg, radius = 0.01, RADII_KM[0] * 1000.0
-    lat = np.arange(20.0, 16.5, -res_deg) - res_deg / 2
-    lon = np.arange(81.5, 85.5, res_deg) + res_deg / 2
-    hill = 300.0 * np.exp(-((lat[:, None] - 18.3) ** 2 + (lon[None, :] - 83.4) ** 2) / 0.2)
-    per_deg = np.radians(1.0) * radius
-    mapping = {"ProjectionName": "SimpleCylindrical", "CenterLongitude": 0.0,
-               "TargetName": "Mars", "EquatorialRadius": radius, "PolarRadius": radius,
-               "LatitudeType": "Planetocentric", "LongitudeDirection": "PositiveEast",
-               "LongitudeDomain": 360, "MinimumLatitude": 16.5, "MaximumLatitude": 20.0,
-               "MinimumLongitude": 81.5, "MaximumLongitude": 85.5,
-               "UpperLeftCornerX": 81.5 * per_deg, "UpperLeftCornerY": 20.0 * per_deg,
-               "PixelResolution": res_deg * per_deg}
-    return write_cube(folder / "dem.cub", (radius + hill).astype(np.float32),
-                      groups={"Mapping": mapping})
+    return write_demo_dem(folder / "dem.cub", lambda lat, lon: 300.0 * np.exp(
+        -((lat - 18.3) ** 2 + (lon - 83.4) ** 2) / 0.2))
 
 
 def _with_isis_distortion(isd: dict[str, Any], path: Path) -> Path:

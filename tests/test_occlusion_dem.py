@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from csm2map_core.cube.writer import write_cube
-from csm2map_core.demo import demo_cube
+from csm2map_core.demo import demo_cube, write_demo_dem
 from csm2map_core.job.pipeline import Projector
 
 RIDGE_LON = 83.45  # the demo image's centre longitude; the camera looks east at it
@@ -15,22 +14,10 @@ RIDGE_LON = 83.45  # the demo image's centre longitude; the camera looks east at
 @pytest.fixture(scope="module")
 def ridge_dem(tmp_path_factory):
     """A Mars radius DEM over the demo's footprint: flat, with a 12 km north-south ridge."""
-    res_deg = 0.005
-    lat = np.arange(19.5, 17.0, -res_deg) - res_deg / 2
-    lon = np.arange(82.0, 85.0, res_deg) + res_deg / 2
-    radius = 3396190.0
-    dem = np.full((lat.size, lon.size), radius, np.float32)
-    dem += (12000.0 * np.exp(-((lon - RIDGE_LON) / 0.02) ** 2))[None, :].astype(np.float32)
-    per_deg = np.radians(1.0) * radius
-    mapping = {"ProjectionName": "SimpleCylindrical", "CenterLongitude": 0.0,
-               "TargetName": "Mars", "EquatorialRadius": radius, "PolarRadius": radius,
-               "LatitudeType": "Planetocentric", "LongitudeDirection": "PositiveEast",
-               "LongitudeDomain": 360, "MinimumLatitude": 17.0, "MaximumLatitude": 19.5,
-               "MinimumLongitude": 82.0, "MaximumLongitude": 85.0,
-               "UpperLeftCornerX": 82.0 * per_deg, "UpperLeftCornerY": 19.5 * per_deg,
-               "PixelResolution": res_deg * per_deg}
     path = tmp_path_factory.mktemp("dem") / "ridge.cub"
-    return write_cube(path, dem, groups={"Mapping": mapping})
+    return write_demo_dem(path, lambda lat, lon: 12000.0 * np.exp(-((lon - RIDGE_LON) / 0.02)
+                                                                 ** 2),
+                          lat_range=(17.0, 19.5), lon_range=(82.0, 85.0), res_deg=0.005)
 
 
 def test_dem_changes_the_geometry_and_occlusion_hides_the_far_side_of_the_ridge(ridge_dem):
