@@ -45,7 +45,8 @@ class ABCompare(pn.viewable.Viewer):
         self.label = F.blink_label()
         fig.add_layout(self.label)
         self.divider = Span(location=0.0, dimension="height", line_color="#ffcc00",
-                            line_width=3, editable=True, name="swipe-divider")
+                            line_width=3, editable=True, name="swipe-divider",
+                            syncable=False)  # its fraction reaches the server as ``msg``
         fig.add_layout(self.divider)
         self.state = ColumnDataSource({"f": [self.position]})
         self.active = ColumnDataSource({"on": [self.mode == "swipe"]})

@@ -230,7 +230,9 @@ class MapFigures:
         dummy = Viewport(0, 0, 1, 1, 1, Lattice(left, top, max(right - left, 1e-9), 1, 1))
         self.source = ColumnDataSource(image_data(dict.fromkeys(("csm", "ref", "diff", "cls")),
                                                   dummy))
-        self.ab_source = ColumnDataSource(image_data({"ab": None}, dummy))
+        # Made in the page (SWIPE_JS) and never read back: not sent to the server (a
+        # whole image per pan or zoom, which the page's next view request waited for).
+        self.ab_source = ColumnDataSource(image_data({"ab": None}, dummy), syncable=False)
         self.cursor = ColumnDataSource({"x": [], "y": []})
         self.footprint = ColumnDataSource({"xs": [], "ys": []})
         self.graticule = ColumnDataSource({"xs": [], "ys": []})
@@ -526,13 +528,16 @@ requestAnimationFrame(() => setTimeout(() => {
 #: The A/B swipe: the reference everywhere, csm2map left of the divider (a fraction of
 #: the frame, kept across pans and zooms; dragged by the user); put together here from
 #: the shared source's columns, when they change, when the divider moves and after a
-#: pan or zoom. The fraction goes to the server (for links) when a drag ends.
+#: pan or zoom. The fraction goes to the server (for links) when a drag ends. A zoom
+#: changes a range's start and end and the divider follows: the image is put together
+#: once for all of them (a microtask, before the page paints).
 SWIPE_JS = _STATE + """
-const sw = window.__csm2map_swipe ??= {f: null, setting: false};
+const sw = window.__csm2map_swipe ??= {f: null, setting: false, queued: false};
 if (sw.f === null) sw.f = state.data.f[0];
 if (cb_obj === state) sw.f = state.data.f[0];
 const xr = fig.x_range, span_w = xr.end - xr.start;
-if (cb_obj === span && !sw.setting) {
+if (cb_obj === span) {
+  if (sw.setting) return;  // moved below, to follow the frame
   sw.f = Math.min(1, Math.max(0, (span.location - xr.start) / span_w));
   clearTimeout(sw.timer);
   sw.timer = setTimeout(() => { msg.data = {f: [sw.f]}; }, 150);
@@ -543,17 +548,18 @@ if (cb_obj === span && !sw.setting) {
   span.location = xr.start + sw.f * span_w;
   sw.setting = false;
 }
-if (!active.data.on[0]) return;
-const d = src.data, csm = d.csm[0], ref = d.ref[0];
-if (!csm || !ref || !csm.shape || !ref.shape || csm.length !== ref.length) return;
-const h = csm.shape[0], w = csm.shape[1];
-const cut = Math.max(0, Math.min(w, Math.round((span.location - d.x[0]) / d.dw[0] * w)));
-const out = new ref.constructor(ref);
-for (let r = 0; r < h; r++) {
-  const o = r * w;
-  for (let c = 0; c < cut; c++) out[o + c] = csm[o + c];
-}
-ab.data = {ab: [out], x: d.x, y: d.y, dw: d.dw, dh: d.dh, seq: [0]};
+if (!active.data.on[0] || sw.queued) return;
+sw.queued = true;
+queueMicrotask(() => {
+  sw.queued = false;
+  const d = src.data, csm = d.csm[0], ref = d.ref[0];
+  if (!csm || !ref || !csm.shape || !ref.shape || csm.length !== ref.length) return;
+  const h = csm.shape[0], w = csm.shape[1];
+  const cut = Math.max(0, Math.min(w, Math.round((span.location - d.x[0]) / d.dw[0] * w)));
+  const out = new ref.constructor(ref);
+  for (let r = 0; r < h; r++) out.set(csm.subarray(r * w, r * w + cut), r * w);
+  ab.data = {ab: [out], x: d.x, y: d.y, dw: d.dw, dh: d.dh, seq: [0]};
+});
 """
 
 #: Keyboard shortcuts: keys typed outside text inputs go to the server (``keys``).
