@@ -456,22 +456,33 @@ if (!ok) {
 }
 """
 
-#: Tell the server what the pane in front shows, 30 ms after the last range or size
-#: change (a zoom's wheel clicks come as one), with the time of that last change.
+#: Tell the server what the pane in front shows: at once on the first range or size
+#: change (a microtask, so that a zoom's start and end of both ranges go as one), so
+#: that the server computes while the page paints the zoomed old images (a paint the
+#: request waited for, before), and again 30 ms after the last change of a burst (a
+#: zoom's wheel clicks) unless that view was asked already; with the time of the change.
 VIEW_JS = _STATE + """
 st.t = performance.now();
 if (st.timer) clearTimeout(st.timer);
-if (st.panning) return;  // a drag: one request when it ends, not one per pause
-st.timer = setTimeout(() => {
-  st.timer = null;
+st.timer = null;
+if (st.panning) {  // a drag: one request when it ends, not one per pause
+  st.burst = false;
+  return;
+}
+const send = () => {
 """ + _LEAD + """
   const w = fig.inner_width, h = fig.inner_height;
   if (!(w > 0 && h > 0)) return;
+  const v = [fig.x_range.start, fig.x_range.end, fig.y_range.start, fig.y_range.end, w, h];
+  if (st.sent && v.every((x, i) => x === st.sent[i])) return;
+  st.sent = v;
   const seq = ++st.seq;
   st.events[seq] = st.t;
-  msg.data = {x0: [fig.x_range.start], x1: [fig.x_range.end], y0: [fig.y_range.start],
-              y1: [fig.y_range.end], w: [w], h: [h], seq: [seq]};
-}, 30);
+  msg.data = {x0: [v[0]], x1: [v[1]], y0: [v[2]], y1: [v[3]], w: [w], h: [h], seq: [seq]};
+};
+if (!st.burst) queueMicrotask(send);
+st.burst = true;
+st.timer = setTimeout(() => { st.timer = null; st.burst = false; send(); }, 30);
 """
 
 #: A drag on any map pane: views are asked for when it ends (``VIEW_JS`` waits), so that
@@ -557,7 +568,10 @@ queueMicrotask(() => {
   const h = csm.shape[0], w = csm.shape[1];
   const cut = Math.max(0, Math.min(w, Math.round((span.location - d.x[0]) / d.dw[0] * w)));
   const out = new ref.constructor(ref);
-  for (let r = 0; r < h; r++) out.set(csm.subarray(r * w, r * w + cut), r * w);
+  for (let r = 0; r < h; r++) {
+    const o = r * w;
+    for (let c = 0; c < cut; c++) out[o + c] = csm[o + c];
+  }
   ab.data = {ab: [out], x: d.x, y: d.y, dw: d.dw, dh: d.dh, seq: [0]};
 });
 """

@@ -151,7 +151,8 @@ class Overlays(pn.viewable.Viewer):
                 note = f"{what} too dense to draw here: zoom in"
             else:
                 note = f"drawn: {what}" + (f" ({spacing} px)" if "patches" not in what else "")
-        mv.maps.lattice.data = {"xs": lines[0], "ys": lines[1]}
+        if lines[0] or mv.maps.lattice.data["xs"]:  # off stays off without a message per view
+            mv.maps.lattice.data = {"xs": lines[0], "ys": lines[1]}
         self.lattice_note = note
 
     def __panel__(self) -> pn.viewable.Viewable:
