@@ -38,7 +38,7 @@ from .shortcuts import Shortcuts
 from .statistics import Histogram, StatisticsPanel
 from .stretch import Stretch, compute_stretch
 from .tracker import PointerTracker
-from .views import SAT_BIT
+from .views import saturated
 
 __all__ = ["Csm2MapViewer"]
 
@@ -159,7 +159,7 @@ class Csm2MapViewer(pn.viewable.Viewer):
                 continue
             ok = np.isfinite(values)
             if r.cls is not None:
-                ok &= (np.nan_to_num(r.cls).astype(np.int64) & SAT_BIT) == 0
+                ok &= ~saturated(r.cls)
             if ok.any():
                 return compute_stretch(values[ok], mode)
         return None

@@ -19,6 +19,7 @@ from . import figures as F
 from .geometry import geometry_rings
 from .panes import graticule, lattice_lines, patch_lines
 from .scales import FULL
+from .views import saturated
 
 if TYPE_CHECKING:
     from .data import ViewerData
@@ -73,7 +74,7 @@ class Overlays(pn.viewable.Viewer):
             diff.add_layout(self.legend)
         self._draw()
         self._palette()
-        map_view.param.watch(lambda _e: self._lattice(), "result")
+        map_view.param.watch(lambda _e: (self._lattice(), self._saturated()), "result")
 
     @property
     def footprint_origin(self) -> str:
@@ -103,9 +104,13 @@ class Overlays(pn.viewable.Viewer):
         fig = self.map_view.figures.get("difference")
         if fig is None:
             return
-        for r in fig.renderers:
-            if r.name == "saturated":
-                r.visible = self.mark_saturated
+        # Drawn only over a view that has saturated pixels: an image fewer to colour and
+        # paint per view otherwise (the page's time to show a pan or zoom).
+        r = self.map_view.result
+        some = r is None or r.cls is None or bool(saturated(r.cls).any())
+        for renderer in fig.renderers:
+            if renderer.name == "saturated":
+                renderer.visible = self.mark_saturated and some
         self.legend.visible = self.mark_saturated
 
     @param.depends("palette", watch=True)

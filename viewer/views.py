@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from .reference import Reference
 
 __all__ = ["ViewResult", "compute_view", "view_stats", "display_classes", "CLASS_NAMES",
-           "SAT_BIT", "LIVE_PIXELS"]
+           "SAT_BIT", "LIVE_PIXELS", "saturated"]
 
 #: Names of the mask pane's classes (engine classes 0-4, then saturated and agreeing).
 CLASS_NAMES = ("no data", "agree", "DN differs", "csm2map only", "ISIS only",
@@ -45,6 +45,11 @@ SAT_BIT = 8
 #: A live zoomed-out view projects every product pixel it covers up to this many
 #: (about 0.1 s on two cores); beyond, before the whole product exists, a preview.
 LIVE_PIXELS = 2_000_000
+
+
+def saturated(cls: np.ndarray) -> np.ndarray:
+    """Where mask pane values ``cls`` (NaN for no value) have ``SAT_BIT`` set."""
+    return (np.nan_to_num(cls).astype(np.int64) & SAT_BIT) != 0
 
 
 def display_classes(flags: np.ndarray, difference: np.ndarray, tolerance: float
