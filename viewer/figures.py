@@ -230,7 +230,9 @@ class MapFigures:
         dummy = Viewport(0, 0, 1, 1, 1, Lattice(left, top, max(right - left, 1e-9), 1, 1))
         self.source = ColumnDataSource(image_data(dict.fromkeys(("csm", "ref", "diff", "cls")),
                                                   dummy))
-        self.ab_source = ColumnDataSource(image_data({"ab": None}, dummy))
+        # Made in the page (SWIPE_JS) and never read back: not sent to the server (a
+        # whole image per pan or zoom, which the page's next view request waited for).
+        self.ab_source = ColumnDataSource(image_data({"ab": None}, dummy), syncable=False)
         self.cursor = ColumnDataSource({"x": [], "y": []})
         self.footprint = ColumnDataSource({"xs": [], "ys": []})
         self.graticule = ColumnDataSource({"xs": [], "ys": []})
@@ -454,22 +456,33 @@ if (!ok) {
 }
 """
 
-#: Tell the server what the pane in front shows, 30 ms after the last range or size
-#: change (a zoom's wheel clicks come as one), with the time of that last change.
+#: Tell the server what the pane in front shows: at once on the first range or size
+#: change (a microtask, so that a zoom's start and end of both ranges go as one), so
+#: that the server computes while the page paints the zoomed old images (a paint the
+#: request waited for, before), and again 30 ms after the last change of a burst (a
+#: zoom's wheel clicks) unless that view was asked already; with the time of the change.
 VIEW_JS = _STATE + """
 st.t = performance.now();
 if (st.timer) clearTimeout(st.timer);
-if (st.panning) return;  // a drag: one request when it ends, not one per pause
-st.timer = setTimeout(() => {
-  st.timer = null;
+st.timer = null;
+if (st.panning) {  // a drag: one request when it ends, not one per pause
+  st.burst = false;
+  return;
+}
+const send = () => {
 """ + _LEAD + """
   const w = fig.inner_width, h = fig.inner_height;
   if (!(w > 0 && h > 0)) return;
+  const v = [fig.x_range.start, fig.x_range.end, fig.y_range.start, fig.y_range.end, w, h];
+  if (st.sent && v.every((x, i) => x === st.sent[i])) return;
+  st.sent = v;
   const seq = ++st.seq;
   st.events[seq] = st.t;
-  msg.data = {x0: [fig.x_range.start], x1: [fig.x_range.end], y0: [fig.y_range.start],
-              y1: [fig.y_range.end], w: [w], h: [h], seq: [seq]};
-}, 30);
+  msg.data = {x0: [v[0]], x1: [v[1]], y0: [v[2]], y1: [v[3]], w: [w], h: [h], seq: [seq]};
+};
+if (!st.burst) queueMicrotask(send);
+st.burst = true;
+st.timer = setTimeout(() => { st.timer = null; st.burst = false; send(); }, 30);
 """
 
 #: A drag on any map pane: views are asked for when it ends (``VIEW_JS`` waits), so that
@@ -526,13 +539,16 @@ requestAnimationFrame(() => setTimeout(() => {
 #: The A/B swipe: the reference everywhere, csm2map left of the divider (a fraction of
 #: the frame, kept across pans and zooms; dragged by the user); put together here from
 #: the shared source's columns, when they change, when the divider moves and after a
-#: pan or zoom. The fraction goes to the server (for links) when a drag ends.
+#: pan or zoom. The fraction goes to the server (for links) when a drag ends. A zoom
+#: changes a range's start and end and the divider follows: the image is put together
+#: once for all of them (a microtask, before the page paints).
 SWIPE_JS = _STATE + """
-const sw = window.__csm2map_swipe ??= {f: null, setting: false};
+const sw = window.__csm2map_swipe ??= {f: null, setting: false, queued: false};
 if (sw.f === null) sw.f = state.data.f[0];
 if (cb_obj === state) sw.f = state.data.f[0];
 const xr = fig.x_range, span_w = xr.end - xr.start;
-if (cb_obj === span && !sw.setting) {
+if (cb_obj === span) {
+  if (sw.setting) return;  // moved below, to follow the frame
   sw.f = Math.min(1, Math.max(0, (span.location - xr.start) / span_w));
   clearTimeout(sw.timer);
   sw.timer = setTimeout(() => { msg.data = {f: [sw.f]}; }, 150);
@@ -543,17 +559,21 @@ if (cb_obj === span && !sw.setting) {
   span.location = xr.start + sw.f * span_w;
   sw.setting = false;
 }
-if (!active.data.on[0]) return;
-const d = src.data, csm = d.csm[0], ref = d.ref[0];
-if (!csm || !ref || !csm.shape || !ref.shape || csm.length !== ref.length) return;
-const h = csm.shape[0], w = csm.shape[1];
-const cut = Math.max(0, Math.min(w, Math.round((span.location - d.x[0]) / d.dw[0] * w)));
-const out = new ref.constructor(ref);
-for (let r = 0; r < h; r++) {
-  const o = r * w;
-  for (let c = 0; c < cut; c++) out[o + c] = csm[o + c];
-}
-ab.data = {ab: [out], x: d.x, y: d.y, dw: d.dw, dh: d.dh, seq: [0]};
+if (!active.data.on[0] || sw.queued) return;
+sw.queued = true;
+queueMicrotask(() => {
+  sw.queued = false;
+  const d = src.data, csm = d.csm[0], ref = d.ref[0];
+  if (!csm || !ref || !csm.shape || !ref.shape || csm.length !== ref.length) return;
+  const h = csm.shape[0], w = csm.shape[1];
+  const cut = Math.max(0, Math.min(w, Math.round((span.location - d.x[0]) / d.dw[0] * w)));
+  const out = new ref.constructor(ref);
+  for (let r = 0; r < h; r++) {
+    const o = r * w;
+    for (let c = 0; c < cut; c++) out[o + c] = csm[o + c];
+  }
+  ab.data = {ab: [out], x: d.x, y: d.y, dw: d.dw, dh: d.dh, seq: [0]};
+});
 """
 
 #: Keyboard shortcuts: keys typed outside text inputs go to the server (``keys``).
