@@ -4,10 +4,11 @@ Numba compiles a kernel the first time it runs and keeps the machine code in its
 on-disk cache; a fresh environment (a CI runner, a container, each dask worker) pays
 a few seconds of compiling on its first job. :func:`warm_up` pays them ahead: it runs
 the engine on the embedded demo frame and on a line scanner made from it (every warp,
-the coarse grid and the dense one), both again with one of ISIS's distortion models
-(the camera kernels compile apart for those), the frame over a DEM (the coarse grid's
-height terms), and decodes a cube of every pixel type,
-so that every kernel's usual specialisations land in the cache. :func:`cold_kernels` tells,
+the coarse grid and the dense one), both again with one of ISIS's distortion models and
+with each of usgscsm's other ones (the camera kernels compile once per distortion model,
+see csm2map_core.camera.distortion), the frame over a DEM (the coarse grid's height
+terms), and decodes a cube of every pixel type, so that every kernel's usual
+specialisations land in the cache. :func:`cold_kernels` tells,
 from the cache's index files alone, whether a run will compile.
 """
 
@@ -90,6 +91,7 @@ def warm_up() -> WarmupReport:
         _project(cube, None, shape_model=str(_dem_cube(folder)), warps=({},))
         for isd in (line_scan, isis_line_scan):
             _other_line_scanners(isd)
+        _with_other_distortions(isd_from_cube(cube), json.loads(line_scan.read_text()))
         _distortion_arrays()
     missing = tuple(uncompiled_kernels(found))
     cache = _cache_folder(found)
@@ -156,6 +158,29 @@ def _with_isis_distortion(isd: dict[str, Any], path: Path) -> Path:
         "principal_point": [0.0, 0.0], "coefficients": [0.0, 0.0, 0.0],
         "decentering": [0.0, 0.0]}})
     return save_isd(isd, path)
+
+
+#: An identity (or near) model of each of usgscsm's other distortions, as an ISD holds it.
+_USGSCSM_DISTORTIONS: dict[str, dict[str, Any]] = {
+    "transverse": {"x": [0.0, 1.0] + [0.0] * 8, "y": [0.0, 0.0, 1.0] + [0.0] * 7},
+    "kaguyalism": {"boresight_x": 0.0, "x": [0.0] * 4, "boresight_y": 0.0, "y": [0.0] * 4},
+    "dawnfc": {"coefficients": [0.0]},
+    "lrolrocnac": {"coefficients": [0.0]},
+    "cahvor": {"coefficients": [0.0] * 5},
+    "radtan": {"coefficients": [0.0] * 5},
+}
+
+
+def _with_other_distortions(*isds: dict[str, Any]) -> None:
+    """The cameras of ``isds`` with each of usgscsm's distortion models but radial and
+    ISIS's (the projections above): the camera kernels compile once per model
+    (csm2map_core.camera.distortion.kernel_tag)."""
+    from .camera import sensor_from_isd
+
+    for isd in isds:
+        for name, block in _USGSCSM_DISTORTIONS.items():
+            sensor = sensor_from_isd(dict(isd, optical_distortion={name: block}))
+            sensor.ground_to_image(sensor.image_to_ground([10.0, 20.0], [30.0, 40.0]))
 
 
 def _line_scan_isd_file(cube: Path, path: Path) -> Path:

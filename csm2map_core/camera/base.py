@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import SensorModelError
 from ..jit import ngjit
-from .distortion import Distortion, distortion_from_isd
+from .distortion import Distortion, distortion_from_isd, kernel_tag
 from .ellipsoid import intersect_biaxial, intersect_triaxial
 from .isd_access import IsdReader, unit_to_metres
 
@@ -360,8 +360,9 @@ class NativeSensorModel(SensorModel):
 
     #: packed focal plane (iTrans, centre, summing, focal length; FocalPlane.packed)
     _P: np.ndarray
-    #: lens distortion: kind, coefficients, ISIS model tuple ((model,) or ())
-    _dkind: int
+    #: lens distortion: kernel tag (distortion.kernel_tag: the kernels compile for one
+    #: model), coefficients, ISIS model tuple ((model,) or ())
+    _dkind: tuple[int, ...]
     _dcoef: np.ndarray
     _disis: tuple[Any, ...]
     #: sun positions for sun_position (None without a sun_position block)
@@ -374,7 +375,7 @@ class NativeSensorModel(SensorModel):
         look sign, which needs the rays: call it once the model's own state is set."""
         focal = self.focal
         self._set("_P", focal.packed())
-        self._set("_dkind", int(focal.distortion.kind))
+        self._set("_dkind", kernel_tag(focal.distortion.kind))
         self._set("_dcoef", focal.distortion.coeffs)
         self._set("_disis", focal.distortion.isis)
         self._set("_sun", sun)

@@ -26,6 +26,18 @@ ISD layout (``optical_distortion``) and our packed coefficient vector:
   ``mocwa``, ``cassis``, ``ocams``, ``lrowac``, ``themisvis``, ``apollometric``,
   ``nhlorri``, ``lomedium``, ``hyb2onc``, ``reseau``, ``marci``): ISIS's forms, see
   :mod:`.isis_distortion` and docs/distortion.md.
+
+What numba compiles: each model is a small function of its own (``_remove_radial``,
+``_apply_radial``, ...). The camera kernels get the model as a kernel tag
+(:func:`kernel_tag`, a tuple whose length numba knows when it compiles), and
+:func:`remove_one` / :func:`apply_one` compile to that model's functions alone, so a job
+compiles its camera's kernels once, for its camera's model. Measured on the Galileo
+5165r job (a frame camera, radial model): 8 functions and 1.9 s of compile CPU, against 12
+and 3.9 s with all seven of usgscsm's models compiled in behind a run-time switch. ISIS's
+models share one tag, and ``isis`` (a tuple too, see :attr:`Distortion.isis`) chooses
+among them at run time: a camera with one of them compiles all of them. The array forms
+(:meth:`Distortion.apply` / :meth:`Distortion.remove`, the line scanner's fold test)
+compile per model the same way.
 """
 
 from __future__ import annotations
@@ -35,6 +47,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import types
+from numba.core.errors import TypingError
+from numba.extending import overload, register_jitable
 
 from ..jit import ngjit
 from .isd_access import IsdReader
@@ -62,6 +77,9 @@ from .isis_distortion import (
 __all__ = [
     "Distortion",
     "distortion_from_isd",
+    "KERNEL_KINDS",
+    "kernel_kind",
+    "kernel_tag",
     "no_distortion",
     "apply_one",
     "remove_one",
@@ -183,7 +201,7 @@ class Distortion:
         """Undistorted focal-plane mm -> distorted mm (NaN where it does not converge)."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, np.float64))
         ox, oy = np.empty(x.shape), np.empty(x.shape)
-        _apply_many(x.ravel(), y.ravel(), self.kind, self.coeffs, self.isis,
+        _apply_many(x.ravel(), y.ravel(), kernel_tag(self.kind), self.coeffs, self.isis,
                     float(focal_length), ox.reshape(-1), oy.reshape(-1))
         return ox, oy
 
@@ -191,7 +209,7 @@ class Distortion:
         """Distorted focal-plane mm -> undistorted mm (NaN where it does not converge)."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, np.float64))
         ox, oy = np.empty(x.shape), np.empty(x.shape)
-        _remove_many(x.ravel(), y.ravel(), self.kind, self.coeffs, self.isis,
+        _remove_many(x.ravel(), y.ravel(), kernel_tag(self.kind), self.coeffs, self.isis,
                      float(focal_length), ox.reshape(-1), oy.reshape(-1))
         return ox, oy
 
@@ -363,47 +381,72 @@ def _radial_dr(c, rr):
     return c[0] + rr * (c[1] + rr * c[2])
 
 
-@ngjit
-def remove_one(dx, dy, kind, c, isis, f):
-    """Distorted mm -> undistorted mm for one point (``isis``: :attr:`Distortion.isis`)."""
-    if kind == RADIAL:
-        dr = _radial_dr(c, dx * dx + dy * dy)
-        return dx * (1.0 - dr), dy * (1.0 - dr)
-    if kind == TRANSVERSE:
-        return _newton(dx, dy, kind, c)
-    if kind == KAGUYALISM:
-        r2 = dx * dx + dy * dy
-        r = math.sqrt(r2)
-        r3 = r2 * r
-        return (dx + c[1] + c[2] * r + c[3] * r2 + c[4] * r3 + c[0],
-                dy + c[6] + c[7] * r + c[8] * r2 + c[9] * r3 + c[5])
-    if kind == DAWNFC:
-        # usgscsm's own loop and stopping rule (1e-6 mm, 20 tries, else no correction):
-        # its early stop leaves up to ~1e-6 mm, and its reference values depend on it.
-        k = c[0]
-        r2 = dx * dx + dy * dy
-        for _ in range(20):
-            gx = dx / (1.0 + k * r2)
-            gy = dy / (1.0 + k * r2)
-            r2 = gx * gx + gy * gy
-            if (abs(gx * (1.0 + k * r2) - dx) < DAWNFC_TOL
-                    and abs(gy * (1.0 + k * r2) - dy) < DAWNFC_TOL):
-                return gx, gy
-        return dx, dy
-    if kind == LROLROCNAC:
-        den = 1.0 + c[0] * dy * dy
-        if den == 0.0:
-            return math.nan, math.nan
-        return dx, dy / den
-    if kind == CAHVOR:
-        sx, sy = dx - c[3], dy - c[4]
-        dr = _radial_dr(c, sx * sx + sy * sy)
-        return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
-    if len(isis):
-        return isis_model(isis[0], False, dx, dy, c)
+# One function per model (usgscsm's seven, and ISIS's behind ``isis``), all with
+# remove_one's or apply_one's arguments, so that a kernel compiled for one model compiles
+# only that model (see remove_one). Compiled into their callers, never alone (not
+# kernels of their own: register_jitable, not ngjit).
+
+@register_jitable
+def _remove_radial(dx, dy, kind, c, isis, f):
+    dr = _radial_dr(c, dx * dx + dy * dy)
+    return dx * (1.0 - dr), dy * (1.0 - dr)
+
+
+@register_jitable
+def _remove_transverse(dx, dy, kind, c, isis, f):
+    return _newton(dx, dy, TRANSVERSE, c)
+
+
+@register_jitable
+def _remove_kaguyalism(dx, dy, kind, c, isis, f):
+    r2 = dx * dx + dy * dy
+    r = math.sqrt(r2)
+    r3 = r2 * r
+    return (dx + c[1] + c[2] * r + c[3] * r2 + c[4] * r3 + c[0],
+            dy + c[6] + c[7] * r + c[8] * r2 + c[9] * r3 + c[5])
+
+
+@register_jitable
+def _remove_dawnfc(dx, dy, kind, c, isis, f):
+    # usgscsm's own loop and stopping rule (1e-6 mm, 20 tries, else no correction):
+    # its early stop leaves up to ~1e-6 mm, and its reference values depend on it.
+    k = c[0]
+    r2 = dx * dx + dy * dy
+    for _ in range(20):
+        gx = dx / (1.0 + k * r2)
+        gy = dy / (1.0 + k * r2)
+        r2 = gx * gx + gy * gy
+        if (abs(gx * (1.0 + k * r2) - dx) < DAWNFC_TOL
+                and abs(gy * (1.0 + k * r2) - dy) < DAWNFC_TOL):
+            return gx, gy
+    return dx, dy
+
+
+@register_jitable
+def _remove_lroc(dx, dy, kind, c, isis, f):
+    den = 1.0 + c[0] * dy * dy
+    if den == 0.0:
+        return math.nan, math.nan
+    return dx, dy / den
+
+
+@register_jitable
+def _remove_cahvor(dx, dy, kind, c, isis, f):
+    sx, sy = dx - c[3], dy - c[4]
+    dr = _radial_dr(c, sx * sx + sy * sy)
+    return sx * (1.0 - dr) + c[3], sy * (1.0 - dr) + c[4]
+
+
+@register_jitable
+def _remove_radtan(dx, dy, kind, c, isis, f):
     # RADTAN works on coordinates normalised by the focal length
-    ux, uy = _newton(dx / f, dy / f, kind, c)
+    ux, uy = _newton(dx / f, dy / f, RADTAN, c)
     return ux * f, uy * f
+
+
+@register_jitable
+def _remove_isis(dx, dy, kind, c, isis, f):
+    return isis_model(isis[0], False, dx, dy, c)
 
 
 @ngjit
@@ -447,45 +490,135 @@ def _lroc_apply(uy, k):
     return math.nan
 
 
-@ngjit
-def apply_one(ux, uy, kind, c, isis, f):
-    """Undistorted mm -> distorted mm for one point (NaN when not solvable)."""
-    if kind == RADIAL:
-        if c[0] == 0.0 and c[1] == 0.0 and c[2] == 0.0:
-            return ux, uy
-        return _radial_apply(ux, uy, c)
-    if kind == TRANSVERSE:
-        fx, fy, _a, _b, _c, _d = _transverse(ux, uy, c)
-        return fx, fy
-    if kind == KAGUYALISM:
-        xt, yt = ux - c[0], uy - c[5]
-        xp, yp = 1e6, 1e6
-        for _ in range(_MAXIT):
-            r2 = xt * xt + yt * yt
-            r = math.sqrt(r2)
-            r3 = r2 * r
-            xt = ux - (c[1] + c[2] * r + c[3] * r2 + c[4] * r3) - c[0]
-            yt = uy - (c[6] + c[7] * r + c[8] * r2 + c[9] * r3) - c[5]
-            if abs(xt - xp) <= _TOL and abs(yt - yp) <= _TOL:
-                return xt, yt
-            xp, yp = xt, yt
+@register_jitable
+def _apply_radial(ux, uy, kind, c, isis, f):
+    if c[0] == 0.0 and c[1] == 0.0 and c[2] == 0.0:
+        return ux, uy
+    return _radial_apply(ux, uy, c)
+
+
+@register_jitable
+def _apply_transverse(ux, uy, kind, c, isis, f):
+    fx, fy, _a, _b, _c, _d = _transverse(ux, uy, c)
+    return fx, fy
+
+
+@register_jitable
+def _apply_kaguyalism(ux, uy, kind, c, isis, f):
+    xt, yt = ux - c[0], uy - c[5]
+    xp, yp = 1e6, 1e6
+    for _ in range(_MAXIT):
+        r2 = xt * xt + yt * yt
+        r = math.sqrt(r2)
+        r3 = r2 * r
+        xt = ux - (c[1] + c[2] * r + c[3] * r2 + c[4] * r3) - c[0]
+        yt = uy - (c[6] + c[7] * r + c[8] * r2 + c[9] * r3) - c[5]
+        if abs(xt - xp) <= _TOL and abs(yt - yp) <= _TOL:
+            return xt, yt
+        xp, yp = xt, yt
+    return math.nan, math.nan
+
+
+@register_jitable
+def _apply_dawnfc(ux, uy, kind, c, isis, f):
+    s = 1.0 + c[0] * (ux * ux + uy * uy)
+    return ux * s, uy * s
+
+
+@register_jitable
+def _apply_lroc(ux, uy, kind, c, isis, f):
+    if abs(uy) > 40.0:  # no root there (usgscsm's guard); far off the detector
         return math.nan, math.nan
-    if kind == DAWNFC:
-        s = 1.0 + c[0] * (ux * ux + uy * uy)
-        return ux * s, uy * s
-    if kind == LROLROCNAC:
-        if abs(uy) > 40.0:  # no root there (usgscsm's guard); far off the detector
-            return math.nan, math.nan
-        return ux, _lroc_apply(uy, c[0])
-    if kind == CAHVOR:
-        # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
-        dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
-        return dx + c[3], dy + c[4]
-    if len(isis):
-        return isis_model(isis[0], True, ux, uy, c)
+    return ux, _lroc_apply(uy, c[0])
+
+
+@register_jitable
+def _apply_cahvor(ux, uy, kind, c, isis, f):
+    # usgscsm takes r from the unshifted point here; we invert ``remove`` exactly.
+    dx, dy = _radial_apply(ux - c[3], uy - c[4], c)
+    return dx + c[3], dy + c[4]
+
+
+@register_jitable
+def _apply_radtan(ux, uy, kind, c, isis, f):
     x, y = ux / f, uy / f
     fx, fy, _a, _b, _c, _d = _radtan(x, y, c)
     return fx * f, fy * f
+
+
+@register_jitable
+def _apply_isis(ux, uy, kind, c, isis, f):
+    return isis_model(isis[0], True, ux, uy, c)
+
+
+#: The functions of each kernel kind (:func:`kernel_kind`): one model of usgscsm's, or ISIS's.
+_REMOVE = {RADIAL: _remove_radial, TRANSVERSE: _remove_transverse,
+           KAGUYALISM: _remove_kaguyalism, DAWNFC: _remove_dawnfc, LROLROCNAC: _remove_lroc,
+           CAHVOR: _remove_cahvor, RADTAN: _remove_radtan, THEMISIR: _remove_isis}
+_APPLY = {RADIAL: _apply_radial, TRANSVERSE: _apply_transverse,
+          KAGUYALISM: _apply_kaguyalism, DAWNFC: _apply_dawnfc, LROLROCNAC: _apply_lroc,
+          CAHVOR: _apply_cahvor, RADTAN: _apply_radtan, THEMISIR: _apply_isis}
+#: Every kernel kind (name: kind), i.e. every camera kernel specialisation a job can compile.
+KERNEL_KINDS = {"radial": RADIAL, "transverse": TRANSVERSE, "kaguyalism": KAGUYALISM,
+                "dawnfc": DAWNFC, "lrolrocnac": LROLROCNAC, "cahvor": CAHVOR,
+                "radtan": RADTAN, "isis": THEMISIR}
+
+
+def kernel_kind(kind: int) -> int:
+    """The kind a camera kernel is compiled for: the model's own for usgscsm's, one
+    (THEMISIR) for all of ISIS's, which share their kernels (``isis`` tells them apart)."""
+    return min(int(kind), THEMISIR)
+
+
+def kernel_tag(kind: int) -> tuple[int, ...]:
+    """The ``kind`` argument the camera kernels get: a tuple as long as the kernel kind
+    plus one. Numba knows a tuple's length when it compiles, so remove_one / apply_one
+    compile that model's function alone, and a kernel one specialisation per model (an
+    int kind would compile every model: 1.6 s of a cold frame-camera job, measured). A
+    tuple costs a kernel call 1-2 us more than an int; an IntEnum class per model, the
+    other type numba tells apart, 40 us (measured)."""
+    return (0,) * (kernel_kind(kind) + 1)
+
+
+def _kind_of(kind: Any) -> int:
+    """The kernel kind of a kind or kernel tag (plain Python, NUMBA_DISABLE_JIT)."""
+    return len(kind) - 1 if isinstance(kind, tuple) else kernel_kind(kind)
+
+
+def remove_one(dx, dy, kind, c, isis, f):
+    """Distorted mm -> undistorted mm for one point (``isis``: :attr:`Distortion.isis`).
+
+    ``kind``: the model's :func:`kernel_tag`, or in numba code a constant: numba then
+    compiles that model's function alone (a run-time int does not compile).
+    """
+    return _REMOVE[_kind_of(kind)](dx, dy, kind, c, isis, f)
+
+
+def apply_one(ux, uy, kind, c, isis, f):
+    """Undistorted mm -> distorted mm for one point (NaN when not solvable); ``kind`` as
+    for :func:`remove_one`."""
+    return _APPLY[_kind_of(kind)](ux, uy, kind, c, isis, f)
+
+
+def _compiled_kind(kind: Any) -> int:
+    """The kernel kind numba's type of a ``kind`` argument fixes."""
+    if isinstance(kind, types.BaseTuple):
+        return len(kind) - 1
+    if isinstance(kind, types.IntegerLiteral):
+        return kernel_kind(kind.literal_value)
+    raise TypingError(f"the distortion kind must be a kernel_tag or a constant, not {kind}")
+
+
+@overload(remove_one, prefer_literal=True)
+def _remove_typed(dx, dy, kind, c, isis, f):
+    """numba's typing of remove_one: one model's function for a tag or constant ``kind``."""
+    return _REMOVE[_compiled_kind(kind)]
+
+
+@overload(apply_one, prefer_literal=True)
+def _apply_typed(ux, uy, kind, c, isis, f):
+    """numba's typing of apply_one, as :func:`_remove_typed`."""
+    return _APPLY[_compiled_kind(kind)]
 
 
 @ngjit

@@ -11,6 +11,12 @@ undistorted, and looks along (x, y, f) in the camera frame (usgscsm's frame conv
 f the ISD's focal length with its sign: negative for a camera that looks along -Z, as
 ISIS's zDirection -1 cameras do (docs/conventions.md, "Look direction").
 ``ground_to_image`` is the exact collinearity inverse plus the distortion model.
+
+What numba compiles for a job: ``_rays_kernel`` (image -> look vectors) and
+``_g2i_kernel`` (ground -> image), each once, for the camera's distortion model (its
+kernel tag, :func:`.distortion.kernel_tag`), with the focal-plane maps and that model's
+functions as callees; the arrays they get are C-contiguous float64 (read-only state,
+writable outputs), one type each.
 """
 
 from __future__ import annotations

@@ -25,6 +25,13 @@ detector (its principal inverse misses the detector line, as on ale's MOC WA ISD
 residual has no usable inverse distortion; ground_to_image then solves for (line, sample)
 by Newton's method in the undistorted focal plane instead (``_g2i_folded_kernel``).
 usgscsm has no such path (its radial applyDistortion iteration diverges there).
+
+What numba compiles for a job: the rays (``_rays_kernel``), the first guess's slopes and
+curvature (``_slopes_kernel``, ``_curvature_kernel``, at construction), ``_g2i_kernel``
+(or ``_g2i_folded_kernel`` where the distortion folds), the positions and line times;
+each once for the camera's distortion model (its kernel tag,
+:func:`.distortion.kernel_tag`: one model's functions compiled in) and once more for a
+camera with usgscsm's adjustments (``adj`` not empty), which an ISD never has.
 """
 
 from __future__ import annotations
