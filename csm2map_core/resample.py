@@ -269,6 +269,49 @@ def _fast_point(img, line, sample, lines, samples, ol, os_, method):
 
 
 @ngjit_inline
+def _nearest_run(img, c0, c1, col_frac, l0, l1, s0, s1, ol, os_, ov, oc, todo_line,
+                 todo_sample):
+    """Nearest neighbour at pixels [c0, c1) of a row in a bilinear cell all of whose
+    points lie inside the image and the window (:func:`_inside_run`): what
+    :func:`_fast_point` and :func:`_fast_class` give, with the same arithmetic, less
+    their per-pixel checks (a fifth of the nearest kernel's time, measured). Returns how
+    many pixels it left to :func:`_sample_point` (class :data:`_TODO`: a special
+    pixel)."""
+    todo = 0
+    for c in range(c0, c1):
+        s = col_frac[c]
+        q = 1.0 - s
+        ln = q * l0 + s * l1
+        sm = q * s0 + s * s1
+        v = np.float64(img[int(math.floor(ln + 0.5 + 0.5)) - 1 - ol,
+                           int(math.floor(sm + 0.5 + 0.5)) - 1 - os_])
+        ov[c] = v
+        if v == v:
+            oc[c] = _VALID
+        else:
+            oc[c] = _TODO
+            todo_line[c] = ln
+            todo_sample[c] = sm
+            todo += 1
+    return todo
+
+
+@ngjit_inline
+def _inside_run(a, b, n, o, size):
+    """Whether every coordinate between ``a`` and ``b`` lies in the image [0, n] with its
+    nearest pixel in a window of ``size`` pixels from index ``o``: both ends do, with a
+    pixel to spare (far more than the rounding of the bilinear form between them).
+    False when either is NaN (each end is tested: ``min`` would drop a NaN)."""
+    return _inside_end(a, n, o, size) and _inside_end(b, n, o, size)
+
+
+@ngjit_inline
+def _inside_end(x, n, o, size):
+    return (x - 1.0 >= 0.0 and x + 1.0 <= n and int(math.floor(x)) - 1 - o >= 0
+            and int(math.floor(x + 2.0)) - 1 - o < size)
+
+
+@ngjit_inline
 def _fast_class(v, line, sample, lines, samples):
     """The class of a :func:`_fast_point` result: valid, Null outside the image (as
     :func:`_sample_point` says too), or :data:`_TODO` (:func:`_sample_point` decides)."""
@@ -370,6 +413,14 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
                 for c in range(c0, c1):
                     ov[c] = np.nan
                     oc[c] = _NULL
+                continue
+            if (method == NEAREST and off == -1 and not len(layers)
+                    and _inside_run(row_line[jc], row_line[jc + 1], lines, ol, img.shape[0])
+                    and _inside_run(row_sample[jc], row_sample[jc + 1], samples, os_,
+                                    img.shape[1])):
+                todo += _nearest_run(img, c0, c1, col_frac, row_line[jc], row_line[jc + 1],
+                                     row_sample[jc], row_sample[jc + 1], ol, os_, ov, oc,
+                                     todo_line, todo_sample)
                 continue
             for c in range(c0, c1):
                 if off >= 0:

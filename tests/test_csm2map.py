@@ -264,3 +264,29 @@ def test_iter_blocks_give_the_job_pixels(tmp_path):
     assert seen == block_count(projector) >= 4
     assert np.isfinite(written).sum() > 1_000_000
     np.testing.assert_array_equal(assembled.view(np.uint32), written.view(np.uint32))
+
+
+def test_as_data_saturated_pixels_and_no_copy():
+    """Saturated classes become the input type's extremes (scaled by Base/Multiplier) in
+    a copy; a piece without any is handed on as it is (no copy)."""
+    from types import SimpleNamespace
+
+    from csm2map_core.cube.special import HIS, HRS, LIS, LRS, NULL, VALID
+    from csm2map_core.job.pipeline import Projected, Projector
+
+    word = SimpleNamespace(cube=SimpleNamespace(pixel_type="SignedWord", base=1000.0,
+                                                multiplier=2.0))
+    nan = np.nan
+    values = np.array([[1.5, nan, nan, nan], [nan, nan, 7.0, 8.0]], np.float32)
+    classes = np.array([[VALID, NULL, LRS, LIS], [HIS, HRS, VALID, VALID]], np.uint8)
+    got = Projector.as_data(word, Projected(values, classes, None))
+    low, high = 1000.0 - 2 * 32768, 1000.0 + 2 * 32767
+    np.testing.assert_array_equal(got, [[1.5, nan, low, low], [high, high, 7.0, 8.0]])
+    assert np.isnan(values[0, 2]) and np.isnan(values[1, 0])  # the piece is unchanged
+    for piece in (Projected(values[:1, 1:2], classes[:1, 1:2], None),    # Null only
+                  Projected(values[1:, 2:], classes[1:, 2:], None),      # valid only
+                  Projected(values[:0], classes[:0], None)):             # empty
+        assert Projector.as_data(word, piece) is piece.values
+    real = SimpleNamespace(cube=SimpleNamespace(pixel_type="Real", base=0.0, multiplier=1.0))
+    p = Projected(values, classes, None)
+    assert Projector.as_data(real, p) is p.values

@@ -301,6 +301,35 @@ def test_coarse_equals_explicit(method, h, w, step, extra):
     assert (c == 0).mean() > 0.5 and (c == NULL).any()
 
 
+@pytest.mark.parametrize("special_fraction", [0.0, 0.05])
+def test_coarse_nearest_inside_cells(special_fraction):
+    """Cells whose every point lies inside the image and the window take nearest's loop
+    without per-pixel checks; the others (the left column reaches past the image) the
+    checked one. Both give what ISIS's rules give point by point, read from a window."""
+    rng = np.random.default_rng(5)
+    img, cls = _random_image(rng, (120, 130), special_fraction)
+    h, w, step = 70, 90, 8
+    nl, ns = _nodes(h, w, step, *img.shape, rng)
+    nl, ns = nl + 10.0, ns + 3.0
+    nl[4, 5] = np.nan  # a failed node: its cells are Null, by the checked loop
+    l0, l1, s0, s1 = source_window(img.shape, [(nl, ns)])
+    assert l0 > 0 and s0 == 0  # a window of the image, at an offset
+    v, c = resample_coarse(img[l0:l1, s0:s1], cls[l0:l1, s0:s1], nl, ns, step, (h, w),
+                           "nearest", image_offset=(l0, s0), image_shape=img.shape)
+    el, es = _explicit(nl, ns, step, h, w)
+    rv, rc = _reference(img, cls, el, es, "nearest")
+    np.testing.assert_array_equal(c, rc)
+    np.testing.assert_array_equal(v, rv)
+    # most cells are inside (the fast loop ran), some reach outside (the checked one)
+    corners = [a[:-1, :-1] for a in (nl, ns)], [a[1:, 1:] for a in (nl, ns)]
+    inside = np.ones(nl[:-1, :-1].shape, bool)
+    for cl, cs in corners:
+        inside &= (cl > 1.0) & (cl < img.shape[0] - 1.0) & (cs > 1.0) & (cs < img.shape[1] - 1.0)
+    assert 0.7 < inside.mean() < 1.0
+    assert (c[4 * step - 3:4 * step + 4, 5 * step - 3:5 * step + 4] == NULL).all()
+    assert ((c != 0) & (c != NULL)).any() == (special_fraction > 0)
+
+
 def test_coarse_nan_nodes_and_dense_cells():
     rng = np.random.default_rng(11)
     img, cls = _random_image(rng, (40, 45), 0.03)
