@@ -505,6 +505,42 @@ def test_class_names_everywhere(app):
                 if r.name == "saturated" and r.visible]
 
 
+def test_hidden_images_and_empty_overlays_cost_the_page_nothing(app):
+    """BokehJS colours every image of a source whose data change, shown or not, and
+    paints every visible renderer of every pane, per view: the often hidden images (the
+    A/B pane's single sides, the saturated overlay) draw from sources of their own, not
+    sent back, that the page fills from the view's source only while they are shown;
+    the overlays (cursor, footprint, graticule, measure, lattice) are shown only while
+    their source has lines or points."""
+    from bokeh.models import Image
+
+    mv = app.map_view
+    maps, figs = mv.maps, mv.figures
+    follow = maps.source.js_property_callbacks["change:data"]
+    for fig, name in ((figs["A/B"], "A"), (figs["A/B"], "B"),
+                      (figs["difference"], "saturated")):
+        (r,) = [r for r in fig.renderers if r.name == name]
+        assert r.data_source is not maps.source and not r.data_source.syncable, name
+        (cb,) = [cb for cb in follow if cb.args.get("dst") is r.data_source]
+        assert cb.args["r"] is r and cb in r.js_property_callbacks["change:visible"]
+        assert cb in maps.follow  # and once when the page is ready
+    shared = sorted(r.glyph.image for f in figs.values() for r in f.renderers
+                    if isinstance(r.glyph, Image) and r.data_source is maps.source)
+    assert shared == ["cls", "csm", "diff", "ref"]  # the four panes' own images
+    cursors = [r for f in figs.values() for r in f.renderers if r.data_source is maps.cursor]
+    measures = [r for f in figs.values() for r in f.renderers if r.data_source is maps.measure]
+    assert len(cursors) == 5 and len(measures) == 10
+    assert not any(r.visible for r in cursors + measures)
+    g = app.data.grid
+    mv.jump_to(g.lines // 2, g.samples // 2)
+    assert all(r.visible for r in cursors) and not any(r.visible for r in measures)
+    maps.cursor.data = {"x": [], "y": []}
+    assert not any(r.visible for r in cursors)
+    app.overlays.show_footprint = False
+    assert not any(r.visible for f in figs.values() for r in f.renderers
+                   if r.data_source is maps.footprint)
+
+
 def test_tooltip_and_table_name_the_same_pixel(app, galileo, engine_product):
     """The tracking table reads the block the hover reads (same array, same index as
     Bokeh's image hit test), and the product pixel under the point, with ISIS 1-based

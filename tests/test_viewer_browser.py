@@ -55,11 +55,13 @@ def _audit(event: str, args: tuple) -> None:
 
 sys.addaudithook(_audit)
 
-# The shared image source of the map panes as BokehJS holds it.
+# The shared image source of the map panes as BokehJS holds it (the csm2map pane's
+# image's; the often hidden images have sources of their own with the same columns).
 _SOURCE_JS = """() => {
   for (const doc of Bokeh.documents) {
-    for (const m of doc.all_models) {
-      if (m.data && m.data.csm && m.data.seq) {
+    for (const p of doc.all_models) {
+      if (p.name === 'csm2map-csm2map') {
+        const m = p.renderers[0].data_source;
         const img = m.data.csm[0];
         let sum = 0;
         for (const v of img) { if (Number.isFinite(v)) sum += v; }
@@ -172,6 +174,26 @@ _FRAMES_JS = """() => {
   requestAnimationFrame(sample);
 }"""
 
+# The A/B pane's single sides draw from sources of their own (not the view's source,
+# whose every image BokehJS colours at each view): for each side, whether it is shown,
+# and whether its source holds the view's arrays now.
+_SIDES_JS = """() => {
+  const named = (name) => {
+    for (const doc of Bokeh.documents) for (const m of doc.all_models)
+      if (m.name === name) return m;
+    return null;
+  };
+  const view = named('csm2map-csm2map').renderers[0].data_source;
+  const out = {};
+  for (const r of named('csm2map-ab').renderers) {
+    if (r.name !== 'A' && r.name !== 'B') continue;
+    const d = r.data_source.data;
+    out[r.name] = {own: r.data_source !== view, visible: r.visible,
+                   current: d.csm[0] === view.data.csm[0] && d.ref[0] === view.data.ref[0]};
+  }
+  return out;
+}"""
+
 # A model property by the model's name (titles, renderer visibility).
 _PLOT_JS = """(name) => {
   for (const doc of Bokeh.documents) {
@@ -237,7 +259,7 @@ _MODEL_JS = """([name, props]) => {
 _SWIPE_JS = """() => {
   let src = null, ab = null, span = null, fig = null;
   for (const doc of Bokeh.documents) for (const m of doc.all_models) {
-    if (m.data && m.data.csm && m.data.seq) src = m;
+    if (m.name === 'csm2map-csm2map') src = m.renderers[0].data_source;
     if (m.data && m.data.ab) ab = m;
     if (m.name === 'swipe-divider') span = m;
     if (m.name === 'csm2map-ab') fig = m;
@@ -733,6 +755,9 @@ def test_blink_alternates_on_the_page_and_stops(served, browser):
             time.sleep(0.1)
         assert any("now csm2map" in t for t in titles) and any("now ISIS" in t for t in titles)
         assert {("A",), ("B",)} <= shown <= {("A",), ("B",), ("swipe",)}, shown
+        sides = page.evaluate(_SIDES_JS)
+        assert all(side["own"] for side in sides.values()), sides
+        assert all(side["current"] for side in sides.values() if side["visible"]), sides
         _wait(lambda: len(page.evaluate("() => window.__csm2map_ab_frames")) >= 9, 30,
               "eight flips drawn")
         page.locator(".csm2map-ab button", has_text="swipe").click()
@@ -741,6 +766,13 @@ def test_blink_alternates_on_the_page_and_stops(served, browser):
         still = page.evaluate(_PLOT_JS, "csm2map-ab")
         time.sleep(3 * app.ab.blink_ms / 1000)
         assert page.evaluate(_PLOT_JS, "csm2map-ab") == still and "swipe" in still["title"]
+        # In swipe mode a view change leaves the hidden sides' sources alone.
+        page.evaluate("""() => { for (const doc of Bokeh.documents) for (const m of doc.all_models)
+          if (m.name === 'csm2map-csm2map') { const r = m.x_range, w = r.end - r.start;
+            r.setv({start: r.start + 0.1 * w, end: r.end + 0.1 * w}); } }""")
+        _wait(lambda: not any(side["visible"] or side["current"]
+                              for side in page.evaluate(_SIDES_JS).values()),
+              what="a new view, not copied to the hidden sides")
         frames = page.evaluate("() => window.__csm2map_ab_frames")
         assert frames[0] == "swipe" and frames[-1] == "swipe" and "A" in frames \
             and "B" in frames, frames

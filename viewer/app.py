@@ -92,7 +92,8 @@ class Csm2MapViewer(pn.viewable.Viewer):
                 F.style_theme(fig, dark)
         if served:
             self.shortcuts.install(doc)
-            doc.js_on_event("document_ready", F.js(F.LABEL_CLICK_JS))
+            doc.js_on_event("document_ready", F.js(F.LABEL_CLICK_JS), F.js(F.BOKEH_SPEED_JS),
+                            *mv.maps.follow)
         for part in (self.settings, self.comparison, mv, self.downloads):
             part.param.watch(self._errors, "error")
         self.param.watch(self._errors, "link_error")

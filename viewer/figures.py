@@ -53,7 +53,7 @@ from .viewport import Viewport
 
 __all__ = ["MapFigures", "make_map_figure", "make_raw_figure", "grey_mapper",
            "class_mapper", "diff_mapper", "PALETTES", "KM_JS", "flip", "image_data",
-           "dn_formatter", "js", "style_theme"]
+           "dn_formatter", "js", "style_theme", "BOKEH_SPEED_JS"]
 
 #: Mask class colours (0 no data .. 4 ISIS only, 5 saturated): the standard palette and
 #: a colour-blind-safe one (Okabe and Ito's), for every kind of colour vision.
@@ -257,11 +257,43 @@ class MapFigures:
         self.km = CustomJSTickFormatter(code=KM_JS)  # one per document, like every model
         self.figures: dict[str, Any] = {}
         self.hovers: dict[str, HoverTool] = {}
+        #: The callbacks that fill the often hidden images' own sources (``own_source``);
+        #: the page runs them once when it is ready, too.
+        self.follow: list[CustomJS] = []
+        self._overlays: dict[int, list[Any]] = {}
+
+    def own_source(self) -> ColumnDataSource:
+        """A source of its own for an image renderer that is often hidden (the A/B
+        pane's single sides, the saturated overlay): BokehJS colours every image of a
+        source whenever its data change, shown or not (a pan or zoom's time on the page).
+        The page copies the shared source's columns into it while the renderer is shown
+        (``FOLLOW_JS``, wired by ``make_map_figure``); never sent back."""
+        return ColumnDataSource(dict(self.source.data), syncable=False)
+
+    def overlay(self, source: ColumnDataSource, renderer: Any) -> None:
+        """``renderer`` draws ``source``'s lines or points: shown only while the source
+        has some (an empty renderer still costs paint time in every pane, per view)."""
+        group = self._overlays.setdefault(id(source), [])
+        if not group:
+            source.on_change("data", lambda _a, _o, new: self._show_overlay(group, new))
+        group.append(renderer)
+        renderer.visible = _has_rows(source.data)
+
+    @staticmethod
+    def _show_overlay(group: list[Any], data: dict) -> None:
+        shown = _has_rows(data)
+        for renderer in group:
+            if renderer.visible != shown:
+                renderer.visible = shown
 
     def formatters(self) -> dict[str, CustomJSHover]:
         """The hover formatters of the map panes' tooltips (see ``tooltips``)."""
         return {"$x": self.fx, "$y": self.fy, "$sx": self.flat, "$sy": self.flon,
                 "@csm": self.fdn, "@ref": self.fref, "@diff": self.fdiff, "@cls": self.fcls}
+
+
+def _has_rows(data: dict) -> bool:
+    return any(len(v) for v in data.values())
 
 
 def _tools(plot, crosshair: CrosshairTool | None, hover: HoverTool) -> None:
@@ -308,25 +340,33 @@ def make_map_figure(shared: MapFigures, name: str, title: str, renderers: list[d
     for r in renderers:
         glyph = Image(image=r["field"], x="x", y="y", dw="dw", dh="dh",
                       color_mapper=r["mapper"], global_alpha=r.get("alpha", 1.0))
-        renderer = p.add_glyph(r.get("source", shared.source), glyph, name=r.get("name"))
+        own = shared.own_source() if r.get("own") else None
+        renderer = p.add_glyph(own or r.get("source", shared.source), glyph,
+                               name=r.get("name"), visible=r.get("visible", True))
+        if own is not None:
+            follow = js(FOLLOW_JS, src=shared.source, dst=own, r=renderer)
+            shared.source.js_on_change("data", follow)
+            renderer.js_on_change("visible", follow)
+            shared.follow.append(follow)
         if r.get("name") not in ("saturated", "swipe"):  # overlays: the pane's image answers
             hovered.append(renderer)
-    p.add_glyph(shared.graticule, MultiLine(xs="xs", ys="ys", line_color="#e0c000",
-                                            line_alpha=0.45, line_width=1), name="graticule")
+    lines = [(shared.graticule, MultiLine(xs="xs", ys="ys", line_color="#e0c000",
+                                          line_alpha=0.45, line_width=1), "graticule")]
     if graticule_labels:
-        p.add_glyph(shared.graticule_labels, Text(x="x", y="y", text="text",
-                                                  text_font_size="9px", text_color="#b09000"),
-                    name="graticule-labels")
-    p.add_glyph(shared.footprint, MultiLine(xs="xs", ys="ys", line_color="#00e5ff",
-                                            line_width=2), name="footprint")
-    p.add_glyph(shared.measure, Line(x="x", y="y", line_color="#ff00ff", line_width=2),
-                name="measure")
-    p.add_glyph(shared.measure, Scatter(x="x", y="y", marker="circle", size=7,
-                                        fill_color="#ff00ff", line_color="#ffffff"),
-                name="measure-points")
-    # Hollow: at 1:1 the marked pixel stays visible inside it.
-    p.add_glyph(shared.cursor, Scatter(x="x", y="y", marker="square", size=22, line_width=2,
-                                       fill_alpha=0.0, line_color="#ff2d2d"), name="cursor")
+        lines.append((shared.graticule_labels,
+                      Text(x="x", y="y", text="text", text_font_size="9px",
+                           text_color="#b09000"), "graticule-labels"))
+    lines += [
+        (shared.footprint, MultiLine(xs="xs", ys="ys", line_color="#00e5ff", line_width=2),
+         "footprint"),
+        (shared.measure, Line(x="x", y="y", line_color="#ff00ff", line_width=2), "measure"),
+        (shared.measure, Scatter(x="x", y="y", marker="circle", size=7, fill_color="#ff00ff",
+                                 line_color="#ffffff"), "measure-points"),
+        # Hollow: at 1:1 the marked pixel stays visible inside it.
+        (shared.cursor, Scatter(x="x", y="y", marker="square", size=22, line_width=2,
+                                fill_alpha=0.0, line_color="#ff2d2d"), "cursor")]
+    for source, glyph, glyph_name in lines:
+        shared.overlay(source, p.add_glyph(source, glyph, name=glyph_name))
     if colorbar is not None:
         mapper, ctitle, kw = colorbar
         p.add_layout(_colorbar(mapper, ctitle, **kw), "right")
@@ -339,8 +379,9 @@ def make_map_figure(shared: MapFigures, name: str, title: str, renderers: list[d
 
 def add_lattice(fig: Plot, shared: MapFigures) -> None:
     """The coarse-grid / warp-tile lines (a difference pane's optional overlay)."""
-    fig.add_glyph(shared.lattice, MultiLine(xs="xs", ys="ys", line_color="#6a3d9a",
-                                            line_alpha=0.7, line_width=1), name="lattice")
+    shared.overlay(shared.lattice, fig.add_glyph(
+        shared.lattice, MultiLine(xs="xs", ys="ys", line_color="#6a3d9a", line_alpha=0.7,
+                                  line_width=1), name="lattice"))
 
 
 def class_colorbar(colors: tuple[str, ...]) -> tuple[LinearColorMapper, str, dict]:
@@ -574,6 +615,66 @@ queueMicrotask(() => {
   }
   ab.data = {ab: [out], x: d.x, y: d.y, dw: d.dw, dh: d.dh, seq: [0]};
 });
+"""
+
+#: An often hidden image's own source (``MapFigures.own_source``) takes the shared
+#: source's columns (the same arrays, not copies) while its renderer ``r`` is shown: when
+#: the view changes, when the renderer is shown, and once when the page is ready.
+FOLLOW_JS = """
+if (!r.visible) return;
+const d = src.data;
+if (dst.__from === d) return;
+dst.__from = d;
+dst.data = {...d};
+"""
+
+#: Two changes to how BokehJS paints, neither changing what it draws (measured: half of
+#: the page's time per pan or zoom, with five map panes):
+#: - it rewrites each renderer's position style sheet at every paint, same text or not,
+#:   and every rewrite makes the page recompute the pane's styles at the next CSS read;
+#:   BokehJS reads CSS for every colour, font and alpha of every text, line and fill it
+#:   draws. A rewrite of the same text is skipped.
+#: - after each paint of the pane under the pointer, the hover tool looks again at what
+#:   is under it and redraws its tooltip, inside that paint: that look is put after the
+#:   paint (once for paints in a row), so that the new images go on screen first.
+#:   Pointer moves are answered at once, as before.
+BOKEH_SPEED_JS = """
+if (window.__csm2map_speed) return;
+window.__csm2map_speed = true;
+const mod = (name) => { try { return Bokeh.require(name); } catch (e) { return null; } };
+const dom = mod('core/dom'), canvas = mod('models/plots/plot_canvas');
+const hover = mod('models/tools/inspectors/hover_tool');
+const sheet = dom && dom.InlineStyleSheet && dom.InlineStyleSheet.prototype;
+if (sheet && typeof sheet._update === 'function') {
+  const update = sheet._update;
+  sheet._update = function (css) {
+    if (this.el.textContent !== css) update.call(this, css);
+  };
+}
+const plot = canvas && canvas.PlotView && canvas.PlotView.prototype;
+const tool = hover && hover.HoverToolView && hover.HoverToolView.prototype;
+if (plot && tool && typeof plot._actual_paint === 'function'
+    && typeof tool._inspect === 'function') {
+  let painting = 0;
+  const paint = plot._actual_paint;
+  plot._actual_paint = function (...a) {
+    painting++;
+    try { return paint.apply(this, a); } finally { painting--; }
+  };
+  const inspect = tool._inspect;
+  tool._inspect = function (...a) {
+    if (!painting) {
+      clearTimeout(this.__csm2map_later);
+      this.__csm2map_later = null;
+      return inspect.apply(this, a);
+    }
+    if (this.__csm2map_later) return;
+    this.__csm2map_later = setTimeout(() => {
+      this.__csm2map_later = null;
+      if (this.model.active && this._current_sxy != null) inspect.apply(this, this._current_sxy);
+    }, 0);
+  };
+}
 """
 
 #: Keyboard shortcuts: keys typed outside text inputs go to the server (``keys``).

@@ -118,7 +118,7 @@ class MapView(pn.viewable.Viewer):
                 m, "difference", f"csm2map − {ref} (DN)",
                 [{"field": "diff", "mapper": diff},
                  {"field": "cls", "mapper": self.saturation_mapper, "alpha": 0.6,
-                  "name": "saturated"}],
+                  "name": "saturated", "own": True}],
                 F.diff_colorbar(diff), tips)
             F.add_lattice(figs["difference"], m)
             figs["mask"] = F.make_map_figure(
@@ -128,8 +128,8 @@ class MapView(pn.viewable.Viewer):
             figs["A/B"] = F.make_map_figure(
                 m, "ab", f"A/B: csm2map | {ref}",
                 [{"field": "ab", "mapper": grey, "name": "swipe", "source": m.ab_source},
-                 {"field": "csm", "mapper": grey, "name": "A"},
-                 {"field": "ref", "mapper": grey, "name": "B"}],
+                 {"field": "csm", "mapper": grey, "name": "A", "own": True, "visible": False},
+                 {"field": "ref", "mapper": grey, "name": "B", "own": True, "visible": False}],
                 (grey, "DN", {}), tips)
         self.figures = figs
         csm = figs["csm2map"]

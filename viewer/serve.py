@@ -155,12 +155,20 @@ def _bad_link(app: Any, part: Any, keys: dict[str, str]):
 def warm_up(data: ViewerData) -> float:
     """Build one viewer (its first view, statistics and page objects) once, so that the
     first browser session does not pay for imports and JIT compilation; returns the
-    seconds it took. (No Bokeh document is made: outside a served session Panel points
-    the page's stylesheets at its CDN, and a session could inherit them.)"""
+    seconds it took. (No page is made: outside a served session Panel points the page's
+    stylesheets at its CDN, and a session could inherit them.) It runs on the loader's
+    thread while the server answers: Panel's current document there falls back to
+    Bokeh's global one, which is a session's while that session is being made (the
+    loading page's: the viewer built on it failed when that session ended), so the
+    viewer is built under a document of its own, of no session."""
+    from bokeh.document import Document
+    from panel.io.state import set_curdoc
+
     t0 = time.perf_counter()
-    app = make_app(data)
-    app.__panel__()
-    app.close()
+    with set_curdoc(Document()):
+        app = make_app(data)
+        app.__panel__()
+        app.close()
     return time.perf_counter() - t0
 
 
