@@ -26,7 +26,10 @@ cores.
 
     python benchmarks/bench_csm2map.py [--against REV] [--repeat N] [--job ctx|dem]
         [--layers default,workqueue] [--wait-load 1.5] [--keep-baseline] [--table]
-        [--data DIR] [--workdir DIR]
+        [--forkserver] [--data DIR] [--workdir DIR]
+
+``--forkserver`` runs this tree's jobs through ``isistools forkserver`` (docs/forkserver.md):
+their CPU is then the job report's, their peak RSS is not measured.
 """
 
 from __future__ import annotations
@@ -164,13 +167,14 @@ class Tree:
 
     def __init__(self, name: str, root: Path, python: str) -> None:
         self.name, self.root, self.python = name, root, python
+        self.extra_env: dict[str, str] = {}
         compileall.compile_dir(root / "csm2map_core", quiet=1)  # as pip would
 
     def command(self, argv: list[str]) -> list[str]:
         return [self.python, "-m", "csm2map_core", *argv]
 
     def env(self, layer: str) -> dict[str, str]:
-        env = dict(os.environ)
+        env = dict(os.environ, **self.extra_env)
         env.pop("PYTHONPATH", None)  # the tree is on the environment's path
         env.pop("NUMBA_THREADING_LAYER", None)
         env.pop("NUMBA_CACHE_DIR", None)  # each tree's cache beside its own source
@@ -262,13 +266,35 @@ def run_once(tree: Tree, argv: list[str], layer: str, report: Path | None,
            "peak_rss_mb": round(result["peak_rss_mb"], 1), "load_avg_1min": load}
     if report is not None:
         run["report"] = json.loads(report.read_text())
+    if tree.extra_env.get("XDG_RUNTIME_DIR") and report is not None:
+        # Through a forkserver the job is the server's child: its CPU is the report's
+        # (every thread's, from the fork on), the caller's RSS is not the job's.
+        run["cpu_s"] = round(run["cpu_s"] + sum(run["report"]["cpu_s"].values()), 3)
+        run["peak_rss_mb"] = None
     return run
 
 
+def start_forkserver(tree: Tree, layer: str) -> None:
+    """``isistools forkserver`` for ``tree`` under ``layer``, in a private socket folder
+    of its own (its commands go to it; see docs/forkserver.md)."""
+    if not tree.extra_env:
+        tree.extra_env["XDG_RUNTIME_DIR"] = tempfile.mkdtemp(prefix="fs-", dir="/tmp")
+    subprocess.run(tree.command(["forkserver", "start", "-q", "--idle", "3600"]),
+                   cwd=tree.root, env=tree.env(layer), check=True)
+
+
+def stop_forkservers(tree: Tree, layers: list[str]) -> None:
+    for layer in layers:
+        subprocess.run(tree.command(["forkserver", "stop", "-q"]), cwd=tree.root,
+                       env=tree.env(layer), capture_output=True)
+    shutil.rmtree(tree.extra_env.pop("XDG_RUNTIME_DIR", ""), ignore_errors=True)
+
+
 def summary(runs: list[dict]) -> dict:
+    rss = [r["peak_rss_mb"] for r in runs if r["peak_rss_mb"] is not None]
     return {"median_wall_s": round(float(np.median([r["wall_s"] for r in runs])), 3),
             "median_cpu_s": round(float(np.median([r["cpu_s"] for r in runs])), 3),
-            "peak_rss_mb": max(r["peak_rss_mb"] for r in runs),
+            "peak_rss_mb": max(rss) if rss else None,
             "runs": [{k: v for k, v in r.items() if k != "report"} for r in runs]}
 
 
@@ -335,6 +361,9 @@ def main() -> None:
                     help="keep REV's worktree and environment in --workdir for the next run")
     ap.add_argument("--table", action="store_true",
                     help="also print the stage table as Markdown on stderr")
+    ap.add_argument("--forkserver", action="store_true",
+                    help="run this tree's jobs through `isistools forkserver` (one per layer, "
+                    "started before the runs): what a shell loop over cubes gets")
     args = ap.parse_args()
     data, work = Path(args.data), Path(args.workdir)
     work.mkdir(parents=True, exist_ok=True)
@@ -356,6 +385,8 @@ def main() -> None:
         for side, tree in sides:  # fill each tree's numba cache (untimed)
             for layer in layers:
                 run_once(tree, argvs[side], layer, None, 0.0)
+                if args.forkserver and side == "current":  # then the server loads it
+                    start_forkserver(tree, layer)
         runs = {layer: {side: [] for side, _ in sides} for layer in layers}
         for k in range(args.repeat):
             for layer in layers:
@@ -367,6 +398,8 @@ def main() -> None:
         if args.against:
             identical = pixels_hash(outputs["current"]) == pixels_hash(outputs["baseline"])
     finally:
+        if args.forkserver:
+            stop_forkservers(current, layers)
         if home is not None and not args.keep_baseline:
             remove_baseline(home)
     by_layer = {}
@@ -388,6 +421,7 @@ def main() -> None:
         "cores": cores,
         "load_avg_1min": {"before": load_before, "after": round(os.getloadavg()[0], 2)},
         "this_tree": git("describe", "--always", "--dirty"),
+        "this_tree_through_forkserver": args.forkserver,
         "against": ({"rev": args.against, "tree": sides[1][1].name} if args.against else None),
         "identical_products": identical,
         "layers": by_layer,

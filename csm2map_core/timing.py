@@ -70,6 +70,25 @@ def _own_record() -> _Record:
     return rec
 
 
+def _python_thread_ids() -> set[int]:
+    """Native ids of the threads Python started. The calling thread's is asked afresh:
+    after a fork (csm2map_core.cli.forkserver) Python keeps the parent's id for it."""
+    current = threading.current_thread()
+    ids = {t.native_id for t in threading.enumerate() if t.native_id and t is not current}
+    ids.add(threading.get_native_id())
+    return ids
+
+
+def _forget_parent_threads() -> None:
+    """In a forked child: the parent's records are of threads this process does not have."""
+    _records.clear()
+    _local.__dict__.pop("record", None)
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_parent_threads)
+
+
 def _core_wait() -> float | None:
     """Seconds this thread has waited on a run queue so far (Linux), or None."""
     try:
@@ -163,7 +182,7 @@ class JobClock:
         own = _own_record()
         own.charge()
         self.start = time.perf_counter()
-        alive = {t.native_id for t in threading.enumerate() if t.native_id}
+        alive = _python_thread_ids()
         with _records_lock:
             # the records of finished threads cannot change any more: a batch worker
             # would otherwise keep one per thread of every job it ran
@@ -191,8 +210,7 @@ class JobClock:
                 span = max(0.0, min(rec.last, end) - max(rec.first, self.start))
             waiting = None if rec.wait is None else rec.wait - (wait0 or 0.0)
             reports.append(ThreadReport(rec.name, cpu, span, waiting))
-        python_threads = {r.native_id for r in records}
-        python_threads |= {t.native_id for t in threading.enumerate() if t.native_id}
+        python_threads = {r.native_id for r in records} | _python_thread_ids()
         for tid, seconds in sorted(_native_threads().items()):
             extra = seconds - self._native_before.get(tid, 0.0)
             if tid not in python_threads and extra > 0.0:

@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import argparse
 import gc
+import importlib
 import logging
 import os
 import sys
 from collections.abc import Sequence
+from types import ModuleType
 from typing import NoReturn
 
 # No subcommand does large linear algebra, and each OpenBLAS loaded (numpy's, scipy's
@@ -26,32 +28,30 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from .._version import __version__
 from ..errors import Csm2MapError
-from . import (
-    batch_cmd,
-    compare_cmd,
-    csm2map_cmd,
-    csminit_cmd,
-    cube_info,
-    demo_cmd,
-    footprintinit_cmd,
-    isd_cmd,
-    view_cmd,
-    warmup_cmd,
-)
-from .isis_batch import batch_argv
-from .options import OneLineParser
+from .ending import exit_now
+from .forkserver import forward
 
-__all__ = ["main", "run"]
+__all__ = ["main", "run", "build_parser"]
 
-SUBCOMMANDS = (cube_info, isd_cmd, csminit_cmd, csm2map_cmd, batch_cmd, compare_cmd, view_cmd,
-               footprintinit_cmd, demo_cmd, warmup_cmd)
-# Subcommands that take ISIS-style key=value parameters rewrite argv before argparse.
-REWRITERS = {"csm2map": csm2map_cmd.rewrite, "csm2map-batch": batch_cmd.rewrite,
-             "csm2map-view": view_cmd.rewrite, "footprintinit": footprintinit_cmd.rewrite}
+#: The subcommand modules, in ``--help``'s order. They are imported when argv is parsed,
+#: not with this package: a command sent to a forkserver (:mod:`.forkserver`) must reach
+#: it before numpy is imported.
+SUBCOMMANDS = ("cube_info", "isd_cmd", "csminit_cmd", "csm2map_cmd", "batch_cmd",
+               "compare_cmd", "view_cmd", "footprintinit_cmd", "demo_cmd", "warmup_cmd",
+               "forkserver_cmd")
+#: Subcommands that take ISIS-style key=value parameters rewrite argv before argparse.
+REWRITERS = {"csm2map": "csm2map_cmd", "csm2map-batch": "batch_cmd",
+             "csm2map-view": "view_cmd", "footprintinit": "footprintinit_cmd"}
+
+
+def _module(name: str) -> ModuleType:
+    return importlib.import_module(f"{__name__}.{name}")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with one subparser per subcommand module."""
+    from .options import OneLineParser
+
     parser = OneLineParser(
         prog="isistools",
         description="Map-project ISIS cubes through the Community Sensor Model "
@@ -61,8 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="show the versions of csm2map, numpy, PROJ and GDAL")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="log more (-vv: debug)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
-    for module in SUBCOMMANDS:
-        module.register(sub)
+    for name in SUBCOMMANDS:
+        _module(name).register(sub)
     return parser
 
 
@@ -93,6 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     isis_style = False
     batch = None
     if argv and argv[0] == "csm2map":  # ISIS's -batchlist: a batch, line by line
+        from .isis_batch import batch_argv
+
         try:
             batch = batch_argv(argv[1:])
         except Csm2MapError as exc:
@@ -100,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         argv = argv if batch is None else ["csm2map-batch", *batch]
     if argv and argv[0] in REWRITERS:
-        rest, isis_style = REWRITERS[argv[0]](argv[1:])
+        rest, isis_style = _module(REWRITERS[argv[0]]).rewrite(argv[1:])
         argv = [argv[0], *rest]
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -132,21 +134,19 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run(argv: Sequence[str] | None = None) -> NoReturn:
-    """The ``isistools`` program: :func:`main`, then exit without interpreter teardown.
+    """The ``isistools`` program: :func:`main` (or a running forkserver's child, see
+    :mod:`.forkserver`), then exit without interpreter teardown.
 
     Tearing down numba's, LLVM's and GDAL's state took 0.4 s after a CTX-sized csm2map
     job (measured), longer than some jobs. By the time ``main`` returns every product
     is committed and closed, so the streams and logging are flushed and the process
     ends at once. Exceptions that escape ``main`` take the normal exit path.
     """
-    # Start-up allocates about a million objects that live to the end (numba's typing
-    # registries, modules); full collections over them cost 0.1-0.2 s (measured).
-    gc.set_threshold(10_000, 50, 50)
-    code = main(argv)
-    logging.shutdown()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):  # a closed pipe: nothing more can be said
-            pass
-    os._exit(code)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    code = forward(argv)
+    if code is None:
+        # Start-up allocates about a million objects that live to the end (numba's typing
+        # registries, modules); full collections over them cost 0.1-0.2 s (measured).
+        gc.set_threshold(10_000, 50, 50)
+        code = main(argv)
+    exit_now(code)

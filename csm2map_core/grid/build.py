@@ -368,34 +368,38 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
             f"target {target_name}; use a map file for {target_name}"
         )
     check_isis_keywords(user, source)
-    gr = ground_range or camera_ground_range(sensor, shape, summing_scale, other_bands)
-    probe = {"EquatorialRadius": a, "PolarRadius": c, **user}
-    minlat, maxlat, minlon, maxlon = gr.in_conventions(probe)
-    camera = {
+    range_keys = ("MinimumLatitude", "MaximumLatitude", "MinimumLongitude", "MaximumLongitude")
+    # The camera's walk (a few thousand rays, 0.4 s through a DEM) only when its range or
+    # resolution is used: DEFAULTRANGE=MAP with PIXRES=MAP uses neither, and a user range
+    # that misses the image is refused below all the same.
+    gr = ground_range
+    if gr is None and (request.defaultrange != "map" or request.pixres == "camera"):
+        gr = camera_ground_range(sensor, shape, summing_scale, other_bands)
+    walked: dict[str, float] = {}
+    if gr is not None:
+        probe = {"EquatorialRadius": a, "PolarRadius": c, **user}
+        walked = dict(zip(range_keys, map(isis_round, gr.in_conventions(probe)), strict=True))
+        walked["PixelResolution"] = isis_round(gr.minres)
+    camera: dict[str, Any] = {
         "TargetName": target_name,
         "EquatorialRadius": isis_round(a),
         "PolarRadius": isis_round(c),
         "LatitudeType": "Planetocentric",
         "LongitudeDirection": "PositiveEast",
         "LongitudeDomain": 360,
-        "MinimumLatitude": isis_round(minlat),
-        "MaximumLatitude": isis_round(maxlat),
-        "MinimumLongitude": isis_round(minlon),
-        "MaximumLongitude": isis_round(maxlon),
-        "PixelResolution": isis_round(gr.minres),
+        **walked,
         "ProjectionName": "Sinusoidal",
     }
-    range_keys = ("MinimumLatitude", "MaximumLatitude", "MinimumLongitude", "MaximumLongitude")
     if request.defaultrange == "map":
         for key in range_keys:
-            camera.pop(key)
+            camera.pop(key, None)
     else:
         for key in range_keys:
             user.pop(key, None)
     overrides = dict(zip(range_keys, request.user_range, strict=True))
     user.update({k: v for k, v in overrides.items() if v is not None})
     if request.pixres == "map":
-        camera.pop("PixelResolution")
+        camera.pop("PixelResolution", None)
     elif request.pixres == "camera":
         user.pop("Scale", None)
         user.pop("PixelResolution", None)
@@ -408,7 +412,8 @@ def build_grid(request: GridRequest, sensor: SensorModel, shape: ShapeModel, tar
         user["Scale"] = request.resolution
         user.pop("PixelResolution", None)
 
-    if request.defaultrange in ("camera", "minimize") and gr.crosses_seam(user):
+    if (request.defaultrange in ("camera", "minimize") and gr is not None
+            and gr.crosses_seam(user)):
         if request.lonseam == "error":
             raise GridError(
                 f"{request.name}: the image crosses the longitude seam (LONSEAM=ERROR); "
@@ -493,10 +498,13 @@ def _check_overlap(grid: MapGrid, sensor: SensorModel, shape: ShapeModel) -> Non
     inside it or the outline crosses it, and the grid lies inside the image when a grid
     point the camera sees falls inside the image.
     """
+    # The 9 grid points first: the outline is every edge pixel (0.3 s through a DEM).
+    if _grid_point_in_image(grid, sensor, shape):
+        return
     line, sample = image_boundary(sensor.image_size)
     ground = image_points_to_ground(sensor, shape, line, sample)
     x, y = ground_to_map(grid.require_projection(), ground)
-    if _outline_meets_box(x, y, grid.bounds) or _grid_point_in_image(grid, sensor, shape):
+    if _outline_meets_box(x, y, grid.bounds):
         return
     raise GridError(
         "the requested ground range does not overlap the image; check "
