@@ -51,6 +51,7 @@ __all__ = [
     "METHODS",
     "OUTSIDE_CELL",
     "method_code",
+    "method_tag",
     "interpolate",
     "resample_coarse",
     "cell_extent",
@@ -93,6 +94,20 @@ def method_code(method: str | int) -> int:
             "cubicconvolution"
         )
     return METHODS[key]
+
+
+def method_tag(method: str | int) -> tuple[int, ...]:
+    """The ``method`` argument the kernels get: a tuple one longer than the method's
+    code. Numba knows a tuple's length when it compiles, so each kernel compiles one
+    specialisation per method holding that method's code alone (numba prunes branches
+    on ``len(method)`` before it inlines). An int code compiled all three into every
+    kernel: the cubic coarse-grid and points kernels took 3.2-3.5 s of CPU to compile,
+    2.4-3.0 s now (4 runs each, measured), on a cold job's critical path."""
+    return (0,) * (method_code(method) + 1)
+
+
+#: ``len(method_tag(...))`` of each method: what the kernels test
+_NEAREST_TAG, _BILINEAR_TAG, _CUBIC_TAG = NEAREST + 1, BILINEAR + 1, CUBIC + 1
 
 
 # ---------------------------------------------------------------------------------------
@@ -171,13 +186,15 @@ def _all_valid(cls, li, lj):
 @ngjit_kernel
 def _sample_point(img, cls, line, sample, lines, samples, ol, os_, method):
     """One output pixel from CSM (line, sample), by all of ISIS's rules: (value, class,
-    miss). One function, called for the pixels :func:`_fast_point` leaves (edges,
+    miss); ``method`` a :func:`method_tag`, on whose length numba prunes the other
+    methods' branches. One function, called for the pixels the fast path leaves (edges,
     special pixels), so that its reads are inlined once for both kernels."""
     if not (line >= 0.0 and line <= lines and sample >= 0.0 and sample <= samples):
         return np.nan, _NULL, False
     y = line + 0.5
     x = sample + 0.5
-    if method == CUBIC:
+    bilinear = len(method) == _BILINEAR_TAG
+    if len(method) == _CUBIC_TAG:
         fy = math.floor(y)
         fx = math.floor(x)
         # ISIS window start floor(x - 1) (1-based) -> index floor(x) - 2
@@ -203,8 +220,8 @@ def _sample_point(img, cls, line, sample, lines, samples, ol, os_, method):
             else:
                 # not reached: a read beyond the array is a miss or outside the image (Null)
                 return np.nan, _NULL, True
-        method = BILINEAR  # a special pixel among the 16: bilinear on the central 4
-    if method == BILINEAR:
+        bilinear = True  # a special pixel among the 16: bilinear on the central 4
+    if bilinear:
         fy = math.floor(y)
         fx = math.floor(x)
         b = y - fy
@@ -240,32 +257,53 @@ def _sample_point(img, cls, line, sample, lines, samples, ol, os_, method):
                  samples, ol, os_)
 
 
+# The common case of _sample_point, per method, inlined into the kernels: a point inside
+# the image whose whole neighbourhood is in the window and holds data (special pixels
+# are NaN, so a number means none was read). NaN otherwise: the kernel then calls
+# _sample_point. Three functions, not one with a method argument: numba prunes a
+# kernel's branches on its tag before it inlines, so each specialisation inlines the
+# one it runs (a shared one compiled all three into each).
 @ngjit_inline
-def _fast_point(img, line, sample, lines, samples, ol, os_, method):
-    """The common case of :func:`_sample_point`, inlined into the kernels: a point inside
-    the image whose whole neighbourhood is in the window and holds data (special pixels
-    are NaN, so a number means none was read). NaN otherwise: the kernel then calls
-    :func:`_sample_point`."""
+def _fast_nearest(img, line, sample, lines, samples, ol, os_):
+    if not (line >= 0.0 and line <= lines and sample >= 0.0 and sample <= samples):
+        return np.nan
+    li = int(math.floor(line + 0.5 + 0.5)) - 1 - ol
+    lj = int(math.floor(sample + 0.5 + 0.5)) - 1 - os_
+    if li >= 0 and lj >= 0 and li < img.shape[0] and lj < img.shape[1]:
+        return np.float64(img[li, lj])
+    return np.nan
+
+
+@ngjit_inline
+def _fast_bilinear(img, line, sample, lines, samples, ol, os_):
     if not (line >= 0.0 and line <= lines and sample >= 0.0 and sample <= samples):
         return np.nan
     y = line + 0.5
     x = sample + 0.5
-    if method == NEAREST:
-        li = int(math.floor(y + 0.5)) - 1 - ol
-        lj = int(math.floor(x + 0.5)) - 1 - os_
-        if li >= 0 and lj >= 0 and li < img.shape[0] and lj < img.shape[1]:
-            return np.float64(img[li, lj])
-        return np.nan
     fy = math.floor(y)
     fx = math.floor(x)
-    half = 2 if method == CUBIC else 1  # the 4 x 4 or 2 x 2 window from floor(x) - half
-    li = int(fy) - half - ol
-    lj = int(fx) - half - os_
-    if li < 0 or lj < 0 or li + 2 * half > img.shape[0] or lj + 2 * half > img.shape[1]:
+    # the 2 x 2 window from floor(x) - 1
+    li = int(fy) - 1 - ol
+    lj = int(fx) - 1 - os_
+    if li < 0 or lj < 0 or li + 2 > img.shape[0] or lj + 2 > img.shape[1]:
         return np.nan
-    if method == CUBIC:
-        return _cubic_taps(img, li, lj, x - fx, y - fy)
     return _bilinear_taps(img, li, lj, x - fx, y - fy)
+
+
+@ngjit_inline
+def _fast_cubic(img, line, sample, lines, samples, ol, os_):
+    if not (line >= 0.0 and line <= lines and sample >= 0.0 and sample <= samples):
+        return np.nan
+    y = line + 0.5
+    x = sample + 0.5
+    fy = math.floor(y)
+    fx = math.floor(x)
+    # the 4 x 4 window from floor(x) - 2
+    li = int(fy) - 2 - ol
+    lj = int(fx) - 2 - os_
+    if li < 0 or lj < 0 or li + 4 > img.shape[0] or lj + 4 > img.shape[1]:
+        return np.nan
+    return _cubic_taps(img, li, lj, x - fx, y - fy)
 
 
 @ngjit_inline
@@ -273,7 +311,7 @@ def _nearest_run(img, c0, c1, col_frac, l0, l1, s0, s1, ol, os_, ov, oc, todo_li
                  todo_sample):
     """Nearest neighbour at pixels [c0, c1) of a row in a bilinear cell all of whose
     points lie inside the image and the window (:func:`_inside_run`): what
-    :func:`_fast_point` and :func:`_fast_class` give, with the same arithmetic, less
+    :func:`_fast_nearest` and :func:`_fast_class` give, with the same arithmetic, less
     their per-pixel checks (a fifth of the nearest kernel's time, measured). Returns how
     many pixels it left to :func:`_sample_point` (class :data:`_TODO`: a special
     pixel)."""
@@ -313,7 +351,7 @@ def _inside_end(x, n, o, size):
 
 @ngjit_inline
 def _fast_class(v, line, sample, lines, samples):
-    """The class of a :func:`_fast_point` result: valid, Null outside the image (as
+    """The class of a fast-path result (:func:`_fast_cubic`, ...): valid, Null outside the image (as
     :func:`_sample_point` says too), or :data:`_TODO` (:func:`_sample_point` decides)."""
     if v == v:
         return _VALID
@@ -326,7 +364,12 @@ def _fast_class(v, line, sample, lines, samples):
 def _points_kernel(img, cls, line, sample, lines, samples, ol, os_, method, out_v, out_c):
     misses = 0
     for p in range(line.shape[0]):
-        v = _fast_point(img, line[p], sample[p], lines, samples, ol, os_, method)
+        if len(method) == _CUBIC_TAG:
+            v = _fast_cubic(img, line[p], sample[p], lines, samples, ol, os_)
+        elif len(method) == _BILINEAR_TAG:
+            v = _fast_bilinear(img, line[p], sample[p], lines, samples, ol, os_)
+        else:
+            v = _fast_nearest(img, line[p], sample[p], lines, samples, ol, os_)
         c = _fast_class(v, line[p], sample[p], lines, samples)
         if c != _TODO:
             out_v[p] = v
@@ -356,9 +399,9 @@ def _height_row(layers, row_terms, offsets, col_frac, step, nx, w, row_t):
             q = 1.0 - s
             dl = q * row_terms[4, jc] + s * row_terms[4, jc + 1]
             ds = q * row_terms[5, jc] + s * row_terms[5, jc + 1]
-            r = _fast_point(dem, dl, ds, lines, samples, 0, 0, BILINEAR)
+            r = _fast_bilinear(dem, dl, ds, lines, samples, 0, 0)
             if r != r:  # a special DEM pixel or its edge: by all of ISIS's rules
-                r, rc, _ = _sample_point(dem, dem_cls, dl, ds, lines, samples, 0, 0, BILINEAR)
+                r, rc, _ = _sample_point(dem, dem_cls, dl, ds, lines, samples, 0, 0, (0, 0))
                 if rc != _VALID:
                     r = np.nan
             row_t[c] = np.float64(np.float32(r)) - r0  # float32, as the DEM shape gives it
@@ -414,7 +457,7 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
                     ov[c] = np.nan
                     oc[c] = _NULL
                 continue
-            if (method == NEAREST and off == -1 and not len(layers)
+            if (len(method) == _NEAREST_TAG and off == -1 and not len(layers)
                     and _inside_run(row_line[jc], row_line[jc + 1], lines, ol, img.shape[0])
                     and _inside_run(row_sample[jc], row_sample[jc + 1], samples, os_,
                                     img.shape[1])):
@@ -439,7 +482,12 @@ def _coarse_kernel(img, cls, node_line, node_sample, step, h, w, cell_dense, den
                                     + ht * (q * row_terms[1, jc] + s * row_terms[1, jc + 1]))
                         sm += ht * (q * row_terms[2, jc] + s * row_terms[2, jc + 1]
                                     + ht * (q * row_terms[3, jc] + s * row_terms[3, jc + 1]))
-                v = _fast_point(img, ln, sm, lines, samples, ol, os_, method)
+                if len(method) == _CUBIC_TAG:
+                    v = _fast_cubic(img, ln, sm, lines, samples, ol, os_)
+                elif len(method) == _BILINEAR_TAG:
+                    v = _fast_bilinear(img, ln, sm, lines, samples, ol, os_)
+                else:
+                    v = _fast_nearest(img, ln, sm, lines, samples, ol, os_)
                 cc = _fast_class(v, ln, sm, lines, samples)
                 ov[c] = v
                 oc[c] = cc
@@ -522,7 +570,7 @@ def interpolate(
         float32 values with NaN where the class is not 0, and uint8 classes, in the
         broadcast shape of ``line`` and ``sample``.
     """
-    code = method_code(method)
+    tag = method_tag(method)
     image, special, ol, os_, lines, samples = _check_image(image, special, image_offset,
                                                            image_shape)
     line, sample = np.broadcast_arrays(np.asarray(line, np.float64),
@@ -533,7 +581,7 @@ def interpolate(
     out_v = np.empty(flat_l.size, np.float32)
     out_c = np.empty(flat_l.size, np.uint8)
     await_compiled_elsewhere()
-    misses = _points_kernel(image, special, flat_l, flat_s, lines, samples, ol, os_, code,
+    misses = _points_kernel(image, special, flat_l, flat_s, lines, samples, ol, os_, tag,
                             out_v, out_c)
     _raise_misses(int(misses), ol, os_, image.shape)
     return out_v.reshape(shape), out_c.reshape(shape)
@@ -632,7 +680,7 @@ def resample_coarse(
     (values, classes)
         float32 (h, w) with NaN where the uint8 (h, w) class is not 0.
     """
-    code = method_code(method)
+    tag = method_tag(method)
     image, special, ol, os_, lines, samples = _check_image(image, special, image_offset,
                                                            image_shape)
     step = int(step)
@@ -677,7 +725,7 @@ def resample_coarse(
                         f"nodes {node_line.shape}")
     await_compiled_elsewhere()
     misses = _coarse_kernel(image, special, node_line, node_sample, step, h, w, cell_dense,
-                            dense_line, dense_sample, lines, samples, ol, os_, code,
+                            dense_line, dense_sample, lines, samples, ol, os_, tag,
                             tuple(layers), out_v, out_c)
     _raise_misses(int(misses), ol, os_, image.shape)
     return out_v, out_c

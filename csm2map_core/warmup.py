@@ -7,8 +7,9 @@ the engine on the embedded demo frame and on a line scanner made from it (every 
 the coarse grid and the dense one), both again with one of ISIS's distortion models and
 with each of usgscsm's other ones (the camera kernels compile once per distortion model,
 see csm2map_core.camera.distortion), the frame over a DEM (the coarse grid's height
-terms), and decodes a cube of every pixel type, so that every kernel's usual
-specialisations land in the cache. :func:`cold_kernels` tells,
+terms), the resampler with each of the other methods (it compiles once per method,
+see csm2map_core.resample.method_tag), and decodes a cube of every pixel type, so that
+every kernel's usual specialisations land in the cache. :func:`cold_kernels` tells,
 from the cache's index files alone, whether a run will compile.
 """
 
@@ -92,6 +93,7 @@ def warm_up() -> WarmupReport:
         for isd in (line_scan, isis_line_scan):
             _other_line_scanners(isd)
         _with_other_distortions(isd_from_cube(cube), json.loads(line_scan.read_text()))
+        _other_methods()
         _distortion_arrays()
     missing = tuple(uncompiled_kernels(found))
     cache = _cache_folder(found)
@@ -181,6 +183,16 @@ def _with_other_distortions(*isds: dict[str, Any]) -> None:
         for name, block in _USGSCSM_DISTORTIONS.items():
             sensor = sensor_from_isd(dict(isd, optical_distortion={name: block}))
             sensor.ground_to_image(sensor.image_to_ground([10.0, 20.0], [30.0, 40.0]))
+
+
+def _other_methods() -> None:
+    """The resampler's kernels for every method but the jobs' above (cubic): they
+    compile once per method (csm2map_core.resample.method_tag)."""
+    from .job.precompile import run_resampler
+
+    for method in ("nearest", "bilinear"):
+        for dem in (False, True):
+            run_resampler(method, coarse=True, points=True, dem=dem)
 
 
 def _line_scan_isd_file(cube: Path, path: Path) -> Path:

@@ -9,6 +9,7 @@ independent.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import subprocess
@@ -26,6 +27,7 @@ from csm2map_core.resample import (
     dense_layout,
     interpolate,
     method_code,
+    method_tag,
     resample_coarse,
     source_window,
 )
@@ -391,6 +393,47 @@ def test_coarse_window_and_checks():
     with pytest.raises(GridError, match="dense arrays"):
         resample_coarse(img, cls, nl, ns, step, (h, w), "cubic", cd, np.zeros(total - 1),
                         np.zeros(total - 1))
+
+
+_COUNT_CALL_SITES = """
+import json, numba, numpy as np
+from csm2map_core import resample
+img, cls, nodes = np.ones((8, 8), np.float32), np.zeros((8, 8), np.uint8), np.full((2, 2), 3.0)
+for method in ("nearest", "bilinear", "cubic"):
+    resample.resample_coarse(img, cls, nodes, nodes, 4, (4, 4), method)
+    resample.interpolate(img, cls, np.full(3, 3.0), np.full(3, 3.0), method)
+sites = {}
+for kernel in (resample._coarse_kernel, resample._points_kernel, resample._sample_point):
+    by_tag = sites.setdefault(kernel.py_func.__name__, {})
+    for sig, compiled in kernel.overloads.items():
+        tag = [t for t in sig if isinstance(t, numba.types.UniTuple)
+               and isinstance(t.dtype, numba.types.Integer)][-1]
+        by_tag[tag.count] = len(compiled.type_annotation.calltypes)
+print(json.dumps(sites))
+"""
+
+
+@pytest.mark.skipif(jit_disabled(), reason="numba's specialisations: JIT only")
+def test_each_method_compiles_its_own_code_alone(tmp_path):
+    """The kernels get the method as a tag (method_tag), so each compiles one
+    specialisation per method, and numba prunes the other methods' code from it: the
+    nearest specialisations type a fraction of the call sites the cubic ones do
+    (compiled afresh in a child, as only a compilation keeps its typing)."""
+    assert [method_tag(m) for m in ("nearest", "bilinear", "cubic")] == [(0,), (0, 0),
+                                                                           (0, 0, 0)]
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    res = subprocess.run([sys.executable, "-c", _COUNT_CALL_SITES], env=env, text=True,
+                         capture_output=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    sites = {name: {int(k): v for k, v in by.items()}
+             for name, by in json.loads(res.stdout.splitlines()[-1]).items()}
+    for name, by_tag in sites.items():
+        assert set(by_tag) == {1, 2, 3}, name  # one specialisation per method
+    # _sample_point: nearest reads one pixel; cubic holds bilinear as its fallback
+    point = sites["_sample_point"]
+    assert point[1] * 4 < point[2] < point[3], point
+    for name in ("_coarse_kernel", "_points_kernel"):
+        assert sites[name][2] < sites[name][3], (name, sites[name])
 
 
 # --- the same logic without numba -------------------------------------------------------

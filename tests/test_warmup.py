@@ -83,6 +83,10 @@ def test_warmup_caches_every_kernel_and_jobs_then_compile_nothing(tmp_path):
         assert main(["demo", "--output-dir", {str(tmp_path / "demo")!r}, "-q"]) == 0
         assert main(["csm2map", {str(DEMO)!r}, {str(tmp_path / "isis.tif")!r}, "-q",
                      "--warp", "isis", "-i", "nearest"]) == 0
+        # the coarse grid and the points kernel with each method: one specialisation each
+        for method in ("nearest", "bilinear"):
+            assert main(["csm2map", {str(DEMO)!r}, {str(tmp_path / "m.tif")!r}, "-q",
+                         "-i", method, "--shape-model", "ellipsoid"]) == 0
         # one of ISIS's distortion models (the warm-up ran another one)
         from csm2map_core.camera import sensor_from_isd
         from csm2map_core.isd import isd_from_cube

@@ -27,7 +27,7 @@ import numpy as np
 from ..jit import compiled_elsewhere, jit_disabled, uncompiled_kernels
 from .params import Cam2MapParameters
 
-__all__ = ["start", "main"]
+__all__ = ["start", "main", "run_resampler"]
 
 log = logging.getLogger(__name__)
 
@@ -87,26 +87,36 @@ def start(params: Cam2MapParameters) -> None:
 
 
 def main(argv: list[str]) -> None:
-    """The child: ``CUBE METHOD COARSE POINTS DEM``, each kernel run once on tiny inputs
-    of the types the job passes (resample_coarse's and interpolate's own conversions
-    make them so)."""
+    """The child: ``CUBE METHOD COARSE POINTS DEM``: the cube's decoder, then
+    :func:`run_resampler`."""
     from ..cube.reader import open_cube
-    from ..resample import interpolate, resample_coarse
 
     cube_path, method, coarse, points, dem = argv
     cube = open_cube(cube_path)
     _, lines, samples = cube.shape
     cube.read(1, lines=(0, min(lines, 4)), samples=(0, min(samples, 4)))
+    run_resampler(method, coarse=bool(int(coarse)), points=bool(int(points)),
+                  dem=bool(int(dem)))
+
+
+def run_resampler(method: str, *, coarse: bool, points: bool, dem: bool) -> None:
+    """Run the resampler's kernels for ``method`` once on tiny inputs of the types a job
+    passes (resample_coarse's and interpolate's own conversions make them so), so that
+    numba compiles and caches those specialisations: the coarse-grid kernel (over a DEM's
+    height terms too when ``dem``) and the points kernel. Each compiles once per method
+    (csm2map_core.resample.method_tag)."""
+    from ..resample import interpolate, resample_coarse
+
     image = np.ones((8, 8), np.float32)
     special = np.zeros((8, 8), np.uint8)
     nodes = np.full((2, 2), 3.0)
-    if int(coarse):
+    if coarse:
         layers: tuple = ()
-        if int(dem):
+        if dem:
             layers = (np.zeros((6, 2, 2)), image, special, 0.0)
         resample_coarse(image, special, nodes, nodes, 4, (4, 4), method,
                         np.full((1, 1), -1, np.int64), np.empty(0), np.empty(0),
                         image_offset=(0, 0), image_shape=(8, 8), layers=layers)
-    if int(points):  # one kernel for every method: the method is a run-time argument
+    if points:
         interpolate(image, special, np.full(3, 3.0), np.full(3, 3.0), method,
                     image_offset=(0, 0), image_shape=(8, 8))
