@@ -101,7 +101,7 @@ def method_tag(method: str | int) -> tuple[int, ...]:
     code. Numba knows a tuple's length when it compiles, so each kernel compiles one
     specialisation per method holding that method's code alone (numba prunes branches
     on ``len(method)`` before it inlines). An int code compiled all three into every
-    kernel: the cubic coarse-grid and points kernels took 3.2-3.5 s of CPU to compile,
+    kernel: the cubic coarse-grid and points kernels took 3.2-3.4 s of CPU to compile,
     2.4-3.0 s now (4 runs each, measured), on a cold job's critical path."""
     return (0,) * (method_code(method) + 1)
 
