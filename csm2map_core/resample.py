@@ -108,6 +108,8 @@ def method_tag(method: str | int) -> tuple[int, ...]:
 
 #: ``len(method_tag(...))`` of each method: what the kernels test
 _NEAREST_TAG, _BILINEAR_TAG, _CUBIC_TAG = NEAREST + 1, BILINEAR + 1, CUBIC + 1
+#: A DEM's radii are read bilinearly, as ISIS's DEM shape model reads them
+_DEM_METHOD = method_tag(BILINEAR)
 
 
 # ---------------------------------------------------------------------------------------
@@ -401,7 +403,7 @@ def _height_row(layers, row_terms, offsets, col_frac, step, nx, w, row_t):
             ds = q * row_terms[5, jc] + s * row_terms[5, jc + 1]
             r = _fast_bilinear(dem, dl, ds, lines, samples, 0, 0)
             if r != r:  # a special DEM pixel or its edge: by all of ISIS's rules
-                r, rc, _ = _sample_point(dem, dem_cls, dl, ds, lines, samples, 0, 0, (0, 0))
+                r, rc, _ = _sample_point(dem, dem_cls, dl, ds, lines, samples, 0, 0, _DEM_METHOD)
                 if rc != _VALID:
                     r = np.nan
             row_t[c] = np.float64(np.float32(r)) - r0  # float32, as the DEM shape gives it
