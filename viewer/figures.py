@@ -313,10 +313,14 @@ def _plot(x_range: Range1d, y_range: Range1d, title: str, name: str,
           labels: tuple[str, str], formatter: Any = None) -> Plot:
     """A bare plot (no grid lines, few models: sessions start faster) with two axes and
     the toolbar inside the frame (no row of its own)."""
+    # lod_interval=0: no level-of-detail mode. Nothing here is decimated, but in that mode
+    # BokehJS repainted every plot whole 500 ms after each paint of an interaction (for a
+    # pan or zoom whose new view was still on its way, one more paint of all six plots).
     p = Plot(x_range=x_range, y_range=y_range, title=Title(text=title, text_font_size="11px"),
              sizing_mode="stretch_both", min_width=160, min_height=120,
              min_border_right=_RIGHT_BORDER, min_border_left=_LEFT_BORDER, min_border_top=4,
-             min_border_bottom=4, toolbar_location="above", toolbar_inner=True, name=name)
+             min_border_bottom=4, toolbar_location="above", toolbar_inner=True, name=name,
+             lod_interval=0)
     for place, label in zip(("below", "left"), labels, strict=True):
         axis = LinearAxis(axis_label=label, axis_label_text_font_size=_FONT,
                           axis_label_text_font_style="normal", axis_label_standoff=2,
@@ -628,22 +632,51 @@ dst.__from = d;
 dst.data = {...d};
 """
 
-#: Two changes to how BokehJS paints, neither changing what it draws (measured: half of
+#: Three changes to how BokehJS paints, none changing what it draws (measured: half of
 #: the page's time per pan or zoom, with five map panes):
 #: - it rewrites each renderer's position style sheet at every paint, same text or not,
 #:   and every rewrite makes the page recompute the pane's styles at the next CSS read;
 #:   BokehJS reads CSS for every colour, font and alpha of every text, line and fill it
 #:   draws. A rewrite of the same text is skipped.
+#: - those CSS reads (ten per text drawn: each tick label of each axis) are one
+#:   getComputedStyle lookup each; BokehJS sets no CSS variable while it paints, so
+#:   each element's values are read once per task (a repaint of the six plots after a
+#:   zoom: 31 -> 25 ms, measured in the page).
 #: - after each paint of the pane under the pointer, the hover tool looks again at what
-#:   is under it and redraws its tooltip, inside that paint: that look is put after the
-#:   paint (once for paints in a row), so that the new images go on screen first.
-#:   Pointer moves are answered at once, as before.
+#:   is under it and redraws its tooltip (a forced page layout, ~20 ms), inside that
+#:   paint: that look is put 150 ms after the last paint of a row (the zoomed old
+#:   images, then the new ones), so that it delays neither the new view's arrival nor
+#:   its paint. Pointer moves are answered at once, as before.
 BOKEH_SPEED_JS = """
 if (window.__csm2map_speed) return;
 window.__csm2map_speed = true;
 const mod = (name) => { try { return Bokeh.require(name); } catch (e) { return null; } };
 const dom = mod('core/dom'), canvas = mod('models/plots/plot_canvas');
 const hover = mod('models/tools/inspectors/hover_tool');
+const visual = mod('core/visuals/visual');
+const props = visual && visual.VisualProperties && visual.VisualProperties.prototype;
+if (props && typeof props._get_css_value === 'function') {
+  let css = null;
+  props._get_css_value = function (name) {
+    if (css === null) {
+      css = new Map();
+      queueMicrotask(() => { css = null; });
+    }
+    const el = this.obj.el;
+    let values = css.get(el);
+    if (values === undefined) {
+      values = {style: getComputedStyle(el), seen: new Map()};
+      css.set(el, values);
+    }
+    const key = this.css_prefix + name;
+    let value = values.seen.get(key);
+    if (value === undefined) {
+      value = values.style.getPropertyValue(key);
+      values.seen.set(key, value);
+    }
+    return value;
+  };
+}
 const sheet = dom && dom.InlineStyleSheet && dom.InlineStyleSheet.prototype;
 if (sheet && typeof sheet._update === 'function') {
   const update = sheet._update;
@@ -668,11 +701,11 @@ if (plot && tool && typeof plot._actual_paint === 'function'
       this.__csm2map_later = null;
       return inspect.apply(this, a);
     }
-    if (this.__csm2map_later) return;
+    clearTimeout(this.__csm2map_later);
     this.__csm2map_later = setTimeout(() => {
       this.__csm2map_later = null;
       if (this.model.active && this._current_sxy != null) inspect.apply(this, this._current_sxy);
-    }, 0);
+    }, 150);
   };
 }
 """
