@@ -501,12 +501,40 @@ if (!ok) {
 }
 """
 
+#: How long (ms) the map panes wait for the view just asked for before they paint the
+#: old images at the new place (``VIEW_JS``).
+HOLD_MS = 120
+
+#: The map panes' views stop painting until the view just asked for arrives
+#: (``SHOWN_JS`` lets them go) or ``HOLD_MS`` have passed: their next paint then shows
+#: the new images. Before, every pan or zoom first painted the old images zoomed or
+#: moved, ~100 ms for the five panes at 1920 x 1080 (measured), and the new view, come
+#: meanwhile, waited behind that paint. A view that is slow to come (a live one) or that
+#: the server does not send (the same pixels) is drawn from the old images as before.
+_HOLD = """
+const hold = () => {
+  if (st.held || typeof Bokeh === 'undefined' || !Bokeh.index) return;
+  st.held = [];
+  for (const f of Object.values(figs)) {
+    for (const v of Bokeh.index.find(f)) {
+      if (typeof v.pause === 'function') { v.pause(); st.held.push(v); }
+    }
+  }
+  st.release = () => {
+    const views = st.held;
+    st.held = null;
+    clearTimeout(st.hold_timer);
+    if (views) for (const v of views) v.unpause();
+  };
+  st.hold_timer = setTimeout(st.release, HOLD_MS);
+};
+""".replace("HOLD_MS", str(HOLD_MS))
+
 #: Tell the server what the pane in front shows: at once on the first range or size
-#: change (a microtask, so that a zoom's start and end of both ranges go as one), so
-#: that the server computes while the page paints the zoomed old images (a paint the
-#: request waited for, before), and again 30 ms after the last change of a burst (a
-#: zoom's wheel clicks) unless that view was asked already; with the time of the change.
-VIEW_JS = _STATE + """
+#: change (a microtask, so that a zoom's start and end of both ranges go as one), and
+#: again 30 ms after the last change of a burst (a zoom's wheel clicks) unless that view
+#: was asked already; with the time of the change. The map panes wait for it (``_HOLD``).
+VIEW_JS = _STATE + _HOLD + """
 st.t = performance.now();
 if (st.timer) clearTimeout(st.timer);
 st.timer = null;
@@ -524,6 +552,7 @@ const send = () => {
   const seq = ++st.seq;
   st.events[seq] = st.t;
   msg.data = {x0: [v[0]], x1: [v[1]], y0: [v[2]], y1: [v[3]], w: [w], h: [h], seq: [seq]};
+  hold();
 };
 if (!st.burst) queueMicrotask(send);
 st.burst = true;
@@ -569,6 +598,7 @@ if (wait <= 0) send(); else if (!st.timer) st.timer = setTimeout(send, wait);
 #: change that asked for it they are on screen (views the server pushed on its own,
 #: after a setting, carry seq 0 and are not timed).
 SHOWN_JS = _STATE + """
+if (st.release) st.release();  // the map panes paint again (see _HOLD)
 const seq = cb_obj.data.seq[0];
 const t0 = st.events[seq];
 st.shown = {seq: seq, t: performance.now()};
