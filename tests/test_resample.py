@@ -413,7 +413,7 @@ print(json.dumps(sites))
 """
 
 
-@pytest.mark.skipif(jit_disabled(), reason="numba's specialisations: JIT only")
+@pytest.mark.skipif(jit_disabled(), reason="numba's specialisations exist only with numba's JIT")
 def test_each_method_compiles_its_own_code_alone(tmp_path):
     """The kernels get the method as a tag (method_tag), so each compiles one
     specialisation per method, and numba prunes the other methods' code from it: the
