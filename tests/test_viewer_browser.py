@@ -621,6 +621,50 @@ def test_the_dark_theme_and_back(served, browser):
         page.close()
 
 
+_MAPPING_JS = """() => {
+  const lin = Bokeh.require('models/mappers/linear_color_mapper').LinearColorMapper;
+  const bokehs = Bokeh.require('models/mappers/continuous_color_mapper')
+    .ContinuousColorMapper.prototype._v_compute;
+  const values = [NaN, -Infinity, -10, -0.5, -0.49, 0, 0.5, 1.49, 2.5, 3.49, 3.5, 3.51, 100,
+                  Infinity];
+  let seed = 7;
+  for (let i = 0; i < 2000; i++) {
+    seed = (seed * 16807) % 2147483647;
+    values.push(seed / 2147483647 * 6 - 1.5);
+  }
+  const data = new Float32Array(values);
+  const cases = [[-0.5, 3.5, null, null], [-0.5, 3.5, 11, 22], [1, 1, null, 33], [0, 2, 44, null]];
+  const out = {patched: lin.prototype._v_compute !== bokehs, differ: []};
+  for (const [low, high, low_color, high_color] of cases) {
+    const m = new lin({palette: ['#000000', '#404040', '#808080', '#c0c0c0'], low, high});
+    const palette = new Uint32Array([1, 2, 3, 4]);
+    const colors = {nan_color: 99, low_color: low_color ?? undefined,
+                    high_color: high_color ?? undefined};
+    const ours = new Uint32Array(data.length), theirs = new Uint32Array(data.length);
+    m._v_compute(data, ours, palette, colors);
+    bokehs.call(m, data, theirs, palette, colors);
+    const n = ours.reduce((k, v, i) => k + (v !== theirs[i]), 0);
+    if (n) out.differ.push([low, high, n]);
+  }
+  return out;
+}"""
+
+
+def test_the_faster_colour_mapping_maps_as_bokeh_does(served, browser):
+    """The page's own loop for the linear colour mappers (figures.BOKEH_SPEED_JS) gives
+    BokehJS's colours for every value: NaN, below, at and above the range, its top edge,
+    a range of zero width, with and without low/high colours."""
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url)
+    try:
+        _wait(lambda: _settled(apps[-1]), what="the first view")
+        out = page.evaluate(_MAPPING_JS)
+        assert out == {"patched": True, "differ": []}, out
+        assert not errors, errors
+    finally:
+        page.close()
+
+
 def test_panes_grow_with_the_window(served, browser):
     url, apps, _ = served
     widths = []

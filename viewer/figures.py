@@ -662,7 +662,7 @@ dst.__from = d;
 dst.data = {...d};
 """
 
-#: Three changes to how BokehJS paints, none changing what it draws (measured: half of
+#: Four changes to how BokehJS paints, none changing what it draws (measured: half of
 #: the page's time per pan or zoom, with five map panes):
 #: - it rewrites each renderer's position style sheet at every paint, same text or not,
 #:   and every rewrite makes the page recompute the pane's styles at the next CSS read;
@@ -672,6 +672,11 @@ dst.data = {...d};
 #:   getComputedStyle lookup each; BokehJS sets no CSS variable while it paints, so
 #:   each element's values are read once per task (a repaint of the six plots after a
 #:   zoom: 31 -> 25 ms, measured in the page).
+#: - the colour mappers (all linear, with fixed low and high) told their colour bars at
+#:   every image mapped that their range may have changed (46 ms of the page's time per
+#:   view, profiled): they say it when it has. Their per-pixel loop is written out (the
+#:   same index arithmetic and clamping as BokehJS's; tests/test_viewer_browser.py
+#:   compares the two).
 #: - after each paint of the pane under the pointer, the hover tool looks again at what
 #:   is under it and redraws its tooltip (a forced page layout, ~20 ms), inside that
 #:   paint: that look is put 150 ms after the last paint of a row (the zoomed old
@@ -684,6 +689,7 @@ const mod = (name) => { try { return Bokeh.require(name); } catch (e) { return n
 const dom = mod('core/dom'), canvas = mod('models/plots/plot_canvas');
 const hover = mod('models/tools/inspectors/hover_tool');
 const visual = mod('core/visuals/visual');
+const linear = mod('models/mappers/linear_color_mapper');
 const props = visual && visual.VisualProperties && visual.VisualProperties.prototype;
 if (props && typeof props._get_css_value === 'function') {
   let css = null;
@@ -715,6 +721,38 @@ if (sheet && typeof sheet._update === 'function') {
   };
 }
 const plot = canvas && canvas.PlotView && canvas.PlotView.prototype;
+const mapper = linear && linear.LinearColorMapper && linear.LinearColorMapper.prototype;
+if (mapper && typeof mapper._v_compute === 'function') {
+  const v_compute = mapper._v_compute;
+  mapper._v_compute = function (data, values, palette, colors) {
+    if (this.domain.length != 0 || this.low == null || this.high == null) {
+      return v_compute.call(this, data, values, palette, colors);
+    }
+    const {nan_color} = colors;
+    const low_color = colors.low_color ?? palette[0];
+    const high_color = colors.high_color ?? palette[palette.length - 1];
+    const old = this._scan_data, s = this.scan(data, palette.length);
+    this._scan_data = s;
+    if (old == null || old.min !== s.min || old.max !== s.max
+        || old.norm_factor !== s.norm_factor || old.normed_interval !== s.normed_interval) {
+      this.metrics_change.emit();
+    }
+    const n = palette.length, {min, max, norm_factor, normed_interval} = s;
+    for (let i = 0, end = data.length; i < end; i++) {
+      const d = data[i];
+      if (isNaN(d)) {
+        values[i] = nan_color;
+        continue;
+      }
+      let k = n - 1;  // value_to_index: the top of the range is the last colour
+      if (d != max) {
+        k = Math.floor((d - min) * norm_factor / normed_interval);
+        k = k < -1 ? -1 : (k > n ? n : k);
+      }
+      values[i] = k < 0 ? low_color : (k >= n ? high_color : palette[k]);
+    }
+  };
+}
 const tool = hover && hover.HoverToolView && hover.HoverToolView.prototype;
 if (plot && tool && typeof plot._actual_paint === 'function'
     && typeof tool._inspect === 'function') {
