@@ -264,7 +264,10 @@ def _sample_point(img, cls, line, sample, lines, samples, ol, os_, method):
 # are NaN, so a number means none was read). NaN otherwise: the kernel then calls
 # _sample_point. Three functions, not one with a method argument: numba prunes a
 # kernel's branches on its tag before it inlines, so each specialisation inlines the
-# one it runs (a shared one compiled all three into each).
+# one it runs (a shared one compiled all three into each). Their window arithmetic is
+# written out in each: a shared helper returning (li, lj, a, b) or a sentinel made
+# the cubic and bilinear kernels 1.8x and 2.3x slower (benchmarks/bench_resample.py,
+# 2 pairs, measured).
 @ngjit_inline
 def _fast_nearest(img, line, sample, lines, samples, ol, os_):
     if not (line >= 0.0 and line <= lines and sample >= 0.0 and sample <= samples):
