@@ -665,6 +665,46 @@ def test_the_faster_colour_mapping_maps_as_bokeh_does(served, browser):
         page.close()
 
 
+_GLYPH_SHEETS_JS = """() => {
+  const G = Bokeh.require('models/renderers/glyph_renderer');
+  const views = [];
+  for (const m of Bokeh.documents[0].all_models) {
+    if (m instanceof G.GlyphRenderer) views.push(...Bokeh.index.find(m));
+  }
+  return {n: views.length, painted: views.filter((v) => v.model.visible).length,
+          sheets: [...new Set(views.map((v) => v.position.el.textContent))]};
+}"""
+
+
+def test_a_zoom_places_no_glyph_element_and_the_panes_still_draw(served, browser):
+    """Glyph renderers' DOM elements are hidden once (figures.BOKEH_SPEED_JS) and a zoom
+    writes none of their style sheets again; the images are still drawn on the canvas."""
+    from PIL import Image
+
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url)
+    try:
+        app = apps[-1]
+        mv = app.map_view
+        _wait(lambda: _settled(app) and _shown(page, mv.result), what="the first view")
+        first = mv.result
+        box = _canvas_of(page, "csm2map-csm2map")
+        page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
+        page.mouse.wheel(0, -400)
+        _wait(lambda: _settled(app) and mv.result is not first and _shown(page, mv.result),
+              30, "the zoomed view on the page")
+        out = page.evaluate(_GLYPH_SHEETS_JS)
+        assert out["n"] >= 5 and out["painted"] >= 5, out
+        assert out["sheets"] == [":host { display: none; }"], out
+        shot = np.asarray(Image.open(io.BytesIO(page.screenshot(clip={
+            "x": box["x"] + box["width"] * 0.3, "y": box["y"] + box["height"] * 0.3,
+            "width": box["width"] * 0.4, "height": box["height"] * 0.4}))).convert("L"))
+        assert len(np.unique(shot)) > 8, np.unique(shot)  # the image, not a blank frame
+        assert not errors, errors
+    finally:
+        page.close()
+
+
 def test_panes_grow_with_the_window(served, browser):
     url, apps, _ = served
     widths = []

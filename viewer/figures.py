@@ -662,12 +662,16 @@ dst.__from = d;
 dst.data = {...d};
 """
 
-#: Four changes to how BokehJS paints, none changing what it draws (measured: half of
+#: Five changes to how BokehJS paints, none changing what it draws (measured: half of
 #: the page's time per pan or zoom, with five map panes):
 #: - it rewrites each renderer's position style sheet at every paint, same text or not,
 #:   and every rewrite makes the page recompute the pane's styles at the next CSS read;
 #:   BokehJS reads CSS for every colour, font and alpha of every text, line and fill it
 #:   draws. A rewrite of the same text is skipped.
+#: - a glyph renderer's sheet places its (empty) element over the glyph's screen extent,
+#:   which every pan or zoom moves: 25 rewrites per view here, each one more style
+#:   recomputation. Glyphs are drawn on the canvas and hit-tested from their data, so
+#:   these elements are hidden once and never placed.
 #: - those CSS reads (ten per text drawn: each tick label of each axis) are one
 #:   getComputedStyle lookup each; BokehJS sets no CSS variable while it paints, so
 #:   each element's values are read once per task (a repaint of the six plots after a
@@ -718,6 +722,15 @@ if (sheet && typeof sheet._update === 'function') {
   const update = sheet._update;
   sheet._update = function (css) {
     if (this.el.textContent !== css) update.call(this, css);
+  };
+}
+const glyph = mod('models/renderers/glyph_renderer');
+const glyphs = glyph && glyph.GlyphRendererView && glyph.GlyphRendererView.prototype;
+if (glyphs && typeof glyphs.update_position === 'function') {
+  glyphs.update_position = function () {
+    if (this.__csm2map_hidden) return;
+    this.__csm2map_hidden = true;
+    this.position.replace(':host { display: none; }');
   };
 }
 const plot = canvas && canvas.PlotView && canvas.PlotView.prototype;

@@ -44,6 +44,10 @@ FIRST_FRAME = (440, 306)
 PANES = ("csm2map", "reference", "difference", "mask", "A/B", "raw")
 #: Keys the page sends to the server (``viewer.shortcuts`` says what they do).
 KEYS = ("n", "p", "j", "k", "m", "Escape", "b", "s", "0", "1", "2", "3", "4", "5", "6", "?")
+#: Seconds the view must stay before the page's URL (the link) follows it: each URL
+#: change is a history entry and a message back, ~10 ms of the page's time that a
+#: pan or zoom's new images waited behind (profiled).
+LINK_DELAY_S = 0.4
 
 
 class MapView(pn.viewable.Viewer):
@@ -304,7 +308,8 @@ class MapView(pn.viewable.Viewer):
             self.outline_sink(pieces)
         if self.error.startswith("The view failed"):
             self.error = ""
-        self._remember(result)
+        self.jobs.schedule("link", lambda: None, lambda _out, _req: self._remember(),
+                           delay=LINK_DELAY_S)
         self.result = result
         self._status_line(result, (time.perf_counter() - t0) * 1e3)
 
@@ -336,8 +341,10 @@ class MapView(pn.viewable.Viewer):
             f["mask"].title.text = (f"Mask (tolerance {r.tolerance:g} DN) · "
                                     f"{r.describe('mask')}")
 
-    def _remember(self, r: ViewResult) -> None:
+    def _remember(self) -> None:
         """The view's centre and scale into the parameters a link carries."""
+        if self.view is None:
+            return
         (x0, x1), (y0, y1), w, h = self.view
         res = self.data.grid.resolution
         scale = max(abs(x1 - x0) / w, abs(y1 - y0) / h) / res
