@@ -646,6 +646,21 @@ _MAPPING_JS = """() => {
     const n = ours.reduce((k, v, i) => k + (v !== theirs[i]), 0);
     if (n) out.differ.push([low, high, n]);
   }
+  // the bytes an image is drawn from: ours (the palette in byte order) and BokehJS's own
+  const rgba = Object.getOwnPropertyDescriptor(
+    Bokeh.require('models/mappers/color_mapper').ColorMapper.prototype, 'rgba_mapper').get;
+  out.bytes_patched = Object.getOwnPropertyDescriptor(lin.prototype, 'rgba_mapper') !== undefined;
+  out.bytes_differ = [];
+  const palettes = [['#000000', '#ff8000', '#12345678', 'red'], ['#00000000', '#c8c8c8', 'blue']];
+  for (const palette of palettes) {
+    for (const xs of [data, new Uint8Array([0, 1, 2, 3, 8, 9, 200])]) {
+      const m = new lin({palette, low: -0.5, high: 3.5, low_color: '#010203',
+                         high_color: '#a0b0c0d0', nan_color: '#00000000'});
+      const a = m.rgba_mapper.v_compute(xs), b = rgba.call(m).v_compute(xs);
+      const n = a.reduce((k, v, i) => k + (v !== b[i]), 0) + Math.abs(a.length - b.length);
+      if (n) out.bytes_differ.push([palette.length, xs.length, n]);
+    }
+  }
   return out;
 }"""
 
@@ -653,13 +668,15 @@ _MAPPING_JS = """() => {
 def test_the_faster_colour_mapping_maps_as_bokeh_does(served, browser):
     """The page's own loop for the linear colour mappers (figures.BOKEH_SPEED_JS) gives
     BokehJS's colours for every value: NaN, below, at and above the range, its top edge,
-    a range of zero width, with and without low/high colours."""
+    a range of zero width, with and without low/high colours; and the bytes an image is
+    drawn from are BokehJS's own."""
     url, apps, _ = served
     page, errors, _ = _open(browser, url)
     try:
         _wait(lambda: _settled(apps[-1]), what="the first view")
         out = page.evaluate(_MAPPING_JS)
-        assert out == {"patched": True, "differ": []}, out
+        assert out == {"patched": True, "differ": [], "bytes_patched": True,
+                       "bytes_differ": []}, out
         assert not errors, errors
     finally:
         page.close()

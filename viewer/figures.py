@@ -680,7 +680,9 @@ dst.data = {...d};
 #:   every image mapped that their range may have changed (46 ms of the page's time per
 #:   view, profiled): they say it when it has. Their per-pixel loop is written out (the
 #:   same index arithmetic and clamping as BokehJS's; tests/test_viewer_browser.py
-#:   compares the two).
+#:   compares the two). BokehJS then turns every pixel's colour into bytes one byte at
+#:   a time (a third of the mapping's time, profiled); here the palette is put in byte
+#:   order once, so the mapped colours are the bytes.
 #: - after each paint of the pane under the pointer, the hover tool looks again at what
 #:   is under it and redraws its tooltip (a forced page layout, ~20 ms), inside that
 #:   paint: that look is put 150 ms after the last paint of a row (the zoomed old
@@ -765,6 +767,30 @@ if (mapper && typeof mapper._v_compute === 'function') {
       values[i] = k < 0 ? low_color : (k >= n ? high_color : palette[k]);
     }
   };
+}
+const cmap = mod('models/mappers/color_mapper');
+const platform = mod('core/util/platform'), nd = mod('core/util/ndarray');
+if (mapper && cmap && cmap.convert_to_uint32_palette && platform && platform.is_little_endian
+    && nd && !Object.getOwnPropertyDescriptor(mapper, 'rgba_mapper')) {
+  // 0xRRGGBBAA -> the uint32 whose little-endian bytes are R, G, B, A
+  const bytes = (c) => (((c & 0xff) << 24) | ((c & 0xff00) << 8) | ((c >>> 8) & 0xff00)
+                        | (c >>> 24)) >>> 0;
+  Object.defineProperty(mapper, 'rgba_mapper', {configurable: true, get() {
+    const self = this;
+    const palette = cmap.convert_to_uint32_palette(this.palette).map(bytes);
+    const colors = this._colors(cmap.convert_to_uint32_color);
+    for (const k of Object.keys(colors)) {
+      if (typeof colors[k] === 'number') colors[k] = bytes(colors[k]);
+    }
+    return {
+      v_compute(xs) {
+        const per = nd.is_NDArray(xs) && xs.dimension == 3 ? xs.shape[2] : 1;
+        const values = new Uint32Array(xs.length / per);
+        self._v_compute(xs, values, palette, colors);
+        return new Uint8ClampedArray(values.buffer);
+      },
+    };
+  }});
 }
 const tool = hover && hover.HoverToolView && hover.HoverToolView.prototype;
 if (plot && tool && typeof plot._actual_paint === 'function'
