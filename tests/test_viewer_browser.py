@@ -688,8 +688,27 @@ _GLYPH_SHEETS_JS = """() => {
   for (const m of Bokeh.documents[0].all_models) {
     if (m instanceof G.GlyphRenderer) views.push(...Bokeh.index.find(m));
   }
+  // each shown image's canvas holds the bytes its colour mapper makes of its data
+  const I = Bokeh.require('models/glyphs/image');
+  const canvases = [];
+  for (const v of views) {
+    const g = v.glyph;
+    if (!(g instanceof I.ImageView) || !v.model.visible || !g.image_data) continue;
+    for (let i = 0; i < g.image_data.length; i++) {
+      const c = g.image_data[i], w = g.image_width[i], h = g.image_height[i];
+      const got = c.getContext('2d', {willReadFrequently: true}).getImageData(0, 0, w, h).data;
+      const want = g.model.color_mapper.rgba_mapper.v_compute(g.image.get(i));
+      let same = got.length === want.length;  // transparent pixels read back as 0, 0, 0, 0
+      for (let k = 0; same && k < want.length; k += 4) {
+        same = want[k + 3] === 0 ? got[k + 3] === 0
+          : got[k] === want[k] && got[k + 1] === want[k + 1] && got[k + 2] === want[k + 2]
+            && got[k + 3] === want[k + 3];
+      }
+      canvases.push(same);
+    }
+  }
   return {n: views.length, painted: views.filter((v) => v.model.visible).length,
-          sheets: [...new Set(views.map((v) => v.position.el.textContent))]};
+          sheets: [...new Set(views.map((v) => v.position.el.textContent))], canvases};
 }"""
 
 
@@ -713,6 +732,7 @@ def test_a_zoom_places_no_glyph_element_and_the_panes_still_draw(served, browser
         out = page.evaluate(_GLYPH_SHEETS_JS)
         assert out["n"] >= 5 and out["painted"] >= 5, out
         assert out["sheets"] == [":host { display: none; }"], out
+        assert len(out["canvases"]) >= 5 and all(out["canvases"]), out["canvases"]
         shot = np.asarray(Image.open(io.BytesIO(page.screenshot(clip={
             "x": box["x"] + box["width"] * 0.3, "y": box["y"] + box["height"] * 0.3,
             "width": box["width"] * 0.4, "height": box["height"] * 0.4}))).convert("L"))

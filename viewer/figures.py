@@ -682,7 +682,8 @@ dst.data = {...d};
 #:   same index arithmetic and clamping as BokehJS's; tests/test_viewer_browser.py
 #:   compares the two). BokehJS then turns every pixel's colour into bytes one byte at
 #:   a time (a third of the mapping's time, profiled); here the palette is put in byte
-#:   order once, so the mapped colours are the bytes.
+#:   order once, so the mapped colours are the bytes. Those bytes go onto the image's
+#:   canvas as they are, without first reading the canvas's old pixels back.
 #: - after each paint of the pane under the pointer, the hover tool looks again at what
 #:   is under it and redraws its tooltip (a forced page layout, ~20 ms), inside that
 #:   paint: that look is put 150 ms after the last paint of a row (the zoomed old
@@ -791,6 +792,22 @@ if (mapper && cmap && cmap.convert_to_uint32_palette && platform && platform.is_
       },
     };
   }});
+}
+const image = mod('models/glyphs/image_base');
+const images = image && image.ImageBaseView && image.ImageBaseView.prototype;
+if (images && typeof images._set_image_data_from_buffer === 'function'
+    && typeof images._get_or_create_canvas === 'function') {
+  const set_image = images._set_image_data_from_buffer;
+  images._set_image_data_from_buffer = function (i, buf8) {
+    const w = this.image_width[i], h = this.image_height[i];
+    if (!(buf8 instanceof Uint8ClampedArray && w > 0 && h > 0 && buf8.length === 4 * w * h)) {
+      return set_image.call(this, i, buf8);
+    }
+    const canvas = this._get_or_create_canvas(i);
+    const ctx = canvas.getContext('2d', {willReadFrequently: true});
+    ctx.putImageData(new ImageData(buf8, w, h), 0, 0);
+    this.image_data[i] = canvas;
+  };
 }
 const tool = hover && hover.HoverToolView && hover.HoverToolView.prototype;
 if (plot && tool && typeof plot._actual_paint === 'function'
