@@ -1008,6 +1008,38 @@ def _get(url: str) -> int:
         return exc.code
 
 
+def test_the_url_follows_the_view_once_it_stays(served, browser):
+    """Zooms in quick succession each reach the page, but the URL (a history entry per
+    change) follows only the view that stays, once it has stayed LINK_DELAY_S."""
+    from viewer.mapview import LINK_DELAY_S
+
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url)
+    try:
+        app = apps[-1]
+        mv = app.map_view
+        _wait(lambda: _settled(app) and _shown(page, mv.result), what="the first view")
+        time.sleep(3 * LINK_DELAY_S)
+        _wait(lambda: f"zoom={mv.view_scale}" in page.evaluate("location.search"), 10,
+              "the URL of the first view")
+        entries = page.evaluate("history.length")
+        asked, dropped = app.jobs.seq["view"], app.jobs.dropped
+        box = _canvas_of(page, "csm2map-csm2map")
+        page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
+        for _ in range(3):
+            page.mouse.wheel(0, -240)
+            time.sleep(0.2)
+        _wait(lambda: _settled(app) and _shown(page, mv.result), 30, "the last view")
+        assert app.jobs.seq["view"] - asked - (app.jobs.dropped - dropped) >= 2  # applied
+        _wait(lambda: f"zoom={mv.view_scale}" in page.evaluate("location.search"), 10,
+              "the URL of the last view")
+        time.sleep(3 * LINK_DELAY_S)
+        assert page.evaluate("history.length") == entries + 1
+        assert not errors, errors
+    finally:
+        page.close()
+
+
 def test_d1_the_server_listens_on_this_machine_only(data_dir, browser):
     """Before: 0.0.0.0 and [::] (the whole app reachable from the network). Now
     127.0.0.1 unless an address is given."""
