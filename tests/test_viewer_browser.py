@@ -420,6 +420,22 @@ def _canvas_of(page, css: str):
     return page.locator(f".{css} canvas").first.bounding_box()
 
 
+def _at_first_view(browser, served):
+    """A new page of the served viewer, once its first view is on it: (page, errors, app)."""
+    url, apps, _ = served
+    page, errors, _ = _open(browser, url)
+    app = apps[-1]
+    _wait(lambda: _settled(app) and _shown(page, app.map_view.result), what="the first view")
+    return page, errors, app
+
+
+def _pointer_on_csm2map_pane(page) -> dict:
+    """The pointer to the csm2map pane's centre; the pane's box."""
+    box = _canvas_of(page, "csm2map-csm2map")
+    page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
+    return box
+
+
 def _boxes(page) -> dict:
     return {b["name"]: b for b in page.evaluate(_BOXES_JS) if b["name"]}
 
@@ -717,15 +733,11 @@ def test_a_zoom_places_no_glyph_element_and_the_panes_still_draw(served, browser
     writes none of their style sheets again; the images are still drawn on the canvas."""
     from PIL import Image
 
-    url, apps, _ = served
-    page, errors, _ = _open(browser, url)
+    page, errors, app = _at_first_view(browser, served)
     try:
-        app = apps[-1]
         mv = app.map_view
-        _wait(lambda: _settled(app) and _shown(page, mv.result), what="the first view")
         first = mv.result
-        box = _canvas_of(page, "csm2map-csm2map")
-        page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
+        box = _pointer_on_csm2map_pane(page)
         page.mouse.wheel(0, -400)
         _wait(lambda: _settled(app) and mv.result is not first and _shown(page, mv.result),
               30, "the zoomed view on the page")
@@ -1013,19 +1025,15 @@ def test_the_url_follows_the_view_once_it_stays(served, browser):
     change) follows only the view that stays, once it has stayed LINK_DELAY_S."""
     from viewer.mapview import LINK_DELAY_S
 
-    url, apps, _ = served
-    page, errors, _ = _open(browser, url)
+    page, errors, app = _at_first_view(browser, served)
     try:
-        app = apps[-1]
         mv = app.map_view
-        _wait(lambda: _settled(app) and _shown(page, mv.result), what="the first view")
         time.sleep(3 * LINK_DELAY_S)
         _wait(lambda: f"zoom={mv.view_scale}" in page.evaluate("location.search"), 10,
               "the URL of the first view")
         entries = page.evaluate("history.length")
         asked, dropped = app.jobs.seq["view"], app.jobs.dropped
-        box = _canvas_of(page, "csm2map-csm2map")
-        page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
+        _pointer_on_csm2map_pane(page)
         for _ in range(3):
             page.mouse.wheel(0, -240)
             time.sleep(0.2)
