@@ -773,7 +773,9 @@ const cmap = mod('models/mappers/color_mapper');
 const platform = mod('core/util/platform'), nd = mod('core/util/ndarray');
 if (mapper && cmap && cmap.convert_to_uint32_palette && platform && platform.is_little_endian
     && nd && !Object.getOwnPropertyDescriptor(mapper, 'rgba_mapper')) {
-  // 0xRRGGBBAA -> the uint32 whose little-endian bytes are R, G, B, A
+  // (a BokehJS whose linear mapper has an rgba_mapper of its own keeps it: this one
+  // stands in for ColorMapper's only.) 0xRRGGBBAA -> the uint32 whose little-endian
+  // bytes are R, G, B, A
   const bytes = (c) => (((c & 0xff) << 24) | ((c & 0xff00) << 8) | ((c >>> 8) & 0xff00)
                         | (c >>> 24)) >>> 0;
   Object.defineProperty(mapper, 'rgba_mapper', {configurable: true, get() {
